@@ -1,0 +1,335 @@
+#include "grid/grid.h"
+#include <stdlib.h>
+#include <string.h>
+
+struct grid {
+    lattice_kind kind;
+    lattice_xf xf;
+    int8_t lo, hi;
+    grid_block **blocks;  /* dense, creation order */
+    size_t n, cap;
+    uint32_t *slots;      /* open addressing: index+1 into blocks, 0 empty */
+    size_t nslots;        /* power of two */
+};
+
+#define ID_BITS 21
+#define ID_MASK ((UINT64_C(1) << ID_BITS) - 1)
+
+block_id block_id_pack(int bx, int by, int bz)
+{
+    return ((uint64_t)(uint32_t)bx & ID_MASK) | (((uint64_t)(uint32_t)by & ID_MASK) << ID_BITS) |
+           (((uint64_t)(uint32_t)bz & ID_MASK) << (2 * ID_BITS));
+}
+
+static int sext21(uint64_t v)
+{
+    v &= ID_MASK;
+    return (v & (UINT64_C(1) << (ID_BITS - 1))) ? (int)((int64_t)v - (int64_t)(UINT64_C(1) << ID_BITS)) : (int)v;
+}
+
+void block_id_unpack(block_id id, int b[3])
+{
+    b[0] = sext21(id);
+    b[1] = sext21(id >> ID_BITS);
+    b[2] = sext21(id >> (2 * ID_BITS));
+}
+
+static inline uint64_t hash64(uint64_t k)
+{
+    k ^= k >> 33;
+    k *= UINT64_C(0xff51afd7ed558ccd);
+    k ^= k >> 33;
+    k *= UINT64_C(0xc4ceb9fe1a85ec53);
+    k ^= k >> 33;
+    return k;
+}
+
+grid_t *grid_new(lattice_kind kind, const lattice_xf *xf)
+{
+    grid_t *g = calloc(1, sizeof *g);
+    if (!g)
+        return NULL;
+    g->kind = kind;
+    if (xf)
+        g->xf = *xf;
+    else
+        xf_identity(&g->xf);
+    g->lo = -4 * GRID_LOGODDS_ONE;
+    g->hi = 4 * GRID_LOGODDS_ONE;
+    return g;
+}
+
+void grid_clear(grid_t *g)
+{
+    for (size_t i = 0; i < g->n; i++)
+        free(g->blocks[i]);
+    free(g->blocks);
+    free(g->slots);
+    g->blocks = NULL;
+    g->slots = NULL;
+    g->n = g->cap = g->nslots = 0;
+}
+
+void grid_free(grid_t *g)
+{
+    if (!g)
+        return;
+    grid_clear(g);
+    free(g);
+}
+
+grid_t *grid_clone(const grid_t *g)
+{
+    grid_t *c = grid_new(g->kind, &g->xf);
+    if (!c)
+        return NULL;
+    c->lo = g->lo;
+    c->hi = g->hi;
+    for (size_t i = 0; i < g->n; i++) {
+        const grid_block *s = g->blocks[i];
+        grid_block *d = grid_get_block(c, s->b[0], s->b[1], s->b[2]);
+        if (!d) {
+            grid_free(c);
+            return NULL;
+        }
+        memcpy(d->v, s->v, sizeof d->v);
+        d->n_occupied = s->n_occupied;
+    }
+    return c;
+}
+
+lattice_kind grid_lattice(const grid_t *g) { return g->kind; }
+const lattice_xf *grid_xf(const grid_t *g) { return &g->xf; }
+void grid_set_xf(grid_t *g, const lattice_xf *xf) { g->xf = *xf; }
+void grid_set_clamp(grid_t *g, int8_t lo, int8_t hi)
+{
+    g->lo = lo;
+    g->hi = hi;
+}
+void grid_get_clamp(const grid_t *g, int8_t *lo, int8_t *hi)
+{
+    *lo = g->lo;
+    *hi = g->hi;
+}
+
+static grid_block *find(const grid_t *g, block_id id)
+{
+    if (!g->nslots)
+        return NULL;
+    size_t mask = g->nslots - 1, i = hash64(id) & mask;
+    for (;;) {
+        uint32_t s = g->slots[i];
+        if (!s)
+            return NULL;
+        if (g->blocks[s - 1]->id == id)
+            return g->blocks[s - 1];
+        i = (i + 1) & mask;
+    }
+}
+
+static int rehash(grid_t *g, size_t nslots)
+{
+    uint32_t *slots = calloc(nslots, sizeof *slots);
+    if (!slots)
+        return -1;
+    for (size_t k = 0; k < g->n; k++) {
+        size_t i = hash64(g->blocks[k]->id) & (nslots - 1);
+        while (slots[i])
+            i = (i + 1) & (nslots - 1);
+        slots[i] = (uint32_t)(k + 1);
+    }
+    free(g->slots);
+    g->slots = slots;
+    g->nslots = nslots;
+    return 0;
+}
+
+const grid_block *grid_find_block(const grid_t *g, int bx, int by, int bz)
+{
+    return find(g, block_id_pack(bx, by, bz));
+}
+
+grid_block *grid_get_block(grid_t *g, int bx, int by, int bz)
+{
+    block_id id = block_id_pack(bx, by, bz);
+    grid_block *b = find(g, id);
+    if (b)
+        return b;
+    if (2 * (g->n + 1) > g->nslots && rehash(g, g->nslots ? 2 * g->nslots : 64))
+        return NULL;
+    if (g->n == g->cap) {
+        size_t cap = g->cap ? 2 * g->cap : 32;
+        grid_block **nb = realloc(g->blocks, cap * sizeof *nb);
+        if (!nb)
+            return NULL;
+        g->blocks = nb;
+        g->cap = cap;
+    }
+    b = calloc(1, sizeof *b);
+    if (!b)
+        return NULL;
+    b->b[0] = bx;
+    b->b[1] = by;
+    b->b[2] = bz;
+    b->id = id;
+    g->blocks[g->n++] = b;
+    size_t i = hash64(id) & (g->nslots - 1);
+    while (g->slots[i])
+        i = (i + 1) & (g->nslots - 1);
+    g->slots[i] = (uint32_t)g->n;
+    return b;
+}
+
+size_t grid_block_count(const grid_t *g) { return g->n; }
+const grid_block *grid_block_at(const grid_t *g, size_t i) { return i < g->n ? g->blocks[i] : NULL; }
+grid_block *grid_block_at_mut(grid_t *g, size_t i) { return i < g->n ? g->blocks[i] : NULL; }
+
+void grid_block_recount(grid_block *b)
+{
+    uint32_t n = 0;
+    for (int i = 0; i < GRID_B_VOL; i++)
+        n += b->v[i] > 0;
+    b->n_occupied = n;
+}
+
+static inline int local_index(int x, int y, int z)
+{
+    return (((z & (GRID_B - 1)) * GRID_B) + (y & (GRID_B - 1))) * GRID_B + (x & (GRID_B - 1));
+}
+
+int8_t grid_get(const grid_t *g, int x, int y, int z)
+{
+    const grid_block *b = find(g, block_id_pack(grid_floor_div(x), grid_floor_div(y), grid_floor_div(z)));
+    return b ? b->v[local_index(x, y, z)] : 0;
+}
+
+static int in_range(int x, int y, int z)
+{
+    return x > -GRID_COORD_LIMIT && x < GRID_COORD_LIMIT && y > -GRID_COORD_LIMIT && y < GRID_COORD_LIMIT &&
+           z > -GRID_COORD_LIMIT && z < GRID_COORD_LIMIT;
+}
+
+static int write_value(grid_t *g, int x, int y, int z, int v, flip_list *flips)
+{
+    if (!in_range(x, y, z) || !lattice_is_point(g->kind, x, y, z))
+        return -1;
+    if (v < g->lo)
+        v = g->lo;
+    if (v > g->hi)
+        v = g->hi;
+    grid_block *b = grid_get_block(g, grid_floor_div(x), grid_floor_div(y), grid_floor_div(z));
+    if (!b)
+        return -2;
+    int8_t *cell = &b->v[local_index(x, y, z)];
+    int was = *cell > 0, now = v > 0;
+    *cell = (int8_t)v;
+    if (was == now)
+        return 0;
+    b->n_occupied += now ? 1u : (uint32_t)-1;
+    if (flips && flip_list_push(flips, x, y, z))
+        return -2;
+    return 1;
+}
+
+int grid_set(grid_t *g, int x, int y, int z, int8_t v, flip_list *flips)
+{
+    return write_value(g, x, y, z, v, flips);
+}
+
+int grid_add(grid_t *g, int x, int y, int z, int delta, flip_list *flips)
+{
+    if (!in_range(x, y, z))
+        return -1;
+    return write_value(g, x, y, z, grid_get(g, x, y, z) + delta, flips);
+}
+
+void grid_gather(const grid_t *g, const int lo[3], const int dim[3], uint8_t *occ)
+{
+    int hi[3] = {lo[0] + dim[0], lo[1] + dim[1], lo[2] + dim[2]};
+    int b0[3], b1[3];
+    for (int a = 0; a < 3; a++) {
+        b0[a] = grid_floor_div(lo[a]);
+        b1[a] = grid_floor_div(hi[a] - 1);
+    }
+    size_t sx = 1, sy = (size_t)dim[0], sz = (size_t)dim[0] * (size_t)dim[1];
+    for (int bz = b0[2]; bz <= b1[2]; bz++)
+        for (int by = b0[1]; by <= b1[1]; by++)
+            for (int bx = b0[0]; bx <= b1[0]; bx++) {
+                const grid_block *b = grid_find_block(g, bx, by, bz);
+                int o[3] = {bx * GRID_B, by * GRID_B, bz * GRID_B};
+                int c0[3], c1[3];
+                int cb[3] = {bx, by, bz};
+                for (int a = 0; a < 3; a++) {
+                    c0[a] = o[a] > lo[a] ? o[a] : lo[a];
+                    int e = (cb[a] + 1) * GRID_B;
+                    c1[a] = e < hi[a] ? e : hi[a];
+                }
+                for (int z = c0[2]; z < c1[2]; z++)
+                    for (int y = c0[1]; y < c1[1]; y++) {
+                        uint8_t *dst = occ + (size_t)(z - lo[2]) * sz + (size_t)(y - lo[1]) * sy +
+                                       (size_t)(c0[0] - lo[0]) * sx;
+                        int n = c1[0] - c0[0];
+                        if (!b || !b->n_occupied) {
+                            memset(dst, 0, (size_t)n);
+                            continue;
+                        }
+                        const int8_t *src = &b->v[local_index(c0[0], y, z)];
+                        for (int i = 0; i < n; i++)
+                            dst[i] = src[i] > 0;
+                    }
+            }
+}
+
+int grid_occupied_bounds(const grid_t *g, int lo[3], int hi[3])
+{
+    int any = 0;
+    for (size_t i = 0; i < g->n; i++) {
+        const grid_block *b = g->blocks[i];
+        if (!b->n_occupied)
+            continue;
+        for (int a = 0; a < 3; a++) {
+            int l = b->b[a] * GRID_B, h = l + GRID_B;
+            if (!any || l < lo[a])
+                lo[a] = l;
+            if (!any || h > hi[a])
+                hi[a] = h;
+        }
+        any = 1;
+    }
+    return any;
+}
+
+uint64_t grid_count_occupied(const grid_t *g)
+{
+    uint64_t n = 0;
+    for (size_t i = 0; i < g->n; i++)
+        n += g->blocks[i]->n_occupied;
+    return n;
+}
+
+size_t grid_bytes(const grid_t *g)
+{
+    return sizeof *g + g->n * sizeof(grid_block) + g->cap * sizeof(grid_block *) + g->nslots * sizeof(uint32_t);
+}
+
+int flip_list_push(flip_list *f, int x, int y, int z)
+{
+    if (f->n == f->cap) {
+        size_t cap = f->cap ? 2 * f->cap : 256;
+        ipt3 *p = realloc(f->p, cap * sizeof *p);
+        if (!p)
+            return -1;
+        f->p = p;
+        f->cap = cap;
+    }
+    f->p[f->n++] = (ipt3){x, y, z};
+    return 0;
+}
+
+void flip_list_clear(flip_list *f) { f->n = 0; }
+void flip_list_free(flip_list *f)
+{
+    free(f->p);
+    f->p = NULL;
+    f->n = f->cap = 0;
+}

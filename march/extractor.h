@@ -1,0 +1,48 @@
+/* The extractor interface: every surface method (fcc: delaunay, tetra, rd, rd-e2; cubic:
+ * sharp, dmc) marches the cells whose anchor lies in a box and emits oriented triangles.
+ *
+ * A cell belongs to the block holding its anchor (fcc octahedron / rhombic dodecahedron: its
+ * odd centre; fcc tetrahedron: its cube's minimum corner; cubic cuberille: its minimum
+ * corner). `reach` bounds the dependency: a change of the occupancy at point p can change
+ * only the output of cells whose anchor a has |a_i - p_i| <= reach on every axis. Marching a
+ * box must give exactly the triangles of its cells, whatever box it is part of, so that the
+ * union over blocks equals a march of the whole grid.
+ */
+#ifndef FCCMESH_MARCH_EXTRACTOR_H
+#define FCCMESH_MARCH_EXTRACTOR_H
+#include <stdint.h>
+#include "grid/grid.h"
+#include "march/mesh.h"
+
+typedef struct march_stats {
+    uint64_t cells;          /* cells visited that were neither all object nor all background */
+    uint64_t unmapped;       /* configurations the method leaves unmapped (sharp: Fig. 11) */
+    uint64_t nonmanifold;    /* patches emitted that are non-manifold by design (sharp: P9) */
+} march_stats;
+
+typedef struct extractor {
+    const char *name;       /* as on the command line: "delaunay", "rd", "sharp", ... */
+    lattice_kind lattice;
+    int reach;
+    const char *summary;    /* one line for --help */
+    /* Emit the triangles of every cell anchored in [lo, hi) into out (appending). st may be
+     * NULL; counts are added to it. Returns 0, or -1 on allocation failure. Large boxes are
+     * processed in tiles of bounded memory. */
+    int (*march_box)(const grid_t *g, const int lo[3], const int hi[3], tri_soup *out, march_stats *st);
+} extractor;
+
+const extractor *extractor_find(const char *name);      /* NULL if unknown */
+size_t extractor_count(void);
+const extractor *extractor_at(size_t i);
+
+/* Block coordinates whose cells can hold triangles: every block with an occupied point,
+ * dilated by the extractor's reach. Sorted by block id, unique. Caller frees *ids. */
+int march_candidate_blocks(const grid_t *g, const extractor *ex, block_id **ids, size_t *n);
+
+/* Full march of the grid block by block: canonical mesh of all triangles. */
+int march_full(const grid_t *g, const extractor *ex, mesh *out, march_stats *st);
+/* Full march in one call over the bounding box of all candidate blocks (an independent
+ * reference for tests; memory grows with the box). */
+int march_full_box(const grid_t *g, const extractor *ex, mesh *out, march_stats *st);
+
+#endif

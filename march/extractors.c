@@ -1,0 +1,19 @@
+/* The registry of extractors. Each method defines its `const extractor EXTRACTOR_<NAME>`
+ * in its own file; add it here. */
+#include <string.h>
+#include "march/extractor.h"
+
+static const extractor *const ALL[] = {
+    NULL, /* keeps the array non-empty */
+};
+
+size_t extractor_count(void) { return sizeof ALL / sizeof ALL[0] - 1; }
+const extractor *extractor_at(size_t i) { return i < extractor_count() ? ALL[i + 1] : NULL; }
+
+const extractor *extractor_find(const char *name)
+{
+    for (size_t i = 0; i < extractor_count(); i++)
+        if (!strcmp(extractor_at(i)->name, name))
+            return extractor_at(i);
+    return NULL;
+}
