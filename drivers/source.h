@@ -1,0 +1,53 @@
+/* One interface for every frame source, chosen by URI:
+ *   sim:KEY=VAL,...   v4l2:/dev/videoN   libcamera:ID   usb:kinect[:SERIAL]   replay:FILE[,rate=X]
+ * A backend is a small ops table (one file per backend); nothing else knows which runs.
+ * next() returns 1 with a frame, 0 on timeout, SOURCE_EOF at the end of a finite stream, or
+ * SOURCE_ERR with a message in src->err. Malformed frames are counted and skipped inside the
+ * backend, never returned. */
+#ifndef FCCMESH_DRIVERS_SOURCE_H
+#define FCCMESH_DRIVERS_SOURCE_H
+#include <stdint.h>
+#include <stdio.h>
+#include "drivers/frame.h"
+
+#define SOURCE_EOF (-2)
+#define SOURCE_ERR (-1)
+
+typedef struct source source;
+
+typedef struct source_counters {
+    uint64_t frames;       /* delivered */
+    uint64_t malformed;    /* counted and dropped */
+    uint64_t reopens;      /* device lost and reopened */
+    uint64_t timeouts;
+} source_counters;
+
+typedef struct source_ops {
+    const char *scheme;                              /* "sim", "v4l2", ... */
+    const char *summary;                             /* one line for --list-sources */
+    int (*open)(source *s, const char *arg);         /* arg: the URI after "scheme:" */
+    int (*start)(source *s);
+    int (*next)(source *s, frame *out, int timeout_ms);
+    int (*fd)(source *s);                            /* pollable fd, or -1 */
+    void (*stop)(source *s);
+    void (*close)(source *s);                        /* frees apidata */
+    int (*list)(FILE *out);                          /* devices this backend can see */
+} source_ops;
+
+struct source {
+    const source_ops *ops;
+    void *apidata;          /* the backend's state */
+    source_counters c;
+    char err[256];
+};
+
+/* Open by URI; NULL with a message in err if the scheme is unknown or open fails. */
+source *source_open(const char *uri, char *err, size_t errlen);
+int source_start(source *s);
+int source_next(source *s, frame *out, int timeout_ms);
+int source_fd(source *s);
+void source_close(source *s);              /* stops if started */
+/* Print every compiled-in backend and the devices each sees. */
+void source_list_all(FILE *out);
+
+#endif
