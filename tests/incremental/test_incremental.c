@@ -1,0 +1,265 @@
+/* Invariant 1: the incrementally maintained mesh equals a full re-march, bit for bit, after
+ * every step of randomised scenarios (moving balls, noise, changes straddling block edges and
+ * corners, shapes shrinking to nothing), for every registered method and an independent test
+ * extractor. Snapshot + deltas rebuild the mesh; applying a delta twice changes nothing;
+ * only blocks whose mesh changed are emitted, and only blocks within reach of a flip. */
+#include <stdarg.h>
+#include <stddef.h>
+#include <setjmp.h>
+#include <stdint.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <cmocka.h>
+#include "march/incremental.h"
+#include "march/mesh_topology.h"
+#include "tests/incremental/faces_extractor.h"
+
+static uint64_t rng_state;
+static uint32_t rnd(void)
+{
+    rng_state = rng_state * 6364136223846793005ULL + 1442695040888963407ULL;
+    return (uint32_t)(rng_state >> 33);
+}
+static int rnd_in(int lo, int hi) { return lo + (int)(rnd() % (uint32_t)(hi - lo + 1)); }
+
+static int scale(void) { return getenv("FCCMESH_SANITIZED") ? 4 : 1; }
+
+typedef struct harness {
+    grid_t *g;
+    const extractor *ex;
+    mesher *m;
+    mesh_store *client;
+    flip_list flips;
+    mesh_delta d;
+    uint64_t steps, updates;
+} harness;
+
+static void h_init(harness *h, const extractor *ex)
+{
+    memset(h, 0, sizeof *h);
+    h->ex = ex;
+    h->g = grid_new(ex->lattice, NULL);
+    h->m = mesher_new(h->g, ex, 42);
+    h->client = mesh_store_new();
+    assert_non_null(h->g);
+    assert_non_null(h->m);
+    assert_non_null(h->client);
+}
+
+static void h_free(harness *h)
+{
+    mesher_free(h->m);
+    mesh_store_free(h->client);
+    grid_free(h->g);
+    flip_list_free(&h->flips);
+    mesh_delta_free(&h->d);
+}
+
+static int within_reach_of_flip(const harness *h, block_id id)
+{
+    int b[3];
+    block_id_unpack(id, b);
+    for (size_t i = 0; i < h->flips.n; i++) {
+        int p[3] = {h->flips.p[i].x, h->flips.p[i].y, h->flips.p[i].z}, ok = 1;
+        for (int a = 0; a < 3 && ok; a++) {
+            int lo = b[a] * GRID_B, hi = lo + GRID_B - 1; /* anchors of the block */
+            ok = p[a] + h->ex->reach >= lo && p[a] - h->ex->reach <= hi;
+        }
+        if (ok)
+            return 1;
+    }
+    return 0;
+}
+
+/* One step: the flips recorded in h->flips have been applied to the grid. */
+static void h_step(harness *h)
+{
+    assert_int_equal(mesher_note_flips(h->m, &h->flips), 0);
+    assert_int_equal(march_dirty(h->m, &h->d), 0);
+    uint64_t prev_seq = h->steps ? h->d.seq : 0;
+    (void)prev_seq;
+    for (size_t i = 0; i < h->d.n; i++) {
+        const block_update *u = &h->d.u[i];
+        if (i)
+            assert_true(h->d.u[i - 1].id < u->id);
+        assert_true(within_reach_of_flip(h, u->id));
+        const mesh *held = mesh_store_find(h->client, u->id, NULL);
+        mesh empty = {0};
+        assert_false(mesh_equal(held ? held : &empty, &u->m)); /* a real change */
+    }
+    int changed = mesh_store_apply(h->client, &h->d);
+    assert_int_equal(changed, (int)h->d.n);
+    assert_int_equal(mesh_store_apply(h->client, &h->d), 0); /* idempotent */
+    h->updates += h->d.n;
+
+    mesh inc, full, cli;
+    assert_int_equal(mesh_store_union(mesher_store(h->m), &inc), 0);
+    assert_int_equal(march_full(h->g, h->ex, &full, NULL), 0);
+    assert_int_equal(mesh_store_union(h->client, &cli), 0);
+    if (!mesh_equal(&inc, &full))
+        fail_msg("%s: incremental mesh (%u tris) != full re-march (%u tris) at step %llu", h->ex->name, inc.nt,
+                 full.nt, (unsigned long long)h->steps);
+    assert_true(mesh_equal(&cli, &full));
+    mesh_free(&inc);
+    mesh_free(&full);
+    mesh_free(&cli);
+    flip_list_clear(&h->flips);
+    h->steps++;
+}
+
+static void set_ball(harness *h, const double c[3], double r, int8_t v)
+{
+    int lo[3], hi[3];
+    for (int a = 0; a < 3; a++) {
+        lo[a] = (int)floor(c[a] - r) - 1;
+        hi[a] = (int)ceil(c[a] + r) + 1;
+    }
+    for (int z = lo[2]; z <= hi[2]; z++)
+        for (int y = lo[1]; y <= hi[1]; y++)
+            for (int x = lo[0]; x <= hi[0]; x++) {
+                double dx = x - c[0], dy = y - c[1], dz = z - c[2];
+                if (dx * dx + dy * dy + dz * dz <= r * r && lattice_is_point(h->ex->lattice, x, y, z))
+                    assert_true(grid_set(h->g, x, y, z, v, &h->flips) >= 0);
+            }
+}
+
+static void scenario_moving_ball(const extractor *ex)
+{
+    harness h;
+    h_init(&h, ex);
+    double c[3] = {16.3, 15.7, 16.1}, r = 5.2;
+    int steps = 24 / scale();
+    for (int s = 0; s < steps; s++) {
+        set_ball(&h, c, r, -GRID_LOGODDS_ONE);
+        for (int a = 0; a < 3; a++)
+            c[a] += (double)rnd_in(-30, 30) / 10.0;
+        r = 2.0 + (double)rnd_in(0, 50) / 10.0;
+        set_ball(&h, c, r, GRID_LOGODDS_ONE);
+        h_step(&h);
+    }
+    assert_true(h.updates > 0);
+    h_free(&h);
+}
+
+static void scenario_noise_corners(const extractor *ex)
+{
+    harness h;
+    h_init(&h, ex);
+    int steps = 30 / scale();
+    for (int s = 0; s < steps; s++) {
+        /* points around a block corner (multiple of GRID_B on all axes, negatives too) */
+        int cx = GRID_B * rnd_in(-1, 1), cy = GRID_B * rnd_in(-1, 1), cz = GRID_B * rnd_in(-1, 1);
+        int n = rnd_in(1, 60);
+        for (int i = 0; i < n; i++) {
+            int x = cx + rnd_in(-4, 3), y = cy + rnd_in(-4, 3), z = cz + rnd_in(-4, 3);
+            if (!lattice_is_point(ex->lattice, x, y, z))
+                continue;
+            int8_t v = (int8_t)(rnd() & 1 ? GRID_LOGODDS_ONE : -GRID_LOGODDS_ONE);
+            assert_true(grid_set(h.g, x, y, z, v, &h.flips) >= 0);
+        }
+        h_step(&h);
+    }
+    h_free(&h);
+}
+
+static void scenario_shrink_to_nothing(const extractor *ex)
+{
+    harness h;
+    h_init(&h, ex);
+    double c[3] = {GRID_B + 0.4, -0.3, GRID_B * 2 - 0.6};
+    set_ball(&h, c, 9.0, GRID_LOGODDS_ONE);
+    h_step(&h);
+    assert_true(mesh_store_count(mesher_store(h.m)) > 0);
+    for (double r = 9.0; r > 0; r -= 1.5 * scale()) {
+        set_ball(&h, c, 9.5, -GRID_LOGODDS_ONE);
+        set_ball(&h, c, r - 1.5 * scale(), GRID_LOGODDS_ONE);
+        h_step(&h);
+    }
+    set_ball(&h, c, 10, -GRID_LOGODDS_ONE);
+    h_step(&h);
+    assert_int_equal(mesh_store_count(mesher_store(h.m)), 0);
+    assert_int_equal(mesh_store_count(h.client), 0);
+    h_free(&h);
+}
+
+static void scenario_snapshot(const extractor *ex)
+{
+    harness h;
+    h_init(&h, ex);
+    double c[3] = {3.5, 4.5, -2.5};
+    set_ball(&h, c, 7.0, GRID_LOGODDS_ONE);
+    h_step(&h);
+    c[0] += 5;
+    set_ball(&h, c, 4.0, -GRID_LOGODDS_ONE);
+    h_step(&h);
+    mesh_delta snap = {0};
+    assert_int_equal(mesh_store_snapshot(mesher_store(h.m), &snap), 0);
+    mesh_store *fresh = mesh_store_new();
+    assert_int_equal(mesh_store_apply(fresh, &snap), (int)snap.n);
+    mesh a, b;
+    assert_int_equal(mesh_store_union(fresh, &a), 0);
+    assert_int_equal(march_full(h.g, ex, &b, NULL), 0);
+    assert_true(a.nt > 0);
+    assert_true(mesh_equal(&a, &b));
+    /* an older delta after the snapshot changes nothing */
+    mesh_delta old = {0};
+    mesh m0 = {0};
+    assert_int_equal(mesh_delta_push(&old, snap.u[0].id, snap.u[0].revision - 1, &m0), 0);
+    assert_int_equal(mesh_store_apply(fresh, &old), 0);
+    mesh_delta_free(&old);
+    mesh_free(&a);
+    mesh_free(&b);
+    mesh_delta_free(&snap);
+    mesh_store_free(fresh);
+    h_free(&h);
+}
+
+static void run_all(void (*fn)(const extractor *))
+{
+    rng_state = 12345;
+    fn(&TEST_EXTRACTOR_FACES);
+    for (size_t i = 0; i < extractor_count(); i++) {
+        rng_state = 777 + i;
+        fn(extractor_at(i));
+    }
+}
+
+static void test_moving_ball(void **s) { (void)s; run_all(scenario_moving_ball); }
+static void test_noise_corners(void **s) { (void)s; run_all(scenario_noise_corners); }
+static void test_shrink(void **s) { (void)s; run_all(scenario_shrink_to_nothing); }
+static void test_snapshot(void **s) { (void)s; run_all(scenario_snapshot); }
+
+/* The test extractor itself must be right for the comparisons to mean something. */
+static void test_faces_extractor_closed(void **s)
+{
+    (void)s;
+    grid_t *g = grid_new(LATTICE_CUBIC, NULL);
+    for (int z = -2; z < 3; z++)
+        for (int y = 0; y < 4; y++)
+            for (int x = 14; x < 19; x++)
+                grid_set(g, x, y, z, GRID_LOGODDS_ONE, NULL);
+    mesh m;
+    mesh_topology t;
+    assert_int_equal(march_full(g, &TEST_EXTRACTOR_FACES, &m, NULL), 0);
+    assert_int_equal(mesh_topology_compute(&m, &t), 0);
+    assert_true(t.manifold);
+    assert_true(t.oriented);
+    assert_int_equal(t.euler, 2);
+    assert_int_equal(m.nt, 2 * 2 * (5 * 4 + 4 * 5 + 5 * 5));
+    mesh_free(&m);
+    grid_free(g);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_faces_extractor_closed),
+        cmocka_unit_test(test_moving_ball),
+        cmocka_unit_test(test_noise_corners),
+        cmocka_unit_test(test_shrink),
+        cmocka_unit_test(test_snapshot),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
