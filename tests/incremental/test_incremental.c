@@ -147,11 +147,12 @@ static void scenario_noise_corners(const extractor *ex)
 {
     harness h;
     h_init(&h, ex);
-    int steps = 30 / scale();
+    int steps = 120 / scale();
     for (int s = 0; s < steps; s++) {
-        /* points around a block corner (multiple of GRID_B on all axes, negatives too) */
+        /* points around a block corner (multiple of GRID_B on all axes, negatives too); mostly
+         * a few points, so a flip's neighbour blocks are not dirtied by other flips */
         int cx = GRID_B * rnd_in(-1, 1), cy = GRID_B * rnd_in(-1, 1), cz = GRID_B * rnd_in(-1, 1);
-        int n = rnd_in(1, 60);
+        int n = rnd() % 4 == 0 ? rnd_in(10, 60) : rnd_in(1, 3);
         for (int i = 0; i < n; i++) {
             int x = cx + rnd_in(-4, 3), y = cy + rnd_in(-4, 3), z = cz + rnd_in(-4, 3);
             if (!lattice_is_point(ex->lattice, x, y, z))
