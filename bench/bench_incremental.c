@@ -1,0 +1,139 @@
+/* fccmesh-bench incremental [--method M] [--grids 128,256,512] [--frames N]
+ * A grid of n^3 positions holds a torus; each frame a ball (radius 6) moves a few lattice
+ * units, changing about 1 % of the blocks. Per grid and method: full re-march time, mean
+ * incremental time per frame, their ratio, delta bytes per frame and full mesh bytes. */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include "bench/benchlib.h"
+#include "march/incremental.h"
+#include "sim/shape.h"
+
+static void ball(grid_t *g, const double c[3], double r, int8_t v, flip_list *f)
+{
+    lattice_kind k = grid_lattice(g);
+    for (int z = (int)floor(c[2] - r); z <= (int)ceil(c[2] + r); z++)
+        for (int y = (int)floor(c[1] - r); y <= (int)ceil(c[1] + r); y++)
+            for (int x = (int)floor(c[0] - r); x <= (int)ceil(c[0] + r); x++) {
+                double dx = x - c[0], dy = y - c[1], dz = z - c[2];
+                if (dx * dx + dy * dy + dz * dz <= r * r && lattice_is_point(k, x, y, z))
+                    grid_set(g, x, y, z, v, f);
+            }
+}
+
+static size_t delta_bytes(const mesh_delta *d)
+{
+    size_t b = 0;
+    for (size_t i = 0; i < d->n; i++)
+        b += 16 + mesh_bytes(&d->u[i].m); /* id + revision + vertices + triangles */
+    return b;
+}
+
+static int run(const extractor *ex, int n, int frames)
+{
+    grid_t *g = grid_new(ex->lattice, NULL);
+    shape t = {.kind = SHAPE_TORUS, .c = {n / 2.0 + 0.31, n / 2.0 - 0.17, n / 2.0 + 0.23}, .R = 0.3 * n, .r = 0.1 * n};
+    int lo[3] = {0, 0, 0}, hi[3] = {n, n, n};
+    shape_digitise(g, &t, lo, hi, 0, NULL);
+    mesher *m = mesher_new(g, ex, 1);
+    mesh_delta d = {0};
+    mesher_mark_all(m);
+    march_dirty(m, &d);
+    mesh full;
+    double best_full = 1e30;
+    for (int r = 0; r < 2; r++) {
+        double t0 = bench_now_s();
+        march_full(g, ex, &full, NULL);
+        double dt = bench_now_s() - t0;
+        if (dt < best_full)
+            best_full = dt;
+        if (r == 0)
+            mesh_free(&full);
+    }
+    size_t full_bytes = mesh_bytes(&full);
+    flip_list f = {0};
+    /* the ball rides along the torus tube's surface: it changes occupancy every frame */
+    double c[3], rb = 6.0, inc = 0, dbytes = 0, blocks = 0, flips = 0;
+    for (int i = 0; i <= frames; i++) {
+        double a = 0.05 * i;
+        double nc[3] = {t.c[0] + (t.R + t.r) * cos(a), t.c[1] + (t.R + t.r) * sin(a), t.c[2]};
+        if (i)
+            ball(g, c, rb, -GRID_LOGODDS_ONE, &f);
+        memcpy(c, nc, sizeof c);
+        ball(g, c, rb, GRID_LOGODDS_ONE, &f);
+        double t0 = bench_now_s();
+        mesher_note_flips(m, &f);
+        march_dirty(m, &d);
+        double dt = bench_now_s() - t0;
+        if (i) { /* frame 0 places the ball: not timed */
+            inc += dt;
+            dbytes += (double)delta_bytes(&d);
+            blocks += (double)mesher_get_stats(m)->blocks_marched;
+            flips += (double)f.n;
+        }
+        flip_list_clear(&f);
+    }
+    const mesh_store *st = mesher_store(m);
+    double inc_ms = 1e3 * inc / frames, full_ms = 1e3 * best_full;
+    size_t nblocks = grid_block_count(g);
+    printf("{\"bench\":\"incremental\",\"method\":\"%s\",\"grid\":%d,\"frames\":%d,\"full_ms\":%.3f,"
+           "\"incremental_ms\":%.4f,\"speedup\":%.1f,\"delta_bytes\":%.0f,\"full_mesh_bytes\":%zu,"
+           "\"triangles\":%u,\"grid_blocks\":%zu,\"flips_per_frame\":%.0f,"
+           "\"held_bytes_per_triangle\":%.1f}\n",
+           ex->name, n, frames, full_ms, inc_ms, full_ms / inc_ms, dbytes / frames, full_bytes, full.nt, nblocks,
+           flips / frames, (double)mesh_store_bytes(st) / (double)(mesh_store_triangles(st) ? mesh_store_triangles(st) : 1));
+    (void)blocks;
+    fflush(stdout);
+    mesh_free(&full);
+    mesh_delta_free(&d);
+    flip_list_free(&f);
+    mesher_free(m);
+    grid_free(g);
+    return 0;
+}
+
+int bench_incremental(int argc, char **argv)
+{
+    const char *methods = "rd", *grids = "128,256,512";
+    int frames = 50;
+    for (int i = 1; i < argc; i++) {
+        if (!strcmp(argv[i], "--method") && i + 1 < argc)
+            methods = argv[++i];
+        else if (!strcmp(argv[i], "--grids") && i + 1 < argc)
+            grids = argv[++i];
+        else if (!strcmp(argv[i], "--frames") && i + 1 < argc)
+            frames = atoi(argv[++i]);
+        else {
+            fprintf(stderr, "usage: fccmesh-bench incremental [--method M[,M...]|all] [--grids 128,256,512] [--frames N]\n");
+            return 2;
+        }
+    }
+    if (frames < 1)
+        frames = 1;
+    char mbuf[256];
+    if (!strcmp(methods, "all")) {
+        mbuf[0] = 0;
+        for (size_t i = 0; i < extractor_count(); i++) {
+            if (i)
+                strncat(mbuf, ",", sizeof mbuf - strlen(mbuf) - 1);
+            strncat(mbuf, extractor_at(i)->name, sizeof mbuf - strlen(mbuf) - 1);
+        }
+        methods = mbuf;
+    }
+    char *ml = strdup(methods);
+    for (char *sm, *mn = strtok_r(ml, ",", &sm); mn; mn = strtok_r(NULL, ",", &sm)) {
+        const extractor *ex = extractor_find(mn);
+        if (!ex) {
+            fprintf(stderr, "fccmesh-bench incremental: unknown method '%s'\n", mn);
+            free(ml);
+            return 2;
+        }
+        char *gl = strdup(grids);
+        for (char *sg, *gn = strtok_r(gl, ",", &sg); gn; gn = strtok_r(NULL, ",", &sg))
+            run(ex, atoi(gn), frames);
+        free(gl);
+    }
+    free(ml);
+    return 0;
+}
