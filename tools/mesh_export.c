@@ -1,0 +1,152 @@
+/* PLY and OBJ writers. */
+#include "tools/mesh_export.h"
+#include <errno.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <strings.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+mesh_format mesh_format_from_path(const char *path)
+{
+    size_t n = strlen(path);
+    if (n > 4 && !strcasecmp(path + n - 4, ".ply"))
+        return MESH_FORMAT_PLY;
+    if (n > 4 && !strcasecmp(path + n - 4, ".obj"))
+        return MESH_FORMAT_OBJ;
+    return MESH_FORMAT_UNKNOWN;
+}
+
+void mesh_vertex_world(const lattice_xf *xf, vkey k, float out[3])
+{
+    double p[3], w[3];
+    vkey_to_lattice(k, p);
+    xf_to_world(xf, p, w);
+    for (int i = 0; i < 3; i++)
+        out[i] = (float)w[i];
+}
+
+static void fail(char *err, size_t errlen, const char *path, const char *fmt, ...)
+{
+    if (!err || !errlen)
+        return;
+    int k = snprintf(err, errlen, "%s: ", path);
+    if (k < 0 || (size_t)k >= errlen)
+        return;
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(err + k, errlen - (size_t)k, fmt, ap);
+    va_end(ap);
+}
+
+static void put_f32le(unsigned char *p, float f)
+{
+    uint32_t v;
+    memcpy(&v, &f, 4);
+    for (int i = 0; i < 4; i++)
+        p[i] = (unsigned char)(v >> (8 * i));
+}
+
+static void put_u32le(unsigned char *p, uint32_t v)
+{
+    for (int i = 0; i < 4; i++)
+        p[i] = (unsigned char)(v >> (8 * i));
+}
+
+/* Writes the body; returns 0 or -1 (errno set by stdio). */
+static int write_ply(FILE *f, const mesh *m, const lattice_xf *xf, const char *comment)
+{
+    fprintf(f, "ply\nformat binary_little_endian 1.0\n");
+    if (comment && *comment)
+        fprintf(f, "comment %s\n", comment);
+    fprintf(f,
+            "element vertex %u\nproperty float x\nproperty float y\nproperty float z\n"
+            "element face %u\nproperty list uchar int vertex_indices\nend_header\n",
+            m->nv, m->nt);
+    unsigned char rec[13];
+    for (uint32_t i = 0; i < m->nv; i++) {
+        float w[3];
+        mesh_vertex_world(xf, m->v[i], w);
+        for (int a = 0; a < 3; a++)
+            put_f32le(rec + 4 * a, w[a]);
+        if (fwrite(rec, 12, 1, f) != 1)
+            return -1;
+    }
+    rec[0] = 3;
+    for (uint32_t i = 0; i < m->nt; i++) {
+        for (int a = 0; a < 3; a++)
+            put_u32le(rec + 1 + 4 * a, m->t[i][a]);
+        if (fwrite(rec, 13, 1, f) != 1)
+            return -1;
+    }
+    return 0;
+}
+
+static int write_obj(FILE *f, const mesh *m, const lattice_xf *xf, const char *comment)
+{
+    if (comment && *comment)
+        fprintf(f, "# %s\n", comment);
+    for (uint32_t i = 0; i < m->nv; i++) {
+        float w[3];
+        mesh_vertex_world(xf, m->v[i], w);
+        if (fprintf(f, "v %.9g %.9g %.9g\n", (double)w[0], (double)w[1], (double)w[2]) < 0)
+            return -1;
+    }
+    for (uint32_t i = 0; i < m->nt; i++)
+        if (fprintf(f, "f %u %u %u\n", m->t[i][0] + 1, m->t[i][1] + 1, m->t[i][2] + 1) < 0)
+            return -1;
+    return 0;
+}
+
+int mesh_export(const char *path, mesh_format fmt, const mesh *m, const lattice_xf *xf, const char *comment,
+                char *err, size_t errlen)
+{
+    if (fmt != MESH_FORMAT_PLY && fmt != MESH_FORMAT_OBJ) {
+        fail(err, errlen, path, "unknown mesh format (use .ply or .obj)");
+        return -1;
+    }
+    if (comment && strchr(comment, '\n')) {
+        fail(err, errlen, path, "comment must be one line");
+        return -1;
+    }
+    size_t pl = strlen(path);
+    char *tmp = malloc(pl + 16);
+    if (!tmp) {
+        fail(err, errlen, path, "out of memory");
+        return -1;
+    }
+    memcpy(tmp, path, pl);
+    memcpy(tmp + pl, ".tmp-XXXXXX", 12);
+    int fd = mkstemp(tmp);
+    if (fd < 0) {
+        fail(err, errlen, path, "cannot create a temporary file beside it: %s", strerror(errno));
+        free(tmp);
+        return -1;
+    }
+    FILE *f = fdopen(fd, "wb");
+    if (!f) {
+        fail(err, errlen, path, "fdopen failed: %s", strerror(errno));
+        close(fd);
+        unlink(tmp);
+        free(tmp);
+        return -1;
+    }
+    int r = fmt == MESH_FORMAT_PLY ? write_ply(f, m, xf, comment) : write_obj(f, m, xf, comment);
+    int e = errno;
+    if (!r && fflush(f))
+        r = -1, e = errno;
+    if (!r && fchmod(fd, 0644))
+        r = -1, e = errno;
+    if (fclose(f) && !r)
+        r = -1, e = errno;
+    if (!r && rename(tmp, path))
+        r = -1, e = errno;
+    if (r) {
+        unlink(tmp);
+        fail(err, errlen, path, "write failed: %s", strerror(e));
+    }
+    free(tmp);
+    return r;
+}
