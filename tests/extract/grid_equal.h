@@ -1,0 +1,49 @@
+/* Test helpers: exact grid equality and the grid's internal consistency. */
+#ifndef FCCMESH_TESTS_EXTRACT_GRID_EQUAL_H
+#define FCCMESH_TESTS_EXTRACT_GRID_EQUAL_H
+#include <stdbool.h>
+#include <string.h>
+#include "grid/grid.h"
+
+/* Same lattice, bit-equal transform, same clamp, same set of blocks with equal values. */
+static inline bool grids_equal(const grid_t *a, const grid_t *b)
+{
+    if (grid_lattice(a) != grid_lattice(b) || memcmp(grid_xf(a), grid_xf(b), sizeof(lattice_xf)))
+        return false;
+    int8_t alo, ahi, blo, bhi;
+    grid_get_clamp(a, &alo, &ahi);
+    grid_get_clamp(b, &blo, &bhi);
+    if (alo != blo || ahi != bhi || grid_block_count(a) != grid_block_count(b))
+        return false;
+    for (size_t i = 0; i < grid_block_count(a); i++) {
+        const grid_block *x = grid_block_at(a, i), *y = grid_find_block(b, x->b[0], x->b[1], x->b[2]);
+        if (!y || memcmp(x->v, y->v, sizeof x->v) || x->n_occupied != y->n_occupied)
+            return false;
+    }
+    return true;
+}
+
+/* Every block findable by its coordinates, its id matching, n_occupied exact, and on fcc no
+ * value at a non-lattice position. */
+static inline bool grid_consistent(const grid_t *g)
+{
+    for (size_t i = 0; i < grid_block_count(g); i++) {
+        const grid_block *b = grid_block_at(g, i);
+        if (grid_find_block(g, b->b[0], b->b[1], b->b[2]) != b || b->id != block_id_pack(b->b[0], b->b[1], b->b[2]))
+            return false;
+        uint32_t n = 0;
+        for (int z = 0; z < GRID_B; z++)
+            for (int y = 0; y < GRID_B; y++)
+                for (int x = 0; x < GRID_B; x++) {
+                    int8_t v = b->v[(z * GRID_B + y) * GRID_B + x];
+                    n += v > 0;
+                    if (v && !lattice_is_point(grid_lattice(g), x, y, z))
+                        return false;
+                }
+        if (n != b->n_occupied)
+            return false;
+    }
+    return true;
+}
+
+#endif
