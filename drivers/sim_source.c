@@ -1,0 +1,217 @@
+/* The `sim` backend: simulated depth camera or slice scanner over a sim/ scene.
+ *   sim:scene=NAME,mode=depth|slices,fps=N,frames=N,seed=N,noise=SIGMA,dropout=P,
+ *       width=W,height=H,radius=R,tube=r,orbit=FRAMES_PER_TURN,orbit_radius=M,
+ *       orbit_height=M,range=M            (depth)
+ *       spacing=S,lattice=fcc|cubic,format=grey|y16   (slices)
+ *       malformed=K   (fault injection: every K-th frame is malformed, for tests)
+ * Depth frames: Z16 millimetres, orbit pose, pinhole intrinsics; frames=0 is endless.
+ * Slice frames: layer k of the digitised scene, frames = the number of layers (or fewer). */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+#include "drivers/pacer.h"
+#include "drivers/source.h"
+#include "drivers/source_args.h"
+#include "sim/depth_camera.h"
+#include "sim/slice_scanner.h"
+
+typedef struct sim_state {
+    sim_scene scene;
+    int slices;
+    sim_camera cam;
+    sim_slicer slicer;
+    int bpp;                 /* slices: 1 (GREY) or 2 (Y16) */
+    double fps, orbit, orbit_radius, orbit_height;
+    uint64_t frames, malformed_every, seq;
+    uint64_t period_ns, start_ns;
+    pacer pace;
+    uint8_t *buf;
+    size_t bufsize;
+} sim_state;
+
+#define SIM_KNOWN "scene, mode, fps, frames, seed, noise, dropout, width, height, radius, tube, orbit, " \
+                  "orbit_radius, orbit_height, range, spacing, lattice, format, malformed"
+
+static int sim_open(source *s, const char *arg)
+{
+    source_args a;
+    if (source_args_parse(&a, arg, s->err, sizeof s->err))
+        return -1;
+    if (a.positional[0]) {
+        snprintf(s->err, sizeof s->err, "unexpected '%.60s' (sim takes KEY=VALUE options only)", a.positional);
+        return -1;
+    }
+    sim_state *st = calloc(1, sizeof *st);
+    if (!st) {
+        snprintf(s->err, sizeof s->err, "out of memory");
+        return -1;
+    }
+    st->pace.fd = -1;
+    s->apidata = st;
+    char *e = s->err;
+    size_t el = sizeof s->err;
+    const char *scene = source_args_str(&a, "scene", "ball");
+    const char *mode = source_args_str(&a, "mode", "depth");
+    uint64_t width, height, seed;
+    sim_scene_params sp;
+    double range, spacing;
+    if (source_args_double(&a, "fps", 30, 0, 10000, &st->fps, e, el) ||
+        source_args_u64(&a, "frames", 0, 0, UINT64_MAX, &st->frames, e, el) ||
+        source_args_u64(&a, "seed", 1, 0, UINT64_MAX, &seed, e, el) ||
+        source_args_double(&a, "noise", 0, 0, 1, &st->cam.noise, e, el) ||
+        source_args_double(&a, "dropout", 0, 0, 1, &st->cam.dropout, e, el) ||
+        source_args_u64(&a, "width", 640, 1, 16384, &width, e, el) ||
+        source_args_u64(&a, "height", 480, 1, 16384, &height, e, el) ||
+        source_args_double(&a, "radius", 0, 0, 100, &sp.radius, e, el) ||
+        source_args_double(&a, "tube", 0, 0, 100, &sp.tube, e, el) ||
+        source_args_double(&a, "orbit", 120, 1, 1e9, &st->orbit, e, el) ||
+        source_args_double(&a, "orbit_radius", 0, 0, 1000, &st->orbit_radius, e, el) ||
+        source_args_double(&a, "orbit_height", 0, -1000, 1000, &st->orbit_height, e, el) ||
+        source_args_double(&a, "range", 10, 0.1, 65.535, &range, e, el) ||
+        source_args_double(&a, "spacing", 0.02, 1e-4, 100, &spacing, e, el) ||
+        source_args_u64(&a, "malformed", 0, 0, UINT64_MAX, &st->malformed_every, e, el))
+        return -1;
+    const char *lat = source_args_str(&a, "lattice", "fcc");
+    const char *fmt = source_args_str(&a, "format", "grey");
+    if (source_args_check_unused(&a, SIM_KNOWN, e, el))
+        return -1;
+    if (!strcmp(mode, "slices"))
+        st->slices = 1;
+    else if (strcmp(mode, "depth")) {
+        snprintf(e, el, "mode=%s: expected depth or slices", mode);
+        return -1;
+    }
+    if (sim_scene_make(&st->scene, scene, &sp, e, el))
+        return -1;
+    if (st->slices) {
+        lattice_kind k;
+        if (lattice_parse(lat, &k)) {
+            snprintf(e, el, "lattice=%s: expected fcc or cubic", lat);
+            return -1;
+        }
+        if (!strcmp(fmt, "grey"))
+            st->bpp = 1;
+        else if (!strcmp(fmt, "y16"))
+            st->bpp = 2;
+        else {
+            snprintf(e, el, "format=%s: expected grey or y16", fmt);
+            return -1;
+        }
+        lattice_xf xf;
+        xf_identity(&xf);
+        xf.s = spacing;
+        if (sim_slicer_init(&st->slicer, &st->scene, k, &xf)) {
+            snprintf(e, el, "scene %s at spacing %g is too large to slice", scene, spacing);
+            return -1;
+        }
+        uint64_t layers = (uint64_t)(st->slicer.hi[2] - st->slicer.lo[2]);
+        if (!st->frames || st->frames > layers)
+            st->frames = layers;
+        st->bufsize = (size_t)st->slicer.width * st->slicer.height * (size_t)st->bpp;
+    } else {
+        sim_camera_default_intrinsics(&st->cam, (uint32_t)width, (uint32_t)height);
+        st->cam.seed = seed;
+        st->cam.max_range = range;
+        st->bufsize = (size_t)width * height * 2;
+    }
+    st->buf = malloc(st->bufsize);
+    if (!st->buf) {
+        snprintf(e, el, "out of memory for %zu-byte frames", st->bufsize);
+        return -1;
+    }
+    st->period_ns = st->fps > 0 ? (uint64_t)(1e9 / st->fps) : 0;
+    if (pacer_init(&st->pace, st->fps > 0)) {
+        snprintf(e, el, "cannot create the pacing fd");
+        return -1;
+    }
+    return 0;
+}
+
+static int sim_start(source *s)
+{
+    sim_state *st = s->apidata;
+    st->start_ns = pacer_now_ns();
+    st->seq = 0;
+    return pacer_arm(&st->pace, st->start_ns);
+}
+
+static int sim_next(source *s, frame *f, int timeout_ms)
+{
+    sim_state *st = s->apidata;
+    if (st->frames && st->seq >= st->frames)
+        return SOURCE_EOF;
+    int w = pacer_wait(&st->pace, timeout_ms);
+    if (w < 0) {
+        snprintf(s->err, sizeof s->err, "pacing fd failed");
+        return SOURCE_ERR;
+    }
+    if (!w)
+        return 0;
+    memset(f, 0, sizeof *f);
+    f->sequence = st->seq;
+    f->timestamp_ns = pacer_now_ns();
+    if (st->slices) {
+        int k = st->slicer.lo[2] + (int)st->seq;
+        sim_slicer_render(&st->slicer, &st->scene, k, st->bpp, st->bpp == 1 ? 255 : 65535, st->buf);
+        f->format = st->bpp == 1 ? FRAME_GREY : FRAME_Y16;
+        f->width = st->slicer.width;
+        f->height = st->slicer.height;
+        f->layer = k;
+        f->threshold = st->bpp == 1 ? 128 : 32768;
+        f->pose.R[0] = f->pose.R[4] = f->pose.R[8] = 1;
+        f->pose.t[0] = st->slicer.lo[0];
+        f->pose.t[1] = st->slicer.lo[1];
+    } else {
+        sim_camera_orbit(&st->cam, &st->scene, 6.283185307179586 * (double)st->seq / st->orbit, st->orbit_radius,
+                         st->orbit_height);
+        sim_camera_render(&st->cam, &st->scene, (double)st->seq, st->seq, (uint16_t *)st->buf);
+        f->format = FRAME_Z16;
+        f->width = st->cam.width;
+        f->height = st->cam.height;
+        f->K = (frame_intrinsics){st->cam.fx, st->cam.fy, st->cam.cx, st->cam.cy};
+        memcpy(f->pose.R, st->cam.R, sizeof f->pose.R);
+        memcpy(f->pose.t, st->cam.t, sizeof f->pose.t);
+        f->layer = -1;
+    }
+    f->stride = f->width * (uint32_t)frame_format_bpp(f->format);
+    f->data = st->buf;
+    f->size = st->bufsize;
+    if (st->malformed_every && st->seq % st->malformed_every == st->malformed_every - 1)
+        f->size = f->size / 2; /* a short buffer: frame_validate rejects it */
+    st->seq++;
+    pacer_arm(&st->pace, st->start_ns + st->seq * st->period_ns);
+    return 1;
+}
+
+static int sim_fd(source *s) { return ((sim_state *)s->apidata)->pace.fd; }
+
+static void sim_stop(source *s) { (void)s; }
+
+static void sim_close(source *s)
+{
+    sim_state *st = s->apidata;
+    if (!st)
+        return;
+    pacer_close(&st->pace);
+    free(st->buf);
+    free(st);
+    s->apidata = NULL;
+}
+
+static int sim_list(FILE *out)
+{
+    fprintf(out, "  scenes: %s; modes: depth, slices\n", sim_scene_names());
+    return 0;
+}
+
+const source_ops SOURCE_SIM = {
+    .scheme = "sim",
+    .summary = "simulated depth camera or slice scanner (sim:scene=torus,mode=slices,fps=30,...)",
+    .open = sim_open,
+    .start = sim_start,
+    .next = sim_next,
+    .fd = sim_fd,
+    .stop = sim_stop,
+    .close = sim_close,
+    .list = sim_list,
+};

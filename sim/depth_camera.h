@@ -1,0 +1,31 @@
+/* A simulated pinhole depth camera: sphere tracing against a scene's signed distance.
+ *
+ * Camera frame: x right, y down, z forward; pose maps camera to world (w = R*c + t).
+ * Pixel (u, v) looks along ((u - cx)/fx, (v - cy)/fy, 1). Output: Z16, the z-depth of the
+ * first hit in millimetres (0 = no return), plus Gaussian noise of sigma `noise` metres on the
+ * depth and dropouts with probability `dropout` (each pixel draws both, in row order, from a
+ * generator seeded by (seed, frame), so a frame depends only on its inputs).
+ */
+#ifndef FCCMESH_SIM_DEPTH_CAMERA_H
+#define FCCMESH_SIM_DEPTH_CAMERA_H
+#include <stdint.h>
+#include "sim/scene.h"
+
+typedef struct sim_camera {
+    uint32_t width, height;
+    double fx, fy, cx, cy;
+    double R[9], t[3];       /* camera to world */
+    double min_range, max_range; /* metres: no return outside */
+    double noise, dropout;
+    uint64_t seed;
+} sim_camera;
+
+/* Intrinsics of a 525 px focal length at 640 wide, scaled to width; principal point centred. */
+void sim_camera_default_intrinsics(sim_camera *c, uint32_t width, uint32_t height);
+/* Place the camera on the scene's orbit at `angle` radians (radius and height above the
+ * scene centre; 0 = the scene's suggestion), looking at the scene centre. */
+void sim_camera_orbit(sim_camera *c, const sim_scene *sc, double angle, double radius, double height);
+/* Render one frame into out (width*height values, row-major). */
+void sim_camera_render(const sim_camera *c, const sim_scene *sc, double frame, uint64_t frame_index, uint16_t *out);
+
+#endif

@@ -1,0 +1,155 @@
+#include "sim/scene.h"
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+const char *sim_scene_names(void) { return "ball, torus, box, lshape, genus2, moving, room"; }
+
+static double cuboid_sdf(const double c[3], const double h[3], const double w[3])
+{
+    double q[3], out = 0, in = -INFINITY;
+    for (int a = 0; a < 3; a++) {
+        q[a] = fabs(w[a] - c[a]) - h[a];
+        double m = fmax(q[a], 0);
+        out += m * m;
+        in = fmax(in, q[a]);
+    }
+    return sqrt(out) + fmin(in, 0.0);
+}
+
+static void add_cuboid(sim_scene *sc, double cx, double cy, double cz, double hx, double hy, double hz)
+{
+    sim_part *p = &sc->part[sc->n++];
+    memset(p, 0, sizeof *p);
+    p->is_cuboid = 1;
+    p->c[0] = cx, p->c[1] = cy, p->c[2] = cz;
+    p->h[0] = hx, p->h[1] = hy, p->h[2] = hz;
+}
+
+static void add_shape(sim_scene *sc, shape_kind k, double cx, double cy, double cz, double R, double r)
+{
+    sim_part *p = &sc->part[sc->n++];
+    memset(p, 0, sizeof *p);
+    p->sh.kind = k;
+    p->sh.c[0] = cx, p->sh.c[1] = cy, p->sh.c[2] = cz;
+    p->sh.R = R;
+    p->sh.r = r;
+}
+
+static void part_bounds(const sim_part *p, double lo[3], double hi[3])
+{
+    if (p->is_cuboid) {
+        for (int a = 0; a < 3; a++)
+            lo[a] = p->c[a] - p->h[a], hi[a] = p->c[a] + p->h[a];
+        return;
+    }
+    const shape *s = &p->sh;
+    double e[3];
+    switch (s->kind) {
+    case SHAPE_TORUS: e[0] = e[1] = s->R + s->r, e[2] = s->r; break;
+    case SHAPE_GENUS2: e[0] = 2 * s->R + s->r, e[1] = s->R + s->r, e[2] = s->r; break;
+    default: e[0] = e[1] = e[2] = s->R; break;
+    }
+    for (int a = 0; a < 3; a++) /* a margin for the smooth union of genus2 */
+        lo[a] = s->c[a] - e[a] - 0.05 * s->R, hi[a] = s->c[a] + e[a] + 0.05 * s->R;
+}
+
+int sim_scene_make(sim_scene *sc, const char *name, const sim_scene_params *p, char *err, size_t errlen)
+{
+    memset(sc, 0, sizeof *sc);
+    sc->moving = -1;
+    snprintf(sc->name, sizeof sc->name, "%s", name);
+    double R = p ? p->radius : 0, r = p ? p->tube : 0;
+    if (R < 0 || r < 0 || !isfinite(R) || !isfinite(r)) {
+        snprintf(err, errlen, "scene sizes must be positive");
+        return -1;
+    }
+    shape_kind k;
+    if (!shape_parse(name, &k)) {
+        static const double defR[] = {0.5, 0.5, 0.4, 0.4, 0.35}, defr[] = {0, 0.2, 0, 0, 0.14};
+        if (!R)
+            R = defR[k];
+        if (!r)
+            r = defr[k] ? defr[k] * R / defR[k] : 0;
+        if ((k == SHAPE_TORUS || k == SHAPE_GENUS2) && r >= R) {
+            snprintf(err, errlen, "scene %s: tube %g must be below radius %g", name, r, R);
+            return -1;
+        }
+        add_shape(sc, k, 0, 0, 0, R, r);
+        double ext = (k == SHAPE_GENUS2) ? 2 * R + r : (k == SHAPE_TORUS ? R + r : R);
+        sc->orbit_radius = 4 * ext;
+        sc->orbit_height = 1.5 * ext;
+    } else if (!strcmp(name, "moving")) {
+        add_cuboid(sc, 0, 0, -0.05, 1.5, 1.5, 0.05);  /* floor */
+        add_cuboid(sc, 0.3, -0.2, 0.2, 0.2, 0.2, 0.2); /* a box */
+        sc->moving = sc->n;
+        add_shape(sc, SHAPE_BALL, 0.7, 0, 0.35, R ? R : 0.2, 0);
+        sc->move_radius = 0.7;
+        sc->move_height = 0.35;
+        sc->period = 120;
+        sc->centre[2] = 0.2;
+        sc->orbit_radius = 2.5;
+        sc->orbit_height = 1.2;
+    } else if (!strcmp(name, "room")) {
+        add_cuboid(sc, 0, 0, -0.05, 2.1, 2.1, 0.05);   /* floor */
+        add_cuboid(sc, 0, 0, 3.05, 2.1, 2.1, 0.05);    /* ceiling */
+        add_cuboid(sc, 2.05, 0, 1.5, 0.05, 2.1, 1.6);  /* walls */
+        add_cuboid(sc, -2.05, 0, 1.5, 0.05, 2.1, 1.6);
+        add_cuboid(sc, 0, 2.05, 1.5, 2.1, 0.05, 1.6);
+        add_cuboid(sc, 0, -2.05, 1.5, 2.1, 0.05, 1.6);
+        add_cuboid(sc, 0.8, 0.6, 0.72, 0.5, 0.3, 0.03);  /* table top and pedestal */
+        add_cuboid(sc, 0.8, 0.6, 0.36, 0.08, 0.08, 0.36);
+        add_cuboid(sc, -1.7, 1.2, 0.9, 0.25, 0.5, 0.9);  /* cabinet */
+        add_cuboid(sc, 0, -1.6, 0.22, 0.9, 0.35, 0.22);  /* sofa seat and back */
+        add_cuboid(sc, 0, -1.9, 0.45, 0.9, 0.08, 0.45);
+        add_shape(sc, SHAPE_BALL, -0.6, -0.3, 0.3, R ? R : 0.3, 0);
+        sc->centre[2] = 1.0;
+        sc->orbit_radius = 1.0;
+        sc->orbit_height = 0.5;
+    } else {
+        snprintf(err, errlen, "unknown scene '%s' (known: %s)", name, sim_scene_names());
+        return -1;
+    }
+    for (int a = 0; a < 3; a++)
+        sc->lo[a] = INFINITY, sc->hi[a] = -INFINITY;
+    for (int i = 0; i < sc->n; i++) {
+        double lo[3], hi[3];
+        part_bounds(&sc->part[i], lo, hi);
+        if (i == sc->moving) /* the whole circle the ball sweeps */
+            for (int a = 0; a < 2; a++)
+                lo[a] = -sc->move_radius - sc->part[i].sh.R, hi[a] = sc->move_radius + sc->part[i].sh.R;
+        for (int a = 0; a < 3; a++)
+            sc->lo[a] = fmin(sc->lo[a], lo[a]), sc->hi[a] = fmax(sc->hi[a], hi[a]);
+    }
+    return 0;
+}
+
+double sim_scene_sdf(const sim_scene *sc, const double w[3], double frame)
+{
+    double d = INFINITY;
+    for (int i = 0; i < sc->n; i++) {
+        const sim_part *p = &sc->part[i];
+        double di;
+        if (p->is_cuboid)
+            di = cuboid_sdf(p->c, p->h, w);
+        else if (i == sc->moving) {
+            shape s = p->sh;
+            double a = 6.283185307179586 * frame / sc->period;
+            s.c[0] = sc->move_radius * cos(a);
+            s.c[1] = sc->move_radius * sin(a);
+            s.c[2] = sc->move_height;
+            di = shape_sdf(&s, w);
+        } else
+            di = shape_sdf(&p->sh, w);
+        d = fmin(d, di);
+    }
+    return d;
+}
+
+int sim_scene_shape(const sim_scene *sc, shape *out)
+{
+    if (sc->n != 1 || sc->part[0].is_cuboid)
+        return -1;
+    *out = sc->part[0].sh;
+    return 0;
+}

@@ -1,0 +1,51 @@
+/* Simulated scenes: unions of solids with exact signed distance (world metres, z up,
+ * negative inside), possibly time-varying.
+ *   ball, torus, box, lshape, genus2: one sim/shape.h solid centred at the origin
+ *   moving: a floor slab and a box, with a ball circling over them (one turn per `period`
+ *           frames)
+ *   room:   a 4 m x 4 m x 3 m room (floor, ceiling, four walls, furniture-like boxes, a ball);
+ *           interior x, y in [-2, 2], z in [0, 3]
+ * Each scene also suggests where a camera should orbit (centre, radius, height) and bounds
+ * its solids (for the slice scanner). The distance of a union is the minimum of exact
+ * distances, exact outside and a lower bound inside - what sphere tracing needs.
+ */
+#ifndef FCCMESH_SIM_SCENE_H
+#define FCCMESH_SIM_SCENE_H
+#include <stddef.h>
+#include "sim/shape.h"
+
+#define SIM_SCENE_MAX_PARTS 16
+
+typedef struct sim_part {
+    int is_cuboid;     /* 1: axis-aligned cuboid (c, h); 0: the shape sh */
+    shape sh;
+    double c[3], h[3]; /* cuboid centre and half-extents */
+} sim_part;
+
+typedef struct sim_scene_params {
+    double radius;     /* main size of a single-shape scene (ball/box: R; torus: major R); 0 = default */
+    double tube;       /* torus / genus2 tube radius r; 0 = default */
+} sim_scene_params;
+
+typedef struct sim_scene {
+    char name[16];
+    sim_part part[SIM_SCENE_MAX_PARTS];
+    int n;
+    int moving;              /* index of the moving ball, or -1 */
+    double move_radius, move_height;
+    double period;           /* frames per turn of the moving ball */
+    double centre[3];        /* what the camera looks at */
+    double orbit_radius, orbit_height; /* suggested camera orbit (height above centre) */
+    double lo[3], hi[3];     /* world bounding box of all solids */
+} sim_scene;
+
+/* Build a named scene; -1 with a message in err if the name or a parameter is bad. */
+int sim_scene_make(sim_scene *sc, const char *name, const sim_scene_params *p, char *err, size_t errlen);
+/* Scene names, comma separated, for messages. */
+const char *sim_scene_names(void);
+/* Signed distance at world point w at time `frame` (only the moving scene depends on it). */
+double sim_scene_sdf(const sim_scene *sc, const double w[3], double frame);
+/* The single shape of a one-shape scene (ball..genus2), for digitisation; -1 otherwise. */
+int sim_scene_shape(const sim_scene *sc, shape *out);
+
+#endif
