@@ -24,6 +24,10 @@ static int setup(void **state)
 {
     const char *b = getenv("FCCMESH_BIN_DIR");
     snprintf(bin, sizeof bin, "%s/fccmesh-extract", b ? b : "build/bin");
+    if (access(bin, X_OK)) {
+        fprintf(stderr, "cannot run %s (set FCCMESH_BIN_DIR to the build's bin folder)\n", bin);
+        return -1;
+    }
     snprintf(dir, sizeof dir, "/tmp/fccmesh-cli-XXXXXX");
     return mkdtemp(dir) ? 0 : -1;
 }
