@@ -1,0 +1,168 @@
+#include "march/fcc_march.h"
+#include <stdlib.h>
+#include <string.h>
+#include "march/fcc_cases.h"
+
+#define TX 62 /* cells per tile along x: the padded row (64 positions) is one word */
+#define TY 62
+#define TZ 30
+
+/* Tile whose padded box lies in blocks that are all empty or all full: no mixed cell. */
+static int tile_uniform(const grid_t *g, const int o[3], const int d[3])
+{
+    int b0[3], b1[3], seen_empty = 0, seen_full = 0;
+    for (int a = 0; a < 3; a++) {
+        b0[a] = grid_floor_div(o[a]);
+        b1[a] = grid_floor_div(o[a] + d[a] - 1);
+    }
+    for (int z = b0[2]; z <= b1[2]; z++)
+        for (int y = b0[1]; y <= b1[1]; y++)
+            for (int x = b0[0]; x <= b1[0]; x++) {
+                const grid_block *b = grid_find_block(g, x, y, z);
+                if (!b || !b->n_occupied)
+                    seen_empty = 1;
+                else if (b->n_occupied == GRID_B_VOL / 2)
+                    seen_full = 1;
+                else
+                    return 0;
+                if (seen_empty && seen_full)
+                    return 0;
+            }
+    return 1;
+}
+
+static inline uint64_t pack_row(const uint8_t *r, int n)
+{
+    uint64_t bits = 0;
+    int i = 0;
+#if defined(__BYTE_ORDER__) && __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__
+    for (; i + 8 <= n; i += 8) {
+        uint64_t w;
+        memcpy(&w, r + i, 8);
+        bits |= ((w * UINT64_C(0x0102040810204080)) >> 56) << i; /* byte j (0/1) -> bit j */
+    }
+#endif
+    for (; i < n; i++)
+        bits |= (uint64_t)r[i] << i;
+    return bits;
+}
+
+static int reserve(tri_soup *s, size_t more)
+{
+    if (s->n + more <= s->cap)
+        return 0;
+    size_t cap = s->cap ? 2 * s->cap : 1024;
+    while (cap < s->n + more)
+        cap *= 2;
+    vkey *k = realloc(s->k, cap * 3 * sizeof *k);
+    if (!k)
+        return -1;
+    s->k = k;
+    s->cap = cap;
+    return 0;
+}
+
+static inline void emit(tri_soup *s, const fcc_case *c, int x, int y, int z)
+{
+    const int32_t h = VKEY_DEN / 2, bx = x * VKEY_DEN, by = y * VKEY_DEN, bz = z * VKEY_DEN;
+    vkey *d = s->k + 3 * s->n;
+    for (int t = 0; t < c->n; t++)
+        for (int k = 0; k < 3; k++)
+            *d++ = (vkey){bx + c->v[t][k][0] * h, by + c->v[t][k][1] * h, bz + c->v[t][k][2] * h};
+    s->n += c->n;
+}
+
+int fcc_march_box(const grid_t *g, const int lo[3], const int hi[3], fcc_method m, tri_soup *out, march_stats *st)
+{
+    const fcc_tables *t = fcc_tables_get();
+    if (!t || grid_lattice(g) != LATTICE_FCC)
+        return -1;
+    const fcc_case *six[64];
+    const fcc_case(*tet)[16] = NULL;
+    uint8_t choice[64] = {0};
+    if (m == FCC_METHOD_RD)
+        fcc_rd_choices(grid_xf(g), choice);
+    for (int i = 0; i < 64; i++)
+        six[i] = m == FCC_METHOD_DELAUNAY ? &t->octa[i]
+                 : m == FCC_METHOD_TETRA  ? &t->split[i]
+                 : m == FCC_METHOD_RD     ? &t->rd[i][choice[i]]
+                                          : &t->rd_e2[i];
+    if (m == FCC_METHOD_DELAUNAY || m == FCC_METHOD_TETRA)
+        tet = t->tetra;
+    for (int a = 0; a < 3; a++)
+        if (hi[a] <= lo[a])
+            return 0;
+    uint8_t *occ = malloc((size_t)(TX + 2) * (TY + 2) * (TZ + 2));
+    uint64_t *rows = malloc(sizeof *rows * (TY + 2) * (TZ + 2));
+    if (!occ || !rows) {
+        free(occ);
+        free(rows);
+        return -1;
+    }
+    uint64_t mixed_cells = 0;
+    int r = 0;
+    for (int z0 = lo[2]; z0 < hi[2] && !r; z0 += TZ)
+        for (int y0 = lo[1]; y0 < hi[1] && !r; y0 += TY)
+            for (int x0 = lo[0]; x0 < hi[0] && !r; x0 += TX) {
+                int n[3] = {hi[0] - x0 < TX ? hi[0] - x0 : TX, hi[1] - y0 < TY ? hi[1] - y0 : TY,
+                            hi[2] - z0 < TZ ? hi[2] - z0 : TZ};
+                int o[3] = {x0 - 1, y0 - 1, z0 - 1}, d[3] = {n[0] + 2, n[1] + 2, n[2] + 2};
+                if (tile_uniform(g, o, d))
+                    continue;
+                grid_gather(g, o, d, occ);
+                for (int z = 0; z < d[2]; z++)
+                    for (int y = 0; y < d[1]; y++)
+                        rows[z * d[1] + y] = pack_row(occ + ((size_t)z * d[1] + y) * d[0], d[0]);
+                const uint64_t cmask = ((UINT64_C(1) << n[0]) - 1) << 1;
+                for (int z = 1; z <= n[2] && !r; z++)
+                    for (int y = 1; y <= n[1]; y++) {
+                        const uint64_t *R = rows + z * d[1] + y;
+                        /* octahedra / rd at odd centres: corners +-x in this row, +-y, +-z rows */
+                        uint64_t A = R[0], B = R[-1], C = R[1], D = R[-d[1]], E = R[d[1]];
+                        uint64_t xp = A >> 1, xm = A << 1;
+                        uint64_t any = xp | xm | B | C | D | E, all = xp & xm & B & C & D & E;
+                        uint64_t mix = any & ~all & cmask;
+                        if (mix) {
+                            if (reserve(out, (size_t)__builtin_popcountll(mix) * FCC_MAX_TRI)) {
+                                r = -1;
+                                break;
+                            }
+                            mixed_cells += (uint64_t)__builtin_popcountll(mix);
+                        }
+                        while (mix) {
+                            int i = __builtin_ctzll(mix);
+                            mix &= mix - 1;
+                            unsigned idx = (unsigned)((xp >> i) & 1) | (unsigned)((xm >> i) & 1) << 1 |
+                                           (unsigned)((C >> i) & 1) << 2 | (unsigned)((B >> i) & 1) << 3 |
+                                           (unsigned)((E >> i) & 1) << 4 | (unsigned)((D >> i) & 1) << 5;
+                            emit(out, six[idx], o[0] + i, o[1] + y, o[2] + z);
+                        }
+                        if (!tet)
+                            continue;
+                        /* tetrahedra in the cubes with minimum corner in this row: each of the
+                         * four rows (y..y+1, z..z+1) holds one lattice corner at x or x+1 */
+                        uint64_t c0 = A | A >> 1, c1 = C | C >> 1, c2 = E | E >> 1, c3 = R[d[1] + 1] | R[d[1] + 1] >> 1;
+                        mix = (c0 | c1 | c2 | c3) & ~(c0 & c1 & c2 & c3) & cmask;
+                        if (mix) {
+                            if (reserve(out, (size_t)__builtin_popcountll(mix) * 2)) {
+                                r = -1;
+                                break;
+                            }
+                            mixed_cells += (uint64_t)__builtin_popcountll(mix);
+                        }
+                        while (mix) {
+                            int i = __builtin_ctzll(mix);
+                            mix &= mix - 1;
+                            int x = o[0] + i, yy = o[1] + y, zz = o[2] + z;
+                            unsigned idx = (unsigned)((c0 >> i) & 1) | (unsigned)((c1 >> i) & 1) << 1 |
+                                           (unsigned)((c2 >> i) & 1) << 2 | (unsigned)((c3 >> i) & 1) << 3;
+                            emit(out, &tet[(x + yy + zz) & 1][idx], x, yy, zz);
+                        }
+                    }
+            }
+    free(occ);
+    free(rows);
+    if (st)
+        st->cells += mixed_cells;
+    return r;
+}

@@ -1,0 +1,26 @@
+/* The box marcher shared by the fcc methods (delaunay, tetra, rd, rd-e2).
+ *
+ * Passes, per tile of at most 62 x 62 x 30 cells (bounded memory whatever the box):
+ *   1. skip: a tile whose padded box lies in blocks that are all empty or all full has no
+ *      mixed cell;
+ *   2. gather: grid_gather() of the padded box [tile_lo - 1, tile_hi + 1) (reach 1);
+ *   3. pack: each x row (at most 64 positions) into one 64-bit word;
+ *   4. classify: for a whole row at once, the six corners of the octahedra / rd (odd
+ *      centres) and the four corners of the tetrahedra are shifted words; AND / OR give the
+ *      mixed cells (non-lattice positions read 0, so even centres never look mixed);
+ *   5. emit: for each mixed cell, its case index (6 or 4 bits) selects a generated table
+ *      entry (march/fcc_cases.h) whose vertices are added to the anchor's key.
+ * A cell's output depends only on its own corners (and R, for rd), so marching a box gives
+ * exactly the triangles of the cells anchored in it, whatever box it is part of.
+ */
+#ifndef FCCMESH_MARCH_FCC_MARCH_H
+#define FCCMESH_MARCH_FCC_MARCH_H
+#include "march/extractor.h"
+
+typedef enum { FCC_METHOD_DELAUNAY, FCC_METHOD_TETRA, FCC_METHOD_RD, FCC_METHOD_RD_E2 } fcc_method;
+
+/* Cells anchored in [lo, hi): octahedra / rd at odd points, tetrahedra at every cube corner
+ * (delaunay, tetra). Returns 0, or -1 on allocation failure or a non-fcc grid. */
+int fcc_march_box(const grid_t *g, const int lo[3], const int hi[3], fcc_method m, tri_soup *out, march_stats *st);
+
+#endif
