@@ -1,0 +1,383 @@
+/* Generator of the sharp and dmc case tables (see cuberille_table.h and
+ * docs/sharp-boundary.md). Everything is derived from the cube: faces from their normals,
+ * face regions from the corner bits, components and curves by cancelling directed segments.
+ *
+ * Cell vertex ids: 0..7 corners, 8..19 edge midpoints (8 + edge index), 20.. centres.
+ * Positions are kept doubled (corner 0/2, midpoint 1) until the table is written.
+ */
+#include "march/cuberille_table.h"
+#include <pthread.h>
+#include <stdlib.h>
+#include <string.h>
+#include "march/mesh.h"
+
+enum { MODE_SHARP, MODE_DMC };
+
+#define MAXSEG 64
+#define MAXPOLY 6
+
+typedef struct seg { uint8_t a, b; } seg;
+
+typedef struct face_region {
+    int nseg;
+    seg s[8];          /* directed boundary of the region, region on the left seen from outside */
+    int npoly;         /* polygon vertices (for the flat case), CCW seen from outside */
+    uint8_t poly[MAXPOLY];
+} face_region;
+
+static int face_corner[6][4];   /* CCW seen from outside */
+static int edge_of[8][8];       /* corner pair -> edge index, -1 if not a cube edge */
+
+static void geometry_init(void)
+{
+    int ne = 0;
+    for (int i = 0; i < 8; i++)
+        for (int j = 0; j < 8; j++)
+            edge_of[i][j] = -1;
+    for (int i = 0; i < 8; i++)
+        for (int a = 0; a < 3; a++)
+            if (!(i & (1 << a))) {
+                int j = i | (1 << a);
+                edge_of[i][j] = edge_of[j][i] = ne++;
+            }
+    for (int a = 0; a < 3; a++)
+        for (int s = 0; s < 2; s++) {
+            int b = (a + 1) % 3, c = (a + 2) % 3;
+            /* (b,c) = (0,0),(1,0),(1,1),(0,1): CCW seen from +e_a since e_b x e_c = e_a */
+            int uv[4][2] = {{0, 0}, {1, 0}, {1, 1}, {0, 1}};
+            int *f = face_corner[2 * a + s];
+            for (int k = 0; k < 4; k++) {
+                int q = k;
+                if (!s)
+                    q = (4 - k) % 4; /* reversed for the -e_a face */
+                f[k] = (s << a) | (uv[q][0] << b) | (uv[q][1] << c);
+            }
+        }
+}
+
+static int mid_id(int i, int j) { return 8 + edge_of[i][j]; }
+
+/* Face region for the sharp method: corners only. */
+static void face_sharp(const int f[4], unsigned occ, unsigned sb, face_region *r)
+{
+    int n = 0, miss = -1;
+    memset(r, 0, sizeof *r);
+    for (int k = 0; k < 4; k++) {
+        if (occ >> f[k] & 1)
+            n++;
+        else
+            miss = k;
+    }
+    if (n == 4) {
+        for (int k = 0; k < 4; k++) {
+            r->s[r->nseg++] = (seg){(uint8_t)f[k], (uint8_t)f[(k + 1) % 4]};
+            r->poly[r->npoly++] = (uint8_t)f[k];
+        }
+    } else if (n == 3) {
+        int p1 = f[(miss + 1) % 4], rc = f[(miss + 2) % 4], p3 = f[(miss + 3) % 4];
+        if (sb >> rc & 1)
+            return; /* diagonal p1-p3 blocked by the boundary point rc (rule B) */
+        r->s[0] = (seg){(uint8_t)p1, (uint8_t)rc};
+        r->s[1] = (seg){(uint8_t)rc, (uint8_t)p3};
+        r->s[2] = (seg){(uint8_t)p3, (uint8_t)p1};
+        r->nseg = 3;
+        r->poly[0] = (uint8_t)p1;
+        r->poly[1] = (uint8_t)rc;
+        r->poly[2] = (uint8_t)p3;
+        r->npoly = 3;
+    }
+}
+
+/* Face region for dmc: the object part of the face, cut at edge midpoints; two diagonal
+ * object corners are joined. */
+static void face_dmc(const int f[4], unsigned occ, face_region *r)
+{
+    memset(r, 0, sizeof *r);
+    int o[4], n = 0;
+    for (int k = 0; k < 4; k++)
+        n += o[k] = occ >> f[k] & 1;
+    if (!n)
+        return;
+    /* perimeter pieces */
+    int exit_m[2], entry_m[2], nx = 0, nn = 0;
+    for (int k = 0; k < 4; k++) {
+        int a = f[k], b = f[(k + 1) % 4];
+        if (o[k] && o[(k + 1) % 4])
+            r->s[r->nseg++] = (seg){(uint8_t)a, (uint8_t)b};
+        else if (o[k]) {
+            r->s[r->nseg++] = (seg){(uint8_t)a, (uint8_t)mid_id(a, b)};
+            exit_m[nx++] = mid_id(a, b);
+        } else if (o[(k + 1) % 4]) {
+            r->s[r->nseg++] = (seg){(uint8_t)mid_id(a, b), (uint8_t)b};
+            entry_m[nn++] = mid_id(a, b);
+        }
+    }
+    if (nx == 1) {
+        r->s[r->nseg++] = (seg){(uint8_t)exit_m[0], (uint8_t)entry_m[0]};
+    } else if (nx == 2) {
+        /* perimeter order: exit_m[0] is followed (CCW) by entry_m[?]. Joining the two object
+         * corners: the cut from an exit goes to the entry of the other arc, i.e. the entry
+         * that comes right after it along the perimeter. */
+        int perim[8], np = 0;
+        for (int k = 0; k < 4; k++) {
+            perim[np++] = f[k];
+            perim[np++] = mid_id(f[k], f[(k + 1) % 4]);
+        }
+        for (int e = 0; e < 2; e++) {
+            int pos = 0;
+            while (perim[pos] != exit_m[e])
+                pos++;
+            int q = (pos + 1) % 8;
+            while (perim[q] != entry_m[0] && perim[q] != entry_m[1])
+                q = (q + 1) % 8;
+            r->s[r->nseg++] = (seg){(uint8_t)exit_m[e], (uint8_t)perim[q]};
+        }
+    }
+}
+
+/* doubled position of a cell vertex id (corners and midpoints) */
+static void vpos2(int id, int p[3])
+{
+    if (id < 8) {
+        for (int a = 0; a < 3; a++)
+            p[a] = 2 * (id >> a & 1);
+        return;
+    }
+    int e = id - 8;
+    for (int i = 0; i < 8; i++)
+        for (int j = i + 1; j < 8; j++)
+            if (edge_of[i][j] == e) {
+                for (int a = 0; a < 3; a++)
+                    p[a] = (i >> a & 1) + (j >> a & 1);
+                return;
+            }
+}
+
+typedef struct builder {
+    ct_tri *t;
+    uint32_t n, cap;
+    int fail;
+} builder;
+
+static void put_tri(builder *b, const int16_t v[3][3])
+{
+    if (b->n == b->cap) {
+        uint32_t cap = b->cap ? 2 * b->cap : 4096;
+        ct_tri *t = realloc(b->t, cap * sizeof *t);
+        if (!t) {
+            b->fail = 1;
+            return;
+        }
+        b->t = t;
+        b->cap = cap;
+    }
+    memcpy(b->t[b->n++].v, v, sizeof(int16_t[3][3]));
+}
+
+static void key_of(int id, const int16_t centre[3], int16_t out[3])
+{
+    if (id == 255) {
+        memcpy(out, centre, 3 * sizeof *out);
+        return;
+    }
+    int p[3];
+    vpos2(id, p);
+    for (int a = 0; a < 3; a++)
+        out[a] = (int16_t)(p[a] * (VKEY_DEN / 2));
+}
+
+static void emit(builder *b, int x, int y, int z, const int16_t centre[3])
+{
+    int16_t v[3][3];
+    key_of(x, centre, v[0]);
+    key_of(y, centre, v[1]);
+    key_of(z, centre, v[2]);
+    put_tri(b, v);
+}
+
+static int coplanar(const uint8_t *cyc, int k)
+{
+    if (k <= 3)
+        return 1;
+    int p0[3], p1[3], p2[3];
+    vpos2(cyc[0], p0);
+    int nrm[3] = {0, 0, 0}, found = 0;
+    for (int i = 1; i < k && !found; i++)
+        for (int j = i + 1; j < k && !found; j++) {
+            vpos2(cyc[i], p1);
+            vpos2(cyc[j], p2);
+            int u[3] = {p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]};
+            int w[3] = {p2[0] - p0[0], p2[1] - p0[1], p2[2] - p0[2]};
+            nrm[0] = u[1] * w[2] - u[2] * w[1];
+            nrm[1] = u[2] * w[0] - u[0] * w[2];
+            nrm[2] = u[0] * w[1] - u[1] * w[0];
+            found = nrm[0] || nrm[1] || nrm[2];
+        }
+    for (int i = 1; i < k; i++) {
+        vpos2(cyc[i], p1);
+        if ((p1[0] - p0[0]) * nrm[0] + (p1[1] - p0[1]) * nrm[1] + (p1[2] - p0[2]) * nrm[2])
+            return 0;
+    }
+    return 1;
+}
+
+/* Build the patch of one cell; appends triangles to b, returns flags. */
+static unsigned build_cell(builder *b, int mode, unsigned occ, unsigned sb)
+{
+    face_region fr[6];
+    for (int f = 0; f < 6; f++) {
+        if (mode == MODE_SHARP)
+            face_sharp(face_corner[f], occ, sb, &fr[f]);
+        else
+            face_dmc(face_corner[f], occ, &fr[f]);
+    }
+    /* components of faces: joined when one face holds a->b and the other b->a */
+    int comp[6];
+    for (int f = 0; f < 6; f++)
+        comp[f] = f;
+    for (int f = 0; f < 6; f++)
+        for (int g = f + 1; g < 6; g++)
+            for (int i = 0; i < fr[f].nseg; i++)
+                for (int j = 0; j < fr[g].nseg; j++)
+                    if (fr[f].s[i].a == fr[g].s[j].b && fr[f].s[i].b == fr[g].s[j].a) {
+                        int cf = comp[f], cg = comp[g];
+                        for (int h = 0; h < 6; h++)
+                            if (comp[h] == cg)
+                                comp[h] = cf;
+                    }
+    unsigned flags = 0;
+    for (int c = 0; c < 6; c++) {
+        seg s[MAXSEG];
+        int ns = 0, any = 0;
+        unsigned corners = 0;
+        for (int f = 0; f < 6; f++)
+            if (comp[f] == c && fr[f].nseg) {
+                any = 1;
+                for (int i = 0; i < fr[f].nseg; i++) {
+                    seg q = fr[f].s[i];
+                    int k;
+                    for (k = 0; k < ns; k++)
+                        if (s[k].a == q.b && s[k].b == q.a)
+                            break;
+                    if (k < ns)
+                        s[k] = s[--ns];
+                    else
+                        s[ns++] = q;
+                    if (q.a < 8)
+                        corners |= 1u << q.a;
+                }
+            }
+        if (!any || !ns)
+            continue; /* no face, or a closed component (the whole cube surface) */
+        unsigned on_curve = 0;
+        for (int i = 0; i < ns; i++)
+            if (s[i].a < 8)
+                on_curve |= 1u << s[i].a;
+        int16_t centre[3] = {0, 0, 0};
+        if (mode == MODE_SHARP && !((corners & ~on_curve) & ~sb)) {
+            /* flat: the component's face polygons, turned to face into the cell */
+            flags |= CT_FLAT;
+            for (int f = 0; f < 6; f++)
+                if (comp[f] == c && fr[f].npoly)
+                    for (int j = 1; j + 1 < fr[f].npoly; j++)
+                        emit(b, fr[f].poly[0], fr[f].poly[j + 1], fr[f].poly[j], centre);
+            continue;
+        }
+        /* spanned: trace the curve into cycles */
+        int used[MAXSEG] = {0};
+        for (int st = 0; st < ns; st++) {
+            if (used[st])
+                continue;
+            uint8_t cyc[MAXSEG];
+            int k = 0, cur = st;
+            for (;;) {
+                used[cur] = 1;
+                cyc[k++] = s[cur].a;
+                int nxt = -1, outs = 0;
+                for (int i = 0; i < ns; i++)
+                    if (s[i].a == s[cur].b) {
+                        outs++;
+                        if (!used[i] && nxt < 0)
+                            nxt = i;
+                    }
+                if (outs > 1)
+                    flags |= CT_NONMANIFOLD;
+                if (nxt < 0)
+                    break;
+                cur = nxt;
+            }
+            if (k < 3)
+                continue;
+            if (mode == MODE_DMC || coplanar(cyc, k)) {
+                for (int j = 1; j + 1 < k; j++)
+                    emit(b, cyc[0], cyc[j + 1], cyc[j], centre);
+            } else {
+                unsigned distinct = 0;
+                int sum[3] = {0, 0, 0}, nd = 0;
+                for (int j = 0; j < k; j++)
+                    if (!(distinct >> cyc[j] & 1)) {
+                        distinct |= 1u << cyc[j];
+                        nd++;
+                        for (int a = 0; a < 3; a++)
+                            sum[a] += cyc[j] >> a & 1;
+                    }
+                for (int a = 0; a < 3; a++)
+                    centre[a] = (int16_t)(sum[a] * (VKEY_DEN / nd));
+                flags |= CT_CENTRE;
+                for (int j = 0; j < k; j++)
+                    emit(b, 255, cyc[(j + 1) % k], cyc[j], centre);
+            }
+        }
+    }
+    return flags;
+}
+
+static cuberille_table T_SHARP, T_DMC;
+static ct_entry *E_SHARP, *E_DMC;
+static pthread_once_t ONCE = PTHREAD_ONCE_INIT;
+
+static void build_all(void)
+{
+    geometry_init();
+    builder bs = {0}, bd = {0};
+    E_SHARP = calloc(65536, sizeof *E_SHARP);
+    E_DMC = calloc(256, sizeof *E_DMC);
+    if (!E_SHARP || !E_DMC)
+        goto fail;
+    for (unsigned idx = 0; idx < 65536; idx++) {
+        unsigned occ = idx & 255, sb = idx >> 8;
+        if (sb & ~occ)
+            continue;
+        E_SHARP[idx].first = bs.n;
+        E_SHARP[idx].flags = (uint8_t)build_cell(&bs, MODE_SHARP, occ, sb);
+        E_SHARP[idx].n = (uint16_t)(bs.n - E_SHARP[idx].first);
+    }
+    for (unsigned occ = 0; occ < 256; occ++) {
+        E_DMC[occ].first = bd.n;
+        E_DMC[occ].flags = (uint8_t)build_cell(&bd, MODE_DMC, occ, 0);
+        E_DMC[occ].n = (uint16_t)(bd.n - E_DMC[occ].first);
+    }
+    if (bs.fail || bd.fail)
+        goto fail;
+    T_SHARP = (cuberille_table){E_SHARP, bs.t, bs.n};
+    T_DMC = (cuberille_table){E_DMC, bd.t, bd.n};
+    return;
+fail:
+    free(E_SHARP);
+    free(E_DMC);
+    free(bs.t);
+    free(bd.t);
+    E_SHARP = E_DMC = NULL;
+}
+
+const cuberille_table *cuberille_table_sharp(void)
+{
+    pthread_once(&ONCE, build_all);
+    return E_SHARP ? &T_SHARP : NULL;
+}
+
+const cuberille_table *cuberille_table_dmc(void)
+{
+    pthread_once(&ONCE, build_all);
+    return E_DMC ? &T_DMC : NULL;
+}

@@ -1,0 +1,1 @@
+fccmesh_test(march_cubic SOURCES test_march_cubic.c LIBS fcc_march fcc_sim fcc_grid TIMEOUT 120)

@@ -1,0 +1,515 @@
+/* The cubic extractors sharp and dmc (docs/sharp-boundary.md): the generated tables close up
+ * in every corner context, boxes / L-shapes / staircases / concave corners stay sharp and
+ * closed, balls and tori are closed with the right Euler characteristic and components,
+ * sharp never needs more triangles than dmc, random volumes are valid, block march equals
+ * box march, and the declared reach bounds the dependency. */
+#include <stdarg.h>
+#include <stddef.h>
+#include <setjmp.h>
+#include <stdint.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <cmocka.h>
+#include "march/cuberille_table.h"
+#include "march/extractor.h"
+#include "march/mesh_topology.h"
+#include "march/sharp_boundary.h"
+#include "sim/shape.h"
+
+extern const extractor EXTRACTOR_SHARP, EXTRACTOR_DMC;
+
+static int sanitized(void) { const char *e = getenv("FCCMESH_SANITIZED"); return e && *e == '1'; }
+
+static uint64_t rng_state = 0x9e3779b97f4a7c15ull;
+static uint64_t rnd(void)
+{
+    rng_state ^= rng_state << 13;
+    rng_state ^= rng_state >> 7;
+    rng_state ^= rng_state << 17;
+    return rng_state;
+}
+
+/* ---- directed-edge balance of a triangle soup: a closed oriented 2-cycle ---- */
+typedef struct dedge { vkey a, b; } dedge;
+static int cmp_dedge(const void *x, const void *y)
+{
+    const dedge *p = x, *q = y;
+    int c = vkey_cmp(&p->a, &q->a);
+    return c ? c : vkey_cmp(&p->b, &q->b);
+}
+/* 1 if every directed edge is matched by as many reversed ones */
+static int soup_balanced(const vkey *k, size_t nt)
+{
+    size_t n = 0;
+    /* sort the directed edges and their reverses: equal multisets iff balanced */
+    dedge *f = malloc((3 * nt + 1) * sizeof *f), *r = malloc((3 * nt + 1) * sizeof *r);
+    assert_non_null(f);
+    assert_non_null(r);
+    n = 0;
+    for (size_t t = 0; t < nt; t++) {
+        const vkey *v = k + 3 * t;
+        if (vkey_eq(v[0], v[1]) || vkey_eq(v[1], v[2]) || vkey_eq(v[0], v[2]))
+            continue;
+        for (int i = 0; i < 3; i++) {
+            f[n] = (dedge){v[i], v[(i + 1) % 3]};
+            r[n] = (dedge){v[(i + 1) % 3], v[i]};
+            n++;
+        }
+    }
+    qsort(f, n, sizeof *f, cmp_dedge);
+    qsort(r, n, sizeof *r, cmp_dedge);
+    int ok = 1;
+    for (size_t i = 0; i < n && ok; i++)
+        ok = !cmp_dedge(&f[i], &r[i]);
+    free(f);
+    free(r);
+    return ok;
+}
+
+static int mesh_balanced(const mesh *m)
+{
+    vkey *k = malloc((3 * (size_t)m->nt + 1) * sizeof *k);
+    assert_non_null(k);
+    for (uint32_t t = 0; t < m->nt; t++)
+        for (int i = 0; i < 3; i++)
+            k[3 * t + i] = m->v[m->t[t][i]];
+    int ok = soup_balanced(k, m->nt);
+    free(k);
+    return ok;
+}
+
+/* ---- exhaustive table check: every (O, S) assignment of 8 points, every cell around ---- */
+static void emit_entry(const cuberille_table *tb, unsigned idx, int x, int y, int z, tri_soup *s)
+{
+    const ct_entry *e = &tb->e[idx];
+    for (uint32_t t = e->first; t < e->first + e->n; t++) {
+        vkey v[3];
+        for (int i = 0; i < 3; i++) {
+            const int16_t *o = tb->t[t].v[i];
+            assert_true(o[0] >= 0 && o[0] <= VKEY_DEN && o[1] >= 0 && o[1] <= VKEY_DEN && o[2] >= 0 && o[2] <= VKEY_DEN);
+            v[i] = vkey_make(x * VKEY_DEN + o[0], y * VKEY_DEN + o[1], z * VKEY_DEN + o[2]);
+        }
+        assert_false(vkey_eq(v[0], v[1]) || vkey_eq(v[1], v[2]) || vkey_eq(v[0], v[2]));
+        assert_int_equal(soup_push(s, v[0], v[1], v[2]), 0);
+    }
+}
+
+/* Points p in [0,w)^3 carry state st[p] in {0 background, 1 interior object, 2 boundary};
+ * everything else is background. March every cell that touches the points. */
+static void table_context(const cuberille_table *tb, int sharp, const uint8_t *st, int w, tri_soup *s)
+{
+    for (int z = -1; z < w; z++)
+        for (int y = -1; y < w; y++)
+            for (int x = -1; x < w; x++) {
+                unsigned o = 0, b = 0;
+                for (int k = 0; k < 8; k++) {
+                    int px = x + (k & 1), py = y + (k >> 1 & 1), pz = z + (k >> 2 & 1);
+                    if (px < 0 || py < 0 || pz < 0 || px >= w || py >= w || pz >= w)
+                        continue;
+                    uint8_t v = st[(pz * w + py) * w + px];
+                    o |= (unsigned)(v != 0) << k;
+                    b |= (unsigned)(v == 2) << k;
+                }
+                emit_entry(tb, sharp ? (o | b << 8) : o, x, y, z, s);
+            }
+}
+
+static void test_tables_close_exhaustive(void **unused)
+{
+    (void)unused;
+    const cuberille_table *ts = cuberille_table_sharp(), *td = cuberille_table_dmc();
+    assert_non_null(ts);
+    assert_non_null(td);
+    tri_soup s = {0};
+    uint8_t st[8];
+    /* all 3^8 (O, S) assignments of one cuberille's corners, all 27 cells around */
+    for (int c = 0; c < 6561; c++) {
+        int v = c;
+        for (int k = 0; k < 8; k++, v /= 3)
+            st[(k >> 2 & 1) * 4 + (k >> 1 & 1) * 2 + (k & 1)] = (uint8_t)(v % 3);
+        soup_clear(&s);
+        table_context(ts, 1, st, 2, &s);
+        assert_true(soup_balanced(s.k, s.n));
+        soup_clear(&s);
+        table_context(td, 0, st, 2, &s);
+        assert_true(soup_balanced(s.k, s.n));
+    }
+    /* every entry with S not a subset of O is empty; the full cube emits nothing */
+    for (unsigned idx = 0; idx < 65536; idx++)
+        if ((idx >> 8) & ~idx & 255)
+            assert_int_equal(ts->e[idx].n, 0);
+    for (unsigned sb = 0; sb < 256; sb++)
+        assert_int_equal(ts->e[255 | sb << 8].n, 0);
+    assert_int_equal(td->e[255].n, 0);
+    assert_int_equal(td->e[0].n, 0);
+    /* random 4x4x4 contexts: neighbouring cells combine into closed cycles */
+    int reps = sanitized() ? 300 : 3000;
+    uint8_t big[64];
+    for (int r = 0; r < reps; r++) {
+        int fill = (int)(rnd() % 90) + 5;
+        for (int i = 0; i < 64; i++) {
+            int obj = (int)(rnd() % 100) < fill;
+            big[i] = (uint8_t)(obj ? 1 + (rnd() & 1) : 0);
+        }
+        soup_clear(&s);
+        table_context(ts, 1, big, 4, &s);
+        assert_true(soup_balanced(s.k, s.n));
+        soup_clear(&s);
+        table_context(td, 0, big, 4, &s);
+        assert_true(soup_balanced(s.k, s.n));
+    }
+    soup_free(&s);
+}
+
+/* ---- grids from voxel predicates ---- */
+typedef int (*voxel_fn)(int x, int y, int z);
+
+static grid_t *grid_from(voxel_fn fn, int lo, int hi)
+{
+    grid_t *g = grid_new(LATTICE_CUBIC, NULL);
+    assert_non_null(g);
+    for (int z = lo; z < hi; z++)
+        for (int y = lo; y < hi; y++)
+            for (int x = lo; x < hi; x++)
+                if (fn(x, y, z))
+                    assert_true(grid_set(g, x, y, z, GRID_LOGODDS_ONE, NULL) >= 0);
+    return g;
+}
+
+static void check_closed(const mesh *m, int euler, uint32_t comps)
+{
+    mesh_topology t;
+    assert_int_equal(mesh_topology_compute(m, &t), 0);
+    for (uint32_t i = 0; i < m->nt; i++)
+        for (int j = 0; j < 3; j++)
+            assert_true(m->t[i][j] < m->nv);
+    if (!t.manifold || !t.oriented || t.euler != euler || t.components != comps)
+        fprintf(stderr, "topology: V %u T %u euler %lld comps %u boundary %llu nonmanifold e %llu v %u misoriented %llu\n",
+                t.vertices, t.triangles, (long long)t.euler, t.components, (unsigned long long)t.boundary_edges,
+                (unsigned long long)t.nonmanifold_edges, t.nonmanifold_vertices, (unsigned long long)t.misoriented_edges);
+    assert_true(t.manifold);
+    assert_true(t.oriented);
+    assert_int_equal(t.euler, euler);
+    assert_int_equal(t.components, comps);
+}
+
+static double signed_volume(const mesh *m)
+{
+    double v = 0;
+    for (uint32_t i = 0; i < m->nt; i++) {
+        double p[3][3];
+        for (int j = 0; j < 3; j++)
+            vkey_to_lattice(m->v[m->t[i][j]], p[j]);
+        v += (p[0][0] * (p[1][1] * p[2][2] - p[1][2] * p[2][1]) - p[0][1] * (p[1][0] * p[2][2] - p[1][2] * p[2][0]) +
+              p[0][2] * (p[1][0] * p[2][1] - p[1][1] * p[2][0])) / 6.0;
+    }
+    return v;
+}
+
+static int is_integral(vkey k) { return k.x % VKEY_DEN == 0 && k.y % VKEY_DEN == 0 && k.z % VKEY_DEN == 0; }
+
+/* S of the grid at the integral point k (recomputed on a local box) */
+static int in_S(const grid_t *g, vkey k)
+{
+    int p[3] = {k.x / VKEY_DEN, k.y / VKEY_DEN, k.z / VKEY_DEN};
+    int r = SHARP_S_RADIUS, lo[3] = {p[0] - r, p[1] - r, p[2] - r}, dim[3] = {2 * r + 1, 2 * r + 1, 2 * r + 1};
+    uint8_t occ[9 * 9 * 9], f[9 * 9 * 9];
+    grid_gather(g, lo, dim, occ);
+    sharp_boundary_compute(occ, dim, f);
+    return (f[(r * 9 + r) * 9 + r] & SB_S) != 0;
+}
+
+/* counts triangles whose normal is not axis-aligned */
+static uint32_t oblique_triangles(const mesh *m)
+{
+    uint32_t n = 0;
+    for (uint32_t i = 0; i < m->nt; i++) {
+        vkey a = m->v[m->t[i][0]], b = m->v[m->t[i][1]], c = m->v[m->t[i][2]];
+        long long u[3] = {b.x - a.x, b.y - a.y, b.z - a.z}, w[3] = {c.x - a.x, c.y - a.y, c.z - a.z};
+        long long nx = u[1] * w[2] - u[2] * w[1], ny = u[2] * w[0] - u[0] * w[2], nz = u[0] * w[1] - u[1] * w[0];
+        n += ((nx != 0) + (ny != 0) + (nz != 0)) != 1;
+    }
+    return n;
+}
+
+static int has_vertex(const mesh *m, int x, int y, int z)
+{
+    vkey k = vkey_make(x * VKEY_DEN, y * VKEY_DEN, z * VKEY_DEN);
+    for (uint32_t i = 0; i < m->nv; i++)
+        if (vkey_eq(m->v[i], k))
+            return 1;
+    return 0;
+}
+
+typedef struct counts { uint32_t sharp, dmc; } counts;
+
+/* march with both methods; checks march_full == march_full_box and sharp <= dmc */
+static void march_both(const grid_t *g, mesh *ms, mesh *md, march_stats *st, counts *c)
+{
+    mesh b;
+    assert_int_equal(march_full(g, &EXTRACTOR_SHARP, ms, st), 0);
+    assert_int_equal(march_full_box(g, &EXTRACTOR_SHARP, &b, NULL), 0);
+    assert_true(mesh_equal(ms, &b));
+    mesh_free(&b);
+    assert_int_equal(march_full(g, &EXTRACTOR_DMC, md, NULL), 0);
+    assert_int_equal(march_full_box(g, &EXTRACTOR_DMC, &b, NULL), 0);
+    assert_true(mesh_equal(md, &b));
+    mesh_free(&b);
+    assert_true(ms->nt <= md->nt);
+    if (c) {
+        c->sharp = ms->nt;
+        c->dmc = md->nt;
+    }
+}
+
+static int box_fn(int x, int y, int z) { return x >= 3 && x <= 12 && y >= -4 && y <= 7 && z >= 0 && z <= 20; }
+
+static void test_box(void **unused)
+{
+    (void)unused;
+    grid_t *g = grid_from(box_fn, -8, 24);
+    mesh ms, md;
+    march_stats st = {0};
+    counts c;
+    march_both(g, &ms, &md, &st, &c);
+    check_closed(&ms, 2, 1);
+    check_closed(&md, 2, 1);
+    assert_true(signed_volume(&ms) > 0);
+    assert_true(fabs(signed_volume(&ms) - 9.0 * 11 * 20) < 1e-6); /* the box through its boundary points */
+    assert_int_equal(oblique_triangles(&ms), 0);
+    for (uint32_t i = 0; i < ms.nv; i++) {
+        assert_true(is_integral(ms.v[i]));
+        assert_true(in_S(g, ms.v[i]));
+    }
+    int cx[2] = {3, 12}, cy[2] = {-4, 7}, cz[2] = {0, 20};
+    for (int i = 0; i < 8; i++)
+        assert_true(has_vertex(&ms, cx[i & 1], cy[i >> 1 & 1], cz[i >> 2 & 1]));
+    /* two triangles per unit square of the box's faces */
+    assert_int_equal(ms.nt, 4 * (9 * 11 + 9 * 20 + 11 * 20));
+    assert_int_equal(st.unmapped, 0);
+    printf("box 10x12x21: sharp %u dmc %u\n", c.sharp, c.dmc);
+    mesh_free(&ms);
+    mesh_free(&md);
+    grid_free(g);
+}
+
+/* sharp shapes: all vertices boundary points or centre vertices, no oblique triangle */
+static void check_sharp_shape(voxel_fn fn, int lo, int hi, const char *name, const int (*must)[3], int nmust)
+{
+    grid_t *g = grid_from(fn, lo, hi);
+    mesh ms, md;
+    counts c;
+    march_both(g, &ms, &md, NULL, &c);
+    check_closed(&ms, 2, 1);
+    check_closed(&md, 2, 1);
+    assert_true(signed_volume(&ms) > 0);
+    assert_int_equal(oblique_triangles(&ms), 0);
+    for (uint32_t i = 0; i < ms.nv; i++) {
+        assert_true(is_integral(ms.v[i]));
+        assert_true(in_S(g, ms.v[i]));
+    }
+    for (int i = 0; i < nmust; i++)
+        assert_true(has_vertex(&ms, must[i][0], must[i][1], must[i][2]));
+    printf("%s: sharp %u dmc %u\n", name, c.sharp, c.dmc);
+    mesh_free(&ms);
+    mesh_free(&md);
+    grid_free(g);
+}
+
+/* L-shape prism: [0,12)x[0,12)x[0,8) minus [6,12)x[6,12): concave edge on x=y=5 */
+static int l_fn(int x, int y, int z)
+{
+    return x >= 0 && x < 12 && y >= 0 && y < 12 && z >= 0 && z < 8 && !(x >= 6 && y >= 6);
+}
+/* three steps of depth 3 and height 2 in x-z, width 6 in y */
+static int stair_fn(int x, int y, int z)
+{
+    if (x < 0 || x >= 12 || y < 0 || y >= 6 || z < 0)
+        return 0;
+    return z < 2 * (4 - x / 3);
+}
+/* a cube with one octant removed: a concave corner at (5,5,5) */
+static int notch_fn(int x, int y, int z)
+{
+    return x >= 0 && x < 12 && y >= 0 && y < 12 && z >= 0 && z < 12 && !(x >= 6 && y >= 6 && z >= 6);
+}
+
+static void test_lshape_staircase_corner(void **unused)
+{
+    (void)unused;
+    static const int l_must[][3] = {{5, 5, 0}, {5, 5, 3}, {5, 5, 7}};
+    check_sharp_shape(l_fn, -6, 20, "lshape", l_must, 3);
+    static const int s_must[][3] = {{2, 0, 5}, {3, 0, 5}, {5, 0, 3}, {6, 0, 3}, {3, 5, 5}, {6, 5, 3}};
+    check_sharp_shape(stair_fn, -6, 20, "staircase", s_must, 6);
+    static const int n_must[][3] = {{5, 5, 5}, {5, 5, 11}, {5, 11, 5}, {11, 5, 5}, {5, 5, 8}};
+    check_sharp_shape(notch_fn, -6, 20, "notch", n_must, 5);
+}
+
+static void test_balls_tori(void **unused)
+{
+    (void)unused;
+    int n = sanitized() ? 2 : 6;
+    uint64_t sum_s[2] = {0, 0}, sum_d[2] = {0, 0};
+    for (int i = 0; i < n; i++)
+        for (int kind = 0; kind < 2; kind++) {
+            grid_t *g = grid_new(LATTICE_CUBIC, NULL);
+            lattice_xf xf;
+            xf_identity(&xf);
+            xf_set_rotation_deg(&xf, 13.0 * i + 7, 29.0 * i + 3, 41.0 * i + 11);
+            xf.t[0] = 0.37 * i;
+            xf.t[1] = -0.21 * i;
+            xf.t[2] = 0.13;
+            grid_set_xf(g, &xf);
+            shape s = {.kind = kind ? SHAPE_TORUS : SHAPE_BALL, .c = {16.3, 15.7, 16.1},
+                       .R = kind ? 9.0 + 0.5 * i : 7.0 + 1.3 * i, .r = 3.6};
+            int lo[3] = {-4, -4, -4}, hi[3] = {40, 40, 40};
+            assert_true(shape_digitise(g, &s, lo, hi, 0, NULL) > 0);
+            mesh ms, md;
+            march_stats st = {0};
+            counts c;
+            march_both(g, &ms, &md, &st, &c);
+            check_closed(&ms, kind ? 0 : 2, 1);
+            check_closed(&md, kind ? 0 : 2, 1);
+            assert_true(signed_volume(&ms) > 0);
+            printf("%s %d: sharp %u dmc %u (cells %llu nonmanifold %llu)\n", kind ? "torus" : "ball", i, c.sharp, c.dmc,
+                   (unsigned long long)st.cells, (unsigned long long)st.nonmanifold);
+            sum_s[kind] += c.sharp;
+            sum_d[kind] += c.dmc;
+            mesh_free(&ms);
+            mesh_free(&md);
+            grid_free(g);
+        }
+    printf("mean ball: sharp %.0f dmc %.0f; mean torus: sharp %.0f dmc %.0f\n", (double)sum_s[0] / n,
+           (double)sum_d[0] / n, (double)sum_s[1] / n, (double)sum_d[1] / n);
+}
+
+static void test_random_volumes(void **unused)
+{
+    (void)unused;
+    int reps = sanitized() ? 4 : 20;
+    for (int r = 0; r < reps; r++) {
+        grid_t *g = grid_new(LATTICE_CUBIC, NULL);
+        int fill = 5 + (int)(rnd() % 46);
+        int w = 20 + (int)(rnd() % 16), o = -(int)(rnd() % 20);
+        for (int z = o; z < o + w; z++)
+            for (int y = o; y < o + w; y++)
+                for (int x = o; x < o + w; x++)
+                    if ((int)(rnd() % 100) < fill)
+                        assert_true(grid_set(g, x, y, z, GRID_LOGODDS_ONE, NULL) >= 0);
+        const extractor *ex[2] = {&EXTRACTOR_SHARP, &EXTRACTOR_DMC};
+        for (int e = 0; e < 2; e++) {
+            mesh a, b;
+            march_stats st = {0};
+            assert_int_equal(march_full(g, ex[e], &a, &st), 0);
+            assert_int_equal(march_full_box(g, ex[e], &b, NULL), 0);
+            assert_true(mesh_equal(&a, &b));
+            for (uint32_t i = 0; i < a.nt; i++)
+                for (int j = 0; j < 3; j++)
+                    assert_true(a.t[i][j] < a.nv);
+            assert_true(mesh_balanced(&a));
+            assert_true(st.cells > 0);
+            assert_true(st.unmapped + st.nonmanifold <= st.cells);
+            mesh_free(&a);
+            mesh_free(&b);
+        }
+        grid_free(g);
+    }
+}
+
+/* a flip at p changes only cells anchored within reach of p */
+static void test_reach(void **unused)
+{
+    (void)unused;
+    const extractor *ex[2] = {&EXTRACTOR_SHARP, &EXTRACTOR_DMC};
+    int reps = sanitized() ? 3 : 12;
+    for (int e = 0; e < 2; e++)
+        for (int r = 0; r < reps; r++) {
+            grid_t *g = grid_new(LATTICE_CUBIC, NULL);
+            int fill = 20 + (int)(rnd() % 60);
+            for (int z = -10; z < 11; z++)
+                for (int y = -10; y < 11; y++)
+                    for (int x = -10; x < 11; x++)
+                        if ((int)(rnd() % 100) < fill)
+                            grid_set(g, x, y, z, GRID_LOGODDS_ONE, NULL);
+            grid_t *h = grid_clone(g);
+            int8_t v = grid_get(h, 0, 0, 0);
+            grid_set(h, 0, 0, 0, (int8_t)(v > 0 ? -GRID_LOGODDS_ONE : GRID_LOGODDS_ONE), NULL);
+            int R = ex[e]->reach + 2, changed_far = 0, changed_edge = 0;
+            for (int z = -R; z <= R; z++)
+                for (int y = -R; y <= R; y++)
+                    for (int x = -R; x <= R; x++) {
+                        int lo[3] = {x, y, z}, hi[3] = {x + 1, y + 1, z + 1};
+                        tri_soup a = {0}, b = {0};
+                        assert_int_equal(ex[e]->march_box(g, lo, hi, &a, NULL), 0);
+                        assert_int_equal(ex[e]->march_box(h, lo, hi, &b, NULL), 0);
+                        int same = a.n == b.n && (!a.n || !memcmp(a.k, b.k, a.n * 3 * sizeof *a.k));
+                        int far = abs(x) > ex[e]->reach || abs(y) > ex[e]->reach || abs(z) > ex[e]->reach;
+                        if (!same && far)
+                            changed_far++;
+                        soup_free(&a);
+                        soup_free(&b);
+                    }
+            (void)changed_edge;
+            assert_int_equal(changed_far, 0);
+            grid_free(g);
+            grid_free(h);
+        }
+}
+
+/* the masks: a 45-degree plane is not thickened, concave edges and corners are added */
+static void test_masks(void **unused)
+{
+    (void)unused;
+    enum { W = 13 };
+    int dim[3] = {W, W, W};
+    uint8_t occ[W * W * W], f[W * W * W];
+    /* digital plane x+y+z <= 0 around the centre: S = points with sum 0 only */
+    for (int z = 0; z < W; z++)
+        for (int y = 0; y < W; y++)
+            for (int x = 0; x < W; x++)
+                occ[(z * W + y) * W + x] = (x - 6) + (y - 6) + (z - 6) <= 0;
+    sharp_boundary_compute(occ, dim, f);
+    for (int z = 4; z < W - 4; z++)
+        for (int y = 4; y < W - 4; y++)
+            for (int x = 4; x < W - 4; x++) {
+                int s = (x - 6) + (y - 6) + (z - 6);
+                assert_int_equal((f[(z * W + y) * W + x] & SB_S) != 0, s == 0);
+            }
+    /* prism x+y <= 0: S = x+y = 0 only */
+    for (int z = 0; z < W; z++)
+        for (int y = 0; y < W; y++)
+            for (int x = 0; x < W; x++)
+                occ[(z * W + y) * W + x] = (x - 6) + (y - 6) <= 0;
+    sharp_boundary_compute(occ, dim, f);
+    for (int z = 4; z < W - 4; z++)
+        for (int y = 4; y < W - 4; y++)
+            for (int x = 4; x < W - 4; x++)
+                assert_int_equal((f[(z * W + y) * W + x] & SB_S) != 0, (x - 6) + (y - 6) == 0);
+    /* 7-octant object: concave edges (pass 1) and the concave corner (pass 2) join S */
+    for (int z = 0; z < W; z++)
+        for (int y = 0; y < W; y++)
+            for (int x = 0; x < W; x++)
+                occ[(z * W + y) * W + x] = !(x > 6 && y > 6 && z > 6);
+    sharp_boundary_compute(occ, dim, f);
+    assert_true(f[(6 * W + 6) * W + 6] & SB_S);           /* corner */
+    assert_false(f[(6 * W + 6) * W + 6] & SB_S1);         /* ... found by pass 2 only */
+    assert_true(f[(8 * W + 6) * W + 6] & SB_S1);          /* concave edge (6,6,8) by pass 1 */
+    assert_false(f[(5 * W + 5) * W + 5] & SB_S);          /* interior */
+    assert_false(f[(6 * W + 6) * W + 5] & SB_S);          /* (5,6,6): interior, next to the corner */
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_tables_close_exhaustive),
+        cmocka_unit_test(test_masks),
+        cmocka_unit_test(test_box),
+        cmocka_unit_test(test_lshape_staircase_corner),
+        cmocka_unit_test(test_balls_tori),
+        cmocka_unit_test(test_random_volumes),
+        cmocka_unit_test(test_reach),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
