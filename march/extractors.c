@@ -3,8 +3,12 @@
 #include <string.h>
 #include "march/extractor.h"
 
+extern const extractor EXTRACTOR_SHARP, EXTRACTOR_DMC; /* cubic (march/extract_sharp.c, extract_dmc.c) */
+
 static const extractor *const ALL[] = {
     NULL, /* keeps the array non-empty */
+    &EXTRACTOR_SHARP,
+    &EXTRACTOR_DMC,
 };
 
 size_t extractor_count(void) { return sizeof ALL / sizeof ALL[0] - 1; }
