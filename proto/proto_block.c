@@ -1,0 +1,484 @@
+/* Block records: a canonical block mesh in block-local integer coordinates (docs/protocol.md,
+ * "Block records").
+ *
+ * Encoding: origin = floor(min key / VKEY_DEN) per axis (lattice units); q = gcd of VKEY_DEN and
+ * every key offset from origin * VKEY_DEN, so den = VKEY_DEN / q is the smallest denominator
+ * the block needs; local = (key - origin * VKEY_DEN) / q, each coordinate 1 byte if all are
+ * < 256 else 2 bytes. Triangles are (a - a_prev, b - a, c - a), 1 byte each if nv <= 256 else 2.
+ * Decoding checks every one of those choices, so a raw record is the only encoding of its mesh.
+ */
+#include <meshoptimizer.h>
+#include <stdlib.h>
+#include <string.h>
+#include <zstd.h>
+#include "proto/proto_internal.h"
+
+#define ZSTD_LEVEL 3
+
+static uint32_t gcd_u32(uint32_t a, uint32_t b)
+{
+    while (b) {
+        uint32_t t = a % b;
+        a = b;
+        b = t;
+    }
+    return a;
+}
+
+static int64_t floor_div64(int64_t a, int64_t b) { return a >= 0 ? a / b : -((-a + b - 1) / b); }
+
+/* The mesh is canonical (sorted unique vertices, all used; triangles rotated smallest-first,
+ * non-degenerate, in range, sorted). 0 or a negative proto_err. */
+static int check_canonical(const vkey *v, uint32_t nv, const uint32_t (*t)[3], uint32_t nt, uint8_t *used)
+{
+    for (uint32_t i = 1; i < nv; i++)
+        if (vkey_cmp(&v[i - 1], &v[i]) >= 0)
+            return -PROTO_E_CANON;
+    memset(used, 0, nv);
+    for (uint32_t i = 0; i < nt; i++) {
+        uint32_t a = t[i][0], b = t[i][1], c = t[i][2];
+        if (a >= nv || b >= nv || c >= nv || a == b || b == c || a == c)
+            return -PROTO_E_INDEX;
+        if (b < a || c < a)
+            return -PROTO_E_CANON;
+        if (i) {
+            const uint32_t *p = t[i - 1];
+            if (p[0] > a || (p[0] == a && (p[1] > b || (p[1] == b && p[2] > c))))
+                return -PROTO_E_CANON;
+        }
+        used[a] = used[b] = used[c] = 1;
+    }
+    for (uint32_t i = 0; i < nv; i++)
+        if (!used[i])
+            return -PROTO_E_CANON;
+    return 0;
+}
+
+typedef struct layout {
+    int32_t origin[3];
+    uint32_t q;        /* key units per local unit */
+    uint16_t den;
+    uint8_t cw;        /* coordinate width */
+} layout;
+
+static int plan(const mesh *m, layout *L)
+{
+    int32_t lo[3] = {m->v[0].x, m->v[0].y, m->v[0].z};
+    for (uint32_t i = 1; i < m->nv; i++) {
+        const int32_t k[3] = {m->v[i].x, m->v[i].y, m->v[i].z};
+        for (int a = 0; a < 3; a++)
+            if (k[a] < lo[a])
+                lo[a] = k[a];
+    }
+    for (int a = 0; a < 3; a++)
+        L->origin[a] = (int32_t)floor_div64(lo[a], VKEY_DEN);
+    uint32_t g = VKEY_DEN;
+    int64_t hi = 0;
+    for (uint32_t i = 0; i < m->nv && g > 1; i++) {
+        const int32_t k[3] = {m->v[i].x, m->v[i].y, m->v[i].z};
+        for (int a = 0; a < 3; a++)
+            g = gcd_u32(g, (uint32_t)(k[a] - (int64_t)L->origin[a] * VKEY_DEN));
+    }
+    for (uint32_t i = 0; i < m->nv; i++) {
+        const int32_t k[3] = {m->v[i].x, m->v[i].y, m->v[i].z};
+        for (int a = 0; a < 3; a++) {
+            int64_t l = (k[a] - (int64_t)L->origin[a] * VKEY_DEN) / g;
+            if (l > hi)
+                hi = l;
+        }
+    }
+    if (hi > 65535)
+        return -PROTO_E_VALUE;   /* vertex spread too large for 16-bit local coordinates */
+    L->q = g;
+    L->den = (uint16_t)(VKEY_DEN / g);
+    L->cw = hi < 256 ? 1 : 2;
+    return 0;
+}
+
+static inline uint32_t local_of(const layout *L, int32_t k, int a)
+{
+    return (uint32_t)((k - (int64_t)L->origin[a] * VKEY_DEN) / L->q);
+}
+
+static size_t raw_size(uint32_t nv, uint32_t nt, unsigned cw)
+{
+    return (size_t)nv * 3 * cw + (size_t)nt * 3 * raw_index_width(nv);
+}
+
+static void put_w(uint8_t *p, uint32_t v, unsigned w)
+{
+    p[0] = (uint8_t)v;
+    if (w == 2)
+        p[1] = (uint8_t)(v >> 8);
+}
+
+static void write_raw(uint8_t *p, const mesh *m, const layout *L)
+{
+    for (uint32_t i = 0; i < m->nv; i++) {
+        put_w(p, local_of(L, m->v[i].x, 0), L->cw);
+        put_w(p + L->cw, local_of(L, m->v[i].y, 1), L->cw);
+        put_w(p + 2 * L->cw, local_of(L, m->v[i].z, 2), L->cw);
+        p += 3 * L->cw;
+    }
+    unsigned iw = (unsigned)raw_index_width(m->nv);
+    uint32_t prev = 0;
+    for (uint32_t i = 0; i < m->nt; i++) {
+        uint32_t a = m->t[i][0];
+        put_w(p, a - prev, iw);
+        put_w(p + iw, m->t[i][1] - a, iw);
+        put_w(p + 2 * iw, m->t[i][2] - a, iw);
+        p += 3 * iw;
+        prev = a;
+    }
+}
+
+static void write_header(uint8_t *h, block_id id, uint64_t rev, uint32_t nv, uint32_t nt, const layout *L,
+                         uint8_t coding, uint32_t body_len)
+{
+    le_put64(h, id);
+    le_put64(h + 8, rev);
+    le_put32(h + 16, nv);
+    le_put32(h + 20, nt);
+    for (int a = 0; a < 3; a++)
+        le_put32(h + 24 + 4 * a, L ? (uint32_t)L->origin[a] : 0);
+    le_put16(h + 36, L ? L->den : 0);
+    h[38] = coding;
+    h[39] = L ? L->cw : 0;
+    le_put32(h + 40, body_len);
+}
+
+static int encode_meshopt(proto_buf *b, const mesh *m, const layout *L)
+{
+    size_t stride = L->cw == 1 ? 4 : 8;
+    size_t vb = meshopt_encodeVertexBufferBound(m->nv, stride);
+    size_t ib = meshopt_encodeIndexBufferBound((size_t)m->nt * 3, m->nv);
+    uint8_t *verts = calloc(m->nv, stride);
+    unsigned int *idx = malloc((size_t)m->nt * 3 * sizeof *idx);
+    int r = -PROTO_E_NOMEM;
+    if (!verts || !idx || proto_buf_reserve(b, 4 + vb + ib))
+        goto out;
+    for (uint32_t i = 0; i < m->nv; i++) {
+        uint32_t c[3] = {local_of(L, m->v[i].x, 0), local_of(L, m->v[i].y, 1), local_of(L, m->v[i].z, 2)};
+        for (int a = 0; a < 3; a++) {
+            if (L->cw == 1)
+                verts[i * stride + a] = (uint8_t)c[a];
+            else
+                le_put16(verts + i * stride + 2 * a, (uint16_t)c[a]);
+        }
+    }
+    for (uint32_t i = 0; i < m->nt; i++)
+        for (int j = 0; j < 3; j++)
+            idx[3 * i + j] = m->t[i][j];
+    uint8_t *base = b->p + b->n;
+    size_t vlen = meshopt_encodeVertexBuffer(base + 4, vb, verts, m->nv, stride);
+    size_t ilen = vlen ? meshopt_encodeIndexBuffer(base + 4 + vlen, ib, idx, (size_t)m->nt * 3) : 0;
+    if (!vlen || !ilen) {
+        r = -PROTO_E_CODEC;
+        goto out;
+    }
+    le_put32(base, (uint32_t)vlen);
+    b->n += 4 + vlen + ilen;
+    r = 0;
+out:
+    free(verts);
+    free(idx);
+    return r;
+}
+
+int proto_block_encode(proto_buf *b, block_id id, uint64_t revision, const mesh *m, proto_coding coding)
+{
+    if (id >> 63)
+        return -PROTO_E_VALUE;
+    if ((unsigned)coding >= PROTO_CODING_COUNT)
+        return -PROTO_E_CODEC;
+    size_t start = b->n;
+    if (proto_buf_reserve(b, PROTO_BLOCK_HEADER_SIZE))
+        return -PROTO_E_NOMEM;
+    if (!m || !m->nt) {
+        write_header(b->p + b->n, id, revision, 0, 0, NULL, 0, 0);
+        b->n += PROTO_BLOCK_HEADER_SIZE;
+        return 0;
+    }
+    if (m->nv > PROTO_MAX_BLOCK_VERTICES || m->nt > PROTO_MAX_BLOCK_TRIANGLES)
+        return -PROTO_E_LIMIT;
+    uint8_t *used = malloc(m->nv);
+    if (!used)
+        return -PROTO_E_NOMEM;
+    int r = check_canonical(m->v, m->nv, (const uint32_t(*)[3])m->t, m->nt, used);
+    free(used);
+    if (r)
+        return r;
+    layout L;
+    if ((r = plan(m, &L)))
+        return r;
+    b->n += PROTO_BLOCK_HEADER_SIZE;
+    size_t rs = raw_size(m->nv, m->nt, L.cw);
+    if (coding == PROTO_CODING_RAW) {
+        if (proto_buf_reserve(b, rs)) {
+            b->n = start;
+            return -PROTO_E_NOMEM;
+        }
+        write_raw(b->p + b->n, m, &L);
+        b->n += rs;
+    } else if (coding == PROTO_CODING_MESHOPT) {
+        if ((r = encode_meshopt(b, m, &L))) {
+            b->n = start;
+            return r;
+        }
+    } else {
+        uint8_t *raw = malloc(rs);
+        size_t bound = ZSTD_compressBound(rs);
+        if (!raw || proto_buf_reserve(b, bound)) {
+            free(raw);
+            b->n = start;
+            return -PROTO_E_NOMEM;
+        }
+        write_raw(raw, m, &L);
+        size_t z = ZSTD_compress(b->p + b->n, bound, raw, rs, ZSTD_LEVEL);
+        free(raw);
+        if (ZSTD_isError(z)) {
+            b->n = start;
+            return -PROTO_E_CODEC;
+        }
+        b->n += z;
+    }
+    size_t body = b->n - start - PROTO_BLOCK_HEADER_SIZE;
+    write_header(b->p + start, id, revision, m->nv, m->nt, &L, (uint8_t)coding, (uint32_t)body);
+    return 0;
+}
+
+/* ---- decoding ---- */
+
+typedef struct rec_head {
+    block_id id;
+    uint64_t rev;
+    uint32_t nv, nt;
+    int32_t origin[3];
+    uint16_t den;
+    uint8_t coding, cw;
+    uint32_t body_len;
+} rec_head;
+
+/* Parse and check the fixed part of a record (not the body). */
+static int parse_head(const uint8_t *p, size_t len, rec_head *h)
+{
+    if (len < PROTO_BLOCK_HEADER_SIZE)
+        return -PROTO_E_LENGTH;
+    h->id = le_get64(p);
+    h->rev = le_get64(p + 8);
+    h->nv = le_get32(p + 16);
+    h->nt = le_get32(p + 20);
+    for (int a = 0; a < 3; a++)
+        h->origin[a] = (int32_t)le_get32(p + 24 + 4 * a);
+    h->den = le_get16(p + 36);
+    h->coding = p[38];
+    h->cw = p[39];
+    h->body_len = le_get32(p + 40);
+    if (h->id >> 63)
+        return -PROTO_E_VALUE;
+    if (h->nv > PROTO_MAX_BLOCK_VERTICES || h->nt > PROTO_MAX_BLOCK_TRIANGLES)
+        return -PROTO_E_LIMIT;
+    if (h->body_len > len - PROTO_BLOCK_HEADER_SIZE)
+        return -PROTO_E_LENGTH;
+    if (h->nt == 0) { /* a removal: every other field zero */
+        if (h->nv || h->origin[0] || h->origin[1] || h->origin[2] || h->den || h->coding || h->cw || h->body_len)
+            return -PROTO_E_CANON;
+        return 0;
+    }
+    if (h->nv < 3)
+        return -PROTO_E_INDEX;
+    if (h->coding >= PROTO_CODING_COUNT)
+        return -PROTO_E_CODEC;
+    if (h->den == 0 || VKEY_DEN % h->den)
+        return -PROTO_E_VALUE;
+    if (h->cw != 1 && h->cw != 2)
+        return -PROTO_E_VALUE;
+    if (h->coding == PROTO_CODING_RAW && h->body_len != raw_size(h->nv, h->nt, h->cw))
+        return -PROTO_E_LENGTH;
+    return 0;
+}
+
+static uint32_t get_w(const uint8_t *p, unsigned w) { return w == 1 ? p[0] : le_get16(p); }
+
+/* Local coordinates (3 per vertex) and triangles -> checked canonical mesh with global keys. */
+static int finish(const rec_head *h, const uint32_t *loc, uint32_t (*t)[3], mesh *m)
+{
+    uint32_t q = VKEY_DEN / h->den;
+    uint32_t g = h->den, mx = 0, mn[3] = {UINT32_MAX, UINT32_MAX, UINT32_MAX};
+    for (size_t i = 0; i < (size_t)h->nv * 3; i++) {
+        uint32_t l = loc[i];
+        if (g > 1)
+            g = gcd_u32(g, l);
+        if (l > mx)
+            mx = l;
+        if (l < mn[i % 3])
+            mn[i % 3] = l;
+    }
+    if (g != 1)
+        return -PROTO_E_CANON;               /* den is not the smallest */
+    if ((h->cw == 2) != (mx >= 256))
+        return -PROTO_E_CANON;               /* width is not the smallest */
+    for (int a = 0; a < 3; a++)
+        if ((uint64_t)mn[a] * q >= VKEY_DEN)
+            return -PROTO_E_CANON;           /* origin is not floor(min key) */
+    vkey *v = malloc((size_t)h->nv * sizeof *v);
+    uint8_t *used = malloc(h->nv);
+    if (!v || !used) {
+        free(v);
+        free(used);
+        return -PROTO_E_NOMEM;
+    }
+    for (uint32_t i = 0; i < h->nv; i++) {
+        int64_t k[3];
+        for (int a = 0; a < 3; a++) {
+            k[a] = (int64_t)h->origin[a] * VKEY_DEN + (int64_t)loc[3 * i + a] * q;
+            if (k[a] < INT32_MIN || k[a] > INT32_MAX) {
+                free(v);
+                free(used);
+                return -PROTO_E_VALUE;
+            }
+        }
+        v[i] = vkey_make((int32_t)k[0], (int32_t)k[1], (int32_t)k[2]);
+    }
+    int r = check_canonical(v, h->nv, (const uint32_t(*)[3])t, h->nt, used);
+    free(used);
+    if (r) {
+        free(v);
+        return r;
+    }
+    m->v = v;
+    m->nv = h->nv;
+    m->t = t;
+    m->nt = h->nt;
+    return 0;
+}
+
+/* Raw body -> local coords and triangles (indices range-checked as they are rebuilt). */
+static int read_raw(const rec_head *h, const uint8_t *p, uint32_t *loc, uint32_t (*t)[3])
+{
+    for (size_t i = 0; i < (size_t)h->nv * 3; i++, p += h->cw)
+        loc[i] = get_w(p, h->cw);
+    unsigned iw = (unsigned)raw_index_width(h->nv);
+    uint32_t prev = 0;
+    for (uint32_t i = 0; i < h->nt; i++, p += 3 * iw) {
+        uint32_t a = prev + get_w(p, iw), db = get_w(p + iw, iw), dc = get_w(p + 2 * iw, iw);
+        if (!db || !dc || db == dc)
+            return -PROTO_E_INDEX;
+        if (a >= h->nv || db >= h->nv - a || dc >= h->nv - a)
+            return -PROTO_E_INDEX;
+        t[i][0] = a;
+        t[i][1] = a + db;
+        t[i][2] = a + dc;
+        prev = a;
+    }
+    return 0;
+}
+
+static int read_meshopt(const rec_head *h, const uint8_t *p, uint32_t *loc, uint32_t (*t)[3])
+{
+    if (h->body_len < 4)
+        return -PROTO_E_LENGTH;
+    uint32_t vlen = le_get32(p);
+    if (vlen > h->body_len - 4)
+        return -PROTO_E_LENGTH;
+    size_t stride = h->cw == 1 ? 4 : 8;
+    uint8_t *verts = malloc((size_t)h->nv * stride);
+    if (!verts)
+        return -PROTO_E_NOMEM;
+    if (meshopt_decodeVertexBuffer(verts, h->nv, stride, p + 4, vlen)) {
+        free(verts);
+        return -PROTO_E_CODEC;
+    }
+    for (uint32_t i = 0; i < h->nv; i++) {
+        const uint8_t *q = verts + i * stride;
+        uint32_t pad = h->cw == 1 ? q[3] : le_get16(q + 6);
+        if (pad) {
+            free(verts);
+            return -PROTO_E_CANON;
+        }
+        for (int a = 0; a < 3; a++)
+            loc[3 * i + a] = h->cw == 1 ? q[a] : le_get16(q + 2 * a);
+    }
+    free(verts);
+    if (meshopt_decodeIndexBuffer(t, (size_t)h->nt * 3, 4, p + 4 + vlen, h->body_len - 4 - vlen))
+        return -PROTO_E_CODEC;
+    for (uint32_t i = 0; i < h->nt; i++) { /* the codec may rotate triangles: smallest first again */
+        uint32_t a = t[i][0], b = t[i][1], c = t[i][2];
+        if (b < a && b < c) {
+            t[i][0] = b;
+            t[i][1] = c;
+            t[i][2] = a;
+        } else if (c < a && c < b) {
+            t[i][0] = c;
+            t[i][1] = a;
+            t[i][2] = b;
+        }
+    }
+    return 0;
+}
+
+static int read_zstd(const rec_head *h, const uint8_t *p, uint32_t *loc, uint32_t (*t)[3])
+{
+    size_t rs = raw_size(h->nv, h->nt, h->cw);
+    unsigned long long cs = ZSTD_getFrameContentSize(p, h->body_len);
+    if (cs != rs)
+        return -PROTO_E_CODEC;
+    size_t fl = ZSTD_findFrameCompressedSize(p, h->body_len);
+    if (ZSTD_isError(fl) || fl != h->body_len)
+        return -PROTO_E_CODEC;
+    uint8_t *raw = malloc(rs);
+    if (!raw)
+        return -PROTO_E_NOMEM;
+    size_t got = ZSTD_decompress(raw, rs, p, h->body_len);
+    int r = (ZSTD_isError(got) || got != rs) ? -PROTO_E_CODEC : read_raw(h, raw, loc, t);
+    free(raw);
+    return r;
+}
+
+/* Check a record's fixed part and return its total size (header + body), for the first pass
+ * over a message. */
+int proto_block_peek(const uint8_t *p, size_t len, uint32_t *nv, uint32_t *nt, size_t *used)
+{
+    rec_head h;
+    int r = parse_head(p, len, &h);
+    if (r)
+        return r;
+    *nv = h.nv;
+    *nt = h.nt;
+    *used = PROTO_BLOCK_HEADER_SIZE + (size_t)h.body_len;
+    return 0;
+}
+
+int proto_block_decode(const uint8_t *p, size_t len, block_id *id, uint64_t *revision, mesh *m, size_t *used)
+{
+    rec_head h;
+    memset(m, 0, sizeof *m);
+    int r = parse_head(p, len, &h);
+    if (r)
+        return r;
+    *id = h.id;
+    *revision = h.rev;
+    *used = PROTO_BLOCK_HEADER_SIZE + (size_t)h.body_len;
+    if (!h.nt)
+        return 0;
+    uint32_t *loc = malloc((size_t)h.nv * 3 * sizeof *loc);
+    uint32_t(*t)[3] = malloc((size_t)h.nt * sizeof *t);
+    if (!loc || !t) {
+        free(loc);
+        free(t);
+        return -PROTO_E_NOMEM;
+    }
+    const uint8_t *body = p + PROTO_BLOCK_HEADER_SIZE;
+    if (h.coding == PROTO_CODING_RAW)
+        r = read_raw(&h, body, loc, t);
+    else if (h.coding == PROTO_CODING_MESHOPT)
+        r = read_meshopt(&h, body, loc, t);
+    else
+        r = read_zstd(&h, body, loc, t);
+    if (!r)
+        r = finish(&h, loc, t, m);
+    free(loc);
+    if (r)
+        free(t);
+    return r;
+}

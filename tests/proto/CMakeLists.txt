@@ -1,0 +1,6 @@
+# Protocol tests: the codec, the client library against an in-process fake server, the
+# committed fixtures; the fixture writer; the libFuzzer harness (FCCMESH_FUZZ, clang).
+add_library(fcc_proto_samples STATIC sample_blocks.c proto_samples.c)
+target_link_libraries(fcc_proto_samples PUBLIC fcc_proto fcc_march ${MATH_LIB})
+
+fccmesh_test(proto_codec SOURCES test_proto_codec.c LIBS fcc_proto_samples fcc_proto TIMEOUT 120)
