@@ -522,6 +522,9 @@ static void test_malformed_blocks(void **st)
     assert_int_equal(decode_err(r2.p, r2.n), -PROTO_E_CANON);
     proto_buf_free(&r2);
     /* duplicate ids */
+    mesh_delta_free(&d);
+    assert_int_equal(sample_blocks(&SAMPLE_SPECS[1], 1, &d), 0);
+    assert_true(d.n >= 2);
     proto_buf two = {0};
     assert_int_equal(proto_begin_delta(&two, &mk, 0, 1, 1, 2), 0);
     assert_int_equal(proto_append_block(&two, &mk, d.u[0].id, 1, &d.u[0].m, PROTO_CODING_RAW), 0);
