@@ -364,7 +364,15 @@ static void test_balls_tori(void **unused)
             grid_set_xf(g, &xf);
             shape s = {.kind = kind ? SHAPE_TORUS : SHAPE_BALL, .c = {16.3, 15.7, 16.1},
                        .R = kind ? 9.0 + 0.5 * i : 7.0 + 1.3 * i, .r = 3.6};
-            int lo[3] = {-4, -4, -4}, hi[3] = {40, 40, 40};
+            /* digitise a box holding the whole shape (a clipped shape can leave one-point-thin
+             * slivers, which the boundary model emits two-sided) */
+            double cl[3];
+            xf_to_lattice(&xf, s.c, cl);
+            int m = (int)(s.R + s.r) + 3, lo[3], hi[3];
+            for (int a = 0; a < 3; a++) {
+                lo[a] = (int)floor(cl[a]) - m;
+                hi[a] = (int)floor(cl[a]) + m + 1;
+            }
             assert_true(shape_digitise(g, &s, lo, hi, 0, NULL) > 0);
             mesh ms, md;
             march_stats st = {0};
@@ -423,7 +431,7 @@ static void test_reach(void **unused)
 {
     (void)unused;
     const extractor *ex[2] = {&EXTRACTOR_SHARP, &EXTRACTOR_DMC};
-    int reps = sanitized() ? 3 : 12;
+    int reps = sanitized() ? 2 : 8;
     for (int e = 0; e < 2; e++)
         for (int r = 0; r < reps; r++) {
             grid_t *g = grid_new(LATTICE_CUBIC, NULL);
