@@ -1,0 +1,14 @@
+# fccmeshd: fcc_daemon holds everything but main.c (so tests and the e2e bench link it).
+file(GLOB _daemon_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.c)
+list(REMOVE_ITEM _daemon_srcs ${CMAKE_CURRENT_SOURCE_DIR}/main.c)
+add_library(fcc_daemon STATIC ${_daemon_srcs})
+target_link_libraries(fcc_daemon PUBLIC fcc_proto fcc_drivers fcc_march fcc_grid Threads::Threads ${MATH_LIB})
+
+add_executable(fccmeshd main.c)
+target_link_libraries(fccmeshd PRIVATE fcc_daemon)
+# sd_notify readiness where libsystemd is available (Debian libsystemd-dev); harmless without systemd.
+pkg_check_modules(SYSTEMD QUIET IMPORTED_TARGET libsystemd)
+if(SYSTEMD_FOUND)
+  target_compile_definitions(fccmeshd PRIVATE FCCMESH_HAVE_SYSTEMD=1)
+  target_link_libraries(fccmeshd PRIVATE PkgConfig::SYSTEMD)
+endif()

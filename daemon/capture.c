@@ -1,0 +1,87 @@
+/* Capture threads: one per source. Each loops on source_next (100 ms timeout, so it notices
+ * a stop promptly), optionally appends the frame to the --record file (first source only),
+ * copies it into the frame queue (which drops its oldest frame when full) and counts it. A
+ * source that ends (EOF) or fails stops its thread; the daemon keeps serving its mesh. */
+#include <stdio.h>
+#include <string.h>
+#include "daemon/daemon.h"
+#include "drivers/record.h"
+
+static record_writer *g_rec;   /* --record of source 0; written by its thread only */
+
+static void *capture_main(void *p)
+{
+    capture_ctx *cx = p;
+    fccmeshd *d = cx->d;
+    char err[256];
+    while (!atomic_load(&d->stopping)) {
+        frame f;
+        int r = source_next(cx->src, &f, 100);
+        if (r == 0)
+            continue;
+        if (r == SOURCE_EOF) {
+            dlog(LOG_INFO, "source %s ended after %llu frames", d->cfg.source[cx->index],
+                 (unsigned long long)cx->src->c.frames);
+            break;
+        }
+        if (r < 0) {
+            dlog(LOG_ERROR, "source %s: %s", d->cfg.source[cx->index], cx->src->err);
+            break;
+        }
+        uint64_t now = mono_ns();
+        if (cx->index == 0 && g_rec && record_writer_write(g_rec, &f, err, sizeof err)) {
+            dlog(LOG_ERROR, "--record: %s (recording stopped)", err);
+            record_writer_close(g_rec, err, sizeof err);
+            g_rec = NULL;
+        }
+        atomic_fetch_add(&d->c.frames_in, 1);
+        if (frame_queue_push(d->frames, &f, cx->index, now) < 0 && !atomic_load(&d->stopping))
+            dlog(LOG_WARN, "out of memory queueing a frame (dropped)");
+    }
+    atomic_fetch_sub(&d->c.sources_running, 1);
+    return NULL;
+}
+
+int capture_start(fccmeshd *d)
+{
+    char err[256];
+    if (d->cfg.record[0]) {
+        g_rec = record_writer_open(d->cfg.record, 0, err, sizeof err);
+        if (!g_rec) {
+            dlog(LOG_ERROR, "--record: %s", err);
+            return -1;
+        }
+    }
+    for (int i = 0; i < d->n_cap; i++) {
+        capture_ctx *cx = &d->cap[i];
+        if (source_start(cx->src) < 0) {
+            dlog(LOG_ERROR, "source %s: cannot start: %s", d->cfg.source[i], cx->src->err);
+            return -1;
+        }
+        atomic_fetch_add(&d->c.sources_running, 1);
+        if (pthread_create(&cx->thread, NULL, capture_main, cx)) {
+            atomic_fetch_sub(&d->c.sources_running, 1);
+            dlog(LOG_ERROR, "cannot start a capture thread");
+            return -1;
+        }
+        cx->started = 1;
+    }
+    return 0;
+}
+
+void capture_stop(fccmeshd *d)
+{
+    char err[256];
+    for (int i = 0; i < d->n_cap; i++) {
+        capture_ctx *cx = &d->cap[i];
+        if (cx->started)
+            pthread_join(cx->thread, NULL);
+        cx->started = 0;
+        if (cx->src)
+            source_close(cx->src);
+        cx->src = NULL;
+    }
+    if (g_rec && record_writer_close(g_rec, err, sizeof err))
+        dlog(LOG_ERROR, "--record: %s", err);
+    g_rec = NULL;
+}

@@ -1,0 +1,496 @@
+/* fccmeshd configuration: defaults, config file, flags (see config.h). */
+#include "daemon/config.h"
+#include <arpa/inet.h>
+#include <ctype.h>
+#include <errno.h>
+#include <math.h>
+#include <netinet/in.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/socket.h>
+#include <sys/un.h>
+
+static int fail(char *err, size_t errlen, const char *fmt, ...)
+{
+    if (errlen) {
+        va_list ap;
+        va_start(ap, fmt);
+        vsnprintf(err, errlen, fmt, ap);
+        va_end(ap);
+    }
+    return -1;
+}
+
+void config_defaults(daemon_config *c)
+{
+    memset(c, 0, sizeof *c);
+    snprintf(c->method, sizeof c->method, "rd");
+    c->spacing = 0.02;
+    c->max_clients = 64;
+    c->max_message = 16u << 20;
+    c->idle_timeout = 300;
+    c->stats_interval = 5;
+    c->queue_frames = 8;
+    c->client_buffer = 4u << 20;
+    c->log_level = LOG_INFO;
+}
+
+int log_level_parse(const char *s, log_level *out)
+{
+    static const char *names[] = {"error", "warn", "info", "debug"};
+    for (int i = 0; i < 4; i++)
+        if (strcmp(s, names[i]) == 0) {
+            *out = (log_level)i;
+            return 0;
+        }
+    return -1;
+}
+
+static int copy_str(char *dst, size_t n, const char *v, const char *key, char *err, size_t errlen)
+{
+    size_t l = strlen(v);
+    if (l >= n)
+        return fail(err, errlen, "--%s: value too long (at most %zu bytes)", key, n - 1);
+    memcpy(dst, v, l + 1);
+    return 0;
+}
+
+static int parse_double(const char *v, double lo, double hi, double *out, const char *key, char *err, size_t errlen)
+{
+    char *end;
+    errno = 0;
+    double d = strtod(v, &end);
+    if (end == v || *end || errno || !isfinite(d) || d < lo || d > hi)
+        return fail(err, errlen, "--%s: '%s' is not a number in [%g, %g]", key, v, lo, hi);
+    *out = d;
+    return 0;
+}
+
+static int parse_long(const char *v, long lo, long hi, long *out, const char *key, char *err, size_t errlen)
+{
+    char *end;
+    errno = 0;
+    long d = strtol(v, &end, 10);
+    if (end == v || *end || errno || d < lo || d > hi)
+        return fail(err, errlen, "--%s: '%s' is not an integer in [%ld, %ld]", key, v, lo, hi);
+    *out = d;
+    return 0;
+}
+
+static int parse_bool(const char *v, int *out, const char *key, char *err, size_t errlen)
+{
+    if (!strcmp(v, "true") || !strcmp(v, "yes") || !strcmp(v, "1") || !strcmp(v, "on"))
+        *out = 1;
+    else if (!strcmp(v, "false") || !strcmp(v, "no") || !strcmp(v, "0") || !strcmp(v, "off"))
+        *out = 0;
+    else
+        return fail(err, errlen, "--%s: '%s' is not true/false", key, v);
+    return 0;
+}
+
+/* Keys that take no value on the command line. */
+static int is_switch(const char *key)
+{
+    return !strcmp(key, "allow-remote") || !strcmp(key, "help") || !strcmp(key, "version") ||
+           !strcmp(key, "list-sources");
+}
+
+int config_set(daemon_config *c, const char *key, const char *v, char *err, size_t errlen)
+{
+    long l;
+    if (!strcmp(key, "source")) {
+        if (c->n_source >= CONFIG_MAX_SOURCES)
+            return fail(err, errlen, "--source: at most %d sources", CONFIG_MAX_SOURCES);
+        if (!*v)
+            return fail(err, errlen, "--source: empty URI");
+        if (copy_str(c->source[c->n_source], sizeof c->source[0], v, key, err, errlen))
+            return -1;
+        c->n_source++;
+    } else if (!strcmp(key, "listen")) {
+        if (c->n_listen >= CONFIG_MAX_LISTEN)
+            return fail(err, errlen, "--listen: at most %d addresses", CONFIG_MAX_LISTEN);
+        if (copy_str(c->listen_text[c->n_listen], sizeof c->listen_text[0], v, key, err, errlen))
+            return -1;
+        c->n_listen++;
+    } else if (!strcmp(key, "method")) {
+        if (!*v)
+            return fail(err, errlen, "--method: empty name");
+        return copy_str(c->method, sizeof c->method, v, key, err, errlen);
+    } else if (!strcmp(key, "lattice")) {
+        if (strcmp(v, "fcc") && strcmp(v, "cubic"))
+            return fail(err, errlen, "--lattice: '%s' is not fcc or cubic", v);
+        return copy_str(c->lattice, sizeof c->lattice, v, key, err, errlen);
+    } else if (!strcmp(key, "spacing")) {
+        if (parse_double(v, 1e-9, 1e6, &c->spacing, key, err, errlen))
+            return -1;
+    } else if (!strcmp(key, "state")) {
+        return copy_str(c->state, sizeof c->state, v, key, err, errlen);
+    } else if (!strcmp(key, "token")) {
+        return copy_str(c->token, sizeof c->token, v, key, err, errlen);
+    } else if (!strcmp(key, "record")) {
+        return copy_str(c->record, sizeof c->record, v, key, err, errlen);
+    } else if (!strcmp(key, "max-clients")) {
+        if (parse_long(v, 1, 100000, &l, key, err, errlen))
+            return -1;
+        c->max_clients = (int)l;
+    } else if (!strcmp(key, "max-message")) {
+        if (parse_long(v, 4096, 16L << 20, &l, key, err, errlen))
+            return -1;
+        c->max_message = (uint32_t)l;
+    } else if (!strcmp(key, "idle-timeout")) {
+        if (parse_double(v, 0, 1e9, &c->idle_timeout, key, err, errlen))
+            return -1;
+    } else if (!strcmp(key, "stats-interval")) {
+        if (parse_double(v, 0, 1e9, &c->stats_interval, key, err, errlen))
+            return -1;
+    } else if (!strcmp(key, "queue-frames")) {
+        if (parse_long(v, 1, 4096, &l, key, err, errlen))
+            return -1;
+        c->queue_frames = (int)l;
+    } else if (!strcmp(key, "client-buffer")) {
+        if (parse_long(v, 4096, 1L << 30, &l, key, err, errlen))
+            return -1;
+        c->client_buffer = (uint32_t)l;
+    } else if (!strcmp(key, "allow-remote")) {
+        return parse_bool(v, &c->allow_remote, key, err, errlen);
+    } else if (!strcmp(key, "log-level")) {
+        if (log_level_parse(v, &c->log_level))
+            return fail(err, errlen, "--log-level: '%s' is not error, warn, info or debug", v);
+    } else {
+        return fail(err, errlen, "unknown option '%s'", key);
+    }
+    return 0;
+}
+
+static char *trim(char *s)
+{
+    while (*s && isspace((unsigned char)*s))
+        s++;
+    char *e = s + strlen(s);
+    while (e > s && isspace((unsigned char)e[-1]))
+        *--e = 0;
+    return s;
+}
+
+int config_parse_text(daemon_config *c, const char *text, const char *name, char *err, size_t errlen)
+{
+    int lineno = 0;
+    const char *p = text;
+    char line[1024];
+    while (*p) {
+        const char *nl = strchr(p, '\n');
+        size_t n = nl ? (size_t)(nl - p) : strlen(p);
+        lineno++;
+        if (n >= sizeof line)
+            return fail(err, errlen, "%s:%d: line too long", name, lineno);
+        memcpy(line, p, n);
+        line[n] = 0;
+        p += n + (nl ? 1 : 0);
+        for (size_t i = 0; i < n; i++)
+            if (line[i] == '\0' || (line[i] == '\r' && i + 1 != n))
+                return fail(err, errlen, "%s:%d: control character in line", name, lineno);
+        char *hash = strchr(line, '#');
+        if (hash)
+            *hash = 0;
+        char *s = trim(line);
+        if (!*s)
+            continue;
+        char *eq = strchr(s, '=');
+        if (!eq)
+            return fail(err, errlen, "%s:%d: expected 'key = value'", name, lineno);
+        *eq = 0;
+        char *key = trim(s), *val = trim(eq + 1);
+        if (!*key)
+            return fail(err, errlen, "%s:%d: missing key", name, lineno);
+        if (!strcmp(key, "config") || !strcmp(key, "help") || !strcmp(key, "version") ||
+            !strcmp(key, "list-sources"))
+            return fail(err, errlen, "%s:%d: '%s' is not allowed in a config file", name, lineno, key);
+        char e2[384];
+        if (config_set(c, key, val, e2, sizeof e2))
+            return fail(err, errlen, "%s:%d: %s", name, lineno, e2);
+    }
+    return 0;
+}
+
+int config_load_file(daemon_config *c, const char *path, char *err, size_t errlen)
+{
+    FILE *f = fopen(path, "rb");
+    if (!f)
+        return fail(err, errlen, "%s: %s", path, strerror(errno));
+    size_t cap = 4096, n = 0;
+    char *buf = malloc(cap);
+    if (!buf) {
+        fclose(f);
+        return fail(err, errlen, "%s: out of memory", path);
+    }
+    for (;;) {
+        if (n + 1 >= cap) {
+            if (cap >= (1u << 20)) {
+                free(buf);
+                fclose(f);
+                return fail(err, errlen, "%s: larger than 1 MiB", path);
+            }
+            char *nb = realloc(buf, cap * 2);
+            if (!nb) {
+                free(buf);
+                fclose(f);
+                return fail(err, errlen, "%s: out of memory", path);
+            }
+            buf = nb;
+            cap *= 2;
+        }
+        size_t r = fread(buf + n, 1, cap - 1 - n, f);
+        if (r == 0)
+            break;
+        n += r;
+    }
+    int rerr = ferror(f);
+    fclose(f);
+    if (rerr) {
+        free(buf);
+        return fail(err, errlen, "%s: read error", path);
+    }
+    if (memchr(buf, 0, n)) {
+        free(buf);
+        return fail(err, errlen, "%s: not a text file (NUL byte)", path);
+    }
+    buf[n] = 0;
+    int rc = config_parse_text(c, buf, path, err, errlen);
+    free(buf);
+    return rc;
+}
+
+static int is_known(const char *key)
+{
+    static const char *keys[] = {"source", "listen", "method", "lattice", "spacing", "state", "token", "record",
+                                 "max-clients", "max-message", "idle-timeout", "stats-interval", "queue-frames",
+                                 "client-buffer", "allow-remote", "log-level", "help", "version", "list-sources",
+                                 "config"};
+    for (size_t i = 0; i < sizeof keys / sizeof keys[0]; i++)
+        if (!strcmp(key, keys[i]))
+            return 1;
+    return 0;
+}
+
+/* Split "--key=value" / "--key value"; returns the number of argv entries used, 0 on error. */
+static int take_flag(int argc, char **argv, int i, char *key, size_t keylen, const char **val, char *err,
+                     size_t errlen)
+{
+    const char *a = argv[i];
+    if (strncmp(a, "--", 2) != 0 || !a[2]) {
+        fail(err, errlen, "unexpected argument '%s'", a);
+        return 0;
+    }
+    a += 2;
+    const char *eq = strchr(a, '=');
+    size_t kl = eq ? (size_t)(eq - a) : strlen(a);
+    if (kl >= keylen) {
+        fail(err, errlen, "unknown option '%s'", argv[i]);
+        return 0;
+    }
+    memcpy(key, a, kl);
+    key[kl] = 0;
+    if (!is_known(key)) {
+        fail(err, errlen, "unknown option '%s'", argv[i]);
+        return 0;
+    }
+    if (eq) {
+        *val = eq + 1;
+        return 1;
+    }
+    if (is_switch(key)) {
+        *val = "true";
+        return 1;
+    }
+    if (i + 1 >= argc) {
+        fail(err, errlen, "--%s needs a value", key);
+        return 0;
+    }
+    *val = argv[i + 1];
+    return 2;
+}
+
+int config_from_args(daemon_config *c, int argc, char **argv, char *err, size_t errlen)
+{
+    config_defaults(c);
+    char key[64];
+    const char *val;
+    /* pass 1: --config and the actions */
+    for (int i = 1; i < argc;) {
+        if (!strcmp(argv[i], "-h")) {
+            c->want_help = 1;
+            i++;
+            continue;
+        }
+        int used = take_flag(argc, argv, i, key, sizeof key, &val, err, errlen);
+        if (!used)
+            return -1;
+        if (!strcmp(key, "config")) {
+            if (copy_str(c->config_file, sizeof c->config_file, val, key, err, errlen))
+                return -1;
+        }
+        i += used;
+    }
+    if (c->config_file[0] && config_load_file(c, c->config_file, err, errlen))
+        return -1;
+    /* pass 2: flags override; a list on the command line replaces the file's */
+    int cli_source = 0, cli_listen = 0;
+    for (int i = 1; i < argc;) {
+        if (!strcmp(argv[i], "-h")) {
+            i++;
+            continue;
+        }
+        int used = take_flag(argc, argv, i, key, sizeof key, &val, err, errlen);
+        i += used;
+        if (!strcmp(key, "config"))
+            continue;
+        if (!strcmp(key, "help")) {
+            c->want_help = 1;
+            continue;
+        }
+        if (!strcmp(key, "version")) {
+            c->want_version = 1;
+            continue;
+        }
+        if (!strcmp(key, "list-sources")) {
+            c->want_list_sources = 1;
+            continue;
+        }
+        if (!strcmp(key, "source") && !cli_source++)
+            c->n_source = 0;
+        if (!strcmp(key, "listen") && !cli_listen++)
+            c->n_listen = 0;
+        if (config_set(c, key, val, err, errlen))
+            return -1;
+    }
+    return 0;
+}
+
+static int is_loopback(int family, const void *addr)
+{
+    if (family == AF_INET) {
+        const uint8_t *b = addr;
+        return b[0] == 127;
+    }
+    const struct in6_addr *a6 = addr;
+    return IN6_IS_ADDR_LOOPBACK(a6) || (IN6_IS_ADDR_V4MAPPED(a6) && a6->s6_addr[12] == 127);
+}
+
+int listen_addr_parse(const char *text, int allow_remote, listen_addr *out, char *err, size_t errlen)
+{
+    memset(out, 0, sizeof *out);
+    if (!strncmp(text, "unix:", 5)) {
+        const char *p = text + 5;
+        if (!*p)
+            return fail(err, errlen, "listen address '%s': empty socket path", text);
+        if (strlen(p) >= sizeof out->path)
+            return fail(err, errlen, "listen address '%s': socket path longer than %zu bytes", text,
+                        sizeof out->path - 1);
+        out->kind = LISTEN_UNIX;
+        snprintf(out->path, sizeof out->path, "%s", p);
+        return 0;
+    }
+    if (strncmp(text, "tcp://", 6))
+        return fail(err, errlen, "listen address '%s': expected tcp://HOST:PORT or unix:PATH", text);
+    const char *h = text + 6, *colon;
+    char host[64];
+    if (*h == '[') {
+        const char *rb = strchr(h, ']');
+        if (!rb || rb[1] != ':')
+            return fail(err, errlen, "listen address '%s': expected [IPv6]:PORT", text);
+        if ((size_t)(rb - h - 1) >= sizeof host)
+            return fail(err, errlen, "listen address '%s': host too long", text);
+        memcpy(host, h + 1, (size_t)(rb - h - 1));
+        host[rb - h - 1] = 0;
+        colon = rb + 1;
+    } else {
+        colon = strrchr(h, ':');
+        if (!colon || colon == h)
+            return fail(err, errlen, "listen address '%s': expected tcp://HOST:PORT", text);
+        if ((size_t)(colon - h) >= sizeof host)
+            return fail(err, errlen, "listen address '%s': host too long", text);
+        memcpy(host, h, (size_t)(colon - h));
+        host[colon - h] = 0;
+    }
+    char *end;
+    errno = 0;
+    long port = strtol(colon + 1, &end, 10);
+    if (!colon[1] || *end || errno || port < 0 || port > 65535)
+        return fail(err, errlen, "listen address '%s': port must be 0..65535", text);
+    if (!strcmp(host, "localhost"))
+        snprintf(host, sizeof host, "127.0.0.1");
+    uint8_t buf[16];
+    int fam;
+    if (inet_pton(AF_INET, host, buf) == 1)
+        fam = AF_INET;
+    else if (inet_pton(AF_INET6, host, buf) == 1)
+        fam = AF_INET6;
+    else
+        return fail(err, errlen, "listen address '%s': host must be a numeric address or localhost", text);
+    if (!allow_remote && !is_loopback(fam, buf))
+        return fail(err, errlen, "listen address '%s' is not loopback; pass --allow-remote to bind it", text);
+    out->kind = LISTEN_TCP;
+    out->family = fam;
+    out->port = (int)port;
+    snprintf(out->host, sizeof out->host, "%s", host);
+    return 0;
+}
+
+void listen_addr_format(const listen_addr *a, char *out, size_t n)
+{
+    if (a->kind == LISTEN_UNIX)
+        snprintf(out, n, "unix:%s", a->path);
+    else if (a->family == AF_INET6)
+        snprintf(out, n, "tcp://[%s]:%d", a->host, a->port);
+    else
+        snprintf(out, n, "tcp://%s:%d", a->host, a->port);
+}
+
+int config_validate(daemon_config *c, char *err, size_t errlen)
+{
+    if (c->n_source == 0)
+        return fail(err, errlen, "no source: give --source URI (see --list-sources)");
+    if (c->n_listen == 0) {
+        snprintf(c->listen_text[0], sizeof c->listen_text[0], "tcp://127.0.0.1:7878");
+        c->n_listen = 1;
+    }
+    for (int i = 0; i < c->n_listen; i++)
+        if (listen_addr_parse(c->listen_text[i], c->allow_remote, &c->listen[i], err, errlen))
+            return -1;
+    if (c->client_buffer < c->max_message / 64 && c->client_buffer < 65536)
+        return fail(err, errlen, "--client-buffer %u is too small", c->client_buffer);
+    return 0;
+}
+
+void config_usage(FILE *out)
+{
+    fputs("usage: fccmeshd --source URI [options]\n"
+          "Turns a volumetric sensor stream into a live fcc-lattice mesh and streams mesh deltas.\n"
+          "\n"
+          "  --source URI          frame source (repeatable): sim:scene=torus,mode=slices, v4l2:/dev/video0,\n"
+          "                        replay:FILE, ... (see --list-sources)\n"
+          "  --listen ADDR         tcp://127.0.0.1:7878 (default) or unix:PATH (repeatable)\n"
+          "  --allow-remote        permit non-loopback listen addresses\n"
+          "  --method NAME         surface method: rd (default), delaunay, tetra, rd-e2, sharp, dmc\n"
+          "  --lattice fcc|cubic   check the lattice of the method\n"
+          "  --spacing S           world length of one lattice unit in metres (default 0.02)\n"
+          "  --state FILE          load the grid at start, save it on SIGTERM/SIGINT\n"
+          "  --token T             shared token clients must present in HELLO\n"
+          "  --max-clients N       (default 64)\n"
+          "  --max-message BYTES   largest message in or out (default and maximum 16777216)\n"
+          "  --idle-timeout SEC    cut off clients silent this long (default 300, 0 = never)\n"
+          "  --stats-interval SEC  periodic STATS to clients (default 5, 0 = on request only)\n"
+          "  --queue-frames N      capture -> worker queue length; full drops the oldest (default 8)\n"
+          "  --client-buffer BYTES per-client output buffer bound (default 4194304)\n"
+          "  --record FILE         record the source's frames for replay:FILE\n"
+          "  --config FILE         key = value lines with these long names; flags override it\n"
+          "  --log-level L         error, warn, info (default) or debug\n"
+          "  --list-sources        list source backends and devices, then exit\n"
+          "  --help, --version\n"
+          "\n"
+          "Exit status: 0 after a clean stop (SIGTERM/SIGINT), 1 on a runtime error (source, bind,\n"
+          "state file), 2 on bad usage.\n",
+          out);
+}

@@ -1,0 +1,86 @@
+/* fccmeshd's shared state and the pieces that run it:
+ *
+ *   capture threads (capture.c): source_next -> copy -> frame_queue (drop oldest when full)
+ *   worker thread (worker.c):    frame_queue -> integrate_frame -> mesher_note_flips ->
+ *                                march_dirty -> mesh_delta -> publisher inbox + eventfd
+ *   network thread (server.c):   epoll loop: listeners, sessions (session.c), signals, the
+ *                                STATS timer; publisher.c applies each delta to the published
+ *                                mesh_store and fans it out to the sessions.
+ *
+ * The worker owns the grid and the mesher; the network thread owns the published store, the
+ * record cache and every session. They meet only in the publisher inbox (mutex) and the
+ * counters (atomics). Shutdown: signal -> network thread sends BYE, closes the frame queue,
+ * joins the threads; main saves --state from the worker's grid.
+ */
+#ifndef FCCMESH_DAEMON_DAEMON_H
+#define FCCMESH_DAEMON_DAEMON_H
+#include <pthread.h>
+#include <stdatomic.h>
+#include <stdint.h>
+#include "daemon/config.h"
+#include "daemon/frame_queue.h"
+#include "drivers/source.h"
+#include "grid/grid.h"
+#include "grid/integrate.h"
+#include "march/incremental.h"
+
+#define FCCMESHD_VERSION "0.1.0"
+
+typedef struct publisher publisher;
+typedef struct server server;
+
+/* Counters shared between threads (relaxed atomics; STATS reads them). */
+typedef struct daemon_counters {
+    atomic_uint_fast64_t frames_in;        /* frames captured */
+    atomic_uint_fast64_t frames_bad;       /* frames integrate_frame refused */
+    atomic_uint_fast64_t frames_done;      /* frames integrated */
+    atomic_uint_fast64_t deltas;           /* deltas the worker produced */
+    atomic_uint_fast64_t dirty_blocks;     /* blocks re-marched, total */
+    atomic_uint_fast64_t march_us_last;    /* last march_dirty, microseconds */
+    atomic_uint_fast64_t march_us_total;
+    atomic_uint_fast64_t integrate_us_total;
+    atomic_int sources_running;
+} daemon_counters;
+
+typedef struct capture_ctx {
+    struct fccmeshd *d;
+    int index;
+    source *src;
+    pthread_t thread;
+    int started;
+} capture_ctx;
+
+typedef struct fccmeshd {
+    daemon_config cfg;
+    const extractor *ex;
+    grid_t *grid;                 /* worker-owned */
+    mesher *mesher;               /* worker-owned */
+    integrator *integ;            /* worker-owned */
+    uint64_t epoch;
+    uint64_t start_seq;           /* seq the published stream starts from (restart: 0) */
+    frame_queue *frames;
+    capture_ctx cap[CONFIG_MAX_SOURCES];
+    int n_cap;
+    pthread_t worker;
+    int worker_started;
+    atomic_int stopping;          /* set by the network thread on a signal */
+    publisher *pub;
+    server *srv;
+    daemon_counters c;
+} fccmeshd;
+
+/* logging to stderr, filtered by cfg.log_level */
+void dlog(log_level lvl, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
+void dlog_set_level(log_level lvl);
+
+int capture_start(fccmeshd *d);           /* one thread per opened source */
+void capture_stop(fccmeshd *d);           /* join; sources are closed */
+
+int worker_start(fccmeshd *d);
+void worker_join(fccmeshd *d);
+
+/* --state: load into a fresh grid (returns it and the metadata's epoch/seq), save atomically. */
+grid_t *state_load(const char *path, const char *method, uint64_t *epoch, uint64_t *seq, char *err, size_t errlen);
+int state_save(const char *path, const fccmeshd *d, char *err, size_t errlen);
+
+#endif

@@ -1,0 +1,196 @@
+/* fccmeshd: sources -> grid -> incremental mesh -> mesh deltas to clients (daemon.h).
+ * Exit status: 0 after SIGTERM/SIGINT (state saved), 1 on a runtime error (source, bind,
+ * state file), 2 on bad usage. */
+#include <errno.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <time.h>
+#include "daemon/daemon.h"
+#include "daemon/publisher.h"
+#include "daemon/server.h"
+#ifdef FCCMESH_HAVE_SYSTEMD
+#include <systemd/sd-daemon.h>
+#endif
+
+static void notify(const char *what)
+{
+#ifdef FCCMESH_HAVE_SYSTEMD
+    sd_notify(0, what);
+#else
+    (void)what;
+#endif
+}
+
+static int usage_error(const char *msg)
+{
+    fprintf(stderr, "fccmeshd: %s\n", msg);
+    config_usage(stderr);
+    return 2;
+}
+
+static void teardown(fccmeshd *d)
+{
+    server_free(d->srv);
+    d->srv = NULL;
+    for (int i = 0; i < d->n_cap; i++)
+        if (d->cap[i].src && !d->cap[i].started) {
+            source_close(d->cap[i].src);
+            d->cap[i].src = NULL;
+        }
+    publisher_free(d->pub);
+    frame_queue_free(d->frames);
+    mesher_free(d->mesher);
+    integrator_free(d->integ);
+    grid_free(d->grid);
+}
+
+int main(int argc, char **argv)
+{
+    static fccmeshd D;
+    fccmeshd *d = &D;
+    char err[512];
+
+    sigset_t set;
+    sigemptyset(&set);
+    sigaddset(&set, SIGTERM);
+    sigaddset(&set, SIGINT);
+    pthread_sigmask(SIG_BLOCK, &set, NULL);
+    signal(SIGPIPE, SIG_IGN);
+
+    if (config_from_args(&d->cfg, argc, argv, err, sizeof err))
+        return usage_error(err);
+    if (d->cfg.want_help) {
+        config_usage(stdout);
+        return 0;
+    }
+    if (d->cfg.want_version) {
+        printf("fccmeshd %s (protocol version %d)\n", FCCMESHD_VERSION, PROTO_VERSION);
+        return 0;
+    }
+    if (d->cfg.want_list_sources) {
+        source_list_all(stdout);
+        return 0;
+    }
+    if (config_validate(&d->cfg, err, sizeof err))
+        return usage_error(err);
+    d->ex = extractor_find(d->cfg.method);
+    if (!d->ex) {
+        fprintf(stderr, "fccmeshd: unknown --method '%s'\n", d->cfg.method);
+        config_usage(stderr);
+        return 2;
+    }
+    if (d->cfg.lattice[0] && strcmp(d->cfg.lattice, lattice_name(d->ex->lattice))) {
+        fprintf(stderr, "fccmeshd: --method %s works on the %s lattice, not --lattice %s\n", d->ex->name,
+                lattice_name(d->ex->lattice), d->cfg.lattice);
+        config_usage(stderr);
+        return 2;
+    }
+    dlog_set_level(d->cfg.log_level);
+
+    /* the grid: from --state if the file exists, else empty */
+    uint64_t epoch = 0, seq = 0;
+    int loaded = 0;
+    struct stat st;
+    if (d->cfg.state[0] && stat(d->cfg.state, &st) == 0) {
+        d->grid = state_load(d->cfg.state, d->ex->name, &epoch, &seq, err, sizeof err);
+        if (!d->grid) {
+            fprintf(stderr, "fccmeshd: --state %s\n", err);
+            return 1;
+        }
+        if (grid_lattice(d->grid) != d->ex->lattice) {
+            fprintf(stderr, "fccmeshd: --state %s holds a %s grid; --method %s needs %s\n", d->cfg.state,
+                    lattice_name(grid_lattice(d->grid)), d->ex->name, lattice_name(d->ex->lattice));
+            grid_free(d->grid);
+            return 1;
+        }
+        if (grid_xf(d->grid)->s != d->cfg.spacing)
+            dlog(LOG_INFO, "using the spacing %g of %s (not --spacing %g)", grid_xf(d->grid)->s, d->cfg.state,
+                 d->cfg.spacing);
+        loaded = 1;
+    } else {
+        lattice_xf xf;
+        xf_identity(&xf);
+        xf.s = d->cfg.spacing;
+        d->grid = grid_new(d->ex->lattice, &xf);
+    }
+    uint64_t now_s = (uint64_t)time(NULL);
+    d->epoch = loaded ? epoch + 1 : now_s;
+
+    /* sources: an unreachable one is a clear error before anything listens */
+    for (int i = 0; i < d->cfg.n_source; i++) {
+        d->cap[i].d = d;
+        d->cap[i].index = i;
+        d->cap[i].src = source_open(d->cfg.source[i], err, sizeof err);
+        if (!d->cap[i].src) {
+            fprintf(stderr, "fccmeshd: cannot open source '%s': %s\n", d->cfg.source[i], err);
+            d->n_cap = i;
+            teardown(d);
+            return 1;
+        }
+        d->n_cap = i + 1;
+    }
+
+    integrate_opts io;
+    integrate_default_opts(&io, grid_xf(d->grid)->s);
+    d->integ = integrator_new(&io);
+    d->mesher = d->grid ? mesher_new(d->grid, d->ex, d->epoch) : NULL;
+    d->frames = frame_queue_new(d->cfg.queue_frames);
+    d->pub = publisher_new(d->epoch, 0, 4);
+    if (!d->grid || !d->integ || !d->mesher || !d->frames || !d->pub || (loaded && mesher_mark_all(d->mesher))) {
+        fprintf(stderr, "fccmeshd: out of memory\n");
+        teardown(d);
+        return 1;
+    }
+    d->srv = server_new(d, err, sizeof err);
+    if (!d->srv) {
+        fprintf(stderr, "fccmeshd: %s\n", err);
+        teardown(d);
+        return 1;
+    }
+    if (loaded)
+        dlog(LOG_INFO, "loaded %s: %zu blocks, %llu occupied points (epoch %llu -> %llu)", d->cfg.state,
+             grid_block_count(d->grid), (unsigned long long)grid_count_occupied(d->grid),
+             (unsigned long long)epoch, (unsigned long long)d->epoch);
+    if (worker_start(d) || capture_start(d)) {
+        atomic_store(&d->stopping, 1);
+        frame_queue_close(d->frames);
+        publisher_shut(d->pub);
+        capture_stop(d);
+        worker_join(d);
+        teardown(d);
+        return 1;
+    }
+    for (int i = 0; i < d->cfg.n_listen; i++) {
+        char name[200];
+        server_listen_name(d->srv, i, name, sizeof name);
+        dlog(LOG_INFO, "listening on %s", name);
+    }
+    dlog(LOG_INFO, "method %s on %s, spacing %g, epoch %llu, %d source(s)", d->ex->name,
+         lattice_name(d->ex->lattice), grid_xf(d->grid)->s, (unsigned long long)d->epoch, d->n_cap);
+    notify("READY=1");
+
+    int sig = server_run(d->srv);
+    notify("STOPPING=1");
+    if (sig > 0)
+        dlog(LOG_INFO, "signal %d: stopping", sig);
+    atomic_store(&d->stopping, 1);
+    frame_queue_close(d->frames);
+    publisher_shut(d->pub);
+    capture_stop(d);
+    worker_join(d);
+
+    int status = sig > 0 ? 0 : 1;
+    if (d->cfg.state[0]) {
+        if (state_save(d->cfg.state, d, err, sizeof err)) {
+            fprintf(stderr, "fccmeshd: cannot save state: %s\n", err);
+            status = 1;
+        } else {
+            dlog(LOG_INFO, "state saved to %s (%zu blocks)", d->cfg.state, grid_block_count(d->grid));
+        }
+    }
+    teardown(d);
+    return status;
+}

@@ -1,0 +1,456 @@
+/* The network thread (see server.h). */
+#define _GNU_SOURCE 1 /* accept4 */
+#include "daemon/server.h"
+#include <arpa/inet.h>
+#include <errno.h>
+#include <netinet/in.h>
+#include <netinet/tcp.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/signalfd.h>
+#include <sys/socket.h>
+#include <sys/stat.h>
+#include <sys/timerfd.h>
+#include <sys/un.h>
+#include <unistd.h>
+#include "daemon/event_loop.h"
+#include "daemon/publisher.h"
+#include "daemon/session.h"
+
+typedef struct listener {
+    int fd;
+    listen_addr a;      /* actual address (tcp port filled in) */
+    server *srv;
+} listener;
+
+struct server {
+    fccmeshd *d;
+    event_loop *loop;
+    listener ls[CONFIG_MAX_LISTEN];
+    int nls;
+    int sigfd, timerfd;
+    session **sess;
+    int nsess, capsess;
+    session_env env;
+    uint64_t bytes_out, errors, refused, accepted;
+    uint64_t last_stats_ns;
+    int signo;
+};
+
+static int bind_tcp(listener *l, char *err, size_t errlen)
+{
+    int fd = socket(l->a.family, SOCK_STREAM | SOCK_NONBLOCK | SOCK_CLOEXEC, 0);
+    if (fd < 0) {
+        snprintf(err, errlen, "socket: %s", strerror(errno));
+        return -1;
+    }
+    int one = 1;
+    setsockopt(fd, SOL_SOCKET, SO_REUSEADDR, &one, sizeof one);
+    struct sockaddr_storage ss;
+    socklen_t sl;
+    memset(&ss, 0, sizeof ss);
+    if (l->a.family == AF_INET) {
+        struct sockaddr_in *sin = (struct sockaddr_in *)&ss;
+        sin->sin_family = AF_INET;
+        sin->sin_port = htons((uint16_t)l->a.port);
+        inet_pton(AF_INET, l->a.host, &sin->sin_addr);
+        sl = sizeof *sin;
+    } else {
+        struct sockaddr_in6 *s6 = (struct sockaddr_in6 *)&ss;
+        s6->sin6_family = AF_INET6;
+        s6->sin6_port = htons((uint16_t)l->a.port);
+        inet_pton(AF_INET6, l->a.host, &s6->sin6_addr);
+        setsockopt(fd, IPPROTO_IPV6, IPV6_V6ONLY, &one, sizeof one);
+        sl = sizeof *s6;
+    }
+    char name[200];
+    listen_addr_format(&l->a, name, sizeof name);
+    if (bind(fd, (struct sockaddr *)&ss, sl) || listen(fd, 128)) {
+        snprintf(err, errlen, "cannot listen on %s: %s", name, strerror(errno));
+        close(fd);
+        return -1;
+    }
+    sl = sizeof ss;
+    if (getsockname(fd, (struct sockaddr *)&ss, &sl) == 0)
+        l->a.port = ntohs(l->a.family == AF_INET ? ((struct sockaddr_in *)&ss)->sin_port
+                                                 : ((struct sockaddr_in6 *)&ss)->sin6_port);
+    l->fd = fd;
+    return 0;
+}
+
+static int bind_unix(listener *l, char *err, size_t errlen)
+{
+    struct sockaddr_un sun;
+    memset(&sun, 0, sizeof sun);
+    sun.sun_family = AF_UNIX;
+    snprintf(sun.sun_path, sizeof sun.sun_path, "%s", l->a.path);
+    int fd = socket(AF_UNIX, SOCK_STREAM | SOCK_NONBLOCK | SOCK_CLOEXEC, 0);
+    if (fd < 0) {
+        snprintf(err, errlen, "socket: %s", strerror(errno));
+        return -1;
+    }
+    /* a leftover socket file from a dead daemon is replaced; a live one is not */
+    struct stat st;
+    if (lstat(l->a.path, &st) == 0) {
+        if (!S_ISSOCK(st.st_mode)) {
+            snprintf(err, errlen, "cannot listen on unix:%s: exists and is not a socket", l->a.path);
+            close(fd);
+            return -1;
+        }
+        int probe = socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
+        if (probe >= 0 && connect(probe, (struct sockaddr *)&sun, sizeof sun) == 0) {
+            close(probe);
+            snprintf(err, errlen, "cannot listen on unix:%s: another server is listening there", l->a.path);
+            close(fd);
+            return -1;
+        }
+        if (probe >= 0)
+            close(probe);
+        unlink(l->a.path);
+    }
+    mode_t old = umask(0117);   /* socket file mode 0660 */
+    int rc = bind(fd, (struct sockaddr *)&sun, sizeof sun);
+    umask(old);
+    if (rc || chmod(l->a.path, 0660) || listen(fd, 128)) {
+        snprintf(err, errlen, "cannot listen on unix:%s: %s", l->a.path, strerror(errno));
+        close(fd);
+        return -1;
+    }
+    l->fd = fd;
+    return 0;
+}
+
+static void fill_stats(void *ud, proto_stats *st);
+
+server *server_new(fccmeshd *d, char *err, size_t errlen)
+{
+    server *s = calloc(1, sizeof *s);
+    if (!s) {
+        snprintf(err, errlen, "out of memory");
+        return NULL;
+    }
+    s->sigfd = s->timerfd = -1;
+    s->d = d;
+    for (int i = 0; i < d->cfg.n_listen; i++) {
+        listener *l = &s->ls[i];
+        l->fd = -1;
+        l->a = d->cfg.listen[i];
+        l->srv = s;
+        int rc = l->a.kind == LISTEN_UNIX ? bind_unix(l, err, errlen) : bind_tcp(l, err, errlen);
+        if (rc) {
+            server_free(s);
+            return NULL;
+        }
+        s->nls++;
+    }
+    sigset_t set;
+    sigemptyset(&set);
+    sigaddset(&set, SIGTERM);
+    sigaddset(&set, SIGINT);
+    s->sigfd = signalfd(-1, &set, SFD_NONBLOCK | SFD_CLOEXEC);
+    s->timerfd = timerfd_create(CLOCK_MONOTONIC, TFD_NONBLOCK | TFD_CLOEXEC);
+    s->loop = evloop_new();
+    if (s->sigfd < 0 || s->timerfd < 0 || !s->loop) {
+        snprintf(err, errlen, "cannot set up the event loop: %s", strerror(errno));
+        server_free(s);
+        return NULL;
+    }
+    s->env.cfg = &d->cfg;
+    s->env.pub = d->pub;
+    s->env.lattice = grid_lattice(d->grid);
+    s->env.xf = *grid_xf(d->grid);
+    s->env.method = d->ex->name;
+    s->env.bytes_out = &s->bytes_out;
+    s->env.errors = &s->errors;
+    s->env.fill_stats = fill_stats;
+    s->env.ud = s;
+    return s;
+}
+
+void server_listen_name(const server *s, int i, char *out, size_t n) { listen_addr_format(&s->ls[i].a, out, n); }
+
+static void drop_session(server *s, int i)
+{
+    session *x = s->sess[i];
+    evloop_del(s->loop, session_fd(x));
+    session_free(x);
+    s->sess[i] = s->sess[--s->nsess];
+}
+
+void server_free(server *s)
+{
+    if (!s)
+        return;
+    while (s->nsess)
+        drop_session(s, s->nsess - 1);
+    free(s->sess);
+    for (int i = 0; i < s->nls; i++) {
+        if (s->ls[i].fd >= 0)
+            close(s->ls[i].fd);
+        if (s->ls[i].a.kind == LISTEN_UNIX)
+            unlink(s->ls[i].a.path);
+    }
+    if (s->sigfd >= 0)
+        close(s->sigfd);
+    if (s->timerfd >= 0)
+        close(s->timerfd);
+    evloop_free(s->loop);
+    free(s);
+}
+
+/* ---- stats ---- */
+
+static void stat_u(proto_stats *st, const char *k, uint64_t v)
+{
+    if (st->n >= PROTO_MAX_STATS)
+        return;
+    proto_stat *e = &st->e[st->n++];
+    snprintf(e->key, sizeof e->key, "%s", k);
+    e->kind = PROTO_STAT_U64;
+    e->v.u = v;
+}
+
+static void stat_f(proto_stats *st, const char *k, double v)
+{
+    if (st->n >= PROTO_MAX_STATS)
+        return;
+    proto_stat *e = &st->e[st->n++];
+    snprintf(e->key, sizeof e->key, "%s", k);
+    e->kind = PROTO_STAT_F64;
+    e->v.f = v;
+}
+
+static void fill_stats(void *ud, proto_stats *st)
+{
+    server *s = ud;
+    fccmeshd *d = s->d;
+    const mesh_store *ms = publisher_store(d->pub);
+    size_t pend = 0, mem = 0;
+    for (int i = 0; i < s->nsess; i++) {
+        size_t p = session_pending(s->sess[i]);
+        if (p > pend)
+            pend = p;
+        mem += session_bytes(s->sess[i]);
+    }
+    st->n = 0;
+    stat_u(st, "frames_in", atomic_load(&d->c.frames_in));
+    stat_u(st, "frames_dropped", frame_queue_dropped(d->frames));
+    stat_u(st, "frames_bad", atomic_load(&d->c.frames_bad));
+    stat_u(st, "frames_integrated", atomic_load(&d->c.frames_done));
+    stat_u(st, "dirty_blocks", atomic_load(&d->c.dirty_blocks));
+    stat_f(st, "march_ms", (double)atomic_load(&d->c.march_us_last) / 1000.0);
+    stat_f(st, "march_ms_total", (double)atomic_load(&d->c.march_us_total) / 1000.0);
+    stat_f(st, "integrate_ms_total", (double)atomic_load(&d->c.integrate_us_total) / 1000.0);
+    stat_u(st, "deltas", atomic_load(&d->c.deltas));
+    stat_u(st, "clients", (uint64_t)s->nsess);
+    stat_u(st, "clients_refused", s->refused);
+    stat_u(st, "clients_cut", s->errors);
+    stat_u(st, "bytes_out", s->bytes_out);
+    stat_u(st, "triangles", mesh_store_triangles(ms));
+    stat_u(st, "blocks", mesh_store_count(ms));
+    stat_u(st, "epoch", publisher_epoch(d->pub));
+    stat_u(st, "seq", publisher_seq(d->pub));
+    stat_u(st, "pending_max", pend);
+    stat_u(st, "session_bytes", mem);
+    stat_u(st, "sources_running", (uint64_t)atomic_load(&d->c.sources_running));
+}
+
+/* ---- events ---- */
+
+static void update_interest(server *s, session *x)
+{
+    evloop_mod(s->loop, session_fd(x), EV_READ | (session_wants_write(x) ? EV_WRITE : 0));
+}
+
+static int find_session(server *s, int fd)
+{
+    for (int i = 0; i < s->nsess; i++)
+        if (session_fd(s->sess[i]) == fd)
+            return i;
+    return -1;
+}
+
+static void on_session(event_loop *l, int fd, uint32_t ev, void *ud)
+{
+    server *s = ud;
+    int i = find_session(s, fd);
+    if (i < 0)
+        return;
+    session *x = s->sess[i];
+    uint64_t now = mono_ns();
+    if (ev & (EV_READ | EV_HUP))
+        session_on_readable(x, now);
+    if ((ev & EV_WRITE) && session_get_state(x) != SESSION_DEAD)
+        session_on_writable(x, now);
+    if (session_get_state(x) == SESSION_DEAD) {
+        dlog(LOG_DEBUG, "client fd %d closed", fd);
+        drop_session(s, i);
+        return;
+    }
+    update_interest(s, x);
+    (void)l;
+}
+
+static void refuse(int fd, int code, const char *text)
+{
+    proto_msg m;
+    memset(&m, 0, sizeof m);
+    m.h.type = PROTO_ERROR;
+    m.h.version = PROTO_VERSION;
+    m.u.error.code = (uint16_t)code;
+    snprintf(m.u.error.text, sizeof m.u.error.text, "%s", text);
+    proto_buf b = {0};
+    if (proto_encode(&b, &m, PROTO_CODING_RAW) == 0) {
+        ssize_t w = send(fd, b.p, b.n, MSG_NOSIGNAL | MSG_DONTWAIT);
+        (void)w;
+    }
+    proto_buf_free(&b);
+    shutdown(fd, SHUT_WR);
+    close(fd);
+}
+
+static void on_listener(event_loop *l, int fd, uint32_t ev, void *ud)
+{
+    listener *ls = ud;
+    server *s = ls->srv;
+    for (int k = 0; k < 64; k++) {
+        int c = accept4(fd, NULL, NULL, SOCK_NONBLOCK | SOCK_CLOEXEC);
+        if (c < 0) {
+            if (errno == EINTR)
+                continue;
+            if (errno != EAGAIN && errno != EWOULDBLOCK)
+                dlog(LOG_WARN, "accept: %s", strerror(errno));
+            break;
+        }
+        if (s->nsess >= s->d->cfg.max_clients) {
+            s->refused++;
+            refuse(c, PROTO_E_FULL, "too many clients");
+            continue;
+        }
+        if (ls->a.kind == LISTEN_TCP) {
+            int one = 1;
+            setsockopt(c, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
+        }
+        if (s->nsess == s->capsess) {
+            int nc = s->capsess ? 2 * s->capsess : 16;
+            session **ns = realloc(s->sess, (size_t)nc * sizeof *ns);
+            if (!ns) {
+                close(c);
+                continue;
+            }
+            s->sess = ns;
+            s->capsess = nc;
+        }
+        session *x = session_new(c, &s->env, mono_ns());
+        if (!x || evloop_add(l, c, EV_READ, on_session, s)) {
+            if (x)
+                session_free(x);
+            else
+                close(c);
+            continue;
+        }
+        s->sess[s->nsess++] = x;
+        s->accepted++;
+        dlog(LOG_DEBUG, "client fd %d connected (%d clients)", c, s->nsess);
+    }
+    (void)ev;
+}
+
+static void fanout(const pub_delta *pd, void *ud)
+{
+    server *s = ud;
+    for (int i = 0; i < s->nsess; i++)
+        session_on_delta(s->sess[i], pd);
+}
+
+static void after_all(server *s)
+{
+    uint64_t now = mono_ns();
+    for (int i = 0; i < s->nsess;) {
+        session *x = s->sess[i];
+        session_progress(x, now);
+        if (session_get_state(x) == SESSION_DEAD) {
+            drop_session(s, i);
+            continue;
+        }
+        update_interest(s, x);
+        i++;
+    }
+}
+
+static void on_wake(event_loop *l, int fd, uint32_t ev, void *ud)
+{
+    server *s = ud;
+    if (publisher_drain(s->d->pub, fanout, s) < 0)
+        dlog(LOG_ERROR, "out of memory applying a delta");
+    after_all(s);
+    (void)l;
+    (void)fd;
+    (void)ev;
+}
+
+static void on_timer(event_loop *l, int fd, uint32_t ev, void *ud)
+{
+    server *s = ud;
+    uint64_t n;
+    ssize_t r = read(fd, &n, sizeof n);
+    (void)r;
+    uint64_t now = mono_ns();
+    for (int i = 0; i < s->nsess; i++)
+        session_check_idle(s->sess[i], now, s->d->cfg.idle_timeout);
+    double iv = s->d->cfg.stats_interval;
+    if (iv > 0 && (double)(now - s->last_stats_ns) >= iv * 1e9) {
+        s->last_stats_ns = now;
+        for (int i = 0; i < s->nsess; i++)
+            session_send_stats(s->sess[i]);
+    }
+    after_all(s);
+    (void)l;
+    (void)ev;
+}
+
+static void on_signal(event_loop *l, int fd, uint32_t ev, void *ud)
+{
+    server *s = ud;
+    struct signalfd_siginfo si;
+    if (read(fd, &si, sizeof si) == (ssize_t)sizeof si) {
+        s->signo = (int)si.ssi_signo;
+        evloop_stop(l);
+    }
+    (void)ev;
+}
+
+int server_run(server *s)
+{
+    for (int i = 0; i < s->nls; i++)
+        if (evloop_add(s->loop, s->ls[i].fd, EV_READ, on_listener, &s->ls[i]))
+            return -1;
+    if (evloop_add(s->loop, publisher_wake_fd(s->d->pub), EV_READ, on_wake, s) ||
+        evloop_add(s->loop, s->sigfd, EV_READ, on_signal, s) ||
+        evloop_add(s->loop, s->timerfd, EV_READ, on_timer, s))
+        return -1;
+    struct itimerspec its = {.it_interval = {0, 100000000L}, .it_value = {0, 100000000L}};
+    timerfd_settime(s->timerfd, 0, &its, NULL);
+    s->last_stats_ns = mono_ns();
+    while (!evloop_stopped(s->loop))
+        if (evloop_run_once(s->loop, -1) < 0) {
+            dlog(LOG_ERROR, "epoll: %s", strerror(errno));
+            return -1;
+        }
+    /* stop taking clients; say BYE and give the BYEs a bounded time to drain */
+    for (int i = 0; i < s->nls; i++)
+        evloop_del(s->loop, s->ls[i].fd);
+    evloop_del(s->loop, s->sigfd);
+    evloop_del(s->loop, publisher_wake_fd(s->d->pub));
+    for (int i = 0; i < s->nsess; i++)
+        session_send_bye(s->sess[i], "server shutting down");
+    after_all(s);
+    uint64_t deadline = mono_ns() + 1000000000ull;
+    while (s->nsess && mono_ns() < deadline) {
+        evloop_run_once(s->loop, 50);
+        after_all(s);
+    }
+    return s->signo;
+}

@@ -1,0 +1,625 @@
+/* One client connection (see session.h). */
+#include "daemon/session.h"
+#include <errno.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/socket.h>
+#include <unistd.h>
+#include "daemon/block_set.h"
+
+struct session {
+    int fd;
+    const session_env *env;
+    session_state st;
+    proto_decoder *dec;
+    proto_buf out;
+    size_t off;               /* bytes of out already sent */
+    uint32_t hseq;            /* next header sequence we send */
+    proto_coding coding;
+    /* region of interest, lattice coordinates; region_on == 0: everything */
+    int region_on;
+    double lo[3], hi[3];
+    /* synchronisation */
+    int snap_active;          /* a snapshot is being streamed */
+    int snap_begun;           /* its first part went out */
+    block_id snap_cursor;     /* next id to send (valid when snap_begun) */
+    uint64_t snap_seq;        /* S0: store seq when it began */
+    uint32_t snap_part;
+    int synced;               /* a whole snapshot was received */
+    uint64_t seq;             /* the delta seq the client's state is labelled with */
+    block_set pending;
+    block_id *scratch;        /* ids being flushed */
+    size_t scratch_cap;
+    uint64_t last_io_ns;
+    uint64_t closing_since_ns;
+};
+
+static uint32_t out_limit(const session *s) { return s->env->cfg->client_buffer; }
+static uint32_t msg_limit(const session *s)
+{
+    uint32_t m = s->env->cfg->max_message;
+    return m < PROTO_MAX_MESSAGE ? m : PROTO_MAX_MESSAGE;
+}
+
+session *session_new(int fd, const session_env *env, uint64_t now_ns)
+{
+    session *s = calloc(1, sizeof *s);
+    if (!s)
+        return NULL;
+    s->dec = proto_decoder_new(env->cfg->max_message < 65536 ? env->cfg->max_message : 65536);
+    if (!s->dec) {
+        free(s);
+        return NULL;
+    }
+    proto_decoder_check_seq(s->dec, 0);
+    s->fd = fd;
+    s->env = env;
+    s->st = SESSION_HELLO_WAIT;
+    s->last_io_ns = now_ns;
+    return s;
+}
+
+void session_free(session *s)
+{
+    if (!s)
+        return;
+    if (s->fd >= 0)
+        close(s->fd);
+    proto_decoder_free(s->dec);
+    proto_buf_free(&s->out);
+    block_set_free(&s->pending);
+    free(s->scratch);
+    free(s);
+}
+
+int session_fd(const session *s) { return s->fd; }
+session_state session_get_state(const session *s) { return s->st; }
+size_t session_pending(const session *s) { return s->pending.n; }
+size_t session_buffered(const session *s) { return s->out.n - s->off; }
+size_t session_bytes(const session *s)
+{
+    return sizeof *s + s->out.cap + block_set_bytes(&s->pending) + s->scratch_cap * sizeof(block_id);
+}
+int session_in_step(const session *s)
+{
+    return s->st == SESSION_LIVE && !s->snap_active && s->pending.n == 0 && s->synced &&
+           s->seq == publisher_seq(s->env->pub);
+}
+
+/* ---- output ---- */
+
+static void die(session *s) { s->st = SESSION_DEAD; }
+
+static void flush_socket(session *s, uint64_t now_ns)
+{
+    while (s->off < s->out.n) {
+        ssize_t w = send(s->fd, s->out.p + s->off, s->out.n - s->off, MSG_NOSIGNAL | MSG_DONTWAIT);
+        if (w > 0) {
+            s->off += (size_t)w;
+            *s->env->bytes_out += (uint64_t)w;
+            s->last_io_ns = now_ns;
+            continue;
+        }
+        if (w < 0 && errno == EINTR)
+            continue;
+        if (w < 0 && (errno == EAGAIN || errno == EWOULDBLOCK))
+            break;
+        die(s);   /* EPIPE, ECONNRESET, ... */
+        return;
+    }
+    if (s->off == s->out.n) {
+        s->out.n = s->off = 0;
+        /* give back a buffer that a snapshot or burst grew */
+        if (s->out.cap > 2 * (size_t)out_limit(s) + msg_limit(s)) {
+            proto_buf_free(&s->out);
+        }
+        if (s->st == SESSION_CLOSING) {
+            shutdown(s->fd, SHUT_WR);
+            die(s);
+        }
+    } else if (s->off > (1u << 20) && s->off * 2 > s->out.n) {
+        memmove(s->out.p, s->out.p + s->off, s->out.n - s->off);
+        s->out.n -= s->off;
+        s->off = 0;
+    }
+}
+
+/* Encode a small message into the output buffer with the next header sequence. */
+static int put_msg(session *s, proto_msg *m)
+{
+    m->h.version = PROTO_VERSION;
+    m->h.seq = s->hseq;
+    int rc = proto_encode(&s->out, m, s->coding);
+    if (rc < 0)
+        return rc;
+    s->hseq++;
+    return 0;
+}
+
+void session_send_error(session *s, int code, const char *text)
+{
+    if (s->st == SESSION_CLOSING || s->st == SESSION_DEAD)
+        return;
+    proto_msg m;
+    memset(&m, 0, sizeof m);
+    m.h.type = PROTO_ERROR;
+    m.u.error.code = (uint16_t)(code < 0 ? -code : code);
+    snprintf(m.u.error.text, sizeof m.u.error.text, "%s", text ? text : proto_strerror(code));
+    (*s->env->errors)++;
+    /* drop whatever was queued but not started: the ERROR is what matters now */
+    if (s->off == 0)
+        s->out.n = 0;
+    if (put_msg(s, &m) < 0) {
+        die(s);
+        return;
+    }
+    s->st = SESSION_CLOSING;
+}
+
+void session_send_bye(session *s, const char *why)
+{
+    if (s->st == SESSION_CLOSING || s->st == SESSION_DEAD)
+        return;
+    proto_msg m;
+    memset(&m, 0, sizeof m);
+    m.h.type = PROTO_BYE;
+    m.u.error.code = 1;   /* docs/protocol.md: BYE(1) on shutdown */
+    snprintf(m.u.error.text, sizeof m.u.error.text, "%s", why ? why : "");
+    if (put_msg(s, &m) < 0) {
+        die(s);
+        return;
+    }
+    s->st = SESSION_CLOSING;
+}
+
+void session_send_stats(session *s)
+{
+    if (s->st != SESSION_LIVE)
+        return;
+    proto_msg m;
+    memset(&m, 0, sizeof m);
+    m.h.type = PROTO_STATS;
+    if (s->env->fill_stats)
+        s->env->fill_stats(s->env->ud, &m.u.stats);
+    if (put_msg(s, &m) < 0)
+        session_send_error(s, PROTO_E_NOMEM, "cannot encode STATS");
+}
+
+/* ---- regions ---- */
+
+static int block_wanted(const session *s, block_id id)
+{
+    if (!s->region_on)
+        return 1;
+    int b[3];
+    block_id_unpack(id, b);
+    for (int i = 0; i < 3; i++) {
+        /* cells anchored in the block reach at most one unit past it */
+        double lo = (double)b[i] * GRID_B - 1, hi = (double)(b[i] + 1) * GRID_B + 1;
+        if (hi < s->lo[i] || lo > s->hi[i])
+            return 0;
+    }
+    return 1;
+}
+
+static void set_region(session *s, const proto_subscribe *sub)
+{
+    if (sub->frame == PROTO_REGION_ALL) {
+        s->region_on = 0;
+        return;
+    }
+    s->region_on = 1;
+    if (sub->frame == PROTO_REGION_LATTICE) {
+        memcpy(s->lo, sub->lo, sizeof s->lo);
+        memcpy(s->hi, sub->hi, sizeof s->hi);
+        return;
+    }
+    /* world box: the lattice bounding box of its 8 corners */
+    for (int i = 0; i < 3; i++) {
+        s->lo[i] = 1e300;
+        s->hi[i] = -1e300;
+    }
+    for (int c = 0; c < 8; c++) {
+        double w[3] = {c & 1 ? sub->hi[0] : sub->lo[0], c & 2 ? sub->hi[1] : sub->lo[1], c & 4 ? sub->hi[2] : sub->lo[2]};
+        double p[3];
+        xf_to_lattice(&s->env->xf, w, p);
+        for (int i = 0; i < 3; i++) {
+            if (p[i] < s->lo[i])
+                s->lo[i] = p[i];
+            if (p[i] > s->hi[i])
+                s->hi[i] = p[i];
+        }
+    }
+}
+
+/* ---- synchronisation ---- */
+
+static void start_snapshot(session *s)
+{
+    s->snap_active = 1;
+    s->snap_begun = 0;
+    s->snap_part = 0;
+    s->synced = 0;
+    block_set_clear(&s->pending);
+}
+
+static int add_pending(session *s, block_id id)
+{
+    if (!block_wanted(s, id))
+        return 0;
+    if (block_set_add(&s->pending, id) < 0) {
+        /* no memory for the set: fall back to a resync, which needs none */
+        start_snapshot(s);
+        return -1;
+    }
+    return 0;
+}
+
+/* First store index whose id >= cursor. */
+static size_t store_lower_bound(const mesh_store *st, block_id cursor)
+{
+    size_t lo = 0, hi = mesh_store_count(st);
+    while (lo < hi) {
+        size_t mid = lo + (hi - lo) / 2;
+        block_id id;
+        mesh_store_at(st, mid, &id, NULL);
+        if (id < cursor)
+            lo = mid + 1;
+        else
+            hi = mid;
+    }
+    return lo;
+}
+
+/* Build the next snapshot part into the output buffer. 0 ok, < 0 proto error. */
+static int snapshot_part(session *s)
+{
+    publisher *pub = s->env->pub;
+    const mesh_store *st = publisher_store(pub);
+    if (!s->snap_begun) {
+        s->snap_seq = publisher_seq(pub);
+        s->snap_cursor = 0;
+    }
+    size_t n = mesh_store_count(st);
+    size_t i = s->snap_begun ? store_lower_bound(st, s->snap_cursor) : 0;
+    uint32_t budget = msg_limit(s) - 64;
+    uint32_t soft = out_limit(s) / 2 < budget ? out_limit(s) / 2 : budget;
+    /* pass 1: choose the blocks of this part (encoding them into the cache) */
+    size_t first = i, bytes = 0, count = 0, end = i;
+    for (; end < n; end++) {
+        block_id id;
+        uint64_t rev;
+        const mesh *m = mesh_store_at(st, end, &id, &rev);
+        if (!block_wanted(s, id))
+            continue;
+        size_t rl;
+        int err;
+        if (!record_cache_get(publisher_cache(pub), id, rev, m, s->coding, &rl, &err))
+            return err;
+        if (count && (bytes + rl > budget || count >= PROTO_MAX_BLOCKS || bytes + rl > soft))
+            break;
+        bytes += rl;
+        count++;
+    }
+    int last = end == n;
+    uint16_t flags = (s->snap_part == 0 ? PROTO_FLAG_BEGIN : 0) | (last ? PROTO_FLAG_END : 0);
+    proto_mark mk;
+    size_t start = s->out.n;
+    int rc = proto_begin_snapshot(&s->out, &mk, s->hseq, flags, publisher_epoch(pub), s->snap_seq, s->snap_part);
+    for (size_t j = first; rc >= 0 && j < end; j++) {
+        block_id id;
+        uint64_t rev;
+        const mesh *m = mesh_store_at(st, j, &id, &rev);
+        if (!block_wanted(s, id))
+            continue;
+        size_t rl;
+        int err;
+        const uint8_t *rec = record_cache_get(publisher_cache(pub), id, rev, m, s->coding, &rl, &err);
+        rc = rec ? proto_append_record(&s->out, &mk, rec, rl) : err;
+    }
+    if (rc >= 0)
+        rc = proto_finish(&s->out, &mk);
+    if (rc < 0) {
+        s->out.n = start;
+        return rc;
+    }
+    s->hseq++;
+    s->snap_begun = 1;
+    s->snap_part++;
+    if (last) {
+        s->snap_active = 0;
+        s->synced = 1;
+        s->seq = s->snap_seq;
+    } else {
+        block_id id;
+        mesh_store_at(st, end, &id, NULL);
+        s->snap_cursor = id;
+    }
+    return 0;
+}
+
+/* Send the pending blocks' current state in one DELTA; resync if they do not fit. */
+static int pending_flush(session *s)
+{
+    publisher *pub = s->env->pub;
+    uint64_t cur = publisher_seq(pub);
+    if (cur <= s->seq) {
+        /* nothing newer than what the client holds: pending ids are stale marks */
+        block_set_clear(&s->pending);
+        return 0;
+    }
+    size_t n = s->pending.n;
+    if (n > PROTO_MAX_BLOCKS) {
+        start_snapshot(s);
+        return 0;
+    }
+    if (n > s->scratch_cap) {
+        block_id *ns = realloc(s->scratch, n * sizeof *ns);
+        if (!ns)
+            return -PROTO_E_NOMEM;
+        s->scratch = ns;
+        s->scratch_cap = n;
+    }
+    n = block_set_take_sorted(&s->pending, s->scratch, n);
+    proto_mark mk;
+    size_t start = s->out.n;
+    int rc = proto_begin_delta(&s->out, &mk, s->hseq, publisher_epoch(pub), s->seq, cur);
+    size_t bytes = 0;
+    for (size_t i = 0; rc >= 0 && i < n; i++) {
+        size_t rl;
+        int err;
+        const uint8_t *rec = publisher_record(pub, s->scratch[i], s->coding, &rl, &err);
+        if (!rec) {
+            rc = err;
+            break;
+        }
+        bytes += rl;
+        if (bytes > msg_limit(s) - 64) {
+            rc = -PROTO_E_TOOBIG;
+            break;
+        }
+        rc = proto_append_record(&s->out, &mk, rec, rl);
+    }
+    if (rc >= 0)
+        rc = proto_finish(&s->out, &mk);
+    if (rc == -PROTO_E_TOOBIG || rc == -PROTO_E_LIMIT) {
+        s->out.n = start;
+        start_snapshot(s);
+        return 0;
+    }
+    if (rc < 0) {
+        s->out.n = start;
+        return rc;
+    }
+    s->hseq++;
+    s->seq = cur;
+    return 0;
+}
+
+/* Write, then refill from the snapshot cursor / pending set while the buffer is low. */
+static void progress(session *s, uint64_t now_ns)
+{
+    flush_socket(s, now_ns);
+    while (s->st == SESSION_LIVE && session_buffered(s) < out_limit(s) / 2) {
+        int rc;
+        if (s->snap_active)
+            rc = snapshot_part(s);
+        else if (s->synced && (s->pending.n || s->seq < publisher_seq(s->env->pub)))
+            rc = pending_flush(s);
+        else
+            break;
+        if (rc < 0) {
+            session_send_error(s, rc, "server failed to encode the mesh");
+            break;
+        }
+        flush_socket(s, now_ns);
+    }
+    if (s->st == SESSION_CLOSING)
+        flush_socket(s, now_ns);
+}
+
+void session_on_delta(session *s, const pub_delta *pd)
+{
+    if (s->st != SESSION_LIVE)
+        return;
+    if (s->snap_active) {
+        if (s->snap_begun)
+            for (size_t i = 0; i < pd->n; i++)
+                if (pd->ids[i] < s->snap_cursor && add_pending(s, pd->ids[i]) < 0)
+                    break;
+        return;   /* blocks at or past the cursor go out in their current state anyway */
+    }
+    if (!s->region_on && s->pending.n == 0 && s->synced && s->seq == pd->base_seq) {
+        size_t len;
+        const uint8_t *f = pub_delta_frame(pd, s->coding, &len);
+        if (f && session_buffered(s) + len <= out_limit(s) && proto_buf_reserve(&s->out, len) == 0) {
+            memcpy(s->out.p + s->out.n, f, len);
+            proto_set_seq(s->out.p + s->out.n, s->hseq++);
+            s->out.n += len;
+            s->seq = pd->seq;
+            return;
+        }
+    }
+    for (size_t i = 0; i < pd->n; i++)
+        if (add_pending(s, pd->ids[i]) < 0)
+            break;
+}
+
+/* ---- input ---- */
+
+static int tokens_equal(const char *a, const char *b)
+{
+    size_t la = strlen(a), lb = strlen(b);
+    unsigned char d = (unsigned char)(la != lb);
+    for (size_t i = 0; i < la; i++)
+        d |= (unsigned char)(a[i] ^ b[i < lb ? i : 0]);
+    return d == 0;
+}
+
+static void on_hello(session *s, const proto_hello *h)
+{
+    if (h->version_min > PROTO_VERSION || h->version_max < PROTO_VERSION) {
+        session_send_error(s, PROTO_E_VERSION, "no common protocol version");
+        return;
+    }
+    if (s->env->cfg->token[0] && !tokens_equal(h->token, s->env->cfg->token)) {
+        session_send_error(s, PROTO_E_AUTH, "bad token");
+        return;
+    }
+    if (h->codings & (1u << PROTO_CODING_MESHOPT))
+        s->coding = PROTO_CODING_MESHOPT;
+    else if (h->codings & (1u << PROTO_CODING_ZSTD))
+        s->coding = PROTO_CODING_ZSTD;
+    else
+        s->coding = PROTO_CODING_RAW;
+    proto_msg m;
+    memset(&m, 0, sizeof m);
+    m.h.type = PROTO_WELCOME;
+    proto_welcome *w = &m.u.welcome;
+    w->version = PROTO_VERSION;
+    w->lattice = (uint8_t)s->env->lattice;
+    w->coding = (uint8_t)s->coding;
+    w->block_log2 = GRID_B_LOG2;
+    w->vkey_den = VKEY_DEN;
+    w->epoch = publisher_epoch(s->env->pub);
+    w->seq = publisher_seq(s->env->pub);
+    w->xf = s->env->xf;
+    snprintf(w->method, sizeof w->method, "%s", s->env->method);
+    snprintf(w->units, sizeof w->units, "m");
+    snprintf(w->name, sizeof w->name, "fccmeshd");
+    if (put_msg(s, &m) < 0) {
+        session_send_error(s, PROTO_E_NOMEM, "cannot encode WELCOME");
+        return;
+    }
+    s->st = SESSION_LIVE;
+    start_snapshot(s);
+}
+
+static void handle(session *s, proto_msg *m)
+{
+    int type = m->h.type;
+    if (s->st == SESSION_HELLO_WAIT && type != PROTO_HELLO) {
+        session_send_error(s, PROTO_E_STATE, "HELLO expected first");
+        return;
+    }
+    switch (type) {
+    case PROTO_HELLO:
+        if (s->st != SESSION_HELLO_WAIT)
+            session_send_error(s, PROTO_E_STATE, "HELLO sent twice");
+        else
+            on_hello(s, &m->u.hello);
+        break;
+    case PROTO_SUBSCRIBE:
+        set_region(s, &m->u.subscribe);
+        start_snapshot(s);
+        break;
+    case PROTO_RESYNC:
+        start_snapshot(s);
+        break;
+    case PROTO_STATS:
+        session_send_stats(s);
+        break;
+    case PROTO_PING: {
+        proto_msg r;
+        memset(&r, 0, sizeof r);
+        r.h.type = PROTO_PONG;
+        r.u.ping = m->u.ping;
+        if (put_msg(s, &r) < 0)
+            session_send_error(s, PROTO_E_NOMEM, "cannot encode PONG");
+        break;
+    }
+    case PROTO_PONG:
+        break;
+    case PROTO_BYE:
+    case PROTO_ERROR:
+        /* the peer is leaving: nothing more to say */
+        die(s);
+        break;
+    default:
+        session_send_error(s, PROTO_E_STATE, "message type not accepted from a client");
+        break;
+    }
+}
+
+void session_on_readable(session *s, uint64_t now_ns)
+{
+    uint8_t buf[16384];
+    for (int round = 0; round < 16 && (s->st == SESSION_HELLO_WAIT || s->st == SESSION_LIVE); round++) {
+        ssize_t r = recv(s->fd, buf, sizeof buf, MSG_DONTWAIT);
+        if (r == 0) {
+            die(s);  /* peer closed (mid-message or not): nothing to answer */
+            return;
+        }
+        if (r < 0) {
+            if (errno == EINTR)
+                continue;
+            if (errno != EAGAIN && errno != EWOULDBLOCK)
+                die(s);
+            break;
+        }
+        s->last_io_ns = now_ns;
+        const uint8_t *p = buf;
+        size_t n = (size_t)r;
+        while (n && (s->st == SESSION_HELLO_WAIT || s->st == SESSION_LIVE)) {
+            proto_msg m;
+            int rc = proto_decoder_next(s->dec, &p, &n, &m);
+            if (rc == 1) {
+                handle(s, &m);
+                proto_msg_free(&m);
+            } else if (rc == 0) {
+                break;
+            } else {
+                char text[160];
+                snprintf(text, sizeof text, "bad message: %s", proto_strerror(rc));
+                session_send_error(s, rc, text);
+            }
+        }
+    }
+    if (s->st == SESSION_CLOSING || s->st == SESSION_DEAD) {
+        /* discard further input so the socket does not stay readable */
+        for (int i = 0; i < 4 && s->st == SESSION_CLOSING; i++) {
+            ssize_t r = recv(s->fd, buf, sizeof buf, MSG_DONTWAIT);
+            if (r <= 0)
+                break;
+        }
+    }
+    if (s->st != SESSION_DEAD)
+        progress(s, now_ns);
+}
+
+void session_on_writable(session *s, uint64_t now_ns)
+{
+    if (s->st == SESSION_DEAD)
+        return;
+    progress(s, now_ns);
+}
+
+int session_wants_write(const session *s) { return s->st != SESSION_DEAD && s->off < s->out.n; }
+
+int session_check_idle(session *s, uint64_t now_ns, double idle_s)
+{
+    if (s->st == SESSION_DEAD)
+        return 0;
+    if (s->st == SESSION_CLOSING) {
+        if (!s->closing_since_ns)
+            s->closing_since_ns = now_ns;
+        else if (now_ns - s->closing_since_ns > 2000000000ull) {
+            die(s);
+            return 1;
+        }
+        return 0;
+    }
+    if (idle_s > 0 && (double)(now_ns - s->last_io_ns) > idle_s * 1e9) {
+        session_send_error(s, PROTO_E_TIMEOUT, "idle too long");
+        flush_socket(s, now_ns);
+        return 1;
+    }
+    return 0;
+}
+
+void session_progress(session *s, uint64_t now_ns)
+{
+    if (s->st != SESSION_DEAD)
+        progress(s, now_ns);
+}
