@@ -5,10 +5,13 @@
 
 extern const extractor EXTRACTOR_SHARP, EXTRACTOR_DMC; /* cubic (march/extract_sharp.c, extract_dmc.c) */
 
+extern const extractor EXTRACTOR_DELAUNAY, EXTRACTOR_TETRA, EXTRACTOR_RD, EXTRACTOR_RD_E2; /* fcc */
+
 static const extractor *const ALL[] = {
     NULL, /* keeps the array non-empty */
     &EXTRACTOR_SHARP,
     &EXTRACTOR_DMC,
+    &EXTRACTOR_DELAUNAY, &EXTRACTOR_TETRA, &EXTRACTOR_RD, &EXTRACTOR_RD_E2, /* fcc */
 };
 
 size_t extractor_count(void) { return sizeof ALL / sizeof ALL[0] - 1; }
