@@ -234,36 +234,55 @@ static int to_metres(integrator *it, const frame *f, const depth_view *v)
 
 static int lattice_coord_ok(double p) { return p > -(GRID_COORD_LIMIT - GRID_B) && p < GRID_COORD_LIMIT - GRID_B; }
 
+/* floor for |x| < 2^31 without a libm call */
+static inline int ifloor(double x)
+{
+    int i = (int)x;
+    return i - (x < i);
+}
+
 static int collect_ray_blocks(integrator *it, grid_t *g, const depth_view *v, integrate_stats *st)
 {
     const integrate_opts *o = &it->o;
-    uint64_t last = UINT64_MAX;
+    /* samples per ray: steps of at most half a block over the longest ray's interval */
+    double dmax = 0;
+    for (int c = 0; c < 4; c++) {
+        double xn = ((c & 1 ? v->W - 1 : 0) - v->cx) / v->fx, yn = ((c & 2 ? v->H - 1 : 0) - v->cy) / v->fy;
+        double D[3], l = 0;
+        for (int i = 0; i < 3; i++) {
+            D[i] = v->M[3 * i] * xn + v->M[3 * i + 1] * yn + v->M[3 * i + 2];
+            l += D[i] * D[i];
+        }
+        dmax = fmax(dmax, sqrt(l));
+    }
+    const int ns = (int)ceil((o->band + o->thickness) * dmax / (GRID_B / 2.0)) + 1;
+    const double dDx[3] = {v->M[0] / v->fx, v->M[3] / v->fx, v->M[6] / v->fx};
+    int lx = INT32_MIN, ly = 0, lz = 0;
     for (int y = 0; y < v->H; y++) {
         const float *row = it->depth + (size_t)y * (size_t)v->W;
-        double yn = (y - v->cy) / v->fy;
-        for (int x = 0; x < v->W; x++) {
+        double yn = (y - v->cy) / v->fy, xn0 = -v->cx / v->fx;
+        double D[3];
+        for (int i = 0; i < 3; i++)
+            D[i] = v->M[3 * i] * xn0 + v->M[3 * i + 1] * yn + v->M[3 * i + 2];
+        for (int x = 0; x < v->W; x++, D[0] += dDx[0], D[1] += dDx[1], D[2] += dDx[2]) {
             double d = row[x];
             if (d <= 0)
                 continue;
             st->pixels++;
-            double xn = (x - v->cx) / v->fx;
-            double D[3];
-            for (int i = 0; i < 3; i++)
-                D[i] = v->M[3 * i] * xn + v->M[3 * i + 1] * yn + v->M[3 * i + 2];
-            double z0 = fmax(d - o->band, v->zmin), z1 = d + o->thickness;
-            double len = (z1 - z0) * sqrt(D[0] * D[0] + D[1] * D[1] + D[2] * D[2]);
-            int ns = (int)ceil(len / (GRID_B / 2.0)) + 1;
+            double z0 = d - o->band, z1 = d + o->thickness;
+            if (z0 < v->zmin)
+                z0 = v->zmin;
+            double dz = ns > 1 ? (z1 - z0) / (ns - 1) : 0;
             for (int k = 0; k < ns; k++) {
-                double z = ns > 1 ? z0 + (z1 - z0) * k / (ns - 1) : z0;
+                double z = z0 + dz * k;
                 double p[3] = {v->P0[0] + z * D[0], v->P0[1] + z * D[1], v->P0[2] + z * D[2]};
                 if (!lattice_coord_ok(p[0]) || !lattice_coord_ok(p[1]) || !lattice_coord_ok(p[2]))
                     continue;
-                int bx = grid_floor_div((int)floor(p[0])), by = grid_floor_div((int)floor(p[1])),
-                    bz = grid_floor_div((int)floor(p[2]));
-                uint64_t id = block_id_pack(bx, by, bz);
-                if (id == last)
+                int bx = grid_floor_div(ifloor(p[0])), by = grid_floor_div(ifloor(p[1])),
+                    bz = grid_floor_div(ifloor(p[2]));
+                if (bx == lx && by == ly && bz == lz)
                     continue;
-                last = id;
+                lx = bx, ly = by, lz = bz;
                 if (set_add(it, g, bx, by, bz, NULL, st))
                     return -1;
             }

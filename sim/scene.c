@@ -5,16 +5,20 @@
 
 const char *sim_scene_names(void) { return "ball, torus, box, lshape, genus2, moving, room"; }
 
+/* plain minimum / maximum (no NaN rules): the libm calls dominate the ray caster otherwise */
+static inline double mn(double a, double b) { return a < b ? a : b; }
+static inline double mx(double a, double b) { return a > b ? a : b; }
+
 static double cuboid_sdf(const double c[3], const double h[3], const double w[3])
 {
     double q[3], out = 0, in = -INFINITY;
     for (int a = 0; a < 3; a++) {
         q[a] = fabs(w[a] - c[a]) - h[a];
-        double m = fmax(q[a], 0);
+        double m = mx(q[a], 0);
         out += m * m;
-        in = fmax(in, q[a]);
+        in = mx(in, q[a]);
     }
-    return sqrt(out) + fmin(in, 0.0);
+    return sqrt(out) + mn(in, 0.0);
 }
 
 static void add_cuboid(sim_scene *sc, double cx, double cy, double cz, double hx, double hy, double hz)
@@ -141,7 +145,7 @@ double sim_scene_sdf(const sim_scene *sc, const double w[3], double frame)
             di = shape_sdf(&s, w);
         } else
             di = shape_sdf(&p->sh, w);
-        d = fmin(d, di);
+        d = mn(d, di);
     }
     return d;
 }

@@ -1,0 +1,116 @@
+/* fccmesh-bench integrate: depth frames of the simulated room (4 m x 4 m x 3 m) into an fcc
+ * grid at 1 cm spacing, one core. Frames are rendered first (not timed), then integrated:
+ *   pass "first":  into an empty grid (block allocation included)
+ *   pass "steady": the same frames again into the filled grid (the live steady state)
+ *   pass "steady_no_carve": steady, without updating existing occupied blocks in view
+ * One JSON line per pass: ms_per_frame, points_per_s (lattice points updated), frames,
+ * blocks (visited per frame), blocks_total, flips (per frame), target_ms 33.
+ * Options: --frames N (8) --width W (640) --height H (480) --spacing S (0.01) --noise M (0.005)
+ *          --orbit N (frames per camera turn, 240: 30 fps video at 8 s per turn) */
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include "bench/benchlib.h"
+#include "drivers/source.h"
+#include "grid/integrate.h"
+
+typedef struct held {
+    frame f;
+    uint8_t *data;
+} held;
+
+static int run_pass(const char *name, grid_t *g, const integrate_opts *o, held *fr, int n, int W, int H, double s)
+{
+    integrator *it = integrator_new(o);
+    flip_list fl = {0};
+    integrate_stats st = {0};
+    char err[256];
+    double t0 = bench_now_s();
+    for (int i = 0; i < n; i++) {
+        flip_list_clear(&fl);
+        if (integrate_frame(it, g, &fr[i].f, &fl, &st, err, sizeof err)) {
+            fprintf(stderr, "integrate: %s\n", err);
+            return -1;
+        }
+    }
+    double t = bench_now_s() - t0;
+    printf("{\"bench\":\"integrate\",\"pass\":\"%s\",\"width\":%d,\"height\":%d,\"spacing\":%g,\"frames\":%d,"
+           "\"ms_per_frame\":%.3f,\"points_per_s\":%.4g,\"points_per_frame\":%.0f,\"blocks\":%.1f,"
+           "\"blocks_new\":%llu,\"blocks_total\":%zu,\"flips\":%.1f,\"pixels_per_frame\":%.0f,\"target_ms\":33}\n",
+           name, W, H, s, n, 1e3 * t / n, (double)st.points / t, (double)st.points / n, (double)st.blocks / n,
+           (unsigned long long)st.blocks_new, grid_block_count(g), (double)st.flips / n, (double)st.pixels / n);
+    fflush(stdout);
+    flip_list_free(&fl);
+    integrator_free(it);
+    return 0;
+}
+
+int bench_integrate(int argc, char **argv)
+{
+    int n = 8, W = 640, H = 480, orbit = 240;
+    double s = 0.01, noise = 0.005;
+    for (int i = 1; i < argc; i++) {
+        const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
+        if (!v) {
+            fprintf(stderr, "integrate: %s needs a value\n", a);
+            return 2;
+        }
+        if (!strcmp(a, "--frames"))
+            n = atoi(v);
+        else if (!strcmp(a, "--width"))
+            W = atoi(v);
+        else if (!strcmp(a, "--height"))
+            H = atoi(v);
+        else if (!strcmp(a, "--spacing"))
+            s = atof(v);
+        else if (!strcmp(a, "--noise"))
+            noise = atof(v);
+        else if (!strcmp(a, "--orbit"))
+            orbit = atoi(v);
+        else {
+            fprintf(stderr, "integrate: unknown option %s\n", a);
+            return 2;
+        }
+        i++;
+    }
+    if (n < 1 || W < 1 || H < 1 || s <= 0 || orbit < 1) {
+        fprintf(stderr, "integrate: bad option values\n");
+        return 2;
+    }
+    char uri[256], err[256];
+    snprintf(uri, sizeof uri, "sim:scene=room,fps=0,width=%d,height=%d,noise=%g,orbit=%d,seed=3", W, H, noise, orbit);
+    source *src = source_open(uri, err, sizeof err);
+    if (!src) {
+        fprintf(stderr, "integrate: %s\n", err);
+        return 1;
+    }
+    held *fr = calloc((size_t)n, sizeof *fr);
+    double tr = bench_now_s();
+    for (int i = 0; i < n; i++) {
+        frame f;
+        if (source_next(src, &f, -1) != 1) {
+            fprintf(stderr, "integrate: %s\n", src->err);
+            return 1;
+        }
+        fr[i].f = f;
+        fr[i].data = malloc(f.size);
+        memcpy(fr[i].data, f.data, f.size);
+        fr[i].f.data = fr[i].data;
+    }
+    fprintf(stderr, "integrate: rendered %d frames in %.1f s (not timed)\n", n, bench_now_s() - tr);
+    source_close(src);
+    lattice_xf xf;
+    xf_identity(&xf);
+    xf.s = s;
+    grid_t *g = grid_new(LATTICE_FCC, &xf);
+    integrate_opts o;
+    integrate_default_opts(&o, s);
+    int rc = run_pass("first", g, &o, fr, n, W, H, s) || run_pass("steady", g, &o, fr, n, W, H, s);
+    o.update_occupied = 0;
+    rc = rc || run_pass("steady_no_carve", g, &o, fr, n, W, H, s);
+    grid_free(g);
+    for (int i = 0; i < n; i++)
+        free(fr[i].data);
+    free(fr);
+    return rc ? 1 : 0;
+}
