@@ -129,7 +129,7 @@ static int ws_writable(struct conn *c)
         const uint8_t *h = c->down + LWS_PRE + c->down_off;
         uint32_t len = (uint32_t)h[8] | (uint32_t)h[9] << 8 | (uint32_t)h[10] << 16 | (uint32_t)h[11] << 24;
         if (memcmp(h, PROTO_MAGIC, 4) || len > PROTO_MAX_MESSAGE) {
-            lwsl_warn("web_bridge: daemon stream is not protocol framing; closing\n");
+            lwsl_warn("daemon stream is not protocol framing; closing\n");
             c->bad_stream = 1;
             lws_close_reason(c->ws, LWS_CLOSE_STATUS_UNEXPECTED_CONDITION, (unsigned char *)"bad stream", 10);
             return -1;
@@ -252,7 +252,7 @@ static void conn_open(struct lws *wsi, struct conn **slot)
     int sv[2];
     *slot = NULL;
     if (socketpair(AF_UNIX, SOCK_STREAM | SOCK_NONBLOCK | SOCK_CLOEXEC, 0, sv) < 0) {
-        lwsl_err("web_bridge: socketpair: %s\n", strerror(errno));
+        lwsl_err("socketpair: %s\n", strerror(errno));
         return;
     }
     struct conn *c = calloc(1, sizeof *c);
@@ -275,7 +275,7 @@ static void conn_open(struct lws *wsi, struct conn **slot)
     ad.opaque = c;
     struct lws *raw = lws_adopt_descriptor_vhost_via_info(&ad); /* closes sv[0] on failure */
     if (!raw) {
-        lwsl_err("web_bridge: cannot adopt socketpair end\n");
+        lwsl_err("cannot adopt socketpair end\n");
         close(sv[1]);
         conn_unref(c);
         return;
@@ -297,7 +297,7 @@ static int ws_callback(struct lws *wsi, enum lws_callback_reasons reason, void *
     switch (reason) {
     case LWS_CALLBACK_FILTER_PROTOCOL_CONNECTION:
         if (!origin_ok(wsi)) {
-            lwsl_warn("web_bridge: refused a WebSocket from a foreign origin\n");
+            lwsl_warn("refused a WebSocket from a foreign origin\n");
             return 1;
         }
         return 0;
