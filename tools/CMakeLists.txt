@@ -11,3 +11,4 @@ function(fccmesh_tool name)
 endfunction()
 
 fccmesh_tool(fccmesh-extract SOURCES fccmesh-extract.c LIBS fcc_sim)
+fccmesh_tool(fccmesh-source SOURCES fccmesh-source.c LIBS fcc_drivers)
