@@ -9,7 +9,7 @@
 #include "march/extractor.h"
 #include "march/mesh.h"
 
-#define CUBIC_TILE 32
+#define CUBIC_TILE 64
 
 /* One tile: anchors [lo, hi); occ and f are scratch of (CUBIC_TILE + pad)^3 bytes. */
 typedef int (*cubic_tile_fn)(const grid_t *g, const int lo[3], const int hi[3], tri_soup *out, march_stats *st,

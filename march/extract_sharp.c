@@ -25,6 +25,11 @@ static int sharp_tile(const grid_t *g, const int lo[3], const int hi[3], tri_sou
         dim[a] = hi[a] - lo[a] + 2 * r + 1;
     }
     grid_gather(g, plo, dim, occ);
+    size_t nall = (size_t)dim[0] * dim[1] * dim[2], nobj = 0;
+    for (size_t i = 0; i < nall; i++)
+        nobj += occ[i];
+    if (!nobj || nobj == nall)
+        return 0; /* all background or all object: no cuberille has a patch */
     sharp_boundary_compute(occ, dim, f);
     const long sy = dim[0], sz = (long)dim[0] * dim[1];
     const long off[8] = {0, 1, sy, sy + 1, sz, sz + 1, sz + sy, sz + sy + 1};
