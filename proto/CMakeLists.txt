@@ -15,3 +15,33 @@ set(FCC_PROTO_SRCS
   CACHE INTERNAL "codec sources (also compiled into the fuzz harness)")
 add_library(fcc_proto STATIC ${FCC_PROTO_SRCS})
 target_link_libraries(fcc_proto PUBLIC fcc_march ${FCCMESH_MESHOPT_LIB} PkgConfig::ZSTD ${MATH_LIB})
+
+# fcc_client: the client library for in-tree users (fccmesh-cat, tests, benches).
+add_library(fcc_client STATIC ${CMAKE_CURRENT_SOURCE_DIR}/client.c)
+target_link_libraries(fcc_client PUBLIC fcc_proto fcc_march)
+
+# libfccmesh: the codec, the client, and the mesh/store code it hands to users, compiled in
+# so the library stands alone.
+set(FCCMESH_LIB_SRCS ${FCC_PROTO_SRCS} ${CMAKE_CURRENT_SOURCE_DIR}/client.c
+    ${CMAKE_SOURCE_DIR}/march/mesh.c ${CMAKE_SOURCE_DIR}/march/delta.c)
+add_library(fccmesh_shared SHARED ${FCCMESH_LIB_SRCS})
+add_library(fccmesh_static STATIC ${FCCMESH_LIB_SRCS})
+foreach(t fccmesh_shared fccmesh_static)
+  set_target_properties(${t} PROPERTIES OUTPUT_NAME fccmesh)
+  target_link_libraries(${t} PRIVATE ${FCCMESH_MESHOPT_LIB} PkgConfig::ZSTD ${MATH_LIB})
+endforeach()
+set_target_properties(fccmesh_shared PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
+if(NOT FCCMESH_SANITIZE)
+  target_link_options(fccmesh_shared PRIVATE -Wl,--no-undefined)
+endif()
+
+include(GNUInstallDirs)
+install(TARGETS fccmesh_shared fccmesh_static
+        LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(FILES proto.h fccmesh.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/fccmesh/proto)
+install(FILES ${CMAKE_SOURCE_DIR}/march/mesh.h ${CMAKE_SOURCE_DIR}/march/delta.h
+        DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/fccmesh/march)
+install(FILES ${CMAKE_SOURCE_DIR}/grid/grid.h ${CMAKE_SOURCE_DIR}/grid/lattice.h
+        DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/fccmesh/grid)
+configure_file(fccmesh.pc.in ${CMAKE_CURRENT_BINARY_DIR}/fccmesh.pc @ONLY)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/fccmesh.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)

@@ -1,0 +1,469 @@
+/* libfccmesh: connection, handshake, and the client side of the session state machine
+ * (docs/protocol.md, section 6). */
+#include "proto/fccmesh.h"
+#include <errno.h>
+#include <netdb.h>
+#include <netinet/in.h>
+#include <netinet/tcp.h>
+#include <poll.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/socket.h>
+#include <sys/un.h>
+#include <time.h>
+#include <unistd.h>
+
+struct fccmesh_client {
+    int fd;
+    fccmesh_state state;
+    fccmesh_options opt;
+    char token[PROTO_MAX_TOKEN + 1];
+    proto_decoder *dec;
+    uint32_t out_seq;            /* header seq of our next message */
+    proto_welcome welcome;
+    int have_welcome;
+    mesh_store *store;
+    uint64_t epoch, seq;         /* position of the store (LIVE) */
+    fccmesh_counters n;
+    char err_text[PROTO_MAX_TEXT + 1];
+    int closed_err;              /* what poll returns once closed */
+    proto_buf out;
+};
+
+static uint64_t now_ns(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (uint64_t)ts.tv_sec * 1000000000u + (uint64_t)ts.tv_nsec;
+}
+
+static int send_all(fccmesh_client *c, const uint8_t *p, size_t n)
+{
+    while (n) {
+        ssize_t w = send(c->fd, p, n, MSG_NOSIGNAL);
+        if (w < 0) {
+            if (errno == EINTR)
+                continue;
+            if (errno == EAGAIN || errno == EWOULDBLOCK) {
+                struct pollfd pf = {c->fd, POLLOUT, 0};
+                if (poll(&pf, 1, 5000) <= 0)
+                    return -PROTO_E_TIMEOUT;
+                continue;
+            }
+            return -PROTO_E_IO;
+        }
+        p += w;
+        n -= (size_t)w;
+        c->n.bytes_out += (uint64_t)w;
+    }
+    return 0;
+}
+
+static int send_msg(fccmesh_client *c, proto_msg *m)
+{
+    if (c->state == FCCMESH_CLOSED)
+        return -PROTO_E_IO;
+    c->out.n = 0;
+    m->h.seq = c->out_seq;
+    int r = proto_encode(&c->out, m, PROTO_CODING_RAW);
+    if (r)
+        return r;
+    c->out_seq++;
+    return send_all(c, c->out.p, c->out.n);
+}
+
+static int send_simple(fccmesh_client *c, uint8_t type)
+{
+    proto_msg m;
+    memset(&m, 0, sizeof m);
+    m.h.type = type;
+    return send_msg(c, &m);
+}
+
+int fccmesh_ping(fccmesh_client *c, uint64_t nonce)
+{
+    proto_msg m;
+    memset(&m, 0, sizeof m);
+    m.h.type = PROTO_PING;
+    m.u.ping.nonce = nonce;
+    m.u.ping.time_ns = now_ns();
+    return send_msg(c, &m);
+}
+
+int fccmesh_subscribe(fccmesh_client *c, const proto_subscribe *region)
+{
+    proto_msg m;
+    memset(&m, 0, sizeof m);
+    m.h.type = PROTO_SUBSCRIBE;
+    m.u.subscribe = *region;
+    int r = send_msg(c, &m);
+    if (!r && c->state != FCCMESH_IN_SNAPSHOT)
+        c->state = FCCMESH_WAIT_SNAPSHOT;
+    return r;
+}
+
+int fccmesh_request_stats(fccmesh_client *c) { return send_simple(c, PROTO_STATS); }
+
+int fccmesh_resync(fccmesh_client *c)
+{
+    proto_msg m;
+    memset(&m, 0, sizeof m);
+    m.h.type = PROTO_RESYNC;
+    m.u.resync.epoch = c->epoch;
+    m.u.resync.seq = c->seq;
+    int r = send_msg(c, &m);
+    if (!r && c->state != FCCMESH_IN_SNAPSHOT)
+        c->state = FCCMESH_WAIT_SNAPSHOT;
+    return r;
+}
+
+static void close_with(fccmesh_client *c, int err)
+{
+    c->state = FCCMESH_CLOSED;
+    if (!c->closed_err)
+        c->closed_err = err;
+}
+
+static int apply_blocks(fccmesh_client *c, proto_msg *m)
+{
+    mesh_delta *d = &m->u.blocks.d;
+    for (size_t i = 0; i < d->n; i++) {
+        block_update *u = &d->u[i];
+        int r = mesh_store_put(c->store, u->id, u->revision, &u->m);
+        if (r < 0)
+            return -PROTO_E_NOMEM;
+        if (r == 1) {
+            c->n.blocks_changed++;
+            if (c->opt.cb.on_block) {
+                uint64_t rev;
+                const mesh *now = mesh_store_find(c->store, u->id, &rev);
+                c->opt.cb.on_block(c->opt.cb.user, u->id, u->revision, now && now->nt ? now : NULL);
+            }
+        }
+    }
+    return 0;
+}
+
+/* One message through the state machine. 0, or a negative error that ends the session. */
+static int handle(fccmesh_client *c, proto_msg *m)
+{
+    const fccmesh_callbacks *cb = &c->opt.cb;
+    if (!c->have_welcome && m->h.type != PROTO_WELCOME && m->h.type != PROTO_ERROR && m->h.type != PROTO_BYE)
+        return -PROTO_E_STATE;
+    switch (m->h.type) {
+    case PROTO_WELCOME: {
+        if (c->have_welcome)
+            return -PROTO_E_STATE;
+        const proto_welcome *w = &m->u.welcome;
+        if (w->version != PROTO_VERSION)
+            return -PROTO_E_VERSION;
+        if (w->coding != PROTO_CODING_RAW && !(c->opt.codings & (1u << w->coding)))
+            return -PROTO_E_CODEC;
+        c->welcome = *w;
+        c->have_welcome = 1;
+        c->state = FCCMESH_WAIT_SNAPSHOT;
+        return 0;
+    }
+    case PROTO_SNAPSHOT: {
+        const proto_blocks *b = &m->u.blocks;
+        if (m->h.flags & PROTO_FLAG_BEGIN) {
+            mesh_store_clear(c->store);
+            c->state = FCCMESH_IN_SNAPSHOT;
+            c->epoch = b->d.epoch;
+            c->seq = b->d.seq;
+            if (cb->on_snapshot)
+                cb->on_snapshot(cb->user, 1, b->d.epoch, b->d.seq);
+        } else if (c->state != FCCMESH_IN_SNAPSHOT) {
+            return -PROTO_E_STATE;
+        } else if (b->d.epoch != c->epoch || b->d.seq != c->seq) {
+            return -PROTO_E_VALUE;   /* parts of one snapshot disagree */
+        }
+        int r = apply_blocks(c, m);
+        if (r)
+            return r;
+        if (m->h.flags & PROTO_FLAG_END) {
+            c->state = FCCMESH_LIVE;
+            c->n.snapshots++;
+            if (cb->on_snapshot)
+                cb->on_snapshot(cb->user, 0, c->epoch, c->seq);
+        }
+        return 0;
+    }
+    case PROTO_DELTA: {
+        const proto_blocks *b = &m->u.blocks;
+        if (c->state == FCCMESH_IN_SNAPSHOT)
+            return -PROTO_E_STATE;
+        if (c->state == FCCMESH_WAIT_SNAPSHOT)
+            return 0;   /* after a gap: everything until the next snapshot is moot */
+        if (b->d.epoch != c->epoch || b->base_seq != c->seq) {
+            c->n.resyncs++;
+            if (cb->on_resync)
+                cb->on_resync(cb->user, c->epoch, c->seq);
+            return fccmesh_resync(c);
+        }
+        int r = apply_blocks(c, m);
+        if (r)
+            return r;
+        c->seq = b->d.seq;
+        c->n.deltas++;
+        if (cb->on_delta)
+            cb->on_delta(cb->user, c->epoch, c->seq, b->d.n);
+        return 0;
+    }
+    case PROTO_STATS:
+        if (cb->on_stats)
+            cb->on_stats(cb->user, &m->u.stats);
+        return 0;
+    case PROTO_PING: {
+        proto_msg p;
+        memset(&p, 0, sizeof p);
+        p.h.type = PROTO_PONG;
+        p.u.ping = m->u.ping;
+        return send_msg(c, &p);
+    }
+    case PROTO_PONG:
+        if (cb->on_pong)
+            cb->on_pong(cb->user, m->u.ping.nonce, now_ns() - m->u.ping.time_ns);
+        return 0;
+    case PROTO_ERROR:
+        snprintf(c->err_text, sizeof c->err_text, "%s", m->u.error.text);
+        close_with(c, m->u.error.code ? -(int)m->u.error.code : -PROTO_E_IO);
+        return 0;
+    case PROTO_BYE:
+        snprintf(c->err_text, sizeof c->err_text, "%s", m->u.error.text);
+        close_with(c, -PROTO_E_IO);
+        return 0;
+    default: /* HELLO, SUBSCRIBE, RESYNC: client-to-server only */
+        return -PROTO_E_STATE;
+    }
+}
+
+static int read_some(fccmesh_client *c, int timeout_ms, int *processed)
+{
+    struct pollfd pf = {c->fd, POLLIN, 0};
+    int pr = poll(&pf, 1, timeout_ms);
+    if (pr < 0)
+        return errno == EINTR ? 0 : -PROTO_E_IO;
+    if (pr == 0)
+        return 0;
+    uint8_t buf[65536];
+    ssize_t got = recv(c->fd, buf, sizeof buf, 0);
+    if (got < 0) {
+        if (errno == EINTR || errno == EAGAIN || errno == EWOULDBLOCK)
+            return 0;
+        return proto_decoder_pending(c->dec) ? -PROTO_E_TRUNCATED : -PROTO_E_IO;
+    }
+    if (got == 0) {
+        close_with(c, proto_decoder_pending(c->dec) ? -PROTO_E_TRUNCATED : -PROTO_E_IO);
+        return 0;
+    }
+    c->n.bytes_in += (uint64_t)got;
+    const uint8_t *p = buf;
+    size_t n = (size_t)got;
+    proto_msg m;
+    int r;
+    while (c->state != FCCMESH_CLOSED && (r = proto_decoder_next(c->dec, &p, &n, &m)) == 1) {
+        c->n.messages_in++;
+        (*processed)++;
+        int e = handle(c, &m);
+        proto_msg_free(&m);
+        if (e)
+            return e;
+    }
+    return c->state == FCCMESH_CLOSED ? 0 : r;
+}
+
+int fccmesh_poll(fccmesh_client *c, int timeout_ms)
+{
+    if (c->state == FCCMESH_CLOSED)
+        return c->closed_err ? c->closed_err : -PROTO_E_IO;
+    int processed = 0;
+    int r = read_some(c, timeout_ms, &processed);
+    if (r < 0) {
+        close_with(c, r);
+        return r;
+    }
+    /* drain what is already buffered in the socket, without waiting (bounded) */
+    for (int i = 0; i < 64 && c->state != FCCMESH_CLOSED; i++) {
+        struct pollfd pf = {c->fd, POLLIN, 0};
+        if (poll(&pf, 1, 0) <= 0)
+            break;
+        if ((r = read_some(c, 0, &processed)) < 0) {
+            close_with(c, r);
+            return r;
+        }
+    }
+    if (c->state == FCCMESH_CLOSED && !processed)
+        return c->closed_err;
+    return processed;
+}
+
+int fccmesh_wait_live(fccmesh_client *c, int timeout_ms)
+{
+    uint64_t end = now_ns() + (uint64_t)timeout_ms * 1000000u;
+    while (c->state != FCCMESH_LIVE) {
+        uint64_t t = now_ns();
+        if (t >= end)
+            return -PROTO_E_TIMEOUT;
+        int r = fccmesh_poll(c, (int)((end - t) / 1000000u) + 1);
+        if (r < 0)
+            return r;
+    }
+    return 0;
+}
+
+static int dial(const char *addr, int *fd)
+{
+    if (!strncmp(addr, "unix:", 5)) {
+        struct sockaddr_un sa;
+        memset(&sa, 0, sizeof sa);
+        sa.sun_family = AF_UNIX;
+        size_t n = strlen(addr + 5);
+        if (!n || n >= sizeof sa.sun_path)
+            return -PROTO_E_ADDR;
+        memcpy(sa.sun_path, addr + 5, n);
+        int s = socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
+        if (s < 0)
+            return -PROTO_E_IO;
+        if (connect(s, (struct sockaddr *)&sa, sizeof sa)) {
+            close(s);
+            return -PROTO_E_ADDR;
+        }
+        *fd = s;
+        return 0;
+    }
+    if (strncmp(addr, "tcp://", 6))
+        return -PROTO_E_ADDR;
+    char host[256];
+    const char *hp = addr + 6, *colon = strrchr(hp, ':');
+    if (!colon || colon == hp || (size_t)(colon - hp) >= sizeof host || !colon[1])
+        return -PROTO_E_ADDR;
+    memcpy(host, hp, (size_t)(colon - hp));
+    host[colon - hp] = 0;
+    if (host[0] == '[' && host[strlen(host) - 1] == ']') { /* [::1]:7878 */
+        memmove(host, host + 1, strlen(host));
+        host[strlen(host) - 1] = 0;
+    }
+    struct addrinfo hints, *res = NULL;
+    memset(&hints, 0, sizeof hints);
+    hints.ai_family = AF_UNSPEC;
+    hints.ai_socktype = SOCK_STREAM;
+    if (getaddrinfo(host, colon + 1, &hints, &res) || !res)
+        return -PROTO_E_ADDR;
+    int r = -PROTO_E_ADDR;
+    for (struct addrinfo *ai = res; ai; ai = ai->ai_next) {
+        int s = socket(ai->ai_family, ai->ai_socktype | SOCK_CLOEXEC, ai->ai_protocol);
+        if (s < 0)
+            continue;
+        if (!connect(s, ai->ai_addr, ai->ai_addrlen)) {
+            int one = 1;
+            setsockopt(s, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
+            *fd = s;
+            r = 0;
+            break;
+        }
+        close(s);
+    }
+    freeaddrinfo(res);
+    return r;
+}
+
+int fccmesh_connect(const char *addr, const fccmesh_options *opt, fccmesh_client **out)
+{
+    *out = NULL;
+    int fd = -1;
+    int r = dial(addr, &fd);
+    if (r)
+        return r;
+    return fccmesh_attach(fd, opt, out);
+}
+
+int fccmesh_attach(int fd, const fccmesh_options *opt, fccmesh_client **out)
+{
+    *out = NULL;
+    fccmesh_client *c = calloc(1, sizeof *c);
+    if (!c) {
+        close(fd);
+        return -PROTO_E_NOMEM;
+    }
+    c->fd = fd;
+    if (opt)
+        c->opt = *opt;
+    if (!c->opt.codings)
+        c->opt.codings = (1u << PROTO_CODING_COUNT) - 1;
+    c->opt.codings |= 1u << PROTO_CODING_RAW;
+    if (!c->opt.timeout_ms)
+        c->opt.timeout_ms = 5000;
+    c->dec = proto_decoder_new(0);
+    c->store = mesh_store_new();
+    if (!c->dec || !c->store) {
+        fccmesh_close(c);
+        return -PROTO_E_NOMEM;
+    }
+    proto_decoder_check_seq(c->dec, 0);
+    c->state = FCCMESH_WAIT_SNAPSHOT;
+    proto_msg h;
+    memset(&h, 0, sizeof h);
+    h.h.type = PROTO_HELLO;
+    h.u.hello.version_min = h.u.hello.version_max = PROTO_VERSION;
+    h.u.hello.codings = c->opt.codings;
+    if (c->opt.token && strlen(c->opt.token) > PROTO_MAX_TOKEN) {
+        fccmesh_close(c);
+        return -PROTO_E_LIMIT;
+    }
+    snprintf(h.u.hello.token, sizeof h.u.hello.token, "%s", c->opt.token ? c->opt.token : "");
+    snprintf(h.u.hello.name, sizeof h.u.hello.name, "%s", c->opt.name ? c->opt.name : "libfccmesh/" FCCMESH_VERSION_STRING);
+    int r = send_msg(c, &h);
+    if (!r) {
+        uint64_t end = now_ns() + (uint64_t)c->opt.timeout_ms * 1000000u;
+        while (!c->have_welcome && !r) {
+            uint64_t t = now_ns();
+            if (t >= end) {
+                r = -PROTO_E_TIMEOUT;
+                break;
+            }
+            int processed = 0;
+            r = read_some(c, (int)((end - t) / 1000000u) + 1, &processed);
+            if (!r && c->state == FCCMESH_CLOSED)
+                r = c->closed_err ? c->closed_err : -PROTO_E_IO;
+        }
+    }
+    if (r) {
+        fccmesh_close(c);
+        return r;
+    }
+    *out = c;
+    return 0;
+}
+
+void fccmesh_close(fccmesh_client *c)
+{
+    if (!c)
+        return;
+    if (c->fd >= 0 && c->state != FCCMESH_CLOSED && c->have_welcome) {
+        proto_msg m;
+        memset(&m, 0, sizeof m);
+        m.h.type = PROTO_BYE;
+        send_msg(c, &m);
+    }
+    if (c->fd >= 0)
+        close(c->fd);
+    proto_decoder_free(c->dec);
+    mesh_store_free(c->store);
+    proto_buf_free(&c->out);
+    free(c);
+}
+
+int fccmesh_fd(const fccmesh_client *c) { return c->fd; }
+fccmesh_state fccmesh_get_state(const fccmesh_client *c) { return c->state; }
+const proto_welcome *fccmesh_welcome(const fccmesh_client *c) { return &c->welcome; }
+const mesh_store *fccmesh_store(const fccmesh_client *c) { return c->store; }
+void fccmesh_get_counters(const fccmesh_client *c, fccmesh_counters *out) { *out = c->n; }
+const char *fccmesh_error_text(const fccmesh_client *c) { return c->err_text; }
+
+void fccmesh_position(const fccmesh_client *c, uint64_t *epoch, uint64_t *seq)
+{
+    *epoch = c->epoch;
+    *seq = c->seq;
+}
