@@ -402,7 +402,7 @@ static int generate(fcc_tables *t)
             if (cell_case(&sub[s], sc, NULL, 0, &t->split[cfg]))
                 return -1;
         }
-        int apex, ax;
+        int apex = 0, ax = 0;
         if (!rd_case_e(cfg, &apex, &ax)) {
             if (cell_case(&rd, cfg, NULL, 0, &t->rd[cfg][0]))
                 return -1;
