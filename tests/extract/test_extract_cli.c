@@ -219,6 +219,14 @@ static void stats_of(run_out *r, jobj *o)
     (void)jget(o, "lattice", 's');
 }
 
+static const extractor *first_method(lattice_kind k)
+{
+    for (size_t i = 0; i < extractor_count(); i++)
+        if (extractor_at(i)->lattice == k)
+            return extractor_at(i);
+    return NULL;
+}
+
 /* ---- tests ----------------------------------------------------------------------------- */
 
 static void expect_usage(run_out r, const char *what)
@@ -293,6 +301,15 @@ static void test_file_errors_exit_1(void **state)
     assert_int_equal(r.status, 1);
     assert_non_null(strstr(r.err, q));
     run_free(&r);
+    /* unwritable --out */
+    const extractor *ex = first_method(LATTICE_FCC);
+    if (ex) {
+        tmp(q, sizeof q, "no/such/folder/m.ply");
+        r = run("--shape", "ball", "--points", "500", "--method", ex->name, "--out", q, NULL);
+        assert_int_equal(r.status, 1);
+        assert_non_null(strstr(r.err, q));
+        run_free(&r);
+    }
 }
 
 /* --save-grid, then --grid and --state re-save the same bytes (no method needed). */
@@ -333,14 +350,6 @@ static void test_save_grid_then_grid_same_file(void **state)
     assert_true(pts > 19000 && pts < 21000);
     grid_free(g);
     grid_meta_free(m);
-}
-
-static const extractor *first_method(lattice_kind k)
-{
-    for (size_t i = 0; i < extractor_count(); i++)
-        if (extractor_at(i)->lattice == k)
-            return extractor_at(i);
-    return NULL;
 }
 
 static void test_stats_closed_manifolds_every_fcc_method(void **state)
@@ -511,6 +520,14 @@ static void test_cubic_methods_run(void **state)
         assert_true(jnum(&o, "points") == 27000);
         assert_true(jnum(&o, "triangles") > 0);
         assert_string_equal(jget(&o, "lattice", 's')->str, "cubic");
+        run_free(&r);
+    }
+    /* the cubic default method is sharp */
+    if (extractor_find("sharp")) {
+        run_out r = run("--shape", "lshape", "--lattice", "cubic", "--points", "8000", "--stats", NULL);
+        jobj o;
+        stats_of(&r, &o);
+        assert_string_equal(jget(&o, "method", 's')->str, "sharp");
         run_free(&r);
     }
 }
