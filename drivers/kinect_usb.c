@@ -1,0 +1,677 @@
+/* usb backend: Kinect v1 depth over libusb isochronous transfers. See kinect_usb.h. */
+#include "drivers/kinect_usb.h"
+#include <stdlib.h>
+#include <string.h>
+
+static int parse_target(const char *arg, char *serial, size_t n, char *err, size_t errlen)
+{
+    if (!arg || strncmp(arg, "kinect", 6) || (arg[6] && arg[6] != ':' && arg[6] != ',')) {
+        snprintf(err, errlen, "usb: unknown device '%s'; supported: usb:kinect[:SERIAL] (Kinect v1, 045e:02ae)",
+                 arg ? arg : "");
+        return -1;
+    }
+    serial[0] = 0;
+    if (arg[6] == ':') {
+        const char *s = arg + 7;
+        size_t l = strcspn(s, ",");
+        if (!l || l >= n) {
+            snprintf(err, errlen, "usb: bad serial in '%s'", arg);
+            return -1;
+        }
+        memcpy(serial, s, l);
+        serial[l] = 0;
+    }
+    return 0;
+}
+
+#ifndef FCCMESH_HAVE_LIBUSB
+
+static int usb_open(source *s, const char *arg)
+{
+    char serial[64];
+    if (parse_target(arg, serial, sizeof serial, s->err, sizeof s->err) < 0) return SOURCE_ERR;
+    snprintf(s->err, sizeof s->err, "usb: not built in (configure with libusb-1.0 present, FCCMESH_WITH_LIBUSB=ON)");
+    return SOURCE_ERR;
+}
+static int usb_start(source *s) { (void)s; return SOURCE_ERR; }
+static int usb_next(source *s, frame *out, int timeout_ms) { (void)out; (void)timeout_ms; (void)s; return SOURCE_ERR; }
+static int usb_fd(source *s) { (void)s; return -1; }
+static void usb_stop(source *s) { (void)s; }
+static void usb_close(source *s) { (void)s; }
+static int usb_list(FILE *out)
+{
+    fprintf(out, "  (not built in: no libusb-1.0 at build time)\n");
+    return 0;
+}
+#define USB_SUMMARY "Kinect v1 depth over libusb (not built in)"
+
+#else
+
+#include <errno.h>
+#include <dirent.h>
+#include <libusb.h>
+#include <math.h>
+#include <poll.h>
+#include <pthread.h>
+#include <sys/eventfd.h>
+#include <time.h>
+#include <unistd.h>
+#include "drivers/kinect_stream.h"
+
+#define NXFERS 8
+#define PKTS_PER_XFER 32
+#define DEPTH_EP 0x82
+#define CTRL_TIMEOUT_MS 500
+
+typedef struct kinect_state {
+    libusb_context *ctx;
+    libusb_device_handle *h;
+    libusb_device *dev;                /* referenced while open */
+    char want_serial[64], serial[64];
+    /* options */
+    double fx, fy, cx, cy;
+    int backoff0_ms;
+    /* streaming */
+    struct libusb_transfer *xfer[NXFERS];
+    int started;
+    uint16_t tag;
+    uint16_t mm_of_raw[2048];
+    kinect_reassembler rs;             /* used by the event thread only */
+    uint16_t *raw;                     /* event thread: unpack scratch */
+    uint16_t *work, *ready, *front;    /* 640x480 mm: thread fills work, swaps with ready */
+    /* shared with the event thread, under mu */
+    pthread_mutex_t mu;
+    int nlive;                         /* transfers in flight */
+    int stopping;
+    int have_ready;
+    uint64_t ready_ts;
+    int lost;                          /* device gone: transfers failed or hotplug left */
+    int arrived;                       /* hotplug: a camera arrived */
+    uint64_t dropped;                  /* rs.dropped_frames, published */
+    /* event thread */
+    pthread_t thread;
+    int thread_on;
+    volatile int quit;
+    int efd;
+    libusb_hotplug_callback_handle hp;
+    int hp_on;
+    /* reopen */
+    int down;                          /* closed after a loss, waiting to reopen */
+    int backoff_ms;
+    uint64_t retry_at_ns;
+    uint64_t seq;
+    uint64_t malformed_base;
+} kinect_state;
+
+static uint64_t now_ns(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (uint64_t)ts.tv_sec * 1000000000u + (uint64_t)ts.tv_nsec;
+}
+
+static void wake(kinect_state *st)
+{
+    uint64_t one = 1;
+    ssize_t r = write(st->efd, &one, sizeof one);
+    (void)r;
+}
+
+/* The serial of a device from sysfs (no need to open it), or "" if unknown. (opendir, not
+ * glob: glob's internal directory calls escape LD_PRELOAD test harnesses such as umockdev.) */
+static void sysfs_serial(libusb_device *d, char *out, size_t n)
+{
+    out[0] = 0;
+    DIR *dir = opendir("/sys/bus/usb/devices");
+    if (!dir) return;
+    struct dirent *e;
+    while (!out[0] && (e = readdir(dir))) {
+        if (e->d_name[0] == '.') continue;
+        char p[600];
+        unsigned bus = 0, dev = 0;
+        FILE *f;
+        snprintf(p, sizeof p, "/sys/bus/usb/devices/%s/busnum", e->d_name);
+        if ((f = fopen(p, "r"))) { if (fscanf(f, "%u", &bus) != 1) bus = 0; fclose(f); }
+        snprintf(p, sizeof p, "/sys/bus/usb/devices/%s/devnum", e->d_name);
+        if ((f = fopen(p, "r"))) { if (fscanf(f, "%u", &dev) != 1) dev = 0; fclose(f); }
+        if (bus != libusb_get_bus_number(d) || dev != libusb_get_device_address(d)) continue;
+        snprintf(p, sizeof p, "/sys/bus/usb/devices/%s/serial", e->d_name);
+        if ((f = fopen(p, "r"))) {
+            if (fgets(out, (int)n, f)) out[strcspn(out, "\r\n")] = 0;
+            else out[0] = 0;
+            fclose(f);
+        }
+    }
+    closedir(dir);
+}
+
+static int is_camera(libusb_device *d)
+{
+    struct libusb_device_descriptor desc;
+    return libusb_get_device_descriptor(d, &desc) == 0 && desc.idVendor == KINECT_USB_VID &&
+           desc.idProduct == KINECT_USB_PID_CAMERA;
+}
+
+/* Find the camera (matching st->want_serial if set) and open it. */
+static int find_and_open(kinect_state *st, char *err, size_t errlen)
+{
+    libusb_device **list;
+    ssize_t n = libusb_get_device_list(st->ctx, &list);
+    if (n < 0) {
+        snprintf(err, errlen, "usb: cannot list USB devices: %s", libusb_strerror((int)n));
+        return -1;
+    }
+    char seen[192] = "";
+    int ncam = 0;
+    libusb_device *pick = NULL;
+    for (ssize_t i = 0; i < n; i++) {
+        if (!is_camera(list[i])) continue;
+        char ser[64];
+        sysfs_serial(list[i], ser, sizeof ser);
+        size_t l = strlen(seen);
+        snprintf(seen + l, sizeof seen - l, "%s%s", ncam ? ", " : "", ser[0] ? ser : "(no serial)");
+        ncam++;
+        if (!pick && (!st->want_serial[0] || !strcmp(ser, st->want_serial))) {
+            pick = list[i];
+            snprintf(st->serial, sizeof st->serial, "%s", ser);
+        }
+    }
+    if (!pick) {
+        if (!ncam)
+            snprintf(err, errlen, "usb: no Kinect camera (USB %04x:%04x) found among %zd USB devices", KINECT_USB_VID,
+                     KINECT_USB_PID_CAMERA, n);
+        else
+            snprintf(err, errlen, "usb: no Kinect camera with serial %s; cameras seen: %s", st->want_serial, seen);
+        libusb_free_device_list(list, 1);
+        return -1;
+    }
+    int r = libusb_open(pick, &st->h);
+    if (r) {
+        snprintf(err, errlen, "usb: cannot open the Kinect camera %s (bus %u device %u): %s", st->serial,
+                 libusb_get_bus_number(pick), libusb_get_device_address(pick), libusb_strerror(r));
+        st->h = NULL;
+        libusb_free_device_list(list, 1);
+        return -1;
+    }
+    st->dev = libusb_ref_device(pick);
+    libusb_free_device_list(list, 1);
+    (void)libusb_set_auto_detach_kernel_driver(st->h, 1); /* gspca_kinect may hold it */
+    r = libusb_claim_interface(st->h, 0);
+    if (r) {
+        snprintf(err, errlen, "usb: cannot claim interface 0 of the Kinect camera %s: %s", st->serial,
+                 libusb_strerror(r));
+        libusb_close(st->h);
+        libusb_unref_device(st->dev);
+        st->h = NULL;
+        st->dev = NULL;
+        return -1;
+    }
+    return 0;
+}
+
+static void close_device(kinect_state *st)
+{
+    if (st->h) {
+        libusb_release_interface(st->h, 0);
+        libusb_close(st->h);
+    }
+    if (st->dev) libusb_unref_device(st->dev);
+    st->h = NULL;
+    st->dev = NULL;
+}
+
+/* ---- camera commands: 'GM' header, len in 16-bit words, command, tag; reply 'RB' ---- */
+
+static int send_cmd(kinect_state *st, uint16_t cmd, const uint16_t *args, int nargs, char *err, size_t errlen)
+{
+    uint8_t obuf[64], ibuf[512];
+    int olen = 8 + 2 * nargs;
+    obuf[0] = 'G';
+    obuf[1] = 'M';
+    obuf[2] = (uint8_t)nargs;
+    obuf[3] = 0;
+    obuf[4] = (uint8_t)cmd;
+    obuf[5] = (uint8_t)(cmd >> 8);
+    obuf[6] = (uint8_t)st->tag;
+    obuf[7] = (uint8_t)(st->tag >> 8);
+    for (int i = 0; i < nargs; i++) {
+        obuf[8 + 2 * i] = (uint8_t)args[i];
+        obuf[9 + 2 * i] = (uint8_t)(args[i] >> 8);
+    }
+    int r = libusb_control_transfer(st->h, 0x40, 0, 0, 0, obuf, (uint16_t)olen, CTRL_TIMEOUT_MS);
+    if (r != olen) {
+        snprintf(err, errlen, "usb: camera command 0x%02x failed: %s", cmd, r < 0 ? libusb_strerror(r) : "short write");
+        return -1;
+    }
+    for (int tries = 0; tries < 50; tries++) {
+        r = libusb_control_transfer(st->h, 0xc0, 0, 0, 0, ibuf, sizeof ibuf, CTRL_TIMEOUT_MS);
+        if (r < 0) {
+            snprintf(err, errlen, "usb: camera reply to 0x%02x failed: %s", cmd, libusb_strerror(r));
+            return -1;
+        }
+        if (r == 0) {
+            usleep(1000);
+            continue;
+        }
+        uint16_t rcmd = (uint16_t)(ibuf[4] | ibuf[5] << 8), rtag = (uint16_t)(ibuf[6] | ibuf[7] << 8);
+        if (r < 8 || ibuf[0] != 'R' || ibuf[1] != 'B' || rcmd != cmd || rtag != st->tag) {
+            snprintf(err, errlen, "usb: bad camera reply to command 0x%02x (%d bytes)", cmd, r);
+            return -1;
+        }
+        st->tag++;
+        return 0;
+    }
+    snprintf(err, errlen, "usb: no camera reply to command 0x%02x", cmd);
+    return -1;
+}
+
+static int write_reg(kinect_state *st, uint16_t reg, uint16_t val, char *err, size_t errlen)
+{
+    const uint16_t args[2] = {reg, val};
+    return send_cmd(st, 0x03, args, 2, err, errlen);
+}
+
+/* ---- event thread and transfers ---- */
+
+static void deliver(kinect_state *st)
+{
+    kinect_unpack11(st->rs.buf, st->raw, KINECT_DEPTH_W * KINECT_DEPTH_H);
+    for (size_t i = 0; i < (size_t)KINECT_DEPTH_W * KINECT_DEPTH_H; i++) st->work[i] = st->mm_of_raw[st->raw[i]];
+    pthread_mutex_lock(&st->mu);
+    uint16_t *t = st->ready;
+    st->ready = st->work;
+    st->work = t;
+    st->have_ready = 1;
+    st->ready_ts = now_ns();
+    pthread_mutex_unlock(&st->mu);
+    wake(st);
+}
+
+static void LIBUSB_CALL iso_done(struct libusb_transfer *t)
+{
+    kinect_state *st = t->user_data;
+    if (t->status == LIBUSB_TRANSFER_COMPLETED) {
+        for (int i = 0; i < t->num_iso_packets; i++) {
+            struct libusb_iso_packet_descriptor *d = &t->iso_packet_desc[i];
+            if (d->status != LIBUSB_TRANSFER_COMPLETED) continue;
+            if (kinect_reasm_push(&st->rs, libusb_get_iso_packet_buffer_simple(t, (unsigned)i), d->actual_length))
+                deliver(st);
+        }
+    }
+    pthread_mutex_lock(&st->mu);
+    st->dropped = st->rs.dropped_frames;
+    int again = !st->stopping && !st->lost && t->status != LIBUSB_TRANSFER_NO_DEVICE &&
+                t->status != LIBUSB_TRANSFER_CANCELLED;
+    if (t->status == LIBUSB_TRANSFER_NO_DEVICE) st->lost = 1;
+    pthread_mutex_unlock(&st->mu);
+    if (again) {
+        int r = libusb_submit_transfer(t);
+        if (r == 0) return;
+        pthread_mutex_lock(&st->mu);
+        if (r == LIBUSB_ERROR_NO_DEVICE) st->lost = 1;
+        pthread_mutex_unlock(&st->mu);
+    }
+    pthread_mutex_lock(&st->mu);
+    st->nlive--;
+    pthread_mutex_unlock(&st->mu);
+    wake(st);
+}
+
+static int LIBUSB_CALL hotplug_cb(libusb_context *ctx, libusb_device *d, libusb_hotplug_event ev, void *user)
+{
+    kinect_state *st = user;
+    (void)ctx;
+    pthread_mutex_lock(&st->mu);
+    if (ev == LIBUSB_HOTPLUG_EVENT_DEVICE_LEFT && d == st->dev) st->lost = 1;
+    if (ev == LIBUSB_HOTPLUG_EVENT_DEVICE_ARRIVED) st->arrived = 1;
+    pthread_mutex_unlock(&st->mu);
+    wake(st);
+    return 0;
+}
+
+static void *event_thread(void *arg)
+{
+    kinect_state *st = arg;
+    while (!st->quit) {
+        struct timeval tv = {0, 100000};
+        libusb_handle_events_timeout_completed(st->ctx, &tv, NULL);
+    }
+    return NULL;
+}
+
+static void stop_transfers(kinect_state *st)
+{
+    pthread_mutex_lock(&st->mu);
+    st->stopping = 1;
+    pthread_mutex_unlock(&st->mu);
+    for (int i = 0; i < NXFERS; i++)
+        if (st->xfer[i]) libusb_cancel_transfer(st->xfer[i]);
+    for (int waited = 0; waited < 200; waited++) { /* up to 2 s for the cancellations */
+        pthread_mutex_lock(&st->mu);
+        int live = st->nlive;
+        pthread_mutex_unlock(&st->mu);
+        if (!live) break;
+        usleep(10000);
+    }
+    if (st->nlive == 0)
+        for (int i = 0; i < NXFERS; i++) {
+            libusb_free_transfer(st->xfer[i]);
+            st->xfer[i] = NULL;
+        }
+    /* else: a transfer never came back; leak it rather than free memory libusb still uses */
+    st->stopping = 0;
+}
+
+static int start_stream(kinect_state *st, char *err, size_t errlen)
+{
+    kinect_reasm_free(&st->rs);
+    if (kinect_reasm_init(&st->rs, KINECT_STREAM_DEPTH, KINECT_DEPTH_PKT_DATA, KINECT_DEPTH_FRAME_BYTES) < 0) {
+        snprintf(err, errlen, "usb: out of memory");
+        return -1;
+    }
+    st->lost = 0;
+    for (int i = 0; i < NXFERS; i++) {
+        struct libusb_transfer *t = libusb_alloc_transfer(PKTS_PER_XFER);
+        uint8_t *buf = malloc((size_t)PKTS_PER_XFER * KINECT_DEPTH_PKT_SIZE);
+        if (!t || !buf) {
+            free(buf);
+            libusb_free_transfer(t);
+            snprintf(err, errlen, "usb: out of memory");
+            goto fail;
+        }
+        libusb_fill_iso_transfer(t, st->h, DEPTH_EP, buf, PKTS_PER_XFER * KINECT_DEPTH_PKT_SIZE, PKTS_PER_XFER,
+                                 iso_done, st, 0);
+        libusb_set_iso_packet_lengths(t, KINECT_DEPTH_PKT_SIZE);
+        t->flags = LIBUSB_TRANSFER_FREE_BUFFER;
+        st->xfer[i] = t;
+        int r = libusb_submit_transfer(t);
+        if (r) {
+            snprintf(err, errlen, "usb: cannot start isochronous transfers on endpoint 0x%02x: %s", DEPTH_EP,
+                     libusb_strerror(r));
+            goto fail;
+        }
+        pthread_mutex_lock(&st->mu);
+        st->nlive++;
+        pthread_mutex_unlock(&st->mu);
+    }
+    /* depth: reset, 11-bit packed, 640x480, 30 Hz, start */
+    if (write_reg(st, 0x06, 0x00, err, errlen) || write_reg(st, 0x12, 0x03, err, errlen) ||
+        write_reg(st, 0x13, 0x01, err, errlen) || write_reg(st, 0x14, 0x1e, err, errlen) ||
+        write_reg(st, 0x06, 0x02, err, errlen))
+        goto fail;
+    return 0;
+fail:
+    stop_transfers(st);
+    return -1;
+}
+
+static void stop_stream(kinect_state *st)
+{
+    char err[128];
+    if (st->h && !st->lost) (void)write_reg(st, 0x06, 0x00, err, sizeof err);
+    stop_transfers(st);
+}
+
+/* ---- options and source_ops ---- */
+
+static int parse_options(kinect_state *st, const char *arg, char *err, size_t errlen)
+{
+    const char *p = strchr(arg, ',');
+    while (p) {
+        const char *kv = p + 1;
+        p = strchr(kv, ',');
+        char buf[64];
+        size_t l = p ? (size_t)(p - kv) : strlen(kv);
+        if (l >= sizeof buf) l = sizeof buf - 1;
+        memcpy(buf, kv, l);
+        buf[l] = 0;
+        char *eq = strchr(buf, '='), *end;
+        double v = eq ? strtod(eq + 1, &end) : 0;
+        if (!eq || end == eq + 1 || *end || !(v > 0 && v < 1e6)) {
+            snprintf(err, errlen, "usb: bad option '%s' (known: fx, fy, cx, cy, backoff_ms)", buf);
+            return -1;
+        }
+        *eq = 0;
+        if (!strcmp(buf, "fx")) st->fx = v;
+        else if (!strcmp(buf, "fy")) st->fy = v;
+        else if (!strcmp(buf, "cx")) st->cx = v;
+        else if (!strcmp(buf, "cy")) st->cy = v;
+        else if (!strcmp(buf, "backoff_ms")) st->backoff0_ms = (int)v;
+        else {
+            snprintf(err, errlen, "usb: unknown option '%s' (known: fx, fy, cx, cy, backoff_ms)", buf);
+            return -1;
+        }
+    }
+    return 0;
+}
+
+static void usb_close(source *s);
+
+static int usb_open(source *s, const char *arg)
+{
+    kinect_state *st = calloc(1, sizeof *st);
+    if (!st) {
+        snprintf(s->err, sizeof s->err, "usb: out of memory");
+        return SOURCE_ERR;
+    }
+    /* default intrinsics: a commonly published Kinect v1 depth calibration, override per unit */
+    st->fx = st->fy = 580.0;
+    st->cx = 319.5;
+    st->cy = 239.5;
+    st->backoff0_ms = 100;
+    st->efd = -1;
+    pthread_mutex_init(&st->mu, NULL);
+    s->apidata = st;
+    if (parse_target(arg, st->want_serial, sizeof st->want_serial, s->err, sizeof s->err) < 0 ||
+        parse_options(st, arg, s->err, sizeof s->err) < 0)
+        goto fail;
+    int r = libusb_init(&st->ctx);
+    if (r) {
+        snprintf(s->err, sizeof s->err, "usb: libusb_init failed: %s (is usbfs available?)", libusb_strerror(r));
+        st->ctx = NULL;
+        goto fail;
+    }
+    if (find_and_open(st, s->err, sizeof s->err) < 0) goto fail;
+    size_t npx = (size_t)KINECT_DEPTH_W * KINECT_DEPTH_H;
+    st->raw = malloc(npx * sizeof *st->raw);
+    st->work = malloc(npx * sizeof *st->work);
+    st->ready = malloc(npx * sizeof *st->ready);
+    st->front = malloc(npx * sizeof *st->front);
+    st->efd = eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC);
+    if (!st->raw || !st->work || !st->ready || !st->front || st->efd < 0) {
+        snprintf(s->err, sizeof s->err, "usb: out of memory or eventfd: %s", strerror(errno));
+        goto fail;
+    }
+    for (int raw = 0; raw < 2048; raw++) st->mm_of_raw[raw] = kinect_raw_to_mm((uint16_t)raw);
+    if (libusb_has_capability(LIBUSB_CAP_HAS_HOTPLUG) &&
+        libusb_hotplug_register_callback(st->ctx, LIBUSB_HOTPLUG_EVENT_DEVICE_ARRIVED | LIBUSB_HOTPLUG_EVENT_DEVICE_LEFT,
+                                         0, KINECT_USB_VID, KINECT_USB_PID_CAMERA, LIBUSB_HOTPLUG_MATCH_ANY,
+                                         hotplug_cb, st, &st->hp) == LIBUSB_SUCCESS)
+        st->hp_on = 1;
+    if (pthread_create(&st->thread, NULL, event_thread, st)) {
+        snprintf(s->err, sizeof s->err, "usb: cannot start the event thread");
+        goto fail;
+    }
+    st->thread_on = 1;
+    return 0;
+fail:
+    usb_close(s);
+    return SOURCE_ERR;
+}
+
+static int usb_start(source *s)
+{
+    kinect_state *st = s->apidata;
+    if (st->started) return 0;
+    if (!st->down && start_stream(st, s->err, sizeof s->err) < 0) return SOURCE_ERR;
+    st->started = 1;
+    return 0;
+}
+
+static void go_down(source *s, kinect_state *st)
+{
+    fprintf(stderr, "usb: Kinect camera %s detached; closing, will reopen when it is back\n", st->serial);
+    s->c.malformed = st->malformed_base + st->rs.dropped_frames;
+    st->malformed_base = s->c.malformed;
+    stop_transfers(st);
+    close_device(st);
+    st->down = 1;
+    st->backoff_ms = st->backoff0_ms;
+    st->retry_at_ns = now_ns() + (uint64_t)st->backoff_ms * 1000000u;
+}
+
+static int try_reopen(source *s, kinect_state *st)
+{
+    char why[256];
+    if (find_and_open(st, why, sizeof why) == 0 && start_stream(st, why, sizeof why) == 0) {
+        st->down = 0;
+        s->c.reopens++;
+        fprintf(stderr, "usb: Kinect camera %s reopened (%llu reopens)\n", st->serial,
+                (unsigned long long)s->c.reopens);
+        return 0;
+    }
+    close_device(st);
+    st->retry_at_ns = now_ns() + (uint64_t)st->backoff_ms * 1000000u;
+    if (st->backoff_ms < 2000) st->backoff_ms *= 2;
+    return -1;
+}
+
+static int usb_next(source *s, frame *out, int timeout_ms)
+{
+    kinect_state *st = s->apidata;
+    if (!st->started) {
+        snprintf(s->err, sizeof s->err, "usb: next() before start()");
+        return SOURCE_ERR;
+    }
+    uint64_t deadline = timeout_ms < 0 ? UINT64_MAX : now_ns() + (uint64_t)timeout_ms * 1000000u;
+    for (;;) {
+        pthread_mutex_lock(&st->mu);
+        int lost = st->lost, arrived = st->arrived, ready = st->have_ready;
+        st->arrived = 0;
+        uint64_t ts = st->ready_ts;
+        if (ready) {
+            uint16_t *t = st->front;
+            st->front = st->ready;
+            st->ready = t;
+            st->have_ready = 0;
+        }
+        s->c.malformed = st->malformed_base + st->dropped;
+        pthread_mutex_unlock(&st->mu);
+        if (ready && !st->down) {
+            memset(out, 0, sizeof *out);
+            out->format = FRAME_Z16;
+            out->width = KINECT_DEPTH_W;
+            out->height = KINECT_DEPTH_H;
+            out->stride = KINECT_DEPTH_W * 2;
+            out->timestamp_ns = ts;
+            out->sequence = st->seq++;
+            out->K.fx = st->fx;
+            out->K.fy = st->fy;
+            out->K.cx = st->cx;
+            out->K.cy = st->cy;
+            out->pose.R[0] = out->pose.R[4] = out->pose.R[8] = 1.0;
+            out->layer = -1;
+            out->data = (const uint8_t *)st->front;
+            out->size = (size_t)KINECT_DEPTH_W * KINECT_DEPTH_H * 2;
+            s->c.frames++;
+            return 1;
+        }
+        if (!st->down && lost) go_down(s, st);
+        uint64_t now = now_ns();
+        if (st->down && (arrived || now >= st->retry_at_ns) && try_reopen(s, st) == 0) continue;
+        now = now_ns();
+        if (now >= deadline) {
+            s->c.timeouts++;
+            return 0;
+        }
+        uint64_t until = deadline;
+        if (st->down && st->retry_at_ns < until) until = st->retry_at_ns;
+        int wait_ms = until == UINT64_MAX ? -1 : (int)((until - now + 999999u) / 1000000u);
+        struct pollfd p = {st->efd, POLLIN, 0};
+        if (poll(&p, 1, wait_ms) > 0) {
+            uint64_t v;
+            ssize_t r = read(st->efd, &v, sizeof v);
+            (void)r;
+        }
+    }
+}
+
+static int usb_fd(source *s)
+{
+    kinect_state *st = s->apidata;
+    return st->efd;
+}
+
+static void usb_stop(source *s)
+{
+    kinect_state *st = s->apidata;
+    if (!st || !st->started) return;
+    if (!st->down) stop_stream(st);
+    st->started = 0;
+}
+
+static void usb_close(source *s)
+{
+    kinect_state *st = s->apidata;
+    if (!st) return;
+    if (st->started) usb_stop(s);
+    if (st->thread_on) {
+        st->quit = 1;
+        if (st->hp_on) libusb_hotplug_deregister_callback(st->ctx, st->hp);
+        st->hp_on = 0;
+        libusb_interrupt_event_handler(st->ctx);
+        pthread_join(st->thread, NULL);
+    }
+    if (st->hp_on) libusb_hotplug_deregister_callback(st->ctx, st->hp);
+    close_device(st);
+    if (st->ctx) libusb_exit(st->ctx);
+    if (st->efd >= 0) close(st->efd);
+    kinect_reasm_free(&st->rs);
+    free(st->raw);
+    free(st->work);
+    free(st->ready);
+    free(st->front);
+    pthread_mutex_destroy(&st->mu);
+    free(st);
+    s->apidata = NULL;
+}
+
+static int usb_list(FILE *out)
+{
+    libusb_context *ctx;
+    int r = libusb_init(&ctx);
+    if (r) {
+        fprintf(out, "  (libusb unavailable: %s)\n", libusb_strerror(r));
+        return 0;
+    }
+    libusb_device **list;
+    ssize_t n = libusb_get_device_list(ctx, &list);
+    int found = 0;
+    for (ssize_t i = 0; i < n; i++) {
+        if (!is_camera(list[i])) continue;
+        char ser[64];
+        sysfs_serial(list[i], ser, sizeof ser);
+        fprintf(out, "  usb:kinect%s%s  Kinect v1 camera, bus %u device %u\n", ser[0] ? ":" : "", ser,
+                libusb_get_bus_number(list[i]), libusb_get_device_address(list[i]));
+        found++;
+    }
+    if (n >= 0) libusb_free_device_list(list, 1);
+    if (!found) fprintf(out, "  (no Kinect camera %04x:%04x)\n", KINECT_USB_VID, KINECT_USB_PID_CAMERA);
+    libusb_exit(ctx);
+    return found;
+}
+#define USB_SUMMARY "Kinect v1 depth camera (045e:02ae) over libusb, 11-bit 640x480 at 30 Hz"
+
+#endif
+
+const source_ops SOURCE_USB = {
+    .scheme = "usb",
+    .summary = USB_SUMMARY,
+    .open = usb_open,
+    .start = usb_start,
+    .next = usb_next,
+    .fd = usb_fd,
+    .stop = usb_stop,
+    .close = usb_close,
+    .list = usb_list,
+};
