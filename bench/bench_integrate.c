@@ -3,16 +3,26 @@
  *   pass "first":  into an empty grid (block allocation included)
  *   pass "steady": the same frames again into the filled grid (the live steady state)
  *   pass "steady_no_carve": steady, without updating existing occupied blocks in view
- * One JSON line per pass: ms_per_frame, points_per_s (lattice points updated), frames,
+ * One JSON line per pass: ms_per_frame (wall), cpu_ms_per_frame (this thread), points_per_s
+ * (lattice points updated), frames,
  * blocks (visited per frame), blocks_total, flips (per frame), target_ms 33.
  * Options: --frames N (8) --width W (640) --height H (480) --spacing S (0.01) --noise M (0.005)
  *          --orbit N (frames per camera turn, 240: 30 fps video at 8 s per turn) */
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 #include "bench/benchlib.h"
 #include "drivers/source.h"
 #include "grid/integrate.h"
+
+/* this thread's CPU seconds: robust when other processes share the cores */
+static double cpu_now_s(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
 
 typedef struct held {
     frame f;
@@ -25,7 +35,7 @@ static int run_pass(const char *name, grid_t *g, const integrate_opts *o, held *
     flip_list fl = {0};
     integrate_stats st = {0};
     char err[256];
-    double t0 = bench_now_s();
+    double t0 = bench_now_s(), c0 = cpu_now_s();
     for (int i = 0; i < n; i++) {
         flip_list_clear(&fl);
         if (integrate_frame(it, g, &fr[i].f, &fl, &st, err, sizeof err)) {
@@ -33,11 +43,11 @@ static int run_pass(const char *name, grid_t *g, const integrate_opts *o, held *
             return -1;
         }
     }
-    double t = bench_now_s() - t0;
+    double t = bench_now_s() - t0, ct = cpu_now_s() - c0;
     printf("{\"bench\":\"integrate\",\"pass\":\"%s\",\"width\":%d,\"height\":%d,\"spacing\":%g,\"frames\":%d,"
-           "\"ms_per_frame\":%.3f,\"points_per_s\":%.4g,\"points_per_frame\":%.0f,\"blocks\":%.1f,"
+           "\"ms_per_frame\":%.3f,\"cpu_ms_per_frame\":%.3f,\"points_per_s\":%.4g,\"points_per_frame\":%.0f,\"blocks\":%.1f,"
            "\"blocks_new\":%llu,\"blocks_total\":%zu,\"flips\":%.1f,\"pixels_per_frame\":%.0f,\"target_ms\":33}\n",
-           name, W, H, s, n, 1e3 * t / n, (double)st.points / t, (double)st.points / n, (double)st.blocks / n,
+           name, W, H, s, n, 1e3 * t / n, 1e3 * ct / n, (double)st.points / t, (double)st.points / n, (double)st.blocks / n,
            (unsigned long long)st.blocks_new, grid_block_count(g), (double)st.flips / n, (double)st.pixels / n);
     fflush(stdout);
     flip_list_free(&fl);

@@ -333,29 +333,33 @@ static int update_block(integrator *it, grid_t *g, const depth_view *v, grid_blo
     const float *depth = it->depth;
     const int x0 = b->b[0] * GRID_B, y0 = b->b[1] * GRID_B, z0 = b->b[2] * GRID_B;
     uint64_t points = 0;
+    const float ffx = (float)fx, ffy = (float)fy, fcx = (float)cx, fcy = (float)cy, fzmin = (float)zmin;
+    const float fband = (float)band, fthick = (float)thick, fW = (float)W, fH = (float)H;
+    const float fdx0 = (float)dx[0], fdx1 = (float)dx[1], fdx2 = (float)dx[2];
     for (int lz = 0; lz < GRID_B; lz++)
         for (int ly = 0; ly < GRID_B; ly++) {
             int lx0 = step == 2 ? ((ly + lz) & 1) : 0;
             double p[3] = {x0 + lx0, y0 + ly, z0 + lz};
-            double c0 = A[0] * p[0] + A[1] * p[1] + A[2] * p[2] + v->b[0];
-            double c1 = A[3] * p[0] + A[4] * p[1] + A[5] * p[2] + v->b[1];
-            double c2 = A[6] * p[0] + A[7] * p[1] + A[8] * p[2] + v->b[2];
+            /* the row start in double (large coordinates), the 8..16 steps along it in float */
+            float c0 = (float)(A[0] * p[0] + A[1] * p[1] + A[2] * p[2] + v->b[0]);
+            float c1 = (float)(A[3] * p[0] + A[4] * p[1] + A[5] * p[2] + v->b[1]);
+            float c2 = (float)(A[6] * p[0] + A[7] * p[1] + A[8] * p[2] + v->b[2]);
             int8_t *cell = b->v + (lz * GRID_B + ly) * GRID_B;
-            for (int lx = lx0; lx < GRID_B; lx += step, c0 += dx[0], c1 += dx[1], c2 += dx[2]) {
-                if (c2 <= zmin)
+            for (int lx = lx0; lx < GRID_B; lx += step, c0 += fdx0, c1 += fdx1, c2 += fdx2) {
+                if (c2 <= fzmin)
                     continue;
-                double inv = 1.0 / c2;
-                double u = fx * c0 * inv + cx, w = fy * c1 * inv + cy;
-                if (!(u >= 0 && w >= 0 && u < W && w < H))
+                float inv = 1.0f / c2;
+                float u = ffx * c0 * inv + fcx, w = ffy * c1 * inv + fcy;
+                if (!(u >= 0 && w >= 0 && u < fW && w < fH))
                     continue;
                 float d = depth[(size_t)(int)w * (size_t)W + (size_t)(int)u];
                 if (d <= 0)
                     continue;
-                double diff = d - c2;
+                float diff = d - c2;
                 int delta;
-                if (diff > band)
+                if (diff > fband)
                     delta = -miss;
-                else if (diff >= -thick)
+                else if (diff >= -fthick)
                     delta = hit;
                 else
                     continue;
