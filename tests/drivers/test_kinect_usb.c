@@ -152,7 +152,8 @@ static gboolean on_ioctl(UMockdevIoctlBase *h, UMockdevIoctlClient *client, gpoi
     memcpy(&p, arg->data, sizeof p);
     int ret = 0, err = 0;
     pthread_mutex_lock(&cam.mu);
-    if (cam.gone) {
+    int reap = req == USBDEVFS_REAPURB || req == USBDEVFS_REAPURBNDELAY;
+    if (cam.gone && !(reap && cam.ndone)) { /* after a disconnect only the dead URBs can be reaped */
         ret = -1;
         err = ENODEV;
     } else {
@@ -428,10 +429,16 @@ static void detach_then_reattach_reopens(void **state)
     int got[NFRAMES];
     assert_int_equal(take(s, 1, 20, got), 1);
     assert_int_equal(got[0], 0);
-    /* unplug: usbfs answers ENODEV from now on; the kernel drops the URBs in flight */
+    /* unplug, as the kernel does it: URBs in flight complete with -ESHUTDOWN and can still be
+     * reaped; every other call answers ENODEV */
     pthread_mutex_lock(&cam.mu);
     cam.gone = 1;
-    cam.niso = cam.ndone = 0;
+    for (int i = 0; i < cam.niso; i++) {
+        cam.iso[i]->status = -ESHUTDOWN;
+        cam.iso[i]->actual_length = 0;
+        cam.done[cam.ndone++] = cam.iso[i];
+    }
+    cam.niso = 0;
     pthread_mutex_unlock(&cam.mu);
     umockdev_testbed_uevent(testbed, SYSPATH, "remove");
     umockdev_testbed_remove_device(testbed, SYSPATH);
