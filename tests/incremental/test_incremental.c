@@ -223,6 +223,7 @@ static void run_all(void (*fn)(const extractor *))
     fn(&TEST_EXTRACTOR_FACES);
     for (size_t i = 0; i < extractor_count(); i++) {
         rng_state = 777 + i;
+        print_message("  method %s (reach %d)\n", extractor_at(i)->name, extractor_at(i)->reach);
         fn(extractor_at(i));
     }
 }
@@ -231,6 +232,16 @@ static void test_moving_ball(void **s) { (void)s; run_all(scenario_moving_ball);
 static void test_noise_corners(void **s) { (void)s; run_all(scenario_noise_corners); }
 static void test_shrink(void **s) { (void)s; run_all(scenario_shrink_to_nothing); }
 static void test_snapshot(void **s) { (void)s; run_all(scenario_snapshot); }
+
+/* Invariant 1 must cover every product method, not only what happens to be registered. */
+static void test_all_methods_registered(void **s)
+{
+    (void)s;
+    const char *names[] = {"delaunay", "tetra", "rd", "rd-e2", "sharp", "dmc"};
+    for (size_t i = 0; i < sizeof names / sizeof names[0]; i++)
+        if (!extractor_find(names[i]))
+            fail_msg("method %s is not registered", names[i]);
+}
 
 /* The test extractor itself must be right for the comparisons to mean something. */
 static void test_faces_extractor_closed(void **s)
@@ -256,6 +267,7 @@ static void test_faces_extractor_closed(void **s)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_all_methods_registered),
         cmocka_unit_test(test_faces_extractor_closed),
         cmocka_unit_test(test_moving_ball),
         cmocka_unit_test(test_noise_corners),
