@@ -56,7 +56,7 @@ int bench_extract(int argc, char **argv)
 {
     long points = 1L << 24, reps = 5;
     const char *method = NULL;
-    for (int i = 1; i < argc; i++) {
+    for (int i = 1; i < argc; i += 2) {
         const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
         if (!strcmp(a, "--points") && v) {
             if (parse_long(v, 1000, 1L << 30, &points))
@@ -78,7 +78,6 @@ int bench_extract(int argc, char **argv)
                 return usage();
         } else
             return usage();
-        i++;
     }
 
     int n = (int)ceil(cbrt(2.0 * (double)points));
