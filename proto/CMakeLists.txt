@@ -1,11 +1,8 @@
 # proto/: the wire codec (fcc_proto, static) and the client library libfccmesh (shared +
 # static), its installed headers and pkg-config file.
-find_package(meshoptimizer QUIET CONFIG)
-if(TARGET meshoptimizer::meshoptimizer)
-  set(FCCMESH_MESHOPT_LIB meshoptimizer::meshoptimizer)
-else()
-  find_library(FCCMESH_MESHOPT_LIB meshoptimizer REQUIRED)
-endif()
+# meshoptimizer (Debian libmeshoptimizer-dev): a C-callable header and a shared library.
+find_library(FCCMESH_MESHOPT_LIB meshoptimizer REQUIRED)
+find_path(FCCMESH_MESHOPT_INCLUDE meshoptimizer.h REQUIRED)
 
 set(FCC_PROTO_SRCS
   ${CMAKE_CURRENT_SOURCE_DIR}/proto_wire.c
