@@ -362,15 +362,18 @@ static void test_stats_closed_manifolds_every_fcc_method(void **state)
     } cases[] = {
         {"torus", NULL, 0}, {"torus", "17,29,41", 0}, {"ball", "3,-70,11", 2}, {"genus2", NULL, -2},
     };
+    /* smaller images under the sanitizers (still r-regular enough for every case) */
+    const char *npts = getenv("FCCMESH_SANITIZED") ? "24000" : "65536";
+    double want = atof(npts);
     for (size_t i = 0; i < extractor_count(); i++) {
         const extractor *ex = extractor_at(i);
         if (ex->lattice != LATTICE_FCC)
             continue;
         for (size_t c = 0; c < sizeof cases / sizeof cases[0]; c++) {
-            run_out r = cases[c].rotate ? run("--shape", cases[c].shape, "--points", "65536", "--rotate",
+            run_out r = cases[c].rotate ? run("--shape", cases[c].shape, "--points", npts, "--rotate",
                                               cases[c].rotate, "--offset", "0.3,0.1,0.7", "--method", ex->name,
                                               "--stats", NULL)
-                                        : run("--shape", cases[c].shape, "--points", "65536", "--method", ex->name,
+                                        : run("--shape", cases[c].shape, "--points", npts, "--method", ex->name,
                                               "--stats", NULL);
             jobj o;
             stats_of(&r, &o);
@@ -384,7 +387,7 @@ static void test_stats_closed_manifolds_every_fcc_method(void **state)
             assert_true(jnum(&o, "euler") == cases[c].euler);
             assert_true(jnum(&o, "components") == 1);
             assert_true(jnum(&o, "triangles") > 100);
-            assert_true(fabs(jnum(&o, "points") - 65536) < 2000); /* n = 51: 66326 points */
+            assert_true(fabs(jnum(&o, "points") - want) < 0.05 * want); /* n = 51: 66326; n = 36: 23328 */
             assert_true(jnum(&o, "object_points") > 0 && jnum(&o, "object_points") < jnum(&o, "points"));
             run_free(&r);
         }
