@@ -18,7 +18,7 @@
 #define GRID_B (1 << GRID_B_LOG2)         /* block edge, in integer positions */
 #define GRID_B_VOL (GRID_B * GRID_B * GRID_B)
 #define GRID_LOGODDS_ONE 16               /* fixed-point units per nat */
-#define GRID_COORD_LIMIT (1 << 24)        /* |coordinate| < this (21-bit block coords) */
+#define GRID_COORD_LIMIT (1 << 21)        /* |coordinate| < this: vertex keys (x840) stay int32 */
 
 typedef uint64_t block_id;
 

@@ -1,4 +1,5 @@
 #include "march/mesh.h"
+#include "march/radix_sort.h"
 #include <stdlib.h>
 #include <string.h>
 
@@ -36,15 +37,6 @@ void soup_free(tri_soup *s)
 
 static int cmp_vkey(const void *a, const void *b) { return vkey_cmp(a, b); }
 
-static int cmp_tri(const void *a, const void *b)
-{
-    const uint32_t *x = a, *y = b;
-    for (int i = 0; i < 3; i++)
-        if (x[i] != y[i])
-            return x[i] < y[i] ? -1 : 1;
-    return 0;
-}
-
 static uint32_t find_key(const vkey *v, uint32_t n, vkey k)
 {
     uint32_t lo = 0, hi = n;
@@ -58,29 +50,72 @@ static uint32_t find_key(const vkey *v, uint32_t n, vkey k)
     return lo;
 }
 
+static int bits_for(uint64_t range)
+{
+    int b = 0;
+    while (b < 64 && (range >> b))
+        b++;
+    return b;
+}
+
+/* Canonical mesh of ntri triangles given as 3 keys each. Vertex ids come from a radix sort
+ * of the keys packed into 64 bits relative to their minimum (x, then y, then z order), with a
+ * comparison-sort fallback when the coordinate ranges need more than 64 bits. */
 static int build(mesh *out, const vkey *keys, size_t ntri)
 {
     memset(out, 0, sizeof *out);
     if (!ntri)
         return 0;
     size_t nk = 3 * ntri;
+    if (nk > UINT32_MAX)
+        return -1;
+    int32_t lo[3] = {keys[0].x, keys[0].y, keys[0].z}, hi[3] = {keys[0].x, keys[0].y, keys[0].z};
+    for (size_t i = 1; i < nk; i++) {
+        const int32_t c[3] = {keys[i].x, keys[i].y, keys[i].z};
+        for (int a = 0; a < 3; a++) {
+            if (c[a] < lo[a])
+                lo[a] = c[a];
+            if (c[a] > hi[a])
+                hi[a] = c[a];
+        }
+    }
+    int bx = bits_for((uint64_t)((int64_t)hi[0] - lo[0])), by = bits_for((uint64_t)((int64_t)hi[1] - lo[1])),
+        bz = bits_for((uint64_t)((int64_t)hi[2] - lo[2]));
+    radix_pair *p = malloc(nk * sizeof *p), *tmp = malloc(nk * sizeof *tmp);
+    uint32_t *vid = malloc(nk * sizeof *vid);
     vkey *v = malloc(nk * sizeof *v);
     uint32_t(*t)[3] = malloc(ntri * sizeof *t);
-    if (!v || !t) {
-        free(v);
-        free(t);
-        return -1;
+    if (!p || !tmp || !vid || !v || !t)
+        goto oom;
+    radix_pair *sorted;
+    if (bx + by + bz <= 64) {
+        for (size_t i = 0; i < nk; i++) {
+            uint64_t k = ((uint64_t)((int64_t)keys[i].x - lo[0]) << (by + bz)) |
+                         ((uint64_t)((int64_t)keys[i].y - lo[1]) << bz) | (uint64_t)((int64_t)keys[i].z - lo[2]);
+            p[i] = (radix_pair){k, (uint32_t)i};
+        }
+        sorted = radix_sort_pairs(p, tmp, nk, bx + by + bz);
+    } else {
+        /* ranges too wide to pack: rank by a comparison sort of the keys */
+        memcpy(v, keys, nk * sizeof *v);
+        qsort(v, nk, sizeof *v, cmp_vkey);
+        uint32_t m = 0;
+        for (size_t i = 0; i < nk; i++)
+            if (!m || !vkey_eq(v[m - 1], v[i]))
+                v[m++] = v[i];
+        for (size_t i = 0; i < nk; i++)
+            p[i] = (radix_pair){find_key(v, m, keys[i]), (uint32_t)i};
+        sorted = radix_sort_pairs(p, tmp, nk, bits_for(m));
     }
-    memcpy(v, keys, nk * sizeof *v);
-    qsort(v, nk, sizeof *v, cmp_vkey);
     uint32_t nv = 0;
-    for (size_t i = 0; i < nk; i++)
-        if (!nv || !vkey_eq(v[nv - 1], v[i]))
-            v[nv++] = v[i];
+    for (size_t i = 0; i < nk; i++) {
+        if (!i || sorted[i].key != sorted[i - 1].key)
+            v[nv++] = keys[sorted[i].val];
+        vid[sorted[i].val] = nv - 1;
+    }
     uint32_t nt = 0;
     for (size_t i = 0; i < ntri; i++) {
-        uint32_t a = find_key(v, nv, keys[3 * i]), b = find_key(v, nv, keys[3 * i + 1]),
-                 c = find_key(v, nv, keys[3 * i + 2]);
+        uint32_t a = vid[3 * i], b = vid[3 * i + 1], c = vid[3 * i + 2];
         if (a == b || b == c || a == c)
             continue;
         /* rotate so the smallest index leads; orientation kept */
@@ -100,39 +135,60 @@ static int build(mesh *out, const vkey *keys, size_t ntri)
         t[nt][2] = c;
         nt++;
     }
-    qsort(t, nt, sizeof *t, cmp_tri);
-    /* drop vertices no triangle uses (only possible after degenerate drops) */
-    uint32_t *used = calloc(nv ? nv : 1, sizeof *used);
-    if (!used) {
-        free(v);
-        free(t);
-        return -1;
+    /* triangles in lexicographic order: stable sort by c, then by (a, b) */
+    int bv = bits_for(nv);
+    for (uint32_t i = 0; i < nt; i++)
+        p[i] = (radix_pair){t[i][2], i};
+    sorted = radix_sort_pairs(p, tmp, nt, bv);
+    radix_pair *other = sorted == p ? tmp : p;
+    for (uint32_t i = 0; i < nt; i++) {
+        uint32_t j = sorted[i].val;
+        other[i] = (radix_pair){((uint64_t)t[j][0] << 32) | t[j][1], j};
     }
+    sorted = radix_sort_pairs(other, sorted, nt, 32 + bv);
+    uint32_t(*t2)[3] = malloc((nt ? nt : 1) * sizeof *t2);
+    if (!t2)
+        goto oom;
+    for (uint32_t i = 0; i < nt; i++)
+        memcpy(t2[i], t[sorted[i].val], sizeof t2[i]);
+    free(t);
+    t = t2;
+    /* drop vertices no triangle uses (only possible after degenerate drops) */
+    memset(vid, 0, nv * sizeof *vid);
     for (uint32_t i = 0; i < nt; i++)
         for (int j = 0; j < 3; j++)
-            used[t[i][j]] = 1;
+            vid[t[i][j]] = 1;
     uint32_t m = 0;
-    for (uint32_t i = 0; i < nv; i++) {
-        if (used[i]) {
+    for (uint32_t i = 0; i < nv; i++)
+        if (vid[i]) {
             v[m] = v[i];
-            used[i] = m++;
+            vid[i] = m++;
         }
-    }
     if (m != nv)
         for (uint32_t i = 0; i < nt; i++)
             for (int j = 0; j < 3; j++)
-                t[i][j] = used[t[i][j]];
-    free(used);
+                t[i][j] = vid[t[i][j]];
+    free(p);
+    free(tmp);
+    free(vid);
     if (!nt) {
         free(v);
         free(t);
         return 0;
     }
-    out->v = v;
+    vkey *vs = realloc(v, m * sizeof *vs);
+    out->v = vs ? vs : v;
     out->nv = m;
     out->t = t;
     out->nt = nt;
     return 0;
+oom:
+    free(p);
+    free(tmp);
+    free(vid);
+    free(v);
+    free(t);
+    return -1;
 }
 
 int mesh_from_soup(mesh *out, const tri_soup *s) { return build(out, s->k, s->n); }

@@ -1,0 +1,167 @@
+/* Canonical meshes: mesh_from_soup agrees with an independent, naive canonicaliser written
+ * here (sort unique keys, rotate, sort triangles) on random soups, narrow and wide key ranges
+ * (the radix path and the comparison fallback), with degenerate triangles; merge welds. */
+#include <stdarg.h>
+#include <stddef.h>
+#include <setjmp.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+#include <cmocka.h>
+#include "march/mesh.h"
+#include "march/mesh_topology.h"
+
+static uint64_t st = 99;
+static uint32_t rnd(void)
+{
+    st = st * 6364136223846793005ULL + 1442695040888963407ULL;
+    return (uint32_t)(st >> 33);
+}
+
+static int cmpk(const void *a, const void *b) { return vkey_cmp(a, b); }
+static int cmpt(const void *a, const void *b) { return memcmp(a, b, 0) + (((const uint32_t *)a)[0] != ((const uint32_t *)b)[0] ? (((const uint32_t *)a)[0] < ((const uint32_t *)b)[0] ? -1 : 1) : ((const uint32_t *)a)[1] != ((const uint32_t *)b)[1] ? (((const uint32_t *)a)[1] < ((const uint32_t *)b)[1] ? -1 : 1) : ((const uint32_t *)a)[2] != ((const uint32_t *)b)[2] ? (((const uint32_t *)a)[2] < ((const uint32_t *)b)[2] ? -1 : 1) : 0); }
+
+/* the reference: O(n log n) with comparisons, no cleverness */
+static void naive(const tri_soup *s, vkey **vo, uint32_t *nvo, uint32_t (**to)[3], uint32_t *nto)
+{
+    size_t nk = 3 * s->n;
+    vkey *v = malloc((nk + 1) * sizeof *v);
+    memcpy(v, s->k, nk * sizeof *v);
+    qsort(v, nk, sizeof *v, cmpk);
+    uint32_t nv = 0;
+    for (size_t i = 0; i < nk; i++)
+        if (!nv || vkey_cmp(&v[nv - 1], &v[i]))
+            v[nv++] = v[i];
+    uint32_t(*t)[3] = malloc((s->n + 1) * sizeof *t);
+    uint32_t nt = 0;
+    for (size_t i = 0; i < s->n; i++) {
+        uint32_t id[3];
+        for (int j = 0; j < 3; j++) {
+            vkey *f = bsearch(&s->k[3 * i + j], v, nv, sizeof *v, cmpk);
+            id[j] = (uint32_t)(f - v);
+        }
+        if (id[0] == id[1] || id[1] == id[2] || id[0] == id[2])
+            continue;
+        int r = id[0] < id[1] ? (id[0] < id[2] ? 0 : 2) : (id[1] < id[2] ? 1 : 2);
+        for (int j = 0; j < 3; j++)
+            t[nt][j] = id[(r + j) % 3];
+        nt++;
+    }
+    qsort(t, nt, sizeof *t, cmpt);
+    /* drop unused vertices */
+    uint32_t *used = calloc(nv + 1, sizeof *used);
+    for (uint32_t i = 0; i < nt; i++)
+        for (int j = 0; j < 3; j++)
+            used[t[i][j]] = 1;
+    uint32_t m = 0;
+    for (uint32_t i = 0; i < nv; i++)
+        if (used[i]) {
+            v[m] = v[i];
+            used[i] = m++;
+        }
+    for (uint32_t i = 0; i < nt; i++)
+        for (int j = 0; j < 3; j++)
+            t[i][j] = used[t[i][j]];
+    free(used);
+    *vo = v;
+    *nvo = nt ? m : 0;
+    *to = t;
+    *nto = nt;
+}
+
+static void check_soup(const tri_soup *s)
+{
+    mesh m;
+    assert_int_equal(mesh_from_soup(&m, s), 0);
+    vkey *v;
+    uint32_t nv, nt, (*t)[3];
+    naive(s, &v, &nv, &t, &nt);
+    assert_int_equal(m.nv, nv);
+    assert_int_equal(m.nt, nt);
+    if (nv)
+        assert_memory_equal(m.v, v, nv * sizeof *v);
+    if (nt)
+        assert_memory_equal(m.t, t, nt * sizeof *t);
+    free(v);
+    free(t);
+    mesh_free(&m);
+}
+
+static void random_soups(int32_t spread, int32_t offset)
+{
+    for (int rep = 0; rep < 40; rep++) {
+        tri_soup s = {0};
+        int n = 1 + (int)(rnd() % 3000);
+        vkey pool[64];
+        for (int i = 0; i < 64; i++)
+            pool[i] = vkey_make(offset + (int32_t)(rnd() % (uint32_t)spread) - spread / 2,
+                                -offset + (int32_t)(rnd() % (uint32_t)spread),
+                                (int32_t)(rnd() % (uint32_t)spread) - spread / 3);
+        for (int i = 0; i < n; i++) /* a small pool: many shared and some repeated keys */
+            soup_push(&s, pool[rnd() % 64], pool[rnd() % 64], pool[rnd() % 64]);
+        check_soup(&s);
+        soup_free(&s);
+    }
+}
+
+static void test_narrow(void **x) { (void)x; random_soups(50, 0); }
+static void test_block_sized(void **x) { (void)x; random_soups(18 * VKEY_DEN, -7 * 16 * VKEY_DEN); }
+static void test_wide_fallback(void **x) { (void)x; random_soups(INT32_MAX / 2, INT32_MAX / 4); }
+
+static void test_merge_welds(void **x)
+{
+    (void)x;
+    /* an octahedron split into two soups (upper and lower halves) welds into one closed mesh */
+    vkey P[6] = {vkey_make(840, 0, 0), vkey_make(-840, 0, 0), vkey_make(0, 840, 0),
+                 vkey_make(0, -840, 0), vkey_make(0, 0, 840), vkey_make(0, 0, -840)};
+    int F[8][3] = {{0, 2, 4}, {2, 1, 4}, {1, 3, 4}, {3, 0, 4}, {2, 0, 5}, {1, 2, 5}, {3, 1, 5}, {0, 3, 5}};
+    tri_soup a = {0}, b = {0};
+    for (int i = 0; i < 8; i++)
+        soup_push(i < 4 ? &a : &b, P[F[i][0]], P[F[i][1]], P[F[i][2]]);
+    mesh ma, mb, u;
+    mesh_from_soup(&ma, &a);
+    mesh_from_soup(&mb, &b);
+    const mesh *parts[2] = {&ma, &mb};
+    assert_int_equal(mesh_merge(&u, parts, 2), 0);
+    mesh_topology t;
+    mesh_topology_compute(&u, &t);
+    assert_int_equal(u.nv, 6);
+    assert_int_equal(u.nt, 8);
+    assert_true(t.manifold);
+    assert_true(t.oriented);
+    assert_int_equal(t.euler, 2);
+    /* flipping one triangle breaks orientation and is seen */
+    tri_soup c = {0};
+    for (int i = 0; i < 8; i++)
+        soup_push(&c, P[F[i][0]], P[F[i][i == 3 ? 2 : 1]], P[F[i][i == 3 ? 1 : 2]]);
+    mesh mc;
+    mesh_from_soup(&mc, &c);
+    mesh_topology_compute(&mc, &t);
+    assert_false(t.oriented);
+    /* removing one triangle leaves 3 boundary edges */
+    c.n = 7;
+    mesh md;
+    mesh_from_soup(&md, &c);
+    mesh_topology_compute(&md, &t);
+    assert_int_equal(t.boundary_edges, 3);
+    assert_false(t.manifold);
+    mesh_free(&ma);
+    mesh_free(&mb);
+    mesh_free(&u);
+    mesh_free(&mc);
+    mesh_free(&md);
+    soup_free(&a);
+    soup_free(&b);
+    soup_free(&c);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_narrow),
+        cmocka_unit_test(test_block_sized),
+        cmocka_unit_test(test_wide_fallback),
+        cmocka_unit_test(test_merge_welds),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
