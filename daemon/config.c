@@ -1,5 +1,6 @@
 /* fccmeshd configuration: defaults, config file, flags (see config.h). */
 #include "daemon/config.h"
+#include "daemon/web_bridge.h"
 #include <arpa/inet.h>
 #include <ctype.h>
 #include <errno.h>
@@ -131,6 +132,10 @@ int config_set(daemon_config *c, const char *key, const char *v, char *err, size
         return copy_str(c->token, sizeof c->token, v, key, err, errlen);
     } else if (!strcmp(key, "record")) {
         return copy_str(c->record, sizeof c->record, v, key, err, errlen);
+    } else if (!strcmp(key, "http")) { /* web viewer (web_bridge.h) */
+        return copy_str(c->http, sizeof c->http, v, key, err, errlen);
+    } else if (!strcmp(key, "web-root")) {
+        return copy_str(c->web_root, sizeof c->web_root, v, key, err, errlen);
     } else if (!strcmp(key, "max-clients")) {
         if (parse_long(v, 1, 100000, &l, key, err, errlen))
             return -1;
@@ -267,7 +272,7 @@ static int is_known(const char *key)
     static const char *keys[] = {"source", "listen", "method", "lattice", "spacing", "state", "token", "record",
                                  "max-clients", "max-message", "idle-timeout", "stats-interval", "queue-frames",
                                  "client-buffer", "allow-remote", "log-level", "help", "version", "list-sources",
-                                 "config"};
+                                 "config", "http", "web-root"};
     for (size_t i = 0; i < sizeof keys / sizeof keys[0]; i++)
         if (!strcmp(key, keys[i]))
             return 1;
@@ -461,6 +466,13 @@ int config_validate(daemon_config *c, char *err, size_t errlen)
             return -1;
     if (c->client_buffer < c->max_message / 64 && c->client_buffer < 65536)
         return fail(err, errlen, "--client-buffer %u is too small", c->client_buffer);
+    if (c->http[0]) { /* web viewer address (web_bridge.h) */
+        char host[64];
+        int port;
+        if (web_bridge_parse_addr(c->http, c->allow_remote ? WEB_BRIDGE_ALLOW_REMOTE : 0, host, sizeof host, &port, err,
+                                  errlen))
+            return -1;
+    }
     return 0;
 }
 
@@ -485,6 +497,9 @@ void config_usage(FILE *out)
           "  --queue-frames N      capture -> worker queue length; full drops the oldest (default 8)\n"
           "  --client-buffer BYTES per-client output buffer bound (default 4194304)\n"
           "  --record FILE         record the source's frames for replay:FILE\n"
+          "  --http HOST:PORT      serve the browser viewer and its WebSocket (e.g. 127.0.0.1:8080; off\n"
+          "                        unless given; loopback unless --allow-remote)\n"
+          "  --web-root DIR        viewer files to serve (default: the built or installed bundle)\n"
           "  --config FILE         key = value lines with these long names; flags override it\n"
           "  --log-level L         error, warn, info (default) or debug\n"
           "  --list-sources        list source backends and devices, then exit\n"

@@ -43,6 +43,8 @@ typedef struct daemon_config {
     char state[512];        /* --state FILE, "" = none */
     char token[256];        /* shared token required in HELLO, "" = none */
     char record[512];       /* --record FILE: record the source's frames, "" = off */
+    char http[160];         /* --http HOST:PORT: browser viewer + WebSocket, "" = off (web_bridge.h) */
+    char web_root[512];     /* --web-root DIR: viewer files, "" = the built/installed bundle */
     int max_clients;
     uint32_t max_message;   /* bytes, largest message accepted from or sent to a client */
     double idle_timeout;    /* seconds without input before a client is cut off (0 = never) */

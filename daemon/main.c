@@ -11,6 +11,7 @@
 #include "daemon/daemon.h"
 #include "daemon/publisher.h"
 #include "daemon/server.h"
+#include "daemon/web_viewer.h"
 #ifdef FCCMESH_HAVE_SYSTEMD
 #include <systemd/sd-daemon.h>
 #endif
@@ -166,7 +167,19 @@ int main(int argc, char **argv)
     for (int i = 0; i < d->cfg.n_listen; i++) {
         char name[200];
         server_listen_name(d->srv, i, name, sizeof name);
-        dlog(LOG_INFO, "listening on %s", name);
+        fprintf(stderr, "fccmeshd: listening on %s\n", name);   /* always: tools and tests read it */
+    }
+    /* --http: the browser viewer (web_viewer.h) */
+    web_bridge *web = web_viewer_start(d, err, sizeof err);
+    if (!web && err[0]) {
+        fprintf(stderr, "fccmeshd: --http: %s\n", err);
+        atomic_store(&d->stopping, 1);
+        frame_queue_close(d->frames);
+        publisher_shut(d->pub);
+        capture_stop(d);
+        worker_join(d);
+        teardown(d);
+        return 1;
     }
     dlog(LOG_INFO, "method %s on %s, spacing %g, epoch %llu, %d source(s)", d->ex->name,
          lattice_name(d->ex->lattice), grid_xf(d->grid)->s, (unsigned long long)d->epoch, d->n_cap);
@@ -174,6 +187,7 @@ int main(int argc, char **argv)
 
     int sig = server_run(d->srv);
     notify("STOPPING=1");
+    web_bridge_stop(web); /* after server_run: the BYEs went out through it */
     if (sig > 0)
         dlog(LOG_INFO, "signal %d: stopping", sig);
     atomic_store(&d->stopping, 1);

@@ -43,7 +43,8 @@ struct web_bridge {
     atomic_int nconn;
     int port;
     char host[64];        /* lws keeps a pointer to the interface name */
-    web_bridge_adopt_fn adopt;
+    web_bridge_adopt_fn adopt;        /* socketpair mode, or */
+    web_bridge_upstream_fn upstream;  /* upstream mode */
     void *adopt_ctx;
     char static_dir[1024];
     struct lws_http_mount mount;
@@ -249,16 +250,23 @@ static int origin_ok(struct lws *wsi)
 static void conn_open(struct lws *wsi, struct conn **slot)
 {
     web_bridge *b = lws_context_user(lws_get_context(wsi));
-    int sv[2];
+    int sv[2] = {-1, -1};
     *slot = NULL;
-    if (socketpair(AF_UNIX, SOCK_STREAM | SOCK_NONBLOCK | SOCK_CLOEXEC, 0, sv) < 0) {
+    if (b->upstream) {
+        sv[0] = b->upstream(b->adopt_ctx);
+        if (sv[0] < 0) {
+            lwsl_warn("no upstream connection for a WebSocket\n");
+            return;
+        }
+    } else if (socketpair(AF_UNIX, SOCK_STREAM | SOCK_NONBLOCK | SOCK_CLOEXEC, 0, sv) < 0) {
         lwsl_err("socketpair: %s\n", strerror(errno));
         return;
     }
     struct conn *c = calloc(1, sizeof *c);
     if (!c) {
         close(sv[0]);
-        close(sv[1]);
+        if (sv[1] >= 0)
+            close(sv[1]);
         return;
     }
     c->b = b;
@@ -275,8 +283,9 @@ static void conn_open(struct lws *wsi, struct conn **slot)
     ad.opaque = c;
     struct lws *raw = lws_adopt_descriptor_vhost_via_info(&ad); /* closes sv[0] on failure */
     if (!raw) {
-        lwsl_err("cannot adopt socketpair end\n");
-        close(sv[1]);
+        lwsl_err("cannot adopt the relay socket\n");
+        if (sv[1] >= 0)
+            close(sv[1]);
         conn_unref(c);
         return;
     }
@@ -284,7 +293,7 @@ static void conn_open(struct lws *wsi, struct conn **slot)
     c->raw = raw;
     c->refs++;
     *slot = c;
-    if (b->adopt(b->adopt_ctx, sv[1]) != 0) {
+    if (!b->upstream && b->adopt(b->adopt_ctx, sv[1]) != 0) {
         close(sv[1]); /* our end reads EOF: the WebSocket closes after an empty flush */
         c->daemon_eof = 1;
     }
@@ -439,15 +448,15 @@ int web_bridge_parse_addr(const char *text, unsigned flags, char *host, size_t h
     return 0;
 }
 
-web_bridge *web_bridge_start(const char *http_addr, const char *static_dir, unsigned flags,
-                             web_bridge_adopt_fn adopt_client, void *ctx, char *err, size_t errlen)
+static web_bridge *start(const char *http_addr, const char *static_dir, unsigned flags, web_bridge_adopt_fn adopt_client,
+                         web_bridge_upstream_fn upstream, void *ctx, char *err, size_t errlen)
 {
     char host[64];
     int port;
     if (web_bridge_parse_addr(http_addr, flags, host, sizeof host, &port, err, errlen))
         return NULL;
-    if (!adopt_client) {
-        snprintf(err, errlen, "web bridge: no adopt_client callback");
+    if (!adopt_client == !upstream) {
+        snprintf(err, errlen, "web bridge: give exactly one of adopt_client and open_upstream");
         return NULL;
     }
     struct stat st;
@@ -474,6 +483,7 @@ web_bridge *web_bridge_start(const char *http_addr, const char *static_dir, unsi
     strcpy(b->static_dir, static_dir);
     strcpy(b->host, host);
     b->adopt = adopt_client;
+    b->upstream = upstream;
     b->adopt_ctx = ctx;
     b->mount.mountpoint = "/";
     b->mount.mountpoint_len = 1;
@@ -521,6 +531,32 @@ web_bridge *web_bridge_start(const char *http_addr, const char *static_dir, unsi
     }
     b->thread_started = 1;
     return b;
+}
+
+web_bridge *web_bridge_start(const char *http_addr, const char *static_dir, unsigned flags,
+                             web_bridge_adopt_fn adopt_client, void *ctx, char *err, size_t errlen)
+{
+    return start(http_addr, static_dir, flags, adopt_client, NULL, ctx, err, errlen);
+}
+
+web_bridge *web_bridge_start_upstream(const char *http_addr, const char *static_dir, unsigned flags,
+                                      web_bridge_upstream_fn open_upstream, void *ctx, char *err, size_t errlen)
+{
+    return start(http_addr, static_dir, flags, NULL, open_upstream, ctx, err, errlen);
+}
+
+const char *web_bridge_default_root(void)
+{
+#ifdef FCCMESH_WEB_BUILD_DIR
+    struct stat st;
+    if (stat(FCCMESH_WEB_BUILD_DIR "/index.html", &st) == 0)
+        return FCCMESH_WEB_BUILD_DIR;
+#endif
+#ifdef FCCMESH_WEB_INSTALL_DIR
+    return FCCMESH_WEB_INSTALL_DIR;
+#else
+    return "/usr/local/share/fccmesh/web";
+#endif
 }
 
 int web_bridge_port(const web_bridge *b) { return b ? b->port : -1; }

@@ -49,11 +49,22 @@ typedef struct web_bridge web_bridge;
 /* The daemon's hook: take fd as a new stream client. 0 = taken, -1 = refused. */
 typedef int (*web_bridge_adopt_fn)(void *ctx, int fd);
 
+/* Upstream mode, for a daemon without an adopt hook: instead of a socketpair, each WebSocket
+ * is relayed to a fresh connection that open_upstream(ctx) returns (e.g. connected to the
+ * daemon's own --listen address); -1 refuses the WebSocket (1013). Same relay, same bounds. */
+typedef int (*web_bridge_upstream_fn)(void *ctx);
+
 /* Start serving on http_addr with static files from static_dir (must be a directory holding
  * index.html). Returns NULL with a message in err on a bad address, a missing directory or a
  * bind failure. flags: 0 or WEB_BRIDGE_ALLOW_REMOTE. */
 web_bridge *web_bridge_start(const char *http_addr, const char *static_dir, unsigned flags,
                              web_bridge_adopt_fn adopt_client, void *ctx, char *err, size_t errlen);
+web_bridge *web_bridge_start_upstream(const char *http_addr, const char *static_dir, unsigned flags,
+                                      web_bridge_upstream_fn open_upstream, void *ctx, char *err,
+                                      size_t errlen);
+/* The viewer directory to serve when none is given: the build tree's bundle if it exists,
+ * else the installed one (FCCMESH_WEB_BUILD_DIR / FCCMESH_WEB_INSTALL_DIR at build time). */
+const char *web_bridge_default_root(void);
 /* The TCP port actually bound (useful with port 0). */
 int web_bridge_port(const web_bridge *b);
 /* Number of WebSocket connections currently bridged (for STATS and tests). */

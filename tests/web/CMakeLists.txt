@@ -5,3 +5,13 @@ if(LWS_FOUND)
   fccmesh_test(web_bridge SOURCES test_web_bridge.c ${CMAKE_SOURCE_DIR}/daemon/web_bridge.c
                LIBS PkgConfig::LWS Threads::Threads TIMEOUT 60)
 endif()
+
+# The viewer in headless Debian Chromium against a real fccmeshd --http (skips with 77 only when
+# /usr/bin/chromium is absent; scripts/bootstrap installs it).
+if(FCCMESH_WEB_DIR AND TARGET fccmeshd AND NODE_EXECUTABLE)
+  add_test(NAME web_viewer_chromium
+    COMMAND ${NODE_EXECUTABLE} ${CMAKE_SOURCE_DIR}/web/test/viewer_chromium.mjs
+            --daemon $<TARGET_FILE:fccmeshd> --web-root ${FCCMESH_WEB_DIR}
+    WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}/web)
+  set_tests_properties(web_viewer_chromium PROPERTIES TIMEOUT 120 SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)
+endif()

@@ -527,6 +527,50 @@ static void test_refused_adoption_closes(void **state)
     g_refuse = 0;
 }
 
+/* upstream mode: the bridge relays to the fd open_upstream returns */
+static int upstream(void *ctx)
+{
+    int sv[2];
+    if (socketpair(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0, sv))
+        return -1;
+    adopt(ctx, sv[1]); /* the test's "daemon" end */
+    return sv[0];
+}
+
+static void test_upstream_mode(void **state)
+{
+    fx *f = *state;
+    char err[256];
+    web_bridge *b = web_bridge_start_upstream("127.0.0.1:0", f->dir, 0, upstream, NULL, err, sizeof err);
+    assert_non_null(b);
+    fx g = *f;
+    g.b = b;
+    g.port = web_bridge_port(b);
+    int d;
+    int s = ws_open(&g, &d);
+    size_t n;
+    uint8_t *m = make_msg(70000, 5, &n);
+    write_blocking(d, m, n);
+    uint8_t *got;
+    size_t len;
+    assert_int_equal(ws_recv_msg(s, &got, &len, NULL), 2);
+    assert_int_equal(len, n);
+    assert_memory_equal(got, m, n);
+    free(got);
+    free(m);
+    ws_send(s, 2, "FCCMxyz", 7);
+    char rx[8] = {0};
+    struct pollfd pf = {d, POLLIN, 0};
+    assert_int_equal(poll(&pf, 1, 5000), 1);
+    assert_int_equal(recv(d, rx, 7, MSG_WAITALL), 7);
+    assert_string_equal(rx, "FCCMxyz");
+    close(s);
+    assert_int_equal(poll(&pf, 1, 5000), 1);
+    assert_int_equal(recv(d, rx, 1, 0), 0); /* browser gone: upstream closed */
+    close(d);
+    web_bridge_stop(b);
+}
+
 static void test_parse_addr(void **state)
 {
     (void)state;
@@ -565,6 +609,7 @@ int main(void)
         cmocka_unit_test_setup_teardown(test_text_frame_closes, setup, teardown),
         cmocka_unit_test_setup_teardown(test_foreign_origin_refused, setup, teardown),
         cmocka_unit_test_setup_teardown(test_refused_adoption_closes, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_upstream_mode, setup, teardown),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -1,0 +1,52 @@
+// Mesh export for the "download" buttons: the blocks welded by exact vertex key (keys are
+// shared across block seams, design.md "Vertex keys are exact") into one indexed mesh in
+// world coordinates, and a binary little-endian PLY writer.
+import { VKEY_DEN } from './decoder.js';
+
+// blocks: iterable of decoded blocks; w: WELCOME (s, R, t) or null for lattice units.
+export function weldedMesh(blocks, w) {
+  const index = new Map();  // "x,y,z" key -> welded vertex
+  const pos = [];
+  const tris = [];
+  for (const b of blocks) {
+    const local = new Uint32Array(b.nv);
+    for (let i = 0; i < b.nv; i++) {
+      const x = b.keys[3 * i], y = b.keys[3 * i + 1], z = b.keys[3 * i + 2];
+      const k = `${x},${y},${z}`;
+      let v = index.get(k);
+      if (v === undefined) {
+        v = index.size;
+        index.set(k, v);
+        const p = [x / VKEY_DEN, y / VKEY_DEN, z / VKEY_DEN];
+        if (w) {
+          const R = w.R;
+          pos.push(w.t[0] + w.s * (R[0] * p[0] + R[1] * p[1] + R[2] * p[2]),
+                   w.t[1] + w.s * (R[3] * p[0] + R[4] * p[1] + R[5] * p[2]),
+                   w.t[2] + w.s * (R[6] * p[0] + R[7] * p[1] + R[8] * p[2]));
+        } else pos.push(...p);
+      }
+      local[i] = v;
+    }
+    for (let i = 0; i < b.nt * 3; i++) tris.push(local[b.tris[i]]);
+  }
+  return { positions: new Float32Array(pos), indices: new Uint32Array(tris) };
+}
+
+export function plyBinary(mesh, comment = '') {
+  const nv = mesh.positions.length / 3, nt = mesh.indices.length / 3;
+  const head = 'ply\nformat binary_little_endian 1.0\n' +
+    (comment ? `comment ${comment.replace(/\n/g, ' ')}\n` : '') +
+    `element vertex ${nv}\nproperty float x\nproperty float y\nproperty float z\n` +
+    `element face ${nt}\nproperty list uchar uint vertex_indices\nend_header\n`;
+  const h = new TextEncoder().encode(head);
+  const out = new Uint8Array(h.length + nv * 12 + nt * 13);
+  out.set(h, 0);
+  const dv = new DataView(out.buffer);
+  let o = h.length;
+  for (let i = 0; i < nv * 3; i++, o += 4) dv.setFloat32(o, mesh.positions[i], true);
+  for (let i = 0; i < nt; i++) {
+    dv.setUint8(o, 3); o += 1;
+    for (let j = 0; j < 3; j++, o += 4) dv.setUint32(o, mesh.indices[3 * i + j], true);
+  }
+  return out;
+}
