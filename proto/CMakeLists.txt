@@ -20,7 +20,7 @@ target_link_libraries(fcc_client PUBLIC fcc_proto fcc_march)
 # libfccmesh: the codec, the client, and the mesh/store code it hands to users, compiled in
 # so the library stands alone.
 set(FCCMESH_LIB_SRCS ${FCC_PROTO_SRCS} ${CMAKE_CURRENT_SOURCE_DIR}/client.c
-    ${CMAKE_SOURCE_DIR}/march/mesh.c ${CMAKE_SOURCE_DIR}/march/delta.c)
+    ${CMAKE_SOURCE_DIR}/march/mesh.c ${CMAKE_SOURCE_DIR}/march/radix_sort.c ${CMAKE_SOURCE_DIR}/march/delta.c)
 add_library(fccmesh_shared SHARED ${FCCMESH_LIB_SRCS})
 add_library(fccmesh_static STATIC ${FCCMESH_LIB_SRCS})
 foreach(t fccmesh_shared fccmesh_static)
