@@ -15,3 +15,12 @@ if(FCCMESH_WEB_DIR AND TARGET fccmeshd AND NODE_EXECUTABLE)
     WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}/web)
   set_tests_properties(web_viewer_chromium PROPERTIES TIMEOUT 120 SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)
 endif()
+
+# The JS decoder against the same fixtures as the C codec (node's built-in test runner).
+if(NODE_EXECUTABLE AND FCCMESH_WEB_DIR)
+  add_test(NAME web_decoder
+    COMMAND ${NODE_EXECUTABLE} --test ${CMAKE_SOURCE_DIR}/web/test/decoder.test.mjs
+    WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}/web)
+  set_tests_properties(web_decoder PROPERTIES TIMEOUT 120
+    ENVIRONMENT "FCCMESH_SOURCE_DIR=${CMAKE_SOURCE_DIR}")
+endif()

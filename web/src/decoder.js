@@ -481,7 +481,8 @@ export class StreamDecoder {
     this.body = null;
     this.err = null;
   }
-  // Returns the messages completed by this chunk; throws (sticky) on the first error.
+  // Returns the messages completed by this chunk; throws (sticky) on the first error, with the
+  // messages this chunk completed before it in error.partial.
   push(chunk) {
     if (this.err) throw this.err;
     const u8 = asU8(chunk);
@@ -515,6 +516,7 @@ export class StreamDecoder {
       }
     } catch (e) {
       this.err = e;
+      e.partial = out;
       throw e;
     }
     return out;
