@@ -6,7 +6,7 @@
 static int parse_target(const char *arg, char *serial, size_t n, char *err, size_t errlen)
 {
     if (!arg || strncmp(arg, "kinect", 6) || (arg[6] && arg[6] != ':' && arg[6] != ',')) {
-        snprintf(err, errlen, "usb: unknown device '%s'; supported: usb:kinect[:SERIAL] (Kinect v1, 045e:02ae)",
+        snprintf(err, errlen, "unknown device '%s'; supported: usb:kinect[:SERIAL] (Kinect v1, 045e:02ae)",
                  arg ? arg : "");
         return -1;
     }
@@ -15,7 +15,7 @@ static int parse_target(const char *arg, char *serial, size_t n, char *err, size
         const char *s = arg + 7;
         size_t l = strcspn(s, ",");
         if (!l || l >= n) {
-            snprintf(err, errlen, "usb: bad serial in '%s'", arg);
+            snprintf(err, errlen, "bad serial in '%s'", arg);
             return -1;
         }
         memcpy(serial, s, l);
@@ -30,7 +30,7 @@ static int usb_open(source *s, const char *arg)
 {
     char serial[64];
     if (parse_target(arg, serial, sizeof serial, s->err, sizeof s->err) < 0) return SOURCE_ERR;
-    snprintf(s->err, sizeof s->err, "usb: not built in (configure with libusb-1.0 present, FCCMESH_WITH_LIBUSB=ON)");
+    snprintf(s->err, sizeof s->err, "not built in (configure with libusb-1.0 present, FCCMESH_WITH_LIBUSB=ON)");
     return SOURCE_ERR;
 }
 static int usb_start(source *s) { (void)s; return SOURCE_ERR; }
@@ -158,7 +158,7 @@ static int find_and_open(kinect_state *st, char *err, size_t errlen)
     libusb_device **list;
     ssize_t n = libusb_get_device_list(st->ctx, &list);
     if (n < 0) {
-        snprintf(err, errlen, "usb: cannot list USB devices: %s", libusb_strerror((int)n));
+        snprintf(err, errlen, "cannot list USB devices: %s", libusb_strerror((int)n));
         return -1;
     }
     char seen[192] = "";
@@ -178,16 +178,16 @@ static int find_and_open(kinect_state *st, char *err, size_t errlen)
     }
     if (!pick) {
         if (!ncam)
-            snprintf(err, errlen, "usb: no Kinect camera (USB %04x:%04x) found among %zd USB devices", KINECT_USB_VID,
+            snprintf(err, errlen, "no Kinect camera (USB %04x:%04x) found among %zd USB devices", KINECT_USB_VID,
                      KINECT_USB_PID_CAMERA, n);
         else
-            snprintf(err, errlen, "usb: no Kinect camera with serial %s; cameras seen: %s", st->want_serial, seen);
+            snprintf(err, errlen, "no Kinect camera with serial %s; cameras seen: %s", st->want_serial, seen);
         libusb_free_device_list(list, 1);
         return -1;
     }
     int r = libusb_open(pick, &st->h);
     if (r) {
-        snprintf(err, errlen, "usb: cannot open the Kinect camera %s (bus %u device %u): %s", st->serial,
+        snprintf(err, errlen, "cannot open the Kinect camera %s (bus %u device %u): %s", st->serial,
                  libusb_get_bus_number(pick), libusb_get_device_address(pick), libusb_strerror(r));
         st->h = NULL;
         libusb_free_device_list(list, 1);
@@ -198,7 +198,7 @@ static int find_and_open(kinect_state *st, char *err, size_t errlen)
     (void)libusb_set_auto_detach_kernel_driver(st->h, 1); /* gspca_kinect may hold it */
     r = libusb_claim_interface(st->h, 0);
     if (r) {
-        snprintf(err, errlen, "usb: cannot claim interface 0 of the Kinect camera %s: %s", st->serial,
+        snprintf(err, errlen, "cannot claim interface 0 of the Kinect camera %s: %s", st->serial,
                  libusb_strerror(r));
         libusb_close(st->h);
         libusb_unref_device(st->dev);
@@ -240,13 +240,13 @@ static int send_cmd(kinect_state *st, uint16_t cmd, const uint16_t *args, int na
     }
     int r = libusb_control_transfer(st->h, 0x40, 0, 0, 0, obuf, (uint16_t)olen, CTRL_TIMEOUT_MS);
     if (r != olen) {
-        snprintf(err, errlen, "usb: camera command 0x%02x failed: %s", cmd, r < 0 ? libusb_strerror(r) : "short write");
+        snprintf(err, errlen, "camera command 0x%02x failed: %s", cmd, r < 0 ? libusb_strerror(r) : "short write");
         return -1;
     }
     for (int tries = 0; tries < 50; tries++) {
         r = libusb_control_transfer(st->h, 0xc0, 0, 0, 0, ibuf, sizeof ibuf, CTRL_TIMEOUT_MS);
         if (r < 0) {
-            snprintf(err, errlen, "usb: camera reply to 0x%02x failed: %s", cmd, libusb_strerror(r));
+            snprintf(err, errlen, "camera reply to 0x%02x failed: %s", cmd, libusb_strerror(r));
             return -1;
         }
         if (r == 0) {
@@ -255,13 +255,13 @@ static int send_cmd(kinect_state *st, uint16_t cmd, const uint16_t *args, int na
         }
         uint16_t rcmd = (uint16_t)(ibuf[4] | ibuf[5] << 8), rtag = (uint16_t)(ibuf[6] | ibuf[7] << 8);
         if (r < 8 || ibuf[0] != 'R' || ibuf[1] != 'B' || rcmd != cmd || rtag != st->tag) {
-            snprintf(err, errlen, "usb: bad camera reply to command 0x%02x (%d bytes)", cmd, r);
+            snprintf(err, errlen, "bad camera reply to command 0x%02x (%d bytes)", cmd, r);
             return -1;
         }
         st->tag++;
         return 0;
     }
-    snprintf(err, errlen, "usb: no camera reply to command 0x%02x", cmd);
+    snprintf(err, errlen, "no camera reply to command 0x%02x", cmd);
     return -1;
 }
 
@@ -366,7 +366,7 @@ static int start_stream(kinect_state *st, char *err, size_t errlen)
 {
     kinect_reasm_free(&st->rs);
     if (kinect_reasm_init(&st->rs, KINECT_STREAM_DEPTH, KINECT_DEPTH_PKT_DATA, KINECT_DEPTH_FRAME_BYTES) < 0) {
-        snprintf(err, errlen, "usb: out of memory");
+        snprintf(err, errlen, "out of memory");
         return -1;
     }
     st->lost = 0;
@@ -376,7 +376,7 @@ static int start_stream(kinect_state *st, char *err, size_t errlen)
         if (!t || !buf) {
             free(buf);
             libusb_free_transfer(t);
-            snprintf(err, errlen, "usb: out of memory");
+            snprintf(err, errlen, "out of memory");
             goto fail;
         }
         libusb_fill_iso_transfer(t, st->h, DEPTH_EP, buf, PKTS_PER_XFER * KINECT_DEPTH_PKT_SIZE, PKTS_PER_XFER,
@@ -386,7 +386,7 @@ static int start_stream(kinect_state *st, char *err, size_t errlen)
         st->xfer[i] = t;
         int r = libusb_submit_transfer(t);
         if (r) {
-            snprintf(err, errlen, "usb: cannot start isochronous transfers on endpoint 0x%02x: %s", DEPTH_EP,
+            snprintf(err, errlen, "cannot start isochronous transfers on endpoint 0x%02x: %s", DEPTH_EP,
                      libusb_strerror(r));
             goto fail;
         }
@@ -428,7 +428,7 @@ static int parse_options(kinect_state *st, const char *arg, char *err, size_t er
         char *eq = strchr(buf, '='), *end;
         double v = eq ? strtod(eq + 1, &end) : 0;
         if (!eq || end == eq + 1 || *end || !(v > 0 && v < 1e6)) {
-            snprintf(err, errlen, "usb: bad option '%s' (known: fx, fy, cx, cy, backoff_ms)", buf);
+            snprintf(err, errlen, "bad option '%s' (known: fx, fy, cx, cy, backoff_ms)", buf);
             return -1;
         }
         *eq = 0;
@@ -438,7 +438,7 @@ static int parse_options(kinect_state *st, const char *arg, char *err, size_t er
         else if (!strcmp(buf, "cy")) st->cy = v;
         else if (!strcmp(buf, "backoff_ms")) st->backoff0_ms = (int)v;
         else {
-            snprintf(err, errlen, "usb: unknown option '%s' (known: fx, fy, cx, cy, backoff_ms)", buf);
+            snprintf(err, errlen, "unknown option '%s' (known: fx, fy, cx, cy, backoff_ms)", buf);
             return -1;
         }
     }
@@ -451,7 +451,7 @@ static int usb_open(source *s, const char *arg)
 {
     kinect_state *st = calloc(1, sizeof *st);
     if (!st) {
-        snprintf(s->err, sizeof s->err, "usb: out of memory");
+        snprintf(s->err, sizeof s->err, "out of memory");
         return SOURCE_ERR;
     }
     /* default intrinsics: a commonly published Kinect v1 depth calibration, override per unit */
@@ -467,7 +467,7 @@ static int usb_open(source *s, const char *arg)
         goto fail;
     int r = libusb_init(&st->ctx);
     if (r) {
-        snprintf(s->err, sizeof s->err, "usb: libusb_init failed: %s (is usbfs available?)", libusb_strerror(r));
+        snprintf(s->err, sizeof s->err, "libusb_init failed: %s (is usbfs available?)", libusb_strerror(r));
         st->ctx = NULL;
         goto fail;
     }
@@ -479,7 +479,7 @@ static int usb_open(source *s, const char *arg)
     st->front = malloc(npx * sizeof *st->front);
     st->efd = eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC);
     if (!st->raw || !st->work || !st->ready || !st->front || st->efd < 0) {
-        snprintf(s->err, sizeof s->err, "usb: out of memory or eventfd: %s", strerror(errno));
+        snprintf(s->err, sizeof s->err, "out of memory or eventfd: %s", strerror(errno));
         goto fail;
     }
     for (int raw = 0; raw < 2048; raw++) st->mm_of_raw[raw] = kinect_raw_to_mm((uint16_t)raw);
@@ -489,7 +489,7 @@ static int usb_open(source *s, const char *arg)
                                          hotplug_cb, st, &st->hp) == LIBUSB_SUCCESS)
         st->hp_on = 1;
     if (pthread_create(&st->thread, NULL, event_thread, st)) {
-        snprintf(s->err, sizeof s->err, "usb: cannot start the event thread");
+        snprintf(s->err, sizeof s->err, "cannot start the event thread");
         goto fail;
     }
     st->thread_on = 1;
@@ -540,7 +540,7 @@ static int usb_next(source *s, frame *out, int timeout_ms)
 {
     kinect_state *st = s->apidata;
     if (!st->started) {
-        snprintf(s->err, sizeof s->err, "usb: next() before start()");
+        snprintf(s->err, sizeof s->err, "next() before start()");
         return SOURCE_ERR;
     }
     uint64_t deadline = timeout_ms < 0 ? UINT64_MAX : now_ns() + (uint64_t)timeout_ms * 1000000u;
@@ -573,7 +573,6 @@ static int usb_next(source *s, frame *out, int timeout_ms)
             out->layer = -1;
             out->data = (const uint8_t *)st->front;
             out->size = (size_t)KINECT_DEPTH_W * KINECT_DEPTH_H * 2;
-            s->c.frames++;
             return 1;
         }
         if (!st->down && lost) go_down(s, st);
@@ -581,7 +580,6 @@ static int usb_next(source *s, frame *out, int timeout_ms)
         if (st->down && (arrived || now >= st->retry_at_ns) && try_reopen(s, st) == 0) continue;
         now = now_ns();
         if (now >= deadline) {
-            s->c.timeouts++;
             return 0;
         }
         uint64_t until = deadline;

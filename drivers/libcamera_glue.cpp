@@ -31,7 +31,7 @@ CameraManager *cm_get(std::string &why)
         auto cm = std::make_unique<CameraManager>();
         int r = cm->start();
         if (r) {
-            why = std::string("libcamera: cannot start the camera manager: ") + strerror(-r);
+            why = std::string("cannot start the camera manager: ") + strerror(-r);
             return nullptr;
         }
         g_cm = std::move(cm);
@@ -125,13 +125,13 @@ extern "C" lcg *lcg_open(const char *id, frame_format fmt, uint32_t width, uint3
     if (!g->cam) {
         std::string seen;
         for (auto &c : g->cm->cameras()) seen += (seen.empty() ? "" : ", ") + c->id();
-        set_err(err, errlen, std::string("libcamera: no camera with id ") + id + "; cameras seen: " +
+        set_err(err, errlen, std::string("no camera with id ") + id + "; cameras seen: " +
                                  (seen.empty() ? "(none)" : seen));
         lcg_close(g.release());
         return nullptr;
     }
     if (g->cam->acquire()) {
-        set_err(err, errlen, std::string("libcamera: camera ") + id + " is busy");
+        set_err(err, errlen, std::string("camera ") + id + " is busy");
         lcg_close(g.release());
         return nullptr;
     }
@@ -139,7 +139,7 @@ extern "C" lcg *lcg_open(const char *id, frame_format fmt, uint32_t width, uint3
     g->config = g->cam->generateConfiguration({StreamRole::Raw});
     if (!g->config || g->config->size() != 1) g->config = g->cam->generateConfiguration({StreamRole::Viewfinder});
     if (!g->config || g->config->empty()) {
-        set_err(err, errlen, std::string("libcamera: camera ") + id + " offers no stream configuration");
+        set_err(err, errlen, std::string("camera ") + id + " offers no stream configuration");
         lcg_close(g.release());
         return nullptr;
     }
@@ -159,7 +159,7 @@ extern "C" lcg *lcg_open(const char *id, frame_format fmt, uint32_t width, uint3
     if (!ok) {
         std::string offers;
         for (const PixelFormat &pf : sc.formats().pixelformats()) offers += (offers.empty() ? "" : ", ") + pf.toString();
-        set_err(err, errlen, std::string("libcamera: camera ") + id + " has no mono stream for " +
+        set_err(err, errlen, std::string("camera ") + id + " has no mono stream for " +
                                  frame_format_name(fmt) + "; it offers " + (offers.empty() ? "nothing" : offers) +
                                  "; supported: R8 (GREY), R12/R10 (Y16, Z16)");
         lcg_close(g.release());
@@ -168,7 +168,7 @@ extern "C" lcg *lcg_open(const char *id, frame_format fmt, uint32_t width, uint3
     int bpp = sc.pixelFormat == formats::R8 ? 1 : 2;
     if (sc.stride < sc.size.width * (unsigned)bpp) sc.stride = sc.size.width * (unsigned)bpp;
     if (g->cam->configure(g->config.get()) < 0) {
-        set_err(err, errlen, std::string("libcamera: cannot configure camera ") + id);
+        set_err(err, errlen, std::string("cannot configure camera ") + id);
         lcg_close(g.release());
         return nullptr;
     }
@@ -179,7 +179,7 @@ extern "C" lcg *lcg_open(const char *id, frame_format fmt, uint32_t width, uint3
     g->stride = sc.stride;
     g->efd = eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC);
     if (g->efd < 0) {
-        set_err(err, errlen, std::string("libcamera: eventfd: ") + strerror(errno));
+        set_err(err, errlen, std::string("eventfd: ") + strerror(errno));
         lcg_close(g.release());
         return nullptr;
     }
@@ -191,7 +191,7 @@ extern "C" int lcg_start(lcg *g, char *err, size_t errlen)
     if (g->running) return 0;
     g->alloc = std::make_unique<FrameBufferAllocator>(g->cam);
     if (g->alloc->allocate(g->stream) < 0) {
-        set_err(err, errlen, "libcamera: cannot allocate buffers");
+        set_err(err, errlen, "cannot allocate buffers");
         return -1;
     }
     for (const std::unique_ptr<FrameBuffer> &b : g->alloc->buffers(g->stream)) {
@@ -200,27 +200,27 @@ extern "C" int lcg_start(lcg *g, char *err, size_t errlen)
         size_t len = p.offset + p.length;
         void *a = mmap(nullptr, len, PROT_READ, MAP_SHARED, p.fd.get(), 0);
         if (a == MAP_FAILED) {
-            set_err(err, errlen, std::string("libcamera: mmap of a buffer: ") + strerror(errno));
+            set_err(err, errlen, std::string("mmap of a buffer: ") + strerror(errno));
             return -1;
         }
         g->mmaps.push_back({a, len});
         g->maps[b.get()] = {static_cast<uint8_t *>(a) + p.offset, p.length};
         std::unique_ptr<Request> r = g->cam->createRequest();
         if (!r || r->addBuffer(g->stream, b.get()) < 0) {
-            set_err(err, errlen, "libcamera: cannot create a request");
+            set_err(err, errlen, "cannot create a request");
             return -1;
         }
         g->requests.push_back(std::move(r));
     }
     g->cam->requestCompleted.connect(g, &lcg::completed);
     if (g->cam->start() < 0) {
-        set_err(err, errlen, "libcamera: cannot start the camera");
+        set_err(err, errlen, "cannot start the camera");
         return -1;
     }
     g->running = true;
     for (auto &r : g->requests)
         if (g->cam->queueRequest(r.get()) < 0) {
-            set_err(err, errlen, "libcamera: cannot queue a request");
+            set_err(err, errlen, "cannot queue a request");
             lcg_stop(g);
             return -1;
         }

@@ -14,7 +14,7 @@ static int lc_open(source *s, const char *arg)
 {
     (void)arg;
     snprintf(s->err, sizeof s->err,
-             "libcamera: not built in (configure with libcamera-dev present and FCCMESH_WITH_LIBCAMERA=AUTO or ON)");
+             "not built in (configure with libcamera-dev present and FCCMESH_WITH_LIBCAMERA=AUTO or ON)");
     return SOURCE_ERR;
 }
 static int lc_start(source *s) { (void)s; return SOURCE_ERR; }
@@ -53,7 +53,7 @@ static int lc_open(source *s, const char *arg)
     char id[256];
     size_t l = strcspn(arg ? arg : "", ",");
     if (!arg || !l || l >= sizeof id) {
-        snprintf(s->err, sizeof s->err, "libcamera: expected libcamera:ID[,key=value...], got '%s'", arg ? arg : "");
+        snprintf(s->err, sizeof s->err, "expected libcamera:ID[,key=value...], got '%s'", arg ? arg : "");
         return SOURCE_ERR;
     }
     memcpy(id, arg, l);
@@ -92,12 +92,12 @@ static int lc_open(source *s, const char *arg)
         continue;
     bad:
         snprintf(s->err, sizeof s->err,
-                 "libcamera: bad option '%s' (known: format=GREY|Y16|Z16, width, height, fx, fy, cx, cy, threshold)", kv);
+                 "bad option '%s' (known: format=GREY|Y16|Z16, width, height, fx, fy, cx, cy, threshold)", kv);
         return SOURCE_ERR;
     }
     lc_state *ps = malloc(sizeof *ps);
     if (!ps) {
-        snprintf(s->err, sizeof s->err, "libcamera: out of memory");
+        snprintf(s->err, sizeof s->err, "out of memory");
         return SOURCE_ERR;
     }
     *ps = st;
@@ -149,12 +149,10 @@ static int lc_next(source *s, frame *out, int timeout_ms)
             out->data = f.data;
             out->size = (size_t)f.stride * f.height;
             st->delivered++;
-            s->c.frames++;
             return 1;
         }
         uint64_t now = now_ns();
         if (now >= deadline) {
-            s->c.timeouts++;
             return 0;
         }
         int wait = deadline == UINT64_MAX ? -1 : (int)((deadline - now + 999999u) / 1000000u);

@@ -8,6 +8,9 @@
 
 extern const source_ops SOURCE_SIM;
 extern const source_ops SOURCE_REPLAY;
+extern const source_ops SOURCE_V4L2;      /* drivers/v4l2.c */
+extern const source_ops SOURCE_LIBCAMERA; /* drivers/libcamera_source.c (says "not built in" without libcamera) */
+extern const source_ops SOURCE_USB;       /* drivers/kinect_usb.c (says "not built in" without libusb) */
 /* Device backends (drivers/v4l2..., libcamera..., kinect.../usb...): declare `extern const source_ops
  * SOURCE_<NAME>;` above and add one line per backend to the table below (wrap a line in
  * #ifdef if the backend is optional at build time). Nothing else needs to change. */
@@ -16,6 +19,9 @@ static const source_ops *const BACKENDS[] = {
     &SOURCE_SIM,
     &SOURCE_REPLAY,
     /* add device backends here, one line each */
+    &SOURCE_V4L2,
+    &SOURCE_LIBCAMERA,
+    &SOURCE_USB,
 };
 
 #define N_BACKENDS (sizeof BACKENDS / sizeof BACKENDS[0])

@@ -127,7 +127,7 @@ static int parse_options(v4l2_state *st, const char *arg, char *err, size_t errl
     const char *comma = strchr(arg, ',');
     size_t plen = comma ? (size_t)(comma - arg) : strlen(arg);
     if (plen == 0 || plen >= sizeof st->path) {
-        seterr(err, errlen, "v4l2: expected v4l2:/dev/videoN[,key=value...], got '%s'", arg);
+        seterr(err, errlen, "expected v4l2:/dev/videoN[,key=value...], got '%s'", arg);
         return -1;
     }
     memcpy(st->path, arg, plen);
@@ -142,7 +142,7 @@ static int parse_options(v4l2_state *st, const char *arg, char *err, size_t errl
         buf[len] = 0;
         char *eq = strchr(buf, '=');
         if (!eq) {
-            seterr(err, errlen, "v4l2: option '%s' is not key=value", buf);
+            seterr(err, errlen, "option '%s' is not key=value", buf);
             return -1;
         }
         *eq = 0;
@@ -158,7 +158,7 @@ static int parse_options(v4l2_state *st, const char *arg, char *err, size_t errl
             if (!st->want_fourcc) {
                 char sup[64];
                 supported_list(sup, sizeof sup);
-                seterr(err, errlen, "v4l2: format=%s not supported; supported: %s", v, sup);
+                seterr(err, errlen, "format=%s not supported; supported: %s", v, sup);
                 return -1;
             }
         } else if (!strcmp(k, "width") && !parse_uint(v, 16384, &u) && u) {
@@ -177,13 +177,13 @@ static int parse_options(v4l2_state *st, const char *arg, char *err, size_t errl
             char *end;
             double d = strtod(v, &end);
             if (end == v || *end || !(d > 0 && d < 1e6)) {
-                seterr(err, errlen, "v4l2: bad value for %s: '%s'", k, v);
+                seterr(err, errlen, "bad value for %s: '%s'", k, v);
                 return -1;
             }
             if (k[0] == 'f') *(k[1] == 'x' ? &st->fx : &st->fy) = d;
             else *(k[1] == 'x' ? &st->cx : &st->cy) = d;
         } else {
-            seterr(err, errlen, "v4l2: bad option '%s=%s' (known: format, width, height, buffers 2..%d, "
+            seterr(err, errlen, "bad option '%s=%s' (known: format, width, height, buffers 2..%d, "
                    "fx, fy, cx, cy, threshold, backoff_ms, backoff_max_ms)", k, v, V4L2_MAX_BUFS);
             return -1;
         }
@@ -208,7 +208,7 @@ static int negotiate(v4l2_state *st, char *err, size_t errlen)
         d.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
         if (xioctl(st, VIDIOC_ENUM_FMT, &d) < 0) {
             if (errno == EINVAL) break;
-            seterr(err, errlen, "v4l2: %s: VIDIOC_ENUM_FMT: %s", st->path, strerror(errno));
+            seterr(err, errlen, "%s: VIDIOC_ENUM_FMT: %s", st->path, strerror(errno));
             return -1;
         }
         offered[noff++] = d.pixelformat;
@@ -232,10 +232,10 @@ static int negotiate(v4l2_state *st, char *err, size_t errlen)
         supported_list(sup, sizeof sup);
         if (st->want_fourcc) {
             fourcc_str(st->want_fourcc, want);
-            seterr(err, errlen, "v4l2: %s does not offer %s; it offers %s; supported: %s", st->path, want,
+            seterr(err, errlen, "%s does not offer %s; it offers %s; supported: %s", st->path, want,
                    offs, sup);
         } else {
-            seterr(err, errlen, "v4l2: %s offers %s; supported: %s", st->path, offs, sup);
+            seterr(err, errlen, "%s offers %s; supported: %s", st->path, offs, sup);
         }
         return -1;
     }
@@ -243,7 +243,7 @@ static int negotiate(v4l2_state *st, char *err, size_t errlen)
     memset(&f, 0, sizeof f);
     f.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
     if (xioctl(st, VIDIOC_G_FMT, &f) < 0) {
-        seterr(err, errlen, "v4l2: %s: VIDIOC_G_FMT: %s", st->path, strerror(errno));
+        seterr(err, errlen, "%s: VIDIOC_G_FMT: %s", st->path, strerror(errno));
         return -1;
     }
     f.fmt.pix.pixelformat = pick;
@@ -253,14 +253,14 @@ static int negotiate(v4l2_state *st, char *err, size_t errlen)
     f.fmt.pix.bytesperline = 0;
     f.fmt.pix.sizeimage = 0;
     if (xioctl(st, VIDIOC_S_FMT, &f) < 0) {
-        seterr(err, errlen, "v4l2: %s: VIDIOC_S_FMT: %s", st->path, strerror(errno));
+        seterr(err, errlen, "%s: VIDIOC_S_FMT: %s", st->path, strerror(errno));
         return -1;
     }
     char got[5], asked[5];
     fourcc_str(f.fmt.pix.pixelformat, got);
     fourcc_str(pick, asked);
     if (f.fmt.pix.pixelformat != pick) {
-        seterr(err, errlen, "v4l2: %s: asked for %s, driver set %s", st->path, asked, got);
+        seterr(err, errlen, "%s: asked for %s, driver set %s", st->path, asked, got);
         return -1;
     }
     return 0;
@@ -273,7 +273,7 @@ static int load_format(v4l2_state *st, char *err, size_t errlen)
     memset(&f, 0, sizeof f);
     f.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
     if (xioctl(st, VIDIOC_G_FMT, &f) < 0) {
-        seterr(err, errlen, "v4l2: %s: VIDIOC_G_FMT: %s", st->path, strerror(errno));
+        seterr(err, errlen, "%s: VIDIOC_G_FMT: %s", st->path, strerror(errno));
         return -1;
     }
     frame_format ff = fourcc_format(f.fmt.pix.pixelformat);
@@ -281,7 +281,7 @@ static int load_format(v4l2_state *st, char *err, size_t errlen)
     fourcc_str(f.fmt.pix.pixelformat, got);
     if (!ff) {
         supported_list(sup, sizeof sup);
-        seterr(err, errlen, "v4l2: %s switched to %s; supported: %s", st->path, got, sup);
+        seterr(err, errlen, "%s switched to %s; supported: %s", st->path, got, sup);
         return -1;
     }
     uint32_t bpp = (uint32_t)frame_format_bpp(ff);
@@ -289,7 +289,7 @@ static int load_format(v4l2_state *st, char *err, size_t errlen)
     uint32_t stride = f.fmt.pix.bytesperline ? f.fmt.pix.bytesperline : w * bpp;
     if (!w || !h || w > 16384 || h > 16384 || stride < w * bpp ||
         (f.fmt.pix.sizeimage && f.fmt.pix.sizeimage < (uint64_t)stride * h)) {
-        seterr(err, errlen, "v4l2: %s: inconsistent format %s %ux%u, %u bytes per line, %u bytes per image",
+        seterr(err, errlen, "%s: inconsistent format %s %ux%u, %u bytes per line, %u bytes per image",
                st->path, got, w, h, f.fmt.pix.bytesperline, f.fmt.pix.sizeimage);
         return -1;
     }
@@ -306,24 +306,24 @@ static int dev_open(v4l2_state *st, char *err, size_t errlen)
 {
     st->fd = st->sys->open(st->sys->ctx, st->path, O_RDWR | O_NONBLOCK | O_CLOEXEC);
     if (st->fd < 0) {
-        seterr(err, errlen, "v4l2: cannot open %s: %s", st->path, strerror(errno));
+        seterr(err, errlen, "cannot open %s: %s", st->path, strerror(errno));
         return -1;
     }
     struct v4l2_capability cap;
     memset(&cap, 0, sizeof cap);
     if (xioctl(st, VIDIOC_QUERYCAP, &cap) < 0) {
-        seterr(err, errlen, "v4l2: %s is not a V4L2 device (VIDIOC_QUERYCAP: %s)", st->path, strerror(errno));
+        seterr(err, errlen, "%s is not a V4L2 device (VIDIOC_QUERYCAP: %s)", st->path, strerror(errno));
         goto fail;
     }
     memcpy(st->card, cap.card, sizeof st->card - 1);
     st->card[sizeof st->card - 1] = 0;
     uint32_t caps = (cap.capabilities & V4L2_CAP_DEVICE_CAPS) ? cap.device_caps : cap.capabilities;
     if (!(caps & V4L2_CAP_VIDEO_CAPTURE)) {
-        seterr(err, errlen, "v4l2: %s (%s) is not a single-planar video capture device", st->path, st->card);
+        seterr(err, errlen, "%s (%s) is not a single-planar video capture device", st->path, st->card);
         goto fail;
     }
     if (!(caps & V4L2_CAP_STREAMING)) {
-        seterr(err, errlen, "v4l2: %s (%s) does not support streaming I/O", st->path, st->card);
+        seterr(err, errlen, "%s (%s) does not support streaming I/O", st->path, st->card);
         goto fail;
     }
     if (negotiate(st, err, errlen) < 0 || load_format(st, err, errlen) < 0) goto fail;
@@ -369,11 +369,11 @@ static int stream_on(v4l2_state *st, char *err, size_t errlen)
     rb.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
     rb.memory = V4L2_MEMORY_MMAP;
     if (xioctl(st, VIDIOC_REQBUFS, &rb) < 0) {
-        seterr(err, errlen, "v4l2: %s: VIDIOC_REQBUFS (mmap): %s", st->path, strerror(errno));
+        seterr(err, errlen, "%s: VIDIOC_REQBUFS (mmap): %s", st->path, strerror(errno));
         return -1;
     }
     if (rb.count < 2 || rb.count > V4L2_MAX_BUFS) {
-        seterr(err, errlen, "v4l2: %s: driver gave %u buffers, need 2..%d", st->path, rb.count, V4L2_MAX_BUFS);
+        seterr(err, errlen, "%s: driver gave %u buffers, need 2..%d", st->path, rb.count, V4L2_MAX_BUFS);
         st->nbuf = rb.count > V4L2_MAX_BUFS ? 0 : rb.count;
         goto fail;
     }
@@ -385,18 +385,18 @@ static int stream_on(v4l2_state *st, char *err, size_t errlen)
         b.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
         b.memory = V4L2_MEMORY_MMAP;
         if (xioctl(st, VIDIOC_QUERYBUF, &b) < 0) {
-            seterr(err, errlen, "v4l2: %s: VIDIOC_QUERYBUF %u: %s", st->path, i, strerror(errno));
+            seterr(err, errlen, "%s: VIDIOC_QUERYBUF %u: %s", st->path, i, strerror(errno));
             goto fail;
         }
         if (b.length < st->sizeimage) {
-            seterr(err, errlen, "v4l2: %s: buffer %u holds %u bytes, a frame needs %u", st->path, i, b.length,
+            seterr(err, errlen, "%s: buffer %u holds %u bytes, a frame needs %u", st->path, i, b.length,
                    st->sizeimage);
             goto fail;
         }
         void *m = st->sys->mmap(st->sys->ctx, b.length, PROT_READ | PROT_WRITE, MAP_SHARED, st->fd,
                                 (off_t)b.m.offset);
         if (m == MAP_FAILED) {
-            seterr(err, errlen, "v4l2: %s: mmap of buffer %u: %s", st->path, i, strerror(errno));
+            seterr(err, errlen, "%s: mmap of buffer %u: %s", st->path, i, strerror(errno));
             goto fail;
         }
         st->bufs[i].mem = m;
@@ -409,13 +409,13 @@ static int stream_on(v4l2_state *st, char *err, size_t errlen)
         b.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
         b.memory = V4L2_MEMORY_MMAP;
         if (xioctl(st, VIDIOC_QBUF, &b) < 0) {
-            seterr(err, errlen, "v4l2: %s: VIDIOC_QBUF %u: %s", st->path, i, strerror(errno));
+            seterr(err, errlen, "%s: VIDIOC_QBUF %u: %s", st->path, i, strerror(errno));
             goto fail;
         }
     }
     int type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
     if (xioctl(st, VIDIOC_STREAMON, &type) < 0) {
-        seterr(err, errlen, "v4l2: %s: VIDIOC_STREAMON: %s", st->path, strerror(errno));
+        seterr(err, errlen, "%s: VIDIOC_STREAMON: %s", st->path, strerror(errno));
         goto fail;
     }
     st->streaming = 1;
@@ -507,7 +507,7 @@ int v4l2_open_with(source *s, const char *arg, const v4l2_sys *sys)
 {
     v4l2_state *st = calloc(1, sizeof *st);
     if (!st) {
-        snprintf(s->err, sizeof s->err, "v4l2: out of memory");
+        snprintf(s->err, sizeof s->err, "out of memory");
         return SOURCE_ERR;
     }
     st->sys = sys;
@@ -540,7 +540,7 @@ static int v4l2_next(source *s, frame *out, int timeout_ms)
 {
     v4l2_state *st = s->apidata;
     if (!st->started) {
-        snprintf(s->err, sizeof s->err, "v4l2: %s: next() before start()", st->path);
+        snprintf(s->err, sizeof s->err, "%s: next() before start()", st->path);
         return SOURCE_ERR;
     }
     uint64_t t0 = now_ns();
@@ -550,7 +550,7 @@ static int v4l2_next(source *s, frame *out, int timeout_ms)
         st->held = -1;
         if (requeue(st, idx) < 0) {
             if (!is_loss(errno)) {
-                snprintf(s->err, sizeof s->err, "v4l2: %s: VIDIOC_QBUF: %s", st->path, strerror(errno));
+                snprintf(s->err, sizeof s->err, "%s: VIDIOC_QBUF: %s", st->path, strerror(errno));
                 return SOURCE_ERR;
             }
             lose(s, st, "VIDIOC_QBUF", errno);
@@ -562,7 +562,6 @@ static int v4l2_next(source *s, frame *out, int timeout_ms)
             if (now >= st->retry_at_ns && try_reopen(s, st) == 0) continue;
             now = now_ns();
             if (now >= deadline) {
-                s->c.timeouts++;
                 return 0;
             }
             uint64_t until = st->retry_at_ns < deadline ? st->retry_at_ns : deadline;
@@ -577,11 +576,10 @@ static int v4l2_next(source *s, frame *out, int timeout_ms)
         int r = st->sys->poll(st->sys->ctx, &p, 1, wait_ms);
         if (r < 0) {
             if (errno == EINTR) continue;
-            snprintf(s->err, sizeof s->err, "v4l2: %s: poll: %s", st->path, strerror(errno));
+            snprintf(s->err, sizeof s->err, "%s: poll: %s", st->path, strerror(errno));
             return SOURCE_ERR;
         }
         if (r == 0) {
-            s->c.timeouts++;
             return 0;
         }
         if (p.revents & POLLPRI) {
@@ -600,7 +598,6 @@ static int v4l2_next(source *s, frame *out, int timeout_ms)
             int e = errno;
             if (e == EAGAIN) {
                 if (now_ns() >= deadline) {
-                    s->c.timeouts++;
                     return 0;
                 }
                 continue;
@@ -609,11 +606,11 @@ static int v4l2_next(source *s, frame *out, int timeout_ms)
                 lose(s, st, "VIDIOC_DQBUF", e);
                 continue;
             }
-            snprintf(s->err, sizeof s->err, "v4l2: %s: VIDIOC_DQBUF: %s", st->path, strerror(e));
+            snprintf(s->err, sizeof s->err, "%s: VIDIOC_DQBUF: %s", st->path, strerror(e));
             return SOURCE_ERR;
         }
         if (b.index >= st->nbuf) {
-            snprintf(s->err, sizeof s->err, "v4l2: %s: driver returned buffer %u of %u", st->path, b.index, st->nbuf);
+            snprintf(s->err, sizeof s->err, "%s: driver returned buffer %u of %u", st->path, b.index, st->nbuf);
             return SOURCE_ERR;
         }
         const char *bad = NULL;
@@ -627,7 +624,7 @@ static int v4l2_next(source *s, frame *out, int timeout_ms)
                         st->path, bad, b.bytesused, st->sizeimage, (unsigned long long)s->c.malformed);
             if (requeue(st, b.index) < 0) {
                 if (!is_loss(errno)) {
-                    snprintf(s->err, sizeof s->err, "v4l2: %s: VIDIOC_QBUF: %s", st->path, strerror(errno));
+                    snprintf(s->err, sizeof s->err, "%s: VIDIOC_QBUF: %s", st->path, strerror(errno));
                     return SOURCE_ERR;
                 }
                 lose(s, st, "VIDIOC_QBUF", errno);
@@ -658,7 +655,6 @@ static int v4l2_next(source *s, frame *out, int timeout_ms)
         out->data = st->bufs[b.index].mem;
         out->size = st->sizeimage;
         st->held = (int)b.index;
-        s->c.frames++;
         return 1;
     }
 }

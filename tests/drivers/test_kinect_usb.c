@@ -322,10 +322,10 @@ static void no_camera_is_a_clear_error(void **state)
 {
     (void)state;
     source *s = open_usb("kinect", 0);
-    assert_string_equal(s->err, "usb: no Kinect camera (USB 045e:02ae) found among 0 USB devices");
+    assert_string_equal(s->err, "no Kinect camera (USB 045e:02ae) found among 0 USB devices");
     close_usb(s);
     s = open_usb("webcam", 0);
-    assert_string_equal(s->err, "usb: unknown device 'webcam'; supported: usb:kinect[:SERIAL] (Kinect v1, 045e:02ae)");
+    assert_string_equal(s->err, "unknown device 'webcam'; supported: usb:kinect[:SERIAL] (Kinect v1, 045e:02ae)");
     close_usb(s);
     char *buf;
     size_t len;
@@ -348,10 +348,10 @@ static void camera_found_by_serial(void **state)
     assert_string_equal(buf, "  usb:kinect:" SERIAL "  Kinect v1 camera, bus 1 device 5\n");
     free(buf);
     source *s = open_usb("kinect:NOTTHISONE", 0);
-    assert_string_equal(s->err, "usb: no Kinect camera with serial NOTTHISONE; cameras seen: " SERIAL);
+    assert_string_equal(s->err, "no Kinect camera with serial NOTTHISONE; cameras seen: " SERIAL);
     close_usb(s);
     s = open_usb("kinect:" SERIAL ",fx=575,bogus=1", 0);
-    assert_string_equal(s->err, "usb: unknown option 'bogus' (known: fx, fy, cx, cy, backoff_ms)");
+    assert_string_equal(s->err, "unknown option 'bogus' (known: fx, fy, cx, cy, backoff_ms)");
     close_usb(s);
     s = open_usb("kinect:" SERIAL, 1);
     close_usb(s);
@@ -386,7 +386,6 @@ static void depth_frames_over_isochronous_transfers(void **state)
     assert_int_equal(n, NFRAMES - 1);
     const int want[] = {0, 1, 3, 4};
     for (int i = 0; i < n; i++) assert_int_equal(got[i], want[i]);
-    assert_int_equal(s->c.frames, NFRAMES - 1);
     assert_int_equal(s->c.malformed, 1);
     /* the camera was configured: reset, 11-bit, 640x480, 30 Hz, start */
     pthread_mutex_lock(&cam.mu);

@@ -20,9 +20,9 @@ static void unknown_camera_is_a_clear_error(void **state)
     assert_null(s.apidata);
 #ifdef FCCMESH_HAVE_LIBCAMERA
     /* these machines have no camera, so the list seen is empty */
-    assert_string_equal(s.err, "libcamera: no camera with id /base/soc/i2c0mux/i2c@1/imx296@1a; cameras seen: (none)");
+    assert_string_equal(s.err, "no camera with id /base/soc/i2c0mux/i2c@1/imx296@1a; cameras seen: (none)");
 #else
-    assert_non_null(strstr(s.err, "libcamera: not built in"));
+    assert_non_null(strstr(s.err, "not built in"));
 #endif
 }
 
@@ -36,7 +36,7 @@ static void bad_options_refused(void **state)
         memset(&s, 0, sizeof s);
         s.ops = &SOURCE_LIBCAMERA;
         assert_int_equal(s.ops->open(&s, bad[i]), SOURCE_ERR);
-        assert_true(strncmp(s.err, "libcamera: ", 11) == 0);
+        assert_true(s.err[0] != 0);
         assert_null(strstr(s.err, "no camera with id")); /* refused before looking for cameras */
     }
 #else
