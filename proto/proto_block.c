@@ -4,7 +4,8 @@
  * Encoding: origin = floor(min key / VKEY_DEN) per axis (lattice units); q = gcd of VKEY_DEN and
  * every key offset from origin * VKEY_DEN, so den = VKEY_DEN / q is the smallest denominator
  * the block needs; local = (key - origin * VKEY_DEN) / q, each coordinate 1 byte if all are
- * < 256 else 2 bytes. Triangles are (a - a_prev, b - a, c - a), 1 byte each if nv <= 256 else 2.
+ * < 256 else 2 bytes. Triangles are (a - a_prev, b - a, c - a), 1 byte each if all those steps
+ * are < 256 else 2.
  * Decoding checks every one of those choices, so a raw record is the only encoding of its mesh.
  */
 #include <meshoptimizer.h>
@@ -59,7 +60,22 @@ typedef struct layout {
     uint32_t q;        /* key units per local unit */
     uint16_t den;
     uint8_t cw;        /* coordinate width */
+    uint8_t iw;        /* index-step width */
 } layout;
+
+/* Largest of a - a_prev, b - a, c - a over a canonical triangle list. */
+static uint32_t max_index_step(const uint32_t (*t)[3], uint32_t nt)
+{
+    uint32_t mx = 0, prev = 0;
+    for (uint32_t i = 0; i < nt; i++) {
+        uint32_t a = t[i][0], s[3] = {a - prev, t[i][1] - a, t[i][2] - a};
+        for (int j = 0; j < 3; j++)
+            if (s[j] > mx)
+                mx = s[j];
+        prev = a;
+    }
+    return mx;
+}
 
 static int plan(const mesh *m, layout *L)
 {
@@ -92,6 +108,7 @@ static int plan(const mesh *m, layout *L)
     L->q = g;
     L->den = (uint16_t)(VKEY_DEN / g);
     L->cw = hi < 256 ? 1 : 2;
+    L->iw = max_index_step((const uint32_t(*)[3])m->t, m->nt) < 256 ? 1 : 2;
     return 0;
 }
 
@@ -100,9 +117,9 @@ static inline uint32_t local_of(const layout *L, int32_t k, int a)
     return (uint32_t)((k - (int64_t)L->origin[a] * VKEY_DEN) / L->q);
 }
 
-static size_t raw_size(uint32_t nv, uint32_t nt, unsigned cw)
+static size_t raw_size(uint32_t nv, uint32_t nt, unsigned cw, unsigned iw)
 {
-    return (size_t)nv * 3 * cw + (size_t)nt * 3 * raw_index_width(nv);
+    return (size_t)nv * 3 * cw + (size_t)nt * 3 * iw;
 }
 
 static void put_w(uint8_t *p, uint32_t v, unsigned w)
@@ -120,7 +137,7 @@ static void write_raw(uint8_t *p, const mesh *m, const layout *L)
         put_w(p + 2 * L->cw, local_of(L, m->v[i].z, 2), L->cw);
         p += 3 * L->cw;
     }
-    unsigned iw = (unsigned)raw_index_width(m->nv);
+    unsigned iw = L->iw;
     uint32_t prev = 0;
     for (uint32_t i = 0; i < m->nt; i++) {
         uint32_t a = m->t[i][0];
@@ -143,7 +160,7 @@ static void write_header(uint8_t *h, block_id id, uint64_t rev, uint32_t nv, uin
         le_put32(h + 24 + 4 * a, L ? (uint32_t)L->origin[a] : 0);
     le_put16(h + 36, L ? L->den : 0);
     h[38] = coding;
-    h[39] = L ? L->cw : 0;
+    h[39] = L ? (uint8_t)(L->cw | L->iw << 4) : 0;
     le_put32(h + 40, body_len);
 }
 
@@ -212,7 +229,7 @@ int proto_block_encode(proto_buf *b, block_id id, uint64_t revision, const mesh 
     if ((r = plan(m, &L)))
         return r;
     b->n += PROTO_BLOCK_HEADER_SIZE;
-    size_t rs = raw_size(m->nv, m->nt, L.cw);
+    size_t rs = raw_size(m->nv, m->nt, L.cw, L.iw);
     if (coding == PROTO_CODING_RAW) {
         if (proto_buf_reserve(b, rs)) {
             b->n = start;
@@ -255,7 +272,7 @@ typedef struct rec_head {
     uint32_t nv, nt;
     int32_t origin[3];
     uint16_t den;
-    uint8_t coding, cw;
+    uint8_t coding, cw, iw;
     uint32_t body_len;
 } rec_head;
 
@@ -272,7 +289,8 @@ static int parse_head(const uint8_t *p, size_t len, rec_head *h)
         h->origin[a] = (int32_t)le_get32(p + 24 + 4 * a);
     h->den = le_get16(p + 36);
     h->coding = p[38];
-    h->cw = p[39];
+    h->cw = p[39] & 15;
+    h->iw = p[39] >> 4;
     h->body_len = le_get32(p + 40);
     if (h->id >> 63)
         return -PROTO_E_VALUE;
@@ -281,7 +299,7 @@ static int parse_head(const uint8_t *p, size_t len, rec_head *h)
     if (h->body_len > len - PROTO_BLOCK_HEADER_SIZE)
         return -PROTO_E_LENGTH;
     if (h->nt == 0) { /* a removal: every other field zero */
-        if (h->nv || h->origin[0] || h->origin[1] || h->origin[2] || h->den || h->coding || h->cw || h->body_len)
+        if (h->nv || h->origin[0] || h->origin[1] || h->origin[2] || h->den || h->coding || h->cw || h->iw || h->body_len)
             return -PROTO_E_CANON;
         return 0;
     }
@@ -291,9 +309,9 @@ static int parse_head(const uint8_t *p, size_t len, rec_head *h)
         return -PROTO_E_CODEC;
     if (h->den == 0 || VKEY_DEN % h->den)
         return -PROTO_E_VALUE;
-    if (h->cw != 1 && h->cw != 2)
+    if ((h->cw != 1 && h->cw != 2) || (h->iw != 1 && h->iw != 2))
         return -PROTO_E_VALUE;
-    if (h->coding == PROTO_CODING_RAW && h->body_len != raw_size(h->nv, h->nt, h->cw))
+    if (h->coding == PROTO_CODING_RAW && h->body_len != raw_size(h->nv, h->nt, h->cw, h->iw))
         return -PROTO_E_LENGTH;
     return 0;
 }
@@ -342,6 +360,8 @@ static int finish(const rec_head *h, const uint32_t *loc, uint32_t (*t)[3], mesh
     }
     int r = check_canonical(v, h->nv, (const uint32_t(*)[3])t, h->nt, used);
     free(used);
+    if (!r && (h->iw == 2) != (max_index_step((const uint32_t(*)[3])t, h->nt) >= 256))
+        r = -PROTO_E_CANON;                  /* index width is not the smallest */
     if (r) {
         free(v);
         return r;
@@ -358,7 +378,7 @@ static int read_raw(const rec_head *h, const uint8_t *p, uint32_t *loc, uint32_t
 {
     for (size_t i = 0; i < (size_t)h->nv * 3; i++, p += h->cw)
         loc[i] = get_w(p, h->cw);
-    unsigned iw = (unsigned)raw_index_width(h->nv);
+    unsigned iw = h->iw;
     uint32_t prev = 0;
     for (uint32_t i = 0; i < h->nt; i++, p += 3 * iw) {
         uint32_t a = prev + get_w(p, iw), db = get_w(p + iw, iw), dc = get_w(p + 2 * iw, iw);
@@ -419,7 +439,7 @@ static int read_meshopt(const rec_head *h, const uint8_t *p, uint32_t *loc, uint
 
 static int read_zstd(const rec_head *h, const uint8_t *p, uint32_t *loc, uint32_t (*t)[3])
 {
-    size_t rs = raw_size(h->nv, h->nt, h->cw);
+    size_t rs = raw_size(h->nv, h->nt, h->cw, h->iw);
     unsigned long long cs = ZSTD_getFrameContentSize(p, h->body_len);
     if (cs != rs)
         return -PROTO_E_CODEC;

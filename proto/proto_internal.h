@@ -25,8 +25,6 @@ static inline int wb_f64(proto_buf *b, double d)
     return wb_u64(b, u);
 }
 
-/* Body of a raw-coded block record: sizes of the two sections. */
-static inline size_t raw_index_width(uint32_t nv) { return nv <= 256 ? 1 : 2; }
 
 /* Check a block record's fixed part; *used = its whole size (header + body). */
 int proto_block_peek(const uint8_t *p, size_t len, uint32_t *nv, uint32_t *nt, size_t *used);

@@ -100,7 +100,7 @@ static void e_count_more(proto_buf *b) { le_put32(b->p + REC0 - 4, le_get32(b->p
 static void e_too_many_blocks(proto_buf *b) { le_put32(b->p + REC0 - 4, PROTO_MAX_BLOCKS + 1); }
 static void e_body_len(proto_buf *b) { le_put32(b->p + REC0 + 40, le_get32(b->p + REC0 + 40) + 1000); }
 static void e_block_vertices(proto_buf *b) { le_put32(b->p + REC0 + 16, PROTO_MAX_BLOCK_VERTICES + 1); }
-static size_t tris0(const proto_buf *b) { return BODY0 + (size_t)le_get32(b->p + REC0 + 16) * 3 * b->p[REC0 + 39]; }
+static size_t tris0(const proto_buf *b) { return BODY0 + (size_t)le_get32(b->p + REC0 + 16) * 3 * (b->p[REC0 + 39] & 15); }
 static void e_index_range(proto_buf *b)
 {
     uint32_t nv = le_get32(b->p + REC0 + 16);
@@ -117,7 +117,7 @@ static void e_vertex_order(proto_buf *b)
 }
 static void e_den(proto_buf *b) { le_put16(b->p + REC0 + 36, 9); }
 static void e_coding(proto_buf *b) { b->p[REC0 + 38] = 7; }
-static void e_width(proto_buf *b) { b->p[REC0 + 39] = 4; }
+static void e_width(proto_buf *b) { b->p[REC0 + 39] = 0x14; } /* coordinate width 4 */
 static void e_id_bit63(proto_buf *b) { b->p[REC0 + 7] |= 0x80; }
 static void e_origin(proto_buf *b)
 {
@@ -194,7 +194,7 @@ static int bad_totals(fixture_set *s)
         le_put32(p + 20, 1);
         le_put16(p + 36, 1);
         p[38] = PROTO_CODING_ZSTD;
-        p[39] = 2;
+        p[39] = 0x12;
         le_put32(p + 40, 1);
     }
     b->n = PROTO_HEADER_SIZE + len;

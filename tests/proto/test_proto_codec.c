@@ -83,7 +83,7 @@ static void test_block_records(void **st)
     }
 }
 
-/* The sample with > 256 vertices takes 2-byte indices and coordinates; the fcc-like samples take
+/* The sample with > 256 vertices takes 2-byte coordinates (its index steps stay small); the fcc-like samples take
  * 1-byte coordinates and their smallest denominators. */
 static void test_block_layout_choices(void **st)
 {
@@ -92,15 +92,17 @@ static void test_block_layout_choices(void **st)
     for (int s = 0; s < SAMPLE_SPEC_COUNT; s++) {
         mesh_delta d = {0};
         assert_int_equal(sample_blocks(&SAMPLE_SPECS[s], 1, &d), 0);
-        int max_den = 0, max_cw = 0;
+        int max_den = 0, max_cw = 0, max_iw = 0;
         for (size_t i = 0; i < d.n; i++) {
             proto_buf b = {0};
             assert_int_equal(proto_block_encode(&b, d.u[i].id, 1, &d.u[i].m, PROTO_CODING_RAW), 0);
-            int den = le_get16(b.p + 36), cw = b.p[39];
+            int den = le_get16(b.p + 36), cw = b.p[39] & 15;
             if (den > max_den)
                 max_den = den;
             if (cw > max_cw)
                 max_cw = cw;
+            if (b.p[39] >> 4 > max_iw)
+                max_iw = b.p[39] >> 4;
             int32_t o[3];
             for (int a = 0; a < 3; a++)
                 o[a] = (int32_t)le_get32(b.p + 24 + 4 * a);
@@ -111,8 +113,45 @@ static void test_block_layout_choices(void **st)
         }
         assert_int_equal(max_den, want_den[s]);
         assert_int_equal(max_cw, s == 2 ? 2 : 1);
+        assert_int_equal(max_iw, 1);
         mesh_delta_free(&d);
     }
+}
+
+/* A fan of 300 triangles around its first vertex: index steps up to 299 need 2 bytes. */
+static void test_wide_index_steps(void **st)
+{
+    (void)st;
+    tri_soup soup = {0};
+    vkey c = vkey_make(-5 * VKEY_DEN, 0, 0);
+    for (int i = 0; i < 300; i++) {
+        vkey a = vkey_make(i * VKEY_DEN, ((i * i) % 97) * VKEY_DEN, 5 * VKEY_DEN);
+        vkey b = vkey_make((i + 1) * VKEY_DEN, (((i + 1) * (i + 1)) % 97) * VKEY_DEN, 5 * VKEY_DEN);
+        assert_int_equal(soup_push(&soup, c, a, b), 0);
+    }
+    mesh m;
+    assert_int_equal(mesh_from_soup(&m, &soup), 0);
+    soup_free(&soup);
+    assert_true(m.nt == 300);
+    for (int cd = 0; cd < PROTO_CODING_COUNT; cd++) {
+        proto_buf b = {0}, b2 = {0};
+        assert_int_equal(proto_block_encode(&b, 42, 1, &m, (proto_coding)cd), 0);
+        assert_int_equal(b.p[39], 2 | 2 << 4);
+        assert_int_equal(le_get16(b.p + 36), 1);
+        block_id id;
+        uint64_t rev;
+        mesh out;
+        size_t used;
+        assert_int_equal(proto_block_decode(b.p, b.n, &id, &rev, &out, &used), 0);
+        assert_true(mesh_equal(&out, &m));
+        assert_int_equal(proto_block_encode(&b2, id, rev, &out, (proto_coding)cd), 0);
+        assert_int_equal(b2.n, b.n);
+        assert_memory_equal(b.p, b2.p, b.n);
+        mesh_free(&out);
+        proto_buf_free(&b);
+        proto_buf_free(&b2);
+    }
+    mesh_free(&m);
 }
 
 static void test_snapshot_parts_and_builder(void **st)
@@ -434,7 +473,7 @@ static void test_malformed_blocks(void **st)
     size_t at = one_block_delta(&b, 0, PROTO_CODING_RAW, &d);
     uint8_t *rec = b.p + at;
     uint32_t nv = le_get32(rec + 16), nt = le_get32(rec + 20);
-    size_t body = at + PROTO_BLOCK_HEADER_SIZE, tris = body + (size_t)nv * 3 * rec[39];
+    size_t body = at + PROTO_BLOCK_HEADER_SIZE, tris = body + (size_t)nv * 3 * (rec[39] & 15);
     assert_int_equal(decode_err(b.p, b.n), 0);
     uint8_t *copy = malloc(b.n);
     memcpy(copy, b.p, b.n);
@@ -465,7 +504,7 @@ static void test_malformed_blocks(void **st)
     le_put16(rec + 36, 9); /* does not divide 840 */
     assert_int_equal(decode_err(b.p, b.n), -PROTO_E_VALUE);
     RESET();
-    rec[39] = 3;
+    rec[39] = 0x13;
     assert_int_equal(decode_err(b.p, b.n), -PROTO_E_VALUE);
     RESET();
     rec[7] |= 0x80;
@@ -589,7 +628,7 @@ static void test_malformed_codecs(void **st)
         le_put32(r + 20, 1);
         le_put16(r + 36, 1);
         r[38] = PROTO_CODING_ZSTD;
-        r[39] = 2;
+        r[39] = 0x12;
         le_put32(r + 40, 1);
         b.n += PROTO_BLOCK_HEADER_SIZE + 1;
     }
@@ -648,6 +687,7 @@ int main(void)
         cmocka_unit_test(test_roundtrip_every_type),
         cmocka_unit_test(test_block_records),
         cmocka_unit_test(test_block_layout_choices),
+        cmocka_unit_test(test_wide_index_steps),
         cmocka_unit_test(test_snapshot_parts_and_builder),
         cmocka_unit_test(test_stream_chunkings),
         cmocka_unit_test(test_malformed_header),
