@@ -193,7 +193,9 @@ static int find_and_open(kinect_state *st, char *err, size_t errlen)
         libusb_free_device_list(list, 1);
         return -1;
     }
+    pthread_mutex_lock(&st->mu); /* the hotplug callback compares against st->dev */
     st->dev = libusb_ref_device(pick);
+    pthread_mutex_unlock(&st->mu);
     libusb_free_device_list(list, 1);
     (void)libusb_set_auto_detach_kernel_driver(st->h, 1); /* gspca_kinect may hold it */
     r = libusb_claim_interface(st->h, 0);
@@ -201,9 +203,11 @@ static int find_and_open(kinect_state *st, char *err, size_t errlen)
         snprintf(err, errlen, "cannot claim interface 0 of the Kinect camera %s: %s", st->serial,
                  libusb_strerror(r));
         libusb_close(st->h);
+        pthread_mutex_lock(&st->mu);
         libusb_unref_device(st->dev);
-        st->h = NULL;
         st->dev = NULL;
+        pthread_mutex_unlock(&st->mu);
+        st->h = NULL;
         return -1;
     }
     return 0;
@@ -215,9 +219,11 @@ static void close_device(kinect_state *st)
         libusb_release_interface(st->h, 0);
         libusb_close(st->h);
     }
+    pthread_mutex_lock(&st->mu);
     if (st->dev) libusb_unref_device(st->dev);
-    st->h = NULL;
     st->dev = NULL;
+    pthread_mutex_unlock(&st->mu);
+    st->h = NULL;
 }
 
 /* ---- camera commands: 'GM' header, len in 16-bit words, command, tag; reply 'RB' ---- */
@@ -346,19 +352,20 @@ static void stop_transfers(kinect_state *st)
     pthread_mutex_unlock(&st->mu);
     for (int i = 0; i < NXFERS; i++)
         if (st->xfer[i]) libusb_cancel_transfer(st->xfer[i]);
-    for (int waited = 0; waited < 200; waited++) { /* up to 2 s for the cancellations */
+    int live = 1;
+    for (int waited = 0; waited < 200 && live; waited++) { /* up to 2 s for the cancellations */
         pthread_mutex_lock(&st->mu);
-        int live = st->nlive;
+        live = st->nlive;
         pthread_mutex_unlock(&st->mu);
-        if (!live) break;
-        usleep(10000);
+        if (live) usleep(10000);
     }
-    if (st->nlive == 0)
+    if (!live)
         for (int i = 0; i < NXFERS; i++) {
             libusb_free_transfer(st->xfer[i]);
             st->xfer[i] = NULL;
         }
-    /* else: a transfer never came back; leak it rather than free memory libusb still uses */
+    else /* a transfer never came back: leak it rather than free memory libusb may still use */
+        fprintf(stderr, "usb: %d isochronous transfers did not come back after cancelling\n", live);
     st->stopping = 0;
 }
 

@@ -39,6 +39,7 @@ typedef struct v4l2_state {
     /* loss and reopen */
     int lost;
     int backoff_ms;
+    unsigned failed_reopens;      /* since the loss, for rate-limited logging */
     uint64_t retry_at_ns;
     /* sequence numbers stay increasing across reopens */
     uint64_t seq_base, last_seq;
@@ -452,6 +453,7 @@ static int try_reopen(source *s, v4l2_state *st)
     char why[256];
     if (dev_open(st, why, sizeof why) == 0 && stream_on(st, why, sizeof why) == 0) {
         st->lost = 0;
+        st->failed_reopens = 0;
         s->c.reopens++;
         if (st->any_frame) st->seq_base = st->last_seq + 1;
         st->any_frame = 0;
@@ -459,7 +461,10 @@ static int try_reopen(source *s, v4l2_state *st)
         return 0;
     }
     dev_close(st);
-    fprintf(stderr, "v4l2: %s: reopen failed, retrying in %d ms: %s\n", st->path, st->backoff_ms, why);
+    st->failed_reopens++;
+    if (st->failed_reopens <= 3 || st->backoff_ms < st->backoff_max_ms || st->failed_reopens % 30 == 0)
+        fprintf(stderr, "v4l2: %s: reopen failed (%u tries), retrying in %d ms: %s\n", st->path, st->failed_reopens,
+                st->backoff_ms, why);
     st->retry_at_ns = now_ns() + (uint64_t)st->backoff_ms * 1000000u;
     st->backoff_ms = st->backoff_ms * 2 > st->backoff_max_ms ? st->backoff_max_ms : st->backoff_ms * 2;
     return -1;
@@ -583,7 +588,10 @@ static int v4l2_next(source *s, frame *out, int timeout_ms)
             return 0;
         }
         if (p.revents & POLLPRI) {
-            if (handle_events(s, st) < 0) return SOURCE_ERR;
+            if (handle_events(s, st) < 0) {
+                if (!is_loss(errno)) return SOURCE_ERR;
+                lose(s, st, "restarting after a format change", errno); /* gone mid-restart */
+            }
             continue;
         }
         if ((p.revents & (POLLERR | POLLHUP | POLLNVAL)) && !(p.revents & POLLIN)) {
