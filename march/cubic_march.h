@@ -1,22 +1,37 @@
 /* Shared driver of the cubic-lattice extractors (sharp, dmc): splits a box of anchors into
- * tiles of at most CUBIC_TILE per axis (bounded memory), and emits a table entry's triangles
- * at an anchor. */
+ * tiles (bounded memory; each extractor picks a tile whose padded x extent fits one 64-bit
+ * row, march/cubic_bits.h), finds the cuberilles of a row of anchors that are neither all
+ * object nor all background with word operations, and emits a table entry's triangles at an
+ * anchor. */
 #ifndef FCCMESH_MARCH_CUBIC_MARCH_H
 #define FCCMESH_MARCH_CUBIC_MARCH_H
+#include <stddef.h>
 #include <stdint.h>
 #include "grid/grid.h"
 #include "march/cuberille_table.h"
 #include "march/extractor.h"
 #include "march/mesh.h"
 
-#define CUBIC_TILE 64
-
-/* One tile: anchors [lo, hi); occ and f are scratch of (CUBIC_TILE + pad)^3 bytes. */
+/* One tile: anchors [lo, hi); scratch holds the words asked for in cubic_tiles. */
 typedef int (*cubic_tile_fn)(const grid_t *g, const int lo[3], const int hi[3], tri_soup *out, march_stats *st,
-                             const cuberille_table *tb, uint8_t *occ, uint8_t *f);
+                             const cuberille_table *tb, uint64_t *scratch);
 
-int cubic_tiles(const grid_t *g, const int lo[3], const int hi[3], int pad, tri_soup *out, march_stats *st,
-                const cuberille_table *tb, cubic_tile_fn fn);
+int cubic_tiles(const grid_t *g, const int lo[3], const int hi[3], const int tile[3], size_t scratch_words,
+                tri_soup *out, march_stats *st, const cuberille_table *tb, cubic_tile_fn fn);
+
+/* The 8 corner bits of the cuberille at bit i of four rows (y,z), (y+1,z), (y,z+1),
+ * (y+1,z+1): corner k = (k&1, k>>1&1, k>>2&1) -> bit k. */
+static inline unsigned cubic_corners(const uint64_t w[4], int i)
+{
+    return (unsigned)((w[0] >> i & 3) | (w[1] >> i & 3) << 2 | (w[2] >> i & 3) << 4 | (w[3] >> i & 3) << 6);
+}
+
+/* bits i of the anchor row whose cuberille has both object and background corners */
+static inline uint64_t cubic_mixed(const uint64_t w[4])
+{
+    uint64_t any = w[0] | w[1] | w[2] | w[3], all = w[0] & w[1] & w[2] & w[3];
+    return (any | any >> 1) & ~(all & all >> 1);
+}
 
 static inline int cubic_emit(tri_soup *out, const cuberille_table *tb, const ct_entry *e, int x, int y, int z)
 {

@@ -2,35 +2,39 @@
  * case table generated with a per-face rule (diagonal object corners joined) so that
  * neighbouring cuberilles agree and the surface is closed (docs/sharp-boundary.md).
  *
- * Passes, per tile: gather occupancy of the tile's corners [lo, hi+1); per cuberille index
- * the table by its occupancy byte and emit. Reach 1: a cell reads only its corners.
+ * Passes, per tile of at most 63 x 64 x 64 anchors: gather the occupancy of the tile's
+ * corners [lo, hi+1) as bit rows (march/cubic_bits.h; uniform tiles stop here); per anchor
+ * row find the mixed cuberilles with word operations, index the table by their occupancy
+ * byte and emit. Reach 1: a cell reads only its corners.
  */
+#include "march/cubic_bits.h"
 #include "march/cubic_march.h"
 #include "march/cuberille_table.h"
 #include "march/extractor.h"
 
+enum { DMC_TX = CB_MAX_X - 1, DMC_TYZ = 64 };
+
 static int dmc_tile(const grid_t *g, const int lo[3], const int hi[3], tri_soup *out, march_stats *st,
-                    const cuberille_table *tb, uint8_t *occ, uint8_t *f)
+                    const cuberille_table *tb, uint64_t *o)
 {
-    (void)f;
     int dim[3];
     for (int a = 0; a < 3; a++)
         dim[a] = hi[a] - lo[a] + 1;
-    grid_gather(g, lo, dim, occ);
-    const long sy = dim[0], sz = (long)dim[0] * dim[1];
-    const long off[8] = {0, 1, sy, sy + 1, sz, sz + 1, sz + sy, sz + sy + 1};
+    if (cubic_gather_bits(g, lo, dim, o) != CB_MIXED)
+        return 0;
+    const int ny = dim[1], w = hi[0] - lo[0];
+    const uint64_t anchors = w >= 64 ? ~0ull : (1ull << w) - 1;
     for (int z = lo[2]; z < hi[2]; z++)
         for (int y = lo[1]; y < hi[1]; y++) {
-            long i = (z - lo[2]) * sz + (y - lo[1]) * sy;
-            for (int x = lo[0]; x < hi[0]; x++, i++) {
-                unsigned o = 0;
-                for (int k = 0; k < 8; k++)
-                    o |= (unsigned)occ[i + off[k]] << k;
-                if (!o || o == 255)
-                    continue;
+            const long row = (long)(z - lo[2]) * ny + (y - lo[1]);
+            const uint64_t r[4] = {o[row], o[row + 1], o[row + ny], o[row + ny + 1]};
+            uint64_t mixed = cubic_mixed(r) & anchors;
+            while (mixed) {
+                int i = __builtin_ctzll(mixed);
+                mixed &= mixed - 1;
                 if (st)
                     st->cells++;
-                if (cubic_emit(out, tb, &tb->e[o], x, y, z))
+                if (cubic_emit(out, tb, &tb->e[cubic_corners(r, i)], lo[0] + i, y, z))
                     return -1;
             }
         }
@@ -42,7 +46,8 @@ static int dmc_march_box(const grid_t *g, const int lo[3], const int hi[3], tri_
     const cuberille_table *tb = cuberille_table_dmc();
     if (!tb || grid_lattice(g) != LATTICE_CUBIC)
         return -1;
-    return cubic_tiles(g, lo, hi, 1, out, st, tb, dmc_tile);
+    const int tile[3] = {DMC_TX, DMC_TYZ, DMC_TYZ};
+    return cubic_tiles(g, lo, hi, tile, (size_t)(DMC_TYZ + 1) * (DMC_TYZ + 1), out, st, tb, dmc_tile);
 }
 
 const extractor EXTRACTOR_DMC = {

@@ -7,6 +7,11 @@
  * 1 = object). On return bits of f (same layout) hold: SB_OBJ (object), SB_S1 (6-border or
  * pass 1) on points at distance >= 2 from the box faces, SB_S (the boundary S) on points at
  * distance >= SHARP_S_RADIUS. Other bits are 0.
+ *
+ * sharp_boundary_rows: the same on bit rows (march/cubic_bits.h layout, dim[0] <= 64): from
+ * the object rows o, s1 gets the SB_S1 bits and s the SB_S bits, equal bit for bit to
+ * sharp_boundary_compute (the byte form is the reference; the rows are what `sharp` runs).
+ * Rows without a background point within distance 2 are skipped with a few word operations.
  */
 #ifndef FCCMESH_MARCH_SHARP_BOUNDARY_H
 #define FCCMESH_MARCH_SHARP_BOUNDARY_H
@@ -18,5 +23,6 @@
 #define SB_S 4u
 
 void sharp_boundary_compute(const uint8_t *occ, const int dim[3], uint8_t *f);
+void sharp_boundary_rows(const uint64_t *o, const int dim[3], uint64_t *s1, uint64_t *s);
 
 #endif

@@ -12,6 +12,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <cmocka.h>
+#include "march/cubic_bits.h"
 #include "march/cuberille_table.h"
 #include "march/extractor.h"
 #include "march/mesh_topology.h"
@@ -508,11 +509,74 @@ static void test_masks(void **unused)
     assert_false(f[(6 * W + 6) * W + 5] & SB_S);          /* (5,6,6): interior, next to the corner */
 }
 
+/* the bit-row gather equals the byte gather (partial, full and absent blocks, negative
+ * coordinates), and the bit-row boundary S equals the byte reference bit for bit */
+static void test_rows_equal_bytes(void **unused)
+{
+    (void)unused;
+    int reps = sanitized() ? 20 : 200;
+    uint64_t pass1 = 0, pass2 = 0; /* points found by the masks (the comparison is not vacuous) */
+    for (int r = 0; r < reps; r++) {
+        grid_t *g = grid_new(LATTICE_CUBIC, NULL);
+        assert_non_null(g);
+        int fill = r & 1 ? 0 : 5 + (int)(rnd() % 90);
+        int o0 = -24 + (int)(rnd() % 16);
+        for (int z = o0; z < o0 + 40; z++)
+            for (int y = o0; y < o0 + 40; y++)
+                for (int x = o0; x < o0 + 40; x++) {
+                    /* blobs of 16^3 full blocks, thin random shells elsewhere */
+                    int blockfull = ((grid_floor_div(x) + grid_floor_div(y) + grid_floor_div(z)) & 3) == 0;
+                    if (blockfull || (int)(rnd() % 100) < fill)
+                        assert_true(grid_set(g, x, y, z, GRID_LOGODDS_ONE, NULL) >= 0);
+                }
+        int dim[3] = {9 + (int)(rnd() % 56), 9 + (int)(rnd() % 16), 9 + (int)(rnd() % 16)};
+        int lo[3] = {o0 - 4 + (int)(rnd() % 30), o0 - 4 + (int)(rnd() % 30), o0 - 4 + (int)(rnd() % 30)};
+        size_t n = (size_t)dim[0] * dim[1] * dim[2], nr = (size_t)dim[1] * dim[2];
+        uint8_t *occ = malloc(n), *f = malloc(n);
+        uint64_t *o = malloc(nr * 8), *s1 = malloc(nr * 8), *sb = malloc(nr * 8);
+        assert_true(occ && f && o && s1 && sb);
+        grid_gather(g, lo, dim, occ);
+        int kind = cubic_gather_bits(g, lo, dim, o);
+        size_t nobj = 0;
+        for (size_t i = 0; i < n; i++)
+            nobj += occ[i];
+        assert_int_equal(kind, !nobj ? CB_EMPTY : nobj == n ? CB_FULL : CB_MIXED);
+        sharp_boundary_compute(occ, dim, f);
+        sharp_boundary_rows(o, dim, s1, sb);
+        for (int z = 0; z < dim[2]; z++)
+            for (int y = 0; y < dim[1]; y++) {
+                size_t row = (size_t)z * dim[1] + y;
+                if (dim[0] < 64)
+                    assert_int_equal(o[row] >> dim[0], 0);
+                for (int x = 0; x < dim[0]; x++) {
+                    uint8_t v = f[row * dim[0] + x];
+                    assert_int_equal((int)(o[row] >> x & 1), occ[row * dim[0] + x]);
+                    assert_int_equal((int)(s1[row] >> x & 1), (v & SB_S1) != 0);
+                    assert_int_equal((int)(sb[row] >> x & 1), (v & SB_S) != 0);
+                    pass2 += (v & SB_S) && !(v & SB_S1);
+                    if ((v & SB_S1) && x > 0 && y > 0 && z > 0 && x + 1 < dim[0] && y + 1 < dim[1] && z + 1 < dim[2]) {
+                        size_t i = row * dim[0] + x, sy = dim[0], sz = (size_t)dim[0] * dim[1];
+                        pass1 += occ[i - 1] && occ[i + 1] && occ[i - sy] && occ[i + sy] && occ[i - sz] && occ[i + sz];
+                    }
+                }
+            }
+        free(occ);
+        free(f);
+        free(o);
+        free(s1);
+        free(sb);
+        grid_free(g);
+    }
+    assert_true(pass1 > 0);
+    assert_true(pass2 > 0);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_tables_close_exhaustive),
         cmocka_unit_test(test_masks),
+        cmocka_unit_test(test_rows_equal_bytes),
         cmocka_unit_test(test_box),
         cmocka_unit_test(test_lshape_staircase_corner),
         cmocka_unit_test(test_balls_tori),
