@@ -1,25 +1,28 @@
 /* usb backend: Kinect v1 depth over libusb isochronous transfers. See kinect_usb.h. */
 #include "drivers/kinect_usb.h"
+#include "drivers/source_args.h"
 #include <stdlib.h>
 #include <string.h>
 
-static int parse_target(const char *arg, char *serial, size_t n, char *err, size_t errlen)
+#define USB_KNOWN "fx, fy, cx, cy, backoff_ms"
+
+/* arg: kinect[:SERIAL][,key=value...] -> serial ("" = any) and the options in *a. */
+static int parse_target(const char *arg, source_args *a, char *serial, size_t n, char *err, size_t errlen)
 {
-    if (!arg || strncmp(arg, "kinect", 6) || (arg[6] && arg[6] != ':' && arg[6] != ',')) {
-        snprintf(err, errlen, "unknown device '%s'; supported: usb:kinect[:SERIAL] (Kinect v1, 045e:02ae)",
-                 arg ? arg : "");
+    if (source_args_parse(a, arg ? arg : "", err, errlen) < 0) return -1;
+    const char *p = a->positional;
+    if (strncmp(p, "kinect", 6) || (p[6] && p[6] != ':')) {
+        snprintf(err, errlen, "unknown device '%.60s'; supported: usb:kinect[:SERIAL] (Kinect v1, 045e:02ae)", p);
         return -1;
     }
     serial[0] = 0;
-    if (arg[6] == ':') {
-        const char *s = arg + 7;
-        size_t l = strcspn(s, ",");
+    if (p[6] == ':') {
+        size_t l = strlen(p + 7);
         if (!l || l >= n) {
-            snprintf(err, errlen, "bad serial in '%s'", arg);
+            snprintf(err, errlen, "bad serial in '%.100s'", p);
             return -1;
         }
-        memcpy(serial, s, l);
-        serial[l] = 0;
+        memcpy(serial, p + 7, l + 1);
     }
     return 0;
 }
@@ -29,7 +32,8 @@ static int parse_target(const char *arg, char *serial, size_t n, char *err, size
 static int usb_open(source *s, const char *arg)
 {
     char serial[64];
-    if (parse_target(arg, serial, sizeof serial, s->err, sizeof s->err) < 0) return SOURCE_ERR;
+    source_args a;
+    if (parse_target(arg, &a, serial, sizeof serial, s->err, sizeof s->err) < 0) return SOURCE_ERR;
     snprintf(s->err, sizeof s->err, "not built in (configure with libusb-1.0 present, FCCMESH_WITH_LIBUSB=ON)");
     return SOURCE_ERR;
 }
@@ -421,34 +425,17 @@ static void stop_stream(kinect_state *st)
 
 /* ---- options and source_ops ---- */
 
-static int parse_options(kinect_state *st, const char *arg, char *err, size_t errlen)
+static int parse_options(kinect_state *st, source_args *a, char *err, size_t errlen)
 {
-    const char *p = strchr(arg, ',');
-    while (p) {
-        const char *kv = p + 1;
-        p = strchr(kv, ',');
-        char buf[64];
-        size_t l = p ? (size_t)(p - kv) : strlen(kv);
-        if (l >= sizeof buf) l = sizeof buf - 1;
-        memcpy(buf, kv, l);
-        buf[l] = 0;
-        char *eq = strchr(buf, '='), *end;
-        double v = eq ? strtod(eq + 1, &end) : 0;
-        if (!eq || end == eq + 1 || *end || !(v > 0 && v < 1e6)) {
-            snprintf(err, errlen, "bad option '%s' (known: fx, fy, cx, cy, backoff_ms)", buf);
-            return -1;
-        }
-        *eq = 0;
-        if (!strcmp(buf, "fx")) st->fx = v;
-        else if (!strcmp(buf, "fy")) st->fy = v;
-        else if (!strcmp(buf, "cx")) st->cx = v;
-        else if (!strcmp(buf, "cy")) st->cy = v;
-        else if (!strcmp(buf, "backoff_ms")) st->backoff0_ms = (int)v;
-        else {
-            snprintf(err, errlen, "unknown option '%s' (known: fx, fy, cx, cy, backoff_ms)", buf);
-            return -1;
-        }
-    }
+    double b0;
+    if (source_args_double(a, "fx", 580.0, 1e-3, 1e6, &st->fx, err, errlen) ||
+        source_args_double(a, "fy", 580.0, 1e-3, 1e6, &st->fy, err, errlen) ||
+        source_args_double(a, "cx", 319.5, 1e-3, 1e6, &st->cx, err, errlen) ||
+        source_args_double(a, "cy", 239.5, 1e-3, 1e6, &st->cy, err, errlen) ||
+        source_args_double(a, "backoff_ms", 100, 1, 60000, &b0, err, errlen) ||
+        source_args_check_unused(a, USB_KNOWN, err, errlen))
+        return -1;
+    st->backoff0_ms = (int)b0;
     return 0;
 }
 
@@ -461,16 +448,14 @@ static int usb_open(source *s, const char *arg)
         snprintf(s->err, sizeof s->err, "out of memory");
         return SOURCE_ERR;
     }
-    /* default intrinsics: a commonly published Kinect v1 depth calibration, override per unit */
-    st->fx = st->fy = 580.0;
-    st->cx = 319.5;
-    st->cy = 239.5;
-    st->backoff0_ms = 100;
+    /* default intrinsics (parse_options): a commonly published Kinect v1 depth calibration,
+     * fx = fy = 580, cx = 319.5, cy = 239.5; override per unit */
     st->efd = -1;
     pthread_mutex_init(&st->mu, NULL);
     s->apidata = st;
-    if (parse_target(arg, st->want_serial, sizeof st->want_serial, s->err, sizeof s->err) < 0 ||
-        parse_options(st, arg, s->err, sizeof s->err) < 0)
+    source_args a;
+    if (parse_target(arg, &a, st->want_serial, sizeof st->want_serial, s->err, sizeof s->err) < 0 ||
+        parse_options(st, &a, s->err, sizeof s->err) < 0)
         goto fail;
     int r = libusb_init(&st->ctx);
     if (r) {

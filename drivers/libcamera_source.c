@@ -7,6 +7,7 @@
 #include <string.h>
 #include <time.h>
 #include "drivers/libcamera_source.h"
+#include "drivers/source_args.h"
 
 #ifndef FCCMESH_HAVE_LIBCAMERA
 
@@ -48,60 +49,45 @@ static uint64_t now_ns(void)
     return (uint64_t)ts.tv_sec * 1000000000u + (uint64_t)ts.tv_nsec;
 }
 
+#define LC_KNOWN "format, width, height, fx, fy, cx, cy, threshold"
+
 static int lc_open(source *s, const char *arg)
 {
-    char id[256];
-    size_t l = strcspn(arg ? arg : "", ",");
-    if (!arg || !l || l >= sizeof id) {
-        snprintf(s->err, sizeof s->err, "expected libcamera:ID[,key=value...], got '%s'", arg ? arg : "");
+    source_args a;
+    char *e = s->err;
+    size_t el = sizeof s->err;
+    if (source_args_parse(&a, arg ? arg : "", e, el) < 0) return SOURCE_ERR;
+    if (!a.positional[0]) {
+        snprintf(e, el, "expected libcamera:ID[,key=value...], got '%.100s' (--list-sources shows the ids)",
+                 arg ? arg : "");
         return SOURCE_ERR;
     }
-    memcpy(id, arg, l);
-    id[l] = 0;
     lc_state st = {.fmt = FRAME_GREY, .threshold = -1};
-    unsigned long w = 0, h = 0;
-    for (const char *p = arg[l] ? arg + l + 1 : NULL; p;) {
-        const char *next = strchr(p, ',');
-        char kv[64];
-        size_t n = next ? (size_t)(next - p) : strlen(p);
-        if (n >= sizeof kv) n = sizeof kv - 1;
-        memcpy(kv, p, n);
-        kv[n] = 0;
-        p = next ? next + 1 : NULL;
-        char *eq = strchr(kv, '='), *end = NULL;
-        if (!eq) goto bad;
-        *eq = 0;
-        const char *k = kv, *v = eq + 1;
-        if (!strcmp(k, "format")) {
-            if (!strcmp(v, "GREY")) st.fmt = FRAME_GREY;
-            else if (!strcmp(v, "Y16")) st.fmt = FRAME_Y16;
-            else if (!strcmp(v, "Z16")) st.fmt = FRAME_Z16;
-            else goto bad;
-            continue;
-        }
-        double d = strtod(v, &end);
-        if (end == v || *end || !(d > 0 && d < 1e6)) goto bad;
-        if (!strcmp(k, "width")) w = (unsigned long)d;
-        else if (!strcmp(k, "height")) h = (unsigned long)d;
-        else if (!strcmp(k, "fx")) st.fx = d;
-        else if (!strcmp(k, "fy")) st.fy = d;
-        else if (!strcmp(k, "cx")) st.cx = d;
-        else if (!strcmp(k, "cy")) st.cy = d;
-        else if (!strcmp(k, "threshold") && d <= 65535) st.threshold = (int)d;
-        else goto bad;
-        continue;
-    bad:
-        snprintf(s->err, sizeof s->err,
-                 "bad option '%s' (known: format=GREY|Y16|Z16, width, height, fx, fy, cx, cy, threshold)", kv);
+    const char *fmt = source_args_str(&a, "format", "GREY");
+    uint64_t w, h, thr;
+    if (source_args_u64(&a, "width", 0, 1, 16384, &w, e, el) || source_args_u64(&a, "height", 0, 1, 16384, &h, e, el) ||
+        source_args_u64(&a, "threshold", 65536, 0, 65535, &thr, e, el) ||
+        source_args_double(&a, "fx", 0, 1e-3, 1e6, &st.fx, e, el) ||
+        source_args_double(&a, "fy", 0, 1e-3, 1e6, &st.fy, e, el) ||
+        source_args_double(&a, "cx", 0, 1e-3, 1e6, &st.cx, e, el) ||
+        source_args_double(&a, "cy", 0, 1e-3, 1e6, &st.cy, e, el) || source_args_check_unused(&a, LC_KNOWN, e, el))
+        return SOURCE_ERR;
+    if (!strcmp(fmt, "GREY")) st.fmt = FRAME_GREY;
+    else if (!strcmp(fmt, "Y16")) st.fmt = FRAME_Y16;
+    else if (!strcmp(fmt, "Z16")) st.fmt = FRAME_Z16;
+    else {
+        snprintf(e, el, "format=%s not supported; supported: GREY, Y16, Z16", fmt);
         return SOURCE_ERR;
     }
+    if (thr <= 65535) st.threshold = (int)thr;
+    const char *id = a.positional;
     lc_state *ps = malloc(sizeof *ps);
     if (!ps) {
         snprintf(s->err, sizeof s->err, "out of memory");
         return SOURCE_ERR;
     }
     *ps = st;
-    ps->g = lcg_open(id, st.fmt, (uint32_t)w, (uint32_t)h, s->err, sizeof s->err);
+    ps->g = lcg_open(id, st.fmt, (uint32_t)w, (uint32_t)h, e, el);
     if (!ps->g) {
         free(ps);
         return SOURCE_ERR;

@@ -1,6 +1,7 @@
 /* v4l2 backend: capability check, format negotiation, mmap streaming, reopen on loss.
  * Every system call goes through st->sys (drivers/v4l2_sys.h). */
 #include "drivers/v4l2.h"
+#include "drivers/source_args.h"
 #include <errno.h>
 #include <fcntl.h>
 #include <glob.h>
@@ -113,83 +114,52 @@ static void supported_list(char *out, size_t n)
 
 /* ---- options ---- */
 
-static int parse_uint(const char *v, unsigned long max, unsigned long *out)
-{
-    char *end;
-    errno = 0;
-    unsigned long x = strtoul(v, &end, 10);
-    if (errno || end == v || *end || x > max || v[0] == '-') return -1;
-    *out = x;
-    return 0;
-}
+#define V4L2_KNOWN "format, width, height, buffers, fx, fy, cx, cy, threshold, backoff_ms, backoff_max_ms"
 
 static int parse_options(v4l2_state *st, const char *arg, char *err, size_t errlen)
 {
-    const char *comma = strchr(arg, ',');
-    size_t plen = comma ? (size_t)(comma - arg) : strlen(arg);
+    source_args a;
+    if (source_args_parse(&a, arg, err, errlen) < 0) return -1;
+    size_t plen = strlen(a.positional);
     if (plen == 0 || plen >= sizeof st->path) {
-        seterr(err, errlen, "expected v4l2:/dev/videoN[,key=value...], got '%s'", arg);
+        seterr(err, errlen, "expected v4l2:/dev/videoN[,key=value...], got '%.100s'", arg);
         return -1;
     }
-    memcpy(st->path, arg, plen);
-    st->path[plen] = 0;
-    while (comma) {
-        const char *kv = comma + 1;
-        comma = strchr(kv, ',');
-        size_t len = comma ? (size_t)(comma - kv) : strlen(kv);
-        char buf[64];
-        if (len >= sizeof buf) len = sizeof buf - 1;
-        memcpy(buf, kv, len);
-        buf[len] = 0;
-        char *eq = strchr(buf, '=');
-        if (!eq) {
-            seterr(err, errlen, "option '%s' is not key=value", buf);
-            return -1;
+    memcpy(st->path, a.positional, plen + 1);
+    const char *fmt = source_args_str(&a, "format", NULL);
+    uint64_t w, h, bufs, thr, b0, bmax;
+    if (source_args_u64(&a, "width", 0, 1, 16384, &w, err, errlen) ||
+        source_args_u64(&a, "height", 0, 1, 16384, &h, err, errlen) ||
+        source_args_u64(&a, "buffers", 4, 2, V4L2_MAX_BUFS, &bufs, err, errlen) ||
+        source_args_u64(&a, "threshold", 65536, 0, 65535, &thr, err, errlen) ||
+        source_args_u64(&a, "backoff_ms", 50, 1, 60000, &b0, err, errlen) ||
+        source_args_u64(&a, "backoff_max_ms", 2000, 1, 600000, &bmax, err, errlen) ||
+        source_args_double(&a, "fx", 0, 1e-3, 1e6, &st->fx, err, errlen) ||
+        source_args_double(&a, "fy", 0, 1e-3, 1e6, &st->fy, err, errlen) ||
+        source_args_double(&a, "cx", 0, 1e-3, 1e6, &st->cx, err, errlen) ||
+        source_args_double(&a, "cy", 0, 1e-3, 1e6, &st->cy, err, errlen) ||
+        source_args_check_unused(&a, V4L2_KNOWN, err, errlen))
+        return -1;
+    st->want_w = (uint32_t)w;
+    st->want_h = (uint32_t)h;
+    st->want_bufs = (unsigned)bufs;
+    st->threshold = thr > 65535 ? -1 : (int)thr;
+    st->backoff0_ms = (int)b0;
+    st->backoff_max_ms = bmax < b0 ? (int)b0 : (int)bmax;
+    if (fmt) {
+        st->want_fourcc = 0;
+        for (size_t i = 0; i < NSUPPORTED; i++) {
+            char f[5];
+            fourcc_str(supported[i], f);
+            if (!strcmp(fmt, f)) st->want_fourcc = supported[i];
         }
-        *eq = 0;
-        const char *k = buf, *v = eq + 1;
-        unsigned long u;
-        if (!strcmp(k, "format")) {
-            st->want_fourcc = 0;
-            for (size_t i = 0; i < NSUPPORTED; i++) {
-                char f[5];
-                fourcc_str(supported[i], f);
-                if (!strcmp(v, f)) st->want_fourcc = supported[i];
-            }
-            if (!st->want_fourcc) {
-                char sup[64];
-                supported_list(sup, sizeof sup);
-                seterr(err, errlen, "format=%s not supported; supported: %s", v, sup);
-                return -1;
-            }
-        } else if (!strcmp(k, "width") && !parse_uint(v, 16384, &u) && u) {
-            st->want_w = (uint32_t)u;
-        } else if (!strcmp(k, "height") && !parse_uint(v, 16384, &u) && u) {
-            st->want_h = (uint32_t)u;
-        } else if (!strcmp(k, "buffers") && !parse_uint(v, V4L2_MAX_BUFS, &u) && u >= 2) {
-            st->want_bufs = (unsigned)u;
-        } else if (!strcmp(k, "threshold") && !parse_uint(v, 65535, &u)) {
-            st->threshold = (int)u;
-        } else if (!strcmp(k, "backoff_ms") && !parse_uint(v, 60000, &u) && u) {
-            st->backoff0_ms = (int)u;
-        } else if (!strcmp(k, "backoff_max_ms") && !parse_uint(v, 600000, &u) && u) {
-            st->backoff_max_ms = (int)u;
-        } else if (!strcmp(k, "fx") || !strcmp(k, "fy") || !strcmp(k, "cx") || !strcmp(k, "cy")) {
-            char *end;
-            double d = strtod(v, &end);
-            if (end == v || *end || !(d > 0 && d < 1e6)) {
-                seterr(err, errlen, "bad value for %s: '%s'", k, v);
-                return -1;
-            }
-            if (k[0] == 'f') *(k[1] == 'x' ? &st->fx : &st->fy) = d;
-            else *(k[1] == 'x' ? &st->cx : &st->cy) = d;
-        } else {
-            seterr(err, errlen, "bad option '%s=%s' (known: format, width, height, buffers 2..%d, "
-                   "fx, fy, cx, cy, threshold, backoff_ms, backoff_max_ms)", k, v, V4L2_MAX_BUFS);
+        if (!st->want_fourcc) {
+            char sup[64];
+            supported_list(sup, sizeof sup);
+            seterr(err, errlen, "format=%s not supported; supported: %s", fmt, sup);
             return -1;
         }
     }
-    if (st->backoff_max_ms < st->backoff0_ms) st->backoff_max_ms = st->backoff0_ms;
     return 0;
 }
 
@@ -518,10 +488,6 @@ int v4l2_open_with(source *s, const char *arg, const v4l2_sys *sys)
     st->sys = sys;
     st->fd = -1;
     st->held = -1;
-    st->want_bufs = 4;
-    st->threshold = -1;
-    st->backoff0_ms = 50;
-    st->backoff_max_ms = 2000;
     if (parse_options(st, arg ? arg : "", s->err, sizeof s->err) < 0 || dev_open(st, s->err, sizeof s->err) < 0) {
         free(st);
         return SOURCE_ERR;

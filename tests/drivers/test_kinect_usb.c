@@ -353,6 +353,9 @@ static void camera_found_by_serial(void **state)
     s = open_usb("kinect:" SERIAL ",fx=575,bogus=1", 0);
     assert_string_equal(s->err, "unknown option 'bogus' (known: fx, fy, cx, cy, backoff_ms)");
     close_usb(s);
+    s = open_usb("kinect,fx=-2", 0);
+    assert_string_equal(s->err, "option fx=-2: expected a number in [0.001, 1e+06]");
+    close_usb(s);
     s = open_usb("kinect:" SERIAL, 1);
     close_usb(s);
 }

@@ -319,6 +319,12 @@ static void bad_options_refused(void **state)
         assert_true(s.err[0] != 0);
         assert_int_equal(f.opens, 0); /* refused before touching the device */
     }
+    source s;
+    memset(&s, 0, sizeof s);
+    s.ops = &SOURCE_V4L2;
+    assert_int_equal(v4l2_open_with(&s, "/dev/video0,colour=blue", &f.sys), SOURCE_ERR);
+    assert_string_equal(s.err, "unknown option 'colour' (known: format, width, height, buffers, fx, fy, cx, cy, "
+                               "threshold, backoff_ms, backoff_max_ms)");
     fake_v4l2_free(&f);
 }
 
