@@ -120,8 +120,18 @@ export function parseHeader(u8) {
 
 // ---- block records ----
 const gcd = (a, b) => { while (b) { const t = a % b; a = b; b = t; } return a; };
-const rawIndexWidth = (nv) => (nv <= 256 ? 1 : 2);
-const rawSize = (nv, nt, cw) => nv * 3 * cw + nt * 3 * rawIndexWidth(nv);
+const rawSize = (nv, nt, cw, iw) => nv * 3 * cw + nt * 3 * iw;
+
+// Largest of a - a_prev, b - a, c - a over a canonical triangle list.
+function maxIndexStep(t, nt) {
+  let mx = 0, prev = 0;
+  for (let i = 0; i < nt; i++) {
+    const a = t[3 * i];
+    mx = Math.max(mx, a - prev, t[3 * i + 1] - a, t[3 * i + 2] - a);
+    prev = a;
+  }
+  return mx;
+}
 
 // The fixed part of a record at u8[off..end): checked as proto_block_peek does.
 function parseRecordHead(u8, off, end) {
@@ -135,22 +145,23 @@ function parseRecordHead(u8, off, end) {
     origin: [dv.getInt32(24, true), dv.getInt32(28, true), dv.getInt32(32, true)],
     den: dv.getUint16(36, true),
     coding: dv.getUint8(38),
-    cw: dv.getUint8(39),
+    cw: dv.getUint8(39) & 15,   // widths byte: cw | iw << 4
+    iw: dv.getUint8(39) >> 4,
     bodyLen: dv.getUint32(40, true),
   };
   if (h.id >> 63n) fail(ERR.E_VALUE, 'block id bit 63');
   if (h.nv > LIMITS.MAX_BLOCK_VERTICES || h.nt > LIMITS.MAX_BLOCK_TRIANGLES) fail(ERR.E_LIMIT, 'block size');
   if (h.bodyLen > end - off - BLOCK_HEADER_SIZE) fail(ERR.E_LENGTH, 'record body');
   if (h.nt === 0) {
-    if (h.nv || h.origin[0] || h.origin[1] || h.origin[2] || h.den || h.coding || h.cw || h.bodyLen)
+    if (h.nv || h.origin[0] || h.origin[1] || h.origin[2] || h.den || h.coding || h.cw || h.iw || h.bodyLen)
       fail(ERR.E_CANON, 'removal with non-zero fields');
     return h;
   }
   if (h.nv < 3) fail(ERR.E_INDEX, 'fewer than 3 vertices');
   if (h.coding >= 3) fail(ERR.E_CODEC, `coding ${h.coding}`);
   if (h.den === 0 || VKEY_DEN % h.den) fail(ERR.E_VALUE, `den ${h.den}`);
-  if (h.cw !== 1 && h.cw !== 2) fail(ERR.E_VALUE, `cw ${h.cw}`);
-  if (h.coding === CODING.RAW && h.bodyLen !== rawSize(h.nv, h.nt, h.cw)) fail(ERR.E_LENGTH, 'raw body size');
+  if ((h.cw !== 1 && h.cw !== 2) || (h.iw !== 1 && h.iw !== 2)) fail(ERR.E_VALUE, `widths cw ${h.cw} iw ${h.iw}`);
+  if (h.coding === CODING.RAW && h.bodyLen !== rawSize(h.nv, h.nt, h.cw, h.iw)) fail(ERR.E_LENGTH, 'raw body size');
   return h;
 }
 
@@ -160,7 +171,7 @@ function getW(u8, o, w) { return w === 1 ? u8[o] : u8[o] | (u8[o + 1] << 8); }
 function readRaw(h, u8, o, loc, t) {
   const cw = h.cw;
   for (let i = 0; i < h.nv * 3; i++, o += cw) loc[i] = getW(u8, o, cw);
-  const iw = rawIndexWidth(h.nv);
+  const iw = h.iw;
   let prev = 0;
   for (let i = 0; i < h.nt; i++, o += 3 * iw) {
     const a = prev + getW(u8, o, iw), db = getW(u8, o + iw, iw), dc = getW(u8, o + 2 * iw, iw);
@@ -242,7 +253,7 @@ function zstdFrameLength(u8, info) {
 
 function readZstd(h, u8, o, loc, t) {
   const body = u8.subarray(o, o + h.bodyLen);
-  const rs = rawSize(h.nv, h.nt, h.cw);
+  const rs = rawSize(h.nv, h.nt, h.cw, h.iw);
   const info = zstdFrameInfo(body);
   if (!info || info.contentSize !== rs) fail(ERR.E_CODEC, 'zstd content size');
   const fl = zstdFrameLength(body, info);
@@ -300,6 +311,7 @@ function finish(h, loc, t) {
     }
   }
   checkCanonical(keys, h.nv, t, h.nt);
+  if ((h.iw === 2) !== (maxIndexStep(t, h.nt) >= 256)) fail(ERR.E_CANON, 'index width is not the smallest');
   return keys;
 }
 
