@@ -7,6 +7,7 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <cstdlib>
 #include <cstring>
 #include <deque>
 #include <map>
@@ -28,6 +29,9 @@ CameraManager *cm_get(std::string &why)
 {
     std::lock_guard<std::mutex> lk(g_cm_mu);
     if (!g_cm) {
+        // libcamera logs INFO and WARN lines to stderr by default; keep only errors unless
+        // the user set LIBCAMERA_LOG_LEVELS (read when libcamera's logger first starts)
+        setenv("LIBCAMERA_LOG_LEVELS", "*:ERROR", 0);
         auto cm = std::make_unique<CameraManager>();
         int r = cm->start();
         if (r) {

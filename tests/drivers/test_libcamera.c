@@ -62,7 +62,6 @@ static void list_without_cameras(void **state)
 
 int main(void)
 {
-    setenv("LIBCAMERA_LOG_LEVELS", "*:ERROR", 0); /* keep libcamera's INFO lines out of the test log */
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(unknown_camera_is_a_clear_error),
         cmocka_unit_test(bad_options_refused),
