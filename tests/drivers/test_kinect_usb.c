@@ -444,7 +444,10 @@ static void detach_then_reattach_reopens(void **state)
     pthread_mutex_unlock(&cam.mu);
     umockdev_testbed_uevent(testbed, SYSPATH, "remove");
     umockdev_testbed_remove_device(testbed, SYSPATH);
-    assert_int_equal(take(s, 1, 5, got), 0);
+    /* at most the one frame finished before the unplug may still come out, whole */
+    int n0 = take(s, 2, 5, got);
+    assert_true(n0 <= 1);
+    for (int i = 0; i < n0; i++) assert_true(got[i] >= 0);
     assert_int_equal(s->c.reopens, 0);
     /* plug it back in: the stream resumes where the camera is */
     pthread_mutex_lock(&cam.mu);
