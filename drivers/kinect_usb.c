@@ -104,7 +104,7 @@ typedef struct kinect_state {
     int backoff_ms;
     uint64_t retry_at_ns;
     uint64_t seq;
-    uint64_t malformed_base;
+    uint64_t reported;                 /* of the current reassembler's drops, added to c.malformed */
 } kinect_state;
 
 static uint64_t now_ns(void)
@@ -375,12 +375,23 @@ static void stop_transfers(kinect_state *st)
 
 static int start_stream(kinect_state *st, char *err, size_t errlen)
 {
+    pthread_mutex_lock(&st->mu);
+    int live = st->nlive;
+    pthread_mutex_unlock(&st->mu);
+    if (live) { /* the event thread may still touch the reassembler */
+        snprintf(err, errlen, "%d earlier transfers still pending", live);
+        return -1;
+    }
     kinect_reasm_free(&st->rs);
     if (kinect_reasm_init(&st->rs, KINECT_STREAM_DEPTH, KINECT_DEPTH_PKT_DATA, KINECT_DEPTH_FRAME_BYTES) < 0) {
         snprintf(err, errlen, "out of memory");
         return -1;
     }
+    pthread_mutex_lock(&st->mu);
     st->lost = 0;
+    st->dropped = 0;
+    pthread_mutex_unlock(&st->mu);
+    st->reported = 0;
     for (int i = 0; i < NXFERS; i++) {
         struct libusb_transfer *t = libusb_alloc_transfer(PKTS_PER_XFER);
         uint8_t *buf = malloc((size_t)PKTS_PER_XFER * KINECT_DEPTH_PKT_SIZE);
@@ -500,12 +511,21 @@ static int usb_start(source *s)
     return 0;
 }
 
+/* Add the reassembler's newly abandoned frames to c.malformed (the registry adds its own). */
+static void report_dropped(source *s, kinect_state *st)
+{
+    pthread_mutex_lock(&st->mu);
+    uint64_t d = st->dropped;
+    pthread_mutex_unlock(&st->mu);
+    if (d > st->reported) s->c.malformed += d - st->reported;
+    st->reported = d;
+}
+
 static void go_down(source *s, kinect_state *st)
 {
     fprintf(stderr, "usb: Kinect camera %s detached; closing, will reopen when it is back\n", st->serial);
-    s->c.malformed = st->malformed_base + st->rs.dropped_frames;
-    st->malformed_base = s->c.malformed;
     stop_transfers(st);
+    report_dropped(s, st);
     close_device(st);
     st->down = 1;
     st->backoff_ms = st->backoff0_ms;
@@ -547,7 +567,10 @@ static int usb_next(source *s, frame *out, int timeout_ms)
             st->ready = t;
             st->have_ready = 0;
         }
-        s->c.malformed = st->malformed_base + st->dropped;
+        if (st->dropped > st->reported) { /* incomplete frames the event thread abandoned */
+            s->c.malformed += st->dropped - st->reported;
+            st->reported = st->dropped;
+        }
         pthread_mutex_unlock(&st->mu);
         if (ready && !st->down) {
             memset(out, 0, sizeof *out);
