@@ -107,6 +107,7 @@ static int fv_dqbuf(fake_v4l2 *f, struct v4l2_buffer *b)
         errno = EAGAIN;
         return -1;
     case FV_ENODEV:
+    case FV_UNPLUG: /* (normally poll sees it first) */
         f->pos++;
         f->gone = 1;
         f->gone_opens_left = st->a;
@@ -314,6 +315,11 @@ static int fv_poll(void *ctx, struct pollfd *fds, nfds_t nfds, int timeout_ms)
             fds[k].revents = POLLNVAL;
         } else if (f->gone) {
             fds[k].revents = POLLERR;
+        } else if (f->streaming && f->pos < f->nscript && f->script[f->pos].kind == FV_UNPLUG) {
+            f->gone = 1;
+            f->gone_opens_left = f->script[f->pos].a;
+            f->pos++;
+            fds[k].revents = POLLERR | POLLHUP;
         } else {
             if (f->event_pending) fds[k].revents |= POLLPRI;
             if (f->streaming && f->pos < f->nscript) {

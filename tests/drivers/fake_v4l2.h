@@ -19,6 +19,7 @@ typedef enum {
     FV_OVERSIZE,     /* bytesused beyond the buffer's length */
     FV_ERRFLAG,      /* V4L2_BUF_FLAG_ERROR set */
     FV_FMT_CHANGE,   /* the format becomes a x b (pixel format fourcc c if nonzero) */
+    FV_UNPLUG,       /* seen by poll: the device vanishes (POLLERR, then ENODEV); back after a opens */
 } fv_kind;
 
 typedef struct fv_step { fv_kind kind; uint32_t a, b, c; } fv_step;

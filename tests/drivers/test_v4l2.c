@@ -180,6 +180,25 @@ static void reopen_after_eio(void **state)
     close_fake(&s, &f);
 }
 
+static void reopen_after_pollerr(void **state)
+{
+    (void)state;
+    static const fv_step script[] = {{FV_FRAME, 0, 0, 0}, {FV_UNPLUG, 2, 0, 0}, {FV_FRAME, 0, 0, 0}};
+    const uint32_t fmts[] = {V4L2_PIX_FMT_Y16};
+    fake_v4l2 f;
+    fake_v4l2_init(&f, fmts, 1, 40, 30, script, N(script));
+    source s;
+    open_fake(&s, &f, "/dev/video0,backoff_ms=1");
+    for (uint32_t i = 0; i < 2; i++) {
+        frame fr;
+        assert_int_equal(s.ops->next(&s, &fr, 5000), 1);
+        assert_int_equal(check_pixels(&f, &fr), i);
+    }
+    assert_int_equal(s.c.reopens, 1);
+    assert_int_equal(f.failed_opens, 2);
+    close_fake(&s, &f);
+}
+
 static void lost_device_honours_timeout(void **state)
 {
     (void)state;
@@ -349,6 +368,7 @@ int main(void)
         cmocka_unit_test(malformed_dropped_stream_goes_on),
         cmocka_unit_test(reopen_after_enodev),
         cmocka_unit_test(reopen_after_eio),
+        cmocka_unit_test(reopen_after_pollerr),
         cmocka_unit_test(lost_device_honours_timeout),
         cmocka_unit_test(format_change_renegotiates),
         cmocka_unit_test(format_change_to_unsupported_is_undone),
