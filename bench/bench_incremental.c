@@ -1,13 +1,15 @@
 /* fccmesh-bench incremental [--method M] [--grids 128,256,512] [--frames N]
- * A grid of n^3 positions holds a torus; each frame a ball (radius 6) moves a few lattice
- * units, changing about 1 % of the blocks. Per grid and method: full re-march time, mean
- * incremental time per frame, their ratio, delta bytes per frame and full mesh bytes. */
+ * A grid of n^3 positions holds a torus; each frame a ball (radius 20 by default) slides along
+ * the torus, changing about 1 % of the blocks of the 256^3 grid (the same change on every grid). Per grid and method: full re-march time, mean
+ * incremental time per frame, their ratio, and the wire bytes (meshopt block records) of the
+ * mean delta and of the whole mesh. */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include "bench/benchlib.h"
 #include "march/incremental.h"
+#include "proto/proto.h"
 #include "sim/shape.h"
 
 static void ball(grid_t *g, const double c[3], double r, int8_t v, flip_list *f)
@@ -22,15 +24,31 @@ static void ball(grid_t *g, const double c[3], double r, int8_t v, flip_list *f)
             }
 }
 
+/* Wire size of a delta: block records in the protocol's meshopt coding (what the daemon
+ * sends by default), plus one message header per delta. */
 static size_t delta_bytes(const mesh_delta *d)
 {
-    size_t b = 0;
-    for (size_t i = 0; i < d->n; i++)
-        b += 16 + mesh_bytes(&d->u[i].m); /* id + revision + vertices + triangles */
+    size_t b = PROTO_HEADER_SIZE;
+    proto_buf buf = {0};
+    for (size_t i = 0; i < d->n; i++) {
+        buf.n = 0;
+        if (proto_block_encode(&buf, d->u[i].id, d->u[i].revision, &d->u[i].m, PROTO_CODING_MESHOPT) == 0)
+            b += buf.n;
+    }
+    proto_buf_free(&buf);
     return b;
 }
 
-static int run(const extractor *ex, int n, int frames)
+static size_t mesh_wire_bytes(const mesh_store *st)
+{
+    mesh_delta snap = {0};
+    mesh_store_snapshot(st, &snap);
+    size_t b = delta_bytes(&snap);
+    mesh_delta_free(&snap);
+    return b;
+}
+
+static int run(const extractor *ex, int n, int frames, double rb)
 {
     grid_t *g = grid_new(ex->lattice, NULL);
     shape t = {.kind = SHAPE_TORUS, .c = {n / 2.0 + 0.31, n / 2.0 - 0.17, n / 2.0 + 0.23}, .R = 0.3 * n, .r = 0.1 * n};
@@ -51,10 +69,10 @@ static int run(const extractor *ex, int n, int frames)
         if (r == 0)
             mesh_free(&full);
     }
-    size_t full_bytes = mesh_bytes(&full);
+    size_t full_bytes = mesh_wire_bytes(mesher_store(m));
     flip_list f = {0};
     /* the ball rides along the torus tube's surface: it changes occupancy every frame */
-    double c[3], rb = 6.0, inc = 0, dbytes = 0, blocks = 0, flips = 0;
+    double c[3], inc = 0, changed = 0, dbytes = 0, blocks = 0, flips = 0;
     for (int i = 0; i <= frames; i++) {
         double a = 0.05 * i;
         double nc[3] = {t.c[0] + (t.R + t.r) * cos(a), t.c[1] + (t.R + t.r) * sin(a), t.c[2]};
@@ -62,6 +80,7 @@ static int run(const extractor *ex, int n, int frames)
             ball(g, c, rb, -GRID_LOGODDS_ONE, &f);
         memcpy(c, nc, sizeof c);
         ball(g, c, rb, GRID_LOGODDS_ONE, &f);
+        uint64_t marched0 = mesher_get_stats(m)->blocks_marched;
         double t0 = bench_now_s();
         mesher_note_flips(m, &f);
         march_dirty(m, &d);
@@ -69,7 +88,8 @@ static int run(const extractor *ex, int n, int frames)
         if (i) { /* frame 0 places the ball: not timed */
             inc += dt;
             dbytes += (double)delta_bytes(&d);
-            blocks += (double)mesher_get_stats(m)->blocks_marched;
+            blocks += (double)(mesher_get_stats(m)->blocks_marched - marched0);
+            changed += (double)d.n;
             flips += (double)f.n;
         }
         flip_list_clear(&f);
@@ -79,11 +99,12 @@ static int run(const extractor *ex, int n, int frames)
     size_t nblocks = grid_block_count(g);
     printf("{\"bench\":\"incremental\",\"method\":\"%s\",\"grid\":%d,\"frames\":%d,\"full_ms\":%.3f,"
            "\"incremental_ms\":%.4f,\"speedup\":%.1f,\"delta_bytes\":%.0f,\"full_mesh_bytes\":%zu,"
-           "\"triangles\":%u,\"grid_blocks\":%zu,\"flips_per_frame\":%.0f,"
+           "\"triangles\":%u,\"grid_blocks\":%zu,\"flips_per_frame\":%.0f,\"blocks_marched_per_frame\":%.1f,"
+           "\"blocks_changed_per_frame\":%.1f,\"changed_fraction\":%.4f,\"ball_radius\":%.1f,"
            "\"held_bytes_per_triangle\":%.1f}\n",
            ex->name, n, frames, full_ms, inc_ms, full_ms / inc_ms, dbytes / frames, full_bytes, full.nt, nblocks,
-           flips / frames, (double)mesh_store_bytes(st) / (double)(mesh_store_triangles(st) ? mesh_store_triangles(st) : 1));
-    (void)blocks;
+           flips / frames, blocks / frames, changed / frames,
+           changed / frames / ((double)n * n * n / GRID_B_VOL), rb, (double)mesh_store_bytes(st) / (double)(mesh_store_triangles(st) ? mesh_store_triangles(st) : 1));
     fflush(stdout);
     mesh_free(&full);
     mesh_delta_free(&d);
@@ -97,6 +118,7 @@ int bench_incremental(int argc, char **argv)
 {
     const char *methods = "rd", *grids = "128,256,512";
     int frames = 50;
+    double rb = 20;
     for (int i = 1; i < argc; i++) {
         if (!strcmp(argv[i], "--method") && i + 1 < argc)
             methods = argv[++i];
@@ -104,8 +126,10 @@ int bench_incremental(int argc, char **argv)
             grids = argv[++i];
         else if (!strcmp(argv[i], "--frames") && i + 1 < argc)
             frames = atoi(argv[++i]);
+        else if (!strcmp(argv[i], "--ball") && i + 1 < argc)
+            rb = atof(argv[++i]);
         else {
-            fprintf(stderr, "usage: fccmesh-bench incremental [--method M[,M...]|all] [--grids 128,256,512] [--frames N]\n");
+            fprintf(stderr, "usage: fccmesh-bench incremental [--method M[,M...]|all] [--grids 128,256,512] [--frames N] [--ball R]\n");
             return 2;
         }
     }
@@ -131,7 +155,7 @@ int bench_incremental(int argc, char **argv)
         }
         char *gl = strdup(grids);
         for (char *sg, *gn = strtok_r(gl, ",", &sg); gn; gn = strtok_r(NULL, ",", &sg))
-            run(ex, atoi(gn), frames);
+            run(ex, atoi(gn), frames, rb);
         free(gl);
     }
     free(ml);

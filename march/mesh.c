@@ -79,8 +79,26 @@ static int build(mesh *out, const vkey *keys, size_t ntri)
                 hi[a] = c[a];
         }
     }
-    int bx = bits_for((uint64_t)((int64_t)hi[0] - lo[0])), by = bits_for((uint64_t)((int64_t)hi[1] - lo[1])),
-        bz = bits_for((uint64_t)((int64_t)hi[2] - lo[2]));
+    /* common step of all offsets from the minimum (fcc keys are multiples of 420): dividing by
+     * it shrinks the packed keys and so the number of radix passes */
+    uint32_t g = 0;
+    for (size_t i = 0; i < nk && g != 1; i++) {
+        uint32_t d[3] = {(uint32_t)((int64_t)keys[i].x - lo[0]), (uint32_t)((int64_t)keys[i].y - lo[1]),
+                         (uint32_t)((int64_t)keys[i].z - lo[2])};
+        for (int a = 0; a < 3; a++) {
+            uint32_t x = g, y = d[a];
+            while (y) {
+                uint32_t r = x % y;
+                x = y;
+                y = r;
+            }
+            g = x;
+        }
+    }
+    if (!g)
+        g = 1;
+    int bx = bits_for((uint64_t)((int64_t)hi[0] - lo[0]) / g), by = bits_for((uint64_t)((int64_t)hi[1] - lo[1]) / g),
+        bz = bits_for((uint64_t)((int64_t)hi[2] - lo[2]) / g);
     radix_pair *p = malloc(nk * sizeof *p), *tmp = malloc(nk * sizeof *tmp);
     uint32_t *vid = malloc(nk * sizeof *vid);
     vkey *v = malloc(nk * sizeof *v);
@@ -90,8 +108,8 @@ static int build(mesh *out, const vkey *keys, size_t ntri)
     radix_pair *sorted;
     if (bx + by + bz <= 64) {
         for (size_t i = 0; i < nk; i++) {
-            uint64_t k = ((uint64_t)((int64_t)keys[i].x - lo[0]) << (by + bz)) |
-                         ((uint64_t)((int64_t)keys[i].y - lo[1]) << bz) | (uint64_t)((int64_t)keys[i].z - lo[2]);
+            uint64_t k = ((uint64_t)((int64_t)keys[i].x - lo[0]) / g << (by + bz)) |
+                         ((uint64_t)((int64_t)keys[i].y - lo[1]) / g << bz) | (uint64_t)((int64_t)keys[i].z - lo[2]) / g;
             p[i] = (radix_pair){k, (uint32_t)i};
         }
         sorted = radix_sort_pairs(p, tmp, nk, bx + by + bz);
@@ -143,9 +161,9 @@ static int build(mesh *out, const vkey *keys, size_t ntri)
     radix_pair *other = sorted == p ? tmp : p;
     for (uint32_t i = 0; i < nt; i++) {
         uint32_t j = sorted[i].val;
-        other[i] = (radix_pair){((uint64_t)t[j][0] << 32) | t[j][1], j};
+        other[i] = (radix_pair){((uint64_t)t[j][0] << bv) | t[j][1], j};
     }
-    sorted = radix_sort_pairs(other, sorted, nt, 32 + bv);
+    sorted = radix_sort_pairs(other, sorted, nt, 2 * bv);
     uint32_t(*t2)[3] = malloc((nt ? nt : 1) * sizeof *t2);
     if (!t2)
         goto oom;

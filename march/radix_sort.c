@@ -3,10 +3,12 @@
 
 radix_pair *radix_sort_pairs(radix_pair *a, radix_pair *tmp, size_t n, int bits)
 {
-    enum { D = 11, R = 1 << D };
-    size_t count[R];
+    enum { DMAX = 11 };
+    size_t count[1 << DMAX];
+    /* small arrays: 8-bit digits, so clearing and scanning the counts stays cheap */
+    const int D = n < 8192 ? 8 : DMAX, R = 1 << D;
     for (int shift = 0; shift < bits && n > 1; shift += D) {
-        memset(count, 0, sizeof count);
+        memset(count, 0, (size_t)R * sizeof count[0]);
         for (size_t i = 0; i < n; i++)
             count[(a[i].key >> shift) & (R - 1)]++;
         if (count[(a[0].key >> shift) & (R - 1)] == n)

@@ -1,5 +1,5 @@
 /* Stable LSD radix sort of (64-bit key, 32-bit payload) pairs on the low `bits` bits of the
- * key, 11 bits per pass. Used to canonicalise meshes without comparison sorts. */
+ * key, 8 or 11 bits per pass. Used to canonicalise meshes without comparison sorts. */
 #ifndef FCCMESH_MARCH_RADIX_SORT_H
 #define FCCMESH_MARCH_RADIX_SORT_H
 #include <stddef.h>

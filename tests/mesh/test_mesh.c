@@ -87,16 +87,16 @@ static void check_soup(const tri_soup *s)
     mesh_free(&m);
 }
 
-static void random_soups(int32_t spread, int32_t offset)
+static void random_soups_step(int32_t spread, int32_t offset, int32_t step)
 {
     for (int rep = 0; rep < 40; rep++) {
         tri_soup s = {0};
         int n = 1 + (int)(rnd() % 3000);
         vkey pool[64];
         for (int i = 0; i < 64; i++)
-            pool[i] = vkey_make(offset + (int32_t)(rnd() % (uint32_t)spread) - spread / 2,
-                                -offset + (int32_t)(rnd() % (uint32_t)spread),
-                                (int32_t)(rnd() % (uint32_t)spread) - spread / 3);
+            pool[i] = vkey_make(step * (offset + (int32_t)(rnd() % (uint32_t)spread) - spread / 2),
+                                step * (-offset + (int32_t)(rnd() % (uint32_t)spread)),
+                                step * ((int32_t)(rnd() % (uint32_t)spread) - spread / 3) + 7 * step);
         for (int i = 0; i < n; i++) /* a small pool: many shared and some repeated keys */
             soup_push(&s, pool[rnd() % 64], pool[rnd() % 64], pool[rnd() % 64]);
         check_soup(&s);
@@ -104,8 +104,17 @@ static void random_soups(int32_t spread, int32_t offset)
     }
 }
 
+static void random_soups(int32_t spread, int32_t offset) { random_soups_step(spread, offset, 1); }
+
 static void test_narrow(void **x) { (void)x; random_soups(50, 0); }
 static void test_block_sized(void **x) { (void)x; random_soups(18 * VKEY_DEN, -7 * 16 * VKEY_DEN); }
+/* keys on a coarse sub-lattice (fcc: multiples of 420) take the divided-key path */
+static void test_common_step(void **x)
+{
+    (void)x;
+    random_soups_step(40, -3 * 16, 420);
+    random_soups_step(12, 5, 280);
+}
 static void test_wide_fallback(void **x) { (void)x; random_soups(INT32_MAX / 2, INT32_MAX / 4); }
 
 static void test_merge_welds(void **x)
@@ -160,6 +169,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_narrow),
         cmocka_unit_test(test_block_sized),
+        cmocka_unit_test(test_common_step),
         cmocka_unit_test(test_wide_fallback),
         cmocka_unit_test(test_merge_welds),
     };
