@@ -6,9 +6,12 @@
  *   2. boundary S on the rows (sharp_boundary_rows: 6-border, pass 1 concave edges, pass 2
  *      concave corners), rows far from the background skipped by word tests;
  *   3. per anchor row, the mixed cuberilles by word operations; per cuberille index =
- *      occupancy byte | S byte << 8 into the generated table, emit its triangles.
- * A cuberille's output depends only on O and S at its 8 corners, hence on O within distance
- * 4 of them: reach 5. The output of a cell does not depend on the box it is marched in.
+ *      occupancy byte | S byte << 8 into the generated table; P7/P8 entries are resolved by
+ *      the cuberille's emptiness byte (the 6 face neighbours); emit its triangles; count
+ *      march_stats.nonmanifold (P9, two-sided P7/P8 graphs) and .unmapped (a diagonal
+ *      path the paper keeps - the neighbour across its face is not empty - left unused).
+ * A cuberille's output depends on O and S at its 8 corners and on O at anchor - 1 .. anchor
+ * + 2 (the emptiness byte), hence on O within distance 4 of its corners: reach 5. The output of a cell does not depend on the box it is marched in.
  */
 #include "march/cubic_bits.h"
 #include "march/cubic_march.h"
@@ -19,6 +22,24 @@
 #define PAD_LO SHARP_S_RADIUS
 #define PAD_HI (SHARP_S_RADIUS + 1)
 enum { SHARP_TX = CB_MAX_X - PAD_LO - PAD_HI, SHARP_TYZ = 64, SHARP_ROWS = (SHARP_TYZ + PAD_LO + PAD_HI) * (SHARP_TYZ + PAD_LO + PAD_HI) };
+
+/* The emptiness byte (cuberille_table.h) of the cuberille at bit i of anchor row `row`: bit
+ * 2a+s set when the 4 corners of the neighbour across that face, off the face, are all
+ * background. Reads O at anchor - 1 .. anchor + 2 (inside the padding). */
+static unsigned emptiness_byte(const uint64_t *o, long row, int ny, int i)
+{
+    const uint64_t c4 = o[row] | o[row + 1] | o[row + ny] | o[row + ny + 1];
+    const uint64_t ym = o[row - 1] | o[row + ny - 1], yp = o[row + 2] | o[row + ny + 2];
+    const uint64_t zm = o[row - ny] | o[row - ny + 1], zp = o[row + 2 * ny] | o[row + 2 * ny + 1];
+    unsigned b = 0;
+    b |= (unsigned)!(c4 >> (i - 1) & 1) << 0;
+    b |= (unsigned)!(c4 >> (i + 2) & 1) << 1;
+    b |= (unsigned)!(ym >> i & 3) << 2;
+    b |= (unsigned)!(yp >> i & 3) << 3;
+    b |= (unsigned)!(zm >> i & 3) << 4;
+    b |= (unsigned)!(zp >> i & 3) << 5;
+    return b;
+}
 
 static int sharp_tile(const grid_t *g, const int lo[3], const int hi[3], tri_soup *out, march_stats *st,
                       const cuberille_table *tb, uint64_t *scratch)
@@ -45,10 +66,17 @@ static int sharp_tile(const grid_t *g, const int lo[3], const int hi[3], tri_sou
             while (mixed) {
                 int i = __builtin_ctzll(mixed);
                 mixed &= mixed - 1;
-                const ct_entry *e = &tb->e[cubic_corners(ro, i) | cubic_corners(rs, i) << 8];
+                const unsigned idx = cubic_corners(ro, i) | cubic_corners(rs, i) << 8;
+                const ct_entry *e = &tb->e[idx];
+                unsigned eb = 0;
+                if (e->ctx || (st && e->dface))
+                    eb = emptiness_byte(o, row, ny, i);
+                if (e->ctx)
+                    e = ct_lookup(tb, idx, eb);
                 if (st) {
                     st->cells++;
                     st->nonmanifold += (e->flags & CT_NONMANIFOLD) != 0;
+                    st->unmapped += (e->flags & CT_UNMAPPED) || (e->dface & ~eb);
                 }
                 if (cubic_emit(out, tb, e, lo[0] + i - PAD_LO, y, z))
                     return -1;

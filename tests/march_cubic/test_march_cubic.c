@@ -82,9 +82,9 @@ static int mesh_balanced(const mesh *m)
 }
 
 /* ---- exhaustive table check: every (O, S) assignment of 8 points, every cell around ---- */
-static void emit_entry(const cuberille_table *tb, unsigned idx, int x, int y, int z, tri_soup *s)
+static void emit_entry(const cuberille_table *tb, unsigned idx, unsigned eb, int x, int y, int z, tri_soup *s)
 {
-    const ct_entry *e = &tb->e[idx];
+    const ct_entry *e = ct_lookup(tb, idx, eb);
     for (uint32_t t = e->first; t < e->first + e->n; t++) {
         vkey v[3];
         for (int i = 0; i < 3; i++) {
@@ -97,6 +97,35 @@ static void emit_entry(const cuberille_table *tb, unsigned idx, int x, int y, in
     }
 }
 
+/* state of point p of a w^3 block (0 outside) */
+static uint8_t st_at(const uint8_t *st, int w, int px, int py, int pz)
+{
+    if (px < 0 || py < 0 || pz < 0 || px >= w || py >= w || pz >= w)
+        return 0;
+    return st[(pz * w + py) * w + px];
+}
+
+/* emptiness byte of the cuberille anchored at (x,y,z), computed point by point from the
+ * definition: bit 2a+s when the 4 corners of the neighbour across that face, off the face,
+ * are background */
+static unsigned empty_byte_of(const uint8_t *st, int w, int x, int y, int z)
+{
+    unsigned b = 0;
+    for (int a = 0; a < 3; a++)
+        for (int sd = 0; sd < 2; sd++) {
+            int any = 0;
+            for (int j = 0; j < 4; j++) {
+                int p[3] = {x, y, z}, u = (a + 1) % 3, v = (a + 2) % 3;
+                p[a] += sd ? 2 : -1;
+                p[u] += j & 1;
+                p[v] += j >> 1;
+                any |= st_at(st, w, p[0], p[1], p[2]) != 0;
+            }
+            b |= (unsigned)!any << (2 * a + sd);
+        }
+    return b;
+}
+
 /* Points p in [0,w)^3 carry state st[p] in {0 background, 1 interior object, 2 boundary};
  * everything else is background. March every cell that touches the points. */
 static void table_context(const cuberille_table *tb, int sharp, const uint8_t *st, int w, tri_soup *s)
@@ -106,14 +135,11 @@ static void table_context(const cuberille_table *tb, int sharp, const uint8_t *s
             for (int x = -1; x < w; x++) {
                 unsigned o = 0, b = 0;
                 for (int k = 0; k < 8; k++) {
-                    int px = x + (k & 1), py = y + (k >> 1 & 1), pz = z + (k >> 2 & 1);
-                    if (px < 0 || py < 0 || pz < 0 || px >= w || py >= w || pz >= w)
-                        continue;
-                    uint8_t v = st[(pz * w + py) * w + px];
+                    uint8_t v = st_at(st, w, x + (k & 1), y + (k >> 1 & 1), z + (k >> 2 & 1));
                     o |= (unsigned)(v != 0) << k;
                     b |= (unsigned)(v == 2) << k;
                 }
-                emit_entry(tb, sharp ? (o | b << 8) : o, x, y, z, s);
+                emit_entry(tb, sharp ? (o | b << 8) : o, sharp ? empty_byte_of(st, w, x, y, z) : 0, x, y, z, s);
             }
 }
 
@@ -381,9 +407,10 @@ static void test_balls_tori(void **unused)
             march_both(g, &ms, &md, &st, &c);
             check_closed(&ms, kind ? 0 : 2, 1);
             check_closed(&md, kind ? 0 : 2, 1);
+            assert_int_equal(st.unmapped, 0);
             assert_true(signed_volume(&ms) > 0);
-            printf("%s %d: sharp %u dmc %u (cells %llu nonmanifold %llu)\n", kind ? "torus" : "ball", i, c.sharp, c.dmc,
-                   (unsigned long long)st.cells, (unsigned long long)st.nonmanifold);
+            printf("%s %d: sharp %u dmc %u (cells %llu nonmanifold %llu unmapped %llu)\n", kind ? "torus" : "ball", i, c.sharp,
+                   c.dmc, (unsigned long long)st.cells, (unsigned long long)st.nonmanifold, (unsigned long long)st.unmapped);
             sum_s[kind] += c.sharp;
             sum_d[kind] += c.dmc;
             mesh_free(&ms);
@@ -571,12 +598,344 @@ static void test_rows_equal_bytes(void **unused)
     assert_true(pass2 > 0);
 }
 
+/* ---- P7 / P8 / P9 and unmapped ---- */
+
+/* corners of face f = 2a+s (those with bit a == s) */
+static unsigned face_mask(int f)
+{
+    unsigned m = 0;
+    for (int c = 0; c < 8; c++)
+        if ((c >> (f / 2) & 1) == (f & 1))
+            m |= 1u << c;
+    return m;
+}
+
+/* corner id of an integral key offset inside the cuberille, -1 if not a corner */
+static int key_corner(const int16_t *v)
+{
+    int c = 0;
+    for (int a = 0; a < 3; a++) {
+        if (v[a] != 0 && v[a] != VKEY_DEN)
+            return -1;
+        c |= (v[a] == VKEY_DEN) << a;
+    }
+    return c;
+}
+
+/* triangles of entry e containing both corners p and q */
+static int tri_cover(const cuberille_table *tb, const ct_entry *e, int p, int q)
+{
+    int n = 0;
+    for (uint32_t t = e->first; t < e->first + e->n; t++) {
+        int hp = 0, hq = 0;
+        for (int i = 0; i < 3; i++) {
+            int c = key_corner(tb->t[t].v[i]);
+            hp |= c == p;
+            hq |= c == q;
+        }
+        n += hp && hq;
+    }
+    return n;
+}
+
+static int is_p8(unsigned occ)
+{
+    for (int a = 0; a < 8; a++)
+        if (occ == (1u << a | 1u << (a ^ 3) | 1u << (a ^ 5) | 1u << (a ^ 6) | 1u << (a ^ 7)))
+            return 1;
+    return 0;
+}
+static int is_p9(unsigned occ)
+{
+    unsigned miss = ~occ & 255u;
+    for (int f = 0; f < 6; f++)
+        if ((miss & face_mask(f)) == miss && __builtin_popcount(miss) == 2 && (miss == 0x81u || 1)) {
+            int c[2], k = 0;
+            for (int i = 0; i < 8; i++)
+                if (miss >> i & 1)
+                    c[k++] = i;
+            if (__builtin_popcount((unsigned)(c[0] ^ c[1])) == 2)
+                return 1;
+        }
+    return 0;
+}
+
+static void test_p7_p8_graphs(void **unused)
+{
+    (void)unused;
+    const cuberille_table *tb = cuberille_table_sharp();
+    assert_non_null(tb);
+    /* labelled subgraphs of K4 per isomorphism class (a fact about graphs, not the code) */
+    static const int k4_classes[12] = {0, 1, 6, 12, 3, 4, 4, 12, 3, 12, 6, 1};
+    static const unsigned tets[2] = {0x96u, 0x69u};
+    for (int k = 0; k < 2; k++) {
+        unsigned idx = tets[k] | tets[k] << 8;
+        assert_true(tb->e[idx].flags & CT_P7);
+        int cnt[12] = {0};
+        for (unsigned eb = 0; eb < 64; eb++) {
+            const ct_entry *e = ct_lookup(tb, idx, eb);
+            assert_true(e->cls >= 1 && e->cls <= 11);
+            cnt[e->cls]++;
+            /* G: the tetrahedron's edge on every face whose neighbour is not empty */
+            int sides = e->flags & CT_NONMANIFOLD ? 2 : 1, parity_ok = 1;
+            for (int f = 0; f < 6; f++) {
+                unsigned on = tets[k] & face_mask(f);
+                int p = __builtin_ctz(on), q = 31 - __builtin_clz(on), g = !(eb >> f & 1);
+                int c = tri_cover(tb, e, p, q);
+                assert_int_equal(c % sides, 0);
+                c /= sides;
+                if (g)
+                    assert_true(c >= 1); /* every path of G is in the surface */
+                parity_ok &= (c & 1) == g;
+            }
+            /* the paper's manifold graphs: 1 (no edge), 5 (triangle), 8 (4-cycle) */
+            if (e->cls == 1 || e->cls == 5 || e->cls == 8)
+                assert_true(parity_ok);
+            if (e->cls == 1) { /* isolated tetrahedron: the closed one-sided tetrahedron */
+                assert_int_equal(e->n, 4);
+                assert_false(e->flags & CT_NONMANIFOLD);
+            }
+            if (e->cls == 5)
+                assert_int_equal(e->n, 3 * sides); /* the sharp corner of three triangles */
+            if (e->cls == 8)
+                assert_int_equal(e->n, 2 * sides);
+        }
+        for (int c = 1; c <= 11; c++)
+            assert_int_equal(cnt[c], k4_classes[c]);
+    }
+    for (int a = 0; a < 8; a++) {
+        unsigned occ = 1u << a | 1u << (a ^ 3) | 1u << (a ^ 5) | 1u << (a ^ 6) | 1u << (a ^ 7);
+        unsigned idx = occ | occ << 8;
+        assert_true(tb->e[idx].flags & CT_P8);
+        int cnt[5] = {0};
+        for (unsigned eb = 0; eb < 64; eb++) {
+            const ct_entry *e = ct_lookup(tb, idx, eb);
+            int g = 0;
+            for (int f = 0; f < 6; f++)
+                g += (face_mask(f) >> a & 1) && !(eb >> f & 1); /* a's faces with a non-empty neighbour */
+            assert_int_equal(e->cls, 1 + g);
+            cnt[e->cls]++;
+        }
+        assert_int_equal(cnt[1], 8);
+        assert_int_equal(cnt[2], 24);
+        assert_int_equal(cnt[3], 24);
+        assert_int_equal(cnt[4], 8);
+    }
+    /* P9: 12 placements, each non-manifold by design */
+    int n9 = 0;
+    for (unsigned occ = 0; occ < 256; occ++) {
+        int p9 = (tb->e[occ | occ << 8].flags & CT_P9) != 0;
+        assert_int_equal(p9, is_p9(occ));
+        n9 += p9;
+        if (p9)
+            assert_true(tb->e[occ | occ << 8].flags & CT_NONMANIFOLD);
+    }
+    assert_int_equal(n9, 12);
+}
+
+/* P7 and P8 in all 64 emptiness contexts, with random fillings around: the soup closes */
+static void test_p7_p8_contexts_close(void **unused)
+{
+    (void)unused;
+    const cuberille_table *tb = cuberille_table_sharp();
+    assert_non_null(tb);
+    unsigned pats[10] = {0x96u, 0x69u};
+    for (int a = 0; a < 8; a++)
+        pats[2 + a] = 1u << a | 1u << (a ^ 3) | 1u << (a ^ 5) | 1u << (a ^ 6) | 1u << (a ^ 7);
+    int fills = sanitized() ? 2 : 8;
+    tri_soup s = {0};
+    uint8_t st[64];
+    for (int pi = 0; pi < 10; pi++)
+        for (unsigned eb = 0; eb < 64; eb++)
+            for (int r = 0; r < fills; r++) {
+                for (int i = 0; i < 64; i++)
+                    st[i] = (uint8_t)(rnd() % 3);
+                for (int k = 0; k < 8; k++) /* the centre cuberille, anchor (1,1,1) */
+                    st[((1 + (k >> 2)) * 4 + 1 + (k >> 1 & 1)) * 4 + 1 + (k & 1)] = (uint8_t)(pats[pi] >> k & 1 ? 2 : 0);
+                for (int f = 0; f < 6; f++) {
+                    int ax = f / 2, u = (ax + 1) % 3, v = (ax + 2) % 3, keep = (int)(rnd() % 4);
+                    for (int j = 0; j < 4; j++) {
+                        int p[3] = {1, 1, 1};
+                        p[ax] = f & 1 ? 3 : 0;
+                        p[u] += j & 1;
+                        p[v] += j >> 1;
+                        uint8_t *c = &st[(p[2] * 4 + p[1]) * 4 + p[0]];
+                        if (eb >> f & 1)
+                            *c = 0;
+                        else if (j == keep && !*c)
+                            *c = (uint8_t)(1 + (rnd() & 1));
+                    }
+                }
+                assert_int_equal(empty_byte_of(st, 4, 1, 1, 1), eb);
+                soup_clear(&s);
+                table_context(tb, 1, st, 4, &s);
+                assert_true(soup_balanced(s.k, s.n));
+            }
+    soup_free(&s);
+}
+
+static grid_t *grid_points(const int (*p)[3], int n)
+{
+    grid_t *g = grid_new(LATTICE_CUBIC, NULL);
+    assert_non_null(g);
+    for (int i = 0; i < n; i++)
+        assert_true(grid_set(g, p[i][0], p[i][1], p[i][2], GRID_LOGODDS_ONE, NULL) >= 0);
+    return g;
+}
+
+static void test_p7_p8_p9_objects(void **unused)
+{
+    (void)unused;
+    /* a tetrahedron of 4 points: P7 with graph 1, a closed manifold */
+    static const int tet[4][3] = {{4, 3, 3}, {3, 4, 3}, {3, 3, 4}, {4, 4, 4}};
+    grid_t *g = grid_points(tet, 4);
+    mesh m;
+    march_stats st = {0};
+    assert_int_equal(march_full(g, &EXTRACTOR_SHARP, &m, &st), 0);
+    assert_int_equal(m.nt, 4);
+    check_closed(&m, 2, 1);
+    assert_true(signed_volume(&m) > 0);
+    assert_int_equal(st.nonmanifold, 0);
+    mesh_free(&m);
+    grid_free(g);
+    /* P8 alone: corner, its three face-diagonal partners and antipode: the closed pillow of
+     * three skew quads round centre vertices */
+    static const int p8[5][3] = {{3, 3, 3}, {4, 4, 3}, {4, 3, 4}, {3, 4, 4}, {4, 4, 4}};
+    g = grid_points(p8, 5);
+    memset(&st, 0, sizeof st);
+    assert_int_equal(march_full(g, &EXTRACTOR_SHARP, &m, &st), 0);
+    assert_int_equal(m.nt, 12);
+    check_closed(&m, 2, 1);
+    assert_true(signed_volume(&m) > 0);
+    assert_int_equal(st.nonmanifold, 0);
+    mesh_free(&m);
+    grid_free(g);
+    /* P9 alone (6 points, the missing two a diagonal of face x=3): three patches at one edge */
+    static const int p9[6][3] = {{3, 3, 3}, {3, 4, 4}, {4, 3, 3}, {4, 4, 3}, {4, 3, 4}, {4, 4, 4}};
+    g = grid_points(p9, 6);
+    memset(&st, 0, sizeof st);
+    assert_int_equal(march_full(g, &EXTRACTOR_SHARP, &m, &st), 0);
+    assert_true(mesh_balanced(&m));
+    assert_int_equal(st.nonmanifold, 1);
+    mesh_topology t;
+    assert_int_equal(mesh_topology_compute(&m, &t), 0);
+    assert_true(t.nonmanifold_edges >= 1);
+    assert_false(t.manifold);
+    mesh_free(&m);
+    grid_free(g);
+}
+
+/* unmapped, recomputed point by point: a cuberille that is not P7/P8/P9 with a face holding
+ * just two diagonal object corners while the neighbour across that face is not empty */
+static uint64_t unmapped_by_definition(const grid_t *g, const int lo[3], const int hi[3])
+{
+    int r = SHARP_S_RADIUS + 1, plo[3], dim[3];
+    for (int a = 0; a < 3; a++) {
+        plo[a] = lo[a] - r;
+        dim[a] = hi[a] - lo[a] + 2 * r + 1;
+    }
+    size_t n = (size_t)dim[0] * dim[1] * dim[2];
+    uint8_t *occ = malloc(n), *f = malloc(n), *stt = malloc(n);
+    assert_true(occ && f && stt);
+    grid_gather(g, plo, dim, occ);
+    sharp_boundary_compute(occ, dim, f);
+    uint64_t count = 0;
+    for (int z = lo[2]; z < hi[2]; z++)
+        for (int y = lo[1]; y < hi[1]; y++)
+            for (int x = lo[0]; x < hi[0]; x++) {
+                unsigned o = 0, sb = 0;
+                for (int k = 0; k < 8; k++) {
+                    size_t i = ((size_t)(z - plo[2] + (k >> 2 & 1)) * dim[1] + (y - plo[1] + (k >> 1 & 1))) * dim[0] +
+                               (x - plo[0] + (k & 1));
+                    o |= (unsigned)occ[i] << k;
+                    sb |= (unsigned)((f[i] & SB_S) != 0) << k;
+                }
+                if (!o || o == 255)
+                    continue;
+                if (sb == o && (o == 0x96u || o == 0x69u || is_p8(o) || is_p9(o)))
+                    continue;
+                int bad = 0;
+                for (int fc = 0; fc < 6 && !bad; fc++) {
+                    unsigned on = o & face_mask(fc);
+                    if (__builtin_popcount(on) != 2 || __builtin_popcount((unsigned)(__builtin_ctz(on) ^ (31 - __builtin_clz(on)))) != 2)
+                        continue;
+                    int a = fc / 2, sd = fc & 1, any = 0;
+                    for (int j = 0; j < 4; j++) {
+                        int p[3] = {x, y, z}, u = (a + 1) % 3, v = (a + 2) % 3;
+                        p[a] += sd ? 2 : -1;
+                        p[u] += j & 1;
+                        p[v] += j >> 1;
+                        any |= occ[((size_t)(p[2] - plo[2]) * dim[1] + (p[1] - plo[1])) * dim[0] + (p[0] - plo[0])];
+                    }
+                    bad = any;
+                }
+                count += bad;
+            }
+    free(occ);
+    free(f);
+    free(stt);
+    return count;
+}
+
+static int edge_cubes_fn(int x, int y, int z)
+{
+    int inz = z >= 0 && z < 6;
+    return inz && ((x >= 0 && x < 6 && y >= 0 && y < 6) || (x >= 6 && x < 12 && y >= 6 && y < 12));
+}
+
+static void test_unmapped(void **unused)
+{
+    (void)unused;
+    /* two boxes touching along an edge: the paper joins them there (object 18-connected),
+     * the face-region construction keeps them apart: those cuberilles are counted */
+    grid_t *g = grid_from(edge_cubes_fn, -4, 16);
+    mesh m;
+    march_stats st = {0};
+    assert_int_equal(march_full(g, &EXTRACTOR_SHARP, &m, &st), 0);
+    check_closed(&m, 4, 2);
+    assert_true(st.unmapped > 0);
+    int lo[3] = {-8, -8, -8}, hi[3] = {20, 20, 20};
+    march_stats sb = {0};
+    tri_soup s = {0};
+    assert_int_equal(EXTRACTOR_SHARP.march_box(g, lo, hi, &s, &sb), 0);
+    assert_int_equal(sb.unmapped, unmapped_by_definition(g, lo, hi));
+    soup_free(&s);
+    mesh_free(&m);
+    grid_free(g);
+    /* random volumes: the count equals the definition */
+    int reps = sanitized() ? 3 : 12;
+    uint64_t total = 0;
+    for (int r = 0; r < reps; r++) {
+        g = grid_new(LATTICE_CUBIC, NULL);
+        int fill = 5 + (int)(rnd() % 46), w = 14;
+        for (int z = 0; z < w; z++)
+            for (int y = 0; y < w; y++)
+                for (int x = 0; x < w; x++)
+                    if ((int)(rnd() % 100) < fill)
+                        assert_true(grid_set(g, x, y, z, GRID_LOGODDS_ONE, NULL) >= 0);
+        int blo[3] = {-2, -2, -2}, bhi[3] = {w + 1, w + 1, w + 1};
+        memset(&sb, 0, sizeof sb);
+        tri_soup t = {0};
+        assert_int_equal(EXTRACTOR_SHARP.march_box(g, blo, bhi, &t, &sb), 0);
+        uint64_t want = unmapped_by_definition(g, blo, bhi);
+        assert_int_equal(sb.unmapped, want);
+        total += want;
+        soup_free(&t);
+        grid_free(g);
+    }
+    assert_true(total > 0);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_tables_close_exhaustive),
         cmocka_unit_test(test_masks),
         cmocka_unit_test(test_rows_equal_bytes),
+        cmocka_unit_test(test_p7_p8_graphs),
+        cmocka_unit_test(test_p7_p8_contexts_close),
+        cmocka_unit_test(test_p7_p8_p9_objects),
+        cmocka_unit_test(test_unmapped),
         cmocka_unit_test(test_box),
         cmocka_unit_test(test_lshape_staircase_corner),
         cmocka_unit_test(test_balls_tori),
