@@ -59,7 +59,7 @@ int bench_integrate(int argc, char **argv)
 {
     int n = 8, W = 640, H = 480, orbit = 240;
     double s = 0.01, noise = 0.005;
-    for (int i = 1; i < argc; i++) {
+    for (int i = 1; i < argc; i += 2) { /* every option takes a value */
         const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
         if (!v) {
             fprintf(stderr, "integrate: %s needs a value\n", a);
@@ -81,7 +81,6 @@ int bench_integrate(int argc, char **argv)
             fprintf(stderr, "integrate: unknown option %s\n", a);
             return 2;
         }
-        i++;
     }
     if (n < 1 || W < 1 || H < 1 || s <= 0 || orbit < 1) {
         fprintf(stderr, "integrate: bad option values\n");
