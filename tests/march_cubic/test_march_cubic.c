@@ -447,6 +447,9 @@ static void test_random_volumes(void **unused)
             assert_true(mesh_balanced(&a));
             assert_true(st.cells > 0);
             assert_true(st.unmapped + st.nonmanifold <= st.cells);
+            if (e == 0 && r < 4)
+                printf("random fill %d%%: cells %llu nonmanifold %llu unmapped %llu\n", fill,
+                       (unsigned long long)st.cells, (unsigned long long)st.nonmanifold, (unsigned long long)st.unmapped);
             mesh_free(&a);
             mesh_free(&b);
         }
@@ -877,6 +880,79 @@ static uint64_t unmapped_by_definition(const grid_t *g, const int lo[3], const i
     return count;
 }
 
+static int cmp_tri9(const void *x, const void *y)
+{
+    return memcmp(x, y, 3 * sizeof(vkey));
+}
+
+/* the extractor's output (bit rows, word-op emptiness byte) equals a cell-by-cell march from
+ * the byte reference S and the emptiness byte by its definition, P7/P8 contexts included */
+static void test_march_equals_definition(void **unused)
+{
+    (void)unused;
+    const cuberille_table *tb = cuberille_table_sharp();
+    assert_non_null(tb);
+    int reps = sanitized() ? 4 : 24;
+    uint64_t compound = 0;
+    for (int r = 0; r < reps; r++) {
+        grid_t *g = grid_new(LATTICE_CUBIC, NULL);
+        int fill = 5 + (int)(rnd() % 46), w = 12;
+        for (int z = 0; z < w; z++)
+            for (int y = 0; y < w; y++)
+                for (int x = 0; x < w; x++)
+                    if ((int)(rnd() % 100) < fill)
+                        assert_true(grid_set(g, x, y, z, GRID_LOGODDS_ONE, NULL) >= 0);
+        int lo[3] = {-2, -2, -2}, hi[3] = {w + 1, w + 1, w + 1}, pad = SHARP_S_RADIUS + 1, plo[3], dim[3];
+        for (int a = 0; a < 3; a++) {
+            plo[a] = lo[a] - pad;
+            dim[a] = hi[a] - lo[a] + 2 * pad + 1;
+        }
+        size_t n = (size_t)dim[0] * dim[1] * dim[2];
+        uint8_t *occ = malloc(n), *f = malloc(n);
+        assert_true(occ && f);
+        grid_gather(g, plo, dim, occ);
+        sharp_boundary_compute(occ, dim, f);
+        tri_soup a = {0}, b = {0};
+        for (int z = lo[2]; z < hi[2]; z++)
+            for (int y = lo[1]; y < hi[1]; y++)
+                for (int x = lo[0]; x < hi[0]; x++) {
+                    unsigned o = 0, sb = 0, eb = 0;
+                    for (int k = 0; k < 8; k++) {
+                        size_t i = ((size_t)(z - plo[2] + (k >> 2 & 1)) * dim[1] + (y - plo[1] + (k >> 1 & 1))) * dim[0] +
+                                   (x - plo[0] + (k & 1));
+                        o |= (unsigned)occ[i] << k;
+                        sb |= (unsigned)((f[i] & SB_S) != 0) << k;
+                    }
+                    for (int fc = 0; fc < 6; fc++) {
+                        int ax = fc / 2, u = (ax + 1) % 3, v = (ax + 2) % 3, any = 0;
+                        for (int j = 0; j < 4; j++) {
+                            int p[3] = {x, y, z};
+                            p[ax] += fc & 1 ? 2 : -1;
+                            p[u] += j & 1;
+                            p[v] += j >> 1;
+                            any |= occ[((size_t)(p[2] - plo[2]) * dim[1] + (p[1] - plo[1])) * dim[0] + (p[0] - plo[0])];
+                        }
+                        eb |= (unsigned)!any << fc;
+                    }
+                    compound += tb->e[o | sb << 8].ctx != 0;
+                    emit_entry(tb, o | sb << 8, eb, x, y, z, &a);
+                }
+        assert_int_equal(EXTRACTOR_SHARP.march_box(g, lo, hi, &b, NULL), 0);
+        assert_int_equal(a.n, b.n);
+        if (a.n) {
+            qsort(a.k, a.n, 3 * sizeof(vkey), cmp_tri9);
+            qsort(b.k, b.n, 3 * sizeof(vkey), cmp_tri9);
+        }
+        assert_true(!a.n || !memcmp(a.k, b.k, a.n * 3 * sizeof(vkey)));
+        soup_free(&a);
+        soup_free(&b);
+        free(occ);
+        free(f);
+        grid_free(g);
+    }
+    assert_true(compound > 0);
+}
+
 static int edge_cubes_fn(int x, int y, int z)
 {
     int inz = z >= 0 && z < 6;
@@ -936,6 +1012,7 @@ int main(void)
         cmocka_unit_test(test_p7_p8_contexts_close),
         cmocka_unit_test(test_p7_p8_p9_objects),
         cmocka_unit_test(test_unmapped),
+        cmocka_unit_test(test_march_equals_definition),
         cmocka_unit_test(test_box),
         cmocka_unit_test(test_lshape_staircase_corner),
         cmocka_unit_test(test_balls_tori),
