@@ -169,6 +169,10 @@ static void test_tables_close_exhaustive(void **unused)
             assert_int_equal(ts->e[idx].n, 0);
     for (unsigned sb = 0; sb < 256; sb++)
         assert_int_equal(ts->e[255 | sb << 8].n, 0);
+    /* every spanned component of every entry is one simple curve of 3..6 corners (a P1-P6
+     * curve): the fallback flags never fire */
+    for (unsigned idx = 0; idx < 65536; idx++)
+        assert_int_equal(ts->e[idx].flags & (CT_REPEAT | CT_UNMAPPED), 0);
     assert_int_equal(td->e[255].n, 0);
     assert_int_equal(td->e[0].n, 0);
     /* random 4x4x4 contexts: neighbouring cells combine into closed cycles */
