@@ -162,7 +162,8 @@ int march_dirty(mesher *m, mesh_delta *out)
     out->epoch = m->epoch;
     out->seq = m->seq;
     memset(&m->st.cells, 0, sizeof m->st.cells);
-    qsort(m->dirty, m->ndirty, sizeof *m->dirty, cmp_id);
+    if (m->ndirty)
+        qsort(m->dirty, m->ndirty, sizeof *m->dirty, cmp_id);
     uint64_t rev = m->seq + 1;
     int err = 0;
     for (size_t i = 0; i < m->ndirty && !err; i++) {
