@@ -39,6 +39,8 @@ typedef struct daemon_counters {
     atomic_uint_fast64_t march_us_last;    /* last march_dirty, microseconds */
     atomic_uint_fast64_t march_us_total;
     atomic_uint_fast64_t integrate_us_total;
+    atomic_uint_fast64_t frames_settled;   /* frames whose delta (if any) was posted */
+    atomic_uint_fast64_t worker_seq;       /* mesher seq after the last march */
     atomic_int sources_running;
 } daemon_counters;
 

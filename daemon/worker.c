@@ -23,6 +23,7 @@ static void march_and_post(fccmeshd *d, uint64_t t_in)
     atomic_store(&d->c.march_us_last, us);
     atomic_fetch_add(&d->c.march_us_total, us);
     atomic_fetch_add(&d->c.dirty_blocks, dirty);
+    atomic_store(&d->c.worker_seq, mesher_seq(d->mesher));
     if (delta.n == 0) {
         mesh_delta_free(&delta);
         return;
@@ -48,8 +49,9 @@ static void *worker_main(void *p)
         }
         if (r == 0)
             continue;
-        uint64_t t_in = qf->t_in_ns, t0 = mono_ns();
+        uint64_t t_in = qf->t_in_ns, t0 = mono_ns(), batch = 0;
         for (int k = 0; qf; k++) {
+            batch++;
             integrate_stats ist = {0};
             if (integrate_frame(d->integ, d->grid, &qf->f, &flips, &ist, err, sizeof err)) {
                 atomic_fetch_add(&d->c.frames_bad, 1);
@@ -69,6 +71,7 @@ static void *worker_main(void *p)
         atomic_fetch_add(&d->c.integrate_us_total, (mono_ns() - t0) / 1000);
         if (mesher_dirty_count(d->mesher))
             march_and_post(d, t_in);
+        atomic_fetch_add(&d->c.frames_settled, batch);
     }
     flip_list_free(&flips);
     return NULL;
