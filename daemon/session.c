@@ -147,9 +147,6 @@ void session_send_error(session *s, int code, const char *text)
     m.u.error.code = (uint16_t)(code < 0 ? -code : code);
     snprintf(m.u.error.text, sizeof m.u.error.text, "%s", text ? text : proto_strerror(code));
     (*s->env->errors)++;
-    /* drop whatever was queued but not started: the ERROR is what matters now */
-    if (s->off == 0)
-        s->out.n = 0;
     if (put_msg(s, &m) < 0) {
         die(s);
         return;

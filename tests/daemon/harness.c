@@ -168,7 +168,9 @@ int daemon_start(daemon_proc *p, const char *dir, const char *const *args)
         snprintf(p->dir, sizeof p->dir, "%s", dir);
     else if (harness_tmpdir(p->dir, sizeof p->dir))
         return -1;
-    snprintf(p->log, sizeof p->log, "%s/fccmeshd.log", p->dir);
+    static int nstart;
+    snprintf(p->log, sizeof p->log, "%s/fccmeshd-%d.log", p->dir, nstart++);
+    unlink(p->log);
     const char *argv[64];
     char bin[512], listen[300];
     int n = 0, has_listen = 0;
