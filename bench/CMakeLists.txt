@@ -19,7 +19,7 @@ configure_file(${CMAKE_CURRENT_BINARY_DIR}/bench_table.h.tmp ${CMAKE_CURRENT_BIN
 add_executable(fccmesh-bench main.c ${_bench_other} ${_bench_srcs})
 target_include_directories(fccmesh-bench PRIVATE ${CMAKE_CURRENT_BINARY_DIR})
 set(FCCMESH_BENCH_LIBS "" CACHE INTERNAL "")
-foreach(lib fcc_march fcc_grid fcc_sim fcc_proto fcc_drivers fcc_daemon)
+foreach(lib fcc_client fcc_march fcc_grid fcc_sim fcc_proto fcc_drivers fcc_daemon)
   if(TARGET ${lib})
     target_link_libraries(fccmesh-bench PRIVATE ${lib})
   endif()

@@ -360,9 +360,29 @@ static void on_listener(event_loop *l, int fd, uint32_t ev, void *ud)
     (void)ev;
 }
 
+/* FCCMESHD_LATENCY_LOG=FILE: one line "seq t_in_ns t_pub_ns" per delta (CLOCK_MONOTONIC), for
+ * `fccmesh-bench e2e`, which matches them with the times its clients applied each seq. */
+static FILE *latency_log(void)
+{
+    static int tried;
+    static FILE *f;
+    if (!tried++) {
+        const char *p = getenv("FCCMESHD_LATENCY_LOG");
+        if (p && *p)
+            f = fopen(p, "w");
+    }
+    return f;
+}
+
 static void fanout(const pub_delta *pd, void *ud)
 {
     server *s = ud;
+    FILE *lf = latency_log();
+    if (lf) {
+        fprintf(lf, "%llu %llu %llu\n", (unsigned long long)pd->seq, (unsigned long long)pd->t_in_ns,
+                (unsigned long long)mono_ns());
+        fflush(lf);
+    }
     for (int i = 0; i < s->nsess; i++)
         session_on_delta(s->sess[i], pd);
 }

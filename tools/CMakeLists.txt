@@ -12,4 +12,4 @@ endfunction()
 
 fccmesh_tool(fccmesh-extract SOURCES fccmesh-extract.c LIBS fcc_sim)
 fccmesh_tool(fccmesh-source SOURCES fccmesh-source.c LIBS fcc_drivers)
-fccmesh_tool(fccmesh-cat SOURCES fccmesh-cat.c LIBS fccmesh_static)
+fccmesh_tool(fccmesh-cat SOURCES fccmesh-cat.c LIBS fcc_client)
