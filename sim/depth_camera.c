@@ -62,8 +62,11 @@ static double trace(const sim_scene *sc, double frame, const double o[3], const 
     return -1;
 }
 
-void sim_camera_render(const sim_camera *c, const sim_scene *sc, double frame, uint64_t frame_index, uint16_t *out)
+void sim_camera_render(const sim_camera *c, const sim_scene *scene, double frame, uint64_t frame_index, uint16_t *out)
 {
+    sim_scene posed = *scene; /* the scene frozen at this frame: no per-query trigonometry */
+    sim_scene_pose(&posed, frame);
+    const sim_scene *sc = &posed;
     sim_rng rng;
     sim_rng_seed(&rng, c->seed, frame_index);
     double tmin = c->min_range > 0 ? c->min_range : 0.05, tmax = c->max_range > 0 ? c->max_range : 10.0;

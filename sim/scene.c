@@ -128,6 +128,22 @@ int sim_scene_make(sim_scene *sc, const char *name, const sim_scene_params *p, c
     return 0;
 }
 
+static void moving_centre(const sim_scene *sc, double frame, double c[3])
+{
+    double a = 6.283185307179586 * frame / sc->period;
+    c[0] = sc->move_radius * cos(a);
+    c[1] = sc->move_radius * sin(a);
+    c[2] = sc->move_height;
+}
+
+void sim_scene_pose(sim_scene *sc, double frame)
+{
+    if (sc->moving < 0)
+        return;
+    moving_centre(sc, frame, sc->part[sc->moving].sh.c);
+    sc->moving = -1;
+}
+
 double sim_scene_sdf(const sim_scene *sc, const double w[3], double frame)
 {
     double d = INFINITY;
@@ -138,10 +154,7 @@ double sim_scene_sdf(const sim_scene *sc, const double w[3], double frame)
             di = cuboid_sdf(p->c, p->h, w);
         else if (i == sc->moving) {
             shape s = p->sh;
-            double a = 6.283185307179586 * frame / sc->period;
-            s.c[0] = sc->move_radius * cos(a);
-            s.c[1] = sc->move_radius * sin(a);
-            s.c[2] = sc->move_height;
+            moving_centre(sc, frame, s.c);
             di = shape_sdf(&s, w);
         } else
             di = shape_sdf(&p->sh, w);

@@ -45,6 +45,9 @@ int sim_scene_make(sim_scene *sc, const char *name, const sim_scene_params *p, c
 const char *sim_scene_names(void);
 /* Signed distance at world point w at time `frame` (only the moving scene depends on it). */
 double sim_scene_sdf(const sim_scene *sc, const double w[3], double frame);
+/* Freeze the scene at time `frame`: the moving ball is placed and the scene becomes static,
+ * so a renderer evaluates no trigonometry per distance query. */
+void sim_scene_pose(sim_scene *sc, double frame);
 /* The single shape of a one-shape scene (ball..genus2), for digitisation; -1 otherwise. */
 int sim_scene_shape(const sim_scene *sc, shape *out);
 
