@@ -1,11 +1,17 @@
 /* fccmesh-bench e2e: frame-in -> delta-applied-at-client latency through the real daemon.
- * Spawns fccmeshd (next to this binary) on a 30 fps simulated depth camera orbiting the
- * moving scene, connects 1, 8 and 32 libfccmesh clients over a Unix socket, and matches the
- * daemon's per-delta frame arrival times (FCCMESHD_LATENCY_LOG, CLOCK_MONOTONIC) with the
- * times each client applied that delta. Then a fresh client takes a snapshot: its wire bytes
- * over the mesh's triangles is bytes_per_triangle (the coding negotiated: meshopt), beside the
- * fixed layouts it is compared with (voxblox: 18 B/triangle, nvblox: float32 xyz + int32 idx).
+ * The simulated 30 fps depth camera orbiting the moving scene is first rendered once into a
+ * recording (drivers/record.h) with the sensor's nominal clock (frame i at i/30 s); the daemon
+ * (fccmeshd next to this binary) then runs on replay:FILE,rate=1, so a frame arrives as from a
+ * real sensor and rendering it costs the measured host nothing (--source live: the daemon
+ * renders the sim itself, as before). 1, 8 and 32 libfccmesh clients connect over a Unix
+ * socket, each in its own process as deployed clients would be (--client-mode single: all in
+ * one thread of the bench process); each records (seq, CLOCK_MONOTONIC apply time) and these
+ * are matched with the daemon's per-delta frame arrival times (FCCMESHD_LATENCY_LOG). Then a
+ * fresh client takes a snapshot: its wire bytes over the mesh's triangles is
+ * bytes_per_triangle (the coding negotiated: meshopt), beside the fixed layouts it is
+ * compared with (voxblox: 18 B/triangle, nvblox: float32 xyz + int32 idx).
  *   fccmesh-bench e2e [--frames N] [--clients 1,8,32] [--width W --height H]
+ *                     [--source replay|live] [--client-mode fork|single]
  */
 #include <errno.h>
 #include <poll.h>
@@ -17,6 +23,8 @@
 #include <sys/wait.h>
 #include <time.h>
 #include <unistd.h>
+#include "drivers/record.h"
+#include "drivers/source.h"
 #include "proto/fccmesh.h"
 
 static uint64_t mono(void)
@@ -47,75 +55,208 @@ static int cmp_d(const void *a, const void *b)
     return x < y ? -1 : x > y;
 }
 
-static int run_one(const char *daemon_bin, int nclients, int frames, int w, int h)
+/* Render the sim once into rec (frames stamped with the sensor clock, i/30 s). */
+static int record_sim(const char *rec, int frames, int w, int h, double *seconds)
+{
+    char uri[256], err[256];
+    snprintf(uri, sizeof uri, "sim:scene=moving,mode=depth,fps=0,frames=%d,width=%d,height=%d", frames, w, h);
+    uint64_t t0 = mono();
+    source *src = source_open(uri, err, sizeof err);
+    if (!src || source_start(src)) {
+        fprintf(stderr, "bench e2e: %s: %s\n", uri, src ? src->err : err);
+        source_close(src);
+        return -1;
+    }
+    record_writer *wr = record_writer_open(rec, 1, err, sizeof err);
+    if (!wr) {
+        fprintf(stderr, "bench e2e: %s\n", err);
+        source_close(src);
+        return -1;
+    }
+    int n = 0, rc = 0;
+    frame f;
+    while (n < frames) {
+        int r = source_next(src, &f, 5000);
+        if (r == 0)
+            continue;
+        if (r < 0) {
+            if (r != SOURCE_EOF) {
+                fprintf(stderr, "bench e2e: %s\n", src->err);
+                rc = -1;
+            }
+            break;
+        }
+        f.timestamp_ns = (uint64_t)((double)n * 1e9 / 30.0);
+        if (record_writer_write(wr, &f, err, sizeof err)) {
+            fprintf(stderr, "bench e2e: %s\n", err);
+            rc = -1;
+            break;
+        }
+        n++;
+    }
+    source_close(src);
+    if (record_writer_close(wr, err, sizeof err)) {
+        fprintf(stderr, "bench e2e: %s\n", err);
+        rc = -1;
+    }
+    *seconds = (double)(mono() - t0) / 1e9;
+    return rc;
+}
+
+static int connect_retry(const char *addr, fccmesh_options *o, fccmesh_client **out)
+{
+    int rc = -1;
+    for (int t = 0; t < 200 && rc < 0; t++) {
+        rc = fccmesh_connect(addr, o, out);
+        if (rc < 0)
+            usleep(20000);
+    }
+    if (rc < 0)
+        fprintf(stderr, "bench e2e: cannot connect: %s\n", proto_strerror(rc));
+    return rc;
+}
+
+/* A client process: apply the stream until the daemon says BYE (or deadline), then write
+ * the byte count and the (seq, applied time) pairs to out. */
+static int client_proc(const char *addr, const char *out, uint64_t deadline)
+{
+    cl c;
+    memset(&c, 0, sizeof c);
+    fccmesh_options o;
+    memset(&o, 0, sizeof o);
+    o.cb.on_delta = on_delta;
+    o.cb.user = &c;
+    if (connect_retry(addr, &o, &c.c) < 0)
+        return 1;
+    while (mono() < deadline && fccmesh_poll(c.c, 100) >= 0)
+        ;
+    fccmesh_counters k;
+    fccmesh_get_counters(c.c, &k);
+    fccmesh_close(c.c);
+    FILE *f = fopen(out, "wb");
+    if (!f)
+        return 1;
+    uint64_t hdr[2] = {k.bytes_in, c.n};
+    int ok = fwrite(hdr, sizeof hdr, 1, f) == 1 && (c.n == 0 || fwrite(c.a, sizeof *c.a, c.n, f) == c.n);
+    ok = fclose(f) == 0 && ok;
+    free(c.a);
+    return ok ? 0 : 1;
+}
+
+static int read_client(const char *path, cl *c, uint64_t *bytes_in)
+{
+    FILE *f = fopen(path, "rb");
+    uint64_t hdr[2];
+    if (!f || fread(hdr, sizeof hdr, 1, f) != 1 || hdr[1] > (1u << 24)) {
+        if (f)
+            fclose(f);
+        return -1;
+    }
+    c->n = c->cap = hdr[1];
+    c->a = malloc((c->n ? c->n : 1) * sizeof *c->a);
+    int ok = c->a && fread(c->a, sizeof *c->a, c->n, f) == c->n;
+    fclose(f);
+    *bytes_in = hdr[0];
+    return ok ? 0 : -1;
+}
+
+static int run_one(const char *daemon_bin, int nclients, int frames, int w, int h, const char *rec, int forked)
 {
     char dir[] = "/tmp/fccmesh-bench-e2e-XXXXXX";
     if (!mkdtemp(dir))
         return -1;
-    char sock[256], lat[256], src[256], addr[300];
+    char sock[256], lat[256], src[512], addr[300];
     snprintf(sock, sizeof sock, "%s/d.sock", dir);
     snprintf(lat, sizeof lat, "%s/latency.txt", dir);
     snprintf(addr, sizeof addr, "unix:%s", sock);
-    snprintf(src, sizeof src, "sim:scene=moving,mode=depth,fps=30,frames=%d,width=%d,height=%d", frames, w, h);
+    if (rec)
+        snprintf(src, sizeof src, "replay:%s,rate=1", rec);
+    else
+        snprintf(src, sizeof src, "sim:scene=moving,mode=depth,fps=30,frames=%d,width=%d,height=%d", frames, w, h);
     pid_t pid = fork();
     if (pid == 0) {
         setenv("FCCMESHD_LATENCY_LOG", lat, 1);
         char l2[300];
         snprintf(l2, sizeof l2, "unix:%s", sock);
-        freopen("/dev/null", "w", stderr);
+        if (!freopen("/dev/null", "w", stderr))
+            _exit(127);
         execl(daemon_bin, daemon_bin, "--source", src, "--listen", l2, "--spacing", "0.02", "--stats-interval", "0",
               "--log-level", "error", (char *)NULL);
         _exit(127);
     }
     cl *c = calloc((size_t)nclients, sizeof *c);
-    fccmesh_options o;
-    memset(&o, 0, sizeof o);
-    o.cb.on_delta = on_delta;
-    for (int i = 0; i < nclients; i++) {
-        int rc = -1;
-        for (int t = 0; t < 200 && rc < 0; t++) {
+    pid_t *kids = calloc((size_t)nclients, sizeof *kids);
+    uint64_t stream_ns = (uint64_t)(frames / 30.0 * 1e9), end = mono() + stream_ns + 3000000000ull;
+    int failed = 0;
+    if (forked) {
+        for (int i = 0; i < nclients; i++) {
+            char out[300];
+            snprintf(out, sizeof out, "%s/client-%d.bin", dir, i);
+            fflush(stdout);
+            kids[i] = fork();
+            if (kids[i] == 0)
+                _exit(client_proc(addr, out, end + 30000000000ull));
+        }
+    } else {
+        fccmesh_options o;
+        memset(&o, 0, sizeof o);
+        o.cb.on_delta = on_delta;
+        for (int i = 0; i < nclients && !failed; i++) {
             o.cb.user = &c[i];
-            rc = fccmesh_connect(addr, &o, &c[i].c);
-            if (rc < 0)
-                usleep(20000);
+            failed = connect_retry(addr, &o, &c[i].c) < 0;
         }
-        if (rc < 0) {
-            fprintf(stderr, "bench e2e: cannot connect: %s\n", proto_strerror(rc));
-            kill(pid, SIGKILL);
-            waitpid(pid, NULL, 0);
-            return -1;
+        /* poll every client until the stream has been over for three seconds */
+        struct pollfd *pf = calloc((size_t)nclients, sizeof *pf);
+        while (!failed && mono() < end) {
+            for (int i = 0; i < nclients; i++)
+                pf[i] = (struct pollfd){.fd = fccmesh_fd(c[i].c), .events = POLLIN};
+            if (poll(pf, (nfds_t)nclients, 50) < 0 && errno != EINTR)
+                break;
+            for (int i = 0; i < nclients; i++)
+                if (pf[i].revents)
+                    fccmesh_poll(c[i].c, 0);
         }
+        free(pf);
     }
-    /* poll every client until the stream has been over for a second */
-    uint64_t end = mono() + (uint64_t)(frames / 30.0 * 1e9) + 3000000000ull;
-    struct pollfd *pf = calloc((size_t)nclients, sizeof *pf);
-    while (mono() < end) {
-        for (int i = 0; i < nclients; i++)
-            pf[i] = (struct pollfd){.fd = fccmesh_fd(c[i].c), .events = POLLIN};
-        if (poll(pf, (nfds_t)nclients, 50) < 0 && errno != EINTR)
-            break;
-        for (int i = 0; i < nclients; i++)
-            if (pf[i].revents)
-                fccmesh_poll(c[i].c, 0);
-    }
+    if (forked)
+        while (mono() < end)
+            usleep(50000);
     /* a fresh client's snapshot: wire bytes per triangle */
     fccmesh_client *f = NULL;
     fccmesh_options fo;
     memset(&fo, 0, sizeof fo);
-    double bpt = 0, bpt_delta = 0;
+    double bpt = 0;
     uint64_t tris = 0;
-    if (fccmesh_connect(addr, &fo, &f) >= 0 && fccmesh_wait_live(f, 10000) >= 0) {
+    if (!failed && fccmesh_connect(addr, &fo, &f) >= 0 && fccmesh_wait_live(f, 10000) >= 0) {
         fccmesh_counters k;
         fccmesh_get_counters(f, &k);
         tris = mesh_store_triangles(fccmesh_store(f));
         bpt = tris ? (double)k.bytes_in / (double)tris : 0;
     }
     fccmesh_close(f);
-    fccmesh_counters k0;
-    fccmesh_get_counters(c[0].c, &k0);
-    kill(pid, SIGTERM);
+    uint64_t bytes0 = 0;
+    if (!forked && !failed) {
+        fccmesh_counters k0;
+        fccmesh_get_counters(c[0].c, &k0);
+        bytes0 = k0.bytes_in;
+    }
+    kill(pid, SIGTERM); /* BYE to every client: the client processes write their results */
     int st;
     waitpid(pid, &st, 0);
+    if (forked)
+        for (int i = 0; i < nclients; i++) {
+            int cs;
+            char out[300];
+            snprintf(out, sizeof out, "%s/client-%d.bin", dir, i);
+            uint64_t b = 0;
+            if (waitpid(kids[i], &cs, 0) < 0 || !WIFEXITED(cs) || WEXITSTATUS(cs) || read_client(out, &c[i], &b)) {
+                fprintf(stderr, "bench e2e: client process %d failed\n", i);
+                failed = 1;
+            }
+            if (i == 0)
+                bytes0 = b;
+            unlink(out);
+        }
     /* match the daemon's per-seq arrival times with the clients' apply times */
     size_t nlat = 0, cap = 1024;
     double *ms = malloc(cap * sizeof *ms);
@@ -127,7 +268,6 @@ static int run_one(const char *daemon_bin, int nclients, int frames, int w, int 
             tin_of[seq] = tin;
     if (lf)
         fclose(lf);
-    uint64_t changed_tris_bytes = k0.bytes_in;
     for (int i = 0; i < nclients; i++) {
         for (size_t j = 0; j < c[i].n; j++) {
             applied a = c[i].a[j];
@@ -142,30 +282,36 @@ static int run_one(const char *daemon_bin, int nclients, int frames, int w, int 
     }
     qsort(ms, nlat, sizeof *ms, cmp_d);
     double p50 = nlat ? ms[nlat / 2] : -1, p99 = nlat ? ms[(size_t)((double)(nlat - 1) * 0.99)] : -1;
-    (void)bpt_delta;
-    printf("{\"bench\":\"e2e\",\"clients\":%d,\"frames\":%d,\"width\":%d,\"height\":%d,\"samples\":%zu,"
-           "\"p50_ms\":%.3f,\"p99_ms\":%.3f,\"max_ms\":%.3f,\"bytes_per_triangle\":%.3f,\"triangles\":%llu,"
-           "\"voxblox_bytes_per_triangle\":18,\"nvblox_bytes_per_triangle_min\":%.1f,"
-           "\"stream_bytes_client0\":%llu,\"daemon_exit\":%d}\n",
-           nclients, frames, w, h, nlat, p50, p99, nlat ? ms[nlat - 1] : -1, bpt, (unsigned long long)tris,
-           /* nvblox: float32 xyz per vertex + int32 index per corner; a closed mesh has ~V = T/2 */
-           (12.0 * 0.5 + 12.0), (unsigned long long)changed_tris_bytes, WIFEXITED(st) ? WEXITSTATUS(st) : -1);
+    if (!failed)
+        printf("{\"bench\":\"e2e\",\"clients\":%d,\"source\":\"%s\",\"client_mode\":\"%s\",\"frames\":%d,\"width\":%d,"
+               "\"height\":%d,\"samples\":%zu,\"p50_ms\":%.3f,\"p99_ms\":%.3f,\"max_ms\":%.3f,"
+               "\"bytes_per_triangle\":%.3f,\"triangles\":%llu,"
+               "\"voxblox_bytes_per_triangle\":18,\"nvblox_bytes_per_triangle_min\":%.1f,"
+               "\"stream_bytes_client0\":%llu,\"daemon_exit\":%d}\n",
+               nclients, rec ? "replay" : "live", forked ? "fork" : "single", frames, w, h, nlat, p50, p99,
+               nlat ? ms[nlat - 1] : -1, bpt, (unsigned long long)tris,
+               /* nvblox: float32 xyz per vertex + int32 index per corner; a closed mesh has ~V = T/2 */
+               (12.0 * 0.5 + 12.0), (unsigned long long)bytes0, WIFEXITED(st) ? WEXITSTATUS(st) : -1);
     fflush(stdout);
     free(ms);
     free(tin_of);
-    free(pf);
+    free(kids);
     free(c);
     unlink(lat);
     unlink(sock);
     rmdir(dir);
-    return 0;
+    return failed ? -1 : 0;
 }
 
 int bench_e2e(int argc, char **argv)
 {
-    int frames = 150, w = 320, h = 240;
+    int frames = 150, w = 320, h = 240, live = 0, forked = 1;
     char clients[64] = "1,8,32";
-    for (int i = 1; i + 1 < argc; i += 2) {
+    for (int i = 1; i < argc; i += 2) {
+        if (i + 1 >= argc) {
+            fprintf(stderr, "bench e2e: %s needs a value\n", argv[i]);
+            return 2;
+        }
         if (!strcmp(argv[i], "--frames"))
             frames = atoi(argv[i + 1]);
         else if (!strcmp(argv[i], "--clients"))
@@ -174,6 +320,19 @@ int bench_e2e(int argc, char **argv)
             w = atoi(argv[i + 1]);
         else if (!strcmp(argv[i], "--height"))
             h = atoi(argv[i + 1]);
+        else if (!strcmp(argv[i], "--source") && (!strcmp(argv[i + 1], "live") || !strcmp(argv[i + 1], "replay")))
+            live = !strcmp(argv[i + 1], "live");
+        else if (!strcmp(argv[i], "--client-mode") &&
+                 (!strcmp(argv[i + 1], "fork") || !strcmp(argv[i + 1], "single")))
+            forked = !strcmp(argv[i + 1], "fork");
+        else {
+            fprintf(stderr, "bench e2e: bad option %s %s\n", argv[i], argv[i + 1]);
+            return 2;
+        }
+    }
+    if (frames <= 0 || w <= 0 || h <= 0) {
+        fprintf(stderr, "bench e2e: --frames, --width and --height must be positive\n");
+        return 2;
     }
     char self[4096];
     ssize_t n = readlink("/proc/self/exe", self, sizeof self - 32);
@@ -186,8 +345,28 @@ int bench_e2e(int argc, char **argv)
         fprintf(stderr, "bench e2e: %s not built (cmake --build ... --target fccmeshd)\n", self);
         return 1;
     }
-    for (char *tok = strtok(clients, ","); tok; tok = strtok(NULL, ","))
-        if (run_one(self, atoi(tok), frames, w, h))
+    char rdir[] = "/tmp/fccmesh-bench-rec-XXXXXX", rec[300];
+    if (!live) {
+        double secs;
+        if (!mkdtemp(rdir))
             return 1;
-    return 0;
+        snprintf(rec, sizeof rec, "%s/sim.rec", rdir);
+        if (record_sim(rec, frames, w, h, &secs)) {
+            unlink(rec);
+            rmdir(rdir);
+            return 1;
+        }
+        printf("{\"bench\":\"e2e_record\",\"frames\":%d,\"width\":%d,\"height\":%d,\"render_seconds\":%.3f}\n", frames, w,
+               h, secs);
+        fflush(stdout);
+    }
+    int rc = 0;
+    for (char *tok = strtok(clients, ","); tok && !rc; tok = strtok(NULL, ","))
+        if (run_one(self, atoi(tok), frames, w, h, live ? NULL : rec, forked))
+            rc = 1;
+    if (!live) {
+        unlink(rec);
+        rmdir(rdir);
+    }
+    return rc;
 }
