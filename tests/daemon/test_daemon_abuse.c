@@ -249,8 +249,14 @@ static void test_client_that_never_reads(void **st)
     }
     assert_true(rss_first > 0);
     /* the stalled client holds a set of block ids, never a backlog: daemon memory grows by
-     * less than 16 MiB over the run, the set stays below the block count */
-    assert_true(rss_max - rss_first < 16 * 1024);
+     * less than 16 MiB over the run (48 MiB under ASan, whose shadow memory and quarantine of
+     * freed blocks (scripts/test caps it at 8 MiB) count in RSS), the set stays below the
+     * block count */
+    long rss_bound_kb = harness_sanitized() ? 48 * 1024 : 16 * 1024;
+    print_message("daemon RSS growth %ld KiB (bound %ld KiB), pending max %lld of %lld blocks\n",
+                  rss_max - rss_first, rss_bound_kb, (long long)pending_max, (long long)blocks_max);
+    if (rss_max - rss_first >= rss_bound_kb)
+        fail_msg("daemon RSS grew by %ld KiB (bound %ld KiB)", rss_max - rss_first, rss_bound_kb);
     assert_true(pending_max > 0);
     assert_true(pending_max <= blocks_max + 64);
     assert_true(session_bytes_max < 16 * 1024 * 1024);
