@@ -1,5 +1,6 @@
 /* Record cache (see record_cache.h): open addressing on block id, one buffer per coding. */
 #include "daemon/record_cache.h"
+#include "grid/block_hash.h"
 #include <stdlib.h>
 #include <string.h>
 
@@ -16,14 +17,6 @@ struct record_cache {
 };
 
 #define RC_DELETED UINT64_MAX
-
-static inline uint64_t mix(uint64_t k)
-{
-    k ^= k >> 33;
-    k *= UINT64_C(0xff51afd7ed558ccd);
-    k ^= k >> 33;
-    return k;
-}
 
 record_cache *record_cache_new(void) { return calloc(1, sizeof(record_cache)); }
 
@@ -48,7 +41,7 @@ static rc_entry *find(record_cache *c, block_id id)
 {
     if (!c->cap)
         return NULL;
-    size_t j = mix(id) & (c->cap - 1);
+    size_t j = block_hash(id) & (c->cap - 1);
     while (c->e[j].key) {
         if (c->e[j].key == id + 1)
             return &c->e[j];
@@ -68,7 +61,7 @@ static int grow(record_cache *c)
         rc_entry *o = &c->e[i];
         if (!o->key || o->key == RC_DELETED)
             continue;
-        size_t j = mix(o->key - 1) & (nc - 1);
+        size_t j = block_hash(o->key - 1) & (nc - 1);
         while (ne[j].key)
             j = (j + 1) & (nc - 1);
         ne[j] = *o;
@@ -88,7 +81,7 @@ static rc_entry *insert(record_cache *c, block_id id)
         return e;
     if (2 * (c->used + 1) > c->cap && grow(c))
         return NULL;
-    size_t j = mix(id) & (c->cap - 1);
+    size_t j = block_hash(id) & (c->cap - 1);
     while (c->e[j].key && c->e[j].key != RC_DELETED)
         j = (j + 1) & (c->cap - 1);
     if (!c->e[j].key)

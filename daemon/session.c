@@ -6,7 +6,7 @@
 #include <string.h>
 #include <sys/socket.h>
 #include <unistd.h>
-#include "daemon/block_set.h"
+#include "grid/block_set.h"
 
 struct session {
     int fd;

@@ -1,4 +1,5 @@
 #include "grid/grid.h"
+#include "grid/block_hash.h"
 #include <stdlib.h>
 #include <string.h>
 
@@ -32,16 +33,6 @@ void block_id_unpack(block_id id, int b[3])
     b[0] = sext21(id);
     b[1] = sext21(id >> ID_BITS);
     b[2] = sext21(id >> (2 * ID_BITS));
-}
-
-static inline uint64_t hash64(uint64_t k)
-{
-    k ^= k >> 33;
-    k *= UINT64_C(0xff51afd7ed558ccd);
-    k ^= k >> 33;
-    k *= UINT64_C(0xc4ceb9fe1a85ec53);
-    k ^= k >> 33;
-    return k;
 }
 
 grid_t *grid_new(lattice_kind kind, const lattice_xf *xf)
@@ -116,7 +107,7 @@ static grid_block *find(const grid_t *g, block_id id)
 {
     if (!g->nslots)
         return NULL;
-    size_t mask = g->nslots - 1, i = hash64(id) & mask;
+    size_t mask = g->nslots - 1, i = block_hash(id) & mask;
     for (;;) {
         uint32_t s = g->slots[i];
         if (!s)
@@ -133,7 +124,7 @@ static int rehash(grid_t *g, size_t nslots)
     if (!slots)
         return -1;
     for (size_t k = 0; k < g->n; k++) {
-        size_t i = hash64(g->blocks[k]->id) & (nslots - 1);
+        size_t i = block_hash(g->blocks[k]->id) & (nslots - 1);
         while (slots[i])
             i = (i + 1) & (nslots - 1);
         slots[i] = (uint32_t)(k + 1);
@@ -173,7 +164,7 @@ grid_block *grid_get_block(grid_t *g, int bx, int by, int bz)
     b->b[2] = bz;
     b->id = id;
     g->blocks[g->n++] = b;
-    size_t i = hash64(id) & (g->nslots - 1);
+    size_t i = block_hash(id) & (g->nslots - 1);
     while (g->slots[i])
         i = (i + 1) & (g->nslots - 1);
     g->slots[i] = (uint32_t)g->n;

@@ -1,4 +1,5 @@
 #include "march/delta.h"
+#include "grid/block_hash.h"
 #include <stdlib.h>
 #include <string.h>
 
@@ -56,14 +57,6 @@ struct mesh_store {
     int order_dirty;
 };
 
-static inline uint64_t mix(uint64_t k)
-{
-    k ^= k >> 31;
-    k *= UINT64_C(0x9e3779b97f4a7c15);
-    k ^= k >> 29;
-    return k;
-}
-
 mesh_store *mesh_store_new(void)
 {
     mesh_store *s = calloc(1, sizeof *s);
@@ -96,7 +89,7 @@ static entry *lookup(const mesh_store *s, block_id id)
     if (!s->nslots)
         return NULL;
     size_t mask = s->nslots - 1;
-    for (size_t i = mix(id) & mask;; i = (i + 1) & mask) {
+    for (size_t i = block_hash(id) & mask;; i = (i + 1) & mask) {
         uint32_t k = s->slots[i];
         if (!k)
             return NULL;
@@ -112,7 +105,7 @@ static int grow_index(mesh_store *s)
     if (!sl)
         return -1;
     for (size_t k = 0; k < s->n; k++) {
-        size_t i = mix(s->e[k].id) & (ns - 1);
+        size_t i = block_hash(s->e[k].id) & (ns - 1);
         while (sl[i])
             i = (i + 1) & (ns - 1);
         sl[i] = (uint32_t)(k + 1);
@@ -138,7 +131,7 @@ static entry *insert(mesh_store *s, block_id id)
     entry *e = &s->e[s->n++];
     memset(e, 0, sizeof *e);
     e->id = id;
-    size_t i = mix(id) & (s->nslots - 1);
+    size_t i = block_hash(id) & (s->nslots - 1);
     while (s->slots[i])
         i = (i + 1) & (s->nslots - 1);
     s->slots[i] = (uint32_t)s->n;

@@ -1,8 +1,9 @@
-/* The incremental mesher. Dirty blocks live in an open-addressing set of block ids plus a
- * list; march_dirty sorts the list, re-marches each block with the extractor, and emits an
- * update where the canonical block mesh differs from the held one. Revisions are the delta
+/* The incremental mesher. Dirty blocks live in a block_set; march_dirty takes them sorted,
+ * re-marches each block with the extractor, and emits an update where the canonical block
+ * mesh differs from the held one. Revisions are the delta
  * sequence number at which a block last changed, so they grow across removal and re-adding. */
 #include "march/incremental.h"
+#include "grid/block_set.h"
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
@@ -12,21 +13,12 @@ struct mesher {
     const extractor *ex;
     uint64_t epoch, seq;
     mesh_store *store;
-    block_id *dirty;        /* list of dirty ids */
-    size_t ndirty, capdirty;
-    uint64_t *set;          /* open addressing; 0 = empty, else id + 1 */
-    size_t nset;
+    block_set dirty;
+    block_id *order;        /* the dirty ids, sorted, while marching */
+    size_t order_cap;
     tri_soup soup;
     mesher_stats st;
 };
-
-static inline uint64_t mix(uint64_t k)
-{
-    k ^= k >> 33;
-    k *= UINT64_C(0xff51afd7ed558ccd);
-    k ^= k >> 33;
-    return k;
-}
 
 mesher *mesher_new(const grid_t *g, const extractor *ex, uint64_t epoch)
 {
@@ -49,52 +41,13 @@ void mesher_free(mesher *m)
     if (!m)
         return;
     mesh_store_free(m->store);
-    free(m->dirty);
-    free(m->set);
+    block_set_free(&m->dirty);
+    free(m->order);
     soup_free(&m->soup);
     free(m);
 }
 
-static int set_grow(mesher *m)
-{
-    size_t ns = m->nset ? 2 * m->nset : 1024;
-    uint64_t *s = calloc(ns, sizeof *s);
-    if (!s)
-        return -1;
-    for (size_t i = 0; i < m->ndirty; i++) {
-        size_t j = mix(m->dirty[i]) & (ns - 1);
-        while (s[j])
-            j = (j + 1) & (ns - 1);
-        s[j] = m->dirty[i] + 1;
-    }
-    free(m->set);
-    m->set = s;
-    m->nset = ns;
-    return 0;
-}
-
-static int mark(mesher *m, block_id id)
-{
-    if (2 * (m->ndirty + 1) > m->nset && set_grow(m))
-        return -1;
-    size_t mask = m->nset - 1, j = mix(id) & mask;
-    while (m->set[j]) {
-        if (m->set[j] == id + 1)
-            return 0;
-        j = (j + 1) & mask;
-    }
-    if (m->ndirty == m->capdirty) {
-        size_t cap = m->capdirty ? 2 * m->capdirty : 256;
-        block_id *d = realloc(m->dirty, cap * sizeof *d);
-        if (!d)
-            return -1;
-        m->dirty = d;
-        m->capdirty = cap;
-    }
-    m->set[j] = id + 1;
-    m->dirty[m->ndirty++] = id;
-    return 0;
-}
+static int mark(mesher *m, block_id id) { return block_set_add(&m->dirty, id) < 0 ? -1 : 0; }
 
 int mesher_note_flips(mesher *m, const flip_list *f)
 {
@@ -140,13 +93,7 @@ int mesher_mark_all(mesher *m)
     return r;
 }
 
-size_t mesher_dirty_count(const mesher *m) { return m->ndirty; }
-
-static int cmp_id(const void *a, const void *b)
-{
-    block_id x = *(const block_id *)a, y = *(const block_id *)b;
-    return x < y ? -1 : x > y;
-}
+size_t mesher_dirty_count(const mesher *m) { return m->dirty.n; }
 
 static double now_ms(void)
 {
@@ -162,13 +109,20 @@ int march_dirty(mesher *m, mesh_delta *out)
     out->epoch = m->epoch;
     out->seq = m->seq;
     memset(&m->st.cells, 0, sizeof m->st.cells);
-    if (m->ndirty)
-        qsort(m->dirty, m->ndirty, sizeof *m->dirty, cmp_id);
+    size_t n = m->dirty.n;
+    if (n > m->order_cap) {
+        block_id *o = realloc(m->order, n * sizeof *o);
+        if (!o)
+            return -1;
+        m->order = o;
+        m->order_cap = n;
+    }
+    n = block_set_take_sorted(&m->dirty, m->order, n);
     uint64_t rev = m->seq + 1;
     int err = 0;
-    for (size_t i = 0; i < m->ndirty && !err; i++) {
+    for (size_t i = 0; i < n && !err; i++) {
         int b[3];
-        block_id_unpack(m->dirty[i], b);
+        block_id_unpack(m->order[i], b);
         int lo[3] = {b[0] * GRID_B, b[1] * GRID_B, b[2] * GRID_B};
         int hi[3] = {lo[0] + GRID_B, lo[1] + GRID_B, lo[2] + GRID_B};
         soup_clear(&m->soup);
@@ -177,31 +131,31 @@ int march_dirty(mesher *m, mesh_delta *out)
             err = -1;
             break;
         }
-        const mesh *held = mesh_store_find(m->store, m->dirty[i], NULL);
+        const mesh *held = mesh_store_find(m->store, m->order[i], NULL);
         mesh empty = {0};
         if (mesh_equal(held ? held : &empty, &fresh)) {
             mesh_free(&fresh);
             continue;
         }
         mesh copy;
-        if (mesh_copy(&copy, &fresh) || mesh_delta_push(out, m->dirty[i], rev, &copy)) {
+        if (mesh_copy(&copy, &fresh) || mesh_delta_push(out, m->order[i], rev, &copy)) {
             mesh_free(&fresh);
             err = -1;
             break;
         }
-        if (mesh_store_put(m->store, m->dirty[i], rev, &fresh) < 0) {
+        if (mesh_store_put(m->store, m->order[i], rev, &fresh) < 0) {
             mesh_free(&fresh);
             err = -1;
         }
     }
     m->st.marches++;
-    m->st.blocks_marched += m->ndirty;
-    if (err)
-        return -1; /* the dirty set is kept: a later call retries */
+    m->st.blocks_marched += n;
+    if (err) { /* keep every block dirty: a later call retries */
+        for (size_t i = 0; i < n; i++)
+            block_set_add(&m->dirty, m->order[i]);
+        return -1;
+    }
     m->st.blocks_changed += out->n;
-    m->ndirty = 0;
-    if (m->nset)
-        memset(m->set, 0, m->nset * sizeof *m->set);
     if (out->n)
         out->seq = ++m->seq;
     m->st.last_ms = now_ms() - t0;

@@ -1,21 +1,12 @@
 /* Open-addressing set of block ids (see block_set.h). */
-#include "daemon/block_set.h"
+#include "grid/block_set.h"
+#include "grid/block_hash.h"
 #include <stdlib.h>
 #include <string.h>
 
-static inline uint64_t mix(uint64_t k)
-{
-    k ^= k >> 33;
-    k *= UINT64_C(0xff51afd7ed558ccd);
-    k ^= k >> 33;
-    k *= UINT64_C(0xc4ceb9fe1a85ec53);
-    k ^= k >> 33;
-    return k;
-}
-
 static void insert_raw(uint64_t *slot, size_t cap, uint64_t v)
 {
-    size_t j = mix(v - 1) & (cap - 1);
+    size_t j = block_hash(v - 1) & (cap - 1);
     while (slot[j])
         j = (j + 1) & (cap - 1);
     slot[j] = v;
@@ -46,7 +37,7 @@ int block_set_has(const block_set *s, block_id id)
 {
     if (!s->n)
         return 0;
-    size_t j = mix(id) & (s->cap - 1);
+    size_t j = block_hash(id) & (s->cap - 1);
     while (s->slot[j]) {
         if (s->slot[j] == id + 1)
             return 1;

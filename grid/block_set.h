@@ -1,9 +1,10 @@
-/* A set of block ids (open addressing, linear probing): a slow client's pending blocks.
+/* A set of block ids (open addressing, linear probing): the mesher's dirty blocks, a slow
+ * client's pending blocks.
  * Memory is bounded by the number of distinct ids ever held at once, i.e. by the number of
  * blocks, however many deltas touch them.
  */
-#ifndef FCCMESH_DAEMON_BLOCK_SET_H
-#define FCCMESH_DAEMON_BLOCK_SET_H
+#ifndef FCCMESH_GRID_BLOCK_SET_H
+#define FCCMESH_GRID_BLOCK_SET_H
 #include <stddef.h>
 #include "grid/grid.h"
 
