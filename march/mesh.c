@@ -50,6 +50,33 @@ static uint32_t find_key(const vkey *v, uint32_t n, vkey k)
     return lo;
 }
 
+/* Exact division by a fixed g without a divide: g = 2^t * q with q odd; d is a multiple of g
+ * iff its low t bits are clear and (d >> t) * q^-1 (mod 2^32) <= UINT32_MAX / q, and then that
+ * product is d / g. */
+typedef struct exact_div { int t; uint32_t mask, inv, lim; } exact_div;
+
+static void exact_div_init(exact_div *e, uint32_t g)
+{
+    e->t = 0;
+    while (!(g & 1)) {
+        g >>= 1;
+        e->t++;
+    }
+    e->mask = (1u << e->t) - 1;
+    uint32_t x = g; /* Newton: each step doubles the correct low bits (3 -> 48) */
+    for (int i = 0; i < 4; i++)
+        x *= 2 - g * x;
+    e->inv = x;
+    e->lim = UINT32_MAX / g;
+}
+
+static inline int exact_div_divides(const exact_div *e, uint32_t d)
+{
+    return !(d & e->mask) && (d >> e->t) * e->inv <= e->lim;
+}
+
+static inline uint32_t exact_div_quot(const exact_div *e, uint32_t d) { return (d >> e->t) * e->inv; }
+
 static int bits_for(uint64_t range)
 {
     int b = 0;
@@ -82,10 +109,13 @@ static int build(mesh *out, const vkey *keys, size_t ntri)
     /* common step of all offsets from the minimum (fcc keys are multiples of 420): dividing by
      * it shrinks the packed keys and so the number of radix passes */
     uint32_t g = 0;
+    exact_div ed = {0};
     for (size_t i = 0; i < nk && g != 1; i++) {
         uint32_t d[3] = {(uint32_t)((int64_t)keys[i].x - lo[0]), (uint32_t)((int64_t)keys[i].y - lo[1]),
                          (uint32_t)((int64_t)keys[i].z - lo[2])};
         for (int a = 0; a < 3; a++) {
+            if (g && exact_div_divides(&ed, d[a]))
+                continue; /* the common case: a multiply and a compare */
             uint32_t x = g, y = d[a];
             while (y) {
                 uint32_t r = x % y;
@@ -93,10 +123,14 @@ static int build(mesh *out, const vkey *keys, size_t ntri)
                 y = r;
             }
             g = x;
+            if (g)
+                exact_div_init(&ed, g);
         }
     }
-    if (!g)
+    if (!g) {
         g = 1;
+        exact_div_init(&ed, 1);
+    }
     int bx = bits_for((uint64_t)((int64_t)hi[0] - lo[0]) / g), by = bits_for((uint64_t)((int64_t)hi[1] - lo[1]) / g),
         bz = bits_for((uint64_t)((int64_t)hi[2] - lo[2]) / g);
     radix_pair *p = malloc(nk * sizeof *p), *tmp = malloc(nk * sizeof *tmp);
@@ -108,8 +142,9 @@ static int build(mesh *out, const vkey *keys, size_t ntri)
     radix_pair *sorted;
     if (bx + by + bz <= 64) {
         for (size_t i = 0; i < nk; i++) {
-            uint64_t k = ((uint64_t)((int64_t)keys[i].x - lo[0]) / g << (by + bz)) |
-                         ((uint64_t)((int64_t)keys[i].y - lo[1]) / g << bz) | (uint64_t)((int64_t)keys[i].z - lo[2]) / g;
+            uint64_t k = ((uint64_t)exact_div_quot(&ed, (uint32_t)((int64_t)keys[i].x - lo[0])) << (by + bz)) |
+                         ((uint64_t)exact_div_quot(&ed, (uint32_t)((int64_t)keys[i].y - lo[1])) << bz) |
+                         (uint64_t)exact_div_quot(&ed, (uint32_t)((int64_t)keys[i].z - lo[2]));
             p[i] = (radix_pair){k, (uint32_t)i};
         }
         sorted = radix_sort_pairs(p, tmp, nk, bx + by + bz);
