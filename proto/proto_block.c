@@ -318,49 +318,82 @@ static int parse_head(const uint8_t *p, size_t len, rec_head *h)
 
 static uint32_t get_w(const uint8_t *p, unsigned w) { return w == 1 ? p[0] : le_get16(p); }
 
-/* Local coordinates (3 per vertex) and triangles -> checked canonical mesh with global keys. */
-static int finish(const rec_head *h, const uint32_t *loc, uint32_t (*t)[3], mesh *m)
+/* The triangle checks of check_canonical (vertices already checked sorted), fused with the
+ * smallest-index-width check, the used marks counted instead of scanned. */
+static int check_triangles(uint32_t nv, const uint32_t (*t)[3], uint32_t nt, uint8_t *used, uint32_t *max_step)
+{
+    memset(used, 0, nv);
+    uint32_t pa = 0, pb = 0, pc = 0, mx = 0, nused = 0;
+    for (uint32_t i = 0; i < nt; i++) {
+        uint32_t a = t[i][0], b = t[i][1], c = t[i][2];
+        if (a >= nv || b >= nv || c >= nv || a == b || b == c || a == c)
+            return -PROTO_E_INDEX;
+        if (b < a || c < a)
+            return -PROTO_E_CANON;
+        if (i && (pa > a || (pa == a && (pb > b || (pb == b && pc > c)))))
+            return -PROTO_E_CANON;
+        uint32_t s0 = a - pa, s1 = b - a, s2 = c - a;
+        mx = s0 > mx ? s0 : mx;
+        mx = s1 > mx ? s1 : mx;
+        mx = s2 > mx ? s2 : mx;
+        nused += !used[a] + !used[b] + !used[c];
+        used[a] = used[b] = used[c] = 1;
+        pa = a;
+        pb = b;
+        pc = c;
+    }
+    if (nused != nv)
+        return -PROTO_E_CANON;
+    *max_step = mx;
+    return 0;
+}
+
+/* Local coordinates (3 per vertex) and triangles -> checked canonical mesh with global keys.
+ * used: nv bytes of scratch. The checks are those of check_canonical and the smallest-form
+ * rules, in the same order of precedence, done in as few passes as possible. */
+static int finish(const rec_head *h, const uint32_t *loc, uint32_t (*t)[3], mesh *m, uint8_t *used)
 {
     uint32_t q = VKEY_DEN / h->den;
     uint32_t g = h->den, mx = 0, mn[3] = {UINT32_MAX, UINT32_MAX, UINT32_MAX};
-    for (size_t i = 0; i < (size_t)h->nv * 3; i++) {
-        uint32_t l = loc[i];
-        if (g > 1)
-            g = gcd_u32(g, l);
-        if (l > mx)
-            mx = l;
-        if (l < mn[i % 3])
-            mn[i % 3] = l;
-    }
-    if (g != 1)
-        return -PROTO_E_CANON;               /* den is not the smallest */
-    if ((h->cw == 2) != (mx >= 256))
-        return -PROTO_E_CANON;               /* width is not the smallest */
-    for (int a = 0; a < 3; a++)
-        if ((uint64_t)mn[a] * q >= VKEY_DEN)
-            return -PROTO_E_CANON;           /* origin is not floor(min key) */
     vkey *v = malloc((size_t)h->nv * sizeof *v);
-    uint8_t *used = malloc(h->nv);
-    if (!v || !used) {
-        free(v);
-        free(used);
+    if (!v)
         return -PROTO_E_NOMEM;
-    }
+    int overflow = 0, unsorted = 0;
+    int64_t base[3];
+    for (int a = 0; a < 3; a++)
+        base[a] = (int64_t)h->origin[a] * VKEY_DEN;
     for (uint32_t i = 0; i < h->nv; i++) {
+        const uint32_t *l = loc + 3 * (size_t)i;
         int64_t k[3];
         for (int a = 0; a < 3; a++) {
-            k[a] = (int64_t)h->origin[a] * VKEY_DEN + (int64_t)loc[3 * i + a] * q;
-            if (k[a] < INT32_MIN || k[a] > INT32_MAX) {
-                free(v);
-                free(used);
-                return -PROTO_E_VALUE;
-            }
+            uint32_t x = l[a];
+            if (g > 1)
+                g = gcd_u32(g, x);
+            mx = x > mx ? x : mx;
+            mn[a] = x < mn[a] ? x : mn[a];
+            k[a] = base[a] + (int64_t)x * q;
+            overflow |= k[a] < INT32_MIN || k[a] > INT32_MAX;
         }
         v[i] = vkey_make((int32_t)k[0], (int32_t)k[1], (int32_t)k[2]);
+        if (i)
+            unsorted |= vkey_cmp(&v[i - 1], &v[i]) >= 0;
     }
-    int r = check_canonical(v, h->nv, (const uint32_t(*)[3])t, h->nt, used);
-    free(used);
-    if (!r && (h->iw == 2) != (max_index_step((const uint32_t(*)[3])t, h->nt) >= 256))
+    int r = 0;
+    if (g != 1)
+        r = -PROTO_E_CANON;                  /* den is not the smallest */
+    else if ((h->cw == 2) != (mx >= 256))
+        r = -PROTO_E_CANON;                  /* width is not the smallest */
+    for (int a = 0; a < 3 && !r; a++)
+        if ((uint64_t)mn[a] * q >= VKEY_DEN)
+            r = -PROTO_E_CANON;              /* origin is not floor(min key) */
+    if (!r && overflow)
+        r = -PROTO_E_VALUE;
+    if (!r && unsorted)
+        r = -PROTO_E_CANON;                  /* vertices not sorted unique */
+    uint32_t step = 0;
+    if (!r)
+        r = check_triangles(h->nv, (const uint32_t(*)[3])t, h->nt, used, &step);
+    if (!r && (h->iw == 2) != (step >= 256))
         r = -PROTO_E_CANON;                  /* index width is not the smallest */
     if (r) {
         free(v);
@@ -394,7 +427,7 @@ static int read_raw(const rec_head *h, const uint8_t *p, uint32_t *loc, uint32_t
     return 0;
 }
 
-static int read_meshopt(const rec_head *h, const uint8_t *p, uint32_t *loc, uint32_t (*t)[3])
+static int read_meshopt(const rec_head *h, const uint8_t *p, uint32_t *loc, uint32_t (*t)[3], uint8_t *verts)
 {
     if (h->body_len < 4)
         return -PROTO_E_LENGTH;
@@ -402,24 +435,27 @@ static int read_meshopt(const rec_head *h, const uint8_t *p, uint32_t *loc, uint
     if (vlen > h->body_len - 4)
         return -PROTO_E_LENGTH;
     size_t stride = h->cw == 1 ? 4 : 8;
-    uint8_t *verts = malloc((size_t)h->nv * stride);
-    if (!verts)
-        return -PROTO_E_NOMEM;
-    if (meshopt_decodeVertexBuffer(verts, h->nv, stride, p + 4, vlen)) {
-        free(verts);
+    if (meshopt_decodeVertexBuffer(verts, h->nv, stride, p + 4, vlen))
         return -PROTO_E_CODEC;
-    }
-    for (uint32_t i = 0; i < h->nv; i++) {
-        const uint8_t *q = verts + i * stride;
-        uint32_t pad = h->cw == 1 ? q[3] : le_get16(q + 6);
-        if (pad) {
-            free(verts);
-            return -PROTO_E_CANON;
+    uint32_t pad = 0;
+    if (h->cw == 1)
+        for (uint32_t i = 0; i < h->nv; i++) {
+            const uint8_t *q = verts + 4 * (size_t)i;
+            pad |= q[3];
+            loc[3 * i] = q[0];
+            loc[3 * i + 1] = q[1];
+            loc[3 * i + 2] = q[2];
         }
-        for (int a = 0; a < 3; a++)
-            loc[3 * i + a] = h->cw == 1 ? q[a] : le_get16(q + 2 * a);
-    }
-    free(verts);
+    else
+        for (uint32_t i = 0; i < h->nv; i++) {
+            const uint8_t *q = verts + 8 * (size_t)i;
+            pad |= le_get16(q + 6);
+            loc[3 * i] = le_get16(q);
+            loc[3 * i + 1] = le_get16(q + 2);
+            loc[3 * i + 2] = le_get16(q + 4);
+        }
+    if (pad)
+        return -PROTO_E_CANON;
     if (meshopt_decodeIndexBuffer(t, (size_t)h->nt * 3, 4, p + 4 + vlen, h->body_len - 4 - vlen))
         return -PROTO_E_CODEC;
     for (uint32_t i = 0; i < h->nt; i++) { /* the codec may rotate triangles: smallest first again */
@@ -481,23 +517,27 @@ int proto_block_decode(const uint8_t *p, size_t len, block_id *id, uint64_t *rev
     *used = PROTO_BLOCK_HEADER_SIZE + (size_t)h.body_len;
     if (!h.nt)
         return 0;
-    uint32_t *loc = malloc((size_t)h.nv * 3 * sizeof *loc);
+    /* one scratch allocation: meshopt's vertex stream, local coordinates, the used marks */
+    size_t nloc = (size_t)h.nv * 3 * sizeof(uint32_t), nver = h.coding == PROTO_CODING_MESHOPT ? (size_t)h.nv * 8 : 0;
+    uint8_t *scratch = malloc(nloc + h.nv + nver);
     uint32_t(*t)[3] = malloc((size_t)h.nt * sizeof *t);
-    if (!loc || !t) {
-        free(loc);
+    if (!scratch || !t) {
+        free(scratch);
         free(t);
         return -PROTO_E_NOMEM;
     }
+    uint8_t *verts = scratch, *marks = scratch + nver + nloc;
+    uint32_t *loc = (uint32_t *)(void *)(scratch + nver);
     const uint8_t *body = p + PROTO_BLOCK_HEADER_SIZE;
     if (h.coding == PROTO_CODING_RAW)
         r = read_raw(&h, body, loc, t);
     else if (h.coding == PROTO_CODING_MESHOPT)
-        r = read_meshopt(&h, body, loc, t);
+        r = read_meshopt(&h, body, loc, t, verts);
     else
         r = read_zstd(&h, body, loc, t);
     if (!r)
-        r = finish(&h, loc, t, m);
-    free(loc);
+        r = finish(&h, loc, t, m, marks);
+    free(scratch);
     if (r)
         free(t);
     return r;
