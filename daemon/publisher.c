@@ -27,6 +27,7 @@ struct publisher {
     size_t idcap;
     proto_buf frame[PROTO_CODING_COUNT];
     int frame_state[PROTO_CODING_COUNT];   /* 0 not built, 1 built, -1 too large */
+    pub_frame *shared[PROTO_CODING_COUNT]; /* the built frame as a shared buffer, or NULL */
     const pub_delta *cur;
 };
 
@@ -67,8 +68,10 @@ void publisher_free(publisher *p)
     mesh_store_free(p->store);
     record_cache_free(p->cache);
     free(p->ids);
-    for (int i = 0; i < PROTO_CODING_COUNT; i++)
+    for (int i = 0; i < PROTO_CODING_COUNT; i++) {
         proto_buf_free(&p->frame[i]);
+        pub_frame_unref(p->shared[i]);
+    }
     pthread_mutex_destroy(&p->mu);
     pthread_cond_destroy(&p->room);
     free(p);
@@ -158,8 +161,11 @@ int publisher_drain(publisher *p, pub_fanout_fn fan, void *ud)
         if (d->seq > p->seq)
             p->seq = d->seq;
         mesh_delta_free(d);
-        for (int c = 0; c < PROTO_CODING_COUNT; c++)
+        for (int c = 0; c < PROTO_CODING_COUNT; c++) {
             p->frame_state[c] = 0;
+            pub_frame_unref(p->shared[c]);
+            p->shared[c] = NULL;
+        }
         p->cur = &pd;
         fan(&pd, ud);
         p->cur = NULL;
@@ -199,6 +205,37 @@ const uint8_t *pub_delta_frame(const pub_delta *pd, proto_coding coding, size_t 
         return NULL;
     *len = p->frame[coding].n;
     return p->frame[coding].p;
+}
+
+pub_frame *pub_delta_shared(const pub_delta *pd, proto_coding coding)
+{
+    size_t len;
+    const uint8_t *f = pub_delta_frame(pd, coding, &len);
+    if (!f)
+        return NULL;
+    publisher *p = pd->pub;
+    if (!p->shared[coding]) {
+        pub_frame *x = malloc(sizeof *x + len);
+        if (!x)
+            return NULL;
+        x->refs = 1;
+        x->len = len;
+        memcpy(x->data, f, len);
+        p->shared[coding] = x;
+    }
+    return p->shared[coding];
+}
+
+pub_frame *pub_frame_ref(pub_frame *f)
+{
+    f->refs++;
+    return f;
+}
+
+void pub_frame_unref(pub_frame *f)
+{
+    if (f && --f->refs == 0)
+        free(f);
 }
 
 const mesh_store *publisher_store(const publisher *p) { return p->store; }

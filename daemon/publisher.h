@@ -41,6 +41,18 @@ int publisher_drain(publisher *p, pub_fanout_fn fan, void *ud);
  * NULL if it cannot be one message (too large: send its blocks as pending instead). */
 const uint8_t *pub_delta_frame(const pub_delta *pd, proto_coding coding, size_t *len);
 
+/* The same message as a reference-counted buffer that sessions queue without copying (each
+ * sends its own copy of the 16-byte header with its seq, then the shared rest). Borrowed:
+ * valid while pd is being fanned out; pub_frame_ref to keep it. Network thread only. */
+typedef struct pub_frame {
+    unsigned refs;
+    size_t len;
+    uint8_t data[];
+} pub_frame;
+pub_frame *pub_delta_shared(const pub_delta *pd, proto_coding coding);
+pub_frame *pub_frame_ref(pub_frame *f);
+void pub_frame_unref(pub_frame *f);    /* frees at zero; NULL is fine */
+
 const mesh_store *publisher_store(const publisher *p);
 record_cache *publisher_cache(publisher *p);
 uint64_t publisher_epoch(const publisher *p);

@@ -5,6 +5,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/socket.h>
+#include <sys/uio.h>
 #include <unistd.h>
 #include "grid/block_set.h"
 
@@ -15,6 +16,16 @@ struct session {
     proto_decoder *dec;
     proto_buf out;
     size_t off;               /* bytes of out already sent */
+    /* shared DELTA frames queued without copying, in order: refs[i] goes out after the bytes
+     * of out before refs[i].at; refs[ref_head..nrefs) are unsent */
+    struct out_ref {
+        size_t at;            /* offset in out */
+        pub_frame *f;
+        size_t sent;          /* bytes of it sent */
+        uint8_t hdr[PROTO_HEADER_SIZE];   /* this session's header (its seq) */
+    } *refs;
+    size_t ref_head, nrefs, refcap;
+    size_t ref_bytes;         /* unsent bytes in refs */
     uint32_t hseq;            /* next header sequence we send */
     proto_coding coding;
     /* region of interest, lattice coordinates; region_on == 0: everything */
@@ -68,6 +79,9 @@ void session_free(session *s)
         close(s->fd);
     proto_decoder_free(s->dec);
     proto_buf_free(&s->out);
+    for (size_t i = s->ref_head; i < s->nrefs; i++)
+        pub_frame_unref(s->refs[i].f);
+    free(s->refs);
     block_set_free(&s->pending);
     free(s->scratch);
     free(s);
@@ -76,10 +90,11 @@ void session_free(session *s)
 int session_fd(const session *s) { return s->fd; }
 session_state session_get_state(const session *s) { return s->st; }
 size_t session_pending(const session *s) { return s->pending.n; }
-size_t session_buffered(const session *s) { return s->out.n - s->off; }
+size_t session_buffered(const session *s) { return s->out.n - s->off + s->ref_bytes; }
 size_t session_bytes(const session *s)
 {
-    return sizeof *s + s->out.cap + block_set_bytes(&s->pending) + s->scratch_cap * sizeof(block_id);
+    return sizeof *s + s->out.cap + s->refcap * sizeof *s->refs + block_set_bytes(&s->pending) +
+           s->scratch_cap * sizeof(block_id);
 }
 int session_in_step(const session *s)
 {
@@ -91,12 +106,60 @@ int session_in_step(const session *s)
 
 static void die(session *s) { s->st = SESSION_DEAD; }
 
+/* The unsent output as at most n iovecs, in order (own bytes and shared frames). */
+static int gather(const session *s, struct iovec *iov, int n)
+{
+    int k = 0;
+    size_t pos = s->off, i;
+    for (i = s->ref_head; i < s->nrefs && k + 3 <= n; i++) {
+        const struct out_ref *r = &s->refs[i];
+        if (r->at > pos)
+            iov[k++] = (struct iovec){s->out.p + pos, r->at - pos};
+        pos = r->at;
+        if (r->sent < PROTO_HEADER_SIZE)
+            iov[k++] = (struct iovec){(void *)(r->hdr + r->sent), PROTO_HEADER_SIZE - r->sent};
+        size_t b = r->sent > PROTO_HEADER_SIZE ? r->sent : PROTO_HEADER_SIZE;
+        if (r->f->len > b)
+            iov[k++] = (struct iovec){r->f->data + b, r->f->len - b};
+    }
+    if (i == s->nrefs && k < n && s->out.n > pos)
+        iov[k++] = (struct iovec){s->out.p + pos, s->out.n - pos};
+    return k;
+}
+
+/* w bytes went out: advance through own bytes and shared frames in order. */
+static void consumed(session *s, size_t w)
+{
+    while (w) {
+        size_t own_end = s->ref_head < s->nrefs ? s->refs[s->ref_head].at : s->out.n;
+        if (s->off < own_end) {
+            size_t k = own_end - s->off < w ? own_end - s->off : w;
+            s->off += k;
+            w -= k;
+            continue;
+        }
+        struct out_ref *r = &s->refs[s->ref_head];
+        size_t k = r->f->len - r->sent < w ? r->f->len - r->sent : w;
+        r->sent += k;
+        s->ref_bytes -= k;
+        w -= k;
+        if (r->sent == r->f->len) {
+            pub_frame_unref(r->f);
+            s->ref_head++;
+        }
+    }
+    if (s->ref_head == s->nrefs)
+        s->ref_head = s->nrefs = 0;
+}
+
 static void flush_socket(session *s, uint64_t now_ns)
 {
-    while (s->off < s->out.n) {
-        ssize_t w = send(s->fd, s->out.p + s->off, s->out.n - s->off, MSG_NOSIGNAL | MSG_DONTWAIT);
+    while (session_buffered(s)) {
+        struct iovec iov[48];
+        struct msghdr mh = {.msg_iov = iov, .msg_iovlen = (size_t)gather(s, iov, 48)};
+        ssize_t w = sendmsg(s->fd, &mh, MSG_NOSIGNAL | MSG_DONTWAIT);
         if (w > 0) {
-            s->off += (size_t)w;
+            consumed(s, (size_t)w);
             *s->env->bytes_out += (uint64_t)w;
             s->last_io_ns = now_ns;
             continue;
@@ -108,7 +171,7 @@ static void flush_socket(session *s, uint64_t now_ns)
         die(s);   /* EPIPE, ECONNRESET, ... */
         return;
     }
-    if (s->off == s->out.n) {
+    if (!session_buffered(s)) {
         s->out.n = s->off = 0;
         /* give back a buffer that a snapshot or burst grew */
         if (s->out.cap > 2 * (size_t)out_limit(s) + msg_limit(s)) {
@@ -120,9 +183,32 @@ static void flush_socket(session *s, uint64_t now_ns)
         }
     } else if (s->off > (1u << 20) && s->off * 2 > s->out.n) {
         memmove(s->out.p, s->out.p + s->off, s->out.n - s->off);
+        for (size_t i = s->ref_head; i < s->nrefs; i++)
+            s->refs[i].at -= s->off;
         s->out.n -= s->off;
         s->off = 0;
     }
+}
+
+/* Queue shared frame f after what is queued, with header seq hseq. 0, or -1 on OOM. */
+static int queue_shared(session *s, pub_frame *f, uint32_t hseq)
+{
+    if (s->nrefs == s->refcap) {
+        size_t cap = s->refcap ? 2 * s->refcap : 8;
+        struct out_ref *nr = realloc(s->refs, cap * sizeof *nr);
+        if (!nr)
+            return -1;
+        s->refs = nr;
+        s->refcap = cap;
+    }
+    struct out_ref *r = &s->refs[s->nrefs++];
+    r->at = s->out.n;
+    r->f = pub_frame_ref(f);
+    r->sent = 0;
+    memcpy(r->hdr, f->data, PROTO_HEADER_SIZE);
+    proto_set_seq(r->hdr, hseq);
+    s->ref_bytes += f->len;
+    return 0;
 }
 
 /* Encode a small message into the output buffer with the next header sequence. */
@@ -428,12 +514,10 @@ void session_on_delta(session *s, const pub_delta *pd)
         return;   /* blocks at or past the cursor go out in their current state anyway */
     }
     if (!s->region_on && s->pending.n == 0 && s->synced && s->seq == pd->base_seq) {
-        size_t len;
-        const uint8_t *f = pub_delta_frame(pd, s->coding, &len);
-        if (f && session_buffered(s) + len <= out_limit(s) && proto_buf_reserve(&s->out, len) == 0) {
-            memcpy(s->out.p + s->out.n, f, len);
-            proto_set_seq(s->out.p + s->out.n, s->hseq++);
-            s->out.n += len;
+        pub_frame *f = pub_delta_shared(pd, s->coding);
+        if (f && f->len >= PROTO_HEADER_SIZE && session_buffered(s) + f->len <= out_limit(s) &&
+            queue_shared(s, f, s->hseq) == 0) {
+            s->hseq++;
             s->seq = pd->seq;
             return;
         }
@@ -592,7 +676,7 @@ void session_on_writable(session *s, uint64_t now_ns)
     progress(s, now_ns);
 }
 
-int session_wants_write(const session *s) { return s->st != SESSION_DEAD && s->off < s->out.n; }
+int session_wants_write(const session *s) { return s->st != SESSION_DEAD && session_buffered(s) > 0; }
 
 int session_check_idle(session *s, uint64_t now_ns, double idle_s)
 {
