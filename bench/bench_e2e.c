@@ -19,6 +19,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/resource.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
 #include <time.h>
@@ -136,17 +137,21 @@ static int client_proc(const char *addr, const char *out, uint64_t deadline)
     FILE *f = fopen(out, "wb");
     if (!f)
         return 1;
-    uint64_t hdr[2] = {k.bytes_in, c.n};
+    struct rusage ru;
+    getrusage(RUSAGE_SELF, &ru);
+    uint64_t cpu_us = (uint64_t)(ru.ru_utime.tv_sec + ru.ru_stime.tv_sec) * 1000000u +
+                      (uint64_t)(ru.ru_utime.tv_usec + ru.ru_stime.tv_usec);
+    uint64_t hdr[3] = {k.bytes_in, c.n, cpu_us};
     int ok = fwrite(hdr, sizeof hdr, 1, f) == 1 && (c.n == 0 || fwrite(c.a, sizeof *c.a, c.n, f) == c.n);
     ok = fclose(f) == 0 && ok;
     free(c.a);
     return ok ? 0 : 1;
 }
 
-static int read_client(const char *path, cl *c, uint64_t *bytes_in)
+static int read_client(const char *path, cl *c, uint64_t *bytes_in, uint64_t *cpu_us)
 {
     FILE *f = fopen(path, "rb");
-    uint64_t hdr[2];
+    uint64_t hdr[3];
     if (!f || fread(hdr, sizeof hdr, 1, f) != 1 || hdr[1] > (1u << 24)) {
         if (f)
             fclose(f);
@@ -157,6 +162,7 @@ static int read_client(const char *path, cl *c, uint64_t *bytes_in)
     int ok = c->a && fread(c->a, sizeof *c->a, c->n, f) == c->n;
     fclose(f);
     *bytes_in = hdr[0];
+    *cpu_us = hdr[2];
     return ok ? 0 : -1;
 }
 
@@ -242,19 +248,26 @@ static int run_one(const char *daemon_bin, int nclients, int frames, int w, int 
     }
     kill(pid, SIGTERM); /* BYE to every client: the client processes write their results */
     int st;
-    waitpid(pid, &st, 0);
+    struct rusage dru;
+    memset(&dru, 0, sizeof dru);
+    wait4(pid, &st, 0, &dru);
+    double daemon_cpu = (double)(dru.ru_utime.tv_sec + dru.ru_stime.tv_sec) +
+                        (double)(dru.ru_utime.tv_usec + dru.ru_stime.tv_usec) / 1e6;
+    uint64_t client_cpu_us = 0;
     if (forked)
         for (int i = 0; i < nclients; i++) {
             int cs;
             char out[300];
             snprintf(out, sizeof out, "%s/client-%d.bin", dir, i);
-            uint64_t b = 0;
-            if (waitpid(kids[i], &cs, 0) < 0 || !WIFEXITED(cs) || WEXITSTATUS(cs) || read_client(out, &c[i], &b)) {
+            uint64_t b = 0, cu = 0;
+            if (waitpid(kids[i], &cs, 0) < 0 || !WIFEXITED(cs) || WEXITSTATUS(cs) ||
+                read_client(out, &c[i], &b, &cu)) {
                 fprintf(stderr, "bench e2e: client process %d failed\n", i);
                 failed = 1;
             }
             if (i == 0)
                 bytes0 = b;
+            client_cpu_us += cu;
             unlink(out);
         }
     /* match the daemon's per-seq arrival times with the clients' apply times */
@@ -268,11 +281,17 @@ static int run_one(const char *daemon_bin, int nclients, int frames, int w, int 
             tin_of[seq] = tin;
     if (lf)
         fclose(lf);
+    /* FCCMESH_BENCH_E2E_DUMP=FILE: every sample as "clients client seq ms" (appended) */
+    const char *dump = getenv("FCCMESH_BENCH_E2E_DUMP");
+    FILE *df = dump && *dump ? fopen(dump, "a") : NULL;
     for (int i = 0; i < nclients; i++) {
         for (size_t j = 0; j < c[i].n; j++) {
             applied a = c[i].a[j];
             if (a.seq >= (1u << 20) || !tin_of[a.seq])
                 continue;
+            if (df)
+                fprintf(df, "%d %d %llu %.3f\n", nclients, i, (unsigned long long)a.seq,
+                        (double)(a.t - tin_of[a.seq]) / 1e6);
             if (nlat == cap)
                 ms = realloc(ms, (cap *= 2) * sizeof *ms);
             ms[nlat++] = (double)(a.t - tin_of[a.seq]) / 1e6;
@@ -280,6 +299,8 @@ static int run_one(const char *daemon_bin, int nclients, int frames, int w, int 
         fccmesh_close(c[i].c);
         free(c[i].a);
     }
+    if (df)
+        fclose(df);
     qsort(ms, nlat, sizeof *ms, cmp_d);
     double p50 = nlat ? ms[nlat / 2] : -1, p99 = nlat ? ms[(size_t)((double)(nlat - 1) * 0.99)] : -1;
     if (!failed)
@@ -287,11 +308,13 @@ static int run_one(const char *daemon_bin, int nclients, int frames, int w, int 
                "\"height\":%d,\"samples\":%zu,\"p50_ms\":%.3f,\"p99_ms\":%.3f,\"max_ms\":%.3f,"
                "\"bytes_per_triangle\":%.3f,\"triangles\":%llu,"
                "\"voxblox_bytes_per_triangle\":18,\"nvblox_bytes_per_triangle_min\":%.1f,"
-               "\"stream_bytes_client0\":%llu,\"daemon_exit\":%d}\n",
+               "\"stream_bytes_client0\":%llu,\"daemon_cpu_ms_per_frame\":%.2f,"
+               "\"client_cpu_ms_per_frame\":%.3f,\"daemon_exit\":%d}\n",
                nclients, rec ? "replay" : "live", forked ? "fork" : "single", frames, w, h, nlat, p50, p99,
                nlat ? ms[nlat - 1] : -1, bpt, (unsigned long long)tris,
                /* nvblox: float32 xyz per vertex + int32 index per corner; a closed mesh has ~V = T/2 */
-               (12.0 * 0.5 + 12.0), (unsigned long long)bytes0, WIFEXITED(st) ? WEXITSTATUS(st) : -1);
+               (12.0 * 0.5 + 12.0), (unsigned long long)bytes0, daemon_cpu * 1e3 / frames,
+               forked ? (double)client_cpu_us / 1e3 / nclients / frames : -1.0, WIFEXITED(st) ? WEXITSTATUS(st) : -1);
     fflush(stdout);
     free(ms);
     free(tin_of);
