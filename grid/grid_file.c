@@ -1,5 +1,6 @@
 /* Grid files: encoder, strict decoder, atomic save. Layout in docs/grid-file.md. */
 #include "grid/grid_file.h"
+#include "grid/atomic_file.h"
 #include <errno.h>
 #include <fcntl.h>
 #include <math.h>
@@ -573,21 +574,6 @@ bad:
 
 /* ---- files ----------------------------------------------------------------------------- */
 
-static int write_all(int fd, const uint8_t *p, size_t n)
-{
-    while (n) {
-        ssize_t w = write(fd, p, n);
-        if (w < 0) {
-            if (errno == EINTR)
-                continue;
-            return -1;
-        }
-        p += w;
-        n -= (size_t)w;
-    }
-    return 0;
-}
-
 int grid_file_save(const char *path, const grid_t *g, const grid_meta *meta, char *err, size_t errlen)
 {
     uint8_t *buf;
@@ -596,59 +582,21 @@ int grid_file_save(const char *path, const grid_t *g, const grid_meta *meta, cha
         fail(err, errlen, path, "cannot encode the grid (out of memory)");
         return -1;
     }
-    size_t pl = strlen(path);
-    char *tmp = malloc(pl + 16);
-    if (!tmp) {
-        free(buf);
-        fail(err, errlen, path, "out of memory");
-        return -1;
-    }
-    memcpy(tmp, path, pl);
-    memcpy(tmp + pl, ".tmp-XXXXXX", 12);
-    int fd = mkstemp(tmp);
-    if (fd < 0) {
-        fail(err, errlen, path, "cannot create a temporary file beside it: %s", strerror(errno));
-        free(tmp);
+    atomic_file af;
+    FILE *f = atomic_file_open(&af, path, err, errlen);
+    if (!f) {
         free(buf);
         return -1;
     }
-    int e = 0;
-    const char *what = NULL;
-    if (write_all(fd, buf, len))
-        e = errno, what = "write";
-    else if (fchmod(fd, 0644))
-        e = errno, what = "chmod";
-    else if (fsync(fd))
-        e = errno, what = "fsync";
-    if (close(fd) && !what)
-        e = errno, what = "close";
-    if (!what && rename(tmp, path))
-        e = errno, what = "rename";
+    int ok = fwrite(buf, 1, len, f) == len;
+    int e = errno;
     free(buf);
-    if (what) {
-        unlink(tmp);
-        free(tmp);
-        fail(err, errlen, path, "%s failed: %s", what, strerror(e));
+    if (!ok) {
+        atomic_file_abort(&af);
+        fail(err, errlen, path, "write failed: %s", strerror(e));
         return -1;
     }
-    free(tmp);
-    /* make the rename durable: fsync the folder (best effort) */
-    char *dir = dup_n(path, pl);
-    if (dir) {
-        char *slash = strrchr(dir, '/');
-        const char *d = ".";
-        if (slash) {
-            slash[slash == dir ? 1 : 0] = 0;
-            d = dir;
-        }
-        int dfd = open(d, O_RDONLY | O_DIRECTORY);
-        if (dfd >= 0) {
-            fsync(dfd);
-            close(dfd);
-        }
-        free(dir);
-    }
-    return 0;
+    return atomic_file_commit(&af, err, errlen);
 }
 
 grid_t *grid_file_load(const char *path, grid_meta **meta, char *err, size_t errlen)

@@ -1,5 +1,6 @@
 /* PLY and OBJ writers. */
 #include "tools/mesh_export.h"
+#include "grid/atomic_file.h"
 #include <errno.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -111,42 +112,17 @@ int mesh_export(const char *path, mesh_format fmt, const mesh *m, const lattice_
         fail(err, errlen, path, "comment must be one line");
         return -1;
     }
-    size_t pl = strlen(path);
-    char *tmp = malloc(pl + 16);
-    if (!tmp) {
-        fail(err, errlen, path, "out of memory");
+    atomic_file af;
+    FILE *f = atomic_file_open(&af, path, err, errlen);
+    if (!f)
         return -1;
-    }
-    memcpy(tmp, path, pl);
-    memcpy(tmp + pl, ".tmp-XXXXXX", 12);
-    int fd = mkstemp(tmp);
-    if (fd < 0) {
-        fail(err, errlen, path, "cannot create a temporary file beside it: %s", strerror(errno));
-        free(tmp);
-        return -1;
-    }
-    FILE *f = fdopen(fd, "wb");
-    if (!f) {
-        fail(err, errlen, path, "fdopen failed: %s", strerror(errno));
-        close(fd);
-        unlink(tmp);
-        free(tmp);
-        return -1;
-    }
     int r = fmt == MESH_FORMAT_PLY ? write_ply(f, m, xf, comment) : write_obj(f, m, xf, comment);
-    int e = errno;
-    if (!r && fflush(f))
-        r = -1, e = errno;
-    if (!r && fchmod(fd, 0644))
-        r = -1, e = errno;
-    if (fclose(f) && !r)
-        r = -1, e = errno;
-    if (!r && rename(tmp, path))
-        r = -1, e = errno;
     if (r) {
-        unlink(tmp);
+        int e = errno;
+        atomic_file_abort(&af);
         fail(err, errlen, path, "write failed: %s", strerror(e));
+        return -1;
     }
-    free(tmp);
+    r = atomic_file_commit(&af, err, errlen);
     return r;
 }
