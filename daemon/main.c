@@ -48,6 +48,16 @@ static void teardown(fccmeshd *d)
     grid_free(d->grid);
 }
 
+/* Stop capture and the worker: no more frames in, the publisher told, threads joined. */
+static void stop_threads(fccmeshd *d)
+{
+    atomic_store(&d->stopping, 1);
+    frame_queue_close(d->frames);
+    publisher_shut(d->pub);
+    capture_stop(d);
+    worker_join(d);
+}
+
 int main(int argc, char **argv)
 {
     static fccmeshd D;
@@ -156,11 +166,7 @@ int main(int argc, char **argv)
              grid_block_count(d->grid), (unsigned long long)grid_count_occupied(d->grid),
              (unsigned long long)epoch, (unsigned long long)d->epoch);
     if (worker_start(d) || capture_start(d)) {
-        atomic_store(&d->stopping, 1);
-        frame_queue_close(d->frames);
-        publisher_shut(d->pub);
-        capture_stop(d);
-        worker_join(d);
+        stop_threads(d);
         teardown(d);
         return 1;
     }
@@ -173,11 +179,7 @@ int main(int argc, char **argv)
     web_bridge *web = web_viewer_start(d, err, sizeof err);
     if (!web && err[0]) {
         fprintf(stderr, "fccmeshd: --http: %s\n", err);
-        atomic_store(&d->stopping, 1);
-        frame_queue_close(d->frames);
-        publisher_shut(d->pub);
-        capture_stop(d);
-        worker_join(d);
+        stop_threads(d);
         teardown(d);
         return 1;
     }
@@ -190,11 +192,7 @@ int main(int argc, char **argv)
     web_bridge_stop(web); /* after server_run: the BYEs went out through it */
     if (sig > 0)
         dlog(LOG_INFO, "signal %d: stopping", sig);
-    atomic_store(&d->stopping, 1);
-    frame_queue_close(d->frames);
-    publisher_shut(d->pub);
-    capture_stop(d);
-    worker_join(d);
+    stop_threads(d);
 
     int status = sig > 0 ? 0 : 1;
     if (d->cfg.state[0]) {
