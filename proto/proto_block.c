@@ -319,13 +319,25 @@ static int parse_head(const uint8_t *p, size_t len, rec_head *h)
 static uint32_t get_w(const uint8_t *p, unsigned w) { return w == 1 ? p[0] : le_get16(p); }
 
 /* The triangle checks of check_canonical (vertices already checked sorted), fused with the
- * smallest-index-width check, the used marks counted instead of scanned. */
-static int check_triangles(uint32_t nv, const uint32_t (*t)[3], uint32_t nt, uint8_t *used, uint32_t *max_step)
+ * smallest-index-width check and, for codecs that may rotate a triangle (rotate != 0), with
+ * turning each back to smallest-index-first (a rotation keeps the orientation). */
+static int check_triangles(uint32_t nv, uint32_t (*t)[3], uint32_t nt, uint8_t *used, int rotate,
+                           uint32_t *max_step)
 {
     memset(used, 0, nv);
-    uint32_t pa = 0, pb = 0, pc = 0, mx = 0, nused = 0;
+    uint32_t pa = 0, pb = 0, pc = 0, mx = 0;
     for (uint32_t i = 0; i < nt; i++) {
         uint32_t a = t[i][0], b = t[i][1], c = t[i][2];
+        if (rotate) {
+            uint32_t bmin = b < a && b < c, cmin = c < a && c < b;
+            uint32_t ra = bmin ? b : cmin ? c : a, rb = bmin ? c : cmin ? a : b, rc = bmin ? a : cmin ? b : c;
+            a = ra;
+            b = rb;
+            c = rc;
+            t[i][0] = a;
+            t[i][1] = b;
+            t[i][2] = c;
+        }
         if (a >= nv || b >= nv || c >= nv || a == b || b == c || a == c)
             return -PROTO_E_INDEX;
         if (b < a || c < a)
@@ -336,13 +348,12 @@ static int check_triangles(uint32_t nv, const uint32_t (*t)[3], uint32_t nt, uin
         mx = s0 > mx ? s0 : mx;
         mx = s1 > mx ? s1 : mx;
         mx = s2 > mx ? s2 : mx;
-        nused += !used[a] + !used[b] + !used[c];
         used[a] = used[b] = used[c] = 1;
         pa = a;
         pb = b;
         pc = c;
     }
-    if (nused != nv)
+    if (memchr(used, 0, nv))
         return -PROTO_E_CANON;
     *max_step = mx;
     return 0;
@@ -392,7 +403,7 @@ static int finish(const rec_head *h, const uint32_t *loc, uint32_t (*t)[3], mesh
         r = -PROTO_E_CANON;                  /* vertices not sorted unique */
     uint32_t step = 0;
     if (!r)
-        r = check_triangles(h->nv, (const uint32_t(*)[3])t, h->nt, used, &step);
+        r = check_triangles(h->nv, t, h->nt, used, h->coding == PROTO_CODING_MESHOPT, &step);
     if (!r && (h->iw == 2) != (step >= 256))
         r = -PROTO_E_CANON;                  /* index width is not the smallest */
     if (r) {
@@ -458,18 +469,7 @@ static int read_meshopt(const rec_head *h, const uint8_t *p, uint32_t *loc, uint
         return -PROTO_E_CANON;
     if (meshopt_decodeIndexBuffer(t, (size_t)h->nt * 3, 4, p + 4 + vlen, h->body_len - 4 - vlen))
         return -PROTO_E_CODEC;
-    for (uint32_t i = 0; i < h->nt; i++) { /* the codec may rotate triangles: smallest first again */
-        uint32_t a = t[i][0], b = t[i][1], c = t[i][2];
-        if (b < a && b < c) {
-            t[i][0] = b;
-            t[i][1] = c;
-            t[i][2] = a;
-        } else if (c < a && c < b) {
-            t[i][0] = c;
-            t[i][1] = a;
-            t[i][2] = b;
-        }
-    }
+    /* the codec may rotate triangles: check_triangles turns them smallest-first again */
     return 0;
 }
 
