@@ -35,7 +35,7 @@ static uint64_t mono(void)
     return (uint64_t)ts.tv_sec * 1000000000ull + (uint64_t)ts.tv_nsec;
 }
 
-typedef struct applied { uint64_t seq, t; } applied;
+typedef struct applied { uint64_t seq, t, bytes_in; } applied;
 typedef struct cl { fccmesh_client *c; applied *a; size_t n, cap; } cl;
 
 static void on_delta(void *u, uint64_t epoch, uint64_t seq, size_t nb)
@@ -47,7 +47,10 @@ static void on_delta(void *u, uint64_t epoch, uint64_t seq, size_t nb)
         x->cap = x->cap ? 2 * x->cap : 256;
         x->a = realloc(x->a, x->cap * sizeof *x->a);
     }
-    x->a[x->n++] = (applied){seq, mono()};
+    fccmesh_counters k = {0};
+    if (x->c)
+        fccmesh_get_counters(x->c, &k);
+    x->a[x->n++] = (applied){seq, mono(), k.bytes_in};
 }
 
 static int cmp_d(const void *a, const void *b)
@@ -166,6 +169,8 @@ static int read_client(const char *path, cl *c, uint64_t *bytes_in, uint64_t *cp
     return ok ? 0 : -1;
 }
 
+static int client_nice; /* --client-nice: the client processes' niceness */
+
 static int run_one(const char *daemon_bin, int nclients, int frames, int w, int h, const char *rec, int forked)
 {
     char dir[] = "/tmp/fccmesh-bench-e2e-XXXXXX";
@@ -200,8 +205,11 @@ static int run_one(const char *daemon_bin, int nclients, int frames, int w, int 
             snprintf(out, sizeof out, "%s/client-%d.bin", dir, i);
             fflush(stdout);
             kids[i] = fork();
-            if (kids[i] == 0)
+            if (kids[i] == 0) {
+                if (client_nice && nice(client_nice) == -1 && errno)
+                    _exit(1);
                 _exit(client_proc(addr, out, end + 30000000000ull));
+            }
         }
     } else {
         fccmesh_options o;
@@ -271,8 +279,8 @@ static int run_one(const char *daemon_bin, int nclients, int frames, int w, int 
             unlink(out);
         }
     /* match the daemon's per-seq arrival times with the clients' apply times */
-    size_t nlat = 0, cap = 1024;
-    double *ms = malloc(cap * sizeof *ms);
+    size_t nlat = 0, cap = 1024, nsteady = 0;
+    double *ms = malloc(cap * sizeof *ms), *steady = malloc(cap * sizeof *steady);
     FILE *lf = fopen(lat, "r");
     unsigned long long seq, tin, tpub;
     uint64_t *tin_of = calloc(1u << 20, sizeof *tin_of);
@@ -281,7 +289,7 @@ static int run_one(const char *daemon_bin, int nclients, int frames, int w, int 
             tin_of[seq] = tin;
     if (lf)
         fclose(lf);
-    /* FCCMESH_BENCH_E2E_DUMP=FILE: every sample as "clients client seq ms" (appended) */
+    /* FCCMESH_BENCH_E2E_DUMP=FILE: every sample as "clients client seq ms bytes_in" (appended) */
     const char *dump = getenv("FCCMESH_BENCH_E2E_DUMP");
     FILE *df = dump && *dump ? fopen(dump, "a") : NULL;
     for (int i = 0; i < nclients; i++) {
@@ -290,11 +298,16 @@ static int run_one(const char *daemon_bin, int nclients, int frames, int w, int 
             if (a.seq >= (1u << 20) || !tin_of[a.seq])
                 continue;
             if (df)
-                fprintf(df, "%d %d %llu %.3f\n", nclients, i, (unsigned long long)a.seq,
-                        (double)(a.t - tin_of[a.seq]) / 1e6);
-            if (nlat == cap)
-                ms = realloc(ms, (cap *= 2) * sizeof *ms);
+                fprintf(df, "%d %d %llu %.3f %llu\n", nclients, i, (unsigned long long)a.seq,
+                        (double)(a.t - tin_of[a.seq]) / 1e6, (unsigned long long)a.bytes_in);
+            if (nlat == cap) {
+                cap *= 2;
+                ms = realloc(ms, cap * sizeof *ms);
+                steady = realloc(steady, cap * sizeof *steady);
+            }
             ms[nlat++] = (double)(a.t - tin_of[a.seq]) / 1e6;
+            if (a.seq > 30) /* after the first second: the volume no longer changes everywhere */
+                steady[nsteady++] = ms[nlat - 1];
         }
         fccmesh_close(c[i].c);
         free(c[i].a);
@@ -303,20 +316,23 @@ static int run_one(const char *daemon_bin, int nclients, int frames, int w, int 
         fclose(df);
     qsort(ms, nlat, sizeof *ms, cmp_d);
     double p50 = nlat ? ms[nlat / 2] : -1, p99 = nlat ? ms[(size_t)((double)(nlat - 1) * 0.99)] : -1;
+    qsort(steady, nsteady, sizeof *steady, cmp_d);
+    double p99s = nsteady ? steady[(size_t)((double)(nsteady - 1) * 0.99)] : -1;
     if (!failed)
         printf("{\"bench\":\"e2e\",\"clients\":%d,\"source\":\"%s\",\"client_mode\":\"%s\",\"frames\":%d,\"width\":%d,"
-               "\"height\":%d,\"samples\":%zu,\"p50_ms\":%.3f,\"p99_ms\":%.3f,\"max_ms\":%.3f,"
+               "\"height\":%d,\"samples\":%zu,\"p50_ms\":%.3f,\"p99_ms\":%.3f,\"max_ms\":%.3f,\"p99_ms_after_1s\":%.3f,"
                "\"bytes_per_triangle\":%.3f,\"triangles\":%llu,"
                "\"voxblox_bytes_per_triangle\":18,\"nvblox_bytes_per_triangle_min\":%.1f,"
                "\"stream_bytes_client0\":%llu,\"daemon_cpu_ms_per_frame\":%.2f,"
-               "\"client_cpu_ms_per_frame\":%.3f,\"daemon_exit\":%d}\n",
+               "\"client_cpu_ms_per_frame\":%.3f,\"client_nice\":%d,\"daemon_exit\":%d}\n",
                nclients, rec ? "replay" : "live", forked ? "fork" : "single", frames, w, h, nlat, p50, p99,
-               nlat ? ms[nlat - 1] : -1, bpt, (unsigned long long)tris,
+               nlat ? ms[nlat - 1] : -1, p99s, bpt, (unsigned long long)tris,
                /* nvblox: float32 xyz per vertex + int32 index per corner; a closed mesh has ~V = T/2 */
                (12.0 * 0.5 + 12.0), (unsigned long long)bytes0, daemon_cpu * 1e3 / frames,
-               forked ? (double)client_cpu_us / 1e3 / nclients / frames : -1.0, WIFEXITED(st) ? WEXITSTATUS(st) : -1);
+               forked ? (double)client_cpu_us / 1e3 / nclients / frames : -1.0, forked ? client_nice : 0, WIFEXITED(st) ? WEXITSTATUS(st) : -1);
     fflush(stdout);
     free(ms);
+    free(steady);
     free(tin_of);
     free(kids);
     free(c);
@@ -343,6 +359,8 @@ int bench_e2e(int argc, char **argv)
             w = atoi(argv[i + 1]);
         else if (!strcmp(argv[i], "--height"))
             h = atoi(argv[i + 1]);
+        else if (!strcmp(argv[i], "--client-nice"))
+            client_nice = atoi(argv[i + 1]);
         else if (!strcmp(argv[i], "--source") && (!strcmp(argv[i + 1], "live") || !strcmp(argv[i + 1], "replay")))
             live = !strcmp(argv[i + 1], "live");
         else if (!strcmp(argv[i], "--client-mode") &&
