@@ -12,6 +12,7 @@
  * compared with (voxblox: 18 B/triangle, nvblox: float32 xyz + int32 idx).
  *   fccmesh-bench e2e [--frames N] [--clients 1,8,32] [--width W --height H]
  *                     [--source replay|live] [--client-mode fork|single]
+ *                     [--coding all|raw|meshopt|zstd] [--client-nice N]
  */
 #include <errno.h>
 #include <poll.h>
@@ -58,6 +59,10 @@ static int cmp_d(const void *a, const void *b)
     double x = *(const double *)a, y = *(const double *)b;
     return x < y ? -1 : x > y;
 }
+
+static int client_nice;        /* --client-nice: the client processes' niceness */
+static uint32_t client_codings; /* --coding: the codings the clients offer (0: all; the daemon picks meshopt) */
+static const char *coding_name = "all";
 
 /* Render the sim once into rec (frames stamped with the sensor clock, i/30 s). */
 static int record_sim(const char *rec, int frames, int w, int h, double *seconds)
@@ -128,6 +133,7 @@ static int client_proc(const char *addr, const char *out, uint64_t deadline)
     memset(&c, 0, sizeof c);
     fccmesh_options o;
     memset(&o, 0, sizeof o);
+    o.codings = client_codings;
     o.cb.on_delta = on_delta;
     o.cb.user = &c;
     if (connect_retry(addr, &o, &c.c) < 0)
@@ -169,7 +175,6 @@ static int read_client(const char *path, cl *c, uint64_t *bytes_in, uint64_t *cp
     return ok ? 0 : -1;
 }
 
-static int client_nice; /* --client-nice: the client processes' niceness */
 
 static int run_one(const char *daemon_bin, int nclients, int frames, int w, int h, const char *rec, int forked)
 {
@@ -214,6 +219,7 @@ static int run_one(const char *daemon_bin, int nclients, int frames, int w, int 
     } else {
         fccmesh_options o;
         memset(&o, 0, sizeof o);
+        o.codings = client_codings;
         o.cb.on_delta = on_delta;
         for (int i = 0; i < nclients && !failed; i++) {
             o.cb.user = &c[i];
@@ -239,6 +245,7 @@ static int run_one(const char *daemon_bin, int nclients, int frames, int w, int 
     fccmesh_client *f = NULL;
     fccmesh_options fo;
     memset(&fo, 0, sizeof fo);
+    fo.codings = client_codings;
     double bpt = 0;
     uint64_t tris = 0;
     if (!failed && fccmesh_connect(addr, &fo, &f) >= 0 && fccmesh_wait_live(f, 10000) >= 0) {
@@ -319,13 +326,13 @@ static int run_one(const char *daemon_bin, int nclients, int frames, int w, int 
     qsort(steady, nsteady, sizeof *steady, cmp_d);
     double p99s = nsteady ? steady[(size_t)((double)(nsteady - 1) * 0.99)] : -1;
     if (!failed)
-        printf("{\"bench\":\"e2e\",\"clients\":%d,\"source\":\"%s\",\"client_mode\":\"%s\",\"frames\":%d,\"width\":%d,"
+        printf("{\"bench\":\"e2e\",\"clients\":%d,\"source\":\"%s\",\"client_mode\":\"%s\",\"coding\":\"%s\",\"frames\":%d,\"width\":%d,"
                "\"height\":%d,\"samples\":%zu,\"p50_ms\":%.3f,\"p99_ms\":%.3f,\"max_ms\":%.3f,\"p99_ms_after_1s\":%.3f,"
                "\"bytes_per_triangle\":%.3f,\"triangles\":%llu,"
                "\"voxblox_bytes_per_triangle\":18,\"nvblox_bytes_per_triangle_min\":%.1f,"
                "\"stream_bytes_client0\":%llu,\"daemon_cpu_ms_per_frame\":%.2f,"
                "\"client_cpu_ms_per_frame\":%.3f,\"client_nice\":%d,\"daemon_exit\":%d}\n",
-               nclients, rec ? "replay" : "live", forked ? "fork" : "single", frames, w, h, nlat, p50, p99,
+               nclients, rec ? "replay" : "live", forked ? "fork" : "single", coding_name, frames, w, h, nlat, p50, p99,
                nlat ? ms[nlat - 1] : -1, p99s, bpt, (unsigned long long)tris,
                /* nvblox: float32 xyz per vertex + int32 index per corner; a closed mesh has ~V = T/2 */
                (12.0 * 0.5 + 12.0), (unsigned long long)bytes0, daemon_cpu * 1e3 / frames,
@@ -359,7 +366,14 @@ int bench_e2e(int argc, char **argv)
             w = atoi(argv[i + 1]);
         else if (!strcmp(argv[i], "--height"))
             h = atoi(argv[i + 1]);
-        else if (!strcmp(argv[i], "--client-nice"))
+        else if (!strcmp(argv[i], "--coding") && (!strcmp(argv[i + 1], "all") || !strcmp(argv[i + 1], "raw") ||
+                                                   !strcmp(argv[i + 1], "meshopt") || !strcmp(argv[i + 1], "zstd"))) {
+            coding_name = argv[i + 1];
+            client_codings = !strcmp(coding_name, "raw")       ? 1u << PROTO_CODING_RAW
+                             : !strcmp(coding_name, "meshopt") ? 1u << PROTO_CODING_MESHOPT
+                             : !strcmp(coding_name, "zstd")    ? 1u << PROTO_CODING_ZSTD
+                                                               : 0;
+        } else if (!strcmp(argv[i], "--client-nice"))
             client_nice = atoi(argv[i + 1]);
         else if (!strcmp(argv[i], "--source") && (!strcmp(argv[i + 1], "live") || !strcmp(argv[i + 1], "replay")))
             live = !strcmp(argv[i + 1], "live");
