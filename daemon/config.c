@@ -100,7 +100,7 @@ static int is_switch(const char *key)
 
 int config_set(daemon_config *c, const char *key, const char *v, char *err, size_t errlen)
 {
-    long l;
+    long l = 0;
     if (!strcmp(key, "source")) {
         if (c->n_source >= CONFIG_MAX_SOURCES)
             return fail(err, errlen, "--source: at most %d sources", CONFIG_MAX_SOURCES);
