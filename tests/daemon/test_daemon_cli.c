@@ -10,6 +10,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 #include <unistd.h>
 #include "harness.h"
 
@@ -103,6 +104,24 @@ static void test_help_version_list(void **st)
     expect(a3, 0, NULL, "sim");
 }
 
+/* The Unix socket is created with mode 0660 (owner and group only), whatever the umask. */
+static void test_unix_socket_mode(void **st)
+{
+    (void)st;
+    mode_t old = umask(0);
+    daemon_proc d;
+    const char *args[] = {"--source", "sim:scene=ball,mode=slices,fps=0,frames=4", "--log-level", "warn", NULL};
+    int r = daemon_start(&d, NULL, args);
+    umask(old);
+    assert_int_equal(r, 0);
+    assert_int_equal(strncmp(d.addr, "unix:", 5), 0);
+    struct stat sb;
+    assert_int_equal(stat(d.addr + 5, &sb), 0);
+    assert_true(S_ISSOCK(sb.st_mode));
+    assert_int_equal(sb.st_mode & 0777, 0660);
+    assert_int_equal(daemon_stop(&d, SIGTERM, 10000), 0);
+}
+
 int main(void)
 {
     assert_int_equal(harness_tmpdir(dir, sizeof dir), 0);
@@ -112,6 +131,7 @@ int main(void)
         cmocka_unit_test(test_bad_flags_exit_2),
         cmocka_unit_test(test_runtime_errors_exit_1),
         cmocka_unit_test(test_help_version_list),
+        cmocka_unit_test(test_unix_socket_mode),
     };
     signal(SIGPIPE, SIG_IGN);
     return cmocka_run_group_tests(tests, NULL, NULL);
