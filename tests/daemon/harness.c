@@ -404,6 +404,26 @@ static void handle(tclient *c, proto_msg *m)
     }
 }
 
+int tclient_feed(tclient *c, const uint8_t *p, size_t n)
+{
+    c->bytes += (uint64_t)n;
+    while (n) {
+        proto_msg m;
+        int rc = proto_decoder_next(c->dec, &p, &n, &m);
+        if (rc < 0) {
+            fprintf(stderr, "harness: decode error %s\n", proto_err_name(rc));
+            return -1;
+        }
+        if (rc == 0)
+            break;
+        if (c->on_msg)
+            c->on_msg(c, &m);
+        handle(c, &m);
+        proto_msg_free(&m);
+    }
+    return 0;
+}
+
 int tclient_pump(tclient *c, int timeout_ms)
 {
     uint64_t end = now_ms() + (uint64_t)timeout_ms;
@@ -425,21 +445,8 @@ int tclient_pump(tclient *c, int timeout_ms)
             c->closed = 1;
             return 0;
         }
-        c->bytes += (uint64_t)r;
-        const uint8_t *p = buf;
-        size_t n = (size_t)r;
-        while (n) {
-            proto_msg m;
-            int rc = proto_decoder_next(c->dec, &p, &n, &m);
-            if (rc < 0) {
-                fprintf(stderr, "harness: decode error %s\n", proto_err_name(rc));
-                return -1;
-            }
-            if (rc == 0)
-                break;
-            handle(c, &m);
-            proto_msg_free(&m);
-        }
+        if (tclient_feed(c, buf, (size_t)r) < 0)
+            return -1;
         if (!left)
             return 0;
     }

@@ -59,6 +59,9 @@ typedef struct tclient {
     proto_welcome welcome;
     proto_stats stats;      /* last STATS received */
     uint64_t stats_count;
+    /* optional: sees every decoded message before the client applies it (set after open) */
+    void (*on_msg)(struct tclient *c, const proto_msg *m);
+    void *ud;
 } tclient;
 
 int tclient_open(tclient *c, const char *addr);            /* connect only */
@@ -67,6 +70,8 @@ int tclient_hello(tclient *c, const char *token, uint32_t codings);
 /* Read and apply messages for up to timeout_ms (returns early on close). -1 on a decode
  * error, else 0. */
 int tclient_pump(tclient *c, int timeout_ms);
+/* Decode and apply n received bytes (any chunking). -1 on a decode error, else 0. */
+int tclient_feed(tclient *c, const uint8_t *p, size_t n);
 /* A STATS value by key (-1 if absent). */
 int64_t tclient_stat(const tclient *c, const char *key);
 /* Wait (up to timeout_ms) until the daemon has no source running, every captured frame is
