@@ -313,6 +313,8 @@ static void refuse(int fd, int code, const char *text)
     close(fd);
 }
 
+#define SESSION_KERNEL_SNDBUF (256 * 1024)
+
 static void on_listener(event_loop *l, int fd, uint32_t ev, void *ud)
 {
     listener *ls = ud;
@@ -335,6 +337,10 @@ static void on_listener(event_loop *l, int fd, uint32_t ev, void *ud)
             int one = 1;
             setsockopt(c, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
         }
+        /* cap the kernel's send buffer too (TCP autotuning would let it reach megabytes per
+         * client): a stalled client then costs its session bound plus this, nothing more */
+        int sndbuf = SESSION_KERNEL_SNDBUF;
+        setsockopt(c, SOL_SOCKET, SO_SNDBUF, &sndbuf, sizeof sndbuf);
         if (s->nsess == s->capsess) {
             int nc = s->capsess ? 2 * s->capsess : 16;
             session **ns = realloc(s->sess, (size_t)nc * sizeof *ns);
