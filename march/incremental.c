@@ -120,6 +120,7 @@ int march_dirty(mesher *m, mesh_delta *out)
     n = block_set_take_sorted(&m->dirty, m->order, n);
     uint64_t rev = m->seq + 1;
     int err = 0;
+    size_t done = 0; /* blocks [0, done) are re-marched, in the store and in the delta */
     for (size_t i = 0; i < n && !err; i++) {
         int b[3];
         block_id_unpack(m->order[i], b);
@@ -138,28 +139,37 @@ int march_dirty(mesher *m, mesh_delta *out)
             continue;
         }
         mesh copy;
-        if (mesh_copy(&copy, &fresh) || mesh_delta_push(out, m->order[i], rev, &copy)) {
+        if (mesh_copy(&copy, &fresh)) {
+            mesh_free(&fresh);
+            err = -1;
+            break;
+        }
+        if (mesh_delta_push(out, m->order[i], rev, &copy)) {
+            mesh_free(&copy);
             mesh_free(&fresh);
             err = -1;
             break;
         }
         if (mesh_store_put(m->store, m->order[i], rev, &fresh) < 0) {
             mesh_free(&fresh);
+            out->n--; /* the store did not take it: neither does the delta */
+            mesh_free(&out->u[out->n].m);
             err = -1;
+            break;
         }
+        done = i + 1;
     }
     m->st.marches++;
-    m->st.blocks_marched += n;
-    if (err) { /* keep every block dirty: a later call retries */
-        for (size_t i = 0; i < n; i++)
-            block_set_add(&m->dirty, m->order[i]);
-        return -1;
-    }
+    m->st.blocks_marched += done;
+    /* blocks not finished stay dirty for the next call (re-adding ids already held cannot
+     * allocate, and the set had room for all of them a moment ago) */
+    for (size_t i = done; i < n; i++)
+        block_set_add(&m->dirty, m->order[i]);
     m->st.blocks_changed += out->n;
     if (out->n)
         out->seq = ++m->seq;
     m->st.last_ms = now_ms() - t0;
-    return 0;
+    return err;
 }
 
 const mesh_store *mesher_store(const mesher *m) { return m->store; }

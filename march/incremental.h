@@ -28,8 +28,10 @@ int mesher_note_flips(mesher *m, const flip_list *flips);
 /* Mark every candidate block dirty (after loading a grid). */
 int mesher_mark_all(mesher *m);
 size_t mesher_dirty_count(const mesher *m);
-/* Re-march the dirty blocks; out receives (epoch, next seq, changed blocks). An empty delta
- * (n == 0) is still given a seq only if it holds updates: seq advances only when n > 0. */
+/* Re-march the dirty blocks; out receives (epoch, seq, changed blocks), sorted by id. seq
+ * advances only when the delta holds updates. On -1 (out of memory) out is still a valid
+ * delta of the blocks finished before the failure (publish it as usual); the rest stay dirty
+ * for the next call. */
 int march_dirty(mesher *m, mesh_delta *out);
 const mesh_store *mesher_store(const mesher *m);
 const mesher_stats *mesher_get_stats(const mesher *m);

@@ -233,6 +233,44 @@ static void test_noise_corners(void **s) { (void)s; run_all(scenario_noise_corne
 static void test_shrink(void **s) { (void)s; run_all(scenario_shrink_to_nothing); }
 static void test_snapshot(void **s) { (void)s; run_all(scenario_snapshot); }
 
+/* A failing march (out of memory inside the extractor) leaves a valid partial delta and the
+ * rest dirty: publishing the partial delta and marching again converges to the full mesh. */
+static int fail_after = -1;
+static int march_faces_failing(const grid_t *g, const int lo[3], const int hi[3], tri_soup *out, march_stats *st)
+{
+    if (fail_after == 0)
+        return -1;
+    if (fail_after > 0)
+        fail_after--;
+    return TEST_EXTRACTOR_FACES.march_box(g, lo, hi, out, st);
+}
+
+static void test_failed_march_recovers(void **s)
+{
+    (void)s;
+    extractor ex = TEST_EXTRACTOR_FACES;
+    ex.march_box = march_faces_failing;
+    harness h;
+    h_init(&h, &ex);
+    double c[3] = {15.5, 16.5, 15.5};
+    set_ball(&h, c, 9.0, GRID_LOGODDS_ONE); /* spans 8 blocks */
+    assert_int_equal(mesher_note_flips(h.m, &h.flips), 0);
+    size_t dirty = mesher_dirty_count(h.m);
+    assert_true(dirty >= 8);
+    fail_after = 3;
+    assert_int_equal(march_dirty(h.m, &h.d), -1);
+    assert_int_equal(h.d.n, 3);                        /* the three finished blocks */
+    assert_int_equal(h.d.seq, 1);
+    assert_int_equal(mesher_dirty_count(h.m), dirty - 3); /* the rest stay dirty */
+    assert_int_equal(mesh_store_apply(h.client, &h.d), 3);
+    fail_after = -1;
+    h_step(&h); /* notes the same flips again (the finished blocks re-march unchanged), marches
+                 * the rest, compares with the full re-march and the client */
+    assert_int_equal(h.d.seq, 2);
+    assert_int_equal(mesher_dirty_count(h.m), 0);
+    h_free(&h);
+}
+
 /* Invariant 1 must cover every product method, not only what happens to be registered. */
 static void test_all_methods_registered(void **s)
 {
@@ -269,6 +307,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_all_methods_registered),
         cmocka_unit_test(test_faces_extractor_closed),
+        cmocka_unit_test(test_failed_march_recovers),
         cmocka_unit_test(test_moving_ball),
         cmocka_unit_test(test_noise_corners),
         cmocka_unit_test(test_shrink),
