@@ -32,6 +32,8 @@ static void usage(FILE *f)
             "  --state FILE         read the daemon's saved state (the same file format)\n"
             "shape options (lengths in lattice units unless --spacing says otherwise):\n"
             "  --points N           image of about N lattice points: the cube [0,n)^3 (default %llu)\n"
+            "  --image-min x,y,z    integer lattice position of the image's first corner (default 0,0,0:\n"
+            "                       the image is [x,x+n)*[y,y+n)*[z,z+n))\n"
             "  --lattice fcc|cubic  lattice of the image (default fcc)\n"
             "  --radius R           ball radius, torus major radius, box half-edge\n"
             "  --minor r            torus (and genus2) tube radius\n"
@@ -153,7 +155,7 @@ static double now_ms(void)
 
 typedef struct opts {
     const char *shape, *grid, *state, *method, *lattice, *out, *save_grid;
-    const char *radius, *minor, *center, *rotate, *offset, *points, *spacing;
+    const char *radius, *minor, *center, *rotate, *offset, *points, *spacing, *image_min;
     int stats;
 } opts;
 
@@ -168,7 +170,7 @@ int main(int argc, char **argv)
         {"--method", &o.method},     {"--lattice", &o.lattice}, {"--out", &o.out},
         {"--save-grid", &o.save_grid}, {"--radius", &o.radius}, {"--minor", &o.minor},
         {"--center", &o.center},     {"--rotate", &o.rotate},   {"--offset", &o.offset},
-        {"--points", &o.points},     {"--spacing", &o.spacing},
+        {"--points", &o.points},     {"--spacing", &o.spacing}, {"--image-min", &o.image_min},
     };
     const size_t nflags = sizeof flags / sizeof flags[0];
     for (int i = 1; i < argc; i++) {
@@ -205,7 +207,7 @@ int main(int argc, char **argv)
     if (input) {
         const char *shape_only[][2] = {{"--radius", o.radius}, {"--minor", o.minor},   {"--center", o.center},
                                        {"--rotate", o.rotate}, {"--offset", o.offset}, {"--points", o.points},
-                                       {"--spacing", o.spacing}};
+                                       {"--spacing", o.spacing}, {"--image-min", o.image_min}};
         for (size_t k = 0; k < sizeof shape_only / sizeof shape_only[0]; k++)
             if (shape_only[k][1])
                 return bad("%s applies to --shape, not to a grid read from a file%s", shape_only[k][0], "");
@@ -232,6 +234,17 @@ int main(int argc, char **argv)
         return bad("bad --rotate '%s' (ax,ay,az in degrees)%s", o.rotate, "");
     if (o.offset && parse_triple(o.offset, offset))
         return bad("bad --offset '%s' (x,y,z)%s", o.offset, "");
+    int image_min[3] = {0, 0, 0};
+    if (o.image_min) {
+        double m[3];
+        if (parse_triple(o.image_min, m))
+            return bad("bad --image-min '%s' (x,y,z, integers)%s", o.image_min, "");
+        for (int a = 0; a < 3; a++) {
+            if (m[a] != floor(m[a]) || fabs(m[a]) > GRID_COORD_LIMIT / 2)
+                return bad("bad --image-min '%s' (x,y,z, integers of magnitude up to 2^20)%s", o.image_min, "");
+            image_min[a] = (int)m[a];
+        }
+    }
     mesh_format fmt = MESH_FORMAT_UNKNOWN;
     if (o.out && (fmt = mesh_format_from_path(o.out)) == MESH_FORMAT_UNKNOWN)
         return bad("bad --out '%s' (the name must end in .ply or .obj)%s", o.out, "");
@@ -293,10 +306,11 @@ int main(int argc, char **argv)
         if (o.center) {
             memcpy(sh.c, center, sizeof center);
         } else {
-            double mid[3] = {(n - 1) / 2.0, (n - 1) / 2.0, (n - 1) / 2.0};
+            double mid[3] = {image_min[0] + (n - 1) / 2.0, image_min[1] + (n - 1) / 2.0, image_min[2] + (n - 1) / 2.0};
             xf_to_world(&xf, mid, sh.c);
         }
-        int lo[3] = {0, 0, 0}, hi[3] = {n, n, n};
+        int lo[3] = {image_min[0], image_min[1], image_min[2]};
+        int hi[3] = {lo[0] + n, lo[1] + n, lo[2] + n};
         object_points = shape_digitise(g, &sh, lo, hi, 1, NULL);
         if (object_points < 0) {
             fprintf(stderr, "%s: out of memory digitising the shape\n", prog);

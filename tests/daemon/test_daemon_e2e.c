@@ -1,5 +1,6 @@
 /* End to end over loopback with the real fccmeshd:
- *   - sim:scene=torus,mode=slices streamed to a client equals, bit for bit, fccmesh-extract of
+ *   - sim:scene=torus,mode=slices streamed to a client equals, bit for bit, `fccmesh-extract
+ *     --shape torus` with the same parameters, and fccmesh-extract --grid of
  *     the same grid (the torus digitised on the slice scanner's box, built here independently
  *     with shape_digitise), both as canonical meshes and as PLY bytes (apart from the
  *     comment line, which names the writer); fccmesh-cat's PLY too;
@@ -123,6 +124,37 @@ static void test_torus_matches_extract(void **state)
     assert_int_equal(run_cmd(ex, 30000, NULL, NULL), 0);
     assert_int_equal(mesh_export(got_ply, MESH_FORMAT_PLY, &got, &c.welcome.xf, "client", err, sizeof err), 0);
     assert_same_ply(got_ply, ref_ply);
+    /* and literally `fccmesh-extract --shape torus` with the sim torus's parameters, on an
+     * image placed around the world origin that holds the whole scanned box */
+    {
+        sim_scene sc;
+        assert_int_equal(sim_scene_make(&sc, "torus", NULL, err, sizeof err), 0);
+        shape sh;
+        assert_int_equal(sim_scene_shape(&sc, &sh), 0);
+        lattice_xf xf;
+        xf_identity(&xf);
+        xf.s = SPACING;
+        sim_slicer sl;
+        assert_int_equal(sim_slicer_init(&sl, &sc, LATTICE_FCC, &xf), 0);
+        int n = 0;
+        for (int a = 0; a < 3; a++)
+            if (sl.hi[a] - sl.lo[a] > n)
+                n = sl.hi[a] - sl.lo[a];
+        n += n & 1; /* even: --points n^3/2 gives exactly this edge */
+        char R[64], r[64], sp[64], pts[64], mn[96], centre[96], shape_ply[400];
+        snprintf(R, sizeof R, "%.17g", sh.R);
+        snprintf(r, sizeof r, "%.17g", sh.r);
+        snprintf(sp, sizeof sp, "%.17g", SPACING);
+        snprintf(pts, sizeof pts, "%lld", (long long)n * n * n / 2);
+        snprintf(mn, sizeof mn, "%d,%d,%d", sl.lo[0], sl.lo[1], sl.lo[2]);
+        snprintf(centre, sizeof centre, "%.17g,%.17g,%.17g", sh.c[0], sh.c[1], sh.c[2]);
+        snprintf(shape_ply, sizeof shape_ply, "%s/shape.ply", d.dir);
+        const char *exs[] = {bin, "--shape", "torus", "--radius", R, "--minor", r, "--center", centre,
+                             "--spacing", sp, "--points", pts, "--image-min", mn, "--method", "rd",
+                             "--out", shape_ply, NULL};
+        assert_int_equal(run_cmd(exs, 30000, NULL, NULL), 0);
+        assert_same_ply(got_ply, shape_ply);
+    }
     if (access(harness_bin("fccmesh-cat", bin2, sizeof bin2), X_OK) == 0) {
         const char *cat[] = {bin2, "--connect", d.addr, "--out", cat_ply, "--exit-when-idle", "0.5", NULL};
         assert_int_equal(run_cmd(cat, 30000, NULL, NULL), 0);

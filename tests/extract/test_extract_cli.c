@@ -252,6 +252,8 @@ static void test_bad_flags_exit_2(void **state)
     expect_usage(run("--center", "1,2,3,4", NULL), "four coordinates");
     expect_usage(run("--rotate", "a,b,c", NULL), "words as angles");
     expect_usage(run("--offset", "1,,3", NULL), "empty coordinate");
+    expect_usage(run("--image-min", "1.5,0,0", NULL), "image corner not on integers");
+    expect_usage(run("--image-min", "0,0", NULL), "image corner with two coordinates");
     expect_usage(run("--points", "0", NULL), "zero points");
     expect_usage(run("--points", "-5", NULL), "negative points");
     expect_usage(run("--points", "1e3", NULL), "points not an integer");
