@@ -76,7 +76,11 @@ static int record_sim(const char *rec, int frames, int w, int h, double *seconds
         source_close(src);
         return -1;
     }
-    record_writer *wr = record_writer_open(rec, 1, err, sizeof err);
+    record_hints hints = {0};
+    hints.has_volume = src->has_volume;
+    memcpy(hints.volume, src->volume, sizeof hints.volume);
+    hints.no_return_free = src->no_return_free;
+    record_writer *wr = record_writer_open_hints(rec, 1, &hints, err, sizeof err);
     if (!wr) {
         fprintf(stderr, "bench e2e: %s\n", err);
         source_close(src);

@@ -107,16 +107,22 @@ int bench_integrate(int argc, char **argv)
         fr[i].f.data = fr[i].data;
     }
     fprintf(stderr, "integrate: rendered %d frames in %.1f s (not timed)\n", n, bench_now_s() - tr);
-    source_close(src);
     lattice_xf xf;
     xf_identity(&xf);
     xf.s = s;
     grid_t *g = grid_new(LATTICE_FCC, &xf);
+    if (src->has_volume) { /* the scene's working volume, as the daemon would use */
+        int blo[3], bhi[3];
+        grid_volume_from_world(g, src->volume, src->volume + 3, blo, bhi);
+        if (grid_set_volume(g, blo, bhi, NULL)) {
+            fprintf(stderr, "integrate: cannot create the working volume\n");
+            return 1;
+        }
+    }
+    source_close(src);
     integrate_opts o;
     integrate_default_opts(&o, s);
     int rc = run_pass("first", g, &o, fr, n, W, H, s) || run_pass("steady", g, &o, fr, n, W, H, s);
-    o.update_occupied = 0;
-    rc = rc || run_pass("steady_no_carve", g, &o, fr, n, W, H, s);
     grid_free(g);
     for (int i = 0; i < n; i++)
         free(fr[i].data);

@@ -46,7 +46,7 @@ int capture_start(fccmeshd *d)
 {
     char err[256];
     if (d->cfg.record[0]) {
-        g_rec = record_writer_open(d->cfg.record, 0, err, sizeof err);
+        g_rec = record_writer_open_hints(d->cfg.record, 0, &d->hints, err, sizeof err);
         if (!g_rec) {
             dlog(LOG_ERROR, "--record: %s", err);
             return -1;

@@ -27,7 +27,9 @@ static int fail(char *err, size_t errlen, const char *fmt, ...)
 void config_defaults(daemon_config *c)
 {
     memset(c, 0, sizeof *c);
-    snprintf(c->method, sizeof c->method, "rd");
+    snprintf(c->method, sizeof c->method, "delaunay");
+    c->min_weight = 2;
+    c->no_return_free = -1;
     c->spacing = 0.02;
     c->max_clients = 64;
     c->max_message = 16u << 20;
@@ -126,6 +128,26 @@ int config_set(daemon_config *c, const char *key, const char *v, char *err, size
     } else if (!strcmp(key, "spacing")) {
         if (parse_double(v, 1e-9, 1e6, &c->spacing, key, err, errlen))
             return -1;
+    } else if (!strcmp(key, "volume")) {
+        double b[6];
+        char tail;
+        if (sscanf(v, "%lf,%lf,%lf,%lf,%lf,%lf%c", &b[0], &b[1], &b[2], &b[3], &b[4], &b[5], &tail) != 6)
+            return fail(err, errlen, "--volume: '%s' is not X0,Y0,Z0,X1,Y1,Z1 (metres)", v);
+        for (int i = 0; i < 3; i++)
+            if (!isfinite(b[i]) || !isfinite(b[i + 3]) || !(b[i] < b[i + 3]))
+                return fail(err, errlen, "--volume: '%s' needs finite X0 < X1, Y0 < Y1, Z0 < Z1", v);
+        memcpy(c->volume, b, sizeof b);
+        c->has_volume = 1;
+    } else if (!strcmp(key, "truncation")) {
+        if (parse_double(v, 1e-6, 100, &c->truncation, key, err, errlen))
+            return -1;
+    } else if (!strcmp(key, "no-return-free")) {
+        if (parse_double(v, 0, 1000, &c->no_return_free, key, err, errlen))
+            return -1;
+    } else if (!strcmp(key, "min-weight")) {
+        if (parse_long(v, 1, 254, &l, key, err, errlen))
+            return -1;
+        c->min_weight = (int)l;
     } else if (!strcmp(key, "state")) {
         return copy_str(c->state, sizeof c->state, v, key, err, errlen);
     } else if (!strcmp(key, "token")) {
@@ -269,7 +291,7 @@ int config_load_file(daemon_config *c, const char *path, char *err, size_t errle
 
 static int is_known(const char *key)
 {
-    static const char *keys[] = {"source", "listen", "method", "lattice", "spacing", "state", "token", "record",
+    static const char *keys[] = {"source", "listen", "method", "lattice", "spacing", "volume", "truncation", "min-weight", "no-return-free", "state", "token", "record",
                                  "max-clients", "max-message", "idle-timeout", "stats-interval", "queue-frames",
                                  "client-buffer", "allow-remote", "log-level", "help", "version", "list-sources",
                                  "config", "http", "web-root"};
@@ -485,9 +507,15 @@ void config_usage(FILE *out)
           "                        replay:FILE, ... (see --list-sources)\n"
           "  --listen ADDR         tcp://127.0.0.1:7878 (default) or unix:PATH (repeatable)\n"
           "  --allow-remote        permit non-loopback listen addresses\n"
-          "  --method NAME         surface method: rd (default), delaunay, tetra, rd-e2, sharp, dmc\n"
+          "  --method NAME         surface method: delaunay (default), tetra, rd, rd-e2, sharp, dmc\n"
           "  --lattice fcc|cubic   check the lattice of the method\n"
           "  --spacing S           world length of one lattice unit in metres (default 0.02)\n"
+          "  --volume X0,Y0,Z0,X1,Y1,Z1  depth: the working volume in world metres (default: the sim\n"
+          "                        scene's box, else made from the first depth frame)\n"
+          "  --truncation M        depth: signed-distance truncation in metres (default 3 spacings)\n"
+          "  --min-weight N        depth: observations before a point counts as seen (default 2)\n"
+          "  --no-return-free M    depth: a pixel with no return sees free space up to M metres (default:\n"
+          "                        what the sources say; sim without dropout: its range; else 0 = off)\n"
           "  --state FILE          load the grid at start, save it on SIGTERM/SIGINT\n"
           "  --token T             shared token clients must present in HELLO\n"
           "  --max-clients N       (default 64)\n"

@@ -40,6 +40,11 @@ typedef struct daemon_config {
     char method[32];        /* extractor name (march/extractor.h) */
     char lattice[16];       /* "" = the method's lattice; else must match it */
     double spacing;         /* world length of one lattice unit (metres) */
+    int has_volume;         /* --volume X0,Y0,Z0,X1,Y1,Z1: the working volume (world metres) */
+    double volume[6];
+    double truncation;      /* --truncation M: signed-distance truncation, 0 = 3 spacings */
+    double no_return_free;  /* --no-return-free M: no-return pixels see free space this far (-1 = the sources' word) */
+    int min_weight;         /* --min-weight N: observations before a point counts (default 2) */
     char state[512];        /* --state FILE, "" = none */
     char token[256];        /* shared token required in HELLO, "" = none */
     char record[512];       /* --record FILE: record the source's frames, "" = off */

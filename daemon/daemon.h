@@ -22,6 +22,7 @@
 #include "drivers/source.h"
 #include "grid/grid.h"
 #include "grid/integrate.h"
+#include "drivers/record.h"
 #include "march/incremental.h"
 
 #define FCCMESHD_VERSION "0.1.0"
@@ -58,6 +59,7 @@ typedef struct fccmeshd {
     grid_t *grid;                 /* worker-owned */
     mesher *mesher;               /* worker-owned */
     integrator *integ;            /* worker-owned */
+    record_hints hints;           /* the working volume and no-return rule in use (for --record) */
     uint64_t epoch;
     uint64_t start_seq;           /* seq the published stream starts from (restart: 0) */
     frame_queue *frames;

@@ -1,3 +1,4 @@
+#include <math.h>
 /* fccmeshd: sources -> grid -> incremental mesh -> mesh deltas to clients (daemon.h).
  * Exit status: 0 after SIGTERM/SIGINT (state saved), 1 on a runtime error (source, bind,
  * state file), 2 on bad usage. */
@@ -146,11 +147,59 @@ int main(int argc, char **argv)
 
     integrate_opts io;
     integrate_default_opts(&io, grid_xf(d->grid)->s);
+    if (d->cfg.truncation > 0)
+        io.truncation = d->cfg.truncation;
+    /* a pixel with no return is free space only if every source says so (sim without dropout) */
+    io.no_return_free = d->n_cap ? 1e300 : 0;
+    for (int i = 0; i < d->n_cap; i++)
+        io.no_return_free = fmin(io.no_return_free, d->cap[i].src->no_return_free);
+    if (d->cfg.no_return_free >= 0)
+        io.no_return_free = d->cfg.no_return_free;
+    d->hints.no_return_free = io.no_return_free;
     d->integ = integrator_new(&io);
+    if (d->grid && !loaded) {
+        grid_set_min_weight(d->grid, (uint8_t)d->cfg.min_weight);
+        /* the working volume: --volume, else the union of the sources' suggestions, else made
+         * from the first depth frame by the integrator (docs/depth-fusion.md) */
+        double vb[6];
+        int have = 0;
+        if (d->cfg.has_volume) {
+            memcpy(vb, d->cfg.volume, sizeof vb);
+            have = 1;
+        } else {
+            for (int i = 0; i < d->n_cap; i++) {
+                const source *src = d->cap[i].src;
+                if (!src->has_volume)
+                    continue;
+                for (int a = 0; a < 3; a++) {
+                    vb[a] = have && vb[a] < src->volume[a] ? vb[a] : src->volume[a];
+                    vb[a + 3] = have && vb[a + 3] > src->volume[a + 3] ? vb[a + 3] : src->volume[a + 3];
+                }
+                have = 1;
+            }
+        }
+        if (have && d->ex->lattice == LATTICE_FCC) {
+            int blo[3], bhi[3];
+            grid_volume_from_world(d->grid, vb, vb + 3, blo, bhi);
+            int r = grid_set_volume(d->grid, blo, bhi, NULL);
+            if (r) {
+                fprintf(stderr, "fccmeshd: %s (--volume %g,%g,%g,%g,%g,%g at spacing %g)\n",
+                        r == -2 ? "out of memory creating the working volume" : "the working volume is too large",
+                        vb[0], vb[1], vb[2], vb[3], vb[4], vb[5], grid_xf(d->grid)->s);
+                teardown(d);
+                return 1;
+            }
+            dlog(LOG_INFO, "working volume %g,%g,%g .. %g,%g,%g m: %zu blocks", vb[0], vb[1], vb[2], vb[3], vb[4],
+                 vb[5], grid_block_count(d->grid));
+            d->hints.has_volume = 1;
+            memcpy(d->hints.volume, vb, sizeof vb);
+        }
+    }
     d->mesher = d->grid ? mesher_new(d->grid, d->ex, d->epoch) : NULL;
     d->frames = frame_queue_new(d->cfg.queue_frames);
     d->pub = publisher_new(d->epoch, 0, 4);
-    if (!d->grid || !d->integ || !d->mesher || !d->frames || !d->pub || (loaded && mesher_mark_all(d->mesher))) {
+    if (!d->grid || !d->integ || !d->mesher || !d->frames || !d->pub ||
+        ((loaded || grid_block_count(d->grid)) && mesher_mark_all(d->mesher))) {
         fprintf(stderr, "fccmeshd: out of memory\n");
         teardown(d);
         return 1;

@@ -1,5 +1,6 @@
 #include "drivers/record.h"
 #include <errno.h>
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -73,7 +74,30 @@ struct record_writer {
     int failed;
 };
 
+static void put64f(uint8_t *p, double d)
+{
+    uint64_t v;
+    memcpy(&v, &d, 8);
+    for (int i = 0; i < 8; i++)
+        p[i] = (uint8_t)(v >> (8 * i));
+}
+static double get64f(const uint8_t *p)
+{
+    uint64_t v = 0;
+    for (int i = 0; i < 8; i++)
+        v |= (uint64_t)p[i] << (8 * i);
+    double d;
+    memcpy(&d, &v, 8);
+    return d;
+}
+
 record_writer *record_writer_open(const char *path, int level, char *err, size_t errlen)
+{
+    return record_writer_open_hints(path, level, NULL, err, errlen);
+}
+
+record_writer *record_writer_open_hints(const char *path, int level, const record_hints *hints, char *err,
+                                        size_t errlen)
 {
     record_writer *w = calloc(1, sizeof *w);
     if (!w) {
@@ -100,7 +124,19 @@ record_writer *record_writer_open(const char *path, int level, char *err, size_t
     memcpy(h, RECORD_FILE_MAGIC, 8);
     put32(h + 8, RECORD_VERSION);
     put32(h + 12, RECORD_FILE_HEADER);
+    uint32_t flags = 0;
+    if (hints && hints->has_volume) {
+        flags |= 1;
+        for (int i = 0; i < 6; i++)
+            put64f(h + 32 + 8 * i, hints->volume[i]);
+    }
+    if (hints && hints->no_return_free > 0) {
+        flags |= 2;
+        put64f(h + 80, hints->no_return_free);
+    }
+    put32(h + 16, flags);
     put32(h + 28, record_crc32(h, 28));
+    put32(h + 92, record_crc32(h + 32, 60));
     if (fwrite(h, 1, sizeof h, w->f) != sizeof h) {
         snprintf(err, errlen, "cannot write recording %s: %s", path, strerror(errno));
         fclose(w->f);
@@ -186,7 +222,10 @@ struct record_reader {
     uint64_t index;   /* records returned */
     uint64_t offset;  /* byte offset of the next record */
     char failed[200]; /* sticky error */
+    record_hints hints;
 };
+
+void record_reader_hints(const record_reader *r, record_hints *out) { *out = r->hints; }
 
 record_reader *record_reader_open(const char *path, char *err, size_t errlen)
 {
@@ -195,19 +234,26 @@ record_reader *record_reader_open(const char *path, char *err, size_t errlen)
         snprintf(err, errlen, "cannot open recording %s: %s", path, strerror(errno));
         return NULL;
     }
-    uint8_t h[RECORD_FILE_HEADER];
-    size_t got = fread(h, 1, sizeof h, f);
+    uint8_t h[RECORD_FILE_HEADER] = {0};
+    size_t got = fread(h, 1, RECORD_FILE_HEADER_V1, f);
     const char *why = NULL;
-    if (got != sizeof h)
+    uint32_t version = 0, hsize = 0, flags = 0;
+    if (got != RECORD_FILE_HEADER_V1)
         why = "file shorter than its 32-byte header";
     else if (memcmp(h, RECORD_FILE_MAGIC, 8))
         why = "not an fccmesh recording (bad magic)";
     else if (get32(h + 28) != record_crc32(h, 28))
         why = "file header checksum mismatch";
-    else if (get32(h + 8) != RECORD_VERSION)
+    else if ((version = get32(h + 8)) != 1 && version != 2)
         why = "unsupported recording version";
-    else if (get32(h + 12) != RECORD_FILE_HEADER)
+    else if ((hsize = get32(h + 12)) != (version == 1 ? RECORD_FILE_HEADER_V1 : RECORD_FILE_HEADER))
         why = "unexpected file header size";
+    else if (version == 2 && fread(h + 32, 1, RECORD_FILE_HEADER - 32, f) != RECORD_FILE_HEADER - 32)
+        why = "file shorter than its 96-byte header";
+    else if (version == 2 && get32(h + 92) != record_crc32(h + 32, 60))
+        why = "file header extension checksum mismatch";
+    else if (version == 2 && ((flags = get32(h + 16)) & ~3u))
+        why = "unknown header flags";
     if (why) {
         snprintf(err, errlen, "%s: %s", path, why);
         fclose(f);
@@ -221,7 +267,20 @@ record_reader *record_reader_open(const char *path, char *err, size_t errlen)
         return NULL;
     }
     r->f = f;
-    r->offset = RECORD_FILE_HEADER;
+    r->offset = hsize;
+    if (flags & 1) {
+        r->hints.has_volume = 1;
+        for (int i = 0; i < 6; i++)
+            r->hints.volume[i] = get64f(h + 32 + 8 * i);
+        for (int i = 0; i < 3; i++)
+            if (!isfinite(r->hints.volume[i]) || !isfinite(r->hints.volume[i + 3]) ||
+                !(r->hints.volume[i] < r->hints.volume[i + 3]))
+                r->hints.has_volume = 0; /* a nonsensical volume is no hint */
+    }
+    if (flags & 2) {
+        double d = get64f(h + 80);
+        r->hints.no_return_free = isfinite(d) && d > 0 ? d : 0;
+    }
     return r;
 }
 

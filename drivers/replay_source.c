@@ -45,6 +45,11 @@ static int replay_open(source *s, const char *arg)
     st->rd = record_reader_open(a.positional, s->err, sizeof s->err);
     if (!st->rd)
         return -1;
+    record_hints h;
+    record_reader_hints(st->rd, &h);
+    s->has_volume = h.has_volume;
+    memcpy(s->volume, h.volume, sizeof s->volume);
+    s->no_return_free = h.no_return_free;
     if (pacer_init(&st->pace, rate > 0)) {
         snprintf(s->err, sizeof s->err, "cannot create the pacing fd");
         return -1;

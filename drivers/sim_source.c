@@ -83,6 +83,16 @@ static int sim_open(source *s, const char *arg)
     }
     if (sim_scene_make(&st->scene, scene, &sp, e, el))
         return -1;
+    if (!st->slices) { /* suggested working volume: the scene's box, 10 % + 5 cm larger per side */
+        s->has_volume = 1;
+        for (int i = 0; i < 3; i++) {
+            double m = 0.05 + 0.1 * (st->scene.hi[i] - st->scene.lo[i]);
+            s->volume[i] = st->scene.lo[i] - m;
+            s->volume[i + 3] = st->scene.hi[i] + m;
+        }
+        if (st->cam.dropout == 0) /* a miss is a miss: nothing along the ray within range */
+            s->no_return_free = range;
+    }
     if (st->slices) {
         lattice_kind k;
         if (lattice_parse(lat, &k)) {

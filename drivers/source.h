@@ -39,6 +39,9 @@ struct source {
     void *apidata;          /* the backend's state */
     source_counters c;
     char err[256];
+    int has_volume;         /* the backend suggests a working volume (sim: its scene's box) */
+    double volume[6];       /* world metres: x0, y0, z0, x1, y1, z1 */
+    double no_return_free;  /* > 0: a depth pixel with no return means nothing within this range */
 };
 
 /* Open by URI; NULL with a message in err if the scheme is unknown or open fails. */

@@ -1,5 +1,6 @@
 #include "grid/grid.h"
 #include "grid/block_hash.h"
+#include <math.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -7,6 +8,9 @@ struct grid {
     lattice_kind kind;
     lattice_xf xf;
     int8_t lo, hi;
+    uint8_t min_weight;
+    int has_volume;
+    int vlo[3], vhi[3];   /* working volume, block coordinates, inclusive */
     grid_block **blocks;  /* dense, creation order */
     size_t n, cap;
     uint32_t *slots;      /* open addressing: index+1 into blocks, 0 empty */
@@ -47,6 +51,7 @@ grid_t *grid_new(lattice_kind kind, const lattice_xf *xf)
         xf_identity(&g->xf);
     g->lo = -4 * GRID_LOGODDS_ONE;
     g->hi = 4 * GRID_LOGODDS_ONE;
+    g->min_weight = 1;
     return g;
 }
 
@@ -59,6 +64,7 @@ void grid_clear(grid_t *g)
     g->blocks = NULL;
     g->slots = NULL;
     g->n = g->cap = g->nslots = 0;
+    g->has_volume = 0;
 }
 
 void grid_free(grid_t *g)
@@ -76,6 +82,10 @@ grid_t *grid_clone(const grid_t *g)
         return NULL;
     c->lo = g->lo;
     c->hi = g->hi;
+    c->min_weight = g->min_weight;
+    c->has_volume = g->has_volume;
+    memcpy(c->vlo, g->vlo, sizeof c->vlo);
+    memcpy(c->vhi, g->vhi, sizeof c->vhi);
     for (size_t i = 0; i < g->n; i++) {
         const grid_block *s = g->blocks[i];
         grid_block *d = grid_get_block(c, s->b[0], s->b[1], s->b[2]);
@@ -84,7 +94,10 @@ grid_t *grid_clone(const grid_t *g)
             return NULL;
         }
         memcpy(d->v, s->v, sizeof d->v);
+        memcpy(d->w, s->w, sizeof d->w);
         d->n_occupied = s->n_occupied;
+        d->in_volume = s->in_volume;
+        d->settled = s->settled;
     }
     return c;
 }
@@ -175,12 +188,108 @@ size_t grid_block_count(const grid_t *g) { return g->n; }
 const grid_block *grid_block_at(const grid_t *g, size_t i) { return i < g->n ? g->blocks[i] : NULL; }
 grid_block *grid_block_at_mut(grid_t *g, size_t i) { return i < g->n ? g->blocks[i] : NULL; }
 
-void grid_block_recount(grid_block *b)
+static inline int local_index(int x, int y, int z);
+
+void grid_block_recount(const grid_t *g, grid_block *b)
 {
     uint32_t n = 0;
-    for (int i = 0; i < GRID_B_VOL; i++)
-        n += b->v[i] > 0;
+    const uint8_t mw = g->min_weight;
+    if (g->kind == LATTICE_FCC) {
+        for (int z = 0; z < GRID_B; z++)
+            for (int y = 0; y < GRID_B; y++)
+                for (int x = (y + z + b->b[0] * GRID_B + b->b[1] * GRID_B + b->b[2] * GRID_B) & 1; x < GRID_B; x += 2)
+                    n += (uint32_t)grid_block_occ(b, (z * GRID_B + y) * GRID_B + x, mw);
+    } else {
+        for (int i = 0; i < GRID_B_VOL; i++)
+            n += (uint32_t)grid_block_occ(b, i, mw);
+    }
     b->n_occupied = n;
+}
+
+void grid_set_min_weight(grid_t *g, uint8_t w)
+{
+    if (w < 1)
+        w = 1;
+    if (w == g->min_weight)
+        return;
+    g->min_weight = w;
+    for (size_t i = 0; i < g->n; i++)
+        grid_block_recount(g, g->blocks[i]);
+}
+uint8_t grid_min_weight(const grid_t *g) { return g->min_weight; }
+
+int grid_volume(const grid_t *g, int blo[3], int bhi[3])
+{
+    if (!g->has_volume)
+        return 0;
+    memcpy(blo, g->vlo, sizeof g->vlo);
+    memcpy(bhi, g->vhi, sizeof g->vhi);
+    return 1;
+}
+
+void grid_volume_from_world(const grid_t *g, const double lo[3], const double hi[3], int blo[3], int bhi[3])
+{
+    double mn[3], mx[3];
+    for (int c = 0; c < 8; c++) {
+        double w[3] = {c & 1 ? hi[0] : lo[0], c & 2 ? hi[1] : lo[1], c & 4 ? hi[2] : lo[2]}, p[3];
+        xf_to_lattice(&g->xf, w, p);
+        for (int a = 0; a < 3; a++) {
+            if (!c || p[a] < mn[a])
+                mn[a] = p[a];
+            if (!c || p[a] > mx[a])
+                mx[a] = p[a];
+        }
+    }
+    for (int a = 0; a < 3; a++) {
+        double l = mn[a], h = mx[a], lim = GRID_COORD_LIMIT - 2 * GRID_B;
+        l = l < -lim ? -lim : l > lim ? lim : l;
+        h = h < -lim ? -lim : h > lim ? lim : h;
+        blo[a] = grid_floor_div((int)floor(l));
+        bhi[a] = grid_floor_div((int)ceil(h));
+    }
+}
+
+int grid_set_volume(grid_t *g, const int blo[3], const int bhi[3], flip_list *flips)
+{
+    if (g->has_volume)
+        return -1;
+    uint64_t nb = 1;
+    for (int a = 0; a < 3; a++) {
+        if (bhi[a] < blo[a] || blo[a] * (int64_t)GRID_B <= -GRID_COORD_LIMIT + GRID_B ||
+            (bhi[a] + 1) * (int64_t)GRID_B >= GRID_COORD_LIMIT - GRID_B)
+            return -1;
+        nb *= (uint64_t)(bhi[a] - blo[a] + 1);
+    }
+    if (nb > (UINT64_C(1) << 24))
+        return -1;
+    g->has_volume = 1;
+    memcpy(g->vlo, blo, sizeof g->vlo);
+    memcpy(g->vhi, bhi, sizeof g->vhi);
+    for (int bz = blo[2]; bz <= bhi[2]; bz++)
+        for (int by = blo[1]; by <= bhi[1]; by++)
+            for (int bx = blo[0]; bx <= bhi[0]; bx++) {
+                grid_block *b = grid_get_block(g, bx, by, bz);
+                if (!b)
+                    return -2;
+                if (g->kind == LATTICE_FCC) /* non-lattice positions: observed background */
+                    for (int i = 0; i < GRID_B_VOL; i++) {
+                        int x = i & (GRID_B - 1), y = (i >> GRID_B_LOG2) & (GRID_B - 1), z = i >> (2 * GRID_B_LOG2);
+                        if (((x + y + z + (bx + by + bz) * GRID_B) & 1) && !b->w[i]) {
+                            b->w[i] = GRID_W_MAX;
+                            b->v[i] = -GRID_V_MAX;
+                        }
+                    }
+                uint32_t was = b->n_occupied;
+                b->in_volume = 1;
+                grid_block_recount(g, b);
+                if (b->n_occupied != was && flips)
+                    for (int c = 0; c < 8; c++)
+                        if (flip_list_push(flips, bx * GRID_B + (c & 1 ? GRID_B - 1 : 0),
+                                           by * GRID_B + (c & 2 ? GRID_B - 1 : 0),
+                                           bz * GRID_B + (c & 4 ? GRID_B - 1 : 0)))
+                            return -2;
+            }
+    return 0;
 }
 
 static inline int local_index(int x, int y, int z)
@@ -192,6 +301,20 @@ int8_t grid_get(const grid_t *g, int x, int y, int z)
 {
     const grid_block *b = find(g, block_id_pack(grid_floor_div(x), grid_floor_div(y), grid_floor_div(z)));
     return b ? b->v[local_index(x, y, z)] : 0;
+}
+
+uint8_t grid_get_weight(const grid_t *g, int x, int y, int z)
+{
+    const grid_block *b = find(g, block_id_pack(grid_floor_div(x), grid_floor_div(y), grid_floor_div(z)));
+    return b ? b->w[local_index(x, y, z)] : 0;
+}
+
+int grid_occupied(const grid_t *g, int x, int y, int z)
+{
+    if (!lattice_is_point(g->kind, x, y, z))
+        return 0;
+    const grid_block *b = find(g, block_id_pack(grid_floor_div(x), grid_floor_div(y), grid_floor_div(z)));
+    return b ? grid_block_occ(b, local_index(x, y, z), g->min_weight) : 0;
 }
 
 static int in_range(int x, int y, int z)
@@ -211,9 +334,11 @@ static int write_value(grid_t *g, int x, int y, int z, int v, flip_list *flips)
     grid_block *b = grid_get_block(g, grid_floor_div(x), grid_floor_div(y), grid_floor_div(z));
     if (!b)
         return -2;
-    int8_t *cell = &b->v[local_index(x, y, z)];
-    int was = *cell > 0, now = v > 0;
-    *cell = (int8_t)v;
+    int i = local_index(x, y, z);
+    int was = grid_block_occ(b, i, g->min_weight), now = v > 0;
+    b->v[i] = (int8_t)v;
+    b->w[i] = GRID_W_MAX;
+    b->settled = 0;
     if (was == now)
         return 0;
     b->n_occupied += now ? 1u : (uint32_t)-1;
@@ -264,9 +389,11 @@ void grid_gather(const grid_t *g, const int lo[3], const int dim[3], uint8_t *oc
                             memset(dst, 0, (size_t)n);
                             continue;
                         }
-                        const int8_t *src = &b->v[local_index(c0[0], y, z)];
+                        const int i0 = local_index(c0[0], y, z);
+                        const int8_t *src = &b->v[i0];
+                        const uint8_t *wt = &b->w[i0], mw = g->min_weight, unk = b->in_volume;
                         for (int i = 0; i < n; i++)
-                            dst[i] = src[i] > 0;
+                            dst[i] = wt[i] >= mw ? src[i] > 0 : unk;
                     }
             }
 }

@@ -1,8 +1,17 @@
 /* Sparse occupancy grid: cube-aligned blocks of GRID_B^3 integer positions in a hash map,
- * created on first touch. Each position holds a clamped fixed-point log-odds (int8,
- * GRID_LOGODDS_ONE units per nat); a position is occupied iff its log-odds > 0. Untouched
- * positions read 0 (unknown = background). On fcc only positions with x+y+z even are lattice
- * points; writes to other positions are refused (-1).
+ * created on first touch. Each position holds a value v (int8, positive inside the object:
+ * a truncated signed distance for depth data, +-GRID_LOGODDS_ONE for slices and digitised
+ * shapes) and an evidence weight w (uint8, 0 = never observed). docs/depth-fusion.md.
+ *
+ * Occupancy (what every extractor marches), three states folded into two:
+ *   observed (w >= min_weight): occupied iff v > 0;
+ *   unknown  (w <  min_weight): occupied iff the block lies in the working volume.
+ * The working volume is a block-aligned box of blocks that all exist (created by
+ * grid_set_volume), so a missing block is always outside it: unknown and background.
+ * Without a volume every unknown position is background. Writes by grid_set/grid_add mark
+ * the position fully observed (w = GRID_W_MAX). On fcc only positions with x+y+z even are
+ * lattice points; writes to other positions are refused (-1), and the others never count as
+ * occupied.
  *
  * Updates report the points whose occupied bit flipped into a flip_list (may be NULL).
  * Block ids pack the signed block coordinates, 21 bits each, into a uint64 (the id space used
@@ -19,6 +28,8 @@
 #define GRID_B_VOL (GRID_B * GRID_B * GRID_B)
 #define GRID_LOGODDS_ONE 16               /* fixed-point units per nat */
 #define GRID_COORD_LIMIT (1 << 21)        /* |coordinate| < this: vertex keys (x840) stay int32 */
+#define GRID_W_MAX 255                    /* weight of a position written by grid_set/grid_add */
+#define GRID_V_MAX 127                    /* |v| of a distance at (or beyond) the truncation */
 
 typedef uint64_t block_id;
 
@@ -32,8 +43,11 @@ typedef struct flip_list {
 typedef struct grid_block {
     int32_t b[3];          /* block coordinates: positions b*GRID_B .. b*GRID_B+GRID_B-1 */
     block_id id;
-    uint32_t n_occupied;   /* positions with log-odds > 0 */
-    int8_t v[GRID_B_VOL];  /* log-odds, index ((z*GRID_B)+y)*GRID_B+x (local coords) */
+    uint32_t n_occupied;   /* lattice points that count as occupied (see above) */
+    uint8_t in_volume;     /* 1: inside the working volume (unknown counts as occupied) */
+    uint8_t settled;       /* integrator hint: every lattice point fully weighted free space */
+    int8_t v[GRID_B_VOL];  /* value, index ((z*GRID_B)+y)*GRID_B+x (local coords) */
+    uint8_t w[GRID_B_VOL]; /* evidence weight, same index */
 } grid_block;
 
 typedef struct grid grid_t;
@@ -51,7 +65,27 @@ void grid_set_clamp(grid_t *g, int8_t lo, int8_t hi);
 void grid_get_clamp(const grid_t *g, int8_t *lo, int8_t *hi);
 
 int8_t grid_get(const grid_t *g, int x, int y, int z);
-static inline int grid_occupied(const grid_t *g, int x, int y, int z) { return grid_get(g, x, y, z) > 0; }
+uint8_t grid_get_weight(const grid_t *g, int x, int y, int z);
+int grid_occupied(const grid_t *g, int x, int y, int z);
+/* Occupancy of local index i of block b under g's rule (b must be a block of g). */
+static inline int grid_block_occ(const grid_block *b, int i, uint8_t min_weight)
+{
+    return b->w[i] >= min_weight ? b->v[i] > 0 : b->in_volume;
+}
+/* Evidence needed before a position counts as observed (default 1; 1..GRID_W_MAX). Changing
+ * it recounts every block. */
+void grid_set_min_weight(grid_t *g, uint8_t w);
+uint8_t grid_min_weight(const grid_t *g);
+/* Working volume: blocks b with blo[a] <= b[a] <= bhi[a]. Creates every block of it (positions
+ * unknown, so they count as occupied; on fcc the non-lattice positions are marked observed
+ * background) and appends to flips the 8 corners of each block whose occupancy changed, so a
+ * mesher dirties exactly the right blocks. Only once per grid: -1 if a volume is set already,
+ * the box is empty or too large (> 2^24 blocks), -2 on allocation failure. */
+int grid_set_volume(grid_t *g, const int blo[3], const int bhi[3], flip_list *flips);
+/* 1 and the box if g has a working volume. */
+int grid_volume(const grid_t *g, int blo[3], int bhi[3]);
+/* The block-aligned volume holding the world box [lo, hi] (metres) under g's transform. */
+void grid_volume_from_world(const grid_t *g, const double lo[3], const double hi[3], int blo[3], int bhi[3]);
 
 /* Set / add (clamped). Return 1 if the occupied bit flipped, 0 if not, -1 if (x,y,z) is not a
  * lattice point or out of range, -2 on allocation failure. A flip is appended to flips. */
@@ -67,8 +101,8 @@ grid_block *grid_get_block(grid_t *g, int bx, int by, int bz); /* creates; NULL 
 size_t grid_block_count(const grid_t *g);
 const grid_block *grid_block_at(const grid_t *g, size_t i);
 grid_block *grid_block_at_mut(grid_t *g, size_t i);
-/* Recount n_occupied of a block after writing its v[] directly. */
-void grid_block_recount(grid_block *b);
+/* Recount n_occupied of a block of g after writing its v[] / w[] directly. */
+void grid_block_recount(const grid_t *g, grid_block *b);
 
 /* Occupancy of the box [lo, lo+dim) into occ (x fastest): 1 occupied, 0 not. Reads block by
  * block; the workhorse of the extractors. */

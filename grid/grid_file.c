@@ -29,7 +29,11 @@ enum {
     OFF_SPACING = 40,
     OFF_ROTATION = 48,
     OFF_TRANSLATION = 120,
-    HEADER_BYTES = 144,
+    OFF_HAS_VOLUME = 144,  /* version 2: u8 0/1, u8 min weight, u16 0, u32 0, i32 vlo[3], i32 vhi[3] */
+    OFF_MIN_WEIGHT = 145,
+    OFF_VOLUME = 152,
+    HEADER_BYTES = 176,
+    PAYLOAD_BYTES = 2 * GRID_B_VOL, /* int8 v[], then uint8 w[] */
     CHECKSUM_BYTES = 8,
     BLOCK_HEAD_BYTES = 16, /* i32 bx, by, bz; u32 payload bytes */
     META_HEAD_BYTES = 6,   /* u16 key bytes; u32 value bytes */
@@ -281,7 +285,7 @@ int grid_file_encode(const grid_t *g, const grid_meta *meta, uint8_t **buf, size
     size_t nb = grid_block_count(g), nm = grid_meta_count(meta);
     const grid_block **order = malloc((nb ? nb : 1) * sizeof *order);
     ZSTD_CCtx *cc = ZSTD_createCCtx();
-    size_t zcap = ZSTD_compressBound(GRID_B_VOL);
+    size_t zcap = ZSTD_compressBound(2 * GRID_B_VOL);
     outbuf o = {0};
     int ok = order && cc;
     for (size_t i = 0; ok && i < nb; i++)
@@ -310,7 +314,18 @@ int grid_file_encode(const grid_t *g, const grid_meta *meta, uint8_t **buf, size
             put_f64(h + OFF_ROTATION + 8 * i, xf->R[i]);
         for (int i = 0; i < 3; i++)
             put_f64(h + OFF_TRANSLATION + 8 * i, xf->t[i]);
+        int vlo[3], vhi[3];
+        if (grid_volume(g, vlo, vhi)) {
+            h[OFF_HAS_VOLUME] = 1;
+            for (int a = 0; a < 3; a++) {
+                put_u32(h + OFF_VOLUME + 4 * a, (uint32_t)vlo[a]);
+                put_u32(h + OFF_VOLUME + 12 + 4 * a, (uint32_t)vhi[a]);
+            }
+        }
+        h[OFF_MIN_WEIGHT] = grid_min_weight(g);
     }
+    uint8_t *payload = ok ? malloc(PAYLOAD_BYTES) : NULL;
+    ok = ok && payload;
     for (size_t i = 0; ok && i < nm; i++) {
         const char *k = grid_meta_key_at(meta, i), *v = grid_meta_value_at(meta, i);
         size_t kl = strlen(k), vl = strlen(v);
@@ -327,7 +342,9 @@ int grid_file_encode(const grid_t *g, const grid_meta *meta, uint8_t **buf, size
         uint8_t *e = ob_grow(&o, BLOCK_HEAD_BYTES + zcap);
         if (!(ok = e != NULL))
             break;
-        size_t z = ZSTD_compressCCtx(cc, e + BLOCK_HEAD_BYTES, zcap, b->v, GRID_B_VOL, ZSTD_LEVEL);
+        memcpy(payload, b->v, GRID_B_VOL);
+        memcpy(payload + GRID_B_VOL, b->w, GRID_B_VOL);
+        size_t z = ZSTD_compressCCtx(cc, e + BLOCK_HEAD_BYTES, zcap, payload, PAYLOAD_BYTES, ZSTD_LEVEL);
         if (!(ok = !ZSTD_isError(z)))
             break;
         for (int a = 0; a < 3; a++)
@@ -346,6 +363,7 @@ int grid_file_encode(const grid_t *g, const grid_meta *meta, uint8_t **buf, size
         free(o.p);
     }
     ZSTD_freeCCtx(cc);
+    free(payload);
     free(order);
     return ok ? 0 : -1;
 }
@@ -389,6 +407,13 @@ grid_t *grid_file_decode(const uint8_t *buf, size_t len, const char *name, grid_
     }
     if (version == 0) {
         fail(err, errlen, name, "bad format version 0");
+        return NULL;
+    }
+    if (version < GRID_FILE_VERSION) {
+        fail(err, errlen, name,
+             "format version %u is older than this program reads (version %u: values with evidence weights and "
+             "a working volume); re-create the grid or state with this fccmesh",
+             version, GRID_FILE_VERSION);
         return NULL;
     }
     if (len < HEADER_BYTES + CHECKSUM_BYTES) {
@@ -448,6 +473,24 @@ grid_t *grid_file_decode(const uint8_t *buf, size_t len, const char *name, grid_
         fail(err, errlen, name, "bad transform (spacing must be > 0, all entries finite)");
         return NULL;
     }
+    unsigned has_volume = buf[OFF_HAS_VOLUME], min_weight = buf[OFF_MIN_WEIGHT];
+    int vlo[3], vhi[3];
+    for (int a = 0; a < 3; a++) {
+        vlo[a] = (int32_t)get_u32(buf + OFF_VOLUME + 4 * a);
+        vhi[a] = (int32_t)get_u32(buf + OFF_VOLUME + 12 + 4 * a);
+    }
+    int zero_ok = get_u16(buf + OFF_HAS_VOLUME + 2) == 0 && get_u32(buf + OFF_HAS_VOLUME + 4) == 0;
+    for (int a = 0; a < 3 && zero_ok && !has_volume; a++)
+        zero_ok = !vlo[a] && !vhi[a];
+    if (has_volume > 1 || !min_weight || !zero_ok) {
+        fail(err, errlen, name, "bad volume fields (flag %u, min weight %u)", has_volume, min_weight);
+        return NULL;
+    }
+    for (int a = 0; a < 3 && has_volume; a++)
+        if (vlo[a] > vhi[a] || vlo[a] <= -BLOCK_COORD_LIMIT || vhi[a] >= BLOCK_COORD_LIMIT) {
+            fail(err, errlen, name, "bad working volume (blocks %d..%d on axis %d)", vlo[a], vhi[a], a);
+            return NULL;
+        }
     uint32_t nm = get_u32(buf + OFF_META_COUNT);
     uint64_t nb = get_u64(buf + OFF_BLOCK_COUNT);
     size_t end = len - CHECKSUM_BYTES, at = HEADER_BYTES;
@@ -464,11 +507,13 @@ grid_t *grid_file_decode(const uint8_t *buf, size_t len, const char *name, grid_
     grid_meta *meta = grid_meta_new();
     grid_t *g = grid_new((lattice_kind)kind, &xf);
     ZSTD_DCtx *dc = ZSTD_createDCtx();
-    if (!meta || !g || !dc) {
+    uint8_t *payload = malloc(PAYLOAD_BYTES);
+    if (!meta || !g || !dc || !payload) {
         fail(err, errlen, name, "out of memory");
         goto bad;
     }
     grid_set_clamp(g, clo, chi);
+    grid_set_min_weight(g, (uint8_t)min_weight);
 
     for (uint32_t i = 0; i < nm; i++) {
         if (end - at < META_HEAD_BYTES) {
@@ -525,41 +570,67 @@ grid_t *grid_file_decode(const uint8_t *buf, size_t len, const char *name, grid_
         }
         prev = id;
         const uint8_t *z = buf + at;
-        if (ZSTD_getFrameContentSize(z, zl) != GRID_B_VOL || ZSTD_findFrameCompressedSize(z, zl) != zl) {
+        if (ZSTD_getFrameContentSize(z, zl) != PAYLOAD_BYTES || ZSTD_findFrameCompressedSize(z, zl) != zl) {
             fail(err, errlen, name, "block %llu (%d,%d,%d): payload is not one zstd frame of %d bytes",
-                 (unsigned long long)i, bc[0], bc[1], bc[2], GRID_B_VOL);
+                 (unsigned long long)i, bc[0], bc[1], bc[2], PAYLOAD_BYTES);
             goto bad;
         }
+        int inv = has_volume;
+        for (int a = 0; a < 3; a++)
+            inv = inv && bc[a] >= vlo[a] && bc[a] <= vhi[a];
         grid_block *b = grid_get_block(g, bc[0], bc[1], bc[2]);
         if (!b) {
             fail(err, errlen, name, "out of memory");
             goto bad;
         }
-        size_t got = ZSTD_decompressDCtx(dc, b->v, GRID_B_VOL, z, zl);
-        if (ZSTD_isError(got) || got != GRID_B_VOL) {
+        size_t got = ZSTD_decompressDCtx(dc, payload, PAYLOAD_BYTES, z, zl);
+        if (ZSTD_isError(got) || got != PAYLOAD_BYTES) {
             fail(err, errlen, name, "block %llu (%d,%d,%d): bad zstd payload (%s)", (unsigned long long)i, bc[0],
                  bc[1], bc[2], ZSTD_isError(got) ? ZSTD_getErrorName(got) : "short");
             goto bad;
         }
+        memcpy(b->v, payload, GRID_B_VOL);
+        memcpy(b->w, payload + GRID_B_VOL, GRID_B_VOL);
+        b->in_volume = (uint8_t)inv;
         if (kind == LATTICE_FCC) {
             /* the block origin is a multiple of GRID_B (even), so parity is that of the local coords */
             for (int lz = 0; lz < GRID_B; lz++)
                 for (int ly = 0; ly < GRID_B; ly++)
                     for (int lx = (ly + lz + 1) & 1; lx < GRID_B; lx += 2)
-                        if (b->v[(lz * GRID_B + ly) * GRID_B + lx]) {
+                        if (inv ? (b->v[(lz * GRID_B + ly) * GRID_B + lx] != -GRID_V_MAX ||
+                                   b->w[(lz * GRID_B + ly) * GRID_B + lx] != GRID_W_MAX)
+                                : (b->v[(lz * GRID_B + ly) * GRID_B + lx] || b->w[(lz * GRID_B + ly) * GRID_B + lx])) {
                             fail(err, errlen, name, "block %llu (%d,%d,%d): value at non-lattice position",
                                  (unsigned long long)i, bc[0], bc[1], bc[2]);
                             goto bad;
                         }
         }
-        grid_block_recount(b);
+        grid_block_recount(g, b);
         at += zl;
+    }
+    if (has_volume) { /* every block of the volume must be there */
+        uint64_t want_nb = 1;
+        for (int a = 0; a < 3; a++)
+            want_nb *= (uint64_t)(vhi[a] - vlo[a] + 1);
+        uint64_t have = 0;
+        for (size_t i = 0; i < grid_block_count(g); i++)
+            have += grid_block_at(g, i)->in_volume;
+        if (have != want_nb) {
+            fail(err, errlen, name, "working volume of %llu blocks, but %llu of them are in the file",
+                 (unsigned long long)want_nb, (unsigned long long)have);
+            goto bad;
+        }
+        if (grid_set_volume(g, vlo, vhi, NULL)) {
+            fail(err, errlen, name, "out of memory");
+            goto bad;
+        }
     }
     if (at != end) {
         fail(err, errlen, name, "%zu unexplained bytes before the checksum", end - at);
         goto bad;
     }
     ZSTD_freeDCtx(dc);
+    free(payload);
     if (meta_out)
         *meta_out = meta;
     else
@@ -567,6 +638,7 @@ grid_t *grid_file_decode(const uint8_t *buf, size_t len, const char *name, grid_
     return g;
 bad:
     ZSTD_freeDCtx(dc);
+    free(payload);
     grid_free(g);
     grid_meta_free(meta);
     return NULL;

@@ -19,7 +19,7 @@
 #include "grid/grid.h"
 
 #define GRID_FILE_MAGIC "FCCMGRID"      /* 8 bytes, no terminator in the file */
-#define GRID_FILE_VERSION 1u
+#define GRID_FILE_VERSION 2u
 #define GRID_META_KEY_MAX 64
 #define GRID_META_VALUE_MAX 4096
 #define GRID_META_COUNT_MAX 1024

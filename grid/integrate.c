@@ -6,28 +6,25 @@
 
 struct integrator {
     integrate_opts o;
-    /* this frame's block set: open addressing over block ids, cleared by generation */
-    uint64_t *keys;
-    uint32_t *gen;
-    size_t cap;      /* power of two */
-    size_t used;
-    uint32_t cur;
-    grid_block **list;
+    grid_block **list; /* this frame's blocks */
     size_t n, lcap;
-    float *depth;    /* this frame's depth in metres, 0 = none */
+    float *depth;      /* this frame's depth in metres, 0 = none */
     size_t depth_cap;
+    float *tmin, *tmax; /* per TILE x TILE pixels: min / max valid depth (+inf / -inf if none) */
+    size_t tile_cap;
 };
+
+#define TILE 8
 
 void integrate_default_opts(integrate_opts *o, double spacing)
 {
     memset(o, 0, sizeof *o);
-    o->band = 2 * spacing;
-    o->thickness = 2 * spacing;
-    o->hit = 8;
-    o->miss = 4;
+    o->truncation = 3 * spacing;
+    o->max_weight = 64;
     o->min_range = 0.1;
     o->max_range = 10.0;
-    o->update_occupied = 1;
+    o->auto_margin = 0.25;
+    o->auto_max_blocks = 65536;
     o->slice_value = GRID_LOGODDS_ONE;
 }
 
@@ -47,81 +44,17 @@ void integrator_free(integrator *it)
 {
     if (!it)
         return;
-    free(it->keys);
-    free(it->gen);
     free(it->list);
     free(it->depth);
+    free(it->tmin);
+    free(it->tmax);
     free(it);
 }
 
 const integrate_opts *integrator_opts(const integrator *it) { return &it->o; }
 
-static inline uint64_t mix(uint64_t k)
+static int list_add(integrator *it, grid_block *b)
 {
-    k ^= k >> 31;
-    k *= UINT64_C(0x7fb5d329728ea185);
-    k ^= k >> 27;
-    return k;
-}
-
-static void set_begin(integrator *it)
-{
-    it->n = 0;
-    it->used = 0;
-    if (++it->cur == 0) { /* generation wrapped: really clear */
-        if (it->gen)
-            memset(it->gen, 0, it->cap * sizeof *it->gen);
-        it->cur = 1;
-    }
-}
-
-static int set_grow(integrator *it)
-{
-    size_t cap = it->cap ? 2 * it->cap : 1024;
-    uint64_t *keys = malloc(cap * sizeof *keys);
-    uint32_t *gen = calloc(cap, sizeof *gen);
-    if (!keys || !gen) {
-        free(keys);
-        free(gen);
-        return -1;
-    }
-    for (size_t k = 0; k < it->n; k++) { /* the list holds exactly the set's members */
-        uint64_t id = it->list[k]->id;
-        size_t i = mix(id) & (cap - 1);
-        while (gen[i] == it->cur)
-            i = (i + 1) & (cap - 1);
-        gen[i] = it->cur;
-        keys[i] = id;
-    }
-    free(it->keys);
-    free(it->gen);
-    it->keys = keys;
-    it->gen = gen;
-    it->cap = cap;
-    return 0;
-}
-
-/* Add block (bx,by,bz) to this frame's set, creating it in the grid. 0, or -1 on OOM. */
-static int set_add(integrator *it, grid_t *g, int bx, int by, int bz, const grid_block *existing, integrate_stats *st)
-{
-    uint64_t id = block_id_pack(bx, by, bz);
-    if (2 * (it->used + 1) > it->cap && set_grow(it))
-        return -1;
-    size_t i = mix(id) & (it->cap - 1);
-    while (it->gen[i] == it->cur) {
-        if (it->keys[i] == id)
-            return 0;
-        i = (i + 1) & (it->cap - 1);
-    }
-    grid_block *b = (grid_block *)existing;
-    if (!b) {
-        size_t before = grid_block_count(g);
-        b = grid_get_block(g, bx, by, bz);
-        if (!b)
-            return -1;
-        if (st && grid_block_count(g) != before)
-            st->blocks_new++;
-    }
     if (it->n == it->lcap) {
         size_t cap = it->lcap ? 2 * it->lcap : 256;
         grid_block **l = realloc(it->list, cap * sizeof *l);
@@ -131,9 +64,6 @@ static int set_add(integrator *it, grid_t *g, int bx, int by, int bz, const grid
         it->lcap = cap;
     }
     it->list[it->n++] = b;
-    it->gen[i] = it->cur;
-    it->keys[i] = id;
-    it->used++;
     return 0;
 }
 
@@ -232,82 +162,68 @@ static int to_metres(integrator *it, const frame *f, const depth_view *v)
     return 0;
 }
 
-static int lattice_coord_ok(double p) { return p > -(GRID_COORD_LIMIT - GRID_B) && p < GRID_COORD_LIMIT - GRID_B; }
-
-/* floor for |x| < 2^31 without a libm call */
-static inline int ifloor(double x)
+/* Per-tile depth range of the valid pixels. */
+static int make_tiles(integrator *it, const depth_view *v)
 {
-    int i = (int)x;
-    return i - (x < i);
-}
-
-static int collect_ray_blocks(integrator *it, grid_t *g, const depth_view *v, integrate_stats *st)
-{
-    const integrate_opts *o = &it->o;
-    /* samples per ray: steps of at most half a block over the longest ray's interval */
-    double dmax = 0;
-    for (int c = 0; c < 4; c++) {
-        double xn = ((c & 1 ? v->W - 1 : 0) - v->cx) / v->fx, yn = ((c & 2 ? v->H - 1 : 0) - v->cy) / v->fy;
-        double D[3], l = 0;
-        for (int i = 0; i < 3; i++) {
-            D[i] = v->M[3 * i] * xn + v->M[3 * i + 1] * yn + v->M[3 * i + 2];
-            l += D[i] * D[i];
-        }
-        dmax = fmax(dmax, sqrt(l));
+    int tw = (v->W + TILE - 1) / TILE, th = (v->H + TILE - 1) / TILE;
+    size_t n = (size_t)tw * (size_t)th;
+    if (n > it->tile_cap) {
+        float *a = realloc(it->tmin, n * sizeof *a);
+        if (a)
+            it->tmin = a;
+        float *b = realloc(it->tmax, n * sizeof *b);
+        if (b)
+            it->tmax = b;
+        if (!a || !b)
+            return -1;
+        it->tile_cap = n;
     }
-    const int ns = (int)ceil((o->band + o->thickness) * dmax / (GRID_B / 2.0)) + 1;
-    const double dDx[3] = {v->M[0] / v->fx, v->M[3] / v->fx, v->M[6] / v->fx};
-    int lx = INT32_MIN, ly = 0, lz = 0;
+    for (size_t i = 0; i < n; i++) {
+        it->tmin[i] = INFINITY;
+        it->tmax[i] = -INFINITY;
+    }
     for (int y = 0; y < v->H; y++) {
         const float *row = it->depth + (size_t)y * (size_t)v->W;
-        double yn = (y - v->cy) / v->fy, xn0 = -v->cx / v->fx;
-        double D[3];
-        for (int i = 0; i < 3; i++)
-            D[i] = v->M[3 * i] * xn0 + v->M[3 * i + 1] * yn + v->M[3 * i + 2];
-        for (int x = 0; x < v->W; x++, D[0] += dDx[0], D[1] += dDx[1], D[2] += dDx[2]) {
-            double d = row[x];
-            if (d <= 0)
-                continue;
-            st->pixels++;
-            double z0 = d - o->band, z1 = d + o->thickness;
-            if (z0 < v->zmin)
-                z0 = v->zmin;
-            double dz = ns > 1 ? (z1 - z0) / (ns - 1) : 0;
-            for (int k = 0; k < ns; k++) {
-                double z = z0 + dz * k;
-                double p[3] = {v->P0[0] + z * D[0], v->P0[1] + z * D[1], v->P0[2] + z * D[2]};
-                if (!lattice_coord_ok(p[0]) || !lattice_coord_ok(p[1]) || !lattice_coord_ok(p[2]))
+        float *mn = it->tmin + (size_t)(y / TILE) * (size_t)tw, *mx = it->tmax + (size_t)(y / TILE) * (size_t)tw;
+        for (int x = 0; x < v->W; x++) {
+            float d = row[x];
+            if (d <= 0) {
+                if (!(it->o.no_return_free > 0))
                     continue;
-                int bx = grid_floor_div(ifloor(p[0])), by = grid_floor_div(ifloor(p[1])),
-                    bz = grid_floor_div(ifloor(p[2]));
-                if (bx == lx && by == ly && bz == lz)
-                    continue;
-                lx = bx, ly = by, lz = bz;
-                if (set_add(it, g, bx, by, bz, NULL, st))
-                    return -1;
+                d = 1e30f; /* free as far as no_return_free: behind nothing, in front of everything */
             }
+            if (d < mn[x / TILE])
+                mn[x / TILE] = d;
+            if (d > mx[x / TILE])
+                mx[x / TILE] = d;
         }
     }
     return 0;
 }
 
-/* Could any point of block b be updated by this view? (conservative) */
-static int block_in_frustum(const depth_view *v, const grid_block *b, double thickness)
+/* What this view can do to block b: 0 nothing (outside the frustum, wholly behind the
+ * measured depth plus the truncation, or settled free space wholly in front of it), 1 update.
+ * Conservative: a block is skipped only when updating it would change no value. */
+static int block_needs_update(const integrator *it, const depth_view *v, const grid_block *b, double trunc)
 {
     int out_l = 0, out_r = 0, out_t = 0, out_b = 0, near = 0, far = 0;
+    double umin = INFINITY, umax = -INFINITY, wmin = INFINITY, wmax = -INFINITY, zlo = INFINITY, zhi = -INFINITY;
     for (int c = 0; c < 8; c++) {
         double p[3] = {b->b[0] * GRID_B + (c & 1 ? GRID_B : 0), b->b[1] * GRID_B + (c & 2 ? GRID_B : 0),
                        b->b[2] * GRID_B + (c & 4 ? GRID_B : 0)};
         double q[3];
         for (int i = 0; i < 3; i++)
             q[i] = v->A[3 * i] * p[0] + v->A[3 * i + 1] * p[1] + v->A[3 * i + 2] * p[2] + v->b[i];
+        zlo = fmin(zlo, q[2]);
+        zhi = fmax(zhi, q[2]);
         if (q[2] <= v->zmin) {
             near++;
             continue;
         }
-        if (q[2] > v->zmax + thickness)
+        if (q[2] > v->zmax + trunc)
             far++;
         double u = v->fx * q[0] / q[2] + v->cx, w = v->fy * q[1] / q[2] + v->cy;
+        umin = fmin(umin, u), umax = fmax(umax, u), wmin = fmin(wmin, w), wmax = fmax(wmax, w);
         out_l += u < -0.5;
         out_r += u > v->W - 0.5;
         out_t += w < -0.5;
@@ -317,25 +233,56 @@ static int block_in_frustum(const depth_view *v, const grid_block *b, double thi
         return 0;
     if (near) /* straddles the near plane: keep */
         return 1;
-    return !(out_l == 8 || out_r == 8 || out_t == 8 || out_b == 8);
+    if (out_l == 8 || out_r == 8 || out_t == 8 || out_b == 8)
+        return 0;
+    /* pixels the block's points can round to (perspective keeps them in the corners' hull) */
+    int tw = (v->W + TILE - 1) / TILE;
+    int u0 = (int)floor(umin) - 1, u1 = (int)ceil(umax) + 1, w0 = (int)floor(wmin) - 1, w1 = (int)ceil(wmax) + 1;
+    u0 = u0 < 0 ? 0 : u0, w0 = w0 < 0 ? 0 : w0;
+    u1 = u1 > v->W - 1 ? v->W - 1 : u1, w1 = w1 > v->H - 1 ? v->H - 1 : w1;
+    float dmin = INFINITY, dmax = -INFINITY;
+    for (int ty = w0 / TILE; ty <= w1 / TILE; ty++)
+        for (int tx = u0 / TILE; tx <= u1 / TILE; tx++) {
+            dmin = fminf(dmin, it->tmin[(size_t)ty * (size_t)tw + (size_t)tx]);
+            dmax = fmaxf(dmax, it->tmax[(size_t)ty * (size_t)tw + (size_t)tx]);
+        }
+    if (dmax == -INFINITY) /* no valid pixel there */
+        return 0;
+    if (zlo > dmax + trunc + 1e-6 * (1 + dmax)) /* every point occluded */
+        return 0;
+    if (b->settled && zhi + trunc < dmin - 1e-6 * (1 + dmin)) /* free, and stays free at full weight */
+        return 0;
+    return 1;
 }
 
-static int update_block(integrator *it, grid_t *g, const depth_view *v, grid_block *b, int8_t lo, int8_t hi,
-                        flip_list *flips, integrate_stats *st)
+static int push_box(flip_list *flips, const int lo[3], const int hi[3])
+{
+    for (int c = 0; c < 8; c++)
+        if (flip_list_push(flips, c & 1 ? hi[0] : lo[0], c & 2 ? hi[1] : lo[1], c & 4 ? hi[2] : lo[2]))
+            return -1;
+    return 0;
+}
+
+static int update_block(integrator *it, grid_t *g, const depth_view *v, grid_block *b, flip_list *flips,
+                        integrate_stats *st)
 {
     const integrate_opts *o = &it->o;
     const int step = grid_lattice(g) == LATTICE_FCC ? 2 : 1;
     const double *A = v->A;
     const double dx[3] = {A[0] * step, A[3] * step, A[6] * step};
-    const double band = o->band, thick = o->thickness, zmin = v->zmin;
     const double fx = v->fx, fy = v->fy, cx = v->cx + 0.5, cy = v->cy + 0.5; /* +0.5: round to nearest */
-    const int W = v->W, H = v->H, hit = o->hit, miss = o->miss;
+    const int W = v->W, H = v->H;
+    const int wcap = o->max_weight < 1 ? 1 : o->max_weight > 254 ? 254 : o->max_weight;
+    const uint8_t mw = grid_min_weight(g), unk = b->in_volume;
     const float *depth = it->depth;
     const int x0 = b->b[0] * GRID_B, y0 = b->b[1] * GRID_B, z0 = b->b[2] * GRID_B;
     uint64_t points = 0;
-    const float ffx = (float)fx, ffy = (float)fy, fcx = (float)cx, fcy = (float)cy, fzmin = (float)zmin;
-    const float fband = (float)band, fthick = (float)thick, fW = (float)W, fH = (float)H;
+    const float ffx = (float)fx, ffy = (float)fy, fcx = (float)cx, fcy = (float)cy, fzmin = (float)v->zmin;
+    const float ftr = (float)o->truncation, qscale = (float)GRID_V_MAX / (float)o->truncation;
+    const float fW = (float)W, fH = (float)H, fnrf = (float)o->no_return_free;
     const float fdx0 = (float)dx[0], fdx1 = (float)dx[1], fdx2 = (float)dx[2];
+    int clo[3] = {GRID_B, GRID_B, GRID_B}, chi[3] = {-1, -1, -1};
+    int settled = 1;
     for (int lz = 0; lz < GRID_B; lz++)
         for (int ly = 0; ly < GRID_B; ly++) {
             int lx0 = step == 2 ? ((ly + lz) & 1) : 0;
@@ -344,48 +291,73 @@ static int update_block(integrator *it, grid_t *g, const depth_view *v, grid_blo
             float c0 = (float)(A[0] * p[0] + A[1] * p[1] + A[2] * p[2] + v->b[0]);
             float c1 = (float)(A[3] * p[0] + A[4] * p[1] + A[5] * p[2] + v->b[1]);
             float c2 = (float)(A[6] * p[0] + A[7] * p[1] + A[8] * p[2] + v->b[2]);
-            int8_t *cell = b->v + (lz * GRID_B + ly) * GRID_B;
+            const int row = (lz * GRID_B + ly) * GRID_B;
+            int8_t *val = b->v + row;
+            uint8_t *wt = b->w + row;
             for (int lx = lx0; lx < GRID_B; lx += step, c0 += fdx0, c1 += fdx1, c2 += fdx2) {
-                if (c2 <= fzmin)
-                    continue;
-                float inv = 1.0f / c2;
-                float u = ffx * c0 * inv + fcx, w = ffy * c1 * inv + fcy;
-                if (!(u >= 0 && w >= 0 && u < fW && w < fH))
-                    continue;
-                float d = depth[(size_t)(int)w * (size_t)W + (size_t)(int)u];
-                if (d <= 0)
-                    continue;
-                float diff = d - c2;
-                int delta;
-                if (diff > fband)
-                    delta = -miss;
-                else if (diff >= -fthick)
-                    delta = hit;
-                else
-                    continue;
-                points++;
-                int old = cell[lx], nv = old + delta;
-                if (nv < lo)
-                    nv = lo;
-                if (nv > hi)
-                    nv = hi;
-                if (nv == old)
-                    continue;
-                cell[lx] = (int8_t)nv;
-                if ((old > 0) != (nv > 0)) {
-                    b->n_occupied += nv > 0 ? 1u : (uint32_t)-1;
-                    st->flips++;
-                    if (flips && flip_list_push(flips, x0 + lx, y0 + ly, z0 + lz))
-                        return -1;
+                int ow = wt[lx], ov = val[lx];
+                if (c2 > fzmin) {
+                    float inv = 1.0f / c2;
+                    float u = ffx * c0 * inv + fcx, w = ffy * c1 * inv + fcy;
+                    if (u >= 0 && w >= 0 && u < fW && w < fH) {
+                        float d = depth[(size_t)(int)w * (size_t)W + (size_t)(int)u];
+                        float sdf = d > 0 ? d - c2 : (c2 <= fnrf ? ftr : -INFINITY); /* no return */
+                        if (sdf >= -ftr) {
+                            int q = sdf >= ftr ? -GRID_V_MAX : (int)lrintf(-sdf * qscale);
+                            int nv, nw;
+                            if (!ow) {
+                                nv = q;
+                                nw = 1;
+                            } else {
+                                int num = ov * ow + q, den = ow + 1; /* round half away from zero */
+                                nv = num >= 0 ? (2 * num + den) / (2 * den) : -((-2 * num + den) / (2 * den));
+                                nw = ow + 1 > wcap ? wcap : ow + 1;
+                            }
+                            points++;
+                            if (nv != ov || nw != ow) {
+                                int was = ow >= mw ? ov > 0 : unk, now = nw >= mw ? nv > 0 : unk;
+                                val[lx] = (int8_t)nv;
+                                wt[lx] = (uint8_t)nw;
+                                if (was != now) {
+                                    b->n_occupied += now ? 1u : (uint32_t)-1;
+                                    st->flips++;
+                                }
+                                if (was != now || (nv != ov && nw >= mw)) {
+                                    int l[3] = {lx, ly, lz};
+                                    for (int a = 0; a < 3; a++) {
+                                        clo[a] = l[a] < clo[a] ? l[a] : clo[a];
+                                        chi[a] = l[a] > chi[a] ? l[a] : chi[a];
+                                    }
+                                }
+                                ow = nw, ov = nv;
+                            }
+                        }
+                    }
                 }
+                settled &= ow == wcap && ov == -GRID_V_MAX;
             }
         }
+    b->settled = (uint8_t)settled;
     st->points += points;
+    if (chi[0] >= 0 && flips) {
+        int lo[3] = {x0 + clo[0], y0 + clo[1], z0 + clo[2]}, hi[3] = {x0 + chi[0], y0 + chi[1], z0 + chi[2]};
+        if (push_box(flips, lo, hi))
+            return -1;
+    }
     return 0;
 }
 
-static int integrate_depth(integrator *it, grid_t *g, const frame *f, flip_list *flips, integrate_stats *st,
-                           char *err, size_t errlen)
+static int valid_opts(const integrate_opts *o, char *err, size_t errlen)
+{
+    if (!(o->truncation > 0 && isfinite(o->truncation) && o->max_weight >= 1 && o->max_weight <= 254 &&
+          o->max_range > o->min_range && o->min_range >= 0)) {
+        snprintf(err, errlen, "bad integrator options (truncation > 0, max_weight 1..254, ranges ordered)");
+        return 0;
+    }
+    return 1;
+}
+
+static int depth_prepare(integrator *it, const grid_t *g, const frame *f, depth_view *v, char *err, size_t errlen)
 {
     const integrate_opts *o = &it->o;
     if (!frame_size_ok(f, f->format == FRAME_Z16 ? 2 : 4, err, errlen))
@@ -399,34 +371,102 @@ static int integrate_depth(integrator *it, grid_t *g, const frame *f, flip_list 
         snprintf(err, errlen, "depth frame pose is not a finite rotation and translation");
         return -1;
     }
-    if (!(o->band >= 0 && o->thickness >= 0 && o->hit > 0 && o->miss > 0 && o->max_range > o->min_range)) {
-        snprintf(err, errlen, "bad integrator options (band, thickness >= 0, hit, miss > 0, ranges ordered)");
+    if (!valid_opts(o, err, errlen))
+        return -1;
+    make_view(v, grid_xf(g), f);
+    v->zmin = o->min_range > 0 ? o->min_range : 1e-6;
+    v->zmax = o->max_range;
+    if (to_metres(it, f, v)) {
+        snprintf(err, errlen, "out of memory integrating a depth frame");
         return -1;
     }
+    return 0;
+}
+
+int integrate_auto_volume(integrator *it, grid_t *g, const frame *f, flip_list *flips, char *err, size_t errlen)
+{
     depth_view v;
-    make_view(&v, grid_xf(g), f);
-    v.zmin = o->min_range > 0 ? o->min_range : 1e-6;
-    v.zmax = o->max_range;
-    if (to_metres(it, f, &v))
-        goto oom;
-    set_begin(it);
-    if (collect_ray_blocks(it, g, &v, st))
-        goto oom;
-    if (o->update_occupied) {
-        size_t nb = grid_block_count(g);
-        for (size_t i = 0; i < nb; i++) {
-            const grid_block *b = grid_block_at(g, i);
-            if (b->n_occupied && block_in_frustum(&v, b, o->thickness) &&
-                set_add(it, g, b->b[0], b->b[1], b->b[2], b, st))
-                goto oom;
+    if (depth_prepare(it, g, f, &v, err, errlen))
+        return -1;
+    double lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
+    const double *Rc = f->pose.R, *tc = f->pose.t;
+    for (int y = 0; y < v.H; y++)
+        for (int x = 0; x < v.W; x++) {
+            double d = it->depth[(size_t)y * (size_t)v.W + (size_t)x];
+            if (d <= 0)
+                continue;
+            double c[3] = {(x - v.cx) / v.fx * d, (y - v.cy) / v.fy * d, d};
+            for (int i = 0; i < 3; i++) {
+                double w = tc[i] + Rc[3 * i] * c[0] + Rc[3 * i + 1] * c[1] + Rc[3 * i + 2] * c[2];
+                lo[i] = fmin(lo[i], w);
+                hi[i] = fmax(hi[i], w);
+            }
         }
+    if (!(lo[0] <= hi[0])) {
+        snprintf(err, errlen, "no working volume yet: the first depth frame has no valid pixel (set --volume)");
+        return -1;
     }
-    int8_t lo, hi;
-    grid_get_clamp(g, &lo, &hi);
+    double ext = fmax(hi[0] - lo[0], fmax(hi[1] - lo[1], hi[2] - lo[2]));
+    double m = fmin(0.5 * ext, it->o.auto_margin) + 2 * it->o.truncation;
+    for (int i = 0; i < 3; i++)
+        lo[i] -= m, hi[i] += m;
+    int blo[3], bhi[3];
+    grid_volume_from_world(g, lo, hi, blo, bhi);
+    uint64_t nb = 1;
+    for (int a = 0; a < 3; a++)
+        nb *= (uint64_t)(bhi[a] - blo[a] + 1);
+    if (nb > it->o.auto_max_blocks) {
+        snprintf(err, errlen,
+                 "the automatic working volume (%.2f..%.2f, %.2f..%.2f, %.2f..%.2f m) would hold %llu blocks, "
+                 "more than %llu: set --volume",
+                 lo[0], hi[0], lo[1], hi[1], lo[2], hi[2], (unsigned long long)nb,
+                 (unsigned long long)it->o.auto_max_blocks);
+        return -1;
+    }
+    int r = grid_set_volume(g, blo, bhi, flips);
+    if (r) {
+        snprintf(err, errlen, r == -2 ? "out of memory creating the working volume" : "bad working volume");
+        return -1;
+    }
+    return 0;
+}
+
+static int integrate_depth(integrator *it, grid_t *g, const frame *f, flip_list *flips, integrate_stats *st,
+                           char *err, size_t errlen)
+{
+    int vlo[3], vhi[3];
+    if (!grid_volume(g, vlo, vhi)) {
+        if (integrate_auto_volume(it, g, f, flips, err, errlen))
+            return -1;
+        grid_volume(g, vlo, vhi);
+    }
+    depth_view v;
+    if (depth_prepare(it, g, f, &v, err, errlen))
+        return -1;
+    if (make_tiles(it, &v))
+        goto oom;
+    for (size_t i = 0, n = (size_t)v.W * (size_t)v.H; i < n; i++)
+        st->pixels += it->depth[i] > 0;
+    it->n = 0;
+    uint64_t skipped = 0;
+    for (int bz = vlo[2]; bz <= vhi[2]; bz++)
+        for (int by = vlo[1]; by <= vhi[1]; by++)
+            for (int bx = vlo[0]; bx <= vhi[0]; bx++) {
+                grid_block *b = (grid_block *)grid_find_block(g, bx, by, bz);
+                if (!b) /* the volume's blocks all exist; nothing else is written */
+                    continue;
+                if (!block_needs_update(it, &v, b, it->o.truncation)) {
+                    skipped++;
+                    continue;
+                }
+                if (list_add(it, b))
+                    goto oom;
+            }
     for (size_t i = 0; i < it->n; i++)
-        if (update_block(it, g, &v, it->list[i], lo, hi, flips, st))
+        if (update_block(it, g, &v, it->list[i], flips, st))
             goto oom;
     st->blocks += it->n;
+    st->blocks_skipped += skipped;
     return 0;
 oom:
     snprintf(err, errlen, "out of memory integrating a depth frame");

@@ -1,23 +1,28 @@
 /* Integration of frames into the grid: the one integrator, with options.
+ * The rule is worked out in docs/depth-fusion.md.
  *
- * Depth (Z16 millimetres or F32 metres, pinhole intrinsics K, pose camera->world):
- *   1. Block collection: every valid pixel's ray is sampled over the depth interval
- *      [d - band, d + thickness] at steps of at most half a block; the blocks holding the
- *      samples are collected (created if new) - blocks are allocated along rays only near
- *      the surface. With update_occupied, existing blocks holding occupied points whose
- *      bounding box lies in the view frustum are added too (so objects that moved away are
- *      carved).
- *   2. Projective update: every lattice point p of those blocks is mapped to the camera
- *      (c = A p + b, A = s Rc^T R, b = Rc^T (t - tc), precomputed per frame and stepped
- *      incrementally along rows), projected to the nearest pixel, and compared with that
- *      pixel's depth d (z-depth): d - c_z > band -> free (log-odds - miss); -thickness <=
- *      d - c_z <= band -> occupied (+ hit); further behind, no pixel, no return or out of
- *      [min_range, max_range] -> unknown (unchanged). Log-odds clamp to the grid's range.
+ * Depth (Z16 millimetres or F32 metres, pinhole intrinsics K, pose camera->world): a
+ * truncated signed distance fusion with free-space carving inside the grid's working volume.
+ *   1. The working volume (grid_set_volume) must exist; if the grid has none, one is made from
+ *      the first depth frame (integrate_auto_volume) and the flips of its creation reported.
+ *   2. Every volume block that may hold a point seen by the view is visited (frustum test;
+ *      blocks wholly behind the measured depth plus the truncation, and blocks already
+ *      settled as free space wholly in front of it, are skipped: their update would change
+ *      nothing). Each lattice point p is mapped to the camera (c = A p + b), projected to
+ *      the nearest pixel, and its projective distance sdf = d - c_z to that pixel's depth d
+ *      computed. sdf < -truncation: occluded, unchanged (unknown stays unknown). Otherwise
+ *      q = -clamp(sdf / truncation, -1, 1) * GRID_V_MAX (positive inside) enters a running
+ *      mean: v <- round((w v + q) / (w + 1)), w <- min(w + 1, max_weight). A pixel with no
+ *      return is no evidence, unless no_return_free > 0: then points up to that z-depth on its
+ *      ray are free (q = -GRID_V_MAX).
+ *   Points outside the volume are never written.
  * Slices (Y16/GREY, layer k, pose R,t with integer entries): pixel (u,v) is lattice point
  *   R (u, v, k) + t; object (pixel >= threshold) -> +slice_value, else -slice_value (set, not
- *   added), so the slices of a digitised object rebuild shape_digitise's grid exactly.
- *   Pixels with no lattice point (fcc: x+y+z odd) are skipped.
- * Both append the points whose occupied bit flipped to a flip_list.
+ *   added, weight GRID_W_MAX), so the slices of a digitised object rebuild shape_digitise's
+ *   grid exactly. Pixels with no lattice point (fcc: x+y+z odd) are skipped.
+ * Both append to a flip_list the points whose occupancy flipped and, for depth, for every block
+ * whose values changed (vertex positions depend on them), the 8 corners of the box of its
+ * changed points: what a mesher needs to dirty exactly the blocks whose mesh may change.
  * Not thread-safe; one integrator per grid writer.
  */
 #ifndef FCCMESH_GRID_INTEGRATE_H
@@ -27,12 +32,16 @@
 #include "grid/grid.h"
 
 typedef struct integrate_opts {
-    double band;            /* metres in front of the surface still counted occupied */
-    double thickness;       /* metres behind the surface counted occupied */
-    int hit, miss;          /* log-odds increments (GRID_LOGODDS_ONE units per nat), > 0 */
+    double truncation;      /* metres: distances are clamped to +-truncation; further behind = occluded */
+    int max_weight;         /* running-mean weight cap, 1..254 */
     double min_range, max_range; /* metres of z-depth trusted */
-    int update_occupied;    /* also update existing occupied blocks in the frustum */
-    int slice_value;        /* slices: log-odds magnitude written */
+    double no_return_free;  /* metres: a pixel with no return sees free space up to this z-depth
+                               (0 = off: no return is no evidence). Only for sources whose zero
+                               means "nothing there" (sim without dropout, a set-up with no
+                               background); a dark or specular surface would be carved. */
+    double auto_margin;     /* metres added around the first frame's points for an automatic volume */
+    uint64_t auto_max_blocks; /* refuse an automatic volume larger than this */
+    int slice_value;        /* slices: value magnitude written */
 } integrate_opts;
 
 typedef struct integrate_stats {
@@ -40,15 +49,20 @@ typedef struct integrate_stats {
     uint64_t pixels;        /* valid depth pixels */
     uint64_t blocks;        /* blocks visited */
     uint64_t blocks_new;    /* blocks created */
-    uint64_t points;        /* lattice points whose log-odds received an update */
-    uint64_t flips;
+    uint64_t points;        /* lattice points whose value received an update */
+    uint64_t flips;         /* occupancy flips */
+    uint64_t blocks_skipped; /* volume blocks in the frustum skipped as unchanged */
 } integrate_stats;
 
 typedef struct integrator integrator;
 
-/* Defaults for a grid of spacing s: band = thickness = 2 s, hit 8, miss 4 (1/2 and 1/4 nat),
- * range 0.1 .. 10 m, update_occupied on, slice_value GRID_LOGODDS_ONE. */
+/* Defaults for a grid of spacing s: truncation 3 s, max_weight 64, range 0.1 .. 10 m, auto
+ * volume margin 0.25 m and at most 65536 blocks, slice_value GRID_LOGODDS_ONE. */
 void integrate_default_opts(integrate_opts *o, double spacing);
+/* Give g a working volume from a depth frame: the world box of its valid points, grown by
+ * half its largest extent (at most auto_margin) and by 2 truncations on every side. 0, or -1
+ * with a message (no valid pixel, too many blocks, out of memory). */
+int integrate_auto_volume(integrator *it, grid_t *g, const frame *f, flip_list *flips, char *err, size_t errlen);
 integrator *integrator_new(const integrate_opts *o);
 void integrator_free(integrator *it);
 const integrate_opts *integrator_opts(const integrator *it);

@@ -2,6 +2,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include "march/fcc_cases.h"
+#include "march/fcc_place.h"
 
 #define TX 62 /* cells per tile along x: the padded row (64 positions) is one word */
 #define TY 62
@@ -77,6 +78,7 @@ int fcc_march_box(const grid_t *g, const int lo[3], const int hi[3], fcc_method 
     const fcc_tables *t = fcc_tables_get();
     if (!t || grid_lattice(g) != LATTICE_FCC)
         return -1;
+    const size_t first = out->n;
     const fcc_case *six[64];
     const fcc_case(*tet)[16] = NULL;
     uint8_t choice[64] = {0};
@@ -164,5 +166,7 @@ int fcc_march_box(const grid_t *g, const int lo[3], const int hi[3], fcc_method 
     free(rows);
     if (st)
         st->cells += mixed_cells;
+    if (!r)
+        fcc_place(g, out, first);
     return r;
 }

@@ -42,7 +42,7 @@ static void usage(FILE *f)
             "  --offset x,y,z       translation t of the lattice (world = t + s*R*p)\n"
             "  --spacing S          world length of one lattice unit (default 1)\n"
             "marching and output:\n"
-            "  --method NAME        extractor (default: the state file's method, else rd on fcc,\n"
+            "  --method NAME        extractor (default: the state file's method, else delaunay on fcc,\n"
             "                       sharp on cubic); its lattice must match the grid's\n"
             "  --out FILE.ply|FILE.obj  write the mesh (binary little-endian PLY, or OBJ)\n"
             "  --save-grid FILE     save the grid (docs/grid-file.md) before marching\n"
@@ -337,7 +337,7 @@ int main(int argc, char **argv)
         if (se && se->lattice == kind)
             ex = se;
         else
-            ex = extractor_find(kind == LATTICE_FCC ? "rd" : "sharp");
+            ex = extractor_find(kind == LATTICE_FCC ? "delaunay" : "sharp");
         if (!ex) {
             grid_free(g);
             grid_meta_free(meta);

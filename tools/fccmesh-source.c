@@ -111,8 +111,12 @@ int main(int argc, char **argv)
         fprintf(stderr, "%s: %s\n", prog, err);
         return 1;
     }
+    record_hints hints = {0};
+    hints.has_volume = s->has_volume;
+    memcpy(hints.volume, s->volume, sizeof hints.volume);
+    hints.no_return_free = s->no_return_free;
     record_writer *w = NULL;
-    if (rec && !(w = record_writer_open(rec, 0, err, sizeof err))) {
+    if (rec && !(w = record_writer_open_hints(rec, 0, &hints, err, sizeof err))) {
         fprintf(stderr, "%s: %s\n", prog, err);
         source_close(s);
         return 1;

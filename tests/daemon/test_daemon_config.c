@@ -42,7 +42,7 @@ static void test_defaults_and_flags(void **st)
 
     const char *b[] = {"fccmeshd"};
     assert_int_equal(parse(&c, 1, b), 0);
-    assert_string_equal(c.method, "rd");
+    assert_string_equal(c.method, "delaunay");
     assert_int_equal(config_validate(&c, err, sizeof err), -1);
     assert_non_null(strstr(err, "--source"));
 }

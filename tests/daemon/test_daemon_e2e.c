@@ -202,7 +202,7 @@ static void test_sixteen_clients(void **state)
         assert_int_equal(tclient_wait_quiet(&c[i], 20000), 0);
     mesh want = {0};
     grid_t *g = reference_grid();
-    assert_int_equal(march_full(g, extractor_find("rd"), &want, NULL), 0);
+    assert_int_equal(march_full(g, extractor_find("delaunay"), &want, NULL), 0);
     for (int i = 0; i < N; i++) {
         mesh got = {0};
         assert_int_equal(c[i].gaps, 0);

@@ -122,7 +122,7 @@ static void test_round_trip_empty_grid(void **state)
     uint8_t *b;
     size_t l;
     encode(g, NULL, &b, &l);
-    assert_int_equal(l, 152);
+    assert_int_equal(l, 184);
     char err[256];
     grid_meta *m = NULL;
     grid_t *h = grid_file_decode(b, l, "mem", &m, err, sizeof err);
@@ -229,7 +229,7 @@ static void test_truncated_everywhere(void **state)
     size_t l;
     encode(g, m, &b, &l);
     for (size_t cut = 1; cut < l; cut++)
-        expect_fail(b, cut, cut < 152 ? "truncated" : "truncated");
+        expect_fail(b, cut, cut < 184 ? "truncated" : "truncated");
     /* the loaded-file path names the file too */
     char path[300], err[512];
     path_in_tmp(path, sizeof path, "trunc.grid");
@@ -279,9 +279,13 @@ static void test_bad_magic_future_version_trailing(void **state)
     expect_fail(c, l, "bad magic");
     expect_fail((const uint8_t *)"ply\n", 4, "bad magic");
     memcpy(c, b, l);
-    c[8] = 2; /* version 2, checksum fixed: still refused as newer */
+    c[8] = 3; /* version 3, checksum fixed: still refused as newer */
     fix_checksum(c, l);
-    expect_fail(c, l, "version 2 is newer");
+    expect_fail(c, l, "version 3 is newer");
+    memcpy(c, b, l);
+    c[8] = 1; /* version 1 (log-odds only): refused as older, naming the version */
+    fix_checksum(c, l);
+    expect_fail(c, l, "format version 1 is older");
     memcpy(c, b, l);
     c[8] = 0;
     fix_checksum(c, l);
@@ -306,7 +310,7 @@ static void test_structure_errors_under_valid_checksum(void **state)
     size_t l;
     encode(g, m, &b, &l);
     uint8_t *c = malloc(l);
-    const size_t meta_at = 144, blk0 = meta_at + 6 + 1 + 1;
+    const size_t meta_at = 176, blk0 = meta_at + 6 + 1 + 1;
 #define MUTATE(stmt, want)                                                                            \
     do {                                                                                              \
         memcpy(c, b, l);                                                                              \
@@ -320,6 +324,11 @@ static void test_structure_errors_under_valid_checksum(void **state)
     MUTATE((c[26] = 10, c[27] = 5), "clamp");
     MUTATE(memset(c + 40, 0, 8), "transform");                 /* spacing 0 */
     MUTATE(memset(c + 48, 0xff, 8), "transform");              /* NaN in R */
+    MUTATE(c[144] = 2, "volume fields");                       /* volume flag not 0/1 */
+    MUTATE(c[145] = 0, "volume fields");                       /* min weight 0 */
+    MUTATE(c[160] = 1, "volume fields");                       /* volume box without the flag */
+    MUTATE((c[144] = 1, c[152] = 5), "working volume");        /* lo > hi */
+    MUTATE(c[144] = 1, "non-lattice"); /* volume (0,0,0): its odd positions must read observed background */
     MUTATE(c[28] = 2, "metadata entry 1");                     /* claims 2 entries */
     MUTATE(c[meta_at + 6] = ' ', "invalid key");
     MUTATE(c[meta_at + 7] = 0, "invalid key or value");        /* NUL in value */
@@ -380,7 +389,7 @@ static void test_random_mutations(void **state)
                 }
             }
         }
-        int repair = rand() % 2 && n >= 152;
+        int repair = rand() % 2 && n >= 184;
         if (repair) {
             for (int i = 0; i < 8; i++)
                 c[16 + i] = (uint8_t)((uint64_t)n >> (8 * i));

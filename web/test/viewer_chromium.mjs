@@ -125,10 +125,10 @@ try {
     return f && { ok: f.state === 'live' && f.triangles > 0, state: f.state, tris: f.triangles, welcome: f.welcome };
   }, 'LIVE with triangles', 20000);
   check(live.ok, `page LIVE with ${live.tris} triangles`);
-  check(live.welcome && live.welcome.method === 'rd' && live.welcome.lattice === 'fcc',
+  check(live.welcome && live.welcome.method === 'delaunay' && live.welcome.lattice === 'fcc',
     `WELCOME shown: method ${live.welcome?.method}, lattice ${live.welcome?.lattice}, coding ${live.welcome?.coding}`);
   const shown = await page.evaluate(() => [document.getElementById('method').textContent, document.getElementById('lattice').textContent]);
-  check(shown[0] === 'rd' && shown[1] === 'fcc', `panel shows method/lattice: ${shown.join(' / ')}`);
+  check(shown[0] === 'delaunay' && shown[1] === 'fcc', `panel shows method/lattice: ${shown.join(' / ')}`);
 
   // 3. settles to the daemon's STATS (the slice scan finishes, then the mesh is static)
   const same = await waitFor(page, () => {

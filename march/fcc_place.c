@@ -1,0 +1,153 @@
+#include "march/fcc_place.h"
+#include <math.h>
+#include <stdlib.h>
+
+#define Q (VKEY_DEN / FCC_PLACE_STEPS) /* key units per placement step */
+
+typedef struct sampler {
+    const grid_t *g;
+    const grid_block *b;
+    int bx, by, bz;
+    uint8_t mw;
+} sampler;
+
+/* class (1 occupied, 0 not) and, if observed, the value; *obs = 0 for unknown */
+static int sample(sampler *s, int x, int y, int z, int *v, int *obs)
+{
+    int bx = grid_floor_div(x), by = grid_floor_div(y), bz = grid_floor_div(z);
+    if (!s->b || bx != s->bx || by != s->by || bz != s->bz) {
+        s->b = grid_find_block(s->g, bx, by, bz);
+        s->bx = bx, s->by = by, s->bz = bz;
+        if (!s->b) {
+            *obs = 0;
+            return 0;
+        }
+    }
+    if (!s->b) {
+        *obs = 0;
+        return 0;
+    }
+    int i = (((z & (GRID_B - 1)) * GRID_B) + (y & (GRID_B - 1))) * GRID_B + (x & (GRID_B - 1));
+    *obs = s->b->w[i] >= s->mw;
+    *v = s->b->v[i];
+    return *obs ? *v > 0 : s->b->in_volume;
+}
+
+/* Fraction from a (occupied) to b (not) where the surface crosses, or -1 if the classes agree. */
+static double crossing(sampler *s, const int a[3], const int b[3], int *flip)
+{
+    int va = 0, vb = 0, oa, ob;
+    int ca = sample(s, a[0], a[1], a[2], &va, &oa), cb = sample(s, b[0], b[1], b[2], &vb, &ob);
+    if (ca == cb)
+        return -1;
+    *flip = !ca; /* b is the occupied end */
+    if (!oa || !ob)
+        return 0.5;
+    int vin = ca ? va : vb, vout = ca ? vb : va; /* vin > 0 >= vout */
+    return (double)vin / (double)(vin - vout);
+}
+
+static inline int32_t clampi(int64_t x, int64_t lo, int64_t hi) { return (int32_t)(x < lo ? lo : x > hi ? hi : x); }
+
+static vkey place_edge(sampler *s, const int a[3], const int b[3], vkey k)
+{
+    int flip = 0;
+    double t = crossing(s, a, b, &flip);
+    if (t < 0)
+        return k; /* not a crossed edge: leave (cannot happen for a march vertex) */
+    const int *from = flip ? b : a, *to = flip ? a : b;
+    int len = 0; /* edge length in steps along its longest axis difference */
+    for (int i = 0; i < 3; i++)
+        len = abs(to[i] - from[i]) > len ? abs(to[i] - from[i]) : len;
+    int n = FCC_PLACE_STEPS * len; /* steps along the edge */
+    int64_t j = (int64_t)llround(t * n);
+    j = clampi(j, n / 20, n - n / 20);
+    vkey r;
+    int32_t *o = &r.x;
+    for (int i = 0; i < 3; i++)
+        o[i] = (int32_t)((int64_t)from[i] * VKEY_DEN + j * Q * (to[i] - from[i]) / len);
+    return r;
+}
+
+static vkey place_cube(sampler *s, vkey k)
+{
+    int m[3] = {(int)floor((double)k.x / VKEY_DEN), (int)floor((double)k.y / VKEY_DEN), (int)floor((double)k.z / VKEY_DEN)};
+    int c[4][3], nc = 0;
+    for (int i = 0; i < 8; i++) {
+        int p[3] = {m[0] + (i & 1), m[1] + ((i >> 1) & 1), m[2] + ((i >> 2) & 1)};
+        if (!((p[0] + p[1] + p[2]) & 1)) {
+            c[nc][0] = p[0], c[nc][1] = p[1], c[nc][2] = p[2];
+            nc++;
+        }
+    }
+    double sum[3] = {0, 0, 0};
+    int n = 0;
+    for (int i = 0; i < 4; i++)
+        for (int j = i + 1; j < 4; j++) {
+            int flip = 0;
+            double t = crossing(s, c[i], c[j], &flip);
+            if (t < 0)
+                continue;
+            const int *from = flip ? c[j] : c[i], *to = flip ? c[i] : c[j];
+            for (int a = 0; a < 3; a++)
+                sum[a] += from[a] + t * (to[a] - from[a]);
+            n++;
+        }
+    if (!n)
+        return k;
+    vkey r;
+    int32_t *o = &r.x;
+    for (int a = 0; a < 3; a++) {
+        int64_t q = llround(sum[a] / n * FCC_PLACE_STEPS);
+        o[a] = clampi(q * Q, (int64_t)m[a] * VKEY_DEN + Q, (int64_t)(m[a] + 1) * VKEY_DEN - Q);
+    }
+    return r;
+}
+
+static int fmod840(int32_t x) { return (int)(((x % VKEY_DEN) + VKEY_DEN) % VKEY_DEN); }
+
+static vkey place(sampler *s, vkey k)
+{
+    int r[3] = {fmod840(k.x), fmod840(k.y), fmod840(k.z)};
+    int half = 0, zero = 0;
+    for (int i = 0; i < 3; i++) {
+        half += r[i] == VKEY_DEN / 2;
+        zero += r[i] == 0;
+    }
+    int p[3] = {(int)floor((double)k.x / VKEY_DEN), (int)floor((double)k.y / VKEY_DEN), (int)floor((double)k.z / VKEY_DEN)};
+    if (half == 2 && zero == 1) { /* nn edge midpoint: the pair of even ends */
+        int ax[2], na = 0;
+        for (int i = 0; i < 3; i++)
+            if (r[i])
+                ax[na++] = i;
+        int a[3] = {p[0], p[1], p[2]}, b[3] = {p[0], p[1], p[2]};
+        b[ax[0]]++, b[ax[1]]++;
+        if ((a[0] + a[1] + a[2]) & 1) { /* the other diagonal */
+            a[ax[0]]++;
+            b[ax[0]]--;
+        }
+        return place_edge(s, a, b, k);
+    }
+    if (zero == 3) { /* an odd point: the split octahedron's diagonal c -+ e_z (tetra) */
+        if (!((p[0] + p[1] + p[2]) & 1))
+            return k;
+        int a[3] = {p[0], p[1], p[2] - 1}, b[3] = {p[0], p[1], p[2] + 1};
+        return place_edge(s, a, b, k);
+    }
+    if (half == 3)
+        return place_cube(s, k);
+    return k;
+}
+
+vkey fcc_place_key(const grid_t *g, vkey k)
+{
+    sampler s = {g, NULL, 0, 0, 0, grid_min_weight(g)};
+    return place(&s, k);
+}
+
+void fcc_place(const grid_t *g, tri_soup *s, size_t from)
+{
+    sampler sm = {g, NULL, 0, 0, 0, grid_min_weight(g)};
+    for (size_t i = 3 * from; i < 3 * s->n; i++)
+        s->k[i] = place(&sm, s->k[i]);
+}

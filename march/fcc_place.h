@@ -1,0 +1,31 @@
+/* Vertex placement for the fcc methods: each vertex moves from the centre of the lattice
+ * element it belongs to onto the surface estimated from the grid's values (docs/depth-fusion.md).
+ *
+ * The march emits every vertex at its element's centre (an fcc edge's midpoint, the centre
+ * of a split octahedron, a unit cube's centre for rd). Placement replaces that key by
+ *   - an edge vertex: the zero crossing of the values along the edge, t = v_in / (v_in - v_out)
+ *     from the occupied end, in steps of 1/40 of a lattice unit per axis and clamped to
+ *     t in [1/20, 19/20]; the midpoint when either end is unknown (no observed value);
+ *   - an rd cube-centre vertex: the mean of the crossings of the crossed edges of the
+ *     regular tetrahedron on the cube's even corners, quantised the same way and clamped
+ *     inside the cube.
+ * Distinct elements keep distinct keys (edges meet only at lattice points, which no clamped
+ * crossing reaches; cube interiors are disjoint), so welding by key stays exact; the key
+ * depends only on the element's corner values, so every block that holds the vertex agrees.
+ * Values +-v of equal size (slices, digitised shapes) give the midpoint: the key of before.
+ * Keys of other forms (rd-e2's quarter points) are left as they are.
+ */
+#ifndef FCCMESH_MARCH_FCC_PLACE_H
+#define FCCMESH_MARCH_FCC_PLACE_H
+#include <stddef.h>
+#include "grid/grid.h"
+#include "march/mesh.h"
+
+#define FCC_PLACE_STEPS 40 /* positions per lattice unit per axis */
+
+/* Place the vertices of triangles [from, s->n) of s. */
+void fcc_place(const grid_t *g, tri_soup *s, size_t from);
+/* The placed key of one centre key (exposed for tests). */
+vkey fcc_place_key(const grid_t *g, vkey k);
+
+#endif
