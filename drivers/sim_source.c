@@ -1,17 +1,28 @@
 /* The `sim` backend: simulated depth camera or slice scanner over a sim/ scene.
  *   sim:scene=NAME,mode=depth|slices,fps=N,frames=N,seed=N,noise=SIGMA,dropout=P,
- *       width=W,height=H,radius=R,tube=r,orbit=FRAMES_PER_TURN,orbit_radius=M,
- *       orbit_height=M,range=M            (depth)
+ *       width=W,height=H,radius=R,tube=r,range=M,      (depth)
+ *       path=orbit|sphere|turntable,orbit_radius=M,
+ *         orbit=FRAMES_PER_TURN,orbit_height=M          (path=orbit, the default)
+ *         views=N                                       (path=sphere, default 60)
+ *         orbit=FRAMES_PER_RING,elevations=DEG:DEG:...  (path=turntable, default -40:0:40)
  *       spacing=S,lattice=fcc|cubic,format=grey|y16   (slices)
  *       malformed=K   (fault injection: every K-th frame is malformed, for tests)
- * Depth frames: Z16 millimetres, orbit pose, pinhole intrinsics; frames=0 is endless.
+ * Depth frames: Z16 millimetres, pinhole intrinsics, the pose of frame k on the camera path
+ * (sim/camera_path.h; every camera looks at the scene centre): orbit = one horizontal circle
+ * (orbit_radius, orbit_height above the centre; 0 = the scene's suggestion); sphere = `views`
+ * golden-spiral views at distance orbit_radius covering the whole sphere, cycled; turntable =
+ * circles at distance orbit_radius at each elevation (degrees, ':' separated, since ',' ends
+ * an option), `orbit` frames each (a whole number), then over again. frames=0 is endless.
+ * An option of another path than the chosen one is an error.
  * Slice frames: layer k of the digitised scene, frames = the number of layers (or fewer). */
+#include <errno.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
 #include "drivers/pacer.h"
 #include "drivers/source.h"
 #include "drivers/source_args.h"
+#include "sim/camera_path.h"
 #include "sim/depth_camera.h"
 #include "sim/slice_scanner.h"
 
@@ -19,6 +30,7 @@ typedef struct sim_state {
     sim_scene scene;
     int slices;
     sim_camera cam;
+    sim_path path;
     sim_slicer slicer;
     int bpp;                 /* slices: 1 (GREY) or 2 (Y16) */
     double fps, orbit, orbit_radius, orbit_height;
@@ -29,8 +41,40 @@ typedef struct sim_state {
     size_t bufsize;
 } sim_state;
 
-#define SIM_KNOWN "scene, mode, fps, frames, seed, noise, dropout, width, height, radius, tube, orbit, " \
-                  "orbit_radius, orbit_height, range, spacing, lattice, format, malformed"
+#define SIM_KNOWN "scene, mode, fps, frames, seed, noise, dropout, width, height, radius, tube, path, orbit, " \
+                  "orbit_radius, orbit_height, views, elevations, range, spacing, lattice, format, malformed"
+
+static int given(const source_args *a, const char *key)
+{
+    for (int i = 0; i < a->n; i++)
+        if (!strcmp(a->kv[i].key, key))
+            return 1;
+    return 0;
+}
+
+/* "DEG:DEG:..." -> degrees in [-90, 90]; the count, or -1 with a message. */
+static int parse_elevations(const char *list, double *deg, int max, char *e, size_t el)
+{
+    int n = 0;
+    const char *p = list;
+    for (;;) {
+        char *end;
+        errno = 0;
+        double d = strtod(p, &end);
+        if (end == p || (*end && *end != ':') || errno || !isfinite(d) || d < -90 || d > 90) {
+            snprintf(e, el, "elevations=%s: expected degrees in [-90, 90] separated by ':'", list);
+            return -1;
+        }
+        if (n == max) {
+            snprintf(e, el, "elevations=%s: more than %d elevations", list, max);
+            return -1;
+        }
+        deg[n++] = d;
+        if (!*end)
+            return n;
+        p = end + 1;
+    }
+}
 
 static int sim_open(source *s, const char *arg)
 {
@@ -55,6 +99,7 @@ static int sim_open(source *s, const char *arg)
     uint64_t width, height, seed;
     sim_scene_params sp;
     double range, spacing;
+    uint64_t views;
     if (source_args_double(&a, "fps", 30, 0, 10000, &st->fps, e, el) ||
         source_args_u64(&a, "frames", 0, 0, UINT64_MAX, &st->frames, e, el) ||
         source_args_u64(&a, "seed", 1, 0, UINT64_MAX, &seed, e, el) ||
@@ -67,14 +112,42 @@ static int sim_open(source *s, const char *arg)
         source_args_double(&a, "orbit", 120, 1, 1e9, &st->orbit, e, el) ||
         source_args_double(&a, "orbit_radius", 0, 0, 1000, &st->orbit_radius, e, el) ||
         source_args_double(&a, "orbit_height", 0, -1000, 1000, &st->orbit_height, e, el) ||
+        source_args_u64(&a, "views", 60, 1, 1000000000, &views, e, el) ||
         source_args_double(&a, "range", 10, 0.1, 65.535, &range, e, el) ||
         source_args_double(&a, "spacing", 0.02, 1e-4, 100, &spacing, e, el) ||
         source_args_u64(&a, "malformed", 0, 0, UINT64_MAX, &st->malformed_every, e, el))
         return -1;
     const char *lat = source_args_str(&a, "lattice", "fcc");
     const char *fmt = source_args_str(&a, "format", "grey");
+    const char *path = source_args_str(&a, "path", "orbit");
+    const char *elev = source_args_str(&a, "elevations", "-40:0:40");
     if (source_args_check_unused(&a, SIM_KNOWN, e, el))
         return -1;
+    sim_path_kind pk;
+    if (sim_path_parse_kind(path, &pk)) {
+        snprintf(e, el, "path=%s: expected %s", path, sim_path_names());
+        return -1;
+    }
+    static const struct {
+        const char *key;
+        unsigned paths; /* bit per sim_path_kind */
+    } only[] = {{"orbit", 1u << SIM_PATH_ORBIT | 1u << SIM_PATH_TURNTABLE},
+                {"orbit_height", 1u << SIM_PATH_ORBIT},
+                {"views", 1u << SIM_PATH_SPHERE},
+                {"elevations", 1u << SIM_PATH_TURNTABLE}};
+    for (size_t i = 0; i < sizeof only / sizeof only[0]; i++)
+        if (given(&a, only[i].key) && !(only[i].paths & 1u << pk)) {
+            snprintf(e, el, "option %s does not apply to path=%s", only[i].key, path);
+            return -1;
+        }
+    double elevations[SIM_PATH_MAX_ELEVATIONS];
+    int n_elev = parse_elevations(elev, elevations, SIM_PATH_MAX_ELEVATIONS, e, el);
+    if (n_elev < 0)
+        return -1;
+    if (pk == SIM_PATH_TURNTABLE && st->orbit != floor(st->orbit)) {
+        snprintf(e, el, "orbit=%g: path=turntable needs a whole number of frames per ring", st->orbit);
+        return -1;
+    }
     if (!strcmp(mode, "slices"))
         st->slices = 1;
     else if (strcmp(mode, "depth")) {
@@ -83,6 +156,7 @@ static int sim_open(source *s, const char *arg)
     }
     if (sim_scene_make(&st->scene, scene, &sp, e, el))
         return -1;
+    sim_path_init(&st->path, &st->scene, pk, st->orbit_radius, st->orbit_height, st->orbit, views, elevations, n_elev);
     if (st->slices) {
         lattice_kind k;
         if (lattice_parse(lat, &k)) {
@@ -162,8 +236,7 @@ static int sim_next(source *s, frame *f, int timeout_ms)
         f->pose.t[0] = st->slicer.lo[0];
         f->pose.t[1] = st->slicer.lo[1];
     } else {
-        sim_camera_orbit(&st->cam, &st->scene, 6.283185307179586 * (double)st->seq / st->orbit, st->orbit_radius,
-                         st->orbit_height);
+        sim_path_place(&st->path, st->seq, &st->cam);
         sim_camera_render(&st->cam, &st->scene, (double)st->seq, st->seq, (uint16_t *)st->buf);
         f->format = FRAME_Z16;
         f->width = st->cam.width;
@@ -200,7 +273,7 @@ static void sim_close(source *s)
 
 static int sim_list(FILE *out)
 {
-    fprintf(out, "  scenes: %s; modes: depth, slices\n", sim_scene_names());
+    fprintf(out, "  scenes: %s; modes: depth, slices; depth paths: %s\n", sim_scene_names(), sim_path_names());
     return 0;
 }
 

@@ -26,6 +26,30 @@ static void cross(const double a[3], const double b[3], double o[3])
     o[2] = a[0] * b[1] - a[1] * b[0];
 }
 
+int sim_camera_look_at(sim_camera *c, const double eye[3], const double centre[3])
+{
+    double fwd[3] = {centre[0] - eye[0], centre[1] - eye[1], centre[2] - eye[2]};
+    double n = sqrt(fwd[0] * fwd[0] + fwd[1] * fwd[1] + fwd[2] * fwd[2]);
+    if (!(n > 0) || !isfinite(n))
+        return -1;
+    const double up[3] = {0, 0, 1}, alt_up[3] = {0, 1, 0};
+    double right[3], down[3];
+    normalise(fwd);
+    cross(fwd, up, right);
+    /* the same operations as the original orbit code unless the view is (near) vertical */
+    if (sqrt(right[0] * right[0] + right[1] * right[1] + right[2] * right[2]) < 1e-4)
+        cross(fwd, alt_up, right);
+    normalise(right);
+    cross(fwd, right, down);
+    for (int i = 0; i < 3; i++) { /* columns: right, down, forward */
+        c->R[3 * i + 0] = right[i];
+        c->R[3 * i + 1] = down[i];
+        c->R[3 * i + 2] = fwd[i];
+        c->t[i] = eye[i];
+    }
+    return 0;
+}
+
 void sim_camera_orbit(sim_camera *c, const sim_scene *sc, double angle, double radius, double height)
 {
     if (radius <= 0)
@@ -33,19 +57,7 @@ void sim_camera_orbit(sim_camera *c, const sim_scene *sc, double angle, double r
     if (height == 0)
         height = sc->orbit_height;
     double pos[3] = {sc->centre[0] + radius * cos(angle), sc->centre[1] + radius * sin(angle), sc->centre[2] + height};
-    double fwd[3] = {sc->centre[0] - pos[0], sc->centre[1] - pos[1], sc->centre[2] - pos[2]};
-    const double up[3] = {0, 0, 1};
-    double right[3], down[3];
-    normalise(fwd);
-    cross(fwd, up, right);
-    normalise(right);
-    cross(fwd, right, down);
-    for (int i = 0; i < 3; i++) { /* columns: right, down, forward */
-        c->R[3 * i + 0] = right[i];
-        c->R[3 * i + 1] = down[i];
-        c->R[3 * i + 2] = fwd[i];
-        c->t[i] = pos[i];
-    }
+    sim_camera_look_at(c, pos, sc->centre);
 }
 
 /* Distance along the unit ray (o, d) to the first surface, or -1. */

@@ -22,6 +22,12 @@ typedef struct sim_camera {
 
 /* Intrinsics of a 525 px focal length at 640 wide, scaled to width; principal point centred. */
 void sim_camera_default_intrinsics(sim_camera *c, uint32_t width, uint32_t height);
+/* Place the camera at `eye` looking at `centre`: forward = centre - eye, right = forward x
+ * world up (+z), down = forward x right, so image rows run downwards in the world. When the
+ * view is within 1e-4 rad of vertical (|forward x z| < 1e-4: at or near a pole) the up vector
+ * is +y instead, so the pose stays a proper rotation with no NaN. -1 (camera unchanged) if
+ * eye == centre or either is not finite. */
+int sim_camera_look_at(sim_camera *c, const double eye[3], const double centre[3]);
 /* Place the camera on the scene's orbit at `angle` radians (radius and height above the
  * scene centre; 0 = the scene's suggestion), looking at the scene centre. */
 void sim_camera_orbit(sim_camera *c, const sim_scene *sc, double angle, double radius, double height);
