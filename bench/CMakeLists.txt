@@ -18,6 +18,7 @@ file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/bench_table.h.tmp
 configure_file(${CMAKE_CURRENT_BINARY_DIR}/bench_table.h.tmp ${CMAKE_CURRENT_BINARY_DIR}/bench_table.h COPYONLY)
 add_executable(fccmesh-bench main.c ${_bench_other} ${_bench_srcs})
 target_include_directories(fccmesh-bench PRIVATE ${CMAKE_CURRENT_BINARY_DIR})
+target_compile_definitions(fccmesh-bench PRIVATE FCCMESH_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 set(FCCMESH_BENCH_LIBS "" CACHE INTERNAL "")
 foreach(lib fcc_client fcc_march fcc_grid fcc_sim fcc_proto fcc_drivers fcc_daemon)
   if(TARGET ${lib})

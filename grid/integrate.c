@@ -162,6 +162,55 @@ static int to_metres(integrator *it, const frame *f, const depth_view *v)
     return 0;
 }
 
+/* No-return pixels that may count as free space (no_return_free > 0) become -1; those within
+ * k pixels of a valid one stay 0 (no evidence): a ray that just misses an object passes
+ * within the truncation of its surface, and calling it free would pull the surface inwards.
+ * k = the truncation seen at the nearest valid depth. Separable max filter of the valid mask. */
+static int mark_free(integrator *it, const depth_view *v)
+{
+    const int W = v->W, H = v->H;
+    float dmin = INFINITY;
+    size_t n = (size_t)W * (size_t)H;
+    for (size_t i = 0; i < n; i++)
+        if (it->depth[i] > 0 && it->depth[i] < dmin)
+            dmin = it->depth[i];
+    int k = dmin == INFINITY ? 0 : (int)ceil(it->o.truncation * fmax(v->fx, v->fy) / dmin);
+    if (k > W + H)
+        k = W + H;
+    uint8_t *near = malloc(n ? n : 1);
+    if (!near)
+        return -1;
+    for (int y = 0; y < H; y++) { /* horizontal: running count of valid pixels in [x-k, x+k] */
+        const float *d = it->depth + (size_t)y * (size_t)W;
+        int cnt = 0;
+        for (int x = 0; x < W && x <= k - 1; x++)
+            cnt += d[x] > 0;
+        for (int x = 0; x < W; x++) {
+            if (x + k < W)
+                cnt += d[x + k] > 0;
+            if (x - k - 1 >= 0)
+                cnt -= d[x - k - 1] > 0;
+            near[(size_t)y * (size_t)W + (size_t)x] = cnt > 0;
+        }
+    }
+    for (int x = 0; x < W; x++) { /* vertical */
+        int cnt = 0;
+        for (int y = 0; y < H && y <= k - 1; y++)
+            cnt += near[(size_t)y * (size_t)W + (size_t)x];
+        for (int y = 0; y < H; y++) {
+            if (y + k < H)
+                cnt += near[(size_t)(y + k) * (size_t)W + (size_t)x];
+            if (y - k - 1 >= 0)
+                cnt -= near[(size_t)(y - k - 1) * (size_t)W + (size_t)x];
+            float *d = &it->depth[(size_t)y * (size_t)W + (size_t)x];
+            if (*d == 0 && !cnt)
+                *d = -1;
+        }
+    }
+    free(near);
+    return 0;
+}
+
 /* Per-tile depth range of the valid pixels. */
 static int make_tiles(integrator *it, const depth_view *v)
 {
@@ -187,11 +236,10 @@ static int make_tiles(integrator *it, const depth_view *v)
         float *mn = it->tmin + (size_t)(y / TILE) * (size_t)tw, *mx = it->tmax + (size_t)(y / TILE) * (size_t)tw;
         for (int x = 0; x < v->W; x++) {
             float d = row[x];
-            if (d <= 0) {
-                if (!(it->o.no_return_free > 0))
-                    continue;
+            if (d == 0)
+                continue;
+            if (d < 0)
                 d = 1e30f; /* free as far as no_return_free: behind nothing, in front of everything */
-            }
             if (d < mn[x / TILE])
                 mn[x / TILE] = d;
             if (d > mx[x / TILE])
@@ -301,7 +349,7 @@ static int update_block(integrator *it, grid_t *g, const depth_view *v, grid_blo
                     float u = ffx * c0 * inv + fcx, w = ffy * c1 * inv + fcy;
                     if (u >= 0 && w >= 0 && u < fW && w < fH) {
                         float d = depth[(size_t)(int)w * (size_t)W + (size_t)(int)u];
-                        float sdf = d > 0 ? d - c2 : (c2 <= fnrf ? ftr : -INFINITY); /* no return */
+                        float sdf = d > 0 ? d - c2 : (d < 0 && c2 <= fnrf ? ftr : -INFINITY); /* no return */
                         if (sdf >= -ftr) {
                             int q = sdf >= ftr ? -GRID_V_MAX : (int)lrintf(-sdf * qscale);
                             int nv, nw;
@@ -443,7 +491,7 @@ static int integrate_depth(integrator *it, grid_t *g, const frame *f, flip_list 
     depth_view v;
     if (depth_prepare(it, g, f, &v, err, errlen))
         return -1;
-    if (make_tiles(it, &v))
+    if ((it->o.no_return_free > 0 && mark_free(it, &v)) || make_tiles(it, &v))
         goto oom;
     for (size_t i = 0, n = (size_t)v.W * (size_t)v.H; i < n; i++)
         st->pixels += it->depth[i] > 0;

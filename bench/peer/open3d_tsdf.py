@@ -115,13 +115,21 @@ def read_recording(path):
             why = "not an fccmesh recording (bad magic)"
         elif struct.unpack_from("<I", h, 28)[0] != zlib.crc32(h[:28]):
             why = "file header checksum mismatch"
-        elif struct.unpack_from("<I", h, 8)[0] != VERSION:
+        elif struct.unpack_from("<I", h, 8)[0] not in (1, 2):
             why = "unsupported recording version"
-        elif struct.unpack_from("<I", h, 12)[0] != FILE_HEADER:
+        elif struct.unpack_from("<I", h, 12)[0] != (FILE_HEADER if struct.unpack_from("<I", h, 8)[0] == 1 else 96):
             why = "unexpected file header size"
+        hsize = FILE_HEADER
+        if not why and struct.unpack_from("<I", h, 8)[0] == 2:
+            ext = f.read(96 - FILE_HEADER)  # version 2: the source's hints (not needed here)
+            hsize = 96
+            if len(ext) != 96 - FILE_HEADER:
+                why = "file shorter than its 96-byte header"
+            elif struct.unpack_from("<I", ext, 60)[0] != zlib.crc32(ext[:60]):
+                why = "file header extension checksum mismatch"
         if why:
             raise RecordingError("%s: %s" % (path, why))
-        index, offset = 0, FILE_HEADER
+        index, offset = 0, hsize
 
         def fail(why):
             raise RecordingError("record %d at byte %d: %s" % (index, offset, why))
