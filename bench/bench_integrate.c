@@ -46,9 +46,9 @@ static int run_pass(const char *name, grid_t *g, const integrate_opts *o, held *
     double t = bench_now_s() - t0, ct = cpu_now_s() - c0;
     printf("{\"bench\":\"integrate\",\"pass\":\"%s\",\"width\":%d,\"height\":%d,\"spacing\":%g,\"frames\":%d,"
            "\"ms_per_frame\":%.3f,\"cpu_ms_per_frame\":%.3f,\"points_per_s\":%.4g,\"points_per_frame\":%.0f,\"blocks\":%.1f,"
-           "\"blocks_new\":%llu,\"blocks_total\":%zu,\"flips\":%.1f,\"pixels_per_frame\":%.0f,\"target_ms\":33}\n",
+           "\"blocks_free\":%.1f,\"blocks_skipped\":%.1f,\"blocks_new\":%llu,\"blocks_total\":%zu,\"flips\":%.1f,\"pixels_per_frame\":%.0f,\"target_ms\":33}\n",
            name, W, H, s, n, 1e3 * t / n, 1e3 * ct / n, (double)st.points / t, (double)st.points / n, (double)st.blocks / n,
-           (unsigned long long)st.blocks_new, grid_block_count(g), (double)st.flips / n, (double)st.pixels / n);
+           (double)st.blocks_free / n, (double)st.blocks_skipped / n, (unsigned long long)st.blocks_new, grid_block_count(g), (double)st.flips / n, (double)st.pixels / n);
     fflush(stdout);
     flip_list_free(&fl);
     integrator_free(it);

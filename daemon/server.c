@@ -252,6 +252,7 @@ static void fill_stats(void *ud, proto_stats *st)
     stat_u(st, "bytes_out", s->bytes_out);
     stat_u(st, "triangles", mesh_store_triangles(ms));
     stat_u(st, "blocks", mesh_store_count(ms));
+    stat_u(st, "block_ids", mesh_store_ids(ms));
     stat_u(st, "epoch", publisher_epoch(d->pub));
     stat_u(st, "seq", publisher_seq(d->pub));
     stat_u(st, "pending_max", pend);

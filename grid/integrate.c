@@ -7,14 +7,20 @@
 struct integrator {
     integrate_opts o;
     grid_block **list; /* this frame's blocks */
+    uint8_t *mode;     /* per listed block: 1 project every point, 2 all free space */
     size_t n, lcap;
     float *depth;      /* this frame's depth in metres, 0 = none */
     size_t depth_cap;
     float *tmin, *tmax; /* per TILE x TILE pixels: min / max valid depth (+inf / -inf if none) */
+    uint8_t *tflag;     /* per tile: TILE_NOEVIDENCE | TILE_FREE pixels present */
     size_t tile_cap;
+    uint64_t rcp[512]; /* ceil(2^32 / d): exact x / d for x < 2^16, d < 512 */
 };
 
 #define TILE 8
+#define TILE_NOEVIDENCE 1 /* a pixel with no return that is no evidence */
+#define TILE_FREE 2       /* a pixel with no return that sees free space */
+#define SETTLE_WEIGHT 16  /* free space seen this often, wholly in front of surfaces, is left alone */
 
 void integrate_default_opts(integrate_opts *o, double spacing)
 {
@@ -37,6 +43,8 @@ integrator *integrator_new(const integrate_opts *o)
         it->o = *o;
     else
         integrate_default_opts(&it->o, 1.0);
+    for (uint64_t d = 1; d < 512; d++)
+        it->rcp[d] = ((UINT64_C(1) << 32) + d - 1) / d;
     return it;
 }
 
@@ -45,9 +53,11 @@ void integrator_free(integrator *it)
     if (!it)
         return;
     free(it->list);
+    free(it->mode);
     free(it->depth);
     free(it->tmin);
     free(it->tmax);
+    free(it->tflag);
     free(it);
 }
 
@@ -58,9 +68,13 @@ static int list_add(integrator *it, grid_block *b)
     if (it->n == it->lcap) {
         size_t cap = it->lcap ? 2 * it->lcap : 256;
         grid_block **l = realloc(it->list, cap * sizeof *l);
-        if (!l)
+        if (l)
+            it->list = l;
+        uint8_t *m = realloc(it->mode, cap);
+        if (m)
+            it->mode = m;
+        if (!l || !m)
             return -1;
-        it->list = l;
         it->lcap = cap;
     }
     it->list[it->n++] = b;
@@ -223,23 +237,32 @@ static int make_tiles(integrator *it, const depth_view *v)
         float *b = realloc(it->tmax, n * sizeof *b);
         if (b)
             it->tmax = b;
-        if (!a || !b)
+        uint8_t *c = realloc(it->tflag, n);
+        if (c)
+            it->tflag = c;
+        if (!a || !b || !c)
             return -1;
         it->tile_cap = n;
     }
     for (size_t i = 0; i < n; i++) {
         it->tmin[i] = INFINITY;
         it->tmax[i] = -INFINITY;
+        it->tflag[i] = 0;
     }
     for (int y = 0; y < v->H; y++) {
         const float *row = it->depth + (size_t)y * (size_t)v->W;
         float *mn = it->tmin + (size_t)(y / TILE) * (size_t)tw, *mx = it->tmax + (size_t)(y / TILE) * (size_t)tw;
+        uint8_t *fl = it->tflag + (size_t)(y / TILE) * (size_t)tw;
         for (int x = 0; x < v->W; x++) {
             float d = row[x];
-            if (d == 0)
+            if (d == 0) {
+                fl[x / TILE] |= TILE_NOEVIDENCE;
                 continue;
-            if (d < 0)
+            }
+            if (d < 0) {
+                fl[x / TILE] |= TILE_FREE;
                 d = 1e30f; /* free as far as no_return_free: behind nothing, in front of everything */
+            }
             if (d < mn[x / TILE])
                 mn[x / TILE] = d;
             if (d > mx[x / TILE])
@@ -252,19 +275,19 @@ static int make_tiles(integrator *it, const depth_view *v)
 /* What this view can do to block b: 0 nothing (outside the frustum, wholly behind the
  * measured depth plus the truncation, or settled free space wholly in front of it), 1 update.
  * Conservative: a block is skipped only when updating it would change no value. */
-static int block_needs_update(const integrator *it, const depth_view *v, const grid_block *b, double trunc)
+static int box_mode(const integrator *it, const depth_view *v, const int lo[3], int size, int settled, double trunc)
 {
-    int out_l = 0, out_r = 0, out_t = 0, out_b = 0, near = 0, far = 0;
+    int out_l = 0, out_r = 0, out_t = 0, out_b = 0, near = 0, far = 0, behind = 0;
     double umin = INFINITY, umax = -INFINITY, wmin = INFINITY, wmax = -INFINITY, zlo = INFINITY, zhi = -INFINITY;
-    for (int c = 0; c < 8; c++) {
-        double p[3] = {b->b[0] * GRID_B + (c & 1 ? GRID_B : 0), b->b[1] * GRID_B + (c & 2 ? GRID_B : 0),
-                       b->b[2] * GRID_B + (c & 4 ? GRID_B : 0)};
+    for (int c = 0; c < 8; c++) { /* the box [lo, lo + size]: holds the positions lo .. lo + size - 1 */
+        double p[3] = {lo[0] + (c & 1 ? size : 0), lo[1] + (c & 2 ? size : 0), lo[2] + (c & 4 ? size : 0)};
         double q[3];
         for (int i = 0; i < 3; i++)
             q[i] = v->A[3 * i] * p[0] + v->A[3 * i + 1] * p[1] + v->A[3 * i + 2] * p[2] + v->b[i];
         zlo = fmin(zlo, q[2]);
         zhi = fmax(zhi, q[2]);
-        if (q[2] <= v->zmin) {
+        behind += q[2] < v->zmin * (1 - 1e-4); /* margins: the per-point test runs in float */
+        if (q[2] <= v->zmin * (1 + 1e-4) + 1e-6) {
             near++;
             continue;
         }
@@ -272,12 +295,12 @@ static int block_needs_update(const integrator *it, const depth_view *v, const g
             far++;
         double u = v->fx * q[0] / q[2] + v->cx, w = v->fy * q[1] / q[2] + v->cy;
         umin = fmin(umin, u), umax = fmax(umax, u), wmin = fmin(wmin, w), wmax = fmax(wmax, w);
-        out_l += u < -0.5;
-        out_r += u > v->W - 0.5;
-        out_t += w < -0.5;
-        out_b += w > v->H - 0.5;
+        out_l += u < -0.51;
+        out_r += u > v->W - 0.49;
+        out_t += w < -0.51;
+        out_b += w > v->H - 0.49;
     }
-    if (near == 8 || far == 8)
+    if (behind == 8 || far == 8)
         return 0;
     if (near) /* straddles the near plane: keep */
         return 1;
@@ -286,21 +309,36 @@ static int block_needs_update(const integrator *it, const depth_view *v, const g
     /* pixels the block's points can round to (perspective keeps them in the corners' hull) */
     int tw = (v->W + TILE - 1) / TILE;
     int u0 = (int)floor(umin) - 1, u1 = (int)ceil(umax) + 1, w0 = (int)floor(wmin) - 1, w1 = (int)ceil(wmax) + 1;
+    int inside = u0 >= 0 && w0 >= 0 && u1 <= v->W - 1 && w1 <= v->H - 1;
     u0 = u0 < 0 ? 0 : u0, w0 = w0 < 0 ? 0 : w0;
     u1 = u1 > v->W - 1 ? v->W - 1 : u1, w1 = w1 > v->H - 1 ? v->H - 1 : w1;
     float dmin = INFINITY, dmax = -INFINITY;
+    unsigned flags = 0;
     for (int ty = w0 / TILE; ty <= w1 / TILE; ty++)
         for (int tx = u0 / TILE; tx <= u1 / TILE; tx++) {
-            dmin = fminf(dmin, it->tmin[(size_t)ty * (size_t)tw + (size_t)tx]);
-            dmax = fmaxf(dmax, it->tmax[(size_t)ty * (size_t)tw + (size_t)tx]);
+            size_t t = (size_t)ty * (size_t)tw + (size_t)tx;
+            dmin = fminf(dmin, it->tmin[t]);
+            dmax = fmaxf(dmax, it->tmax[t]);
+            flags |= it->tflag[t];
         }
     if (dmax == -INFINITY) /* no valid pixel there */
         return 0;
-    if (zlo > dmax + trunc + 1e-6 * (1 + dmax)) /* every point occluded */
+    if (zlo > dmax + trunc + 1e-4 * (1 + dmax)) /* every point occluded */
         return 0;
-    if (b->settled && zhi + trunc < dmin - 1e-6 * (1 + dmin)) /* free, and stays free at full weight */
+    int in_front = zhi + trunc < dmin - 1e-4 * (1 + dmin);
+    if (settled && in_front) /* free space, settled */
         return 0;
+    /* every point sees free space: the same update for all, no projection needed */
+    if (in_front && inside && !(flags & TILE_NOEVIDENCE) &&
+        (!(flags & TILE_FREE) || zhi < it->o.no_return_free * (1 - 1e-4)))
+        return 2;
     return 1;
+}
+
+static int block_needs_update(const integrator *it, const depth_view *v, const grid_block *b, double trunc)
+{
+    int lo[3] = {b->b[0] * GRID_B, b->b[1] * GRID_B, b->b[2] * GRID_B};
+    return box_mode(it, v, lo, GRID_B, b->settled, trunc);
 }
 
 static int push_box(flip_list *flips, const int lo[3], const int hi[3])
@@ -311,8 +349,8 @@ static int push_box(flip_list *flips, const int lo[3], const int hi[3])
     return 0;
 }
 
-static int update_block(integrator *it, grid_t *g, const depth_view *v, grid_block *b, flip_list *flips,
-                        integrate_stats *st)
+static int update_block(integrator *it, grid_t *g, const depth_view *v, grid_block *b, int all_free,
+                        flip_list *flips, integrate_stats *st)
 {
     const integrate_opts *o = &it->o;
     const int step = grid_lattice(g) == LATTICE_FCC ? 2 : 1;
@@ -330,10 +368,27 @@ static int update_block(integrator *it, grid_t *g, const depth_view *v, grid_blo
     const float fW = (float)W, fH = (float)H, fnrf = (float)o->no_return_free;
     const float fdx0 = (float)dx[0], fdx1 = (float)dx[1], fdx2 = (float)dx[2];
     int clo[3] = {GRID_B, GRID_B, GRID_B}, chi[3] = {-1, -1, -1};
+    const int settle = wcap < SETTLE_WEIGHT ? wcap : SETTLE_WEIGHT;
+    const uint64_t *rcp = it->rcp;
     int settled = 1;
-    for (int lz = 0; lz < GRID_B; lz++)
-        for (int ly = 0; ly < GRID_B; ly++) {
-            int lx0 = step == 2 ? ((ly + lz) & 1) : 0;
+    /* a block that is neither skipped nor wholly free is refined once: its eight octants are
+     * classified the same way, so only octants that straddle a surface project every point */
+    const int H2 = GRID_B / 2;
+    for (int oct = 0; oct < 8; oct++) {
+        int olo[3] = {x0 + (oct & 1 ? H2 : 0), y0 + (oct & 2 ? H2 : 0), z0 + (oct & 4 ? H2 : 0)};
+        int free_here = all_free;
+        if (!all_free) {
+            int m = box_mode(it, v, olo, H2, 0, o->truncation);
+            if (!m) {
+                settled = 0; /* not looked at: unknown whether settled */
+                continue;
+            }
+            free_here = m == 2;
+        }
+    for (int lz = olo[2] - z0; lz < olo[2] - z0 + H2; lz++)
+        for (int ly = olo[1] - y0; ly < olo[1] - y0 + H2; ly++) {
+            int lx0 = (olo[0] - x0) + (step == 2 ? ((ly + lz + olo[0] - x0) & 1) : 0);
+            const int lx_end = olo[0] - x0 + H2;
             double p[3] = {x0 + lx0, y0 + ly, z0 + lz};
             /* the row start in double (large coordinates), the 8..16 steps along it in float */
             float c0 = (float)(A[0] * p[0] + A[1] * p[1] + A[2] * p[2] + v->b[0]);
@@ -342,14 +397,20 @@ static int update_block(integrator *it, grid_t *g, const depth_view *v, grid_blo
             const int row = (lz * GRID_B + ly) * GRID_B;
             int8_t *val = b->v + row;
             uint8_t *wt = b->w + row;
-            for (int lx = lx0; lx < GRID_B; lx += step, c0 += fdx0, c1 += fdx1, c2 += fdx2) {
+            for (int lx = lx0; lx < lx_end; lx += step, c0 += fdx0, c1 += fdx1, c2 += fdx2) {
                 int ow = wt[lx], ov = val[lx];
-                if (c2 > fzmin) {
-                    float inv = 1.0f / c2;
-                    float u = ffx * c0 * inv + fcx, w = ffy * c1 * inv + fcy;
-                    if (u >= 0 && w >= 0 && u < fW && w < fH) {
-                        float d = depth[(size_t)(int)w * (size_t)W + (size_t)(int)u];
-                        float sdf = d > 0 ? d - c2 : (d < 0 && c2 <= fnrf ? ftr : -INFINITY); /* no return */
+                if (free_here || c2 > fzmin) {
+                    float sdf = ftr;
+                    if (!free_here) {
+                        float inv = 1.0f / c2;
+                        float u = ffx * c0 * inv + fcx, w = ffy * c1 * inv + fcy;
+                        sdf = -INFINITY;
+                        if (u >= 0 && w >= 0 && u < fW && w < fH) {
+                            float d = depth[(size_t)(int)w * (size_t)W + (size_t)(int)u];
+                            sdf = d > 0 ? d - c2 : (d < 0 && c2 <= fnrf ? ftr : -INFINITY); /* no return */
+                        }
+                    }
+                    {
                         if (sdf >= -ftr) {
                             int q = sdf >= ftr ? -GRID_V_MAX : (int)lrintf(-sdf * qscale);
                             int nv, nw;
@@ -358,7 +419,9 @@ static int update_block(integrator *it, grid_t *g, const depth_view *v, grid_blo
                                 nw = 1;
                             } else {
                                 int num = ov * ow + q, den = ow + 1; /* round half away from zero */
-                                nv = num >= 0 ? (2 * num + den) / (2 * den) : -((-2 * num + den) / (2 * den));
+                                uint32_t an = (uint32_t)(2 * (num >= 0 ? num : -num) + den);
+                                int qd = (int)(((uint64_t)an * rcp[2 * den]) >> 32); /* exact an / (2 den) */
+                                nv = num >= 0 ? qd : -qd;
                                 nw = ow + 1 > wcap ? wcap : ow + 1;
                             }
                             points++;
@@ -382,9 +445,10 @@ static int update_block(integrator *it, grid_t *g, const depth_view *v, grid_blo
                         }
                     }
                 }
-                settled &= ow == wcap && ov == -GRID_V_MAX;
+                settled &= ow >= settle && ov == -GRID_V_MAX;
             }
         }
+    }
     b->settled = (uint8_t)settled;
     st->points += points;
     if (chi[0] >= 0 && flips) {
@@ -503,15 +567,18 @@ static int integrate_depth(integrator *it, grid_t *g, const frame *f, flip_list 
                 grid_block *b = (grid_block *)grid_find_block(g, bx, by, bz);
                 if (!b) /* the volume's blocks all exist; nothing else is written */
                     continue;
-                if (!block_needs_update(it, &v, b, it->o.truncation)) {
+                int mode = block_needs_update(it, &v, b, it->o.truncation);
+                if (!mode) {
                     skipped++;
                     continue;
                 }
                 if (list_add(it, b))
                     goto oom;
+                it->mode[it->n - 1] = (uint8_t)mode;
+                st->blocks_free += mode == 2;
             }
     for (size_t i = 0; i < it->n; i++)
-        if (update_block(it, g, &v, it->list[i], flips, st))
+        if (update_block(it, g, &v, it->list[i], it->mode[i] == 2, flips, st))
             goto oom;
     st->blocks += it->n;
     st->blocks_skipped += skipped;

@@ -51,7 +51,8 @@ typedef struct integrate_stats {
     uint64_t blocks_new;    /* blocks created */
     uint64_t points;        /* lattice points whose value received an update */
     uint64_t flips;         /* occupancy flips */
-    uint64_t blocks_skipped; /* volume blocks in the frustum skipped as unchanged */
+    uint64_t blocks_skipped; /* volume blocks not updated: outside the view, occluded, settled */
+    uint64_t blocks_free;    /* updated blocks wholly in free space (no projection per point) */
 } integrate_stats;
 
 typedef struct integrator integrator;

@@ -192,6 +192,8 @@ const mesh *mesh_store_find(const mesh_store *s, block_id id, uint64_t *revision
     return e && e->m.nt ? &e->m : NULL;
 }
 
+size_t mesh_store_ids(const mesh_store *s) { return s->n; }
+
 size_t mesh_store_count(const mesh_store *s) { return s->live; }
 uint64_t mesh_store_triangles(const mesh_store *s) { return s->triangles; }
 

@@ -45,6 +45,7 @@ int mesh_store_put(mesh_store *s, block_id id, uint64_t revision, mesh *m);
 /* Lookup: NULL if the block has no mesh. */
 const mesh *mesh_store_find(const mesh_store *s, block_id id, uint64_t *revision);
 size_t mesh_store_count(const mesh_store *s);            /* non-empty blocks */
+size_t mesh_store_ids(const mesh_store *s);              /* blocks ever held, removed ones included */
 /* i-th block in id order, 0 <= i < count */
 const mesh *mesh_store_at(const mesh_store *s, size_t i, block_id *id, uint64_t *revision);
 uint64_t mesh_store_triangles(const mesh_store *s);

@@ -236,7 +236,7 @@ static void test_client_that_never_reads(void **st)
             rss_first = rss;
         if (rss > rss_max)
             rss_max = rss;
-        int64_t p = tclient_stat(&reader, "pending_max"), b = tclient_stat(&reader, "blocks"),
+        int64_t p = tclient_stat(&reader, "pending_max"), b = tclient_stat(&reader, "block_ids"),
                 sb = tclient_stat(&reader, "session_bytes");
         if (p > pending_max)
             pending_max = p;
@@ -251,7 +251,7 @@ static void test_client_that_never_reads(void **st)
     /* the stalled client holds a set of block ids, never a backlog: daemon memory grows by
      * less than 16 MiB over the run (48 MiB under ASan, whose shadow memory and quarantine of
      * freed blocks (scripts/test caps it at 8 MiB) count in RSS), the set stays below the
-     * block count */
+     * number of block ids the mesh ever had (removed blocks are pending too) */
     long rss_bound_kb = harness_sanitized() ? 48 * 1024 : 16 * 1024;
     print_message("daemon RSS growth %ld KiB (bound %ld KiB), pending max %lld of %lld blocks\n",
                   rss_max - rss_first, rss_bound_kb, (long long)pending_max, (long long)blocks_max);
