@@ -11,6 +11,7 @@ static uint64_t span_mask(int a, int b) /* bits [a, b), 0 <= a <= b <= 64 */
 int cubic_gather_bits(const grid_t *g, const int plo[3], const int dim[3], uint64_t *rows)
 {
     const size_t nrows = (size_t)dim[1] * dim[2];
+    const uint8_t mw = grid_min_weight(g);
     memset(rows, 0, nrows * sizeof *rows);
     int b0[3], b1[3];
     for (int a = 0; a < 3; a++) {
@@ -38,9 +39,10 @@ int cubic_gather_bits(const grid_t *g, const int plo[3], const int dim[3], uint6
                             m = keep;
                         } else {
                             const int8_t *v = blk->v + (z * GRID_B + y) * GRID_B;
+                            const uint8_t *wt = blk->w + (z * GRID_B + y) * GRID_B;
                             unsigned bits = 0;
-                            for (int x = 0; x < GRID_B; x++)
-                                bits |= (unsigned)(v[x] > 0) << x;
+                            for (int x = 0; x < GRID_B; x++) /* grid.h's rule: observed, or unknown in the volume */
+                                bits |= (unsigned)(wt[x] >= mw ? v[x] > 0 : blk->in_volume) << x;
                             m = bits & keep;
                         }
                         if (!m)
