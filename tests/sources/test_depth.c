@@ -320,6 +320,142 @@ static uint64_t self_intersections(const mesh *m)
     free(e);
     return bad;
 }
+
+/* ---- a slow reference integrator, written from docs/depth-fusion.md --------------------- */
+
+/* Every lattice point of every volume block, in double precision, no skipping. */
+static void reference_integrate(grid_t *g, const sim_camera *cam, const uint16_t *px, double trunc, int wmax,
+                                double nrf)
+{
+    const int W = (int)cam->width, H = (int)cam->height;
+    double *dep = malloc((size_t)W * H * sizeof *dep);
+    double dmin = INFINITY;
+    for (int i = 0; i < W * H; i++) {
+        double d = px[i] * 0.001;
+        dep[i] = d >= 0.1 && d <= 10 ? d : 0;
+        if (dep[i] > 0 && dep[i] < dmin)
+            dmin = dep[i];
+    }
+    /* no-return pixels further than k from any valid one see free space */
+    int k = dmin == INFINITY ? 0 : (int)ceil(trunc * fmax(cam->fx, cam->fy) / dmin);
+    int8_t *freepx = calloc((size_t)W * H, 1);
+    for (int y = 0; y < H; y++)
+        for (int x = 0; x < W; x++) {
+            if (dep[y * W + x] > 0 || nrf <= 0)
+                continue;
+            int near = 0;
+            for (int yy = y - k; yy <= y + k && !near; yy++)
+                for (int xx = x - k; xx <= x + k && !near; xx++)
+                    near = yy >= 0 && yy < H && xx >= 0 && xx < W && dep[yy * W + xx] > 0;
+            freepx[y * W + x] = !near;
+        }
+    int vlo[3], vhi[3];
+    assert_int_equal(grid_volume(g, vlo, vhi), 1);
+    const lattice_xf *xf = grid_xf(g);
+    for (int bz = vlo[2]; bz <= vhi[2]; bz++)
+        for (int by = vlo[1]; by <= vhi[1]; by++)
+            for (int bx = vlo[0]; bx <= vhi[0]; bx++) {
+                grid_block *b = (grid_block *)grid_find_block(g, bx, by, bz);
+                for (int i = 0; i < GRID_B_VOL; i++) {
+                    int p[3] = {bx * GRID_B + (i & 15), by * GRID_B + ((i >> 4) & 15), bz * GRID_B + (i >> 8)};
+                    if ((p[0] + p[1] + p[2]) & 1)
+                        continue;
+                    double l[3] = {p[0], p[1], p[2]}, w[3], c[3];
+                    xf_to_world(xf, l, w);
+                    for (int a = 0; a < 3; a++) /* camera = R^T (w - t) */
+                        c[a] = cam->R[a] * (w[0] - cam->t[0]) + cam->R[3 + a] * (w[1] - cam->t[1]) +
+                               cam->R[6 + a] * (w[2] - cam->t[2]);
+                    if (c[2] <= 0.1)
+                        continue;
+                    int u = (int)floor(cam->fx * c[0] / c[2] + cam->cx + 0.5),
+                        v = (int)floor(cam->fy * c[1] / c[2] + cam->cy + 0.5);
+                    if (u < 0 || v < 0 || u >= W || v >= H)
+                        continue;
+                    double d = dep[v * W + u], sdf;
+                    if (d > 0)
+                        sdf = d - c[2];
+                    else if (freepx[v * W + u] && c[2] <= nrf)
+                        sdf = trunc;
+                    else
+                        continue;
+                    if (sdf < -trunc)
+                        continue;
+                    int q = sdf >= trunc ? -127 : (int)lrint(-sdf * 127 / trunc);
+                    int ow = b->w[i], ov = b->v[i];
+                    if (!ow) {
+                        b->v[i] = (int8_t)q;
+                        b->w[i] = 1;
+                    } else {
+                        double m = (double)(ov * ow + q) / (ow + 1);
+                        b->v[i] = (int8_t)(m >= 0 ? floor(m + 0.5) : -floor(-m + 0.5));
+                        b->w[i] = (uint8_t)(ow + 1 > wmax ? wmax : ow + 1);
+                    }
+                }
+                grid_block_recount(g, b);
+            }
+    free(dep);
+    free(freepx);
+}
+
+/* The integrator's skips and fast paths change nothing: against the slow reference, on a
+ * scene that changes (a ball grows into space carved and settled before). Float against
+ * double may round a few values differently; whole skipped blocks would differ by far more. */
+static void integrate_matches_reference(void **st)
+{
+    (void)st;
+    scan a, b; /* a: the grid and the final ball; b: the smaller ball scanned first */
+    scan_open(&a, "ball", 0.45, 0, 12, 2);
+    scan_open(&b, "ball", 0.3, 0, 12, 2);
+    grid_t *ref = grid_clone(a.g);
+    int views = sanitized() ? 24 : 40;
+    for (int phase = 0; phase < 2; phase++) {
+        scan *s = phase ? &a : &b;
+        for (int k = 0; k < views; k++) {
+            view(s, k, views, 1.6, 0);
+            frame f;
+            memset(&f, 0, sizeof f);
+            f.format = FRAME_Z16;
+            f.width = 160, f.height = 120, f.stride = 320;
+            f.data = (uint8_t *)s->px;
+            f.size = 160 * 120 * 2;
+            f.K = (frame_intrinsics){s->cam.fx, s->cam.fy, s->cam.cx, s->cam.cy};
+            memcpy(f.pose.R, s->cam.R, sizeof f.pose.R);
+            memcpy(f.pose.t, s->cam.t, sizeof f.pose.t);
+            char err[256];
+            if (integrate_frame(a.it, a.g, &f, NULL, NULL, err, sizeof err))
+                fail_msg("%s", err);
+            reference_integrate(ref, &s->cam, s->px, integrator_opts(a.it)->truncation,
+                                integrator_opts(a.it)->max_weight, 10);
+        }
+    }
+    uint64_t pts = 0, off1 = 0, off8 = 0, cls = 0;
+    for (size_t i = 0; i < grid_block_count(a.g); i++) {
+        const grid_block *x = grid_block_at(a.g, i), *y = grid_find_block(ref, x->b[0], x->b[1], x->b[2]);
+        assert_non_null(y);
+        for (int j = 0; j < GRID_B_VOL; j++) {
+            int d = abs(x->v[j] - y->v[j]);
+            pts++;
+            /* weights: settled free space (v = -127, w >= 16) stops gaining weight by design */
+            int wx = x->w[j], wy = y->w[j];
+            if (x->v[j] == -127 && y->v[j] == -127)
+                wx = wx > 16 ? 16 : wx, wy = wy > 16 ? 16 : wy;
+            off1 += d > 1 || wx != wy;
+            off8 += d > 8;
+            cls += grid_block_occ(x, j, 2) != grid_block_occ(y, j, 2);
+        }
+    }
+    print_message("integrator vs reference: %llu positions, %llu differ (value > 1 or weight), %llu by > 8, "
+                  "%llu in occupancy\n",
+                  (unsigned long long)pts, (unsigned long long)off1, (unsigned long long)off8,
+                  (unsigned long long)cls);
+    assert_true(off1 * 1000 < pts);  /* < 0.1 % */
+    assert_true(off8 * 5000 < pts);  /* < 0.02 % */
+    assert_true(cls * 5000 < pts);
+    grid_free(ref);
+    scan_close(&a);
+    scan_close(&b);
+}
+
 /* ---- tests ----------------------------------------------------------------------------- */
 
 static void check_surface(const char *scene, double R, double r, int64_t euler, uint64_t seed, const char *method)
@@ -343,7 +479,7 @@ static void check_surface(const char *scene, double R, double r, int64_t euler, 
     assert_true(t.oriented);
     assert_int_equal(t.boundary_edges, 0);
     assert_int_equal(t.euler, euler);
-    assert_true(err <= 0.15);
+    assert_true(err <= 0.1); /* issue 10 asks <= 0.15; measured 0.05-0.07 */
     assert_int_equal(self_intersections(&m), 0);
     mesh_free(&m);
     scan_close(&s);
@@ -502,7 +638,7 @@ int main(void)
         cmocka_unit_test(unseen_volume_is_one_box), cmocka_unit_test(ball_every_side),
         cmocka_unit_test(torus_every_side),         cmocka_unit_test(genus2_every_side),
         cmocka_unit_test(noisy_scan_is_clean),      cmocka_unit_test(state_round_trips),
-        cmocka_unit_test(incremental_equals_full),
+        cmocka_unit_test(incremental_equals_full),  cmocka_unit_test(integrate_matches_reference),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
