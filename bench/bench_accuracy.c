@@ -624,6 +624,44 @@ static int run_case(const char *scene, double noise_mm, double s, const char *pa
     return 0;
 }
 
+struct grid *bench_scan_grid(const char *scene, double spacing, const char *path, int frames, int width, int height,
+                             double noise_mm)
+{
+    char uri[512], err[256];
+    snprintf(uri, sizeof uri, "sim:scene=%s,fps=0,frames=%d,width=%d,height=%d,noise=%g,seed=5,path=%s,%s=%d", scene,
+             frames, width, height, noise_mm / 1000, path, strcmp(path, "sphere") ? "orbit" : "views", frames);
+    source *src = source_open(uri, err, sizeof err);
+    if (!src || source_start(src)) {
+        fprintf(stderr, "%s: %s\n", uri, src ? src->err : err);
+        source_close(src);
+        return NULL;
+    }
+    lattice_xf xf;
+    xf_identity(&xf);
+    xf.s = spacing;
+    grid_t *g = grid_new(LATTICE_FCC, &xf);
+    grid_set_min_weight(g, 2);
+    int blo[3], bhi[3];
+    grid_volume_from_world(g, src->volume, src->volume + 3, blo, bhi);
+    integrate_opts io;
+    integrate_default_opts(&io, spacing);
+    io.no_return_free = src->no_return_free;
+    integrator *it = integrator_new(&io);
+    int ok = src->has_volume && !grid_set_volume(g, blo, bhi, NULL);
+    for (int i = 0; ok && i < frames; i++) {
+        frame f;
+        ok = source_next(src, &f, -1) == 1 && !integrate_frame(it, g, &f, NULL, NULL, err, sizeof err);
+    }
+    integrator_free(it);
+    source_close(src);
+    if (!ok) {
+        fprintf(stderr, "%s: cannot fuse the frames\n", uri);
+        grid_free(g);
+        return NULL;
+    }
+    return g;
+}
+
 int bench_accuracy(int argc, char **argv)
 {
     const char *scenes = "ball,torus,genus2,room", *noises = "0,5", *spacings = "0.01,0.02", *paths = "orbit,sphere";

@@ -29,7 +29,7 @@ static int encode_all(const mesh_delta *d, proto_coding c, proto_buf *out)
 
 int bench_codec(int argc, char **argv)
 {
-    const char *method = "rd";
+    const char *method = "rd", *input = "digitised";
     int n = 128, reps = 5;
     for (int i = 1; i < argc; i++) {
         if (!strcmp(argv[i], "--method") && i + 1 < argc)
@@ -38,8 +38,11 @@ int bench_codec(int argc, char **argv)
             n = atoi(argv[++i]);
         else if (!strcmp(argv[i], "--reps") && i + 1 < argc)
             reps = atoi(argv[++i]);
+        else if (!strcmp(argv[i], "--input") && i + 1 < argc)
+            input = argv[++i];
         else {
-            fprintf(stderr, "usage: fccmesh-bench codec [--method M] [--n N] [--reps R]\n");
+            fprintf(stderr, "usage: fccmesh-bench codec [--method M] [--n N] [--reps R] [--input digitised|depth]\n"
+                            "  depth: a torus fused from 60 simulated 320x240 views on a sphere at 1 cm\n");
             return 2;
         }
     }
@@ -48,12 +51,18 @@ int bench_codec(int argc, char **argv)
         fprintf(stderr, "fccmesh-bench codec: unknown method '%s' or bad --n/--reps\n", method);
         return 2;
     }
-    grid_t *g = grid_new(ex->lattice, NULL);
+    int depth = !strcmp(input, "depth");
+    if (depth && ex->lattice != LATTICE_FCC) {
+        fprintf(stderr, "fccmesh-bench codec: --input depth needs an fcc method\n");
+        return 2;
+    }
+    grid_t *g = depth ? bench_scan_grid("torus", 0.01, "sphere", 60, 320, 240, 0) : grid_new(ex->lattice, NULL);
     shape t = {.kind = SHAPE_TORUS, .c = {n / 2.0 + 0.31, n / 2.0 - 0.17, n / 2.0 + 0.23}, .R = 0.3 * n, .r = 0.1 * n};
     int lo[3] = {0, 0, 0}, hi[3] = {n, n, n};
     mesher *ms = g ? mesher_new(g, ex, 1) : NULL;
     mesh_delta d = {0};
-    if (!ms || shape_digitise(g, &t, lo, hi, 0, NULL) < 0 || mesher_mark_all(ms) < 0 || march_dirty(ms, &d) < 0) {
+    if (!ms || (!depth && shape_digitise(g, &t, lo, hi, 0, NULL) < 0) || mesher_mark_all(ms) < 0 ||
+        march_dirty(ms, &d) < 0) {
         fprintf(stderr, "fccmesh-bench codec: out of memory\n");
         return 1;
     }
@@ -107,14 +116,14 @@ int bench_codec(int argc, char **argv)
             return 1;
         }
         double enc = mem / best_enc / 1e6, dec = mem / best_dec / 1e6;
-        printf("{\"bench\": \"codec\", \"method\": \"%s\", \"shape\": \"torus\", \"n\": %d, \"coding\": \"%s\", "
+        printf("{\"bench\": \"codec\", \"method\": \"%s\", \"shape\": \"torus\", \"input\": \"%s\", \"n\": %d, \"coding\": \"%s\", "
                "\"blocks\": %zu, \"triangles\": %llu, \"vertices\": %llu, \"wire_bytes\": %zu, "
                "\"bytes_per_triangle\": %.3f, \"mesh_bytes\": %zu, \"encode_mb_s\": %.1f, \"decode_mb_s\": %.1f, "
                "\"memcpy_mb_s\": %.1f, \"encode_vs_memcpy\": %.4f, \"decode_vs_memcpy\": %.4f, "
                "\"encode_mtri_s\": %.2f, \"decode_mtri_s\": %.2f, "
                "\"voxblox_bytes_per_triangle\": 18, \"nvblox_bytes_per_triangle\": %.3f, "
                "\"vs_voxblox\": %.3f, \"vs_nvblox\": %.3f}\n",
-               method, n, proto_coding_name(c), d.n, (unsigned long long)nt, (unsigned long long)nv, buf.n,
+               method, input, n, proto_coding_name(c), d.n, (unsigned long long)nt, (unsigned long long)nv, buf.n,
                (double)buf.n / (double)nt, mem, enc, dec, memcpy_mb_s, enc / memcpy_mb_s, dec / memcpy_mb_s,
                nt / best_enc / 1e6, nt / best_dec / 1e6, nvblox, (double)buf.n / (double)nt / 18.0,
                (double)buf.n / (double)nt / nvblox);

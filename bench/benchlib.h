@@ -8,4 +8,9 @@ double bench_memcpy_s(size_t bytes, int reps); /* best time of reps memcpys of b
 
 /* `fccmesh-bench extract --lattice cubic ...` is handled here (bench/extract_cubic.c). */
 int bench_extract_cubic(int argc, char **argv);
+/* A grid fused from simulated depth frames (bench/bench_accuracy.c): scene, spacing, path
+ * (orbit|sphere|turntable), frames, image size, noise in mm. NULL with a message on stderr. */
+struct grid;
+struct grid *bench_scan_grid(const char *scene, double spacing, const char *path, int frames, int width, int height,
+                             double noise_mm);
 #endif
