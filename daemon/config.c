@@ -32,6 +32,8 @@ void config_defaults(daemon_config *c)
     c->max_clients = 64;
     c->max_message = 16u << 20;
     c->idle_timeout = 300;
+    c->handshake_timeout = 5;
+    c->checkpoint_interval = 60;
     c->stats_interval = 5;
     c->queue_frames = 8;
     c->client_buffer = 4u << 20;
@@ -147,6 +149,20 @@ int config_set(daemon_config *c, const char *key, const char *v, char *err, size
     } else if (!strcmp(key, "idle-timeout")) {
         if (parse_double(v, 0, 1e9, &c->idle_timeout, key, err, errlen))
             return -1;
+    } else if (!strcmp(key, "handshake-timeout")) {
+        if (parse_double(v, 0, 1e9, &c->handshake_timeout, key, err, errlen))
+            return -1;
+    } else if (!strcmp(key, "checkpoint-interval")) {
+        if (parse_double(v, 0, 1e9, &c->checkpoint_interval, key, err, errlen))
+            return -1;
+    } else if (!strcmp(key, "http-origin")) {
+        if (c->n_http_origin >= CONFIG_MAX_ORIGINS)
+            return fail(err, errlen, "--http-origin: at most %d origins", CONFIG_MAX_ORIGINS);
+        if (strncmp(v, "http://", 7) && strncmp(v, "https://", 8))
+            return fail(err, errlen, "--http-origin: '%s' is not http://HOST[:PORT] or https://HOST[:PORT]", v);
+        if (copy_str(c->http_origin[c->n_http_origin], sizeof c->http_origin[0], v, key, err, errlen))
+            return -1;
+        c->n_http_origin++;
     } else if (!strcmp(key, "stats-interval")) {
         if (parse_double(v, 0, 1e9, &c->stats_interval, key, err, errlen))
             return -1;
@@ -272,7 +288,8 @@ static int is_known(const char *key)
     static const char *keys[] = {"source", "listen", "method", "lattice", "spacing", "state", "token", "record",
                                  "max-clients", "max-message", "idle-timeout", "stats-interval", "queue-frames",
                                  "client-buffer", "allow-remote", "log-level", "help", "version", "list-sources",
-                                 "config", "http", "web-root"};
+                                 "config", "http", "web-root", "handshake-timeout", "checkpoint-interval",
+                                 "http-origin"};
     for (size_t i = 0; i < sizeof keys / sizeof keys[0]; i++)
         if (!strcmp(key, keys[i]))
             return 1;
@@ -341,7 +358,7 @@ int config_from_args(daemon_config *c, int argc, char **argv, char *err, size_t 
     if (c->config_file[0] && config_load_file(c, c->config_file, err, errlen))
         return -1;
     /* pass 2: flags override; a list on the command line replaces the file's */
-    int cli_source = 0, cli_listen = 0;
+    int cli_source = 0, cli_listen = 0, cli_origin = 0;
     for (int i = 1; i < argc;) {
         if (!strcmp(argv[i], "-h")) {
             i++;
@@ -367,6 +384,8 @@ int config_from_args(daemon_config *c, int argc, char **argv, char *err, size_t 
             c->n_source = 0;
         if (!strcmp(key, "listen") && !cli_listen++)
             c->n_listen = 0;
+        if (!strcmp(key, "http-origin") && !cli_origin++)
+            c->n_http_origin = 0;
         if (config_set(c, key, val, err, errlen))
             return -1;
     }
@@ -488,18 +507,25 @@ void config_usage(FILE *out)
           "  --method NAME         surface method: rd (default), delaunay, tetra, rd-e2, sharp, dmc\n"
           "  --lattice fcc|cubic   check the lattice of the method\n"
           "  --spacing S           world length of one lattice unit in metres (default 0.02)\n"
-          "  --state FILE          load the grid at start, save it on SIGTERM/SIGINT\n"
+          "  --state FILE          load the grid at start, save it on SIGTERM/SIGINT and at checkpoints\n"
+          "  --checkpoint-interval SEC  save --state in the background this often (default 60,\n"
+          "                        0 = only at a clean stop)\n"
           "  --token T             shared token clients must present in HELLO\n"
           "  --max-clients N       (default 64)\n"
           "  --max-message BYTES   largest message in or out (default and maximum 16777216)\n"
-          "  --idle-timeout SEC    cut off clients silent this long (default 300, 0 = never)\n"
+          "  --idle-timeout SEC    cut off clients that sent no complete message and were sent nothing\n"
+          "                        this long (default 300, 0 = never)\n"
+          "  --handshake-timeout SEC  close connections without a complete HELLO this long after\n"
+          "                        connecting (default 5, 0 = no limit)\n"
           "  --stats-interval SEC  periodic STATS to clients (default 5, 0 = on request only)\n"
           "  --queue-frames N      capture -> worker queue length; full drops the oldest (default 8)\n"
-          "  --client-buffer BYTES per-client output buffer bound (default 4194304)\n"
+          "  --client-buffer BYTES per-client output bound, replies included (default 4194304)\n"
           "  --record FILE         record the source's frames for replay:FILE\n"
           "  --http HOST:PORT      serve the browser viewer and its WebSocket (e.g. 127.0.0.1:8080; off\n"
           "                        unless given; loopback unless --allow-remote)\n"
           "  --web-root DIR        viewer files to serve (default: the built or installed bundle)\n"
+          "  --http-origin ORIGIN  a WebSocket Origin accepted besides the loopback ones, e.g.\n"
+          "                        http://viewer.example:8080 (repeatable)\n"
           "  --config FILE         key = value lines with these long names; flags override it\n"
           "  --log-level L         error, warn, info (default) or debug\n"
           "  --list-sources        list source backends and devices, then exit\n"

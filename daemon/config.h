@@ -18,6 +18,7 @@
 
 #define CONFIG_MAX_LISTEN 8
 #define CONFIG_MAX_SOURCES 4
+#define CONFIG_MAX_ORIGINS 8
 
 typedef enum { LISTEN_TCP = 1, LISTEN_UNIX = 2 } listen_kind;
 
@@ -45,9 +46,13 @@ typedef struct daemon_config {
     char record[512];       /* --record FILE: record the source's frames, "" = off */
     char http[160];         /* --http HOST:PORT: browser viewer + WebSocket, "" = off (web_bridge.h) */
     char web_root[512];     /* --web-root DIR: viewer files, "" = the built/installed bundle */
+    char http_origin[CONFIG_MAX_ORIGINS][160]; /* --http-origin ORIGIN: WebSocket origins accepted besides loopback */
+    int n_http_origin;
     int max_clients;
     uint32_t max_message;   /* bytes, largest message accepted from or sent to a client */
-    double idle_timeout;    /* seconds without input before a client is cut off (0 = never) */
+    double idle_timeout;    /* seconds without a complete message in or a byte out before a client is cut off (0 = never) */
+    double handshake_timeout; /* seconds a connection has to complete its HELLO (0 = no limit) */
+    double checkpoint_interval; /* seconds between background --state checkpoints (0 = off) */
     double stats_interval;  /* seconds between periodic STATS (0 = only on request) */
     int queue_frames;       /* capacity of the capture -> worker queue */
     uint32_t client_buffer; /* per-client output buffer bound, bytes */

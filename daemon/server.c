@@ -9,6 +9,8 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <fcntl.h>
+#include <sys/resource.h>
 #include <sys/signalfd.h>
 #include <sys/socket.h>
 #include <sys/stat.h>
@@ -37,6 +39,9 @@ struct server {
     uint64_t bytes_out, errors, refused, accepted;
     uint64_t last_stats_ns;
     int signo;
+    int spare_fd;             /* reserve descriptor: freed to accept-and-refuse at EMFILE */
+    int accept_paused;        /* listeners out of the loop until a descriptor frees */
+    uint64_t accept_log_ns, accept_log_suppressed;
 };
 
 static int bind_tcp(listener *l, char *err, size_t errlen)
@@ -124,6 +129,35 @@ static int bind_unix(listener *l, char *err, size_t errlen)
 
 static void fill_stats(void *ud, proto_stats *st);
 
+/* Descriptors besides the clients': listeners, epoll, signal/timer/event fds, the reserve,
+ * sources, state and log files, the web bridge. */
+#define NOFILE_OVERHEAD 64
+
+/* Raise the soft RLIMIT_NOFILE to what --max-clients needs, or say that it cannot. */
+static void raise_nofile(int max_clients)
+{
+    struct rlimit rl;
+    if (getrlimit(RLIMIT_NOFILE, &rl))
+        return;
+    rlim_t need = (rlim_t)max_clients + NOFILE_OVERHEAD;
+    if (rl.rlim_cur != RLIM_INFINITY && rl.rlim_cur < need) {
+        rlim_t want = rl.rlim_max == RLIM_INFINITY || rl.rlim_max >= need ? need : rl.rlim_max;
+        rlim_t old = rl.rlim_cur;
+        rl.rlim_cur = want;
+        if (want > old && setrlimit(RLIMIT_NOFILE, &rl) == 0)
+            dlog(LOG_INFO, "raised the open-file limit from %llu to %llu", (unsigned long long)old,
+                 (unsigned long long)want);
+        else
+            rl.rlim_cur = old;
+    }
+    if (rl.rlim_cur != RLIM_INFINITY && rl.rlim_cur < need)
+        dlog(LOG_WARN,
+             "--max-clients %d needs %llu open files but the limit is %llu (hard limit %llu): clients past "
+             "about %lld get E_FULL; raise it with ulimit -n or LimitNOFILE=",
+             max_clients, (unsigned long long)need, (unsigned long long)rl.rlim_cur,
+             (unsigned long long)rl.rlim_max, (long long)rl.rlim_cur - NOFILE_OVERHEAD);
+}
+
 server *server_new(fccmeshd *d, char *err, size_t errlen)
 {
     server *s = calloc(1, sizeof *s);
@@ -133,6 +167,8 @@ server *server_new(fccmeshd *d, char *err, size_t errlen)
     }
     s->sigfd = s->timerfd = -1;
     s->d = d;
+    raise_nofile(d->cfg.max_clients);
+    s->spare_fd = open("/dev/null", O_RDONLY | O_CLOEXEC);
     for (int i = 0; i < d->cfg.n_listen; i++) {
         listener *l = &s->ls[i];
         l->fd = -1;
@@ -171,12 +207,15 @@ server *server_new(fccmeshd *d, char *err, size_t errlen)
 
 void server_listen_name(const server *s, int i, char *out, size_t n) { listen_addr_format(&s->ls[i].a, out, n); }
 
+static void resume_accepting(server *s);
+
 static void drop_session(server *s, int i)
 {
     session *x = s->sess[i];
     evloop_del(s->loop, session_fd(x));
     session_free(x);
     s->sess[i] = s->sess[--s->nsess];
+    resume_accepting(s);   /* a descriptor is free again */
 }
 
 void server_free(server *s)
@@ -194,6 +233,8 @@ void server_free(server *s)
     }
     if (s->sigfd >= 0)
         close(s->sigfd);
+    if (s->spare_fd >= 0)
+        close(s->spare_fd);
     if (s->timerfd >= 0)
         close(s->timerfd);
     evloop_free(s->loop);
@@ -263,7 +304,7 @@ static void fill_stats(void *ud, proto_stats *st)
 
 static void update_interest(server *s, session *x)
 {
-    evloop_mod(s->loop, session_fd(x), EV_READ | (session_wants_write(x) ? EV_WRITE : 0));
+    evloop_mod(s->loop, session_fd(x), (session_wants_read(x) ? EV_READ : 0) | (session_wants_write(x) ? EV_WRITE : 0));
 }
 
 static int find_session(server *s, int fd)
@@ -282,8 +323,10 @@ static void on_session(event_loop *l, int fd, uint32_t ev, void *ud)
         return;
     session *x = s->sess[i];
     uint64_t now = mono_ns();
-    if (ev & (EV_READ | EV_HUP))
+    if (ev & EV_READ)
         session_on_readable(x, now);
+    else if ((ev & EV_HUP) && session_get_state(x) != SESSION_DEAD)
+        session_on_hangup(x, now);
     if ((ev & EV_WRITE) && session_get_state(x) != SESSION_DEAD)
         session_on_writable(x, now);
     if (session_get_state(x) == SESSION_DEAD) {
@@ -315,20 +358,134 @@ static void refuse(int fd, int code, const char *text)
 
 #define SESSION_KERNEL_SNDBUF (256 * 1024)
 
+/* A repeated warning at most every 10 s, with the number of repeats left out. */
+static void accept_warn(server *s, const char *what)
+{
+    uint64_t now = mono_ns();
+    if (s->accept_log_ns && now - s->accept_log_ns < 10000000000ull) {
+        s->accept_log_suppressed++;
+        return;
+    }
+    if (s->accept_log_suppressed)
+        dlog(LOG_WARN, "accept: %s (%llu more since the last report)", what,
+             (unsigned long long)s->accept_log_suppressed);
+    else
+        dlog(LOG_WARN, "accept: %s", what);
+    s->accept_log_ns = now;
+    s->accept_log_suppressed = 0;
+}
+
+static void pause_accepting(server *s)
+{
+    if (s->accept_paused)
+        return;
+    for (int i = 0; i < s->nls; i++)
+        evloop_mod(s->loop, s->ls[i].fd, 0);
+    s->accept_paused = 1;
+}
+
+static void resume_accepting(server *s)
+{
+    if (!s->accept_paused || !s->loop)
+        return;
+    if (s->spare_fd < 0)
+        s->spare_fd = open("/dev/null", O_RDONLY | O_CLOEXEC);
+    for (int i = 0; i < s->nls; i++)
+        evloop_mod(s->loop, s->ls[i].fd, EV_READ);
+    s->accept_paused = 0;
+}
+
+/* Out of descriptors: give up the reserve one to accept a waiting connection and refuse it
+ * with E_FULL (so it is not left hanging), then take the reserve back. When even that fails
+ * the listeners leave the loop until a session closes or the next timer tick. */
+static void on_no_descriptors(server *s, int lfd, int e)
+{
+    char what[160];
+    snprintf(what, sizeof what, "%s; refusing new clients with E_FULL until descriptors free up", strerror(e));
+    accept_warn(s, what);
+    for (int k = 0; k < 64 && s->spare_fd >= 0; k++) {
+        close(s->spare_fd);
+        s->spare_fd = -1;
+        int c = accept4(lfd, NULL, NULL, SOCK_NONBLOCK | SOCK_CLOEXEC);
+        if (c >= 0) {
+            s->refused++;
+            refuse(c, PROTO_E_FULL, "server out of file descriptors");
+        }
+        s->spare_fd = open("/dev/null", O_RDONLY | O_CLOEXEC);
+        if (c < 0)
+            break;
+    }
+    pause_accepting(s);
+}
+
+/* Pending handshakes (no HELLO yet) hold at most half the client slots (all of them up to 8). */
+static int handshake_cap(const server *s)
+{
+    int m = s->d->cfg.max_clients;
+    return m <= 8 ? m : (m / 2 > 8 ? m / 2 : 8);
+}
+
+/* A handshake older than this may be evicted for a new connection when slots are short. */
+#define EVICT_HANDSHAKE_NS 1000000000ull
+
+/* Make room for a new connection: 1 if it may be accepted. Over the pending-handshake cap or
+ * max-clients, the oldest pending handshake goes if it is old enough (slowloris cannot hold
+ * the slots), else the newcomer is refused. */
+static int make_room(server *s, uint64_t now)
+{
+    int pend = 0, oldest = -1;
+    if (s->nsess >= s->d->cfg.max_clients || s->nsess >= handshake_cap(s)) {
+        /* first take the HELLOs that have arrived (connections accepted in a burst) */
+        for (int i = 0; i < s->nsess;) {
+            session *x = s->sess[i];
+            if (session_get_state(x) == SESSION_HELLO_WAIT) {
+                session_on_readable(x, now);
+                if (session_get_state(x) == SESSION_DEAD) {
+                    drop_session(s, i);
+                    continue;
+                }
+                update_interest(s, x);
+            }
+            i++;
+        }
+    }
+    for (int i = 0; i < s->nsess; i++) {
+        if (session_get_state(s->sess[i]) != SESSION_HELLO_WAIT)
+            continue;
+        pend++;
+        if (oldest < 0 || session_born_ns(s->sess[i]) < session_born_ns(s->sess[oldest]))
+            oldest = i;
+    }
+    if (s->nsess < s->d->cfg.max_clients && pend < handshake_cap(s))
+        return 1;
+    if (oldest < 0 || now - session_born_ns(s->sess[oldest]) < EVICT_HANDSHAKE_NS)
+        return 0;
+    session *x = s->sess[oldest];
+    session_send_error(x, PROTO_E_TIMEOUT, "handshake too slow: closed to admit another client");
+    session_progress(x, now);
+    drop_session(s, oldest);
+    return 1;
+}
+
 static void on_listener(event_loop *l, int fd, uint32_t ev, void *ud)
 {
     listener *ls = ud;
     server *s = ls->srv;
-    for (int k = 0; k < 64; k++) {
+    for (int k = 0; k < 64 && !s->accept_paused; k++) {
         int c = accept4(fd, NULL, NULL, SOCK_NONBLOCK | SOCK_CLOEXEC);
         if (c < 0) {
-            if (errno == EINTR)
+            if (errno == EINTR || errno == ECONNABORTED)
                 continue;
+            if (errno == EMFILE || errno == ENFILE || errno == ENOBUFS || errno == ENOMEM) {
+                on_no_descriptors(s, fd, errno);
+                break;
+            }
             if (errno != EAGAIN && errno != EWOULDBLOCK)
-                dlog(LOG_WARN, "accept: %s", strerror(errno));
+                accept_warn(s, strerror(errno));
             break;
         }
-        if (s->nsess >= s->d->cfg.max_clients) {
+        uint64_t now = mono_ns();
+        if (!make_room(s, now)) {
             s->refused++;
             refuse(c, PROTO_E_FULL, "too many clients");
             continue;
@@ -351,7 +508,7 @@ static void on_listener(event_loop *l, int fd, uint32_t ev, void *ud)
             s->sess = ns;
             s->capsess = nc;
         }
-        session *x = session_new(c, &s->env, mono_ns());
+        session *x = session_new(c, &s->env, now);
         if (!x || evloop_add(l, c, EV_READ, on_session, s)) {
             if (x)
                 session_free(x);
@@ -426,6 +583,7 @@ static void on_timer(event_loop *l, int fd, uint32_t ev, void *ud)
     ssize_t r = read(fd, &n, sizeof n);
     (void)r;
     uint64_t now = mono_ns();
+    resume_accepting(s);   /* after EMFILE: try again each tick (accept pauses again if still out) */
     for (int i = 0; i < s->nsess; i++)
         session_check_idle(s->sess[i], now, s->d->cfg.idle_timeout);
     double iv = s->d->cfg.stats_interval;

@@ -42,7 +42,14 @@ struct session {
     block_set pending;
     block_id *scratch;        /* ids being flushed */
     size_t scratch_cap;
-    uint64_t last_io_ns;
+    size_t base;              /* an own-message boundary in out, <= off */
+    /* received bytes not decoded yet: kept while the output is over its bound */
+    uint8_t in[16384];
+    size_t in_off, in_n;
+    uint64_t born_ns;         /* connected */
+    uint64_t last_in_ns;      /* last complete message received */
+    uint64_t last_out_ns;     /* last byte sent */
+    uint64_t blocked_since_ns;/* input waiting, output over its bound (0: not blocked) */
     uint64_t closing_since_ns;
 };
 
@@ -67,7 +74,7 @@ session *session_new(int fd, const session_env *env, uint64_t now_ns)
     s->fd = fd;
     s->env = env;
     s->st = SESSION_HELLO_WAIT;
-    s->last_io_ns = now_ns;
+    s->born_ns = s->last_in_ns = s->last_out_ns = now_ns;
     return s;
 }
 
@@ -103,6 +110,9 @@ int session_in_step(const session *s)
 }
 
 /* ---- output ---- */
+
+/* Room for more: every byte queued (replies too) counts against --client-buffer. */
+static int has_room(const session *s) { return session_buffered(s) < out_limit(s); }
 
 static void die(session *s) { s->st = SESSION_DEAD; }
 
@@ -152,6 +162,49 @@ static void consumed(session *s, size_t w)
         s->ref_head = s->nrefs = 0;
 }
 
+/* Length of the own message starting at offset b of out (header + payload). */
+static size_t msg_len_at(const session *s, size_t b)
+{
+    if (b + PROTO_HEADER_SIZE > s->out.n)
+        return s->out.n - b + 1;   /* past the end: callers stop */
+    const uint8_t *h = s->out.p + b;
+    uint32_t len = (uint32_t)h[8] | (uint32_t)h[9] << 8 | (uint32_t)h[10] << 16 | (uint32_t)h[11] << 24;
+    return PROTO_HEADER_SIZE + (size_t)len;
+}
+
+/* Drop every queued message not begun yet (a partly sent one is finished first), so that
+ * what is queued next (an ERROR) reaches a client that has stopped reading. */
+static void cut_unsent(session *s)
+{
+    size_t b, keep = s->ref_head;
+    if (s->ref_head < s->nrefs && s->refs[s->ref_head].sent > 0) {
+        /* a shared frame is partly sent (own bytes before it all went out): finish it */
+        keep++;
+        b = s->off;
+    } else {
+        /* the end of the own message holding off (off itself at a boundary) */
+        b = s->base;
+        while (b < s->off)
+            b += msg_len_at(s, b);
+        if (b > s->out.n)
+            b = s->out.n;
+    }
+    /* what is dropped is the tail of the stream: give its header sequences back */
+    uint32_t dropped = 0;
+    for (size_t e = b; e < s->out.n; e += msg_len_at(s, e))
+        dropped++;
+    for (size_t i = keep; i < s->nrefs; i++) {
+        s->ref_bytes -= s->refs[i].f->len - s->refs[i].sent;
+        pub_frame_unref(s->refs[i].f);
+        dropped++;
+    }
+    s->hseq -= dropped;
+    s->nrefs = keep;
+    if (s->ref_head == s->nrefs)
+        s->ref_head = s->nrefs = 0;
+    s->out.n = b;
+}
+
 static void flush_socket(session *s, uint64_t now_ns)
 {
     while (session_buffered(s)) {
@@ -161,7 +214,7 @@ static void flush_socket(session *s, uint64_t now_ns)
         if (w > 0) {
             consumed(s, (size_t)w);
             *s->env->bytes_out += (uint64_t)w;
-            s->last_io_ns = now_ns;
+            s->last_out_ns = now_ns;
             continue;
         }
         if (w < 0 && errno == EINTR)
@@ -172,7 +225,7 @@ static void flush_socket(session *s, uint64_t now_ns)
         return;
     }
     if (!session_buffered(s)) {
-        s->out.n = s->off = 0;
+        s->out.n = s->off = s->base = 0;
         /* give back a buffer that a snapshot or burst grew */
         if (s->out.cap > 2 * (size_t)out_limit(s) + msg_limit(s)) {
             proto_buf_free(&s->out);
@@ -182,11 +235,20 @@ static void flush_socket(session *s, uint64_t now_ns)
             die(s);
         }
     } else if (s->off > (1u << 20) && s->off * 2 > s->out.n) {
-        memmove(s->out.p, s->out.p + s->off, s->out.n - s->off);
+        /* compact from the last message boundary at or before off (kept for cut_unsent) */
+        size_t b = s->base;
+        for (;;) {
+            size_t e = b + msg_len_at(s, b);
+            if (e > s->off)
+                break;
+            b = e;
+        }
+        memmove(s->out.p, s->out.p + b, s->out.n - b);
         for (size_t i = s->ref_head; i < s->nrefs; i++)
-            s->refs[i].at -= s->off;
-        s->out.n -= s->off;
-        s->off = 0;
+            s->refs[i].at -= b;
+        s->out.n -= b;
+        s->off -= b;
+        s->base = 0;
     }
 }
 
@@ -258,8 +320,8 @@ void session_send_bye(session *s, const char *why)
 
 void session_send_stats(session *s)
 {
-    if (s->st != SESSION_LIVE)
-        return;
+    if (s->st != SESSION_LIVE || !has_room(s))
+        return;   /* periodic STATS skip a client with no room (requests wait for room) */
     proto_msg m;
     memset(&m, 0, sizeof m);
     m.h.type = PROTO_STATS;
@@ -538,8 +600,41 @@ static int tokens_equal(const char *a, const char *b)
     return d == 0;
 }
 
+/* Well-formed UTF-8 (no overlongs, surrogates or code points past U+10FFFF). */
+static int utf8_valid(const char *str)
+{
+    const unsigned char *p = (const unsigned char *)str;
+    while (*p) {
+        unsigned c = *p++;
+        int n;
+        unsigned min;
+        if (c < 0x80)
+            continue;
+        else if ((c & 0xE0) == 0xC0)
+            n = 1, min = 0x80, c &= 0x1F;
+        else if ((c & 0xF0) == 0xE0)
+            n = 2, min = 0x800, c &= 0x0F;
+        else if ((c & 0xF8) == 0xF0)
+            n = 3, min = 0x10000, c &= 0x07;
+        else
+            return 0;
+        for (int i = 0; i < n; i++, p++) {
+            if ((*p & 0xC0) != 0x80)
+                return 0;
+            c = c << 6 | (*p & 0x3Fu);
+        }
+        if (c < min || c > 0x10FFFF || (c >= 0xD800 && c <= 0xDFFF))
+            return 0;
+    }
+    return 1;
+}
+
 static void on_hello(session *s, const proto_hello *h)
 {
+    if (!utf8_valid(h->token) || !utf8_valid(h->name)) {
+        session_send_error(s, PROTO_E_VALUE, "HELLO token and name must be UTF-8");
+        return;
+    }
     if (h->version_min > PROTO_VERSION || h->version_max < PROTO_VERSION) {
         session_send_error(s, PROTO_E_VERSION, "no common protocol version");
         return;
@@ -623,13 +718,51 @@ static void handle(session *s, proto_msg *m)
     }
 }
 
+static int reading(const session *s) { return s->st == SESSION_HELLO_WAIT || s->st == SESSION_LIVE; }
+
+
+/* Decode and handle the stashed input while there is room for replies. */
+static void decode_stash(session *s, uint64_t now_ns)
+{
+    while (s->in_off < s->in_n && reading(s) && has_room(s)) {
+        const uint8_t *p = s->in + s->in_off;
+        size_t n = s->in_n - s->in_off;
+        proto_msg m;
+        int rc = proto_decoder_next(s->dec, &p, &n, &m);
+        s->in_off = s->in_n - n;
+        if (rc == 1) {
+            s->last_in_ns = now_ns;   /* only complete messages count as activity */
+            handle(s, &m);
+            proto_msg_free(&m);
+        } else if (rc < 0) {
+            char text[160];
+            snprintf(text, sizeof text, "bad message: %s", proto_strerror(rc));
+            session_send_error(s, rc, text);
+        }
+    }
+    if (s->in_off >= s->in_n || !reading(s))
+        s->in_off = s->in_n = 0;
+}
+
+int session_wants_read(const session *s)
+{
+    if (s->st == SESSION_CLOSING)
+        return 1;   /* input is discarded so the socket does not stay readable */
+    return reading(s) && s->in_n == 0 && has_room(s);
+}
+
 void session_on_readable(session *s, uint64_t now_ns)
 {
-    uint8_t buf[16384];
-    for (int round = 0; round < 16 && (s->st == SESSION_HELLO_WAIT || s->st == SESSION_LIVE); round++) {
-        ssize_t r = recv(s->fd, buf, sizeof buf, MSG_DONTWAIT);
+    decode_stash(s, now_ns);
+    for (int round = 0; round < 16 && reading(s) && s->in_n == 0 && has_room(s); round++) {
+        ssize_t r = recv(s->fd, s->in, sizeof s->in, MSG_DONTWAIT);
         if (r == 0) {
-            die(s);  /* peer closed (mid-message or not): nothing to answer */
+            if (proto_decoder_pending(s->dec) > 0) {
+                /* half-closed inside a message: say so (the write side may still be open) */
+                session_send_error(s, -PROTO_E_TRUNCATED, "the stream ended inside a message");
+                break;
+            }
+            die(s);  /* peer closed between messages: nothing to answer */
             return;
         }
         if (r < 0) {
@@ -639,27 +772,14 @@ void session_on_readable(session *s, uint64_t now_ns)
                 die(s);
             break;
         }
-        s->last_io_ns = now_ns;
-        const uint8_t *p = buf;
-        size_t n = (size_t)r;
-        while (n && (s->st == SESSION_HELLO_WAIT || s->st == SESSION_LIVE)) {
-            proto_msg m;
-            int rc = proto_decoder_next(s->dec, &p, &n, &m);
-            if (rc == 1) {
-                handle(s, &m);
-                proto_msg_free(&m);
-            } else if (rc == 0) {
-                break;
-            } else {
-                char text[160];
-                snprintf(text, sizeof text, "bad message: %s", proto_strerror(rc));
-                session_send_error(s, rc, text);
-            }
-        }
+        s->in_off = 0;
+        s->in_n = (size_t)r;
+        decode_stash(s, now_ns);
     }
-    if (s->st == SESSION_CLOSING || s->st == SESSION_DEAD) {
+    if (s->st == SESSION_CLOSING) {
         /* discard further input so the socket does not stay readable */
-        for (int i = 0; i < 4 && s->st == SESSION_CLOSING; i++) {
+        uint8_t buf[16384];
+        for (int i = 0; i < 4; i++) {
             ssize_t r = recv(s->fd, buf, sizeof buf, MSG_DONTWAIT);
             if (r <= 0)
                 break;
@@ -669,14 +789,45 @@ void session_on_readable(session *s, uint64_t now_ns)
         progress(s, now_ns);
 }
 
+void session_on_hangup(session *s, uint64_t now_ns)
+{
+    if (session_wants_read(s))
+        session_on_readable(s, now_ns);   /* reads the end of stream (or the error) */
+    else
+        die(s);                           /* not reading: the peer is gone either way */
+}
+
+/* After output drained: handle the stashed input it made room for. */
+static void resume_input(session *s, uint64_t now_ns)
+{
+    if (s->in_n && reading(s) && has_room(s)) {
+        decode_stash(s, now_ns);
+        if (s->st != SESSION_DEAD)
+            progress(s, now_ns);
+    }
+}
+
 void session_on_writable(session *s, uint64_t now_ns)
 {
     if (s->st == SESSION_DEAD)
         return;
     progress(s, now_ns);
+    resume_input(s, now_ns);
 }
 
 int session_wants_write(const session *s) { return s->st != SESSION_DEAD && session_buffered(s) > 0; }
+uint64_t session_born_ns(const session *s) { return s->born_ns; }
+
+/* Cut off with ERROR, dropping what the client was not sent yet so the ERROR reaches it. */
+static void cut(session *s, int code, const char *text, uint64_t now_ns)
+{
+    cut_unsent(s);
+    session_send_error(s, code, text);
+    flush_socket(s, now_ns);
+}
+
+/* A client with unread requests and no room for their replies this long is cut off. */
+#define SESSION_STALL_MAX_S 10.0
 
 int session_check_idle(session *s, uint64_t now_ns, double idle_s)
 {
@@ -691,7 +842,26 @@ int session_check_idle(session *s, uint64_t now_ns, double idle_s)
         }
         return 0;
     }
-    if (idle_s > 0 && (double)(now_ns - s->last_io_ns) > idle_s * 1e9) {
+    double hs = s->env->cfg->handshake_timeout;
+    if (s->st == SESSION_HELLO_WAIT && hs > 0 && (double)(now_ns - s->born_ns) > hs * 1e9) {
+        cut(s, PROTO_E_TIMEOUT, "no complete HELLO within --handshake-timeout", now_ns);
+        return 1;
+    }
+    uint8_t peek;
+    if (!has_room(s) && (s->in_n || recv(s->fd, &peek, 1, MSG_PEEK | MSG_DONTWAIT) == 1)) {
+        double stall = idle_s > 0 && idle_s < SESSION_STALL_MAX_S ? idle_s : SESSION_STALL_MAX_S;
+        if (!s->blocked_since_ns)
+            s->blocked_since_ns = now_ns;
+        else if ((double)(now_ns - s->blocked_since_ns) > stall * 1e9) {
+            cut(s, PROTO_E_LIMIT, "replies over --client-buffer: the client does not read them", now_ns);
+            return 1;
+        }
+        return 0;   /* the stall limit, not idleness, applies while blocked */
+    } else {
+        s->blocked_since_ns = 0;
+    }
+    uint64_t last = s->last_in_ns > s->last_out_ns ? s->last_in_ns : s->last_out_ns;
+    if (idle_s > 0 && (double)(now_ns - last) > idle_s * 1e9) {
         session_send_error(s, PROTO_E_TIMEOUT, "idle too long");
         flush_socket(s, now_ns);
         return 1;
@@ -701,6 +871,8 @@ int session_check_idle(session *s, uint64_t now_ns, double idle_s)
 
 void session_progress(session *s, uint64_t now_ns)
 {
-    if (s->st != SESSION_DEAD)
-        progress(s, now_ns);
+    if (s->st == SESSION_DEAD)
+        return;
+    progress(s, now_ns);
+    resume_input(s, now_ns);
 }

@@ -17,7 +17,13 @@
  *   - when the output buffer runs low, pending blocks are sent in one DELTA (base = the
  *     client's seq, seq = the store's) holding their current state; if they do not fit one
  *     message the client is resynced by a snapshot instead.
- * The output buffer grows past client_buffer by at most one message.
+ * The output buffer grows past client_buffer by at most one message. Every byte queued counts
+ * against it, replies (PONG, STATS) too: while a session has no room, its input is not read
+ * (at most one recv buffer is held undecoded), periodic STATS skip it, and one that stays so
+ * with requests waiting (min(idle_timeout, 10 s)) is cut off with ERROR E_LIMIT after its
+ * unsent queue is dropped. A connection without a complete HELLO within handshake_timeout
+ * gets ERROR E_TIMEOUT; idleness is measured from the last complete message received or the
+ * last byte sent.
  */
 #ifndef FCCMESH_DAEMON_SESSION_H
 #define FCCMESH_DAEMON_SESSION_H
@@ -54,7 +60,11 @@ session_state session_get_state(const session *s);
 /* Socket events. Afterwards check session_get_state (DEAD: free it) and session_wants_write. */
 void session_on_readable(session *s, uint64_t now_ns);
 void session_on_writable(session *s, uint64_t now_ns);
+/* EPOLLHUP/ERR: read the end of the stream if reading, else the session dies. */
+void session_on_hangup(session *s, uint64_t now_ns);
 int session_wants_write(const session *s);
+int session_wants_read(const session *s);     /* 0 while over its output bound (backpressure) */
+uint64_t session_born_ns(const session *s);
 
 /* A delta was published (the store already holds it); queues, does not write. */
 void session_on_delta(session *s, const pub_delta *pd);
@@ -65,7 +75,8 @@ void session_send_stats(session *s);
 void session_send_bye(session *s, const char *why);
 /* Queue ERROR and move to CLOSING. */
 void session_send_error(session *s, int code, const char *text);
-/* Cut off if no byte moved either way for idle_s seconds (idle_s 0: never). 1 if cut. */
+/* Timers: handshake deadline (cfg->handshake_timeout), a stall over the output bound, and
+ * idleness: no complete message in and no byte out for idle_s seconds (0: never). 1 if cut. */
 int session_check_idle(session *s, uint64_t now_ns, double idle_s);
 
 /* Introspection for STATS and tests. */

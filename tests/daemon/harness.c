@@ -1,3 +1,4 @@
+#define _XOPEN_SOURCE 700 /* nftw */
 /* Daemon test harness (see harness.h). */
 #include "harness.h"
 #include <arpa/inet.h>
@@ -9,6 +10,8 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <ftw.h>
+#include <sys/resource.h>
 #include <sys/socket.h>
 #include <sys/stat.h>
 #include <sys/un.h>
@@ -29,11 +32,62 @@ int harness_sanitized(void)
     return s && *s == '1';
 }
 
+static int rm_one(const char *path, const struct stat *st, int flag, struct FTW *ftw)
+{
+    (void)st;
+    (void)flag;
+    (void)ftw;
+    remove(path);
+    return 0;
+}
+
+void harness_rmtree(const char *dir)
+{
+    if (dir && strstr(dir, "fccmeshd-test-"))
+        nftw(dir, rm_one, 16, FTW_DEPTH | FTW_PHYS);
+}
+
+/* Temp dirs made by this process, removed at exit (after the daemons are killed). */
+static char g_tmpdirs[64][256];
+static int g_ntmpdirs;
+static void rm_tmpdirs(void)
+{
+    for (int i = 0; i < g_ntmpdirs; i++)
+        harness_rmtree(g_tmpdirs[i]);
+    g_ntmpdirs = 0;
+}
+
 int harness_tmpdir(char *out, size_t n)
 {
     const char *t = getenv("TMPDIR");
     snprintf(out, n, "%s/fccmeshd-test-XXXXXX", t && *t ? t : "/tmp");
-    return mkdtemp(out) ? 0 : -1;
+    if (!mkdtemp(out))
+        return -1;
+    if (g_ntmpdirs == 0)
+        atexit(rm_tmpdirs);   /* registered before any daemon: runs after kill_daemons */
+    if (g_ntmpdirs < 64)
+        snprintf(g_tmpdirs[g_ntmpdirs++], sizeof g_tmpdirs[0], "%s", out);
+    return 0;
+}
+
+/* Resource limits applied in the children spawned next. */
+static struct {
+    int resource;
+    rlim_t value;
+} g_child_limits[4];
+static int g_nchild_limits;
+
+void harness_child_rlimit(int resource, long long value)
+{
+    if (value < 0) {
+        g_nchild_limits = 0;
+        return;
+    }
+    if (g_nchild_limits < 4) {
+        g_child_limits[g_nchild_limits].resource = resource;
+        g_child_limits[g_nchild_limits].value = (rlim_t)value;
+        g_nchild_limits++;
+    }
 }
 
 const char *harness_bin(const char *name, char *out, size_t n)
@@ -126,6 +180,10 @@ static pid_t spawn(const char *const *argv, const char *out_path, const char *er
     sigset_t none;
     sigemptyset(&none);
     sigprocmask(SIG_SETMASK, &none, NULL);
+    for (int i = 0; i < g_nchild_limits; i++) {
+        struct rlimit rl = {g_child_limits[i].value, g_child_limits[i].value};
+        setrlimit(g_child_limits[i].resource, &rl);
+    }
     execv(argv[0], (char *const *)argv);
     _exit(127);
 }

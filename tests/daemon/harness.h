@@ -18,8 +18,12 @@ typedef struct daemon_proc {
     char addr[200];         /* first listen address, as printed */
 } daemon_proc;
 
-/* Temp dir "fccmeshd-test-XXXXXX" under TMPDIR or /tmp. */
+/* Temp dir "fccmeshd-test-XXXXXX" under TMPDIR or /tmp; removed with its contents at exit. */
 int harness_tmpdir(char *out, size_t n);
+void harness_rmtree(const char *dir);      /* only a "fccmeshd-test-" dir */
+/* Children spawned from now on get soft = hard limit value for resource (setrlimit);
+ * value < 0 clears every such limit. */
+void harness_child_rlimit(int resource, long long value);
 const char *harness_bin(const char *name, char *out, size_t n);   /* FCCMESH_BIN_DIR/name */
 int harness_sanitized(void);                                      /* FCCMESH_SANITIZED=1 */
 

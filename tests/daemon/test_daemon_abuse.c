@@ -3,7 +3,12 @@
  *   a client killed mid-message (half a HELLO; a reset in the middle of a snapshot), garbage
  *   and fuzzed bytes, an oversized length, a bad token, one client too many, and a client
  *   that never reads while the mesh keeps changing (memory stays bounded; once it reads it
- *   catches up from its pending set to the exact mesh).
+ *   catches up from its pending set to the exact mesh);
+ * and the attacks of issue 12: a STATS/PING flood from a client that never reads (memory
+ * stays near --client-buffer, the flooder is cut off with E_LIMIT), descriptor exhaustion
+ * (ulimit -n 64, 120 connections: the log grows by kilobytes, a later client gets WELCOME),
+ * slowloris handshakes (closed at the handshake deadline, an honest client gets in) and a
+ * live client trickling one message byte by byte (cut at the idle limit).
  */
 #include <stdarg.h>
 #include <stddef.h>
@@ -14,7 +19,12 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <errno.h>
+#include <poll.h>
+#include <sys/resource.h>
 #include <sys/socket.h>
+#include <sys/stat.h>
+#include <time.h>
 #include <unistd.h>
 #include "harness.h"
 
@@ -270,6 +280,299 @@ static void test_client_that_never_reads(void **st)
     assert_int_equal(daemon_stop(&d, SIGTERM, 10000), 0);
 }
 
+static void sleep_ms(int ms)
+{
+    struct timespec ts = {ms / 1000, (long)(ms % 1000) * 1000000L};
+    nanosleep(&ts, NULL);
+}
+
+static long file_size(const char *path)
+{
+    struct stat st;
+    return stat(path, &st) == 0 ? (long)st.st_size : -1;
+}
+
+/* A raw flooder: HELLO, then as many requests of one type as the socket takes, never reading. */
+typedef struct flooder {
+    tclient c;
+    int type;
+    proto_buf pend;      /* encoded, not yet sent */
+    size_t off;
+    uint64_t sent_msgs;
+} flooder;
+
+static void flood_some(flooder *f)
+{
+    for (int rounds = 0; rounds < 64; rounds++) {
+        if (f->off == f->pend.n) {
+            f->pend.n = f->off = 0;
+            for (int k = 0; k < 256; k++) {
+                proto_msg m;
+                memset(&m, 0, sizeof m);
+                m.h.type = (uint8_t)f->type;
+                m.h.version = PROTO_VERSION;
+                m.h.seq = f->c.hseq++;
+                if (f->type == PROTO_PING)
+                    m.u.ping.nonce = f->sent_msgs + (uint64_t)k;
+                assert_int_equal(proto_encode(&f->pend, &m, PROTO_CODING_RAW), 0);
+            }
+        }
+        ssize_t w = send(f->c.fd, f->pend.p + f->off, f->pend.n - f->off, MSG_NOSIGNAL | MSG_DONTWAIT);
+        if (w <= 0)
+            return;   /* the daemon stopped reading (or cut us off) */
+        f->off += (size_t)w;
+        f->sent_msgs += (uint64_t)w / 20;
+    }
+}
+
+static void test_reply_flood_never_read(void **st)
+{
+    (void)st;
+    daemon_proc d;
+    /* a 1 MiB client buffer; a stall over it is cut after min(idle, 10 s) = 3 s */
+    const char *args[] = {"--source", TORUS, "--queue-frames", "4096", "--log-level", "warn", "--client-buffer",
+                          "1048576", "--idle-timeout", "3", "--stats-interval", "0.5", NULL};
+    assert_int_equal(daemon_start(&d, NULL, args), 0);
+    tclient good;
+    assert_int_equal(tclient_open(&good, d.addr), 0);
+    assert_int_equal(tclient_hello(&good, NULL, 1u), 0);
+    assert_int_equal(tclient_wait_quiet(&good, 20000), 0);
+    long rss0 = daemon_rss_kb(&d), rss_max = rss0;
+    assert_true(rss0 > 0);
+
+    flooder fl[2];
+    memset(fl, 0, sizeof fl);
+    fl[0].type = PROTO_STATS;
+    fl[1].type = PROTO_PING;
+    for (int i = 0; i < 2; i++) {
+        assert_int_equal(tclient_open(&fl[i].c, d.addr), 0);
+        int small = 4096;
+        setsockopt(fl[i].c.fd, SOL_SOCKET, SO_RCVBUF, &small, sizeof small);
+        assert_int_equal(tclient_hello(&fl[i].c, NULL, 1u), 0);
+    }
+    /* two never-reading flooders together may hold 2 x (buffer + one reply) plus the kernel's
+     * socket buffers; a few MiB on top (more under ASan: shadow memory and quarantine) */
+    long bound_kb = 2 * 1024 + (harness_sanitized() ? 40 * 1024 : 8 * 1024);
+    int64_t cut0 = tclient_stat(&good, "clients_cut");
+    int cut_seen = 0;
+    for (int t = 0; t < 400 && !cut_seen; t++) {
+        flood_some(&fl[0]);
+        flood_some(&fl[1]);
+        tclient_pump(&good, 25);
+        long rss = daemon_rss_kb(&d);
+        if (rss > rss_max)
+            rss_max = rss;
+        if (rss - rss0 > bound_kb)
+            break;   /* failed: stop before the machine runs out of memory */
+        cut_seen = tclient_stat(&good, "clients_cut") >= cut0 + 2;
+    }
+    print_message("daemon RSS %ld KiB -> max %ld KiB (+%ld, bound +%ld) under a STATS and a PING flood; "
+                  "requests sent %llu + %llu\n",
+                  rss0, rss_max, rss_max - rss0, bound_kb, (unsigned long long)fl[0].sent_msgs,
+                  (unsigned long long)fl[1].sent_msgs);
+    if (rss_max - rss0 > bound_kb)
+        fail_msg("daemon RSS grew by %ld KiB under a reply flood (bound %ld KiB)", rss_max - rss0, bound_kb);
+    assert_true(cut_seen);
+    /* each flooder, reading at last, finds its replies cut short by ERROR E_LIMIT */
+    for (int i = 0; i < 2; i++) {
+        int decode_error = 0;
+        for (int k = 0; k < 500 && !fl[i].c.closed && !decode_error; k++)
+            decode_error = tclient_pump(&fl[i].c, 20) < 0;
+        assert_false(decode_error);   /* the cut left a well-formed stream */
+        assert_true(fl[i].c.closed);
+        assert_int_equal(fl[i].c.error_code, PROTO_E_LIMIT);
+        proto_buf_free(&fl[i].pend);
+        tclient_close(&fl[i].c);
+    }
+    assert_true(daemon_alive(&d));
+    assert_matches_fresh(&d, &good);
+    tclient_close(&good);
+    assert_int_equal(daemon_stop(&d, SIGTERM, 10000), 0);
+    harness_rmtree(d.dir);
+}
+
+static void test_descriptor_exhaustion(void **st)
+{
+    (void)st;
+    daemon_proc d;
+    harness_child_rlimit(RLIMIT_NOFILE, 64);
+    const char *args[] = {"--source", TORUS, "--queue-frames", "4096", "--log-level", "warn", "--max-clients", "200",
+                          NULL};
+    int rc = daemon_start(&d, NULL, args);
+    harness_child_rlimit(0, -1);
+    assert_int_equal(rc, 0);
+    long log0 = file_size(d.log);
+    int fds[120];
+    int n = 0;
+    for (int i = 0; i < 120; i++) {
+        fds[i] = harness_connect(d.addr);
+        if (fds[i] >= 0)
+            n++;
+    }
+    assert_true(n >= 100);
+    sleep_ms(2000);   /* let a spinning loop show itself in the log */
+    assert_true(daemon_alive(&d));
+    /* some connections were refused with E_FULL, not left hanging */
+    int refused = 0;
+    for (int i = 0; i < 120; i++) {
+        if (fds[i] < 0)
+            continue;
+        struct pollfd pf = {.fd = fds[i], .events = POLLIN};
+        if (poll(&pf, 1, 0) == 1) {
+            uint8_t buf[256];
+            ssize_t r = recv(fds[i], buf, sizeof buf, MSG_DONTWAIT);
+            proto_msg m;
+            if (r >= PROTO_HEADER_SIZE && proto_decode(buf, (size_t)r, &m) == 0) {
+                refused += m.h.type == PROTO_ERROR && m.u.error.code == PROTO_E_FULL;
+                proto_msg_free(&m);
+            }
+        }
+    }
+    long grown = file_size(d.log) - log0;
+    print_message("log grew by %ld bytes with 120 connections at ulimit -n 64; %d refused with E_FULL\n", grown,
+                  refused);
+    if (grown > 16 * 1024)
+        fail_msg("the log grew by %ld bytes", grown);
+    assert_true(refused > 0);
+    /* it said it cannot raise the limit to what --max-clients needs */
+    char *log = daemon_log(&d);
+    assert_non_null(log);
+    assert_non_null(strstr(log, "--max-clients 200 needs"));
+    free(log);
+    for (int i = 0; i < 120; i++)
+        if (fds[i] >= 0)
+            close(fds[i]);
+    /* a client arriving after the flood is served */
+    int welcomed = 0;
+    for (int k = 0; k < 50 && !welcomed; k++) {
+        tclient c;
+        assert_int_equal(tclient_open(&c, d.addr), 0);
+        assert_int_equal(tclient_hello(&c, NULL, 1u), 0);
+        for (int j = 0; j < 25 && !c.welcomed && !c.closed; j++)
+            tclient_pump(&c, 20);
+        welcomed = c.welcomed;
+        if (welcomed)
+            assert_int_equal(tclient_wait_quiet(&c, 20000), 0);
+        tclient_close(&c);
+        if (!welcomed)
+            sleep_ms(100);
+    }
+    assert_true(welcomed);
+    assert_int_equal(daemon_stop(&d, SIGTERM, 10000), 0);
+    harness_rmtree(d.dir);
+}
+
+static void test_slowloris(void **st)
+{
+    (void)st;
+    daemon_proc d;
+    /* the default --handshake-timeout (5 s) */
+    start(&d, TORUS, "--max-clients", "16", NULL, NULL);
+    tclient good;
+    assert_int_equal(tclient_open(&good, d.addr), 0);
+    assert_int_equal(tclient_hello(&good, NULL, 1u), 0);
+    assert_int_equal(tclient_wait_quiet(&good, 20000), 0);
+    /* a valid HELLO with a long token, one byte per round: it would take far longer than the
+     * handshake limit */
+    char token[201];
+    memset(token, 'x', 200);
+    token[200] = 0;
+    uint8_t h[512];
+    size_t hn = hello_bytes(h, sizeof h, token);
+    enum { NSLOW = 20 };
+    tclient slow[NSLOW];
+    size_t pos[NSLOW];
+    for (int i = 0; i < NSLOW; i++) {
+        assert_int_equal(tclient_open(&slow[i], d.addr), 0);
+        pos[i] = 0;
+    }
+    int honest_in = 0, open_slow = NSLOW;
+    for (int round = 0; round < 60 && open_slow; round++) {
+        open_slow = 0;
+        for (int i = 0; i < NSLOW; i++) {
+            if (slow[i].closed)
+                continue;
+            if (pos[i] < hn && send(slow[i].fd, h + pos[i], 1, MSG_NOSIGNAL | MSG_DONTWAIT) == 1)
+                pos[i]++;
+            tclient_pump(&slow[i], 0);
+            open_slow += !slow[i].closed;
+        }
+        if (round == 5 && !honest_in) {
+            /* while the slowloris connections trickle, an honest client gets in */
+            for (int k = 0; k < 20 && !honest_in; k++) {
+                tclient c;
+                assert_int_equal(tclient_open(&c, d.addr), 0);
+                (void)tclient_hello(&c, NULL, 1u);   /* may fail: refused with E_FULL */
+                for (int j = 0; j < 25 && !c.welcomed && !c.closed; j++)
+                    tclient_pump(&c, 20);
+                honest_in = c.welcomed;
+                tclient_close(&c);
+            }
+        }
+        tclient_pump(&good, 200);
+    }
+    int timed_out = 0, full = 0, welcomed = 0;
+    for (int i = 0; i < NSLOW; i++) {
+        timed_out += slow[i].error_code == PROTO_E_TIMEOUT;
+        full += slow[i].error_code == PROTO_E_FULL;
+        welcomed += slow[i].welcomed;
+        if (!slow[i].closed)
+            print_message("slow connection %d still open after %zu of %zu bytes\n", i, pos[i], hn);
+    }
+    print_message("slowloris: %d closed at the handshake deadline, %d refused E_FULL, %d still open\n", timed_out,
+                  full, open_slow);
+    assert_int_equal(open_slow, 0);
+    assert_int_equal(welcomed, 0);
+    assert_true(timed_out > 0);
+    assert_int_equal(timed_out + full, NSLOW);
+    assert_true(honest_in);
+    for (int i = 0; i < NSLOW; i++)
+        tclient_close(&slow[i]);
+    assert_int_equal(good.gaps, 0);
+    assert_false(good.closed);
+    tclient_close(&good);
+    assert_int_equal(daemon_stop(&d, SIGTERM, 10000), 0);
+    harness_rmtree(d.dir);
+}
+
+/* Only complete messages count as activity: a live client trickling one PING byte by byte is
+ * cut at the idle limit. */
+static void test_trickle_is_idle(void **st)
+{
+    (void)st;
+    daemon_proc d;
+    start(&d, TORUS, "--idle-timeout", "1.5", "--stats-interval", "0");
+    tclient c;
+    assert_int_equal(tclient_open(&c, d.addr), 0);
+    assert_int_equal(tclient_hello(&c, NULL, 1u), 0);
+    for (int k = 0; k < 100 && !c.live; k++)
+        tclient_pump(&c, 20);
+    assert_true(c.live);
+    for (int k = 0; k < 50; k++)
+        tclient_pump(&c, 20);   /* the snapshot is out: no more bytes to this client */
+    proto_msg m;
+    memset(&m, 0, sizeof m);
+    m.h.type = PROTO_PING;
+    m.h.version = PROTO_VERSION;
+    m.h.seq = c.hseq;
+    proto_buf b = {0};
+    assert_int_equal(proto_encode(&b, &m, PROTO_CODING_RAW), 0);
+    /* one byte every 150 ms, never the last one; the trickle is still going when the loop
+     * ends (b.n - 2 rounds, well over the idle limit) */
+    size_t sent = 0;
+    for (int round = 0; round < (int)b.n - 2 && !c.closed; round++) {
+        if (send(c.fd, b.p + sent, 1, MSG_NOSIGNAL) == 1)
+            sent++;
+        tclient_pump(&c, 150);
+    }
+    assert_true(c.closed);
+    assert_int_equal(c.error_code, PROTO_E_TIMEOUT);
+    proto_buf_free(&b);
+    tclient_close(&c);
+    assert_int_equal(daemon_stop(&d, SIGTERM, 10000), 0);
+    harness_rmtree(d.dir);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -277,6 +580,10 @@ int main(void)
         cmocka_unit_test(test_garbage_and_fuzz),
         cmocka_unit_test(test_token_and_max_clients),
         cmocka_unit_test(test_client_that_never_reads),
+        cmocka_unit_test(test_reply_flood_never_read),
+        cmocka_unit_test(test_descriptor_exhaustion),
+        cmocka_unit_test(test_slowloris),
+        cmocka_unit_test(test_trickle_is_idle),
     };
     signal(SIGPIPE, SIG_IGN);
     return cmocka_run_group_tests(tests, NULL, NULL);
