@@ -69,6 +69,18 @@ typedef struct fccmeshd {
     publisher *pub;
     server *srv;
     daemon_counters c;
+    /* --checkpoint-interval: the worker hands a copy of the grid to the checkpoint thread */
+    pthread_t ckpt_thread;
+    int ckpt_started;
+    pthread_mutex_t ckpt_mu;
+    pthread_cond_t ckpt_cv;
+    grid_t *ckpt_grid;            /* a copy waiting to be written (NULL: none) */
+    uint64_t ckpt_seq;            /* its sequence */
+    int ckpt_busy;                /* a copy is waiting or being written */
+    int ckpt_quit;
+    uint64_t ckpt_last_ns;        /* worker: when the last copy was made */
+    uint64_t ckpt_last_frames;    /* worker: frames integrated then (none since: no checkpoint) */
+    atomic_uint_fast64_t checkpoints, checkpoint_failures, checkpoint_copy_us_last, checkpoint_write_us_last;
 } fccmeshd;
 
 /* logging to stderr, filtered by cfg.log_level */
@@ -84,5 +96,17 @@ void worker_join(fccmeshd *d);
 /* --state: load into a fresh grid (returns it and the metadata's epoch/seq), save atomically. */
 grid_t *state_load(const char *path, const char *method, uint64_t *epoch, uint64_t *seq, char *err, size_t errlen);
 int state_save(const char *path, const fccmeshd *d, char *err, size_t errlen);
+int state_save_grid(const char *path, const grid_t *g, const char *method, uint64_t epoch, uint64_t seq,
+                    const char *src_uri, char *err, size_t errlen);
+/* At start: the folder exists and a temporary file can be created beside path. 0 or -1 with
+ * a message naming the path. */
+int state_check(const char *path, char *err, size_t errlen);
+/* Remove PATH.tmp-XXXXXX files left by saves that were killed; returns how many. */
+int state_remove_stale(const char *path);
+
+/* Checkpoints (worker.c): the thread that writes them; the worker's hook between batches. */
+int checkpoint_start(fccmeshd *d);
+void checkpoint_stop(fccmeshd *d);        /* a copy still waiting is dropped (the final save follows) */
+void checkpoint_maybe(fccmeshd *d);       /* worker thread */
 
 #endif

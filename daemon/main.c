@@ -32,6 +32,19 @@ static int usage_error(const char *msg)
     return 2;
 }
 
+/* Every start gets its own epoch: the wall clock in microseconds (below 2^53, exact in a
+ * JavaScript number), never the loaded one. A run killed before any save cannot make the
+ * next one reuse an epoch, as "loaded + 1" did. */
+static uint64_t fresh_epoch(uint64_t loaded)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_REALTIME, &ts);
+    uint64_t e = (uint64_t)ts.tv_sec * 1000000u + (uint64_t)ts.tv_nsec / 1000u;
+    if (e <= loaded)
+        e = loaded + 1;   /* a clock set back: still new */
+    return e;
+}
+
 static void teardown(fccmeshd *d)
 {
     server_free(d->srv);
@@ -56,6 +69,7 @@ static void stop_threads(fccmeshd *d)
     publisher_shut(d->pub);
     capture_stop(d);
     worker_join(d);
+    checkpoint_stop(d);   /* after the worker: no new copies; before the final save */
 }
 
 int main(int argc, char **argv)
@@ -70,6 +84,7 @@ int main(int argc, char **argv)
     sigaddset(&set, SIGINT);
     pthread_sigmask(SIG_BLOCK, &set, NULL);
     signal(SIGPIPE, SIG_IGN);
+    signal(SIGXFSZ, SIG_IGN);   /* a save past the file-size limit fails with EFBIG, reported */
 
     if (config_from_args(&d->cfg, argc, argv, err, sizeof err))
         return usage_error(err);
@@ -101,6 +116,15 @@ int main(int argc, char **argv)
     }
     dlog_set_level(d->cfg.log_level);
 
+    /* --state: saves must be possible, checked now rather than lost at the first save */
+    if (d->cfg.state[0]) {
+        state_remove_stale(d->cfg.state);
+        if (state_check(d->cfg.state, err, sizeof err)) {
+            fprintf(stderr, "fccmeshd: --state %s\n", err);
+            return 1;
+        }
+    }
+
     /* the grid: from --state if the file exists, else empty */
     uint64_t epoch = 0, seq = 0;
     int loaded = 0;
@@ -127,8 +151,7 @@ int main(int argc, char **argv)
         xf.s = d->cfg.spacing;
         d->grid = grid_new(d->ex->lattice, &xf);
     }
-    uint64_t now_s = (uint64_t)time(NULL);
-    d->epoch = loaded ? epoch + 1 : now_s;
+    d->epoch = fresh_epoch(loaded ? epoch : 0);
 
     /* sources: an unreachable one is a clear error before anything listens */
     for (int i = 0; i < d->cfg.n_source; i++) {
@@ -162,10 +185,10 @@ int main(int argc, char **argv)
         return 1;
     }
     if (loaded)
-        dlog(LOG_INFO, "loaded %s: %zu blocks, %llu occupied points (epoch %llu -> %llu)", d->cfg.state,
-             grid_block_count(d->grid), (unsigned long long)grid_count_occupied(d->grid),
-             (unsigned long long)epoch, (unsigned long long)d->epoch);
-    if (worker_start(d) || capture_start(d)) {
+        dlog(LOG_INFO, "loaded %s: %zu blocks, %llu occupied points (epoch %llu seq %llu -> new epoch %llu, seq from 0)",
+             d->cfg.state, grid_block_count(d->grid), (unsigned long long)grid_count_occupied(d->grid),
+             (unsigned long long)epoch, (unsigned long long)seq, (unsigned long long)d->epoch);
+    if (checkpoint_start(d) || worker_start(d) || capture_start(d)) {
         stop_threads(d);
         teardown(d);
         return 1;

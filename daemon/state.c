@@ -1,7 +1,13 @@
 /* --state: the grid plus metadata (method, epoch, last sequence, source) in the grid file
- * format (grid/grid_file.h), loaded at start and saved atomically at shutdown. */
+ * format (grid/grid_file.h), checked and loaded at start, saved atomically at checkpoints (a
+ * background thread writing a copy of the grid the worker made) and at shutdown. */
+#include <dirent.h>
+#include <errno.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
 #include "daemon/daemon.h"
 #include "daemon/publisher.h"
 #include "grid/grid_file.h"
@@ -24,22 +30,100 @@ grid_t *state_load(const char *path, const char *method, uint64_t *epoch, uint64
     return g;
 }
 
-int state_save(const char *path, const fccmeshd *d, char *err, size_t errlen)
+/* The folder of path ("." if none) into dir. */
+static void folder_of(const char *path, char *dir, size_t n)
+{
+    const char *slash = strrchr(path, '/');
+    if (!slash)
+        snprintf(dir, n, ".");
+    else if (slash == path)
+        snprintf(dir, n, "/");
+    else
+        snprintf(dir, n, "%.*s", (int)(slash - path), path);
+}
+
+int state_check(const char *path, char *err, size_t errlen)
+{
+    char dir[1024];
+    folder_of(path, dir, sizeof dir);
+    struct stat st;
+    if (stat(dir, &st)) {
+        snprintf(err, errlen, "%s: its folder %s: %s", path, dir, strerror(errno));
+        return -1;
+    }
+    if (!S_ISDIR(st.st_mode)) {
+        snprintf(err, errlen, "%s: %s is not a folder", path, dir);
+        return -1;
+    }
+    if (stat(path, &st) == 0 && !S_ISREG(st.st_mode)) {
+        snprintf(err, errlen, "%s: not a regular file", path);
+        return -1;
+    }
+    char tmp[1100];
+    snprintf(tmp, sizeof tmp, "%s.tmp-XXXXXX", path);
+    int fd = mkstemp(tmp);
+    if (fd < 0) {
+        snprintf(err, errlen, "%s: cannot create a file beside it (in %s): %s", path, dir, strerror(errno));
+        return -1;
+    }
+    close(fd);
+    unlink(tmp);
+    return 0;
+}
+
+int state_remove_stale(const char *path)
+{
+    char dir[1024];
+    folder_of(path, dir, sizeof dir);
+    const char *slash = strrchr(path, '/');
+    const char *base = slash ? slash + 1 : path;
+    size_t bl = strlen(base);
+    DIR *dh = opendir(dir);
+    if (!dh)
+        return 0;
+    int n = 0;
+    struct dirent *e;
+    while ((e = readdir(dh))) {
+        /* exactly BASE.tmp-XXXXXX, the names atomic_file_open gives its temporaries */
+        const char *nm = e->d_name;
+        if (strncmp(nm, base, bl) || strncmp(nm + bl, ".tmp-", 5) || strlen(nm + bl + 5) != 6)
+            continue;
+        char full[2048];
+        snprintf(full, sizeof full, "%s/%s", dir, nm);
+        struct stat st;
+        if (lstat(full, &st) || !S_ISREG(st.st_mode))
+            continue;
+        if (unlink(full) == 0) {
+            dlog(LOG_INFO, "removed %s, left by a save that did not finish", full);
+            n++;
+        }
+    }
+    closedir(dh);
+    return n;
+}
+
+int state_save_grid(const char *path, const grid_t *g, const char *method, uint64_t epoch, uint64_t seq,
+                    const char *src_uri, char *err, size_t errlen)
 {
     grid_meta *meta = grid_meta_new();
     if (!meta) {
         snprintf(err, errlen, "%s: out of memory", path);
         return -1;
     }
-    int rc = grid_meta_set(meta, GRID_META_METHOD, d->ex->name) | grid_meta_set_u64(meta, GRID_META_EPOCH, d->epoch) |
-             grid_meta_set_u64(meta, GRID_META_SEQUENCE, mesher_seq(d->mesher)) |
-             grid_meta_set(meta, GRID_META_SOURCE, d->cfg.n_source ? d->cfg.source[0] : "");
+    int rc = grid_meta_set(meta, GRID_META_METHOD, method) | grid_meta_set_u64(meta, GRID_META_EPOCH, epoch) |
+             grid_meta_set_u64(meta, GRID_META_SEQUENCE, seq) | grid_meta_set(meta, GRID_META_SOURCE, src_uri);
     if (rc) {
         grid_meta_free(meta);
         snprintf(err, errlen, "%s: cannot build the metadata", path);
         return -1;
     }
-    rc = grid_file_save(path, d->grid, meta, err, errlen);
+    rc = grid_file_save(path, g, meta, err, errlen);
     grid_meta_free(meta);
     return rc;
+}
+
+int state_save(const char *path, const fccmeshd *d, char *err, size_t errlen)
+{
+    return state_save_grid(path, d->grid, d->ex->name, d->epoch, mesher_seq(d->mesher),
+                           d->cfg.n_source ? d->cfg.source[0] : "", err, errlen);
 }

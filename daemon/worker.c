@@ -2,7 +2,13 @@
  * so a burst costs one march), integrates them into the grid, notes the flipped points in
  * the mesher, re-marches the dirty blocks and posts the delta to the publisher. The delta is
  * stamped with the arrival time of the oldest frame in it (for latency measurement). After
- * a state load the mesher starts with every block dirty: the first march rebuilds the mesh. */
+ * a state load the mesher starts with every block dirty: the first march rebuilds the mesh.
+ *
+ * Checkpoints (--state with --checkpoint-interval): between batches, once an interval has
+ * passed and the mesh sequence moved, the worker copies the grid (grid_clone: a memcpy per
+ * block, the only part that costs the worker anything) and hands the copy to the checkpoint
+ * thread, which encodes and writes it atomically (grid_file_save) and frees it. While a copy
+ * is being written no new one is made, so at most one copy exists. */
 #include <stdio.h>
 #include "daemon/daemon.h"
 #include "daemon/publisher.h"
@@ -30,6 +36,111 @@ static void march_and_post(fccmeshd *d, uint64_t t_in)
     publisher_post(d->pub, &delta, t_in);
 }
 
+void checkpoint_maybe(fccmeshd *d)
+{
+    double iv = d->cfg.checkpoint_interval;
+    if (!d->ckpt_started || iv <= 0)
+        return;
+    uint64_t now = mono_ns();
+    if ((double)(now - d->ckpt_last_ns) < iv * 1e9)
+        return;
+    uint64_t seq = mesher_seq(d->mesher), frames = atomic_load(&d->c.frames_done);
+    if (frames == d->ckpt_last_frames || mesher_dirty_count(d->mesher))
+        return;   /* the grid did not change since the last checkpoint, or a march is due first */
+    pthread_mutex_lock(&d->ckpt_mu);
+    int busy = d->ckpt_busy;
+    pthread_mutex_unlock(&d->ckpt_mu);
+    if (busy)
+        return;
+    uint64_t t0 = mono_ns();
+    grid_t *copy = grid_clone(d->grid);
+    atomic_store(&d->checkpoint_copy_us_last, (mono_ns() - t0) / 1000);
+    d->ckpt_last_ns = now;
+    if (!copy) {
+        atomic_fetch_add(&d->checkpoint_failures, 1);
+        dlog(LOG_WARN, "checkpoint skipped: out of memory copying the grid");
+        return;
+    }
+    d->ckpt_last_frames = frames;
+    pthread_mutex_lock(&d->ckpt_mu);
+    d->ckpt_grid = copy;
+    d->ckpt_seq = seq;
+    d->ckpt_busy = 1;
+    pthread_cond_signal(&d->ckpt_cv);
+    pthread_mutex_unlock(&d->ckpt_mu);
+}
+
+static void *checkpoint_main(void *p)
+{
+    fccmeshd *d = p;
+    char err[512];
+    int failing = 0;
+    pthread_mutex_lock(&d->ckpt_mu);
+    for (;;) {
+        while (!d->ckpt_grid && !d->ckpt_quit)
+            pthread_cond_wait(&d->ckpt_cv, &d->ckpt_mu);
+        if (d->ckpt_quit)
+            break;
+        grid_t *g = d->ckpt_grid;
+        uint64_t seq = d->ckpt_seq;
+        d->ckpt_grid = NULL;
+        pthread_mutex_unlock(&d->ckpt_mu);
+        uint64_t t0 = mono_ns();
+        int rc = state_save_grid(d->cfg.state, g, d->ex->name, d->epoch, seq, d->cfg.n_source ? d->cfg.source[0] : "",
+                                 err, sizeof err);
+        atomic_store(&d->checkpoint_write_us_last, (mono_ns() - t0) / 1000);
+        grid_free(g);
+        if (rc) {
+            atomic_fetch_add(&d->checkpoint_failures, 1);
+            if (!failing++ || failing % 60 == 0)   /* the first failure, then every 60th */
+                dlog(LOG_WARN, "checkpoint failed (%d in a row): %s", failing, err);
+        } else {
+            atomic_fetch_add(&d->checkpoints, 1);
+            if (failing)
+                dlog(LOG_INFO, "checkpoint written to %s again", d->cfg.state);
+            failing = 0;
+            dlog(LOG_DEBUG, "checkpoint: seq %llu to %s", (unsigned long long)seq, d->cfg.state);
+        }
+        pthread_mutex_lock(&d->ckpt_mu);
+        d->ckpt_busy = 0;
+    }
+    pthread_mutex_unlock(&d->ckpt_mu);
+    return NULL;
+}
+
+int checkpoint_start(fccmeshd *d)
+{
+    if (!d->cfg.state[0] || d->cfg.checkpoint_interval <= 0)
+        return 0;
+    pthread_mutex_init(&d->ckpt_mu, NULL);
+    pthread_cond_init(&d->ckpt_cv, NULL);
+    d->ckpt_last_ns = mono_ns();
+    d->ckpt_last_frames = 0;
+    if (pthread_create(&d->ckpt_thread, NULL, checkpoint_main, d)) {
+        pthread_cond_destroy(&d->ckpt_cv);
+        pthread_mutex_destroy(&d->ckpt_mu);
+        return -1;
+    }
+    d->ckpt_started = 1;
+    return 0;
+}
+
+void checkpoint_stop(fccmeshd *d)
+{
+    if (!d->ckpt_started)
+        return;
+    pthread_mutex_lock(&d->ckpt_mu);
+    d->ckpt_quit = 1;
+    pthread_cond_signal(&d->ckpt_cv);
+    pthread_mutex_unlock(&d->ckpt_mu);
+    pthread_join(d->ckpt_thread, NULL);   /* a write under way finishes first */
+    grid_free(d->ckpt_grid);
+    d->ckpt_grid = NULL;
+    pthread_cond_destroy(&d->ckpt_cv);
+    pthread_mutex_destroy(&d->ckpt_mu);
+    d->ckpt_started = 0;
+}
+
 static void *worker_main(void *p)
 {
     fccmeshd *d = p;
@@ -45,8 +156,10 @@ static void *worker_main(void *p)
                 queued_frame_free(qf);
             break;
         }
-        if (r == 0)
+        if (r == 0) {
+            checkpoint_maybe(d);
             continue;
+        }
         uint64_t t_in = qf->t_in_ns, t0 = mono_ns(), batch = 0;
         for (int k = 0; qf; k++) {
             batch++;
@@ -70,6 +183,7 @@ static void *worker_main(void *p)
         if (mesher_dirty_count(d->mesher))
             march_and_post(d, t_in);
         atomic_fetch_add(&d->c.frames_settled, batch);
+        checkpoint_maybe(d);
     }
     flip_list_free(&flips);
     return NULL;

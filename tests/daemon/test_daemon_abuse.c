@@ -8,7 +8,10 @@
  * stays near --client-buffer, the flooder is cut off with E_LIMIT), descriptor exhaustion
  * (ulimit -n 64, 120 connections: the log grows by kilobytes, a later client gets WELCOME),
  * slowloris handshakes (closed at the handshake deadline, an honest client gets in) and a
- * live client trickling one message byte by byte (cut at the idle limit).
+ * live client trickling one message byte by byte (cut at the idle limit); and crashes around
+ * --state: a missing folder refused at start, stale temporaries removed at start, SIGKILL
+ * after checkpoints leaves a state that loads (next run: a new epoch, the same mesh), and a
+ * save over `ulimit -f` fails with exit 1 and a message, the old state intact.
  */
 #include <stdarg.h>
 #include <stddef.h>
@@ -573,6 +576,190 @@ static void test_trickle_is_idle(void **st)
     harness_rmtree(d.dir);
 }
 
+static void request_stats(tclient *c)
+{
+    proto_msg m;
+    memset(&m, 0, sizeof m);
+    m.h.type = PROTO_STATS;
+    assert_int_equal(tclient_send(c, &m), 0);
+    uint64_t n0 = c->stats_count;
+    for (int k = 0; k < 100 && c->stats_count == n0 && !c->closed; k++)
+        tclient_pump(c, 20);
+}
+
+static void test_state_folder_missing(void **st)
+{
+    (void)st;
+    char dir[256], state[400], sock[400], bin[512], errp[400];
+    assert_int_equal(harness_tmpdir(dir, sizeof dir), 0);
+    snprintf(state, sizeof state, "%s/no-such-folder/state.fccm", dir);
+    snprintf(sock, sizeof sock, "unix:%s/d.sock", dir);
+    snprintf(errp, sizeof errp, "%s/err.txt", dir);
+    const char *argv[] = {harness_bin("fccmeshd", bin, sizeof bin), "--source", TORUS, "--state", state, "--listen",
+                          sock, NULL};
+    /* refused at once (a daemon that starts would run until the timeout: -1) */
+    assert_int_equal(run_cmd(argv, 10000, NULL, errp), 1);
+    char *e = read_file_all(errp, NULL);
+    assert_non_null(e);
+    print_message("%s", e);
+    assert_non_null(strstr(e, state));
+    assert_null(strstr(e, "listening on"));
+    free(e);
+    harness_rmtree(dir);
+}
+
+static void touch(const char *dir, const char *name)
+{
+    char p[600];
+    snprintf(p, sizeof p, "%s/%s", dir, name);
+    FILE *f = fopen(p, "w");
+    assert_non_null(f);
+    fputs("half a save\n", f);
+    fclose(f);
+}
+
+static int exists_in(const char *dir, const char *name)
+{
+    char p[600];
+    snprintf(p, sizeof p, "%s/%s", dir, name);
+    return access(p, F_OK) == 0;
+}
+
+static void test_stale_temporaries(void **st)
+{
+    (void)st;
+    char dir[256], state[400];
+    assert_int_equal(harness_tmpdir(dir, sizeof dir), 0);
+    snprintf(state, sizeof state, "%s/state.fccm", dir);
+    touch(dir, "state.fccm.tmp-a1B2c3");   /* names of killed saves: removed */
+    touch(dir, "state.fccm.tmp-zzzzzz");
+    touch(dir, "other.fccm.tmp-a1B2c3");   /* not ours: kept */
+    touch(dir, "state.fccm.tmp-toolong");
+    touch(dir, "state.fccm.keep");
+    daemon_proc d;
+    const char *args[] = {"--source", TORUS, "--log-level", "warn", "--state", state, NULL};
+    assert_int_equal(daemon_start(&d, dir, args), 0);
+    assert_false(exists_in(dir, "state.fccm.tmp-a1B2c3"));
+    assert_false(exists_in(dir, "state.fccm.tmp-zzzzzz"));
+    assert_true(exists_in(dir, "other.fccm.tmp-a1B2c3"));
+    assert_true(exists_in(dir, "state.fccm.tmp-toolong"));
+    assert_true(exists_in(dir, "state.fccm.keep"));
+    assert_int_equal(daemon_stop(&d, SIGTERM, 10000), 0);
+    harness_rmtree(dir);
+}
+
+static void quiet_client(tclient *c, const char *addr)
+{
+    assert_int_equal(tclient_open(c, addr), 0);
+    assert_int_equal(tclient_hello(c, NULL, 1u), 0);
+    assert_int_equal(tclient_wait_quiet(c, 20000), 0);
+}
+
+static void test_checkpoint_survives_sigkill(void **st)
+{
+    (void)st;
+    char dir[256], state[400], ply[400], bin[512];
+    assert_int_equal(harness_tmpdir(dir, sizeof dir), 0);
+    snprintf(state, sizeof state, "%s/state.fccm", dir);
+    snprintf(ply, sizeof ply, "%s/state.ply", dir);
+    daemon_proc d;
+    const char *args[] = {"--source", TORUS, "--log-level", "warn", "--state", state, "--checkpoint-interval", "0.3",
+                          "--stats-interval", "0.2", NULL};
+    assert_int_equal(daemon_start(&d, dir, args), 0);
+    tclient c;
+    quiet_client(&c, d.addr);
+    mesh before = {0};
+    assert_int_equal(tclient_mesh(&c, &before), 0);
+    assert_true(before.nt > 0);
+    uint64_t epoch1 = c.epoch;
+    /* wait for a checkpoint of the finished grid, then two more intervals */
+    int64_t n = 0;
+    for (int k = 0; k < 100 && n < 1; k++) {
+        request_stats(&c);
+        n = tclient_stat(&c, "checkpoints");
+    }
+    assert_true(n >= 1);
+    assert_int_equal(tclient_stat(&c, "checkpoint_failures"), 0);
+    print_message("checkpoint: copy %.3f ms (worker), write %.3f ms (background)\n",
+                  (double)tclient_stat(&c, "checkpoint_copy_ms"), (double)tclient_stat(&c, "checkpoint_write_ms"));
+    sleep_ms(700);
+    tclient_close(&c);
+    assert_int_equal(daemon_stop(&d, SIGKILL, 10000), 128 + SIGKILL);
+
+    /* what the killed daemon left loads and meshes */
+    const char *ex[] = {harness_bin("fccmesh-extract", bin, sizeof bin), "--state", state, "--out", ply, NULL};
+    assert_int_equal(run_cmd(ex, 30000, NULL, NULL), 0);
+    assert_true(file_size(ply) > 0);
+
+    /* the next life: the same mesh, a new epoch */
+    daemon_proc d2;
+    assert_int_equal(daemon_start(&d2, dir, args), 0);
+    tclient c2;
+    quiet_client(&c2, d2.addr);
+    mesh after = {0};
+    assert_int_equal(tclient_mesh(&c2, &after), 0);
+    assert_true(mesh_equal(&before, &after));
+    assert_true(c2.epoch != epoch1);
+    tclient_close(&c2);
+    assert_int_equal(daemon_stop(&d2, SIGKILL, 10000), 128 + SIGKILL);
+    /* and the one after: killed again before any new checkpoint, still a new epoch */
+    daemon_proc d3;
+    assert_int_equal(daemon_start(&d3, dir, args), 0);
+    tclient c3;
+    quiet_client(&c3, d3.addr);
+    assert_true(c3.epoch != epoch1 && c3.epoch != c2.epoch);
+    tclient_close(&c3);
+    assert_int_equal(daemon_stop(&d3, SIGTERM, 10000), 0);
+    mesh_free(&before);
+    mesh_free(&after);
+    harness_rmtree(dir);
+}
+
+static void test_save_over_file_size_limit(void **st)
+{
+    (void)st;
+    char dir[256], state[400];
+    assert_int_equal(harness_tmpdir(dir, sizeof dir), 0);
+    snprintf(state, sizeof state, "%s/state.fccm", dir);
+    daemon_proc d;
+    const char *args[] = {"--source", TORUS, "--log-level", "warn", "--state", state, NULL};
+    assert_int_equal(daemon_start(&d, dir, args), 0);
+    tclient c;
+    quiet_client(&c, d.addr);
+    tclient_close(&c);
+    assert_int_equal(daemon_stop(&d, SIGTERM, 10000), 0);
+    size_t len0 = 0;
+    uint8_t *old = (uint8_t *)read_file_all(state, &len0);
+    assert_non_null(old);
+    assert_true(len0 > 4096);
+
+    /* ulimit -f: the next save cannot fit */
+    harness_child_rlimit(RLIMIT_FSIZE, (long long)(len0 / 2));
+    daemon_proc d2;
+    int rc = daemon_start(&d2, dir, args);
+    harness_child_rlimit(0, -1);
+    assert_int_equal(rc, 0);
+    quiet_client(&c, d2.addr);
+    tclient_close(&c);
+    int status = daemon_stop(&d2, SIGTERM, 10000);
+    char *log = daemon_log(&d2);
+    assert_non_null(log);
+    print_message("exit %d; %s", status, strstr(log, "cannot save") ? strstr(log, "cannot save") : "(no message)\n");
+    assert_int_equal(status, 1);
+    assert_non_null(strstr(log, "cannot save state"));
+    assert_non_null(strstr(log, strerror(EFBIG)));
+    free(log);
+    /* the old state is intact, no temporary left */
+    size_t len1 = 0;
+    uint8_t *now = (uint8_t *)read_file_all(state, &len1);
+    assert_non_null(now);
+    assert_int_equal(len1, len0);
+    assert_memory_equal(now, old, len0);
+    free(now);
+    free(old);
+    harness_rmtree(dir);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -584,6 +771,10 @@ int main(void)
         cmocka_unit_test(test_descriptor_exhaustion),
         cmocka_unit_test(test_slowloris),
         cmocka_unit_test(test_trickle_is_idle),
+        cmocka_unit_test(test_state_folder_missing),
+        cmocka_unit_test(test_stale_temporaries),
+        cmocka_unit_test(test_checkpoint_survives_sigkill),
+        cmocka_unit_test(test_save_over_file_size_limit),
     };
     signal(SIGPIPE, SIG_IGN);
     return cmocka_run_group_tests(tests, NULL, NULL);

@@ -6,7 +6,7 @@
  *     comment line, which names the writer); fccmesh-cat's PLY too;
  *   - 16 clients at once (TCP and Unix socket) all hold that mesh, with no sequence gap;
  *   - SIGTERM: every client gets BYE, exit 0, --state written; a restart with --state loses
- *     nothing (same mesh, next epoch).
+ *     nothing (same mesh, a new epoch).
  */
 #include <stdarg.h>
 #include <stddef.h>
@@ -262,7 +262,7 @@ static void test_restart_state(void **state)
     mesh after = {0};
     assert_int_equal(tclient_mesh(&c2, &after), 0);
     assert_true(mesh_equal(&before, &after));
-    assert_true(c2.epoch == epoch1 + 1);
+    assert_true(c2.epoch != epoch1);   /* every start a new epoch */
     tclient_close(&c2);
     assert_int_equal(daemon_stop(&d2, SIGINT, 10000), 0);
     mesh_free(&before);
