@@ -23,6 +23,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <strings.h>
 #include <sys/socket.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -47,6 +48,8 @@ struct web_bridge {
     web_bridge_upstream_fn upstream;  /* upstream mode */
     void *adopt_ctx;
     char static_dir[1024];
+    char origins[WEB_BRIDGE_MAX_ORIGINS][160];   /* accepted besides the loopback ones */
+    int n_origins;
     struct lws_http_mount mount;
     struct lws_protocol_vhost_options pvo_default, pvo;
 };
@@ -233,18 +236,88 @@ static int ws_received(struct conn *c, struct lws *wsi, const void *in, size_t l
 
 /* ---- the WebSocket side --------------------------------------------------------------- */
 
-/* Origin "scheme://host[:port]" must name the Host header's host:port when present. */
+/* Origins accepted besides the loopback ones, for bridges started after the call. */
+static char g_origins[WEB_BRIDGE_MAX_ORIGINS][160];
+static int g_n_origins;
+
+void web_bridge_set_origins(const char *const *origins, int n)
+{
+    g_n_origins = 0;
+    for (int i = 0; i < n && g_n_origins < WEB_BRIDGE_MAX_ORIGINS; i++)
+        snprintf(g_origins[g_n_origins++], sizeof g_origins[0], "%s", origins[i]);
+}
+
+/* host[:port] of a Host header or an origin's authority is a loopback name with our port:
+ * 127.0.0.1, localhost or [::1]; default_port applies when none is written. */
+static int loopback_authority(const char *a, size_t n, int port, int default_port)
+{
+    static const char *names[] = {"127.0.0.1", "localhost", "[::1]"};
+    for (size_t i = 0; i < sizeof names / sizeof names[0]; i++) {
+        size_t l = strlen(names[i]);
+        if (n < l || strncasecmp(a, names[i], l))
+            continue;
+        if (n == l)
+            return port == default_port;
+        if (a[l] != ':')
+            continue;
+        char num[8];
+        size_t k = n - l - 1;
+        if (k == 0 || k >= sizeof num)
+            return 0;
+        memcpy(num, a + l + 1, k);
+        num[k] = 0;
+        char *end;
+        long p = strtol(num, &end, 10);
+        return !*end && p == port;
+    }
+    return 0;
+}
+
+/* The authority (host[:port]) of "scheme://authority[/...]" and the scheme's default port. */
+static const char *origin_authority(const char *origin, size_t *n, int *default_port)
+{
+    const char *o = strstr(origin, "://");
+    if (!o)
+        return NULL;
+    *default_port = !strncasecmp(origin, "https://", 8) ? 443 : 80;
+    o += 3;
+    *n = strcspn(o, "/");
+    return o;
+}
+
+/* DNS rebinding: a page of another site made to resolve to 127.0.0.1 sends its own Origin
+ * and Host. A browser's WebSocket upgrade is accepted only when its Origin is a loopback one
+ * (http://127.0.0.1:PORT, http://localhost:PORT, http://[::1]:PORT) or listed, and its Host
+ * names this server by a loopback name or a listed origin's host. No Origin: not a browser
+ * page (a rebinding page always sends one). */
 static int origin_ok(struct lws *wsi)
 {
+    web_bridge *b = lws_context_user(lws_get_context(wsi));
     char origin[256], host[256];
     if (lws_hdr_total_length(wsi, WSI_TOKEN_ORIGIN) <= 0)
-        return 1; /* not a browser page (or one that sends no Origin) */
+        return 1;
     if (lws_hdr_copy(wsi, origin, sizeof origin, WSI_TOKEN_ORIGIN) < 0 ||
         lws_hdr_copy(wsi, host, sizeof host, WSI_TOKEN_HOST) < 0)
         return 0;
-    const char *o = strstr(origin, "://");
-    o = o ? o + 3 : origin;
-    return strcmp(o, host) == 0;
+    size_t on;
+    int odef;
+    const char *oa = origin_authority(origin, &on, &odef);
+    if (!oa || (strncasecmp(origin, "http://", 7) && strncasecmp(origin, "https://", 8)))
+        return 0;
+    int origin_listed = 0, host_listed = 0;
+    for (int i = 0; i < b->n_origins; i++) {
+        if (!strcasecmp(origin, b->origins[i]))
+            origin_listed = 1;
+        size_t ln;
+        int ldef;
+        const char *la = origin_authority(b->origins[i], &ln, &ldef);
+        if (la && ln == strlen(host) && !strncasecmp(la, host, ln))
+            host_listed = 1;
+    }
+    int origin_loop = loopback_authority(oa, on, b->port, odef) && !strncasecmp(origin, "http://", 7) &&
+                      oa[on] == 0;
+    int host_loop = loopback_authority(host, strlen(host), b->port, 80);
+    return (origin_loop || origin_listed) && (host_loop || host_listed);
 }
 
 static void conn_open(struct lws *wsi, struct conn **slot)
@@ -482,6 +555,8 @@ static web_bridge *start(const char *http_addr, const char *static_dir, unsigned
     }
     strcpy(b->static_dir, static_dir);
     strcpy(b->host, host);
+    b->n_origins = g_n_origins;
+    memcpy(b->origins, g_origins, sizeof b->origins);
     b->adopt = adopt_client;
     b->upstream = upstream;
     b->adopt_ctx = ctx;

@@ -30,8 +30,11 @@
  *
  * Addresses: "HOST:PORT" with HOST an IPv4 address, "localhost", or "[IPv6]"; PORT 0 picks
  * a free port (see web_bridge_port). Only loopback hosts unless WEB_BRIDGE_ALLOW_REMOTE.
- * WebSocket upgrades whose Origin header names another host:port than the Host header are
- * refused (a page from elsewhere cannot drive a local daemon). The WebSocket subprotocol is
+ * WebSocket upgrades from a browser page (an Origin header) are accepted only when the Origin
+ * is http://127.0.0.1:PORT, http://localhost:PORT or http://[::1]:PORT (PORT: the bound one)
+ * or one set with web_bridge_set_origins, and the Host header is 127.0.0.1:PORT,
+ * localhost:PORT, [::1]:PORT or the host[:port] of a set origin: a DNS-rebinding page
+ * (its own name resolved to 127.0.0.1) cannot drive a local daemon. The WebSocket subprotocol is
  * "fccmesh" (also chosen when the browser offers none). Any path serves static_dir
  * ("/" -> index.html); the WebSocket may use any path (the viewer uses "/ws").
  */
@@ -43,6 +46,7 @@
 #define WEB_BRIDGE_FRAGMENT (64u << 10)  /* largest WebSocket fragment sent */
 #define WEB_BRIDGE_ALLOW_REMOTE 1u       /* flag: accept a non-loopback bind address */
 #define WEB_BRIDGE_SUBPROTOCOL "fccmesh"
+#define WEB_BRIDGE_MAX_ORIGINS 8
 
 typedef struct web_bridge web_bridge;
 
@@ -62,6 +66,9 @@ web_bridge *web_bridge_start(const char *http_addr, const char *static_dir, unsi
 web_bridge *web_bridge_start_upstream(const char *http_addr, const char *static_dir, unsigned flags,
                                       web_bridge_upstream_fn open_upstream, void *ctx, char *err,
                                       size_t errlen);
+/* Origins ("http://host:port", exact) accepted besides the loopback ones by bridges started
+ * after this call (the list is copied at start). */
+void web_bridge_set_origins(const char *const *origins, int n);
 /* The viewer directory to serve when none is given: the build tree's bundle if it exists,
  * else the installed one (FCCMESH_WEB_BUILD_DIR / FCCMESH_WEB_INSTALL_DIR at build time). */
 const char *web_bridge_default_root(void);

@@ -11,7 +11,9 @@
  * live client trickling one message byte by byte (cut at the idle limit); and crashes around
  * --state: a missing folder refused at start, stale temporaries removed at start, SIGKILL
  * after checkpoints leaves a state that loads (next run: a new epoch, the same mesh), and a
- * save over `ulimit -f` fails with exit 1 and a message, the old state intact.
+ * save over `ulimit -f` fails with exit 1 and a message, the old state intact; WebSocket
+ * upgrades from a DNS-rebinding page (foreign Origin and Host) refused, loopback and
+ * --http-origin ones accepted.
  */
 #include <stdarg.h>
 #include <stddef.h>
@@ -23,6 +25,8 @@
 #include <stdlib.h>
 #include <string.h>
 #include <errno.h>
+#include <netinet/in.h>
+#include <arpa/inet.h>
 #include <poll.h>
 #include <sys/resource.h>
 #include <sys/socket.h>
@@ -760,6 +764,97 @@ static void test_save_over_file_size_limit(void **st)
     harness_rmtree(dir);
 }
 
+/* A WebSocket upgrade to 127.0.0.1:port with these Origin (NULL: none) and Host headers:
+ * the HTTP status, or -1. */
+static int ws_upgrade(int port, const char *origin, const char *host)
+{
+    int s = socket(AF_INET, SOCK_STREAM, 0);
+    assert_true(s >= 0);
+    struct sockaddr_in sin;
+    memset(&sin, 0, sizeof sin);
+    sin.sin_family = AF_INET;
+    sin.sin_port = htons((uint16_t)port);
+    sin.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    struct timeval tv = {5, 0};
+    setsockopt(s, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+    if (connect(s, (struct sockaddr *)&sin, sizeof sin)) {
+        close(s);
+        return -1;
+    }
+    char req[768];
+    int n = snprintf(req, sizeof req,
+                     "GET /ws HTTP/1.1\r\nHost: %s\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
+                     "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n"
+                     "Sec-WebSocket-Protocol: fccmesh\r\n%s%s%s\r\n",
+                     host, origin ? "Origin: " : "", origin ? origin : "", origin ? "\r\n" : "");
+    assert_int_equal(send(s, req, (size_t)n, MSG_NOSIGNAL), n);
+    char resp[1024];
+    size_t got = 0;
+    while (got < sizeof resp - 1) {
+        ssize_t k = recv(s, resp + got, sizeof resp - 1 - got, 0);
+        if (k <= 0)
+            break;
+        got += (size_t)k;
+        resp[got] = 0;
+        if (strstr(resp, "\r\n\r\n"))
+            break;
+    }
+    resp[got] = 0;
+    close(s);
+    int code = -1;
+    if (sscanf(resp, "HTTP/1.1 %d", &code) != 1)
+        return -1;
+    return code;
+}
+
+static void test_websocket_origin(void **st)
+{
+    (void)st;
+    char dir[256], index[400];
+    assert_int_equal(harness_tmpdir(dir, sizeof dir), 0);
+    snprintf(index, sizeof index, "%s/index.html", dir);
+    FILE *f = fopen(index, "w");
+    assert_non_null(f);
+    fputs("<!doctype html><title>t</title>\n", f);
+    fclose(f);
+    daemon_proc d;
+    const char *args[] = {"--source", TORUS, "--http", "127.0.0.1:0", "--web-root", dir, "--http-origin",
+                          "http://viewer.example:8080", NULL};
+    assert_int_equal(daemon_start(&d, dir, args), 0);
+    int port = 0;
+    for (int k = 0; k < 100 && !port; k++) {
+        char *log = daemon_log(&d);
+        const char *v = log ? strstr(log, "viewer on http://127.0.0.1:") : NULL;
+        if (v)
+            port = atoi(v + strlen("viewer on http://127.0.0.1:"));
+        free(log);
+        if (!port)
+            sleep_ms(50);
+    }
+    assert_true(port > 0);
+    char o_lo[64], o_lh[64], o_evil[64], h_lo[64], h_evil[64];
+    snprintf(o_lo, sizeof o_lo, "http://127.0.0.1:%d", port);
+    snprintf(o_lh, sizeof o_lh, "http://localhost:%d", port);
+    snprintf(o_evil, sizeof o_evil, "http://rebind.example:%d", port);
+    snprintf(h_lo, sizeof h_lo, "127.0.0.1:%d", port);
+    snprintf(h_evil, sizeof h_evil, "rebind.example:%d", port);
+    /* a DNS-rebinding page: its own name for 127.0.0.1 in Origin and Host */
+    assert_int_not_equal(ws_upgrade(port, o_evil, h_evil), 101);
+    /* loopback pages, and a genuine localhost Origin with a 127.0.0.1 Host */
+    assert_int_equal(ws_upgrade(port, o_lo, h_lo), 101);
+    assert_int_equal(ws_upgrade(port, o_lh, h_lo), 101);
+    /* a loopback Origin but a foreign Host, a foreign Origin with a loopback Host */
+    assert_int_not_equal(ws_upgrade(port, o_lh, h_evil), 101);
+    assert_int_not_equal(ws_upgrade(port, o_evil, h_lo), 101);
+    /* the listed origin (behind a proxy that keeps its Host) */
+    assert_int_equal(ws_upgrade(port, "http://viewer.example:8080", "viewer.example:8080"), 101);
+    /* a tool without Origin */
+    assert_int_equal(ws_upgrade(port, NULL, h_lo), 101);
+    assert_true(daemon_alive(&d));
+    assert_int_equal(daemon_stop(&d, SIGTERM, 10000), 0);
+    harness_rmtree(dir);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -775,6 +870,7 @@ int main(void)
         cmocka_unit_test(test_stale_temporaries),
         cmocka_unit_test(test_checkpoint_survives_sigkill),
         cmocka_unit_test(test_save_over_file_size_limit),
+        cmocka_unit_test(test_websocket_origin),
     };
     signal(SIGPIPE, SIG_IGN);
     return cmocka_run_group_tests(tests, NULL, NULL);
