@@ -102,6 +102,51 @@ static void test_help_version_list(void **st)
     expect(a2, 0, NULL, "fccmeshd ");
     const char *a3[] = {"--list-sources", NULL};
     expect(a3, 0, NULL, "sim");
+    expect(a1, 0, NULL, "--handshake-timeout SEC");
+    expect(a1, 0, NULL, "--checkpoint-interval SEC");
+    expect(a1, 0, NULL, "--http-origin ORIGIN");
+}
+
+/* Every long flag of --help is described in the man page (docs/fccmeshd.8). */
+static void test_help_flags_in_man_page(void **st)
+{
+    (void)st;
+    const char *a[] = {"--help", NULL};
+    expect(a, 0, NULL, "--source URI");
+    char *help = read_file_all(out_path, NULL);
+    const char *src = getenv("FCCMESH_SOURCE_DIR");
+    char man_path[1024];
+    snprintf(man_path, sizeof man_path, "%s/docs/fccmeshd.8", src && *src ? src : "..");
+    char *man = read_file_all(man_path, NULL);
+    assert_non_null(help);
+    assert_non_null(man);
+    int checked = 0;
+    for (const char *p = help; (p = strstr(p, "  --")); p += 4) {
+        char flag[64], roff[160];
+        size_t n = strspn(p + 4, "abcdefghijklmnopqrstuvwxyz-");
+        if (!n || n >= sizeof flag)
+            continue;
+        memcpy(flag, p + 4, n);
+        flag[n] = 0;
+        /* roff writes each '-' as "\-" */
+        size_t k = 0;
+        k += (size_t)snprintf(roff + k, sizeof roff - k, "\\-\\-");
+        for (size_t i = 0; i < n && k + 3 < sizeof roff; i++) {
+            if (flag[i] == '-') {
+                roff[k++] = '\\';
+                roff[k++] = '-';
+            } else {
+                roff[k++] = flag[i];
+            }
+        }
+        roff[k] = 0;
+        if (!strstr(man, roff))
+            fail_msg("--%s is in --help but not in docs/fccmeshd.8", flag);
+        checked++;
+    }
+    assert_true(checked > 15);
+    free(help);
+    free(man);
 }
 
 /* The Unix socket is created with mode 0660 (owner and group only), whatever the umask. */
@@ -131,6 +176,7 @@ int main(void)
         cmocka_unit_test(test_bad_flags_exit_2),
         cmocka_unit_test(test_runtime_errors_exit_1),
         cmocka_unit_test(test_help_version_list),
+        cmocka_unit_test(test_help_flags_in_man_page),
         cmocka_unit_test(test_unix_socket_mode),
     };
     signal(SIGPIPE, SIG_IGN);

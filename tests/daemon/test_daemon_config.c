@@ -167,12 +167,48 @@ static void test_config_text_errors(void **st)
     assert_int_equal(config_parse_text(&c, many, "t.conf", err, sizeof err), -1);
 }
 
+/* The flags of issue 12: defaults, values, the repeatable --http-origin (the command line
+ * replaces the file's list), and their errors. */
+static void test_abuse_flags(void **st)
+{
+    (void)st;
+    daemon_config c;
+    const char *a[] = {"fccmeshd", "--source", "sim:scene=torus"};
+    assert_int_equal(parse(&c, 3, a), 0);
+    assert_true(c.handshake_timeout == 5);
+    assert_true(c.checkpoint_interval == 60);
+    assert_int_equal(c.n_http_origin, 0);
+    const char *b[] = {"fccmeshd", "--source", "x", "--handshake-timeout", "0.5", "--checkpoint-interval=0",
+                       "--http-origin", "http://a.example:8080", "--http-origin", "https://b.example"};
+    assert_int_equal(parse(&c, 10, b), 0);
+    assert_true(c.handshake_timeout == 0.5);
+    assert_true(c.checkpoint_interval == 0);
+    assert_int_equal(c.n_http_origin, 2);
+    assert_string_equal(c.http_origin[1], "https://b.example");
+    daemon_config f;
+    config_defaults(&f);
+    assert_int_equal(config_parse_text(&f, "http-origin = http://x.example:1\nhandshake-timeout = 2\n", "t", err,
+                                       sizeof err),
+                     0);
+    assert_int_equal(f.n_http_origin, 1);
+    assert_true(f.handshake_timeout == 2);
+    const char *bad1[] = {"fccmeshd", "--handshake-timeout", "-1"};
+    assert_int_equal(parse(&c, 3, bad1), -1);
+    assert_non_null(strstr(err, "--handshake-timeout"));
+    const char *bad2[] = {"fccmeshd", "--checkpoint-interval", "soon"};
+    assert_int_equal(parse(&c, 3, bad2), -1);
+    assert_non_null(strstr(err, "--checkpoint-interval"));
+    const char *bad3[] = {"fccmeshd", "--http-origin", "evil.example"};
+    assert_int_equal(parse(&c, 3, bad3), -1);
+    assert_non_null(strstr(err, "--http-origin"));
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_defaults_and_flags), cmocka_unit_test(test_bad_flags),
         cmocka_unit_test(test_listen_addresses),   cmocka_unit_test(test_config_file),
-        cmocka_unit_test(test_config_text_errors),
+        cmocka_unit_test(test_config_text_errors), cmocka_unit_test(test_abuse_flags),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
