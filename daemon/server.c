@@ -40,6 +40,13 @@ struct server {
     uint64_t last_stats_ns;
     int signo;
     int spare_fd;             /* reserve descriptor: freed to accept-and-refuse at EMFILE */
+    struct auth_peer {
+        char key[64];
+        uint32_t fails;           /* in the window */
+        uint64_t window_ns;       /* start of the window */
+        uint64_t blocked_until_ns;
+    } peers[64];
+    uint64_t auth_log_ns, auth_log_suppressed;
     int accept_paused;        /* listeners out of the loop until a descriptor frees */
     uint64_t accept_log_ns, accept_log_suppressed;
 };
@@ -129,6 +136,87 @@ static int bind_unix(listener *l, char *err, size_t errlen)
 
 static void fill_stats(void *ud, proto_stats *st);
 
+/* ---- failed tokens: logged (rate-limited), throttled per peer ---- */
+
+#define AUTH_WINDOW_NS 10000000000ull   /* failures counted over 10 s */
+#define AUTH_FAILS_MAX 5                /* this many in the window: the peer waits */
+#define AUTH_BLOCK_NS 10000000000ull    /* for 10 s */
+
+static struct auth_peer *auth_peer_find(server *s, const char *key, int create, uint64_t now)
+{
+    struct auth_peer *lru = &s->peers[0];
+    for (size_t i = 0; i < sizeof s->peers / sizeof s->peers[0]; i++) {
+        struct auth_peer *p = &s->peers[i];
+        if (p->key[0] && !strcmp(p->key, key))
+            return p;
+        if (!p->key[0] || p->window_ns < lru->window_ns)
+            lru = p;
+    }
+    if (!create)
+        return NULL;
+    memset(lru, 0, sizeof *lru);
+    snprintf(lru->key, sizeof lru->key, "%s", key);
+    lru->window_ns = now;
+    return lru;
+}
+
+static int auth_throttled(void *ud, const char *peer, uint64_t now)
+{
+    struct auth_peer *p = auth_peer_find(ud, peer, 0, now);
+    return p && now < p->blocked_until_ns;
+}
+
+static void auth_failed(void *ud, const char *peer, uint64_t now)
+{
+    server *s = ud;
+    struct auth_peer *p = auth_peer_find(s, peer, 1, now);
+    if (now - p->window_ns > AUTH_WINDOW_NS) {
+        p->window_ns = now;
+        p->fails = 0;
+    }
+    p->fails++;
+    if (p->fails >= AUTH_FAILS_MAX && now >= p->blocked_until_ns) {
+        p->blocked_until_ns = now + AUTH_BLOCK_NS;
+        dlog(LOG_WARN, "%u failed token attempts from %s in %.0f s: refusing its HELLOs for %.0f s", p->fails,
+             peer[0] ? peer : "?", AUTH_WINDOW_NS / 1e9, AUTH_BLOCK_NS / 1e9);
+        p->fails = 0;
+        p->window_ns = now;
+        return;
+    }
+    if (s->auth_log_ns && now - s->auth_log_ns < AUTH_WINDOW_NS) {
+        s->auth_log_suppressed++;
+        return;
+    }
+    if (s->auth_log_suppressed)
+        dlog(LOG_WARN, "bad token from %s (%llu more bad tokens since the last report)", peer[0] ? peer : "?",
+             (unsigned long long)s->auth_log_suppressed);
+    else
+        dlog(LOG_WARN, "bad token from %s", peer[0] ? peer : "?");
+    s->auth_log_ns = now;
+    s->auth_log_suppressed = 0;
+}
+
+/* The peer of an accepted connection: its address (tcp) or user id (unix). */
+static void peer_name(int fd, listen_kind kind, char *out, size_t n)
+{
+    out[0] = 0;
+    if (kind == LISTEN_UNIX) {
+        struct ucred cr;
+        socklen_t l = sizeof cr;
+        if (getsockopt(fd, SOL_SOCKET, SO_PEERCRED, &cr, &l) == 0)
+            snprintf(out, n, "uid %u", (unsigned)cr.uid);
+        return;
+    }
+    struct sockaddr_storage ss;
+    socklen_t sl = sizeof ss;
+    if (getpeername(fd, (struct sockaddr *)&ss, &sl))
+        return;
+    if (ss.ss_family == AF_INET)
+        inet_ntop(AF_INET, &((struct sockaddr_in *)&ss)->sin_addr, out, (socklen_t)n);
+    else if (ss.ss_family == AF_INET6)
+        inet_ntop(AF_INET6, &((struct sockaddr_in6 *)&ss)->sin6_addr, out, (socklen_t)n);
+}
+
 /* Descriptors besides the clients': listeners, epoll, signal/timer/event fds, the reserve,
  * sources, state and log files, the web bridge. */
 #define NOFILE_OVERHEAD 64
@@ -201,6 +289,8 @@ server *server_new(fccmeshd *d, char *err, size_t errlen)
     s->env.bytes_out = &s->bytes_out;
     s->env.errors = &s->errors;
     s->env.fill_stats = fill_stats;
+    s->env.auth_throttled = auth_throttled;
+    s->env.auth_failed = auth_failed;
     s->env.ud = s;
     return s;
 }
@@ -520,6 +610,9 @@ static void on_listener(event_loop *l, int fd, uint32_t ev, void *ud)
                 close(c);
             continue;
         }
+        char peer[64];
+        peer_name(c, ls->a.kind, peer, sizeof peer);
+        session_set_peer(x, peer);
         s->sess[s->nsess++] = x;
         s->accepted++;
         dlog(LOG_DEBUG, "client fd %d connected (%d clients)", c, s->nsess);

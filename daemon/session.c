@@ -51,6 +51,7 @@ struct session {
     uint64_t last_out_ns;     /* last byte sent */
     uint64_t blocked_since_ns;/* input waiting, output over its bound (0: not blocked) */
     uint64_t closing_since_ns;
+    char peer[64];
 };
 
 static uint32_t out_limit(const session *s) { return s->env->cfg->client_buffer; }
@@ -639,9 +640,18 @@ static void on_hello(session *s, const proto_hello *h)
         session_send_error(s, PROTO_E_VERSION, "no common protocol version");
         return;
     }
-    if (s->env->cfg->token[0] && !tokens_equal(h->token, s->env->cfg->token)) {
-        session_send_error(s, PROTO_E_AUTH, "bad token");
-        return;
+    if (s->env->cfg->token[0]) {
+        const session_env *e = s->env;
+        if (e->auth_throttled && e->auth_throttled(e->ud, s->peer, s->last_in_ns)) {
+            session_send_error(s, PROTO_E_AUTH, "too many failed token attempts from this peer; retry later");
+            return;
+        }
+        if (!tokens_equal(h->token, e->cfg->token)) {
+            if (e->auth_failed)
+                e->auth_failed(e->ud, s->peer, s->last_in_ns);
+            session_send_error(s, PROTO_E_AUTH, "bad token");
+            return;
+        }
     }
     if (h->codings & (1u << PROTO_CODING_MESHOPT))
         s->coding = PROTO_CODING_MESHOPT;
@@ -817,6 +827,7 @@ void session_on_writable(session *s, uint64_t now_ns)
 
 int session_wants_write(const session *s) { return s->st != SESSION_DEAD && session_buffered(s) > 0; }
 uint64_t session_born_ns(const session *s) { return s->born_ns; }
+void session_set_peer(session *s, const char *peer) { snprintf(s->peer, sizeof s->peer, "%s", peer); }
 
 /* Cut off with ERROR, dropping what the client was not sent yet so the ERROR reaches it. */
 static void cut(session *s, int code, const char *text, uint64_t now_ns)

@@ -45,6 +45,10 @@ typedef struct session_env {
     const char *method;
     uint64_t *bytes_out;     /* daemon-wide byte counter (network thread only) */
     uint64_t *errors;        /* clients cut off for protocol errors */
+    /* Failed tokens: auth_throttled says the peer must wait (its HELLO is refused without a
+     * check); auth_failed records (and logs) a bad token. Either may be NULL. */
+    int (*auth_throttled)(void *ud, const char *peer, uint64_t now_ns);
+    void (*auth_failed)(void *ud, const char *peer, uint64_t now_ns);
     /* Fill a STATS message (daemon-wide counters). */
     void (*fill_stats)(void *ud, proto_stats *st);
     void *ud;
@@ -65,6 +69,8 @@ void session_on_hangup(session *s, uint64_t now_ns);
 int session_wants_write(const session *s);
 int session_wants_read(const session *s);     /* 0 while over its output bound (backpressure) */
 uint64_t session_born_ns(const session *s);
+/* Who is at the other end ("127.0.0.1", "uid 1000"), for the token throttle and logs. */
+void session_set_peer(session *s, const char *peer);
 
 /* A delta was published (the store already holds it); queues, does not write. */
 void session_on_delta(session *s, const pub_delta *pd);

@@ -11,13 +11,56 @@
 #include "daemon/daemon.h"
 #include "daemon/publisher.h"
 #include "grid/grid_file.h"
+#include <xxhash.h>
+
+/* A load refused for its version field: tell a file of a newer fccmesh (its checksum holds)
+ * from a corrupt one (it does not). 1 if err was rewritten. */
+static int explain_version(const char *path, char *err, size_t errlen)
+{
+    FILE *f = fopen(path, "rb");
+    if (!f)
+        return 0;
+    uint8_t head[12];
+    int rc = 0;
+    if (fread(head, 1, sizeof head, f) == sizeof head && !memcmp(head, GRID_FILE_MAGIC, 8)) {
+        uint32_t version = (uint32_t)head[8] | (uint32_t)head[9] << 8 | (uint32_t)head[10] << 16 | (uint32_t)head[11] << 24;
+        if (version == 0 || version > GRID_FILE_VERSION) {
+            int sum_ok = 0;
+            struct stat st;
+            if (fstat(fileno(f), &st) == 0 && st.st_size > 8 + 12) {
+                size_t len = (size_t)st.st_size;
+                uint8_t *buf = malloc(len);
+                if (buf && fseek(f, 0, SEEK_SET) == 0 && fread(buf, 1, len, f) == len) {
+                    uint64_t stored = 0;
+                    for (int i = 7; i >= 0; i--)
+                        stored = stored << 8 | buf[len - 8 + (size_t)i];
+                    sum_ok = XXH64(buf, len - 8, 0) == stored;
+                }
+                free(buf);
+            }
+            if (sum_ok && version > GRID_FILE_VERSION)
+                snprintf(err, errlen,
+                         "%s: made by a newer version of fccmesh (grid file format %u; this one reads up to %u): "
+                         "upgrade fccmesh, or move the file away to start empty",
+                         path, version, GRID_FILE_VERSION);
+            else
+                snprintf(err, errlen, "%s: corrupt (the format version field reads %u and the checksum does not match)",
+                         path, version);
+            rc = 1;
+        }
+    }
+    fclose(f);
+    return rc;
+}
 
 grid_t *state_load(const char *path, const char *method, uint64_t *epoch, uint64_t *seq, char *err, size_t errlen)
 {
     grid_meta *meta = NULL;
     grid_t *g = grid_file_load(path, &meta, err, errlen);
-    if (!g)
+    if (!g) {
+        explain_version(path, err, errlen);
         return NULL;
+    }
     const char *m = grid_meta_get(meta, GRID_META_METHOD);
     if (m && method && strcmp(m, method)) {
         dlog(LOG_WARN, "%s was saved by method %s; re-marching it with %s", path, m, method);

@@ -13,7 +13,10 @@
  * after checkpoints leaves a state that loads (next run: a new epoch, the same mesh), and a
  * save over `ulimit -f` fails with exit 1 and a message, the old state intact; WebSocket
  * upgrades from a DNS-rebinding page (foreign Origin and Host) refused, loopback and
- * --http-origin ones accepted.
+ * --http-origin ones accepted; failed tokens logged (rate-limited) and throttled per peer;
+ * a HELLO token that is not UTF-8 (E_VALUE); a half-close inside a message (E_TRUNCATED); a
+ * state file of a newer version ("made by a newer version") and one with a corrupt version
+ * field ("corrupt").
  */
 #include <stdarg.h>
 #include <stddef.h>
@@ -33,6 +36,7 @@
 #include <sys/stat.h>
 #include <time.h>
 #include <unistd.h>
+#include <xxhash.h>
 #include "harness.h"
 
 static const char *TORUS = "sim:scene=torus,mode=slices,fps=0";
@@ -855,6 +859,143 @@ static void test_websocket_origin(void **st)
     harness_rmtree(dir);
 }
 
+static char g_error_text[1100];
+static void keep_error_text(tclient *c, const proto_msg *m)
+{
+    (void)c;
+    if (m->h.type == PROTO_ERROR)
+        snprintf(g_error_text, sizeof g_error_text, "%s", m->u.error.text);
+}
+
+/* One HELLO on a fresh connection; the ERROR code (0: welcomed), its text in g_error_text. */
+static int hello_once(const daemon_proc *d, const char *token)
+{
+    tclient c;
+    assert_int_equal(tclient_open(&c, d->addr), 0);
+    c.on_msg = keep_error_text;
+    g_error_text[0] = 0;
+    (void)tclient_hello(&c, token, 1u);
+    for (int k = 0; k < 100 && !c.closed && !c.welcomed; k++)
+        tclient_pump(&c, 20);
+    int code = c.welcomed ? 0 : c.error_code;
+    tclient_close(&c);
+    return code;
+}
+
+static void test_bad_tokens_throttled(void **st)
+{
+    (void)st;
+    daemon_proc d;
+    start(&d, TORUS, "--token", "open-sesame", NULL, NULL);
+    assert_int_equal(hello_once(&d, "open-sesame"), 0);
+    for (int i = 0; i < 5; i++) {
+        assert_int_equal(hello_once(&d, "guess"), PROTO_E_AUTH);
+        assert_string_equal(g_error_text, "bad token");
+    }
+    /* five failures from this peer: even the right token waits now */
+    assert_int_equal(hello_once(&d, "open-sesame"), PROTO_E_AUTH);
+    assert_non_null(strstr(g_error_text, "too many failed token attempts"));
+    for (int i = 0; i < 20; i++)
+        assert_int_equal(hello_once(&d, "guess"), PROTO_E_AUTH);
+    char *log = daemon_log(&d);
+    assert_non_null(log);
+    int lines = 0;
+    for (const char *p = log; (p = strstr(p, "bad token from")); p++)
+        lines++;
+    print_message("%d log lines for 5 bad tokens (then throttled)\n", lines);
+    assert_true(lines >= 1 && lines <= 2);   /* rate-limited */
+    assert_non_null(strstr(log, "failed token attempts from uid"));
+    free(log);
+    assert_true(daemon_alive(&d));
+    assert_int_equal(daemon_stop(&d, SIGTERM, 10000), 0);
+    harness_rmtree(d.dir);
+}
+
+static void test_hello_utf8_and_truncation(void **st)
+{
+    (void)st;
+    daemon_proc d;
+    start(&d, TORUS, NULL, NULL, NULL, NULL);
+    /* a token that is not UTF-8 (an overlong '/', a lone continuation byte) */
+    assert_int_equal(hello_once(&d, "\xc0\xaf"), PROTO_E_VALUE);
+    assert_int_equal(hello_once(&d, "ab\x80"), PROTO_E_VALUE);
+    assert_int_equal(hello_once(&d, "gr\xc3\xbc\xc3\x9f dich"), 0);   /* UTF-8 is fine */
+    /* half a HELLO, then the client closes its sending side: E_TRUNCATED */
+    uint8_t h[512];
+    size_t n = hello_bytes(h, sizeof h, "");
+    tclient c;
+    assert_int_equal(tclient_open(&c, d.addr), 0);
+    assert_int_equal(send(c.fd, h, n / 2, MSG_NOSIGNAL), (ssize_t)(n / 2));
+    shutdown(c.fd, SHUT_WR);
+    for (int k = 0; k < 100 && !c.closed; k++)
+        tclient_pump(&c, 20);
+    assert_true(c.closed);
+    assert_int_equal(c.error_code, PROTO_E_TRUNCATED);
+    tclient_close(&c);
+    assert_true(daemon_alive(&d));
+    assert_int_equal(daemon_stop(&d, SIGTERM, 10000), 0);
+    harness_rmtree(d.dir);
+}
+
+static void put_le(uint8_t *p, uint64_t v, int n)
+{
+    for (int i = 0; i < n; i++)
+        p[i] = (uint8_t)(v >> (8 * i));
+}
+
+static void write_file(const char *path, const uint8_t *p, size_t n)
+{
+    FILE *f = fopen(path, "wb");
+    assert_non_null(f);
+    assert_int_equal(fwrite(p, 1, n, f), n);
+    fclose(f);
+}
+
+static void test_state_file_versions(void **st)
+{
+    (void)st;
+    char dir[256], state[400], bad[400], sock[400], errp[400], bin[512];
+    assert_int_equal(harness_tmpdir(dir, sizeof dir), 0);
+    snprintf(state, sizeof state, "%s/state.fccm", dir);
+    snprintf(bad, sizeof bad, "%s/bad.fccm", dir);
+    snprintf(sock, sizeof sock, "unix:%s/v.sock", dir);
+    snprintf(errp, sizeof errp, "%s/err.txt", dir);
+    daemon_proc d;
+    const char *args[] = {"--source", TORUS, "--log-level", "warn", "--state", state, NULL};
+    assert_int_equal(daemon_start(&d, dir, args), 0);
+    assert_int_equal(daemon_stop(&d, SIGTERM, 10000), 0);
+    size_t len = 0;
+    uint8_t *f = (uint8_t *)read_file_all(state, &len);
+    assert_non_null(f);
+    assert_true(len > 20);
+    const char *argv[] = {harness_bin("fccmeshd", bin, sizeof bin), "--source", TORUS, "--state", bad, "--listen",
+                          sock, NULL};
+    /* a well-formed file of format version 2 (checksum recomputed) */
+    put_le(f + 8, 2, 4);
+    put_le(f + len - 8, XXH64(f, len - 8, 0), 8);
+    write_file(bad, f, len);
+    assert_int_equal(run_cmd(argv, 10000, NULL, errp), 1);
+    char *e = read_file_all(errp, NULL);
+    assert_non_null(e);
+    print_message("%s", e);
+    assert_non_null(strstr(e, "made by a newer version"));
+    free(e);
+    /* a flipped version byte (checksum left as it was) */
+    put_le(f + 8, 1, 4);
+    put_le(f + len - 8, XXH64(f, len - 8, 0), 8);
+    f[11] = 0xff;
+    write_file(bad, f, len);
+    assert_int_equal(run_cmd(argv, 10000, NULL, errp), 1);
+    e = read_file_all(errp, NULL);
+    assert_non_null(e);
+    print_message("%s", e);
+    assert_non_null(strstr(e, "corrupt"));
+    assert_null(strstr(e, "newer"));
+    free(e);
+    free(f);
+    harness_rmtree(dir);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -871,6 +1012,9 @@ int main(void)
         cmocka_unit_test(test_checkpoint_survives_sigkill),
         cmocka_unit_test(test_save_over_file_size_limit),
         cmocka_unit_test(test_websocket_origin),
+        cmocka_unit_test(test_bad_tokens_throttled),
+        cmocka_unit_test(test_hello_utf8_and_truncation),
+        cmocka_unit_test(test_state_file_versions),
     };
     signal(SIGPIPE, SIG_IGN);
     return cmocka_run_group_tests(tests, NULL, NULL);
