@@ -688,8 +688,15 @@ static void test_checkpoint_survives_sigkill(void **st)
     }
     assert_true(n >= 1);
     assert_int_equal(tclient_stat(&c, "checkpoint_failures"), 0);
-    print_message("checkpoint: copy %.3f ms (worker), write %.3f ms (background)\n",
-                  (double)tclient_stat(&c, "checkpoint_copy_ms"), (double)tclient_stat(&c, "checkpoint_write_ms"));
+    double copy_ms = -1, write_ms = -1;
+    for (unsigned i = 0; i < c.stats.n; i++) {
+        if (!strcmp(c.stats.e[i].key, "checkpoint_copy_ms"))
+            copy_ms = c.stats.e[i].v.f;
+        if (!strcmp(c.stats.e[i].key, "checkpoint_write_ms"))
+            write_ms = c.stats.e[i].v.f;
+    }
+    print_message("checkpoint of %lld blocks: copy %.3f ms (worker), write %.3f ms (background)\n",
+                  (long long)tclient_stat(&c, "blocks"), copy_ms, write_ms);
     sleep_ms(700);
     tclient_close(&c);
     assert_int_equal(daemon_stop(&d, SIGKILL, 10000), 128 + SIGKILL);
