@@ -81,6 +81,8 @@ typedef struct fccmeshd {
     uint64_t ckpt_last_ns;        /* worker: when the last copy was made */
     uint64_t ckpt_last_frames;    /* worker: frames integrated then (none since: no checkpoint) */
     atomic_uint_fast64_t checkpoints, checkpoint_failures, checkpoint_copy_us_last, checkpoint_write_us_last;
+    atomic_uint_fast64_t checkpoint_frames;   /* frames integrated into the last checkpoint written */
+    uint64_t ckpt_frames;                     /* ... into the copy waiting (with ckpt_mu) */
 } fccmeshd;
 
 /* logging to stderr, filtered by cfg.log_level */

@@ -390,6 +390,7 @@ static void fill_stats(void *ud, proto_stats *st)
     stat_u(st, "sources_running", (uint64_t)atomic_load(&d->c.sources_running));
     stat_u(st, "checkpoints", atomic_load(&d->checkpoints));
     stat_u(st, "checkpoint_failures", atomic_load(&d->checkpoint_failures));
+    stat_u(st, "checkpoint_frames", atomic_load(&d->checkpoint_frames));
     stat_f(st, "checkpoint_copy_ms", (double)atomic_load(&d->checkpoint_copy_us_last) / 1000.0);
     stat_f(st, "checkpoint_write_ms", (double)atomic_load(&d->checkpoint_write_us_last) / 1000.0);
 }

@@ -65,6 +65,7 @@ void checkpoint_maybe(fccmeshd *d)
     pthread_mutex_lock(&d->ckpt_mu);
     d->ckpt_grid = copy;
     d->ckpt_seq = seq;
+    d->ckpt_frames = frames;
     d->ckpt_busy = 1;
     pthread_cond_signal(&d->ckpt_cv);
     pthread_mutex_unlock(&d->ckpt_mu);
@@ -82,7 +83,7 @@ static void *checkpoint_main(void *p)
         if (d->ckpt_quit)
             break;
         grid_t *g = d->ckpt_grid;
-        uint64_t seq = d->ckpt_seq;
+        uint64_t seq = d->ckpt_seq, frames = d->ckpt_frames;
         d->ckpt_grid = NULL;
         pthread_mutex_unlock(&d->ckpt_mu);
         uint64_t t0 = mono_ns();
@@ -95,6 +96,7 @@ static void *checkpoint_main(void *p)
             if (!failing++ || failing % 60 == 0)   /* the first failure, then every 60th */
                 dlog(LOG_WARN, "checkpoint failed (%d in a row): %s", failing, err);
         } else {
+            atomic_store(&d->checkpoint_frames, frames);
             atomic_fetch_add(&d->checkpoints, 1);
             if (failing)
                 dlog(LOG_INFO, "checkpoint written to %s again", d->cfg.state);

@@ -384,12 +384,15 @@ static void test_reply_flood_never_read(void **st)
     if (rss_max - rss0 > bound_kb)
         fail_msg("daemon RSS grew by %ld KiB under a reply flood (bound %ld KiB)", rss_max - rss0, bound_kb);
     assert_true(cut_seen);
-    /* each flooder, reading at last, finds its replies cut short by ERROR E_LIMIT */
+    /* each flooder, reading at last, finds its replies cut short by ERROR E_LIMIT (both read
+     * together: a cut session waits at most 2 s for its ERROR to be taken) */
+    int decode_error[2] = {0, 0};
+    for (int k = 0; k < 500 && !(fl[0].c.closed && fl[1].c.closed); k++)
+        for (int i = 0; i < 2; i++)
+            if (!fl[i].c.closed && !decode_error[i])
+                decode_error[i] = tclient_pump(&fl[i].c, 10) < 0;
     for (int i = 0; i < 2; i++) {
-        int decode_error = 0;
-        for (int k = 0; k < 500 && !fl[i].c.closed && !decode_error; k++)
-            decode_error = tclient_pump(&fl[i].c, 20) < 0;
-        assert_false(decode_error);   /* the cut left a well-formed stream */
+        assert_false(decode_error[i]);   /* the cut left a well-formed stream */
         assert_true(fl[i].c.closed);
         assert_int_equal(fl[i].c.error_code, PROTO_E_LIMIT);
         proto_buf_free(&fl[i].pend);
@@ -559,8 +562,8 @@ static void test_trickle_is_idle(void **st)
     for (int k = 0; k < 100 && !c.live; k++)
         tclient_pump(&c, 20);
     assert_true(c.live);
-    for (int k = 0; k < 50; k++)
-        tclient_pump(&c, 20);   /* the snapshot is out: no more bytes to this client */
+    /* the source done and the mesh sent: no more bytes to this client */
+    assert_int_equal(tclient_wait_quiet(&c, 30000), 0);
     proto_msg m;
     memset(&m, 0, sizeof m);
     m.h.type = PROTO_PING;
@@ -680,13 +683,16 @@ static void test_checkpoint_survives_sigkill(void **st)
     assert_int_equal(tclient_mesh(&c, &before), 0);
     assert_true(before.nt > 0);
     uint64_t epoch1 = c.epoch;
-    /* wait for a checkpoint of the finished grid, then two more intervals */
-    int64_t n = 0;
-    for (int k = 0; k < 100 && n < 1; k++) {
+    /* wait for a checkpoint of the finished grid (every frame in it), then two more intervals */
+    int64_t n = 0, frames = -1, in_ckpt = -2;
+    for (int k = 0; k < 100 && in_ckpt != frames; k++) {
         request_stats(&c);
         n = tclient_stat(&c, "checkpoints");
+        frames = tclient_stat(&c, "frames_integrated");
+        in_ckpt = tclient_stat(&c, "checkpoint_frames");
     }
     assert_true(n >= 1);
+    assert_int_equal(in_ckpt, frames);
     assert_int_equal(tclient_stat(&c, "checkpoint_failures"), 0);
     double copy_ms = -1, write_ms = -1;
     for (unsigned i = 0; i < c.stats.n; i++) {
