@@ -17,7 +17,13 @@
  *   - when the output buffer runs low, pending blocks are sent in one DELTA (base = the
  *     client's seq, seq = the store's) holding their current state; if they do not fit one
  *     message the client is resynced by a snapshot instead.
- * The output buffer grows past client_buffer by at most one message.
+ * The output buffer grows past client_buffer by at most one message. Every byte queued counts
+ * against it, replies (PONG, STATS) too: while a session has no room, its input is not read
+ * (at most one recv buffer is held undecoded), periodic STATS skip it, and one that stays so
+ * with requests waiting (min(idle_timeout, 10 s)) is cut off with ERROR E_LIMIT after its
+ * unsent queue is dropped. A connection without a complete HELLO within handshake_timeout
+ * gets ERROR E_TIMEOUT; idleness is measured from the last complete message received or the
+ * last byte sent.
  */
 #ifndef FCCMESH_DAEMON_SESSION_H
 #define FCCMESH_DAEMON_SESSION_H
@@ -39,6 +45,10 @@ typedef struct session_env {
     const char *method;
     uint64_t *bytes_out;     /* daemon-wide byte counter (network thread only) */
     uint64_t *errors;        /* clients cut off for protocol errors */
+    /* Failed tokens: auth_throttled says the peer must wait (its HELLO is refused without a
+     * check); auth_failed records (and logs) a bad token. Either may be NULL. */
+    int (*auth_throttled)(void *ud, const char *peer, uint64_t now_ns);
+    void (*auth_failed)(void *ud, const char *peer, uint64_t now_ns);
     /* Fill a STATS message (daemon-wide counters). */
     void (*fill_stats)(void *ud, proto_stats *st);
     void *ud;
@@ -54,7 +64,13 @@ session_state session_get_state(const session *s);
 /* Socket events. Afterwards check session_get_state (DEAD: free it) and session_wants_write. */
 void session_on_readable(session *s, uint64_t now_ns);
 void session_on_writable(session *s, uint64_t now_ns);
+/* EPOLLHUP/ERR: read the end of the stream if reading, else the session dies. */
+void session_on_hangup(session *s, uint64_t now_ns);
 int session_wants_write(const session *s);
+int session_wants_read(const session *s);     /* 0 while over its output bound (backpressure) */
+uint64_t session_born_ns(const session *s);
+/* Who is at the other end ("127.0.0.1", "uid 1000"), for the token throttle and logs. */
+void session_set_peer(session *s, const char *peer);
 
 /* A delta was published (the store already holds it); queues, does not write. */
 void session_on_delta(session *s, const pub_delta *pd);
@@ -65,7 +81,8 @@ void session_send_stats(session *s);
 void session_send_bye(session *s, const char *why);
 /* Queue ERROR and move to CLOSING. */
 void session_send_error(session *s, int code, const char *text);
-/* Cut off if no byte moved either way for idle_s seconds (idle_s 0: never). 1 if cut. */
+/* Timers: handshake deadline (cfg->handshake_timeout), a stall over the output bound, and
+ * idleness: no complete message in and no byte out for idle_s seconds (0: never). 1 if cut. */
 int session_check_idle(session *s, uint64_t now_ns, double idle_s);
 
 /* Introspection for STATS and tests. */
