@@ -38,6 +38,7 @@
 #include <unistd.h>
 #include <xxhash.h>
 #include "harness.h"
+#include "grid/grid_file.h"
 
 static const char *TORUS = "sim:scene=torus,mode=slices,fps=0";
 
@@ -270,10 +271,13 @@ static void test_client_that_never_reads(void **st)
     }
     assert_true(rss_first > 0);
     /* the stalled client holds a set of block ids, never a backlog: daemon memory grows by
-     * less than 16 MiB over the run (48 MiB under ASan, whose shadow memory and quarantine of
-     * freed blocks (scripts/test caps it at 8 MiB) count in RSS), the set stays below the
-     * number of block ids the mesh ever had (removed blocks are pending too) */
-    long rss_bound_kb = harness_sanitized() ? 48 * 1024 : 16 * 1024;
+     * less than 16 MiB over the run (measured: 0.2 MiB). Under ASan the bound is 128 MiB: its
+     * shadow memory, its quarantine of freed blocks (scripts/test caps it at 8 MiB) and its
+     * size-class allocator, which keeps the pages of the per-frame block meshes of every size
+     * it has seen, count in RSS (measured 78 MiB since depth meshes carry sub-lattice keys and
+     * the carved scene changes more blocks per frame). The set stays below the number of block
+     * ids the mesh ever had (removed blocks are pending too). */
+    long rss_bound_kb = harness_sanitized() ? 128 * 1024 : 16 * 1024;
     print_message("daemon RSS growth %ld KiB (bound %ld KiB), pending max %lld of %lld blocks\n",
                   rss_max - rss_first, rss_bound_kb, (long long)pending_max, (long long)blocks_max);
     if (rss_max - rss_first >= rss_bound_kb)
@@ -983,8 +987,8 @@ static void test_state_file_versions(void **st)
     assert_true(len > 20);
     const char *argv[] = {harness_bin("fccmeshd", bin, sizeof bin), "--source", TORUS, "--state", bad, "--listen",
                           sock, NULL};
-    /* a well-formed file of format version 2 (checksum recomputed) */
-    put_le(f + 8, 2, 4);
+    /* a well-formed file of the next format version (checksum recomputed) */
+    put_le(f + 8, GRID_FILE_VERSION + 1, 4);
     put_le(f + len - 8, XXH64(f, len - 8, 0), 8);
     write_file(bad, f, len);
     assert_int_equal(run_cmd(argv, 10000, NULL, errp), 1);
@@ -994,7 +998,7 @@ static void test_state_file_versions(void **st)
     assert_non_null(strstr(e, "made by a newer version"));
     free(e);
     /* a flipped version byte (checksum left as it was) */
-    put_le(f + 8, 1, 4);
+    put_le(f + 8, GRID_FILE_VERSION, 4);
     put_le(f + len - 8, XXH64(f, len - 8, 0), 8);
     f[11] = 0xff;
     write_file(bad, f, len);
