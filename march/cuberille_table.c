@@ -58,7 +58,7 @@ static void geometry_init(void)
 static int mid_id(int i, int j) { return 8 + edge_of[i][j]; }
 
 /* Face region for the sharp method: corners only. */
-static void face_sharp(const int f[4], unsigned occ, unsigned sb, face_region *r)
+static void face_sharp(const int f[4], unsigned occ, unsigned sb, int thin, face_region *r)
 {
     int n = 0, miss = -1;
     memset(r, 0, sizeof *r);
@@ -75,8 +75,8 @@ static void face_sharp(const int f[4], unsigned occ, unsigned sb, face_region *r
         }
     } else if (n == 3) {
         int p1 = f[(miss + 1) % 4], rc = f[(miss + 2) % 4], p3 = f[(miss + 3) % 4];
-        if (sb >> rc & 1)
-            return; /* diagonal p1-p3 blocked by the boundary point rc (rule B) */
+        if ((sb >> rc & 1) && !thin)
+            return; /* diagonal p1-p3 blocked by the boundary point rc (rule B), unless an arm is thin */
         r->s[0] = (seg){(uint8_t)p1, (uint8_t)rc};
         r->s[1] = (seg){(uint8_t)rc, (uint8_t)p3};
         r->s[2] = (seg){(uint8_t)p3, (uint8_t)p1};
@@ -222,12 +222,19 @@ static int coplanar(const uint8_t *cyc, int k)
 }
 
 /* Build the patch of one cell; appends triangles to b, returns flags. */
-static unsigned build_cell(builder *b, int mode, unsigned occ, unsigned sb)
+static unsigned build_cell(builder *b, int mode, unsigned occ, unsigned sb, unsigned thin)
 {
     face_region fr[6];
+    unsigned thin_rc = 0; /* right-angle corners of the unblocked thin faces: not kept sharp here */
     for (int f = 0; f < 6; f++) {
+        if (thin >> f & 1) {
+            int k = 0;
+            while (occ >> face_corner[f][k] & 1)
+                k++;
+            thin_rc |= 1u << face_corner[f][(k + 2) % 4];
+        }
         if (mode == MODE_SHARP)
-            face_sharp(face_corner[f], occ, sb, &fr[f]);
+            face_sharp(face_corner[f], occ, sb, (int)(thin >> f & 1), &fr[f]);
         else
             face_dmc(face_corner[f], occ, &fr[f]);
     }
@@ -274,7 +281,7 @@ static unsigned build_cell(builder *b, int mode, unsigned occ, unsigned sb)
             if (s[i].a < 8)
                 on_curve |= 1u << s[i].a;
         int16_t centre[3] = {0, 0, 0};
-        if (mode == MODE_SHARP && !((corners & ~on_curve) & ~sb)) {
+        if (mode == MODE_SHARP && !((corners & ~on_curve) & ~(sb & ~thin_rc))) {
             /* flat: the component's face polygons, turned to face into the cell */
             flags |= CT_FLAT;
             for (int f = 0; f < 6; f++)
@@ -588,7 +595,27 @@ static int p8_corner(unsigned occ)
 }
 
 static cuberille_table T_SHARP, T_DMC;
-static ct_entry *E_SHARP, *E_DMC, *E_CTX;
+static ct_entry *E_SHARP, *E_DMC, *E_CTX, *E_UB;
+
+/* faces with 3 object corners whose right-angle corner is a boundary point: their diagonal is
+ * blocked (rule B) unless one of its arms is thin (ct_thin_faces) */
+static unsigned thin_eligible(unsigned occ, unsigned sb)
+{
+    unsigned el = 0;
+    for (int f = 0; f < 6; f++) {
+        const int *fc = face_corner[f];
+        int n = 0, miss = -1;
+        for (int k = 0; k < 4; k++) {
+            if (occ >> fc[k] & 1)
+                n++;
+            else
+                miss = k;
+        }
+        if (n == 3 && (sb >> fc[(miss + 2) % 4] & 1))
+            el |= 1u << f;
+    }
+    return el;
+}
 enum { NCTX = (2 + 8) * 64 };
 static pthread_once_t ONCE = PTHREAD_ONCE_INIT;
 
@@ -599,6 +626,7 @@ static void build_all(void)
     E_SHARP = calloc(65536, sizeof *E_SHARP);
     E_DMC = calloc(256, sizeof *E_DMC);
     E_CTX = calloc(NCTX, sizeof *E_CTX);
+    E_UB = NULL;
     if (!E_SHARP || !E_DMC || !E_CTX)
         goto fail;
     for (unsigned eb = 0; eb < 64; eb++) {
@@ -628,26 +656,69 @@ static void build_all(void)
                 E_SHARP[idx].dface |= (uint8_t)(1u << f);
         }
         E_SHARP[idx].first = bs.n;
-        E_SHARP[idx].flags = (uint8_t)build_cell(&bs, MODE_SHARP, occ, sb);
+        E_SHARP[idx].flags = (uint8_t)build_cell(&bs, MODE_SHARP, occ, sb, 0);
         E_SHARP[idx].n = (uint16_t)(bs.n - E_SHARP[idx].first);
+    }
+    /* thin-arm variants: for every subset U != 0 of the eligible faces, the regular
+     * construction with the diagonals of the faces in U unblocked */
+    uint32_t nub = 0;
+    for (unsigned idx = 0; idx < 65536; idx++) {
+        unsigned occ = idx & 255, sb = idx >> 8;
+        if (sb & ~occ)
+            continue;
+        E_SHARP[idx].elig = (uint8_t)thin_eligible(occ, sb);
+        if (E_SHARP[idx].elig)
+            nub += (1u << popcount8(E_SHARP[idx].elig)) - 1;
+    }
+    E_UB = calloc(nub ? nub : 1, sizeof *E_UB);
+    if (!E_UB)
+        goto fail;
+    nub = 0;
+    for (unsigned idx = 0; idx < 65536; idx++) {
+        unsigned el = E_SHARP[idx].elig, occ = idx & 255, sb = idx >> 8;
+        if (!el || (sb & ~occ))
+            continue;
+        E_SHARP[idx].ub = nub + 1;
+        unsigned nv = 1u << popcount8(el);
+        for (unsigned j = 1; j < nv; j++) {
+            unsigned u = ct_pdep(j, el);
+            ct_entry *e = &E_UB[nub++];
+            e->first = bs.n;
+            e->flags = (uint8_t)build_cell(&bs, MODE_SHARP, occ, sb, u);
+            e->n = (uint16_t)(bs.n - e->first);
+            e->dface = E_SHARP[idx].dface;
+            if ((E_SHARP[idx].flags & (CT_P7 | CT_P8 | CT_P9)) && !E_SHARP[idx].dface) {
+                /* a compound configuration with a thin arm: its diagonal faces */
+                for (int f = 0; f < 6; f++) {
+                    const int *fc = face_corner[f];
+                    unsigned m = (occ >> fc[0] & 1) | (occ >> fc[1] & 1) << 1 | (occ >> fc[2] & 1) << 2 | (occ >> fc[3] & 1) << 3;
+                    if (m == 5u || m == 10u)
+                        e->dface |= (uint8_t)(1u << f);
+                }
+            }
+        }
     }
     for (unsigned occ = 0; occ < 256; occ++) {
         E_DMC[occ].first = bd.n;
-        E_DMC[occ].flags = (uint8_t)build_cell(&bd, MODE_DMC, occ, 0);
+        E_DMC[occ].flags = (uint8_t)build_cell(&bd, MODE_DMC, occ, 0, 0);
         E_DMC[occ].n = (uint16_t)(bd.n - E_DMC[occ].first);
     }
     if (bs.fail || bd.fail)
         goto fail;
-    T_SHARP = (cuberille_table){E_SHARP, bs.t, bs.n, E_CTX, NCTX};
-    T_DMC = (cuberille_table){E_DMC, bd.t, bd.n, NULL, 0};
+    T_SHARP = (cuberille_table){E_SHARP, bs.t, bs.n, E_CTX, NCTX, E_UB, nub, {{0}}};
+    T_DMC = (cuberille_table){E_DMC, bd.t, bd.n, NULL, 0, NULL, 0, {{0}}};
+    for (int f = 0; f < 6; f++)
+        for (int k = 0; k < 4; k++)
+            T_SHARP.fc[f][k] = T_DMC.fc[f][k] = (uint8_t)face_corner[f][k];
     return;
 fail:
     free(E_SHARP);
     free(E_DMC);
     free(E_CTX);
+    free(E_UB);
     free(bs.t);
     free(bd.t);
-    E_SHARP = E_DMC = E_CTX = NULL;
+    E_SHARP = E_DMC = E_CTX = E_UB = NULL;
 }
 
 const cuberille_table *cuberille_table_sharp(void)

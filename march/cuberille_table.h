@@ -33,6 +33,11 @@ typedef struct ct_entry {
     uint16_t ctx;    /* P7/P8 main entries: 1 + index of the first of their 64 context entries */
     uint8_t dface;   /* faces holding just two diagonal object corners whose path no patch of
                       * this entry uses: unmapped when the neighbour across is not empty */
+    uint8_t elig;    /* main entries: faces with 3 object corners whose right-angle corner rc is
+                      * in S (diagonal blocked by rule B unless an arm is thin, ct_thin_faces) */
+    uint32_t ub;     /* main entries with elig: 1 + index in `ub` of 2^|elig| - 1 variants, the
+                      * construction with the diagonals of the thin faces U unblocked, U != 0,
+                      * at index pext(U, elig) - 1 */
 } ct_entry;
 
 /* Emptiness byte of a cuberille: bit f (f = 2*axis + side, side 1 = +e_axis; the paper's
@@ -44,13 +49,69 @@ typedef struct cuberille_table {
     uint32_t nt;         /* triangles in the pool */
     const ct_entry *ctx; /* sharp: P7/P8 entries by emptiness byte (2 x 64 P7, 8 x 64 P8) */
     uint32_t nctx;
+    const ct_entry *ub;  /* sharp: thin-arm variants (ct_entry.ub) */
+    uint32_t nub;
+    uint8_t fc[6][4];    /* corners of face f, counter-clockwise seen from outside */
 } cuberille_table;
 
-/* the entry of index occ | S << 8 in the context of its emptiness byte */
-static inline const ct_entry *ct_lookup(const cuberille_table *tb, unsigned idx, unsigned empty_byte)
+/* bits of v scattered to the set bits of mask, and back */
+static inline unsigned ct_pdep(unsigned v, unsigned mask)
+{
+    unsigned r = 0;
+    for (unsigned b = 1; mask; b <<= 1, mask &= mask - 1)
+        if (v & b)
+            r |= mask & -mask;
+    return r;
+}
+static inline unsigned ct_pext(unsigned v, unsigned mask)
+{
+    unsigned r = 0;
+    for (unsigned b = 1; mask; b <<= 1, mask &= mask - 1)
+        if (v & mask & -mask)
+            r |= b;
+    return r;
+}
+
+/* The thin-arm rule (docs/sharp-boundary.md): a face f in elig has object corners p1, rc, p3
+ * (rc the right angle, in S) and background w = p1 + p3 - rc. Its diagonal p1-p3 is unblocked
+ * when an arm is one point thin across the face: when p3 + (rc - p1) or p1 + (rc - p3), the
+ * in-plane neighbours of p3 and p1 on the far side from w, is background. Both cuberilles
+ * sharing f read the same two points. occ_at(ctx, dx, dy, dz) gives O at the anchor +
+ * (dx, dy, dz), -1 <= d <= 2. Returns the set U of thin faces. */
+static inline unsigned ct_thin_faces(const cuberille_table *tb, unsigned elig, unsigned occ,
+                                     int (*occ_at)(const void *ctx, int dx, int dy, int dz), const void *ctx)
+{
+    unsigned u = 0;
+    for (unsigned m = elig; m; m &= m - 1) {
+        int f = __builtin_ctz(m), k = 0;
+        while (occ >> tb->fc[f][k] & 1)
+            k++;
+        const int rc = tb->fc[f][(k + 2) & 3], p1 = tb->fc[f][(k + 1) & 3], p3 = tb->fc[f][(k + 3) & 3];
+        int q1[3], q2[3];
+        for (int a = 0; a < 3; a++) {
+            int r = rc >> a & 1, d1 = (p1 >> a & 1) - r, d3 = (p3 >> a & 1) - r;
+            q1[a] = r + d3 - d1;
+            q2[a] = r + d1 - d3;
+        }
+        if (!occ_at(ctx, q1[0], q1[1], q1[2]) || !occ_at(ctx, q2[0], q2[1], q2[2]))
+            u |= 1u << f;
+    }
+    return u;
+}
+
+/* the entry of index occ | S << 8 in the context of its emptiness byte and thin faces u */
+static inline const ct_entry *ct_lookup2(const cuberille_table *tb, unsigned idx, unsigned empty_byte, unsigned u)
 {
     const ct_entry *e = &tb->e[idx];
+    if (e->elig && (u & e->elig))
+        return &tb->ub[e->ub - 1u + ct_pext(u & e->elig, e->elig) - 1u];
     return e->ctx ? &tb->ctx[e->ctx - 1u + (empty_byte & 63u)] : e;
+}
+
+/* the entry with no thin face */
+static inline const ct_entry *ct_lookup(const cuberille_table *tb, unsigned idx, unsigned empty_byte)
+{
+    return ct_lookup2(tb, idx, empty_byte, 0);
 }
 
 const cuberille_table *cuberille_table_sharp(void);  /* NULL on allocation failure */

@@ -41,6 +41,13 @@ static unsigned emptiness_byte(const uint64_t *o, long row, int ny, int i)
     return b;
 }
 
+typedef struct rows_at { const uint64_t *o; long row; int ny, i; } rows_at;
+static int rows_occ(const void *ctx, int dx, int dy, int dz)
+{
+    const rows_at *r = ctx;
+    return (int)(r->o[r->row + (long)dz * r->ny + dy] >> (r->i + dx) & 1);
+}
+
 static int sharp_tile(const grid_t *g, const int lo[3], const int hi[3], tri_soup *out, march_stats *st,
                       const cuberille_table *tb, uint64_t *scratch)
 {
@@ -68,11 +75,15 @@ static int sharp_tile(const grid_t *g, const int lo[3], const int hi[3], tri_sou
                 mixed &= mixed - 1;
                 const unsigned idx = cubic_corners(ro, i) | cubic_corners(rs, i) << 8;
                 const ct_entry *e = &tb->e[idx];
-                unsigned eb = 0;
-                if (e->ctx || (st && e->dface))
+                unsigned eb = 0, u = 0;
+                if (e->elig) {
+                    const rows_at ra = {o, row, ny, i};
+                    u = ct_thin_faces(tb, e->elig, idx & 255u, rows_occ, &ra);
+                }
+                if (e->ctx || (st && e->dface) || u)
                     eb = emptiness_byte(o, row, ny, i);
-                if (e->ctx)
-                    e = ct_lookup(tb, idx, eb);
+                if (e->ctx || u)
+                    e = ct_lookup2(tb, idx, eb, u);
                 if (st) {
                     st->cells++;
                     st->nonmanifold += (e->flags & CT_NONMANIFOLD) != 0;

@@ -82,9 +82,10 @@ static int mesh_balanced(const mesh *m)
 }
 
 /* ---- exhaustive table check: every (O, S) assignment of 8 points, every cell around ---- */
-static void emit_entry(const cuberille_table *tb, unsigned idx, unsigned eb, int x, int y, int z, tri_soup *s)
+static void emit_entry_thin(const cuberille_table *tb, unsigned idx, unsigned eb, unsigned thin, int x, int y, int z,
+                            tri_soup *s)
 {
-    const ct_entry *e = ct_lookup(tb, idx, eb);
+    const ct_entry *e = ct_lookup2(tb, idx, eb, thin);
     for (uint32_t t = e->first; t < e->first + e->n; t++) {
         vkey v[3];
         for (int i = 0; i < 3; i++) {
@@ -95,6 +96,53 @@ static void emit_entry(const cuberille_table *tb, unsigned idx, unsigned eb, int
         assert_false(vkey_eq(v[0], v[1]) || vkey_eq(v[1], v[2]) || vkey_eq(v[0], v[2]));
         assert_int_equal(soup_push(s, v[0], v[1], v[2]), 0);
     }
+}
+
+static void emit_entry(const cuberille_table *tb, unsigned idx, unsigned eb, int x, int y, int z, tri_soup *s)
+{
+    emit_entry_thin(tb, idx, eb, 0, x, y, z, s);
+}
+
+/* The thin-arm faces of the cuberille anchored at (x,y,z) from the rule's text: a face with
+ * exactly 3 object corners whose right-angle corner rc (diagonal to the missing one) is in S,
+ * and p3 + (rc - p1) or p1 + (rc - p3) (p1, p3 its other corners) background. */
+static unsigned thin_by_definition(int (*O)(const void *, int, int, int), const void *ctx, int x, int y, int z,
+                                   unsigned o, unsigned sb)
+{
+    unsigned u = 0;
+    for (int f = 0; f < 6; f++) {
+        int a = f / 2, n = 0, miss = -1, c[4];
+        for (int k = 0; k < 8; k++)
+            if ((k >> a & 1) == (f & 1)) {
+                if (o >> k & 1)
+                    c[n++] = k;
+                else
+                    miss = k;
+            }
+        if (n != 3)
+            continue;
+        int rc = miss ^ (7 ^ (1 << a)), p[2], np = 0;
+        if (!(sb >> rc & 1))
+            continue;
+        for (int i = 0; i < 3; i++)
+            if (c[i] != rc)
+                p[np++] = c[i];
+        for (int i = 0; i < 2; i++) {
+            int q[3];
+            for (int d = 0; d < 3; d++)
+                q[d] = (p[i] >> d & 1) + (rc >> d & 1) - (p[1 - i] >> d & 1);
+            if (!O(ctx, x + q[0], y + q[1], z + q[2]))
+                u |= 1u << f;
+        }
+    }
+    return u;
+}
+
+typedef struct dense { const uint8_t *occ; int plo[3], dim[3]; } dense;
+static int dense_occ(const void *ctx, int x, int y, int z)
+{
+    const dense *d = ctx;
+    return d->occ[((size_t)(z - d->plo[2]) * d->dim[1] + (y - d->plo[1])) * d->dim[0] + (x - d->plo[0])];
 }
 
 /* state of point p of a w^3 block (0 outside) */
@@ -805,29 +853,29 @@ static void test_p7_p8_p9_objects(void **unused)
     assert_int_equal(st.nonmanifold, 0);
     mesh_free(&m);
     grid_free(g);
-    /* P8 alone: corner, its three face-diagonal partners and antipode: the closed pillow of
-     * three skew quads round centre vertices */
+    /* P8 alone: corner, its three face-diagonal partners and antipode. The three faces at
+     * the antipode have 3 object corners with thin arms (nothing beyond): their diagonals are
+     * open (thin-arm rule), so the regular construction closes it, a tetrahedron without the
+     * corner, whose diagonal faces are counted unmapped */
     static const int p8[5][3] = {{3, 3, 3}, {4, 4, 3}, {4, 3, 4}, {3, 4, 4}, {4, 4, 4}};
     g = grid_points(p8, 5);
     memset(&st, 0, sizeof st);
     assert_int_equal(march_full(g, &EXTRACTOR_SHARP, &m, &st), 0);
-    assert_int_equal(m.nt, 12);
     check_closed(&m, 2, 1);
     assert_true(signed_volume(&m) > 0);
     assert_int_equal(st.nonmanifold, 0);
+    assert_true(st.unmapped > 0);
     mesh_free(&m);
     grid_free(g);
-    /* P9 alone (6 points, the missing two a diagonal of face x=3): three patches at one edge */
+    /* P9 alone (6 points, the missing two a diagonal of face x=3): its side faces' arms are
+     * thin, so it closes as a manifold wedge, not the three patches of P9 */
     static const int p9[6][3] = {{3, 3, 3}, {3, 4, 4}, {4, 3, 3}, {4, 4, 3}, {4, 3, 4}, {4, 4, 4}};
     g = grid_points(p9, 6);
     memset(&st, 0, sizeof st);
     assert_int_equal(march_full(g, &EXTRACTOR_SHARP, &m, &st), 0);
-    assert_true(mesh_balanced(&m));
-    assert_int_equal(st.nonmanifold, 1);
-    mesh_topology t;
-    assert_int_equal(mesh_topology_compute(&m, &t), 0);
-    assert_true(t.nonmanifold_edges >= 1);
-    assert_false(t.manifold);
+    check_closed(&m, 2, 1);
+    assert_true(signed_volume(&m) > 0);
+    assert_int_equal(st.nonmanifold, 0);
     mesh_free(&m);
     grid_free(g);
 }
@@ -859,7 +907,9 @@ static uint64_t unmapped_by_definition(const grid_t *g, const int lo[3], const i
                 }
                 if (!o || o == 255)
                     continue;
-                if (sb == o && (o == 0x96u || o == 0x69u || is_p8(o) || is_p9(o)))
+                const dense dd = {occ, {plo[0], plo[1], plo[2]}, {dim[0], dim[1], dim[2]}};
+                if (sb == o && (o == 0x96u || o == 0x69u || is_p8(o) || is_p9(o)) &&
+                    !thin_by_definition(dense_occ, &dd, x, y, z, o, sb))
                     continue;
                 int bad = 0;
                 for (int fc = 0; fc < 6 && !bad; fc++) {
@@ -897,7 +947,7 @@ static void test_march_equals_definition(void **unused)
     const cuberille_table *tb = cuberille_table_sharp();
     assert_non_null(tb);
     int reps = sanitized() ? 4 : 24;
-    uint64_t compound = 0;
+    uint64_t compound = 0, thin_cells = 0;
     for (int r = 0; r < reps; r++) {
         grid_t *g = grid_new(LATTICE_CUBIC, NULL);
         int fill = 5 + (int)(rnd() % 46), w = 12;
@@ -938,8 +988,11 @@ static void test_march_equals_definition(void **unused)
                         }
                         eb |= (unsigned)!any << fc;
                     }
-                    compound += tb->e[o | sb << 8].ctx != 0;
-                    emit_entry(tb, o | sb << 8, eb, x, y, z, &a);
+                    const dense dd = {occ, {plo[0], plo[1], plo[2]}, {dim[0], dim[1], dim[2]}};
+                    unsigned th = thin_by_definition(dense_occ, &dd, x, y, z, o, sb);
+                    compound += tb->e[o | sb << 8].ctx != 0 && !th;
+                    thin_cells += th != 0;
+                    emit_entry_thin(tb, o | sb << 8, eb, th, x, y, z, &a);
                 }
         assert_int_equal(EXTRACTOR_SHARP.march_box(g, lo, hi, &b, NULL), 0);
         assert_int_equal(a.n, b.n);
@@ -955,6 +1008,7 @@ static void test_march_equals_definition(void **unused)
         grid_free(g);
     }
     assert_true(compound > 0);
+    assert_true(thin_cells > 0);
 }
 
 static int edge_cubes_fn(int x, int y, int z)
