@@ -135,7 +135,7 @@ int main(int argc, char **argv)
     for (int i = 0; i < d->cfg.n_source; i++) {
         d->cap[i].d = d;
         d->cap[i].index = i;
-        d->cap[i].src = source_open(d->cfg.source[i], err, sizeof err);
+        d->cap[i].src = source_open_hint(d->cfg.source[i], (int)d->ex->lattice, err, sizeof err);
         if (!d->cap[i].src) {
             fprintf(stderr, "fccmeshd: cannot open source '%s': %s\n", d->cfg.source[i], err);
             d->n_cap = i;
@@ -143,6 +143,14 @@ int main(int argc, char **argv)
             return 1;
         }
         d->n_cap = i + 1;
+        /* slices are lattice points: they must be on the method's lattice */
+        const int sl = d->cap[i].src->slice_lattice;
+        if (sl >= 0 && sl != (int)d->ex->lattice) {
+            fprintf(stderr, "fccmeshd: source '%s' gives slices on the %s lattice; --method %s works on the %s lattice\n",
+                    d->cfg.source[i], lattice_name((lattice_kind)sl), d->ex->name, lattice_name(d->ex->lattice));
+            teardown(d);
+            return 1;
+        }
     }
 
     integrate_opts io;

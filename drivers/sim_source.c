@@ -5,7 +5,8 @@
  *         orbit=FRAMES_PER_TURN,orbit_height=M          (path=orbit, the default)
  *         views=N                                       (path=sphere, default 60)
  *         orbit=FRAMES_PER_RING,elevations=DEG:DEG:...  (path=turntable, default -40:0:40)
- *       spacing=S,lattice=fcc|cubic,format=grey|y16   (slices)
+ *       spacing=S,lattice=fcc|cubic,format=grey|y16   (slices; lattice defaults to the
+ *                                                      consumer's, source.lattice_hint, else fcc)
  *       malformed=K   (fault injection: every K-th frame is malformed, for tests)
  * Depth frames: Z16 millimetres, pinhole intrinsics, the pose of frame k on the camera path
  * (sim/camera_path.h; every camera looks at the scene centre): orbit = one horizontal circle
@@ -117,7 +118,8 @@ static int sim_open(source *s, const char *arg)
         source_args_double(&a, "spacing", 0.02, 1e-4, 100, &spacing, e, el) ||
         source_args_u64(&a, "malformed", 0, 0, UINT64_MAX, &st->malformed_every, e, el))
         return -1;
-    const char *lat = source_args_str(&a, "lattice", "fcc");
+    /* slices: the consumer's lattice (the daemon's method) unless lattice= says otherwise */
+    const char *lat = source_args_str(&a, "lattice", s->lattice_hint >= 0 ? lattice_name((lattice_kind)s->lattice_hint) : "fcc");
     const char *fmt = source_args_str(&a, "format", "grey");
     const char *path = source_args_str(&a, "path", "orbit");
     const char *elev = source_args_str(&a, "elevations", "-40:0:40");
@@ -173,6 +175,7 @@ static int sim_open(source *s, const char *arg)
             snprintf(e, el, "lattice=%s: expected fcc or cubic", lat);
             return -1;
         }
+        s->slice_lattice = (int)k;
         if (!strcmp(fmt, "grey"))
             st->bpp = 1;
         else if (!strcmp(fmt, "y16"))
@@ -284,6 +287,13 @@ static void sim_close(source *s)
 static int sim_list(FILE *out)
 {
     fprintf(out, "  scenes: %s; modes: depth, slices; depth paths: %s\n", sim_scene_names(), sim_path_names());
+    fprintf(out, "  options (default): scene (ball), mode (depth), fps (30), frames (0 = endless; slices: all layers),\n"
+                 "    seed (1), radius, tube (0 = the scene's), malformed (0; every K-th frame malformed)\n"
+                 "  depth: width (640), height (480), noise (0 m), dropout (0), range (10 m), path (orbit),\n"
+                 "    orbit_radius (0 = the scene's), orbit (120 frames per turn or ring), orbit_height (0 m; orbit),\n"
+                 "    views (60; sphere), elevations (-40:0:40 degrees; turntable)\n"
+                 "  slices: spacing (0.02 m), format (grey|y16), lattice (fcc|cubic; default: the method's\n"
+                 "    lattice in fccmeshd, else fcc; fccmeshd refuses slices on another lattice than its method's)\n");
     return 0;
 }
 

@@ -51,6 +51,11 @@ static void known_schemes(char *buf, size_t n)
 
 source *source_open(const char *uri, char *err, size_t errlen)
 {
+    return source_open_hint(uri, -1, err, errlen);
+}
+
+source *source_open_hint(const char *uri, int lattice_hint, char *err, size_t errlen)
+{
     char known[256];
     known_schemes(known, sizeof known);
     if (!uri || !*uri) {
@@ -73,6 +78,8 @@ source *source_open(const char *uri, char *err, size_t errlen)
         return NULL;
     }
     si->pub.ops = ops;
+    si->pub.lattice_hint = lattice_hint;
+    si->pub.slice_lattice = -1;
     if (ops->open(&si->pub, colon + 1)) {
         snprintf(err, errlen, "%s: %s", ops->scheme, si->pub.err[0] ? si->pub.err : "open failed");
         if (si->pub.apidata && ops->close)

@@ -42,10 +42,16 @@ struct source {
     int has_volume;         /* the backend suggests a working volume (sim: its scene's box) */
     double volume[6];       /* world metres: x0, y0, z0, x1, y1, z1 */
     double no_return_free;  /* > 0: a depth pixel with no return means nothing within this range */
+    int lattice_hint;       /* set before open: the lattice the consumer marches on (lattice_kind),
+                             * -1 none; sim slices follow it unless lattice= says otherwise */
+    int slice_lattice;      /* set by open: the lattice_kind slice frames are on, -1 if the frames
+                             * carry none (depth) or the backend cannot tell */
 };
 
 /* Open by URI; NULL with a message in err if the scheme is unknown or open fails. */
 source *source_open(const char *uri, char *err, size_t errlen);
+/* The same with a lattice hint (source.lattice_hint; -1 none). */
+source *source_open_hint(const char *uri, int lattice_hint, char *err, size_t errlen);
 int source_start(source *s);
 int source_next(source *s, frame *out, int timeout_ms);
 int source_fd(source *s);

@@ -84,6 +84,11 @@ static void test_runtime_errors_exit_1(void **st)
     fclose(f);
     const char *a5[] = {"--source", "sim:scene=torus", "--listen", sock, "--state", state, NULL};
     expect(a5, 1, "bad.state", NULL);
+    /* slices on another lattice than the method's: refused, naming both */
+    const char *a7[] = {"--source", "sim:scene=lshape,mode=slices,lattice=fcc", "--method", "sharp", "--listen", sock, NULL};
+    expect(a7, 1, "slices on the fcc lattice; --method sharp works on the cubic lattice", NULL);
+    const char *a8[] = {"--source", "sim:scene=lshape,mode=slices,lattice=cubic", "--method", "rd", "--listen", sock, NULL};
+    expect(a8, 1, "slices on the cubic lattice; --method rd works on the fcc lattice", NULL);
     /* an address in use */
     daemon_proc d;
     const char *da[] = {"--source", "sim:scene=torus,mode=slices", "--listen", sock, "--log-level", "warn", NULL};
