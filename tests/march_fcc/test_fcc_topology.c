@@ -13,6 +13,20 @@
 
 static const char *const METHODS[] = {"delaunay", "tetra", "rd", "rd-e2"};
 
+/* signed volume of a closed mesh, lattice units: > 0 iff the normals point outward */
+static double signed_volume(const mesh *m)
+{
+    double v = 0;
+    for (uint32_t i = 0; i < m->nt; i++) {
+        double p[3][3];
+        for (int j = 0; j < 3; j++)
+            vkey_to_lattice(m->v[m->t[i][j]], p[j]);
+        v += (p[0][0] * (p[1][1] * p[2][2] - p[1][2] * p[2][1]) - p[0][1] * (p[1][0] * p[2][2] - p[1][2] * p[2][0]) +
+              p[0][2] * (p[1][0] * p[2][1] - p[1][1] * p[2][0])) / 6.0;
+    }
+    return v;
+}
+
 static void check_shape(const shape *sh, const lattice_xf *xf, double ext, int euler, const char *what)
 {
     grid_t *g = digitised(xf, sh, ext, NULL);
@@ -30,6 +44,8 @@ static void check_shape(const shape *sh, const lattice_xf *xf, double ext, int e
                      xf->t[2], tp.manifold, tp.oriented, (long long)tp.euler, tp.components,
                      (unsigned long long)tp.boundary_edges, (unsigned long long)tp.nonmanifold_edges,
                      tp.nonmanifold_vertices);
+        if (!(signed_volume(&me) > 0))
+            fail_msg("%s %s: signed volume %g, normals point inward", METHODS[m], what, signed_volume(&me));
         mesh_free(&me);
     }
     grid_free(g);

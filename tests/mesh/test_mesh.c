@@ -164,9 +164,72 @@ static void test_merge_welds(void **x)
     soup_free(&c);
 }
 
+/* ---- mesh_topology on hand-made meshes: the manifold checker must see a pinched vertex ---- */
+static void tetra_at(tri_soup *s, int ox, int oy, int oz, int sc)
+{
+    /* an outward tetrahedron with vertices o, o+sc*ex, o+sc*ey, o+sc*ez */
+    vkey o = vkey_make(ox, oy, oz), a = vkey_make(ox + sc, oy, oz), b = vkey_make(ox, oy + sc, oz),
+         c = vkey_make(ox, oy, oz + sc);
+    if (sc < 0) { /* a reflection: keep the normals outward */
+        vkey t = a;
+        a = b;
+        b = t;
+    }
+    assert_int_equal(soup_push(s, o, b, a), 0);
+    assert_int_equal(soup_push(s, o, a, c), 0);
+    assert_int_equal(soup_push(s, o, c, b), 0);
+    assert_int_equal(soup_push(s, a, b, c), 0);
+}
+
+static void topo_of(const tri_soup *s, mesh_topology *t)
+{
+    mesh m;
+    assert_int_equal(mesh_from_soup(&m, s), 0);
+    assert_int_equal(mesh_topology_compute(&m, t), 0);
+    mesh_free(&m);
+}
+
+static void test_topology_pinches(void **unused)
+{
+    (void)unused;
+    mesh_topology t;
+    /* one tetrahedron: a closed manifold sphere */
+    tri_soup s = {0};
+    tetra_at(&s, 0, 0, 0, 4);
+    topo_of(&s, &t);
+    assert_true(t.manifold && t.oriented);
+    assert_int_equal(t.euler, 2);
+    assert_int_equal(t.nonmanifold_vertices, 0);
+    soup_free(&s);
+    /* two cones (tetrahedra) touching at one point: every edge in two triangles, but the
+     * shared vertex's link is two cycles */
+    tri_soup c = {0};
+    tetra_at(&c, 0, 0, 0, 4);
+    tetra_at(&c, 0, 0, 0, -4);
+    topo_of(&c, &t);
+    assert_int_equal(t.boundary_edges, 0);
+    assert_int_equal(t.nonmanifold_edges, 0);
+    assert_int_equal(t.nonmanifold_vertices, 1);
+    assert_false(t.manifold);
+    assert_int_equal(t.components, 1);
+    assert_int_equal(t.euler, 3);
+    soup_free(&c);
+    /* a bowtie: two triangles sharing only a vertex; no link is a cycle (the four open
+     * corners' links are paths, the pinch's two paths) */
+    tri_soup b = {0};
+    assert_int_equal(soup_push(&b, vkey_make(0, 0, 0), vkey_make(4, 0, 0), vkey_make(4, 4, 0)), 0);
+    assert_int_equal(soup_push(&b, vkey_make(0, 0, 0), vkey_make(-4, 0, 0), vkey_make(-4, -4, 0)), 0);
+    topo_of(&b, &t);
+    assert_int_equal(t.nonmanifold_vertices, 5);
+    assert_int_equal(t.boundary_edges, 6);
+    assert_false(t.manifold);
+    soup_free(&b);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_topology_pinches),
         cmocka_unit_test(test_narrow),
         cmocka_unit_test(test_block_sized),
         cmocka_unit_test(test_common_step),
