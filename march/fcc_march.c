@@ -167,6 +167,6 @@ int fcc_march_box(const grid_t *g, const int lo[3], const int hi[3], fcc_method 
     if (st)
         st->cells += mixed_cells;
     if (!r)
-        fcc_place(g, out, first);
+        fcc_place(g, out, first, lo, hi);
     return r;
 }

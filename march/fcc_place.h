@@ -12,7 +12,9 @@
  * Distinct elements keep distinct keys (edges meet only at lattice points, which no clamped
  * crossing reaches; cube interiors are disjoint), so welding by key stays exact; the key
  * depends only on the element's corner values, so every block that holds the vertex agrees.
- * Values +-v of equal size (slices, digitised shapes) give the midpoint: the key of before.
+ * Only grids with a working volume hold distances (depth fusion); on others (slices,
+ * digitised shapes, whose values are +-v of equal size and would give the midpoints anyway)
+ * fcc_place does nothing, so they cost nothing.
  * Keys of other forms (rd-e2's quarter points) are left as they are.
  */
 #ifndef FCCMESH_MARCH_FCC_PLACE_H
@@ -23,8 +25,9 @@
 
 #define FCC_PLACE_STEPS 40 /* positions per lattice unit per axis */
 
-/* Place the vertices of triangles [from, s->n) of s. */
-void fcc_place(const grid_t *g, tri_soup *s, size_t from);
+/* Place the vertices of triangles [from, s->n) of s, emitted by cells anchored in [lo, hi)
+ * (nothing if g has no working volume). */
+void fcc_place(const grid_t *g, tri_soup *s, size_t from, const int lo[3], const int hi[3]);
 /* The placed key of one centre key (exposed for tests). */
 vkey fcc_place_key(const grid_t *g, vkey k);
 

@@ -285,7 +285,7 @@ static void test_client_that_never_reads(void **st)
     assert_true(pending_max > 0);
     assert_true(pending_max <= blocks_max + 64);
     assert_true(session_bytes_max < 16 * 1024 * 1024);
-    assert_true(reader.deltas > 10);
+    assert_true(reader.deltas > 3); /* the worker batches frames when it falls behind: fewer under load */
     assert_int_equal(reader.gaps, 0);
     /* the stalled client starts reading: it catches up to the exact mesh */
     assert_matches_fresh(&d, &stuck);

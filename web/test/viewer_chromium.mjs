@@ -7,7 +7,7 @@
 //   4. killing the daemon shows a reconnecting state; a restarted daemon (same ports, new
 //      epoch) is reconnected to and resynced: the page is LIVE again at the new daemon's seq with
 //      the same triangle count as its STATS.
-// Usage: node viewer_chromium.mjs --daemon BUILD/bin/fccmeshd --web-root BUILD/viewer [--screenshot OUT.png]
+// Usage: node viewer_chromium.mjs --daemon BUILD/bin/fccmeshd --web-root BUILD/viewer [--screenshot OUT.png] [--source URI]
 // Exit 0 pass, 1 fail, 77 (ctest SKIP_RETURN_CODE) when chromium is not installed.
 import { spawn } from 'node:child_process';
 import { existsSync, mkdtempSync, rmSync, writeFileSync } from 'node:fs';
@@ -42,7 +42,7 @@ function freePort() {
 
 const tcpPort = await freePort();
 const httpPort = await freePort();
-const SOURCE = 'sim:scene=torus,mode=slices,fps=60';
+const SOURCE = args.source || 'sim:scene=torus,mode=slices,fps=60';
 let daemon = null;
 function startDaemon() {
   const d = spawn(args.daemon, ['--source', SOURCE, '--listen', `tcp://127.0.0.1:${tcpPort}`,
