@@ -234,6 +234,11 @@ record_reader *record_reader_open(const char *path, char *err, size_t errlen)
         snprintf(err, errlen, "cannot open recording %s: %s", path, strerror(errno));
         return NULL;
     }
+    return record_reader_open_stream(f, path, err, errlen);
+}
+
+record_reader *record_reader_open_stream(FILE *f, const char *path, char *err, size_t errlen)
+{
     uint8_t h[RECORD_FILE_HEADER] = {0};
     size_t got = fread(h, 1, RECORD_FILE_HEADER_V1, f);
     const char *why = NULL;

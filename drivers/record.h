@@ -7,6 +7,7 @@
 #define FCCMESH_DRIVERS_RECORD_H
 #include <stddef.h>
 #include <stdint.h>
+#include <stdio.h>
 #include "drivers/frame.h"
 
 #define RECORD_FILE_MAGIC "FCCMREC1"
@@ -39,6 +40,9 @@ int record_writer_write(record_writer *w, const frame *f, char *err, size_t errl
 int record_writer_close(record_writer *w, char *err, size_t errlen);
 
 record_reader *record_reader_open(const char *path, char *err, size_t errlen);
+/* The same over an open stream (taken over: closed by record_reader_close, or on failure);
+ * path names it in messages. */
+record_reader *record_reader_open_stream(FILE *f, const char *path, char *err, size_t errlen);
 /* Next frame: 1 (f valid until the next call), 0 at a clean end of file, -1 at a bad or
  * truncated record with a message naming its index and byte offset. After -1, every later
  * call returns -1 again. */
