@@ -98,6 +98,7 @@ grid_t *grid_clone(const grid_t *g)
         d->n_occupied = s->n_occupied;
         d->in_volume = s->in_volume;
         d->settled = s->settled;
+        d->occluded = s->occluded;
     }
     return c;
 }
@@ -393,7 +394,7 @@ void grid_gather(const grid_t *g, const int lo[3], const int dim[3], uint8_t *oc
                         const int8_t *src = &b->v[i0];
                         const uint8_t *wt = &b->w[i0], mw = g->min_weight, unk = b->in_volume;
                         for (int i = 0; i < n; i++)
-                            dst[i] = wt[i] >= mw ? src[i] > 0 : unk;
+                            dst[i] = (uint8_t)grid_occ_rule(src[i], wt[i], mw, unk);
                     }
             }
 }

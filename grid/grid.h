@@ -3,9 +3,12 @@
  * a truncated signed distance for depth data, +-GRID_LOGODDS_ONE for slices and digitised
  * shapes) and an evidence weight w (uint8, 0 = never observed). docs/depth-fusion.md.
  *
- * Occupancy (what every extractor marches), three states folded into two:
+ * Occupancy (what every extractor marches), three states folded into two (grid_occ_rule):
  *   observed (w >= min_weight): occupied iff v > 0;
- *   unknown  (w <  min_weight): occupied iff the block lies in the working volume.
+ *   unknown  (w <  min_weight): occupied iff the block lies in the working volume and some
+ *     view saw the point hidden behind, inside or near a surface (w = 0 with v = 1 marks
+ *     "only ever occluded"; 0 < w < min_weight with v > -GRID_V_MAX); never-seen points and
+ *     points seen only as far free space are empty.
  * The working volume is a block-aligned box of blocks that all exist (created by
  * grid_set_volume), so a missing block is always outside it: unknown and background.
  * Without a volume every unknown position is background. Writes by grid_set/grid_add mark
@@ -44,8 +47,9 @@ typedef struct grid_block {
     int32_t b[3];          /* block coordinates: positions b*GRID_B .. b*GRID_B+GRID_B-1 */
     block_id id;
     uint32_t n_occupied;   /* lattice points that count as occupied (see above) */
-    uint8_t in_volume;     /* 1: inside the working volume (unknown counts as occupied) */
+    uint8_t in_volume;     /* 1: inside the working volume (hidden unknown points count as occupied) */
     uint8_t settled;       /* integrator hint: every lattice point fully weighted free space */
+    uint8_t occluded;      /* integrator hint: no lattice point is left never seen (w = 0, v = 0) */
     int8_t v[GRID_B_VOL];  /* value, index ((z*GRID_B)+y)*GRID_B+x (local coords) */
     uint8_t w[GRID_B_VOL]; /* evidence weight, same index */
 } grid_block;
@@ -67,19 +71,29 @@ void grid_get_clamp(const grid_t *g, int8_t *lo, int8_t *hi);
 int8_t grid_get(const grid_t *g, int x, int y, int z);
 uint8_t grid_get_weight(const grid_t *g, int x, int y, int z);
 int grid_occupied(const grid_t *g, int x, int y, int z);
+/* The occupancy rule (docs/depth-fusion.md) for value v, weight w, in or out of the volume. */
+static inline int grid_occ_rule(int v, unsigned w, unsigned min_weight, unsigned in_volume)
+{
+    if (w >= min_weight)
+        return v > 0;                       /* observed */
+    if (!in_volume)
+        return 0;
+    return w ? v > -GRID_V_MAX : v > 0;     /* unknown: solid if any view put it near, inside or
+                                               behind a surface (w = 0, v = 1: occluded) */
+}
 /* Occupancy of local index i of block b under g's rule (b must be a block of g). */
 static inline int grid_block_occ(const grid_block *b, int i, uint8_t min_weight)
 {
-    return b->w[i] >= min_weight ? b->v[i] > 0 : b->in_volume;
+    return grid_occ_rule(b->v[i], b->w[i], min_weight, b->in_volume);
 }
 /* Evidence needed before a position counts as observed (default 1; 1..GRID_W_MAX). Changing
  * it recounts every block. */
 void grid_set_min_weight(grid_t *g, uint8_t w);
 uint8_t grid_min_weight(const grid_t *g);
 /* Working volume: blocks b with blo[a] <= b[a] <= bhi[a]. Creates every block of it (positions
- * unknown, so they count as occupied; on fcc the non-lattice positions are marked observed
- * background) and appends to flips the 8 corners of each block whose occupancy changed, so a
- * mesher dirties exactly the right blocks. Only once per grid: -1 if a volume is set already,
+ * never seen, so empty; on fcc the non-lattice positions are marked observed background) and
+ * appends to flips the 8 corners of each block whose occupancy changed (an existing block
+ * with unknown occluded points), so a mesher dirties exactly the right blocks. Only once per grid: -1 if a volume is set already,
  * the box is empty or too large (> 2^24 blocks), -2 on allocation failure. */
 int grid_set_volume(grid_t *g, const int blo[3], const int bhi[3], flip_list *flips);
 /* 1 and the box if g has a working volume. */

@@ -275,7 +275,8 @@ static int make_tiles(integrator *it, const depth_view *v)
 /* What this view can do to block b: 0 nothing (outside the frustum, wholly behind the
  * measured depth plus the truncation, or settled free space wholly in front of it), 1 update.
  * Conservative: a block is skipped only when updating it would change no value. */
-static int box_mode(const integrator *it, const depth_view *v, const int lo[3], int size, int settled, double trunc)
+static int box_mode(const integrator *it, const depth_view *v, const int lo[3], int size, int settled,
+                    int settled_occluded, double trunc)
 {
     int out_l = 0, out_r = 0, out_t = 0, out_b = 0, near = 0, far = 0, behind = 0;
     double umin = INFINITY, umax = -INFINITY, wmin = INFINITY, wmax = -INFINITY, zlo = INFINITY, zhi = -INFINITY;
@@ -323,8 +324,8 @@ static int box_mode(const integrator *it, const depth_view *v, const int lo[3], 
         }
     if (dmax == -INFINITY) /* no valid pixel there */
         return 0;
-    if (zlo > dmax + trunc + 1e-4 * (1 + dmax)) /* every point occluded */
-        return 0;
+    if (zlo > dmax + trunc + 1e-4 * (1 + dmax)) /* every point that projects into the view is occluded */
+        return !inside || (flags & (TILE_NOEVIDENCE | TILE_FREE)) ? 1 : settled_occluded ? 0 : 3;
     int in_front = zhi + trunc < dmin - 1e-4 * (1 + dmin);
     if (settled && in_front) /* free space, settled */
         return 0;
@@ -338,7 +339,7 @@ static int box_mode(const integrator *it, const depth_view *v, const int lo[3], 
 static int block_needs_update(const integrator *it, const depth_view *v, const grid_block *b, double trunc)
 {
     int lo[3] = {b->b[0] * GRID_B, b->b[1] * GRID_B, b->b[2] * GRID_B};
-    return box_mode(it, v, lo, GRID_B, b->settled, trunc);
+    return box_mode(it, v, lo, GRID_B, b->settled, b->occluded, trunc);
 }
 
 static int push_box(flip_list *flips, const int lo[3], const int hi[3])
@@ -349,9 +350,10 @@ static int push_box(flip_list *flips, const int lo[3], const int hi[3])
     return 0;
 }
 
-static int update_block(integrator *it, grid_t *g, const depth_view *v, grid_block *b, int all_free,
+static int update_block(integrator *it, grid_t *g, const depth_view *v, grid_block *b, int mode,
                         flip_list *flips, integrate_stats *st)
 {
+    const int all_free = mode == 2;
     const integrate_opts *o = &it->o;
     const int step = grid_lattice(g) == LATTICE_FCC ? 2 : 1;
     const double *A = v->A;
@@ -370,20 +372,22 @@ static int update_block(integrator *it, grid_t *g, const depth_view *v, grid_blo
     int clo[3] = {GRID_B, GRID_B, GRID_B}, chi[3] = {-1, -1, -1};
     const int settle = wcap < SETTLE_WEIGHT ? wcap : SETTLE_WEIGHT;
     const uint64_t *rcp = it->rcp;
-    int settled = 1;
+    int settled = 1, occluded = 1;
     /* a block that is neither skipped nor wholly free is refined once: its eight octants are
      * classified the same way, so only octants that straddle a surface project every point */
     const int H2 = GRID_B / 2;
     for (int oct = 0; oct < 8; oct++) {
         int olo[3] = {x0 + (oct & 1 ? H2 : 0), y0 + (oct & 2 ? H2 : 0), z0 + (oct & 4 ? H2 : 0)};
-        int free_here = all_free;
-        if (!all_free) {
-            int m = box_mode(it, v, olo, H2, 0, o->truncation);
+        int free_here = all_free, hidden_here = mode == 3;
+        if (mode == 1) {
+            int m = box_mode(it, v, olo, H2, 0, 0, o->truncation);
             if (!m) {
                 settled = 0; /* not looked at: unknown whether settled */
+                occluded = 0;
                 continue;
             }
             free_here = m == 2;
+            hidden_here = m == 3;
         }
     for (int lz = olo[2] - z0; lz < olo[2] - z0 + H2; lz++)
         for (int ly = olo[1] - y0; ly < olo[1] - y0 + H2; ly++) {
@@ -399,6 +403,20 @@ static int update_block(integrator *it, grid_t *g, const depth_view *v, grid_blo
             uint8_t *wt = b->w + row;
             for (int lx = lx0; lx < lx_end; lx += step, c0 += fdx0, c1 += fdx1, c2 += fdx2) {
                 int ow = wt[lx], ov = val[lx];
+                if (hidden_here) { /* every point hidden behind the surface: only the flag */
+                    if (!ow && !ov && unk) {
+                        val[lx] = 1;
+                        b->n_occupied++;
+                        st->flips++;
+                        int l[3] = {lx, ly, lz};
+                        for (int a = 0; a < 3; a++) {
+                            clo[a] = l[a] < clo[a] ? l[a] : clo[a];
+                            chi[a] = l[a] > chi[a] ? l[a] : chi[a];
+                        }
+                    }
+                    settled = 0;
+                    continue;
+                }
                 if (free_here || c2 > fzmin) {
                     float sdf = ftr;
                     if (!free_here) {
@@ -408,6 +426,17 @@ static int update_block(integrator *it, grid_t *g, const depth_view *v, grid_blo
                         if (u >= 0 && w >= 0 && u < fW && w < fH) {
                             float d = depth[(size_t)(int)w * (size_t)W + (size_t)(int)u];
                             sdf = d > 0 ? d - c2 : (d < 0 && c2 <= fnrf ? ftr : -INFINITY); /* no return */
+                            if (d > 0 && sdf < -ftr && !ow && !ov && unk) { /* hidden behind a surface */
+                                val[lx] = 1;
+                                b->n_occupied++;
+                                st->flips++;
+                                int l[3] = {lx, ly, lz};
+                                for (int a = 0; a < 3; a++) {
+                                    clo[a] = l[a] < clo[a] ? l[a] : clo[a];
+                                    chi[a] = l[a] > chi[a] ? l[a] : chi[a];
+                                }
+                                ov = 1;
+                            }
                         }
                     }
                     {
@@ -426,7 +455,8 @@ static int update_block(integrator *it, grid_t *g, const depth_view *v, grid_blo
                             }
                             points++;
                             if (nv != ov || nw != ow) {
-                                int was = ow >= mw ? ov > 0 : unk, now = nw >= mw ? nv > 0 : unk;
+                                int was = grid_occ_rule(ov, (unsigned)ow, mw, unk),
+                                    now = grid_occ_rule(nv, (unsigned)nw, mw, unk);
                                 val[lx] = (int8_t)nv;
                                 wt[lx] = (uint8_t)nw;
                                 if (was != now) {
@@ -446,10 +476,12 @@ static int update_block(integrator *it, grid_t *g, const depth_view *v, grid_blo
                     }
                 }
                 settled &= ow >= settle && ov == -GRID_V_MAX;
+                occluded &= ow > 0 || ov > 0;
             }
         }
     }
     b->settled = (uint8_t)settled;
+    b->occluded = (uint8_t)(occluded && mode != 3 ? 1 : mode == 3 && unk);
     st->points += points;
     if (chi[0] >= 0 && flips) {
         int lo[3] = {x0 + clo[0], y0 + clo[1], z0 + clo[2]}, hi[3] = {x0 + chi[0], y0 + chi[1], z0 + chi[2]};
@@ -578,7 +610,7 @@ static int integrate_depth(integrator *it, grid_t *g, const frame *f, flip_list 
                 st->blocks_free += mode == 2;
             }
     for (size_t i = 0; i < it->n; i++)
-        if (update_block(it, g, &v, it->list[i], it->mode[i] == 2, flips, st))
+        if (update_block(it, g, &v, it->list[i], it->mode[i], flips, st))
             goto oom;
     st->blocks += it->n;
     st->blocks_skipped += skipped;

@@ -42,7 +42,7 @@ int cubic_gather_bits(const grid_t *g, const int plo[3], const int dim[3], uint6
                             const uint8_t *wt = blk->w + (z * GRID_B + y) * GRID_B;
                             unsigned bits = 0;
                             for (int x = 0; x < GRID_B; x++) /* grid.h's rule: observed, or unknown in the volume */
-                                bits |= (unsigned)(wt[x] >= mw ? v[x] > 0 : blk->in_volume) << x;
+                                bits |= (unsigned)grid_occ_rule(v[x], wt[x], mw, blk->in_volume) << x;
                             m = bits & keep;
                         }
                         if (!m)

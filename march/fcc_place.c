@@ -35,7 +35,7 @@ static int sample(sampler *s, int x, int y, int z, int *v, int *obs)
     int i = (((z & (GRID_B - 1)) * GRID_B) + (y & (GRID_B - 1))) * GRID_B + (x & (GRID_B - 1));
     *obs = s->b->w[i] >= s->mw;
     *v = s->b->v[i];
-    return *obs ? *v > 0 : s->b->in_volume;
+    return grid_occ_rule(*v, s->b->w[i], s->mw, s->b->in_volume);
 }
 
 typedef struct corner { int cls, v, obs; } corner;

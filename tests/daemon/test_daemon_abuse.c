@@ -250,12 +250,17 @@ static void test_client_that_never_reads(void **st)
     assert_int_equal(tclient_open(&reader, d.addr), 0);
     assert_int_equal(tclient_hello(&reader, NULL, 1u), 0);
     long rss_first = -1, rss_max = 0;
-    int64_t pending_max = 0, blocks_max = 0, session_bytes_max = 0;
+    int64_t pending_max = 0, blocks_max = 0, session_bytes_max = 0, tri_first = -1, tri_max = 0;
     for (int t = 0; t < 400; t++) {
         tclient_pump(&reader, 25);
         long rss = daemon_rss_kb(&d);
-        if (t == 40)
+        if (t == 40) {
             rss_first = rss;
+            tri_first = tclient_stat(&reader, "triangles");
+        }
+        int64_t tri = tclient_stat(&reader, "triangles");
+        if (tri > tri_max)
+            tri_max = tri;
         if (rss > rss_max)
             rss_max = rss;
         int64_t p = tclient_stat(&reader, "pending_max"), b = tclient_stat(&reader, "block_ids"),
@@ -278,8 +283,14 @@ static void test_client_that_never_reads(void **st)
      * the carved scene changes more blocks per frame). The set stays below the number of block
      * ids the mesh ever had (removed blocks are pending too). */
     long rss_bound_kb = harness_sanitized() ? 128 * 1024 : 16 * 1024;
-    print_message("daemon RSS growth %ld KiB (bound %ld KiB), pending max %lld of %lld blocks\n",
-                  rss_max - rss_first, rss_bound_kb, (long long)pending_max, (long long)blocks_max);
+    /* the mesh itself grows as the scan carves more of the scene: its store and its records
+     * in every coding are allowed on top (measured about 100 bytes per triangle) */
+    if (tri_first >= 0 && tri_max > tri_first)
+        rss_bound_kb += (long)((tri_max - tri_first) * 160 / 1024);
+    print_message("daemon RSS growth %ld KiB (bound %ld KiB), mesh %lld -> %lld triangles, pending max %lld of %lld "
+                  "blocks\n",
+                  rss_max - rss_first, rss_bound_kb, (long long)tri_first, (long long)tri_max, (long long)pending_max,
+                  (long long)blocks_max);
     if (rss_max - rss_first >= rss_bound_kb)
         fail_msg("daemon RSS grew by %ld KiB (bound %ld KiB)", rss_max - rss_first, rss_bound_kb);
     assert_true(pending_max > 0);

@@ -49,7 +49,7 @@ static inline bool grid_consistent(const grid_t *g)
                 for (int x = 0; x < GRID_B; x++) {
                     int li = (z * GRID_B + y) * GRID_B + x;
                     int X = b->b[0] * GRID_B + x, Y = b->b[1] * GRID_B + y, Z = b->b[2] * GRID_B + z;
-                    int occ = b->w[li] >= grid_min_weight(g) ? b->v[li] > 0 : b->in_volume;
+                    int occ = grid_occ_rule(b->v[li], b->w[li], grid_min_weight(g), b->in_volume);
                     if (!lattice_is_point(grid_lattice(g), X, Y, Z)) {
                         if (occ)
                             return false;

@@ -378,8 +378,11 @@ static void reference_integrate(grid_t *g, const sim_camera *cam, const uint16_t
                         sdf = trunc;
                     else
                         continue;
-                    if (sdf < -trunc)
+                    if (sdf < -trunc) { /* hidden behind the surface: marked, if never seen */
+                        if (d > 0 && !b->w[i] && !b->v[i])
+                            b->v[i] = 1;
                         continue;
+                    }
                     int q = sdf >= trunc ? -127 : (int)lrint(-sdf * 127 / trunc);
                     int ow = b->w[i], ov = b->v[i];
                     if (!ow) {
@@ -527,24 +530,43 @@ static void noisy_scan_is_clean(void **st)
     scan_close(&s);
 }
 
-static void unseen_volume_is_one_box(void **st)
+static void unseen_space(void **st)
 {
     (void)st;
     scan s;
     scan_open(&s, "ball", 0.3, 0, 8, 1);
+    /* before any frame nothing is seen: no mesh */
     mesh m;
+    assert_int_equal(march_full(s.g, extractor_find("delaunay"), &m, NULL), 0);
+    assert_int_equal(m.nt, 0);
+    mesh_free(&m);
+    /* one view: the seen front of the ball, closed behind by its shadow (hidden space is
+     * solid) where the shadow meets the volume's boundary; one closed manifold */
+    view(&s, 0, 1, 1.6, 0);
+    integrate_view(&s, NULL);
     assert_int_equal(march_full(s.g, extractor_find("delaunay"), &m, NULL), 0);
     mesh_topology t;
     assert_int_equal(mesh_topology_compute(&m, &t), 0);
+    print_message("one view: %u triangles, %u components, euler %lld\n", t.triangles, t.components,
+                  (long long)t.euler);
+    assert_true(t.triangles > 500);
     assert_int_equal(t.components, 1);
-    assert_true(t.manifold);
+    assert_true(t.manifold && t.oriented);
+    assert_int_equal(t.boundary_edges, 0);
     assert_int_equal(t.euler, 2);
-    /* every vertex lies near the volume's boundary, none near the ball */
+    /* the part facing the camera lies on the ball */
+    uint64_t near = 0, facing = 0;
     for (uint32_t i = 0; i < m.nv; i++) {
         double w[3];
         key_world(s.g, m.v[i], w);
-        assert_true(sim_scene_sdf(&s.sc, w, 0) > 0.05);
+        double tl = sqrt(s.cam.t[0] * s.cam.t[0] + s.cam.t[1] * s.cam.t[1] + s.cam.t[2] * s.cam.t[2]);
+        if ((s.cam.t[0] * w[0] + s.cam.t[1] * w[1] + s.cam.t[2] * w[2]) / tl > 0.15) { /* the cap facing the camera */
+            facing++;
+            near += fabs(sim_scene_sdf(&s.sc, w, 0)) < 0.3 * S;
+        }
     }
+    assert_true(facing > 100);
+    assert_true(near * 10 > facing * 8);
     mesh_free(&m);
     scan_close(&s);
 }
@@ -635,7 +657,7 @@ static void incremental_equals_full(void **st)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(unseen_volume_is_one_box), cmocka_unit_test(ball_every_side),
+        cmocka_unit_test(unseen_space), cmocka_unit_test(ball_every_side),
         cmocka_unit_test(torus_every_side),         cmocka_unit_test(genus2_every_side),
         cmocka_unit_test(noisy_scan_is_clean),      cmocka_unit_test(state_round_trips),
         cmocka_unit_test(incremental_equals_full),  cmocka_unit_test(integrate_matches_reference),
