@@ -20,6 +20,8 @@ typedef struct march_stats {
     uint64_t nonmanifold;    /* patches emitted that are non-manifold by design (sharp: P9) */
 } march_stats;
 
+typedef struct march_scratch march_scratch; /* per-thread scratch (march/fcc_weld.h) */
+
 typedef struct extractor {
     const char *name;       /* as on the command line: "delaunay", "rd", "sharp", ... */
     lattice_kind lattice;
@@ -29,7 +31,22 @@ typedef struct extractor {
      * NULL; counts are added to it. Returns 0, or -1 on allocation failure. Large boxes are
      * processed in tiles of bounded memory. */
     int (*march_box)(const grid_t *g, const int lo[3], const int hi[3], tri_soup *out, march_stats *st);
+    /* Optional: the same cells as an indexed mesh welded as it is marched (unique keys, not
+     * canonical; march/fcc_weld.h). NULL: march_box_mesh welds march_box's soup by sorting. */
+    int (*march_mesh)(const grid_t *g, const int lo[3], const int hi[3], march_scratch *sc, mesh *out, march_stats *st);
 } extractor;
+
+march_scratch *march_scratch_new(void);
+void march_scratch_free(march_scratch *sc);
+/* Welded, indexed mesh of the cells anchored in [lo, hi): unique vertex keys, the triangles of
+ * march_box without degenerate ones, in no canonical order (what a caller of a whole-box
+ * extraction wants). 0, or -1 on OOM. out is overwritten. */
+int march_box_mesh(const extractor *ex, const grid_t *g, const int lo[3], const int hi[3], march_scratch *sc, mesh *out,
+                   march_stats *st);
+/* Canonical mesh of the cells anchored in [lo, hi): mesh_from_soup of march_box's soup, bit
+ * for bit (a block's mesh in the mesher and on the wire). */
+int march_box_canonical(const extractor *ex, const grid_t *g, const int lo[3], const int hi[3], march_scratch *sc,
+                        mesh *out, march_stats *st);
 
 const extractor *extractor_find(const char *name);      /* NULL if unknown */
 size_t extractor_count(void);

@@ -73,12 +73,11 @@ static inline void emit(tri_soup *s, const fcc_case *c, int x, int y, int z)
     s->n += c->n;
 }
 
-int fcc_march_box(const grid_t *g, const int lo[3], const int hi[3], fcc_method m, tri_soup *out, march_stats *st)
+int fcc_march_box_centres(const grid_t *g, const int lo[3], const int hi[3], fcc_method m, tri_soup *out, march_stats *st)
 {
     const fcc_tables *t = fcc_tables_get();
     if (!t || grid_lattice(g) != LATTICE_FCC)
         return -1;
-    const size_t first = out->n;
     const fcc_case *six[64];
     const fcc_case(*tet)[16] = NULL;
     uint8_t choice[64] = {0};
@@ -94,8 +93,11 @@ int fcc_march_box(const grid_t *g, const int lo[3], const int hi[3], fcc_method 
     for (int a = 0; a < 3; a++)
         if (hi[a] <= lo[a])
             return 0;
-    uint8_t *occ = malloc((size_t)(TX + 2) * (TY + 2) * (TZ + 2));
-    uint64_t *rows = malloc(sizeof *rows * (TY + 2) * (TZ + 2));
+    /* scratch for the largest tile of this box (a 16^3 block needs 18^3 bytes, not a full tile) */
+    int mx = hi[0] - lo[0] < TX ? hi[0] - lo[0] : TX, my = hi[1] - lo[1] < TY ? hi[1] - lo[1] : TY,
+        mz = hi[2] - lo[2] < TZ ? hi[2] - lo[2] : TZ;
+    uint8_t *occ = malloc((size_t)(mx + 2) * (my + 2) * (mz + 2));
+    uint64_t *rows = malloc(sizeof *rows * (size_t)(my + 2) * (mz + 2));
     if (!occ || !rows) {
         free(occ);
         free(rows);
@@ -166,6 +168,13 @@ int fcc_march_box(const grid_t *g, const int lo[3], const int hi[3], fcc_method 
     free(rows);
     if (st)
         st->cells += mixed_cells;
+    return r;
+}
+
+int fcc_march_box(const grid_t *g, const int lo[3], const int hi[3], fcc_method m, tri_soup *out, march_stats *st)
+{
+    const size_t first = out->n;
+    int r = fcc_march_box_centres(g, lo, hi, m, out, st);
     if (!r)
         fcc_place(g, out, first);
     return r;

@@ -23,4 +23,8 @@ typedef enum { FCC_METHOD_DELAUNAY, FCC_METHOD_TETRA, FCC_METHOD_RD, FCC_METHOD_
  * (delaunay, tetra). Returns 0, or -1 on allocation failure or a non-fcc grid. */
 int fcc_march_box(const grid_t *g, const int lo[3], const int hi[3], fcc_method m, tri_soup *out, march_stats *st);
 
+/* The same march with every vertex left at its lattice element's centre (no fcc_place): the
+ * element-welding path (march/fcc_weld.h) places each distinct vertex once instead. */
+int fcc_march_box_centres(const grid_t *g, const int lo[3], const int hi[3], fcc_method m, tri_soup *out, march_stats *st);
+
 #endif

@@ -4,33 +4,38 @@
 
 #define Q (VKEY_DEN / FCC_PLACE_STEPS) /* key units per placement step */
 
-typedef struct sampler {
-    const grid_t *g;
-    const grid_block *b;
-    int bx, by, bz;
-    uint8_t mw;
-} sampler;
+typedef fcc_sampler sampler;
+
+void fcc_sampler_init(fcc_sampler *s, const grid_t *g)
+{
+    s->g = g;
+    s->mw = grid_min_weight(g);
+    for (int i = 0; i < FCC_SAMPLER_WAYS; i++)
+        s->c[i].valid = 0;
+}
 
 /* class (1 occupied, 0 not) and, if observed, the value; *obs = 0 for unknown */
 static int sample(sampler *s, int x, int y, int z, int *v, int *obs)
 {
     int bx = grid_floor_div(x), by = grid_floor_div(y), bz = grid_floor_div(z);
-    if (!s->b || bx != s->bx || by != s->by || bz != s->bz) {
-        s->b = grid_find_block(s->g, bx, by, bz);
-        s->bx = bx, s->by = by, s->bz = bz;
-        if (!s->b) {
-            *obs = 0;
-            return 0;
-        }
+    /* a direct-mapped cache of block lookups (missing blocks too): placement reads the few
+     * blocks around a vertex over and over */
+    unsigned slot = ((unsigned)bx ^ (unsigned)by * 3u ^ (unsigned)bz * 5u) & (FCC_SAMPLER_WAYS - 1);
+    struct fcc_sampler_way *c = &s->c[slot];
+    if (!c->valid || c->bx != bx || c->by != by || c->bz != bz) {
+        c->b = grid_find_block(s->g, bx, by, bz);
+        c->bx = bx, c->by = by, c->bz = bz;
+        c->valid = 1;
     }
-    if (!s->b) {
+    const grid_block *b = c->b;
+    if (!b) {
         *obs = 0;
         return 0;
     }
     int i = (((z & (GRID_B - 1)) * GRID_B) + (y & (GRID_B - 1))) * GRID_B + (x & (GRID_B - 1));
-    *obs = s->b->w[i] >= s->mw;
-    *v = s->b->v[i];
-    return *obs ? *v > 0 : s->b->in_volume;
+    *obs = b->w[i] >= s->mw;
+    *v = b->v[i];
+    return *obs ? *v > 0 : b->in_volume;
 }
 
 /* Fraction from a (occupied) to b (not) where the surface crosses, or -1 if the classes agree. */
@@ -141,13 +146,17 @@ static vkey place(sampler *s, vkey k)
 
 vkey fcc_place_key(const grid_t *g, vkey k)
 {
-    sampler s = {g, NULL, 0, 0, 0, grid_min_weight(g)};
+    sampler s;
+    fcc_sampler_init(&s, g);
     return place(&s, k);
 }
 
+vkey fcc_place_one(fcc_sampler *s, vkey k) { return place(s, k); }
+
 void fcc_place(const grid_t *g, tri_soup *s, size_t from)
 {
-    sampler sm = {g, NULL, 0, 0, 0, grid_min_weight(g)};
+    sampler sm;
+    fcc_sampler_init(&sm, g);
     for (size_t i = 3 * from; i < 3 * s->n; i++)
         s->k[i] = place(&sm, s->k[i]);
 }

@@ -23,6 +23,17 @@
 
 #define FCC_PLACE_STEPS 40 /* positions per lattice unit per axis */
 
+/* Placement state: the grid and a small cache of block lookups. One per thread. */
+#define FCC_SAMPLER_WAYS 8
+typedef struct fcc_sampler {
+    const grid_t *g;
+    uint8_t mw;
+    struct fcc_sampler_way { const grid_block *b; int bx, by, bz, valid; } c[FCC_SAMPLER_WAYS];
+} fcc_sampler;
+void fcc_sampler_init(fcc_sampler *s, const grid_t *g);
+/* The placed key of one centre key. */
+vkey fcc_place_one(fcc_sampler *s, vkey k);
+
 /* Place the vertices of triangles [from, s->n) of s. */
 void fcc_place(const grid_t *g, tri_soup *s, size_t from);
 /* The placed key of one centre key (exposed for tests). */

@@ -16,7 +16,7 @@ struct mesher {
     block_set dirty;
     block_id *order;        /* the dirty ids, sorted, while marching */
     size_t order_cap;
-    tri_soup soup;
+    march_scratch *sc;
     mesher_stats st;
 };
 
@@ -29,7 +29,10 @@ mesher *mesher_new(const grid_t *g, const extractor *ex, uint64_t epoch)
     m->ex = ex;
     m->epoch = epoch;
     m->store = mesh_store_new();
-    if (!m->store) {
+    m->sc = march_scratch_new();
+    if (!m->store || !m->sc) {
+        mesh_store_free(m->store);
+        march_scratch_free(m->sc);
         free(m);
         return NULL;
     }
@@ -43,7 +46,7 @@ void mesher_free(mesher *m)
     mesh_store_free(m->store);
     block_set_free(&m->dirty);
     free(m->order);
-    soup_free(&m->soup);
+    march_scratch_free(m->sc);
     free(m);
 }
 
@@ -126,9 +129,8 @@ int march_dirty(mesher *m, mesh_delta *out)
         block_id_unpack(m->order[i], b);
         int lo[3] = {b[0] * GRID_B, b[1] * GRID_B, b[2] * GRID_B};
         int hi[3] = {lo[0] + GRID_B, lo[1] + GRID_B, lo[2] + GRID_B};
-        soup_clear(&m->soup);
         mesh fresh;
-        if (m->ex->march_box(m->g, lo, hi, &m->soup, &m->st.cells) || mesh_from_soup(&fresh, &m->soup)) {
+        if (march_box_canonical(m->ex, m->g, lo, hi, m->sc, &fresh, &m->st.cells)) {
             err = -1;
             break;
         }

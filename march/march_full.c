@@ -1,6 +1,43 @@
 #include <stdlib.h>
 #include <string.h>
 #include "march/extractor.h"
+#include "march/fcc_weld.h"
+
+march_scratch *march_scratch_new(void) { return calloc(1, sizeof(march_scratch)); }
+
+void march_scratch_free(march_scratch *sc)
+{
+    if (!sc)
+        return;
+    soup_free(&sc->soup);
+    free(sc->mask);
+    free(sc->base);
+    free(sc->row_used);
+    free(sc->lin);
+    free(sc);
+}
+
+int march_box_mesh(const extractor *ex, const grid_t *g, const int lo[3], const int hi[3], march_scratch *sc, mesh *out,
+                   march_stats *st)
+{
+    if (ex->march_mesh)
+        return ex->march_mesh(g, lo, hi, sc, out, st);
+    soup_clear(&sc->soup);
+    memset(out, 0, sizeof *out);
+    if (ex->march_box(g, lo, hi, &sc->soup, st))
+        return -1;
+    return mesh_from_soup(out, &sc->soup);
+}
+
+int march_box_canonical(const extractor *ex, const grid_t *g, const int lo[3], const int hi[3], march_scratch *sc,
+                        mesh *out, march_stats *st)
+{
+    if (!ex->march_mesh)
+        return march_box_mesh(ex, g, lo, hi, sc, out, st); /* already canonical */
+    if (ex->march_mesh(g, lo, hi, sc, out, st))
+        return -1;
+    return mesh_canonicalize(out);
+}
 
 static int cmp_u64(const void *a, const void *b)
 {

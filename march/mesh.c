@@ -85,17 +85,12 @@ static int bits_for(uint64_t range)
     return b;
 }
 
-/* Canonical mesh of ntri triangles given as 3 keys each. Vertex ids come from a radix sort
- * of the keys packed into 64 bits relative to their minimum (x, then y, then z order), with a
- * comparison-sort fallback when the coordinate ranges need more than 64 bits. */
-static int build(mesh *out, const vkey *keys, size_t ntri)
+/* Sort nk keys: returns the pairs (key rank or packed key, index) in key order (x, then y,
+ * then z), equal keys adjacent. Keys are packed into 64 bits relative to their minimum and
+ * divided by their common step for a radix sort, with a comparison-sort fallback when the
+ * coordinate ranges need more than 64 bits (vs: nk keys of scratch). */
+static radix_pair *sort_keys(const vkey *keys, size_t nk, radix_pair *p, radix_pair *tmp, vkey *vs)
 {
-    memset(out, 0, sizeof *out);
-    if (!ntri)
-        return 0;
-    size_t nk = 3 * ntri;
-    if (nk > UINT32_MAX)
-        return -1;
     int32_t lo[3] = {keys[0].x, keys[0].y, keys[0].z}, hi[3] = {keys[0].x, keys[0].y, keys[0].z};
     for (size_t i = 1; i < nk; i++) {
         const int32_t c[3] = {keys[i].x, keys[i].y, keys[i].z};
@@ -106,7 +101,7 @@ static int build(mesh *out, const vkey *keys, size_t ntri)
                 hi[a] = c[a];
         }
     }
-    /* common step of all offsets from the minimum (fcc keys are multiples of 420): dividing by
+    /* common step of all offsets from the minimum (fcc keys are multiples of 21): dividing by
      * it shrinks the packed keys and so the number of radix passes */
     uint32_t g = 0;
     exact_div ed = {0};
@@ -133,13 +128,6 @@ static int build(mesh *out, const vkey *keys, size_t ntri)
     }
     int bx = bits_for((uint64_t)((int64_t)hi[0] - lo[0]) / g), by = bits_for((uint64_t)((int64_t)hi[1] - lo[1]) / g),
         bz = bits_for((uint64_t)((int64_t)hi[2] - lo[2]) / g);
-    radix_pair *p = malloc(nk * sizeof *p), *tmp = malloc(nk * sizeof *tmp);
-    uint32_t *vid = malloc(nk * sizeof *vid);
-    vkey *v = malloc(nk * sizeof *v);
-    uint32_t(*t)[3] = malloc(ntri * sizeof *t);
-    if (!p || !tmp || !vid || !v || !t)
-        goto oom;
-    radix_pair *sorted;
     if (bx + by + bz <= 64) {
         for (size_t i = 0; i < nk; i++) {
             uint64_t k = ((uint64_t)exact_div_quot(&ed, (uint32_t)((int64_t)keys[i].x - lo[0])) << (by + bz)) |
@@ -147,28 +135,35 @@ static int build(mesh *out, const vkey *keys, size_t ntri)
                          (uint64_t)exact_div_quot(&ed, (uint32_t)((int64_t)keys[i].z - lo[2]));
             p[i] = (radix_pair){k, (uint32_t)i};
         }
-        sorted = radix_sort_pairs(p, tmp, nk, bx + by + bz);
-    } else {
-        /* ranges too wide to pack: rank by a comparison sort of the keys */
-        memcpy(v, keys, nk * sizeof *v);
-        qsort(v, nk, sizeof *v, cmp_vkey);
-        uint32_t m = 0;
-        for (size_t i = 0; i < nk; i++)
-            if (!m || !vkey_eq(v[m - 1], v[i]))
-                v[m++] = v[i];
-        for (size_t i = 0; i < nk; i++)
-            p[i] = (radix_pair){find_key(v, m, keys[i]), (uint32_t)i};
-        sorted = radix_sort_pairs(p, tmp, nk, bits_for(m));
+        return radix_sort_pairs(p, tmp, nk, bx + by + bz);
     }
-    uint32_t nv = 0;
-    for (size_t i = 0; i < nk; i++) {
-        if (!i || sorted[i].key != sorted[i - 1].key)
-            v[nv++] = keys[sorted[i].val];
-        vid[sorted[i].val] = nv - 1;
+    /* ranges too wide to pack: rank by a comparison sort of the keys */
+    memcpy(vs, keys, nk * sizeof *vs);
+    qsort(vs, nk, sizeof *vs, cmp_vkey);
+    uint32_t m = 0;
+    for (size_t i = 0; i < nk; i++)
+        if (!m || !vkey_eq(vs[m - 1], vs[i]))
+            vs[m++] = vs[i];
+    for (size_t i = 0; i < nk; i++)
+        p[i] = (radix_pair){find_key(vs, m, keys[i]), (uint32_t)i};
+    return radix_sort_pairs(p, tmp, nk, bits_for(m));
+}
+
+/* The triangle half of canonicalisation: v (nv sorted unique keys, taken over) and ntri
+ * triangles as corner ids into v -> out. Drops degenerate triangles and unused vertices,
+ * rotates each triangle's smallest id first, sorts the triangles. p, tmp: ntri pairs of
+ * scratch; vid: nv ids of scratch. */
+static int finish(mesh *out, vkey *v, uint32_t nv, const uint32_t *cid, size_t ntri, radix_pair *p, radix_pair *tmp,
+                  uint32_t *vid)
+{
+    uint32_t(*t)[3] = malloc((ntri ? ntri : 1) * sizeof *t);
+    if (!t) {
+        free(v);
+        return -1;
     }
     uint32_t nt = 0;
     for (size_t i = 0; i < ntri; i++) {
-        uint32_t a = vid[3 * i], b = vid[3 * i + 1], c = vid[3 * i + 2];
+        uint32_t a = cid[3 * i], b = cid[3 * i + 1], c = cid[3 * i + 2];
         if (a == b || b == c || a == c)
             continue;
         /* rotate so the smallest index leads; orientation kept */
@@ -192,7 +187,7 @@ static int build(mesh *out, const vkey *keys, size_t ntri)
     int bv = bits_for(nv);
     for (uint32_t i = 0; i < nt; i++)
         p[i] = (radix_pair){t[i][2], i};
-    sorted = radix_sort_pairs(p, tmp, nt, bv);
+    radix_pair *sorted = radix_sort_pairs(p, tmp, nt, bv);
     radix_pair *other = sorted == p ? tmp : p;
     for (uint32_t i = 0; i < nt; i++) {
         uint32_t j = sorted[i].val;
@@ -200,8 +195,11 @@ static int build(mesh *out, const vkey *keys, size_t ntri)
     }
     sorted = radix_sort_pairs(other, sorted, nt, 2 * bv);
     uint32_t(*t2)[3] = malloc((nt ? nt : 1) * sizeof *t2);
-    if (!t2)
-        goto oom;
+    if (!t2) {
+        free(t);
+        free(v);
+        return -1;
+    }
     for (uint32_t i = 0; i < nt; i++)
         memcpy(t2[i], t[sorted[i].val], sizeof t2[i]);
     free(t);
@@ -221,27 +219,87 @@ static int build(mesh *out, const vkey *keys, size_t ntri)
         for (uint32_t i = 0; i < nt; i++)
             for (int j = 0; j < 3; j++)
                 t[i][j] = vid[t[i][j]];
-    free(p);
-    free(tmp);
-    free(vid);
     if (!nt) {
         free(v);
         free(t);
         return 0;
     }
-    vkey *vs = realloc(v, m * sizeof *vs);
+    vkey *vs = m == nv ? v : realloc(v, m * sizeof *vs);
     out->v = vs ? vs : v;
     out->nv = m;
     out->t = t;
     out->nt = nt;
     return 0;
-oom:
+}
+
+/* Canonical mesh of ntri triangles given as 3 keys each: vertex ids from a sort of all keys. */
+static int build(mesh *out, const vkey *keys, size_t ntri)
+{
+    memset(out, 0, sizeof *out);
+    if (!ntri)
+        return 0;
+    size_t nk = 3 * ntri;
+    if (nk > UINT32_MAX)
+        return -1;
+    radix_pair *p = malloc(nk * sizeof *p), *tmp = malloc(nk * sizeof *tmp);
+    uint32_t *vid = malloc(nk * sizeof *vid);
+    vkey *v = malloc(nk * sizeof *v);
+    if (!p || !tmp || !vid || !v) {
+        free(p);
+        free(tmp);
+        free(vid);
+        free(v);
+        return -1;
+    }
+    radix_pair *sorted = sort_keys(keys, nk, p, tmp, v);
+    uint32_t nv = 0;
+    for (size_t i = 0; i < nk; i++) {
+        if (!i || sorted[i].key != sorted[i - 1].key)
+            v[nv++] = keys[sorted[i].val];
+        vid[sorted[i].val] = nv - 1;
+    }
+    /* vid is read as the corner ids before finish reuses it as scratch */
+    int r = finish(out, v, nv, vid, ntri, p, tmp, vid);
     free(p);
     free(tmp);
     free(vid);
-    free(v);
-    free(t);
-    return -1;
+    return r;
+}
+
+int mesh_canonicalize(mesh *m)
+{
+    if (!m->nt) {
+        mesh_free(m);
+        return 0;
+    }
+    size_t n = m->nv > m->nt ? m->nv : m->nt;
+    radix_pair *p = malloc(n * sizeof *p), *tmp = malloc(n * sizeof *tmp);
+    uint32_t *vid = malloc(m->nv * sizeof *vid);
+    vkey *v = malloc(m->nv * sizeof *v);
+    if (!p || !tmp || !vid || !v) {
+        free(p);
+        free(tmp);
+        free(vid);
+        free(v);
+        return -1;
+    }
+    radix_pair *sorted = sort_keys(m->v, m->nv, p, tmp, v);
+    for (uint32_t i = 0; i < m->nv; i++) {
+        v[i] = m->v[sorted[i].val];
+        vid[sorted[i].val] = i;
+    }
+    uint32_t *cid = &m->t[0][0];
+    for (size_t i = 0; i < 3 * (size_t)m->nt; i++)
+        cid[i] = vid[cid[i]];
+    mesh in = *m;
+    memset(m, 0, sizeof *m);
+    int r = finish(m, v, in.nv, cid, in.nt, p, tmp, vid);
+    free(in.v);
+    free(in.t);
+    free(p);
+    free(tmp);
+    free(vid);
+    return r;
 }
 
 int mesh_from_soup(mesh *out, const tri_soup *s) { return build(out, s->k, s->n); }

@@ -60,6 +60,11 @@ typedef struct mesh {
 /* Canonical mesh from a soup (welds equal keys; degenerate triangles, i.e. with a repeated
  * key, are dropped). 0 or -1 on OOM. out is overwritten (not freed first). */
 int mesh_from_soup(mesh *out, const tri_soup *s);
+/* Make an indexed mesh canonical in place: its vertex keys must be unique (an element-welded
+ * mesh, march/fcc_weld.h); sorts the vertices, rotates and sorts the triangles, drops
+ * degenerate triangles and unused vertices. Equal to mesh_from_soup of its triangles.
+ * 0, or -1 on OOM (m is then freed). */
+int mesh_canonicalize(mesh *m);
 /* Canonical union of n meshes (welded by key). */
 int mesh_merge(mesh *out, const mesh *const *parts, size_t n);
 int mesh_copy(mesh *out, const mesh *in);
