@@ -1,4 +1,5 @@
 #include "grid/integrate.h"
+#include "grid/task_pool.h"
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -15,6 +16,10 @@ struct integrator {
     uint8_t *tflag;     /* per tile: TILE_NOEVIDENCE | TILE_FREE pixels present */
     size_t tile_cap;
     uint64_t rcp[512]; /* ceil(2^32 / d): exact x / d for x < 2^16, d < 512 */
+    task_pool *pool;   /* not owned; NULL: one thread */
+    struct upd { int has; int lo[3], hi[3]; } *upd; /* per listed block: the box of changed points */
+    size_t ucap;
+    struct wstat { uint64_t points, flips; char pad[48]; } ws[64]; /* per pool worker */
 };
 
 #define TILE 8
@@ -58,8 +63,11 @@ void integrator_free(integrator *it)
     free(it->tmin);
     free(it->tmax);
     free(it->tflag);
+    free(it->upd);
     free(it);
 }
+
+void integrator_set_pool(integrator *it, task_pool *pool) { it->pool = task_pool_threads(pool) <= 64 ? pool : NULL; }
 
 const integrate_opts *integrator_opts(const integrator *it) { return &it->o; }
 
@@ -349,8 +357,10 @@ static int push_box(flip_list *flips, const int lo[3], const int hi[3])
     return 0;
 }
 
-static int update_block(integrator *it, grid_t *g, const depth_view *v, grid_block *b, int all_free,
-                        flip_list *flips, integrate_stats *st)
+/* Writes only block b; the box of its changed points goes to *u (the caller pushes it), the
+ * counts to *st: blocks can be updated in parallel. */
+static void update_block(const integrator *it, const grid_t *g, const depth_view *v, grid_block *b, int all_free,
+                         struct upd *box, struct wstat *st)
 {
     const integrate_opts *o = &it->o;
     const int step = grid_lattice(g) == LATTICE_FCC ? 2 : 1;
@@ -451,12 +461,20 @@ static int update_block(integrator *it, grid_t *g, const depth_view *v, grid_blo
     }
     b->settled = (uint8_t)settled;
     st->points += points;
-    if (chi[0] >= 0 && flips) {
-        int lo[3] = {x0 + clo[0], y0 + clo[1], z0 + clo[2]}, hi[3] = {x0 + chi[0], y0 + chi[1], z0 + chi[2]};
-        if (push_box(flips, lo, hi))
-            return -1;
-    }
-    return 0;
+    box->has = chi[0] >= 0;
+    if (box->has)
+        for (int a = 0; a < 3; a++) {
+            box->lo[a] = (a == 0 ? x0 : a == 1 ? y0 : z0) + clo[a];
+            box->hi[a] = (a == 0 ? x0 : a == 1 ? y0 : z0) + chi[a];
+        }
+}
+
+typedef struct upd_ctx { integrator *it; grid_t *g; const depth_view *v; } upd_ctx;
+
+static void update_one(void *arg, size_t i, int worker)
+{
+    upd_ctx *c = arg;
+    update_block(c->it, c->g, c->v, c->it->list[i], c->it->mode[i] == 2, &c->it->upd[i], &c->it->ws[worker]);
 }
 
 static int valid_opts(const integrate_opts *o, char *err, size_t errlen)
@@ -577,8 +595,25 @@ static int integrate_depth(integrator *it, grid_t *g, const frame *f, flip_list 
                 it->mode[it->n - 1] = (uint8_t)mode;
                 st->blocks_free += mode == 2;
             }
+    if (it->n > it->ucap) {
+        struct upd *u = realloc(it->upd, it->n * sizeof *u);
+        if (!u)
+            goto oom;
+        it->upd = u;
+        it->ucap = it->n;
+    }
+    /* blocks are updated independently (in parallel with a pool); their boxes are pushed in
+     * list order, so the flips do not depend on the thread count */
+    int nw = task_pool_threads(it->pool);
+    memset(it->ws, 0, (size_t)nw * sizeof it->ws[0]);
+    upd_ctx ctx = {it, g, &v};
+    task_pool_run(it->pool, it->n, update_one, &ctx);
+    for (int w = 0; w < nw; w++) {
+        st->points += it->ws[w].points;
+        st->flips += it->ws[w].flips;
+    }
     for (size_t i = 0; i < it->n; i++)
-        if (update_block(it, g, &v, it->list[i], it->mode[i] == 2, flips, st))
+        if (it->upd[i].has && flips && push_box(flips, it->upd[i].lo, it->upd[i].hi))
             goto oom;
     st->blocks += it->n;
     st->blocks_skipped += skipped;

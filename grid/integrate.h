@@ -67,6 +67,10 @@ int integrate_auto_volume(integrator *it, grid_t *g, const frame *f, flip_list *
 integrator *integrator_new(const integrate_opts *o);
 void integrator_free(integrator *it);
 const integrate_opts *integrator_opts(const integrator *it);
+/* Update a depth frame's blocks on the pool's threads (NULL: the caller's only); the grid and
+ * the flips are identical whatever the pool. The pool must outlive its use here. */
+struct task_pool;
+void integrator_set_pool(integrator *it, struct task_pool *pool);
 /* Integrate one frame (depth or slice by its format). 0, or -1 with a message in err on a
  * frame it cannot use (bad size, format, pose, intrinsics) or out of memory. Stats are
  * added to *st if not NULL. */

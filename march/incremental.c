@@ -4,6 +4,7 @@
  * sequence number at which a block last changed, so they grow across removal and re-adding. */
 #include "march/incremental.h"
 #include "grid/block_set.h"
+#include "grid/task_pool.h"
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
@@ -17,6 +18,11 @@ struct mesher {
     block_id *order;        /* the dirty ids, sorted, while marching */
     size_t order_cap;
     march_scratch *sc;
+    task_pool *pool;        /* not owned; NULL: one thread */
+    march_scratch **wsc;    /* per pool worker */
+    int nwsc;
+    struct job { mesh m; march_stats st; int err; } *jobs; /* per dirty block, by index */
+    size_t jobs_cap;
     mesher_stats st;
 };
 
@@ -47,7 +53,42 @@ void mesher_free(mesher *m)
     block_set_free(&m->dirty);
     free(m->order);
     march_scratch_free(m->sc);
+    for (int i = 0; i < m->nwsc; i++)
+        march_scratch_free(m->wsc[i]);
+    free(m->wsc);
+    free(m->jobs);
     free(m);
+}
+
+int mesher_set_pool(mesher *m, task_pool *pool)
+{
+    int n = task_pool_threads(pool);
+    if (n > m->nwsc) {
+        march_scratch **w = realloc(m->wsc, (size_t)n * sizeof *w);
+        if (!w)
+            return -1;
+        m->wsc = w;
+        for (; m->nwsc < n; m->nwsc++)
+            if (!(m->wsc[m->nwsc] = march_scratch_new()))
+                return -1;
+    }
+    m->pool = pool;
+    return 0;
+}
+
+static void march_one(void *arg, size_t i, int worker)
+{
+    mesher *m = arg;
+    struct job *j = &m->jobs[i];
+    int b[3];
+    block_id_unpack(m->order[i], b);
+    int lo[3] = {b[0] * GRID_B, b[1] * GRID_B, b[2] * GRID_B};
+    int hi[3] = {lo[0] + GRID_B, lo[1] + GRID_B, lo[2] + GRID_B};
+    memset(&j->st, 0, sizeof j->st);
+    march_scratch *sc = m->pool ? m->wsc[worker] : m->sc;
+    j->err = march_box_canonical(m->ex, m->g, lo, hi, sc, &j->m, &j->st);
+    if (j->err)
+        memset(&j->m, 0, sizeof j->m);
 }
 
 static int mark(mesher *m, block_id id) { return block_set_add(&m->dirty, id) < 0 ? -1 : 0; }
@@ -124,40 +165,55 @@ int march_dirty(mesher *m, mesh_delta *out)
     uint64_t rev = m->seq + 1;
     int err = 0;
     size_t done = 0; /* blocks [0, done) are re-marched, in the store and in the delta */
-    for (size_t i = 0; i < n && !err; i++) {
-        int b[3];
-        block_id_unpack(m->order[i], b);
-        int lo[3] = {b[0] * GRID_B, b[1] * GRID_B, b[2] * GRID_B};
-        int hi[3] = {lo[0] + GRID_B, lo[1] + GRID_B, lo[2] + GRID_B};
-        mesh fresh;
-        if (march_box_canonical(m->ex, m->g, lo, hi, m->sc, &fresh, &m->st.cells)) {
-            err = -1;
-            break;
+    if (n > m->jobs_cap) {
+        struct job *j = realloc(m->jobs, n * sizeof *j);
+        if (!j) {
+            for (size_t i = 0; i < n; i++)
+                block_set_add(&m->dirty, m->order[i]);
+            return -1;
         }
+        m->jobs = j;
+        m->jobs_cap = n;
+    }
+    /* every block marched on its own (in parallel with a pool), then merged in id order: the
+     * result never depends on the thread count */
+    task_pool_run(m->pool, n, march_one, m);
+    for (size_t i = 0; i < n; i++) {
+        struct job *j = &m->jobs[i];
+        if (err || j->err) {
+            err = -1;
+            mesh_free(&j->m);
+            continue;
+        }
+        m->st.cells.cells += j->st.cells;
+        m->st.cells.unmapped += j->st.unmapped;
+        m->st.cells.nonmanifold += j->st.nonmanifold;
+        mesh fresh = j->m;
         const mesh *held = mesh_store_find(m->store, m->order[i], NULL);
         mesh empty = {0};
         if (mesh_equal(held ? held : &empty, &fresh)) {
             mesh_free(&fresh);
+            done = i + 1;
             continue;
         }
         mesh copy;
         if (mesh_copy(&copy, &fresh)) {
             mesh_free(&fresh);
             err = -1;
-            break;
+            continue;
         }
         if (mesh_delta_push(out, m->order[i], rev, &copy)) {
             mesh_free(&copy);
             mesh_free(&fresh);
             err = -1;
-            break;
+            continue;
         }
         if (mesh_store_put(m->store, m->order[i], rev, &fresh) < 0) {
             mesh_free(&fresh);
             out->n--; /* the store did not take it: neither does the delta */
             mesh_free(&out->u[out->n].m);
             err = -1;
-            break;
+            continue;
         }
         done = i + 1;
     }

@@ -22,6 +22,10 @@ typedef struct mesher_stats {
 } mesher_stats;
 
 mesher *mesher_new(const grid_t *g, const extractor *ex, uint64_t epoch);
+/* Re-march dirty blocks on the pool's threads (NULL: the caller's only). The deltas and the
+ * store are bit-identical whatever the pool. The pool must outlive its use here. 0 or -1. */
+struct task_pool;
+int mesher_set_pool(mesher *m, struct task_pool *pool);
 void mesher_free(mesher *m);
 /* Mark the blocks around each flipped point dirty. */
 int mesher_note_flips(mesher *m, const flip_list *flips);
