@@ -12,6 +12,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <cmocka.h>
+#include "grid/task_pool.h"
 #include "march/incremental.h"
 #include "march/mesh_topology.h"
 #include "tests/incremental/faces_extractor.h"
@@ -25,6 +26,16 @@ static uint32_t rnd(void)
 static int rnd_in(int lo, int hi) { return lo + (int)(rnd() % (uint32_t)(hi - lo + 1)); }
 
 static int scale(void) { return getenv("FCCMESH_SANITIZED") ? 4 : 1; }
+
+/* --threads: every scenario's deltas are folded into g_digest; run at 1, 2 and 4 threads */
+static task_pool *g_pool;
+static uint64_t g_digest = 14695981039346656037ULL;
+static void digest(const void *p, size_t n)
+{
+    const unsigned char *c = p;
+    for (size_t i = 0; i < n; i++)
+        g_digest = (g_digest ^ c[i]) * 1099511628211ULL;
+}
 
 typedef struct harness {
     grid_t *g;
@@ -42,6 +53,8 @@ static void h_init(harness *h, const extractor *ex)
     h->ex = ex;
     h->g = grid_new(ex->lattice, NULL);
     h->m = mesher_new(h->g, ex, 42);
+    if (h->m && g_pool)
+        assert_int_equal(mesher_set_pool(h->m, g_pool), 0);
     h->client = mesh_store_new();
     assert_non_null(h->g);
     assert_non_null(h->m);
@@ -78,8 +91,13 @@ static void h_step(harness *h)
 {
     assert_int_equal(mesher_note_flips(h->m, &h->flips), 0);
     assert_int_equal(march_dirty(h->m, &h->d), 0);
-    uint64_t prev_seq = h->steps ? h->d.seq : 0;
-    (void)prev_seq;
+    digest(&h->d.seq, sizeof h->d.seq);
+    for (size_t i = 0; i < h->d.n; i++) {
+        digest(&h->d.u[i].id, sizeof h->d.u[i].id);
+        digest(&h->d.u[i].revision, sizeof h->d.u[i].revision);
+        digest(h->d.u[i].m.v, h->d.u[i].m.nv * sizeof *h->d.u[i].m.v);
+        digest(h->d.u[i].m.t, h->d.u[i].m.nt * sizeof *h->d.u[i].m.t);
+    }
     for (size_t i = 0; i < h->d.n; i++) {
         const block_update *u = &h->d.u[i];
         if (i)
@@ -229,6 +247,26 @@ static void run_all(void (*fn)(const extractor *))
 }
 
 static void test_moving_ball(void **s) { (void)s; run_all(scenario_moving_ball); }
+
+/* The same scenarios at 1, 2 and 4 threads give the same deltas, bit for bit. */
+static void test_threads_identical(void **s)
+{
+    (void)s;
+    static const int threads[] = {1, 2, 4};
+    uint64_t d[3];
+    for (int i = 0; i < 3; i++) {
+        g_pool = task_pool_new(threads[i]);
+        assert_non_null(g_pool);
+        g_digest = 14695981039346656037ULL;
+        run_all(scenario_moving_ball);
+        run_all(scenario_noise_corners);
+        d[i] = g_digest;
+        task_pool_free(g_pool);
+        g_pool = NULL;
+        if (i)
+            assert_true(d[i] == d[0]);
+    }
+}
 static void test_noise_corners(void **s) { (void)s; run_all(scenario_noise_corners); }
 static void test_shrink(void **s) { (void)s; run_all(scenario_shrink_to_nothing); }
 static void test_snapshot(void **s) { (void)s; run_all(scenario_snapshot); }
@@ -309,6 +347,7 @@ int main(void)
         cmocka_unit_test(test_faces_extractor_closed),
         cmocka_unit_test(test_failed_march_recovers),
         cmocka_unit_test(test_moving_ball),
+        cmocka_unit_test(test_threads_identical),
         cmocka_unit_test(test_noise_corners),
         cmocka_unit_test(test_shrink),
         cmocka_unit_test(test_snapshot),

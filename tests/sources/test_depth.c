@@ -22,6 +22,7 @@
 #include <unistd.h>
 #include "grid/grid_file.h"
 #include "grid/integrate.h"
+#include "grid/task_pool.h"
 #include "march/extractor.h"
 #include "march/incremental.h"
 #include "march/mesh_topology.h"
@@ -632,13 +633,77 @@ static void incremental_equals_full(void **st)
     }
 }
 
+static uint64_t fnv(uint64_t h, const void *p, size_t n)
+{
+    const unsigned char *c = p;
+    for (size_t i = 0; i < n; i++)
+        h = (h ^ c[i]) * 1099511628211ULL;
+    return h;
+}
+
+/* --threads: the grid, the flips and the deltas are bit-identical at 1, 2 and 4 threads */
+static void threads_are_bit_identical(void **st)
+{
+    (void)st;
+    static const char *methods[] = {"rd", "delaunay"};
+    static const int threads[] = {1, 2, 4};
+    for (int mi = 0; mi < 2; mi++) {
+        uint64_t digest[3];
+        for (int ti = 0; ti < 3; ti++) {
+            scan s;
+            scan_open(&s, "torus", 0.3, 0.12, 21 + (uint64_t)mi, 2);
+            task_pool *pool = task_pool_new(threads[ti]);
+            assert_non_null(pool);
+            assert_int_equal(task_pool_threads(pool), threads[ti]);
+            mesher *ms = mesher_new(s.g, extractor_find(methods[mi]), 1);
+            assert_non_null(ms);
+            integrator_set_pool(s.it, pool);
+            assert_int_equal(mesher_set_pool(ms, pool), 0);
+            assert_int_equal(mesher_mark_all(ms), 0);
+            flip_list fl = {0};
+            uint64_t h = 14695981039346656037ULL;
+            int views = sanitized() ? 4 : 10;
+            for (int k = 0; k < views; k++) {
+                view(&s, k, views, 1.6, 0.004);
+                flip_list_clear(&fl);
+                integrate_view(&s, &fl);
+                h = fnv(h, fl.p, fl.n * sizeof *fl.p);
+                assert_int_equal(mesher_note_flips(ms, &fl) < 0, 0);
+                mesh_delta d;
+                memset(&d, 0, sizeof d);
+                assert_int_equal(march_dirty(ms, &d), 0);
+                for (size_t i = 0; i < d.n; i++) {
+                    h = fnv(h, &d.u[i].id, sizeof d.u[i].id);
+                    h = fnv(h, &d.u[i].revision, sizeof d.u[i].revision);
+                    h = fnv(h, d.u[i].m.v, d.u[i].m.nv * sizeof *d.u[i].m.v);
+                    h = fnv(h, d.u[i].m.t, d.u[i].m.nt * sizeof *d.u[i].m.t);
+                }
+                mesh_delta_free(&d);
+            }
+            for (size_t i = 0; i < grid_block_count(s.g); i++) {
+                const grid_block *b = grid_block_at(s.g, i);
+                h = fnv(h, b->v, sizeof b->v);
+                h = fnv(h, b->w, sizeof b->w);
+                h = fnv(h, &b->n_occupied, sizeof b->n_occupied);
+            }
+            digest[ti] = h;
+            if (ti)
+                assert_true(digest[ti] == digest[0]);
+            flip_list_free(&fl);
+            mesher_free(ms);
+            scan_close(&s);
+            task_pool_free(pool);
+        }
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(unseen_volume_is_one_box), cmocka_unit_test(ball_every_side),
         cmocka_unit_test(torus_every_side),         cmocka_unit_test(genus2_every_side),
         cmocka_unit_test(noisy_scan_is_clean),      cmocka_unit_test(state_round_trips),
-        cmocka_unit_test(incremental_equals_full),  cmocka_unit_test(integrate_matches_reference),
+        cmocka_unit_test(incremental_equals_full),  cmocka_unit_test(threads_are_bit_identical),  cmocka_unit_test(integrate_matches_reference),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
