@@ -32,6 +32,7 @@ void config_defaults(daemon_config *c)
     c->no_return_free = -1;
     c->spacing = 0.02;
     c->max_clients = 64;
+    c->threads = 0; /* the cores */
     c->max_message = 16u << 20;
     c->idle_timeout = 300;
     c->handshake_timeout = 5;
@@ -160,6 +161,10 @@ int config_set(daemon_config *c, const char *key, const char *v, char *err, size
         return copy_str(c->http, sizeof c->http, v, key, err, errlen);
     } else if (!strcmp(key, "web-root")) {
         return copy_str(c->web_root, sizeof c->web_root, v, key, err, errlen);
+    } else if (!strcmp(key, "threads")) {
+        if (parse_long(v, 1, 64, &l, key, err, errlen))
+            return -1;
+        c->threads = (int)l;
     } else if (!strcmp(key, "max-clients")) {
         if (parse_long(v, 1, 100000, &l, key, err, errlen))
             return -1;
@@ -311,7 +316,7 @@ static int is_known(const char *key)
                                  "max-clients", "max-message", "idle-timeout", "stats-interval", "queue-frames",
                                  "client-buffer", "allow-remote", "log-level", "help", "version", "list-sources",
                                  "config", "http", "web-root", "handshake-timeout", "checkpoint-interval",
-                                 "http-origin"};
+                                 "http-origin", "threads"};
     for (size_t i = 0; i < sizeof keys / sizeof keys[0]; i++)
         if (!strcmp(key, keys[i]))
             return 1;
@@ -539,6 +544,8 @@ void config_usage(FILE *out)
           "  --checkpoint-interval SEC  save --state in the background this often (default 60,\n"
           "                        0 = only at a clean stop)\n"
           "  --token T             shared token clients must present in HELLO\n"
+          "  --threads N           threads that integrate and re-march dirty blocks (default: the cores;\n"
+          "                        results are bit-identical for any N)\n"
           "  --max-clients N       (default 64)\n"
           "  --max-message BYTES   largest message in or out (default and maximum 16777216)\n"
           "  --idle-timeout SEC    cut off clients that sent no complete message and were sent nothing\n"

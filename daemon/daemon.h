@@ -59,6 +59,7 @@ typedef struct fccmeshd {
     grid_t *grid;                 /* worker-owned */
     mesher *mesher;               /* worker-owned */
     integrator *integ;            /* worker-owned */
+    struct task_pool *pool;       /* --threads: the worker's helpers */
     record_hints hints;           /* the working volume and no-return rule in use (for --record) */
     uint64_t epoch;
     uint64_t start_seq;           /* seq the published stream starts from (restart: 0) */

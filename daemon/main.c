@@ -10,6 +10,7 @@
 #include <sys/stat.h>
 #include <time.h>
 #include "daemon/daemon.h"
+#include "grid/task_pool.h"
 #include "daemon/publisher.h"
 #include "daemon/server.h"
 #include "daemon/web_viewer.h"
@@ -59,6 +60,7 @@ static void teardown(fccmeshd *d)
     frame_queue_free(d->frames);
     mesher_free(d->mesher);
     integrator_free(d->integ);
+    task_pool_free(d->pool);
     grid_free(d->grid);
 }
 
@@ -229,7 +231,15 @@ int main(int argc, char **argv)
     d->mesher = d->grid ? mesher_new(d->grid, d->ex, d->epoch) : NULL;
     d->frames = frame_queue_new(d->cfg.queue_frames);
     d->pub = publisher_new(d->epoch, 0, 4);
-    if (!d->grid || !d->integ || !d->mesher || !d->frames || !d->pub ||
+    d->pool = task_pool_new(d->cfg.threads > 0 ? d->cfg.threads : task_pool_cores());
+    if (d->pool && d->integ && d->mesher) {
+        integrator_set_pool(d->integ, d->pool);
+        if (mesher_set_pool(d->mesher, d->pool)) {
+            mesher_free(d->mesher);
+            d->mesher = NULL;
+        }
+    }
+    if (!d->grid || !d->integ || !d->mesher || !d->frames || !d->pub || !d->pool ||
         ((loaded || grid_block_count(d->grid)) && mesher_mark_all(d->mesher))) {
         fprintf(stderr, "fccmeshd: out of memory\n");
         teardown(d);
