@@ -9,6 +9,9 @@
  * vtkDiscreteFlyingEdges3D (labels) on a cubic volume of the same torus with the same number
  * of samples (m^3, m = round(cbrt(points))); null when VTK is not built in. ms_canonical is
  * the extra time to weld the soup into a canonical mesh (mesh_from_soup), reported apart.
+ * ms_welded: the best of K march_box_mesh calls, each with a fresh scratch (march + the
+ * element-welded indexed mesh a caller gets, no sort; march/fcc_weld.h), and
+ * vs_flying_edges_welded its ratio to vtkFlyingEdges3D (which also outputs an indexed mesh).
  * One JSON object per line. */
 #include <math.h>
 #include <stdio.h>
@@ -161,7 +164,31 @@ int bench_extract(int argc, char **argv)
         }
         double t_canon = bench_now_s() - t0;
         mesh_free(&me);
-        char vm[32], vfe[32], vdfe[32], fems[32], dfems[32];
+        double best_w = 1e30;
+        uint32_t welded_nt = 0, welded_nv = 0;
+        for (int r = 0; r < reps && !rc; r++) {
+            mesh wm;
+            double t1 = bench_now_s();
+            march_scratch *sc = march_scratch_new();
+            if (!sc || march_box_mesh(ex, g, lo, hi, sc, &wm, NULL)) {
+                march_scratch_free(sc);
+                rc = 1;
+                break;
+            }
+            march_scratch_free(sc);
+            double dt = bench_now_s() - t1;
+            if (dt < best_w)
+                best_w = dt;
+            welded_nt = wm.nt;
+            welded_nv = wm.nv;
+            mesh_free(&wm);
+        }
+        if (rc) {
+            soup_free(&s);
+            break;
+        }
+        char vm[32], vfe[32], vdfe[32], fems[32], dfems[32], vfew[32];
+        fmt_ratio(vfew, sizeof vfew, best_w, fe_s);
         fmt_ratio(vm, sizeof vm, best, t_memcpy);
         fmt_ratio(vfe, sizeof vfe, best, fe_s);
         fmt_ratio(vdfe, sizeof vdfe, best, dfe_s);
@@ -169,13 +196,14 @@ int bench_extract(int argc, char **argv)
         fmt_ms(dfems, sizeof dfems, dfe_s);
         printf("{\"bench\":\"extract\",\"lattice\":\"fcc\",\"method\":\"%s\",\"points\":%lld,\"positions\":%zu,"
                "\"reps\":%ld,\"ms\":%.3f,\"points_per_s\":%.4g,\"triangles\":%zu,\"triangles_per_s\":%.4g,"
-               "\"mixed_cells\":%llu,\"ms_canonical\":%.3f,\"memcpy_ms\":%.3f,\"vs_memcpy\":%s,"
+               "\"mixed_cells\":%llu,\"ms_canonical\":%.3f,\"ms_welded\":%.3f,\"welded_triangles\":%u,"
+               "\"welded_vertices\":%u,\"memcpy_ms\":%.3f,\"vs_memcpy\":%s,"
                "\"cubic_samples\":%lld,\"flying_edges_ms\":%s,\"flying_edges_triangles\":%zu,\"vs_flying_edges\":%s,"
                "\"discrete_flying_edges_ms\":%s,\"discrete_flying_edges_triangles\":%zu,"
-               "\"vs_discrete_flying_edges\":%s}\n",
+               "\"vs_discrete_flying_edges\":%s,\"vs_flying_edges_welded\":%s}\n",
                ex->name, npts, occ_bytes, reps, 1e3 * best, (double)npts / best, s.n, (double)s.n / best,
-               (unsigned long long)st.cells, 1e3 * t_canon, 1e3 * t_memcpy, vm, (long long)m * m * m, fems, fe_tris,
-               vfe, dfems, dfe_tris, vdfe);
+               (unsigned long long)st.cells, 1e3 * t_canon, 1e3 * best_w, welded_nt, welded_nv, 1e3 * t_memcpy, vm, (long long)m * m * m, fems, fe_tris,
+               vfe, dfems, dfe_tris, vdfe, vfew);
         fflush(stdout);
         soup_free(&s);
     }

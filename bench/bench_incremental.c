@@ -2,7 +2,8 @@
  * A grid of n^3 positions holds a torus; each frame a ball (radius 20 by default) slides along
  * the torus, changing about 1 % of the blocks of the 256^3 grid (the same change on every grid). Per grid and method: full re-march time, mean
  * incremental time per frame, their ratio, and the wire bytes (meshopt block records) of the
- * mean delta and of the whole mesh. */
+ * mean delta and of the whole mesh. us_per_block: the incremental time over the blocks
+ * re-marched (note flips, gather, march, weld, canonicalise, compare, store). */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -101,10 +102,11 @@ static int run(const extractor *ex, int n, int frames, double rb)
            "\"incremental_ms\":%.4f,\"speedup\":%.1f,\"delta_bytes\":%.0f,\"full_mesh_bytes\":%zu,"
            "\"triangles\":%u,\"grid_blocks\":%zu,\"flips_per_frame\":%.0f,\"blocks_marched_per_frame\":%.1f,"
            "\"blocks_changed_per_frame\":%.1f,\"changed_fraction\":%.4f,\"ball_radius\":%.1f,"
-           "\"held_bytes_per_triangle\":%.1f}\n",
+           "\"held_bytes_per_triangle\":%.1f,\"us_per_block\":%.2f}\n",
            ex->name, n, frames, full_ms, inc_ms, full_ms / inc_ms, dbytes / frames, full_bytes, full.nt, nblocks,
            flips / frames, blocks / frames, changed / frames,
-           changed / frames / ((double)n * n * n / GRID_B_VOL), rb, (double)mesh_store_bytes(st) / (double)(mesh_store_triangles(st) ? mesh_store_triangles(st) : 1));
+           changed / frames / ((double)n * n * n / GRID_B_VOL), rb, (double)mesh_store_bytes(st) / (double)(mesh_store_triangles(st) ? mesh_store_triangles(st) : 1),
+           blocks > 0 ? 1e3 * inc_ms * frames / blocks : 0.0);
     fflush(stdout);
     mesh_free(&full);
     mesh_delta_free(&d);

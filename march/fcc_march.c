@@ -1,6 +1,19 @@
 #include "march/fcc_march.h"
 #include <stdlib.h>
 #include <string.h>
+
+/* popcount without a libgcc call when the target has no POPCNT */
+static inline int popc64(uint64_t x)
+{
+#if defined(__POPCNT__)
+    return __builtin_popcountll(x);
+#else
+    x = x - ((x >> 1) & UINT64_C(0x5555555555555555));
+    x = (x & UINT64_C(0x3333333333333333)) + ((x >> 2) & UINT64_C(0x3333333333333333));
+    x = (x + (x >> 4)) & UINT64_C(0x0f0f0f0f0f0f0f0f);
+    return (int)((x * UINT64_C(0x0101010101010101)) >> 56);
+#endif
+}
 #include "march/fcc_cases.h"
 #include "march/fcc_place.h"
 
@@ -127,11 +140,11 @@ int fcc_march_box_centres(const grid_t *g, const int lo[3], const int hi[3], fcc
                         uint64_t any = xp | xm | B | C | D | E, all = xp & xm & B & C & D & E;
                         uint64_t mix = any & ~all & cmask;
                         if (mix) {
-                            if (reserve(out, (size_t)__builtin_popcountll(mix) * FCC_MAX_TRI)) {
+                            if (reserve(out, (size_t)popc64(mix) * FCC_MAX_TRI)) {
                                 r = -1;
                                 break;
                             }
-                            mixed_cells += (uint64_t)__builtin_popcountll(mix);
+                            mixed_cells += (uint64_t)popc64(mix);
                         }
                         while (mix) {
                             int i = __builtin_ctzll(mix);
@@ -148,11 +161,11 @@ int fcc_march_box_centres(const grid_t *g, const int lo[3], const int hi[3], fcc
                         uint64_t c0 = A | A >> 1, c1 = C | C >> 1, c2 = E | E >> 1, c3 = R[d[1] + 1] | R[d[1] + 1] >> 1;
                         mix = (c0 | c1 | c2 | c3) & ~(c0 & c1 & c2 & c3) & cmask;
                         if (mix) {
-                            if (reserve(out, (size_t)__builtin_popcountll(mix) * 2)) {
+                            if (reserve(out, (size_t)popc64(mix) * 2)) {
                                 r = -1;
                                 break;
                             }
-                            mixed_cells += (uint64_t)__builtin_popcountll(mix);
+                            mixed_cells += (uint64_t)popc64(mix);
                         }
                         while (mix) {
                             int i = __builtin_ctzll(mix);

@@ -74,9 +74,11 @@ static vkey place_edge(sampler *s, const int a[3], const int b[3], vkey k)
     return r;
 }
 
+static inline int floor840(int32_t x) { return x >= 0 ? x / VKEY_DEN : -((-x + VKEY_DEN - 1) / VKEY_DEN); }
+
 static vkey place_cube(sampler *s, vkey k)
 {
-    int m[3] = {(int)floor((double)k.x / VKEY_DEN), (int)floor((double)k.y / VKEY_DEN), (int)floor((double)k.z / VKEY_DEN)};
+    int m[3] = {floor840(k.x), floor840(k.y), floor840(k.z)};
     int c[4][3], nc = 0;
     for (int i = 0; i < 8; i++) {
         int p[3] = {m[0] + (i & 1), m[1] + ((i >> 1) & 1), m[2] + ((i >> 2) & 1)};
@@ -85,14 +87,26 @@ static vkey place_cube(sampler *s, vkey k)
             nc++;
         }
     }
+    /* each corner sampled once; the pairs' crossings as crossing() computes them */
+    int cl[4], ob[4], va[4];
+    for (int i = 0; i < 4; i++) {
+        va[i] = 0;
+        cl[i] = sample(s, c[i][0], c[i][1], c[i][2], &va[i], &ob[i]);
+    }
     double sum[3] = {0, 0, 0};
     int n = 0;
     for (int i = 0; i < 4; i++)
         for (int j = i + 1; j < 4; j++) {
-            int flip = 0;
-            double t = crossing(s, c[i], c[j], &flip);
-            if (t < 0)
+            if (cl[i] == cl[j])
                 continue;
+            int flip = !cl[i]; /* c[j] is the occupied end */
+            double t;
+            if (!ob[i] || !ob[j])
+                t = 0.5;
+            else {
+                int vin = cl[i] ? va[i] : va[j], vout = cl[i] ? va[j] : va[i];
+                t = (double)vin / (double)(vin - vout);
+            }
             const int *from = flip ? c[j] : c[i], *to = flip ? c[i] : c[j];
             for (int a = 0; a < 3; a++)
                 sum[a] += from[a] + t * (to[a] - from[a]);
@@ -119,7 +133,7 @@ static vkey place(sampler *s, vkey k)
         half += r[i] == VKEY_DEN / 2;
         zero += r[i] == 0;
     }
-    int p[3] = {(int)floor((double)k.x / VKEY_DEN), (int)floor((double)k.y / VKEY_DEN), (int)floor((double)k.z / VKEY_DEN)};
+    int p[3] = {floor840(k.x), floor840(k.y), floor840(k.z)};
     if (half == 2 && zero == 1) { /* nn edge midpoint: the pair of even ends */
         int ax[2], na = 0;
         for (int i = 0; i < 3; i++)

@@ -1,6 +1,19 @@
 #include "march/fcc_weld.h"
 #include <stdlib.h>
 #include <string.h>
+
+/* popcount without a libgcc call when the target has no POPCNT */
+static inline int popc64(uint64_t x)
+{
+#if defined(__POPCNT__)
+    return __builtin_popcountll(x);
+#else
+    x = x - ((x >> 1) & UINT64_C(0x5555555555555555));
+    x = (x & UINT64_C(0x3333333333333333)) + ((x >> 2) & UINT64_C(0x3333333333333333));
+    x = (x + (x >> 4)) & UINT64_C(0x0f0f0f0f0f0f0f0f);
+    return (int)((x * UINT64_C(0x0101010101010101)) >> 56);
+#endif
+}
 #include "march/fcc_place.h"
 
 #define H (VKEY_DEN / 2) /* key units per half lattice unit */
@@ -97,7 +110,7 @@ int fcc_march_box_mesh(const grid_t *g, const int lo[3], const int hi[3], fcc_me
                 continue;
             for (int64_t j = row * W; j < row * W + W; j++) {
                 sc->base[j] = nv;
-                nv += (uint32_t)__builtin_popcountll(mask[j]);
+                nv += (uint32_t)popc64(mask[j]);
             }
         }
         out->v = malloc(nv * sizeof *out->v);
@@ -123,7 +136,7 @@ int fcc_march_box_mesh(const grid_t *g, const int lo[3], const int hi[3], fcc_me
         uint32_t *t = &out->t[0][0];
         for (size_t i = 0; i < nk; i++) {
             uint32_t w = lin[i] >> 6, b = lin[i] & 63;
-            t[i] = sc->base[w] + (uint32_t)__builtin_popcountll(mask[w] & ((UINT64_C(1) << b) - 1));
+            t[i] = sc->base[w] + (uint32_t)popc64(mask[w] & ((UINT64_C(1) << b) - 1));
         }
         out->nv = nv;
         out->nt = (uint32_t)s->n;
