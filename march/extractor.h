@@ -58,6 +58,9 @@ int march_candidate_blocks(const grid_t *g, const extractor *ex, block_id **ids,
 
 /* Full march of the grid block by block: canonical mesh of all triangles. */
 int march_full(const grid_t *g, const extractor *ex, mesh *out, march_stats *st);
+/* The welded, indexed mesh of the whole grid (march_box_mesh over the bounding box of the
+ * candidate blocks): the same triangles as march_full, in no canonical order. */
+int march_welded(const grid_t *g, const extractor *ex, mesh *out, march_stats *st);
 /* Full march in one call over the bounding box of all candidate blocks (an independent
  * reference for tests; memory grows with the box). */
 int march_full_box(const grid_t *g, const extractor *ex, mesh *out, march_stats *st);

@@ -77,7 +77,7 @@ int fcc_march_box_mesh(const grid_t *g, const int lo[3], const int hi[3], fcc_me
         d[a] = 2 * ((int64_t)hi[a] - lo[a]) + 5;
     }
     const int64_t W = (d[0] + 63) >> 6, nrows = d[1] * d[2], nwords = nrows * W;
-    if (nwords > (INT64_C(1) << 26) || m == FCC_METHOD_RD_E2)
+    if (nwords > (INT64_C(1) << 23) || m == FCC_METHOD_RD_E2) /* > 64 MiB of masks: sort instead */
         return by_sort(g, s, out);
     if (grow((void **)&sc->mask, &sc->nwords, (size_t)nwords, sizeof *sc->mask, 1) ||
         grow((void **)&sc->row_used, &sc->nrows, (size_t)nrows, 1, 1) ||

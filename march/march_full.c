@@ -108,6 +108,35 @@ int march_full(const grid_t *g, const extractor *ex, mesh *out, march_stats *st)
     return r;
 }
 
+int march_welded(const grid_t *g, const extractor *ex, mesh *out, march_stats *st)
+{
+    block_id *ids;
+    size_t n;
+    memset(out, 0, sizeof *out);
+    if (march_candidate_blocks(g, ex, &ids, &n))
+        return -1;
+    int lo[3] = {0}, hi[3] = {0};
+    for (size_t i = 0; i < n; i++) {
+        int b[3];
+        block_id_unpack(ids[i], b);
+        for (int a = 0; a < 3; a++) {
+            if (!i || b[a] * GRID_B < lo[a])
+                lo[a] = b[a] * GRID_B;
+            if (!i || b[a] * GRID_B + GRID_B > hi[a])
+                hi[a] = b[a] * GRID_B + GRID_B;
+        }
+    }
+    free(ids);
+    if (!n)
+        return 0;
+    march_scratch *sc = march_scratch_new();
+    if (!sc)
+        return -1;
+    int r = march_box_mesh(ex, g, lo, hi, sc, out, st);
+    march_scratch_free(sc);
+    return r;
+}
+
 int march_full_box(const grid_t *g, const extractor *ex, mesh *out, march_stats *st)
 {
     block_id *ids;

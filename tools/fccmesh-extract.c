@@ -363,7 +363,7 @@ int main(int argc, char **argv)
         mesh m;
         march_stats ms = {0};
         double t0 = now_ms();
-        int r = march_full(g, ex, &m, &ms);
+        int r = march_welded(g, ex, &m, &ms); /* welded as marched, no sort (march/fcc_weld.h) */
         double dt = now_ms() - t0;
         if (r) {
             fprintf(stderr, "%s: out of memory while marching\n", prog);
@@ -399,9 +399,9 @@ int main(int argc, char **argv)
                        (unsigned long long)tp.boundary_edges, (unsigned long long)tp.nonmanifold_edges);
                 printf(",\"misoriented_edges\":%llu,\"nonmanifold_vertices\":%u",
                        (unsigned long long)tp.misoriented_edges, tp.nonmanifold_vertices);
-                printf(",\"cells\":%llu,\"unmapped\":%llu,\"nonmanifold\":%llu,\"ms\":%.3f}\n",
+                printf(",\"cells\":%llu,\"unmapped\":%llu,\"nonmanifold\":%llu,\"ms\":%.3f,\"ms_welded\":%.3f}\n",
                        (unsigned long long)ms.cells, (unsigned long long)ms.unmapped,
-                       (unsigned long long)ms.nonmanifold, dt);
+                       (unsigned long long)ms.nonmanifold, dt, dt);
                 if (fflush(stdout) || ferror(stdout)) {
                     fprintf(stderr, "%s: cannot write the stats: %s\n", prog, strerror(errno));
                     status = 1;

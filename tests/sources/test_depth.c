@@ -7,7 +7,8 @@
  *   - 5 mm noise: still a closed 2-manifold, no component under 50 triangles;
  *   - before any frame the working volume is one closed box; a grid file round-trips values,
  *     weights and the volume;
- *   - incremental == full, bit for bit, after every frame, for every fcc method.
+ *   - incremental == full, bit for bit, after every frame, for every fcc method, and so is the
+ *     element-welded whole-grid mesh once canonicalised; --threads 1, 2, 4 give the same bits.
  * The views and the distance oracle are the test's own (sim_scene_sdf is the analytic
  * surface; the camera placement below does not use the sim source's paths). */
 #include <stdarg.h>
@@ -623,6 +624,13 @@ static void incremental_equals_full(void **st)
                 if (!mesh_equal(&inc, &full))
                     fail_msg("%s: incremental != full after view %d (%u vs %u triangles)", methods[mi], k, inc.nt,
                              full.nt);
+                /* the element-welded whole-grid mesh (no sort) is the same mesh */
+                mesh wel;
+                assert_int_equal(march_welded(s.g, ex, &wel, NULL), 0);
+                assert_int_equal(mesh_canonicalize(&wel), 0);
+                if (!mesh_equal(&wel, &full))
+                    fail_msg("%s: welded != full after view %d (%u vs %u triangles)", methods[mi], k, wel.nt, full.nt);
+                mesh_free(&wel);
                 mesh_free(&inc);
                 mesh_free(&full);
             }
