@@ -365,6 +365,9 @@ int main(int argc, char **argv)
         double t0 = now_ms();
         int r = march_welded(g, ex, &m, &ms); /* welded as marched, no sort (march/fcc_weld.h) */
         double dt = now_ms() - t0;
+        /* files stay canonical (byte-comparable with the daemon's mesh): sorted after timing */
+        if (!r)
+            r = mesh_canonicalize(&m);
         if (r) {
             fprintf(stderr, "%s: out of memory while marching\n", prog);
             status = 1;
