@@ -1,6 +1,19 @@
 #include "march/fcc_march.h"
 #include <stdlib.h>
 #include <string.h>
+
+/* popcount without a libgcc call when the target has no POPCNT */
+static inline int popc64(uint64_t x)
+{
+#if defined(__POPCNT__)
+    return __builtin_popcountll(x);
+#else
+    x = x - ((x >> 1) & UINT64_C(0x5555555555555555));
+    x = (x & UINT64_C(0x3333333333333333)) + ((x >> 2) & UINT64_C(0x3333333333333333));
+    x = (x + (x >> 4)) & UINT64_C(0x0f0f0f0f0f0f0f0f);
+    return (int)((x * UINT64_C(0x0101010101010101)) >> 56);
+#endif
+}
 #include "march/fcc_cases.h"
 #include "march/fcc_place.h"
 
@@ -73,12 +86,11 @@ static inline void emit(tri_soup *s, const fcc_case *c, int x, int y, int z)
     s->n += c->n;
 }
 
-int fcc_march_box(const grid_t *g, const int lo[3], const int hi[3], fcc_method m, tri_soup *out, march_stats *st)
+int fcc_march_box_centres(const grid_t *g, const int lo[3], const int hi[3], fcc_method m, tri_soup *out, march_stats *st)
 {
     const fcc_tables *t = fcc_tables_get();
     if (!t || grid_lattice(g) != LATTICE_FCC)
         return -1;
-    const size_t first = out->n;
     const fcc_case *six[64];
     const fcc_case(*tet)[16] = NULL;
     uint8_t choice[64] = {0};
@@ -94,8 +106,11 @@ int fcc_march_box(const grid_t *g, const int lo[3], const int hi[3], fcc_method 
     for (int a = 0; a < 3; a++)
         if (hi[a] <= lo[a])
             return 0;
-    uint8_t *occ = malloc((size_t)(TX + 2) * (TY + 2) * (TZ + 2));
-    uint64_t *rows = malloc(sizeof *rows * (TY + 2) * (TZ + 2));
+    /* scratch for the largest tile of this box (a 16^3 block needs 18^3 bytes, not a full tile) */
+    int mx = hi[0] - lo[0] < TX ? hi[0] - lo[0] : TX, my = hi[1] - lo[1] < TY ? hi[1] - lo[1] : TY,
+        mz = hi[2] - lo[2] < TZ ? hi[2] - lo[2] : TZ;
+    uint8_t *occ = malloc((size_t)(mx + 2) * (my + 2) * (mz + 2));
+    uint64_t *rows = malloc(sizeof *rows * (size_t)(my + 2) * (mz + 2));
     if (!occ || !rows) {
         free(occ);
         free(rows);
@@ -125,11 +140,11 @@ int fcc_march_box(const grid_t *g, const int lo[3], const int hi[3], fcc_method 
                         uint64_t any = xp | xm | B | C | D | E, all = xp & xm & B & C & D & E;
                         uint64_t mix = any & ~all & cmask;
                         if (mix) {
-                            if (reserve(out, (size_t)__builtin_popcountll(mix) * FCC_MAX_TRI)) {
+                            if (reserve(out, (size_t)popc64(mix) * FCC_MAX_TRI)) {
                                 r = -1;
                                 break;
                             }
-                            mixed_cells += (uint64_t)__builtin_popcountll(mix);
+                            mixed_cells += (uint64_t)popc64(mix);
                         }
                         while (mix) {
                             int i = __builtin_ctzll(mix);
@@ -146,11 +161,11 @@ int fcc_march_box(const grid_t *g, const int lo[3], const int hi[3], fcc_method 
                         uint64_t c0 = A | A >> 1, c1 = C | C >> 1, c2 = E | E >> 1, c3 = R[d[1] + 1] | R[d[1] + 1] >> 1;
                         mix = (c0 | c1 | c2 | c3) & ~(c0 & c1 & c2 & c3) & cmask;
                         if (mix) {
-                            if (reserve(out, (size_t)__builtin_popcountll(mix) * 2)) {
+                            if (reserve(out, (size_t)popc64(mix) * 2)) {
                                 r = -1;
                                 break;
                             }
-                            mixed_cells += (uint64_t)__builtin_popcountll(mix);
+                            mixed_cells += (uint64_t)popc64(mix);
                         }
                         while (mix) {
                             int i = __builtin_ctzll(mix);
@@ -166,7 +181,14 @@ int fcc_march_box(const grid_t *g, const int lo[3], const int hi[3], fcc_method 
     free(rows);
     if (st)
         st->cells += mixed_cells;
+    return r;
+}
+
+int fcc_march_box(const grid_t *g, const int lo[3], const int hi[3], fcc_method m, tri_soup *out, march_stats *st)
+{
+    const size_t first = out->n;
+    int r = fcc_march_box_centres(g, lo, hi, m, out, st);
     if (!r)
-        fcc_place(g, out, first, lo, hi);
+        fcc_place(g, out, first);
     return r;
 }

@@ -1,68 +1,57 @@
 #include "march/fcc_place.h"
 #include <math.h>
 #include <stdlib.h>
-#include <string.h>
 
 #define Q (VKEY_DEN / FCC_PLACE_STEPS) /* key units per placement step */
 
-#define NB 4 /* a box's blocks looked up once: up to NB^3 of them */
+typedef fcc_sampler sampler;
 
-typedef struct sampler {
-    const grid_t *g;
-    const grid_block *b;
-    int bx, by, bz;
-    uint8_t mw;
-    int have_box, b0[3];
-    const grid_block *box[NB][NB][NB];
-} sampler;
+void fcc_sampler_init(fcc_sampler *s, const grid_t *g)
+{
+    s->g = g;
+    s->mw = grid_min_weight(g);
+    int lo[3], hi[3];
+    s->identity = !grid_volume(g, lo, hi); /* no distances: slices and digitised shapes stay at the centres */
+    for (int i = 0; i < FCC_SAMPLER_WAYS; i++)
+        s->c[i].valid = 0;
+}
 
 /* class (1 occupied, 0 not) and, if observed, the value; *obs = 0 for unknown */
 static int sample(sampler *s, int x, int y, int z, int *v, int *obs)
 {
     int bx = grid_floor_div(x), by = grid_floor_div(y), bz = grid_floor_div(z);
-    unsigned ix = (unsigned)(bx - s->b0[0]), iy = (unsigned)(by - s->b0[1]), iz = (unsigned)(bz - s->b0[2]);
-    if (s->have_box && ix < NB && iy < NB && iz < NB) {
-        s->b = s->box[iz][iy][ix];
-        s->bx = bx, s->by = by, s->bz = bz;
-    } else if (!s->b || bx != s->bx || by != s->by || bz != s->bz) {
-        s->b = grid_find_block(s->g, bx, by, bz);
-        s->bx = bx, s->by = by, s->bz = bz;
+    /* a direct-mapped cache of block lookups (missing blocks too): placement reads the few
+     * blocks around a vertex over and over */
+    unsigned slot = ((unsigned)bx ^ (unsigned)by * 3u ^ (unsigned)bz * 5u) & (FCC_SAMPLER_WAYS - 1);
+    struct fcc_sampler_way *c = &s->c[slot];
+    if (!c->valid || c->bx != bx || c->by != by || c->bz != bz) {
+        c->b = grid_find_block(s->g, bx, by, bz);
+        c->bx = bx, c->by = by, c->bz = bz;
+        c->valid = 1;
     }
-    if (!s->b) {
+    const grid_block *b = c->b;
+    if (!b) {
         *obs = 0;
         return 0;
     }
     int i = (((z & (GRID_B - 1)) * GRID_B) + (y & (GRID_B - 1))) * GRID_B + (x & (GRID_B - 1));
-    *obs = s->b->w[i] >= s->mw;
-    *v = s->b->v[i];
-    return grid_occ_rule(*v, s->b->w[i], s->mw, s->b->in_volume);
+    *obs = b->w[i] >= s->mw;
+    *v = b->v[i];
+    return grid_occ_rule(*v, b->w[i], s->mw, b->in_volume);
 }
 
-typedef struct corner { int cls, v, obs; } corner;
-
-static corner at(sampler *s, const int p[3])
-{
-    corner c;
-    c.cls = sample(s, p[0], p[1], p[2], &c.v, &c.obs);
-    return c;
-}
-
-/* Fraction from the occupied end to the other where the surface crosses, or -1 if the
- * classes agree; *flip = 1 if b is the occupied end. */
-static double crossing_of(corner a, corner b, int *flip)
-{
-    if (a.cls == b.cls)
-        return -1;
-    *flip = !a.cls;
-    if (!a.obs || !b.obs)
-        return 0.5;
-    int vin = a.cls ? a.v : b.v, vout = a.cls ? b.v : a.v; /* vin > 0 >= vout */
-    return (double)vin / (double)(vin - vout);
-}
-
+/* Fraction from a (occupied) to b (not) where the surface crosses, or -1 if the classes agree. */
 static double crossing(sampler *s, const int a[3], const int b[3], int *flip)
 {
-    return crossing_of(at(s, a), at(s, b), flip);
+    int va = 0, vb = 0, oa, ob;
+    int ca = sample(s, a[0], a[1], a[2], &va, &oa), cb = sample(s, b[0], b[1], b[2], &vb, &ob);
+    if (ca == cb)
+        return -1;
+    *flip = !ca; /* b is the occupied end */
+    if (!oa || !ob)
+        return 0.5;
+    int vin = ca ? va : vb, vout = ca ? vb : va; /* vin > 0 >= vout */
+    return (double)vin / (double)(vin - vout);
 }
 
 static inline int32_t clampi(int64_t x, int64_t lo, int64_t hi) { return (int32_t)(x < lo ? lo : x > hi ? hi : x); }
@@ -87,10 +76,11 @@ static vkey place_edge(sampler *s, const int a[3], const int b[3], vkey k)
     return r;
 }
 
-static inline int fdiv840(int32_t x);
+static inline int floor840(int32_t x) { return x >= 0 ? x / VKEY_DEN : -((-x + VKEY_DEN - 1) / VKEY_DEN); }
+
 static vkey place_cube(sampler *s, vkey k)
 {
-    int m[3] = {fdiv840(k.x), fdiv840(k.y), fdiv840(k.z)};
+    int m[3] = {floor840(k.x), floor840(k.y), floor840(k.z)};
     int c[4][3], nc = 0;
     for (int i = 0; i < 8; i++) {
         int p[3] = {m[0] + (i & 1), m[1] + ((i >> 1) & 1), m[2] + ((i >> 2) & 1)};
@@ -99,17 +89,26 @@ static vkey place_cube(sampler *s, vkey k)
             nc++;
         }
     }
+    /* each corner sampled once; the pairs' crossings as crossing() computes them */
+    int cl[4], ob[4], va[4];
+    for (int i = 0; i < 4; i++) {
+        va[i] = 0;
+        cl[i] = sample(s, c[i][0], c[i][1], c[i][2], &va[i], &ob[i]);
+    }
     double sum[3] = {0, 0, 0};
     int n = 0;
-    corner cc[4];
-    for (int i = 0; i < 4; i++)
-        cc[i] = at(s, c[i]);
     for (int i = 0; i < 4; i++)
         for (int j = i + 1; j < 4; j++) {
-            int flip = 0;
-            double t = crossing_of(cc[i], cc[j], &flip);
-            if (t < 0)
+            if (cl[i] == cl[j])
                 continue;
+            int flip = !cl[i]; /* c[j] is the occupied end */
+            double t;
+            if (!ob[i] || !ob[j])
+                t = 0.5;
+            else {
+                int vin = cl[i] ? va[i] : va[j], vout = cl[i] ? va[j] : va[i];
+                t = (double)vin / (double)(vin - vout);
+            }
             const int *from = flip ? c[j] : c[i], *to = flip ? c[i] : c[j];
             for (int a = 0; a < 3; a++)
                 sum[a] += from[a] + t * (to[a] - from[a]);
@@ -126,8 +125,7 @@ static vkey place_cube(sampler *s, vkey k)
     return r;
 }
 
-static inline int fdiv840(int32_t x) { return x >= 0 ? x / VKEY_DEN : -((-x + VKEY_DEN - 1) / VKEY_DEN); }
-static inline int fmod840(int32_t x) { return x - fdiv840(x) * VKEY_DEN; }
+static int fmod840(int32_t x) { return (int)(((x % VKEY_DEN) + VKEY_DEN) % VKEY_DEN); }
 
 static vkey place(sampler *s, vkey k)
 {
@@ -137,7 +135,7 @@ static vkey place(sampler *s, vkey k)
         half += r[i] == VKEY_DEN / 2;
         zero += r[i] == 0;
     }
-    int p[3] = {fdiv840(k.x), fdiv840(k.y), fdiv840(k.z)};
+    int p[3] = {floor840(k.x), floor840(k.y), floor840(k.z)};
     if (half == 2 && zero == 1) { /* nn edge midpoint: the pair of even ends */
         int ax[2], na = 0;
         for (int i = 0; i < 3; i++)
@@ -164,43 +162,19 @@ static vkey place(sampler *s, vkey k)
 
 vkey fcc_place_key(const grid_t *g, vkey k)
 {
-    sampler s = {.g = g, .mw = grid_min_weight(g)};
+    sampler s;
+    fcc_sampler_init(&s, g);
     return place(&s, k);
 }
 
-#define MEMO 2048 /* a vertex is in about six triangles: place each once */
+vkey fcc_place_one(fcc_sampler *s, vkey k) { return s->identity ? k : place(s, k); }
 
-void fcc_place(const grid_t *g, tri_soup *s, size_t from, const int lo[3], const int hi[3])
+void fcc_place(const grid_t *g, tri_soup *s, size_t from)
 {
-    int vlo[3], vhi[3];
-    if (!grid_volume(g, vlo, vhi)) /* no distances: slices and digitised shapes stay at the centres */
+    sampler sm;
+    fcc_sampler_init(&sm, g);
+    if (sm.identity)
         return;
-    sampler sm = {.g = g, .mw = grid_min_weight(g)};
-    /* vertices of cells anchored in [lo, hi) read points within 2 of the box */
-    int b1[3];
-    sm.have_box = 1;
-    for (int a = 0; a < 3; a++) {
-        sm.b0[a] = grid_floor_div(lo[a] - 2);
-        b1[a] = grid_floor_div(hi[a] + 1);
-        sm.have_box &= b1[a] - sm.b0[a] < NB;
-    }
-    if (sm.have_box)
-        for (int z = 0; z <= b1[2] - sm.b0[2]; z++)
-            for (int y = 0; y <= b1[1] - sm.b0[1]; y++)
-                for (int x = 0; x <= b1[0] - sm.b0[0]; x++)
-                    sm.box[z][y][x] = grid_find_block(g, sm.b0[0] + x, sm.b0[1] + y, sm.b0[2] + z);
-    static _Thread_local vkey in[MEMO], out[MEMO];
-    static _Thread_local uint8_t used[MEMO];
-    memset(used, 0, sizeof used);
-    for (size_t i = 3 * from; i < 3 * s->n; i++) {
-        vkey k = s->k[i];
-        uint32_t h = ((uint32_t)k.x * 0x9E3779B1u ^ (uint32_t)k.y * 0x85EBCA77u ^ (uint32_t)k.z * 0xC2B2AE3Du) >> 21;
-        if (used[h] && vkey_eq(in[h], k)) {
-            s->k[i] = out[h];
-            continue;
-        }
-        vkey r = place(&sm, k);
-        in[h] = k, out[h] = r, used[h] = 1;
-        s->k[i] = r;
-    }
+    for (size_t i = 3 * from; i < 3 * s->n; i++)
+        s->k[i] = place(&sm, s->k[i]);
 }

@@ -12,10 +12,11 @@
  * Distinct elements keep distinct keys (edges meet only at lattice points, which no clamped
  * crossing reaches; cube interiors are disjoint), so welding by key stays exact; the key
  * depends only on the element's corner values, so every block that holds the vertex agrees.
+ * Values +-v of equal size (slices, digitised shapes) give the midpoint: the key of before.
+ * Keys of other forms (rd-e2's quarter points) are left as they are.
  * Only grids with a working volume hold distances (depth fusion); on others (slices,
  * digitised shapes, whose values are +-v of equal size and would give the midpoints anyway)
- * fcc_place does nothing, so they cost nothing.
- * Keys of other forms (rd-e2's quarter points) are left as they are.
+ * placement does nothing, so they cost nothing.
  */
 #ifndef FCCMESH_MARCH_FCC_PLACE_H
 #define FCCMESH_MARCH_FCC_PLACE_H
@@ -25,9 +26,20 @@
 
 #define FCC_PLACE_STEPS 40 /* positions per lattice unit per axis */
 
-/* Place the vertices of triangles [from, s->n) of s, emitted by cells anchored in [lo, hi)
- * (nothing if g has no working volume). */
-void fcc_place(const grid_t *g, tri_soup *s, size_t from, const int lo[3], const int hi[3]);
+/* Placement state: the grid and a small cache of block lookups. One per thread. */
+#define FCC_SAMPLER_WAYS 8
+typedef struct fcc_sampler {
+    const grid_t *g;
+    uint8_t mw;
+    int identity;  /* the grid holds no distances (no working volume): keys stay at the centres */
+    struct fcc_sampler_way { const grid_block *b; int bx, by, bz, valid; } c[FCC_SAMPLER_WAYS];
+} fcc_sampler;
+void fcc_sampler_init(fcc_sampler *s, const grid_t *g);
+/* The placed key of one centre key. */
+vkey fcc_place_one(fcc_sampler *s, vkey k);
+
+/* Place the vertices of triangles [from, s->n) of s. */
+void fcc_place(const grid_t *g, tri_soup *s, size_t from);
 /* The placed key of one centre key (exposed for tests). */
 vkey fcc_place_key(const grid_t *g, vkey k);
 

@@ -1,6 +1,43 @@
 #include <stdlib.h>
 #include <string.h>
 #include "march/extractor.h"
+#include "march/fcc_weld.h"
+
+march_scratch *march_scratch_new(void) { return calloc(1, sizeof(march_scratch)); }
+
+void march_scratch_free(march_scratch *sc)
+{
+    if (!sc)
+        return;
+    soup_free(&sc->soup);
+    free(sc->mask);
+    free(sc->base);
+    free(sc->row_used);
+    free(sc->lin);
+    free(sc);
+}
+
+int march_box_mesh(const extractor *ex, const grid_t *g, const int lo[3], const int hi[3], march_scratch *sc, mesh *out,
+                   march_stats *st)
+{
+    if (ex->march_mesh)
+        return ex->march_mesh(g, lo, hi, sc, out, st);
+    soup_clear(&sc->soup);
+    memset(out, 0, sizeof *out);
+    if (ex->march_box(g, lo, hi, &sc->soup, st))
+        return -1;
+    return mesh_from_soup(out, &sc->soup);
+}
+
+int march_box_canonical(const extractor *ex, const grid_t *g, const int lo[3], const int hi[3], march_scratch *sc,
+                        mesh *out, march_stats *st)
+{
+    if (!ex->march_mesh)
+        return march_box_mesh(ex, g, lo, hi, sc, out, st); /* already canonical */
+    if (ex->march_mesh(g, lo, hi, sc, out, st))
+        return -1;
+    return mesh_canonicalize(out);
+}
 
 static int cmp_u64(const void *a, const void *b)
 {
@@ -68,6 +105,35 @@ int march_full(const grid_t *g, const extractor *ex, mesh *out, march_stats *st)
     if (!r)
         r = mesh_from_soup(out, &s);
     soup_free(&s);
+    return r;
+}
+
+int march_welded(const grid_t *g, const extractor *ex, mesh *out, march_stats *st)
+{
+    block_id *ids;
+    size_t n;
+    memset(out, 0, sizeof *out);
+    if (march_candidate_blocks(g, ex, &ids, &n))
+        return -1;
+    int lo[3] = {0}, hi[3] = {0};
+    for (size_t i = 0; i < n; i++) {
+        int b[3];
+        block_id_unpack(ids[i], b);
+        for (int a = 0; a < 3; a++) {
+            if (!i || b[a] * GRID_B < lo[a])
+                lo[a] = b[a] * GRID_B;
+            if (!i || b[a] * GRID_B + GRID_B > hi[a])
+                hi[a] = b[a] * GRID_B + GRID_B;
+        }
+    }
+    free(ids);
+    if (!n)
+        return 0;
+    march_scratch *sc = march_scratch_new();
+    if (!sc)
+        return -1;
+    int r = march_box_mesh(ex, g, lo, hi, sc, out, st);
+    march_scratch_free(sc);
     return r;
 }
 
