@@ -37,8 +37,11 @@ static void set_box(grid_t *g, const int lo[3], const int hi[3], int8_t v)
                 assert_true(grid_set(g, x, y, z, v, NULL) >= 0);
 }
 
-/* kind 0: boxes of object, then box cavities (concave edges and corners), then sparse noise;
- * kind 1: a solid with many small cavities; kind 2: dense random fill */
+/* Contexts (the test uses kind 5; the others were measured while choosing it and give fewer
+ * flips that change a block beyond distance 2: 0 - 20 in 3456):
+ * kind 0: boxes of object, then box cavities, then sparse noise; 1: a solid with many small
+ * cavities; 2: dense random fill; 3: cells of 2-3 points; 4: denser random fill; 5: a solid
+ * with octant voids {1,2}^3 and random notches near them, plus 1 % noise. */
 static void context(grid_t *g, int kind)
 {
     int nbox = rnd_in(6, 12), ncav = rnd_in(4, 10), noise = rnd_in(0, 3);
