@@ -497,6 +497,8 @@ static int run_case(const char *scene, double noise_mm, double s, const char *pa
         snprintf(uri + strlen(uri), sizeof uri - strlen(uri), ",views=%d", n);
     else if (!strcmp(path, "orbit"))
         snprintf(uri + strlen(uri), sizeof uri - strlen(uri), ",orbit=%d", n);
+    else if (!strcmp(path, "turntable")) /* the default three rings share the frames */
+        snprintf(uri + strlen(uri), sizeof uri - strlen(uri), ",orbit=%d", n / 3 > 0 ? n / 3 : 1);
     source *src = source_open(uri, err, sizeof err);
     if (!src || source_start(src)) {
         fprintf(stderr, "accuracy: %s: %s\n", uri, src ? src->err : err);
