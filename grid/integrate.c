@@ -414,17 +414,21 @@ static void update_block(const integrator *it, const grid_t *g, const depth_view
             uint8_t *wt = b->w + row;
             for (int lx = lx0; lx < lx_end; lx += step, c0 += fdx0, c1 += fdx1, c2 += fdx2) {
                 int ow = wt[lx], ov = val[lx];
-                if (hidden_here) { /* every point hidden behind the surface: only the flag */
-                    if (!ow && !ov && unk) {
-                        val[lx] = 1;
-                        b->n_occupied++;
-                        st->flips++;
-                        int l[3] = {lx, ly, lz};
-                        for (int a = 0; a < 3; a++) {
-                            clo[a] = l[a] < clo[a] ? l[a] : clo[a];
-                            chi[a] = l[a] > chi[a] ? l[a] : chi[a];
-                        }
-                    }
+                /* a never-seen point hidden behind the surface is marked (v = 1): now solid */
+#define MARK_HIDDEN()                                                                                         \
+    do {                                                                                                      \
+        val[lx] = 1;                                                                                          \
+        b->n_occupied++;                                                                                      \
+        st->flips++;                                                                                          \
+        const int l_[3] = {lx, ly, lz};                                                                       \
+        for (int a_ = 0; a_ < 3; a_++) {                                                                      \
+            clo[a_] = l_[a_] < clo[a_] ? l_[a_] : clo[a_];                                                    \
+            chi[a_] = l_[a_] > chi[a_] ? l_[a_] : chi[a_];                                                    \
+        }                                                                                                     \
+    } while (0)
+                if (hidden_here) { /* every point hidden behind the surface: only the mark */
+                    if (!ow && !ov && unk)
+                        MARK_HIDDEN();
                     settled = 0;
                     continue;
                 }
@@ -437,15 +441,8 @@ static void update_block(const integrator *it, const grid_t *g, const depth_view
                         if (u >= 0 && w >= 0 && u < fW && w < fH) {
                             float d = depth[(size_t)(int)w * (size_t)W + (size_t)(int)u];
                             sdf = d > 0 ? d - c2 : (d < 0 && c2 <= fnrf ? ftr : -INFINITY); /* no return */
-                            if (d > 0 && sdf < -ftr && !ow && !ov && unk) { /* hidden behind a surface */
-                                val[lx] = 1;
-                                b->n_occupied++;
-                                st->flips++;
-                                int l[3] = {lx, ly, lz};
-                                for (int a = 0; a < 3; a++) {
-                                    clo[a] = l[a] < clo[a] ? l[a] : clo[a];
-                                    chi[a] = l[a] > chi[a] ? l[a] : chi[a];
-                                }
+                            if (d > 0 && sdf < -ftr && !ow && !ov && unk) {
+                                MARK_HIDDEN();
                                 ov = 1;
                             }
                         }
@@ -491,6 +488,7 @@ static void update_block(const integrator *it, const grid_t *g, const depth_view
             }
         }
     }
+#undef MARK_HIDDEN
     b->settled = (uint8_t)settled;
     b->occluded = (uint8_t)(occluded && mode != 3 ? 1 : mode == 3 && unk);
     st->points += points;

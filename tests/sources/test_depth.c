@@ -119,21 +119,30 @@ static void view(scan *s, int k, int n, double dist, double noise)
     sim_camera_render(&s->cam, &s->sc, 0, (uint64_t)k, s->px);
 }
 
-static void integrate_view(scan *s, flip_list *flips)
+/* The frame of the view just rendered. */
+static frame view_frame(const scan *s)
 {
     frame f;
     memset(&f, 0, sizeof f);
     f.format = FRAME_Z16;
     f.width = 160, f.height = 120, f.stride = 320;
-    f.data = (uint8_t *)s->px;
+    f.data = (const uint8_t *)s->px;
     f.size = 160 * 120 * 2;
     f.K = (frame_intrinsics){s->cam.fx, s->cam.fy, s->cam.cx, s->cam.cy};
     memcpy(f.pose.R, s->cam.R, sizeof f.pose.R);
     memcpy(f.pose.t, s->cam.t, sizeof f.pose.t);
+    return f;
+}
+
+static void integrate_view_into(scan *s, integrator *it, grid_t *g, flip_list *flips)
+{
+    frame f = view_frame(s);
     char err[256];
-    if (integrate_frame(s->it, s->g, &f, flips, NULL, err, sizeof err))
+    if (integrate_frame(it, g, &f, flips, NULL, err, sizeof err))
         fail_msg("%s", err);
 }
+
+static void integrate_view(scan *s, flip_list *flips) { integrate_view_into(s, s->it, s->g, flips); }
 
 static void full_scan(scan *s, int views, double dist, double noise)
 {
@@ -417,18 +426,7 @@ static void integrate_matches_reference(void **st)
         scan *s = phase ? &a : &b;
         for (int k = 0; k < views; k++) {
             view(s, k, views, 1.6, 0);
-            frame f;
-            memset(&f, 0, sizeof f);
-            f.format = FRAME_Z16;
-            f.width = 160, f.height = 120, f.stride = 320;
-            f.data = (uint8_t *)s->px;
-            f.size = 160 * 120 * 2;
-            f.K = (frame_intrinsics){s->cam.fx, s->cam.fy, s->cam.cx, s->cam.cy};
-            memcpy(f.pose.R, s->cam.R, sizeof f.pose.R);
-            memcpy(f.pose.t, s->cam.t, sizeof f.pose.t);
-            char err[256];
-            if (integrate_frame(a.it, a.g, &f, NULL, NULL, err, sizeof err))
-                fail_msg("%s", err);
+            integrate_view_into(s, a.it, a.g, NULL);
             reference_integrate(ref, &s->cam, s->px, integrator_opts(a.it)->truncation,
                                 integrator_opts(a.it)->max_weight, 10);
         }
