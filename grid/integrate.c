@@ -25,7 +25,7 @@ struct integrator {
 #define TILE 8
 #define TILE_NOEVIDENCE 1 /* a pixel with no return that is no evidence */
 #define TILE_FREE 2       /* a pixel with no return that sees free space */
-#define SETTLE_WEIGHT 16  /* free space seen this often, wholly in front of surfaces, is left alone */
+#define SETTLE_WEIGHT 8   /* free space seen this often, wholly in front of surfaces, is left alone */
 
 void integrate_default_opts(integrate_opts *o, double spacing)
 {

@@ -438,10 +438,11 @@ static void integrate_matches_reference(void **st)
         for (int j = 0; j < GRID_B_VOL; j++) {
             int d = abs(x->v[j] - y->v[j]);
             pts++;
-            /* weights: settled free space (v = -127, w >= 16) stops gaining weight by design */
+            /* weights: settled free space (v = -127, w >= 8) stops gaining weight by design (so a
+             * surface arriving there later moves its values a little faster than the reference) */
             int wx = x->w[j], wy = y->w[j];
             if (x->v[j] == -127 && y->v[j] == -127)
-                wx = wx > 16 ? 16 : wx, wy = wy > 16 ? 16 : wy;
+                wx = wx > 8 ? 8 : wx, wy = wy > 8 ? 8 : wy;
             off1 += d > 1 || wx != wy;
             off8 += d > 8;
             cls += grid_block_occ(x, j, 2) != grid_block_occ(y, j, 2);
