@@ -17,6 +17,10 @@ static void *capture_main(void *p)
     while (!atomic_load(&d->stopping)) {
         frame f;
         int r = source_next(cx->src, &f, 100);
+        const source_counters *sc = &cx->src->c;
+        atomic_store(&cx->frames, sc->frames);
+        atomic_store(&cx->no_pose, sc->no_pose_range + sc->no_pose_gap + sc->no_pose_late);
+        atomic_store(&cx->pose_lag_us, sc->pose_lag_us);
         if (r == 0)
             continue;
         if (r == SOURCE_EOF) {
@@ -72,6 +76,9 @@ int capture_start(fccmeshd *d)
 void capture_stop(fccmeshd *d)
 {
     char err[256];
+    for (int i = 0; i < d->n_cap; i++)
+        if (d->cap[i].src)
+            source_pose_close(d->cap[i].src);   /* frames waiting for poses give up */
     for (int i = 0; i < d->n_cap; i++) {
         capture_ctx *cx = &d->cap[i];
         if (cx->started)

@@ -35,6 +35,7 @@ void config_defaults(daemon_config *c)
     c->max_message = 16u << 20;
     c->idle_timeout = 300;
     c->handshake_timeout = 5;
+    c->pose_wait_ms = 100;
     c->checkpoint_interval = 60;
     c->stats_interval = 5;
     c->queue_frames = 8;
@@ -164,6 +165,10 @@ int config_set(daemon_config *c, const char *key, const char *v, char *err, size
         if (parse_long(v, 1, 100000, &l, key, err, errlen))
             return -1;
         c->max_clients = (int)l;
+    } else if (!strcmp(key, "pose-wait")) {
+        if (parse_long(v, 0, 600000, &l, key, err, errlen))
+            return -1;
+        c->pose_wait_ms = (int)l;
     } else if (!strcmp(key, "max-message")) {
         if (parse_long(v, 4096, 16L << 20, &l, key, err, errlen))
             return -1;
@@ -308,7 +313,7 @@ int config_load_file(daemon_config *c, const char *path, char *err, size_t errle
 static int is_known(const char *key)
 {
     static const char *keys[] = {"source", "listen", "method", "lattice", "spacing", "volume", "truncation", "min-weight", "no-return-free", "state", "token", "record",
-                                 "max-clients", "max-message", "idle-timeout", "stats-interval", "queue-frames",
+                                 "max-clients", "pose-wait", "max-message", "idle-timeout", "stats-interval", "queue-frames",
                                  "client-buffer", "allow-remote", "log-level", "help", "version", "list-sources",
                                  "config", "http", "web-root", "handshake-timeout", "checkpoint-interval",
                                  "http-origin"};
@@ -549,6 +554,8 @@ void config_usage(FILE *out)
           "  --queue-frames N      capture -> worker queue length; full drops the oldest (default 8)\n"
           "  --client-buffer BYTES per-client output bound, replies included (default 4194304)\n"
           "  --record FILE         record the source's frames for replay:FILE\n"
+          "  --pose-wait MS        poses=stream sources: hold a frame this long for POSE messages that\n"
+          "                        bracket its timestamp, then interpolate or drop it (default 100)\n"
           "  --http HOST:PORT      serve the browser viewer and its WebSocket (e.g. 127.0.0.1:8080; off\n"
           "                        unless given; loopback unless --allow-remote)\n"
           "  --web-root DIR        viewer files to serve (default: the built or installed bundle)\n"

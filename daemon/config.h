@@ -54,6 +54,7 @@ typedef struct daemon_config {
     char http_origin[CONFIG_MAX_ORIGINS][160]; /* --http-origin ORIGIN: WebSocket origins accepted besides loopback */
     int n_http_origin;
     int max_clients;
+    int pose_wait_ms;       /* --pose-wait: poses=stream frames wait this long for POSE messages */
     uint32_t max_message;   /* bytes, largest message accepted from or sent to a client */
     double idle_timeout;    /* seconds without a complete message in or a byte out before a client is cut off (0 = never) */
     double handshake_timeout; /* seconds a connection has to complete its HELLO (0 = no limit) */

@@ -51,6 +51,9 @@ typedef struct capture_ctx {
     source *src;
     pthread_t thread;
     int started;
+    /* per-source counters for STATS / logs (capture thread writes, anyone reads) */
+    atomic_uint_fast64_t frames, no_pose, pose_lag_us;
+    uint64_t poses_rx, poses_backwards;   /* POSE messages taken / dropped (network thread) */
 } capture_ctx;
 
 typedef struct fccmeshd {

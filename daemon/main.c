@@ -166,6 +166,17 @@ int main(int argc, char **argv)
             return 1;
         }
         d->n_cap = i + 1;
+        source *src = d->cap[i].src;
+        if (!src->name[0])
+            snprintf(src->name, sizeof src->name, "source%d", i);
+        src->pose_wait_ms = d->cfg.pose_wait_ms;
+        for (int j = 0; j < i; j++)
+            if (!strcmp(d->cap[j].src->name, src->name)) {
+                fprintf(stderr, "fccmeshd: sources %d and %d are both named '%s' (give each its own name=)\n", j, i,
+                        src->name);
+                teardown(d);
+                return 1;
+            }
         /* slices are lattice points: they must be on the method's lattice */
         const int sl = d->cap[i].src->slice_lattice;
         if (sl >= 0 && sl != (int)d->ex->lattice) {

@@ -135,6 +135,7 @@ static int bind_unix(listener *l, char *err, size_t errlen)
 }
 
 static void fill_stats(void *ud, proto_stats *st);
+static int on_pose(void *ud, const proto_pose *p, char *why, size_t whylen);
 
 /* ---- failed tokens: logged (rate-limited), throttled per peer ---- */
 
@@ -289,6 +290,7 @@ server *server_new(fccmeshd *d, char *err, size_t errlen)
     s->env.bytes_out = &s->bytes_out;
     s->env.errors = &s->errors;
     s->env.fill_stats = fill_stats;
+    s->env.on_pose = on_pose;
     s->env.auth_throttled = auth_throttled;
     s->env.auth_failed = auth_failed;
     s->env.ud = s;
@@ -394,6 +396,62 @@ static void fill_stats(void *ud, proto_stats *st)
     stat_u(st, "checkpoint_frames", atomic_load(&d->checkpoint_frames));
     stat_f(st, "checkpoint_copy_ms", (double)atomic_load(&d->checkpoint_copy_us_last) / 1000.0);
     stat_f(st, "checkpoint_write_ms", (double)atomic_load(&d->checkpoint_write_us_last) / 1000.0);
+    /* poses, in total and per source (sN_: the N-th --source) */
+    uint64_t rx = 0, back = 0, nop = 0;
+    for (int i = 0; i < d->n_cap; i++) {
+        rx += d->cap[i].poses_rx;
+        back += d->cap[i].poses_backwards;
+        nop += atomic_load(&d->cap[i].no_pose);
+    }
+    stat_u(st, "poses_received", rx);
+    stat_u(st, "poses_backwards", back);
+    stat_u(st, "frames_no_pose", nop);
+    for (int i = 0; i < d->n_cap && st->n + 4 <= PROTO_MAX_STATS; i++) {
+        char k[PROTO_MAX_STAT_KEY + 1];
+        snprintf(k, sizeof k, "s%d_frames", i);
+        stat_u(st, k, atomic_load(&d->cap[i].frames));
+        snprintf(k, sizeof k, "s%d_no_pose", i);
+        stat_u(st, k, atomic_load(&d->cap[i].no_pose));
+        snprintf(k, sizeof k, "s%d_poses", i);
+        stat_u(st, k, d->cap[i].poses_rx);
+        snprintf(k, sizeof k, "s%d_pose_lag_ms", i);
+        stat_f(st, k, (double)atomic_load(&d->cap[i].pose_lag_us) / 1000.0);
+    }
+}
+
+static int on_pose(void *ud, const proto_pose *p, char *why, size_t whylen)
+{
+    server *s = ud;
+    fccmeshd *d = s->d;
+    for (int i = 0; i < d->n_cap; i++) {
+        capture_ctx *cx = &d->cap[i];
+        if (!cx->src || strcmp(cx->src->name, p->source))
+            continue;
+        if (!source_pose_stream(cx->src)) {
+            snprintf(why, whylen, "POSE for source '%s', which was not opened with poses=stream", p->source);
+            return -PROTO_E_VALUE;
+        }
+        pose_sample ps;
+        ps.t_ns = p->timestamp_ns;
+        memcpy(ps.p, p->p, sizeof ps.p);
+        memcpy(ps.q, p->q, sizeof ps.q);
+        int r = source_push_pose(cx->src, &ps);
+        if (r == 1) {
+            cx->poses_backwards++;
+            if (cx->poses_backwards <= 10 || cx->poses_backwards % 1000 == 0)
+                dlog(LOG_WARN, "source %s: POSE at %.9f s is not after the previous one: dropped (%llu so far)",
+                     p->source, (double)p->timestamp_ns * 1e-9, (unsigned long long)cx->poses_backwards);
+        } else if (r == 0) {
+            cx->poses_rx++;
+        }
+        return 0;
+    }
+    size_t k = (size_t)snprintf(why, whylen, "POSE for unknown source '%s' (sources:", p->source);
+    for (int i = 0; i < d->n_cap && k < whylen; i++)
+        k += (size_t)snprintf(why + k, whylen - k, " %s", d->cap[i].src ? d->cap[i].src->name : "?");
+    if (k < whylen)
+        snprintf(why + k, whylen - k, ")");
+    return -PROTO_E_VALUE;
 }
 
 /* ---- events ---- */

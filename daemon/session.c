@@ -28,6 +28,7 @@ struct session {
     size_t ref_bytes;         /* unsent bytes in refs */
     uint32_t hseq;            /* next header sequence we send */
     proto_coding coding;
+    int version;              /* negotiated protocol version (1 or 2) */
     /* region of interest, lattice coordinates; region_on == 0: everything */
     int region_on;
     double lo[3], hi[3];
@@ -636,7 +637,7 @@ static void on_hello(session *s, const proto_hello *h)
         session_send_error(s, PROTO_E_VALUE, "HELLO token and name must be UTF-8");
         return;
     }
-    if (h->version_min > PROTO_VERSION || h->version_max < PROTO_VERSION) {
+    if (h->version_min > PROTO_VERSION_MAX || h->version_max < PROTO_VERSION_MIN) {
         session_send_error(s, PROTO_E_VERSION, "no common protocol version");
         return;
     }
@@ -663,7 +664,8 @@ static void on_hello(session *s, const proto_hello *h)
     memset(&m, 0, sizeof m);
     m.h.type = PROTO_WELCOME;
     proto_welcome *w = &m.u.welcome;
-    w->version = PROTO_VERSION;
+    s->version = h->version_max < PROTO_VERSION_MAX ? h->version_max : PROTO_VERSION_MAX;
+    w->version = s->version;
     w->lattice = (uint8_t)s->env->lattice;
     w->coding = (uint8_t)s->coding;
     w->block_log2 = GRID_B_LOG2;
@@ -685,6 +687,10 @@ static void on_hello(session *s, const proto_hello *h)
 static void handle(session *s, proto_msg *m)
 {
     int type = m->h.type;
+    if (s->st == SESSION_HELLO_WAIT && type == PROTO_POSE && s->env->cfg->token[0]) {
+        session_send_error(s, PROTO_E_AUTH, "POSE needs a HELLO with the token first");
+        return;
+    }
     if (s->st == SESSION_HELLO_WAIT && type != PROTO_HELLO) {
         session_send_error(s, PROTO_E_STATE, "HELLO expected first");
         return;
@@ -717,6 +723,17 @@ static void handle(session *s, proto_msg *m)
     }
     case PROTO_PONG:
         break;
+    case PROTO_POSE: {
+        if (s->version < 2) {
+            session_send_error(s, PROTO_E_TYPE, "POSE needs protocol version 2 (this session speaks 1)");
+            break;
+        }
+        char why[160] = "";
+        int r = s->env->on_pose ? s->env->on_pose(s->env->ud, &m->u.pose, why, sizeof why) : -PROTO_E_VALUE;
+        if (r < 0)
+            session_send_error(s, -r, why[0] ? why : "POSE not accepted");
+        break;
+    }
     case PROTO_BYE:
     case PROTO_ERROR:
         /* the peer is leaving: nothing more to say */

@@ -49,6 +49,9 @@ typedef struct session_env {
      * check); auth_failed records (and logs) a bad token. Either may be NULL. */
     int (*auth_throttled)(void *ud, const char *peer, uint64_t now_ns);
     void (*auth_failed)(void *ud, const char *peer, uint64_t now_ns);
+    /* POSE from a LIVE version-2 session: 0 taken (or dropped as backwards, counted), or
+     * -proto_err with a reason in why (E_VALUE: unknown source, or one without poses=stream). */
+    int (*on_pose)(void *ud, const proto_pose *p, char *why, size_t whylen);
     /* Fill a STATS message (daemon-wide counters). */
     void (*fill_stats)(void *ud, proto_stats *st);
     void *ud;

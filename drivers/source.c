@@ -2,9 +2,11 @@
  * no backend can hand a malformed frame downstream: it is counted, logged (rate-limited) and
  * dropped, and the stream goes on. */
 #include "drivers/source.h"
+#include <math.h>
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
+#include "drivers/source_args.h"
 
 extern const source_ops SOURCE_SIM;
 extern const source_ops SOURCE_REPLAY;
@@ -30,7 +32,177 @@ typedef struct source_impl {
     source pub;      /* first: a source* is a source_impl* */
     int started;
     uint64_t malformed_logged;
+    /* the keys every source takes (SOURCE_COMMON_KEYS) */
+    int has_mount;
+    frame_pose mount;
+    enum { POSES_OWN = 0, POSES_FILE = 1, POSES_STREAM = 2 } poses;
+    pose_track track;            /* poses=FILE */
+    pose_live live;              /* poses=stream */
+    int live_init;
+    uint64_t gap_ns;
+    int turntable;
+    double turn_rad_per_s, axis[3], axis_point[3];
+    int have_t0;
+    uint64_t t0;
+    uint64_t nopose_logged;
 } source_impl;
+
+/* "X:Y:Z" -> v (three finite numbers). */
+static int parse_vec3(const char *key, const char *v, double out[3], char *err, size_t errlen)
+{
+    char *end;
+    const char *p = v;
+    for (int i = 0; i < 3; i++) {
+        out[i] = strtod(p, &end);
+        if (end == p || !isfinite(out[i]) || (i < 2 && *end != ':') || (i == 2 && *end)) {
+            snprintf(err, errlen, "option %s=%s: expected X:Y:Z (three numbers separated by ':')", key, v);
+            return -1;
+        }
+        p = end + 1;
+    }
+    return 0;
+}
+
+/* Take the common keys out of arg (into si), leaving the backend's own in rest. */
+static int common_keys(source_impl *si, const char *scheme, const char *arg, char *rest, size_t restlen, char *err,
+                       size_t errlen)
+{
+    source_args *a = calloc(1, sizeof *a);
+    if (!a) {
+        snprintf(err, errlen, "out of memory");
+        return -1;
+    }
+    int rc = -1;
+    char e[256];
+    if (source_args_parse(a, arg, e, sizeof e)) {
+        snprintf(err, errlen, "%s", e);
+        goto out;
+    }
+    const char *name = source_args_str(a, "name", NULL);
+    if (name) {
+        if (!*name || strlen(name) >= sizeof si->pub.name) {
+            snprintf(err, errlen, "option name=%s: 1 to %zu bytes", name, sizeof si->pub.name - 1);
+            goto out;
+        }
+        snprintf(si->pub.name, sizeof si->pub.name, "%s", name);
+    }
+    static const char *const MK[7] = {"tx", "ty", "tz", "qx", "qy", "qz", "qw"};
+    double m[7];
+    int any = 0;
+    for (int i = 0; i < 7; i++) {
+        if (source_args_str(a, MK[i], NULL))
+            any = 1;
+        if (source_args_double(a, MK[i], i == 6 ? 1 : 0, -1e6, 1e6, &m[i], e, sizeof e)) {
+            snprintf(err, errlen, "%s", e);
+            goto out;
+        }
+    }
+    if (any) {
+        double norm;
+        if (pose_quat_check(m + 3, &norm)) {
+            snprintf(err, errlen, "source %s%s%s: mount quaternion (qx=%g, qy=%g, qz=%g, qw=%g) has norm %.9g, not 1 (tolerance %g)",
+                     scheme, si->pub.name[0] ? " " : "", si->pub.name, m[3], m[4], m[5], m[6], norm, POSE_QUAT_TOL);
+            goto out;
+        }
+        pose_sample ms = {0, {m[0], m[1], m[2]}, {m[3], m[4], m[5], m[6]}};
+        pose_from_sample(&ms, &si->mount);
+        si->has_mount = 1;
+    }
+    double gap;
+    if (source_args_double(a, "pose_gap", 0.1, 0, 1e6, &gap, e, sizeof e)) {
+        snprintf(err, errlen, "%s", e);
+        goto out;
+    }
+    si->gap_ns = (uint64_t)llround(gap * 1e9);
+    const char *poses = source_args_str(a, "poses", NULL);
+    if (poses && !strcmp(poses, "stream")) {
+        if (pose_live_init(&si->live)) {
+            snprintf(err, errlen, "out of memory");
+            goto out;
+        }
+        si->live_init = 1;
+        si->poses = POSES_STREAM;
+    } else if (poses) {
+        if (!*poses) {
+            snprintf(err, errlen, "option poses=: expected a TUM file or 'stream'");
+            goto out;
+        }
+        if (pose_tum_load(poses, &si->track, e, sizeof e)) {
+            snprintf(err, errlen, "poses=: %s", e);
+            goto out;
+        }
+        si->poses = POSES_FILE;
+    }
+    const char *tt = source_args_str(a, "turntable", NULL);
+    double dps = 0;
+    if (source_args_double(a, "turntable", 0, -1e6, 1e6, &dps, e, sizeof e)) {
+        snprintf(err, errlen, "%s", e);
+        goto out;
+    }
+    const char *ax = source_args_str(a, "axis", NULL), *ap = source_args_str(a, "axis_point", NULL);
+    if ((ax || ap) && !tt) {
+        snprintf(err, errlen, "option %s= needs turntable=DEG_PER_S", ax ? "axis" : "axis_point");
+        goto out;
+    }
+    if (tt) {
+        double axis[3] = {0, 0, 1}, pt[3] = {0, 0, 0};
+        if ((ax && parse_vec3("axis", ax, axis, err, errlen)) || (ap && parse_vec3("axis_point", ap, pt, err, errlen)))
+            goto out;
+        double n = sqrt(axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2]);
+        if (!(n > 0)) {
+            snprintf(err, errlen, "option axis=%s: the axis must not be zero", ax);
+            goto out;
+        }
+        for (int i = 0; i < 3; i++) {
+            si->axis[i] = axis[i] / n;
+            si->axis_point[i] = pt[i];
+        }
+        si->turntable = 1;
+        si->turn_rad_per_s = dps * 3.14159265358979323846 / 180;
+    }
+    /* the rest, for the backend */
+    size_t k = 0;
+    rest[0] = 0;
+    if (a->positional[0])
+        k += (size_t)snprintf(rest + k, restlen - k, "%s", a->positional);
+    for (int i = 0; i < a->n && k < restlen; i++)
+        if (!a->kv[i].used)
+            k += (size_t)snprintf(rest + k, restlen - k, "%s%s=%s", k ? "," : "", a->kv[i].key, a->kv[i].val);
+    if (k >= restlen) {
+        snprintf(err, errlen, "source arguments too long");
+        goto out;
+    }
+    rc = 0;
+out:
+    free(a);
+    return rc;
+}
+
+static void free_common(source_impl *si)
+{
+    pose_track_free(&si->track);
+    if (si->live_init) {
+        pose_live_destroy(&si->live);
+        si->live_init = 0;
+    }
+}
+
+int source_pose_stream(const source *s) { return ((const source_impl *)s)->poses == POSES_STREAM; }
+
+int source_push_pose(source *s, const pose_sample *p)
+{
+    source_impl *si = (source_impl *)s;
+    if (si->poses != POSES_STREAM)
+        return -1;
+    return pose_live_push(&si->live, p);
+}
+
+void source_pose_close(source *s)
+{
+    source_impl *si = (source_impl *)s;
+    if (si->poses == POSES_STREAM)
+        pose_live_close(&si->live);
+}
 
 static const source_ops *find_scheme(const char *uri, size_t len)
 {
@@ -80,13 +252,33 @@ source *source_open_hint(const char *uri, int lattice_hint, char *err, size_t er
     si->pub.ops = ops;
     si->pub.lattice_hint = lattice_hint;
     si->pub.slice_lattice = -1;
-    if (ops->open(&si->pub, colon + 1)) {
-        snprintf(err, errlen, "%s: %s", ops->scheme, si->pub.err[0] ? si->pub.err : "open failed");
-        if (si->pub.apidata && ops->close)
-            ops->close(&si->pub);
+    si->pub.pose_wait_ms = 100;
+    char *rest = malloc(4096);
+    char why[512];
+    if (!rest) {
+        snprintf(err, errlen, "out of memory");
         free(si);
         return NULL;
     }
+    if (common_keys(si, ops->scheme, colon + 1, rest, 4096, why, sizeof why)) {
+        snprintf(err, errlen, "%s: %s", ops->scheme, why);
+        free(rest);
+        free_common(si);
+        free(si);
+        return NULL;
+    }
+    if (ops->open(&si->pub, rest)) {
+        const char *e = si->pub.err[0] ? si->pub.err : "open failed";
+        snprintf(err, errlen, "%s: %s%s", ops->scheme, e,
+                 strstr(e, "unknown option") ? "; every source also takes " SOURCE_COMMON_KEYS : "");
+        if (si->pub.apidata && ops->close)
+            ops->close(&si->pub);
+        free(rest);
+        free_common(si);
+        free(si);
+        return NULL;
+    }
+    free(rest);
     return &si->pub;
 }
 
@@ -106,6 +298,68 @@ static int64_t now_ms(void)
     struct timespec ts;
     clock_gettime(CLOCK_MONOTONIC, &ts);
     return (int64_t)ts.tv_sec * 1000 + ts.tv_nsec / 1000000;
+}
+
+static uint64_t mono_ns(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (uint64_t)ts.tv_sec * 1000000000ull + (uint64_t)ts.tv_nsec;
+}
+
+/* The common pose keys on one delivered frame: 0, or a reason to drop it (counted). */
+static int apply_poses(source_impl *si, frame *f, int64_t deadline_ms)
+{
+    (void)deadline_ms;
+    source *s = &si->pub;
+    frame_pose P = f->pose;
+    if (si->poses != POSES_OWN) {
+        pose_sample ps;
+        int r;
+        if (si->poses == POSES_FILE) {
+            r = pose_track_at(&si->track, f->timestamp_ns, si->gap_ns, &ps);
+        } else {
+            uint64_t t_in = mono_ns();
+            r = pose_live_wait(&si->live, f->timestamp_ns, si->gap_ns,
+                               t_in + (uint64_t)(s->pose_wait_ms > 0 ? s->pose_wait_ms : 0) * 1000000ull, &ps);
+            pthread_mutex_lock(&si->live.mu);
+            s->c.poses_received = si->live.received;
+            s->c.poses_backwards = si->live.backwards;
+            pthread_mutex_unlock(&si->live.mu);
+            uint64_t lag = (mono_ns() - t_in) / 1000;
+            s->c.pose_lag_us = lag;
+            if (lag > s->c.pose_lag_us_max)
+                s->c.pose_lag_us_max = lag;
+            if (r == POSE_AFTER) {
+                s->c.no_pose_late++;
+                return 1;
+            }
+        }
+        if (r == POSE_GAP) {
+            s->c.no_pose_gap++;
+            return POSE_GAP;
+        }
+        if (r != POSE_OK) {
+            s->c.no_pose_range++;
+            return r;
+        }
+        pose_from_sample(&ps, &P);
+    }
+    if (si->has_mount)
+        pose_compose(&P, &si->mount, &P);
+    if (si->turntable) {
+        if (!si->have_t0) {
+            si->t0 = f->timestamp_ns;
+            si->have_t0 = 1;
+        }
+        double dt = f->timestamp_ns >= si->t0 ? (double)(f->timestamp_ns - si->t0) * 1e-9
+                                               : -(double)(si->t0 - f->timestamp_ns) * 1e-9;
+        frame_pose T;
+        pose_axis_angle(si->axis, -si->turn_rad_per_s * dt, si->axis_point, &T);
+        pose_compose(&T, &P, &P);
+    }
+    f->pose = P;
+    return 0;
 }
 
 int source_next(source *s, frame *out, int timeout_ms)
@@ -137,6 +391,20 @@ int source_next(source *s, frame *out, int timeout_ms)
             }
             continue;
         }
+        int pr = apply_poses(si, out, deadline);
+        if (pr) {
+            if (si->nopose_logged < 10 || (s->c.no_pose_range + s->c.no_pose_gap + s->c.no_pose_late) % 1000 == 0) {
+                fprintf(stderr, "%s%s%s: dropped frame %llu at %.6f s: %s\n", s->ops->scheme, s->name[0] ? " " : "",
+                        s->name, (unsigned long long)out->sequence, (double)out->timestamp_ns * 1e-9,
+                        pr == POSE_GAP ? "in a gap between poses longer than pose_gap"
+                        : pr == 1      ? "no pose arrived within --pose-wait"
+                                       : "outside the poses' time range");
+                si->nopose_logged++;
+            }
+            if (deadline >= 0 && now_ms() >= deadline)
+                return 0;
+            continue;
+        }
         s->c.frames++;
         return 1;
     }
@@ -153,11 +421,14 @@ void source_close(source *s)
         s->ops->stop(s);
     if (s->ops->close)
         s->ops->close(s);
+    free_common(si);
     free(si);
 }
 
 void source_list_all(FILE *out)
 {
+    fprintf(out, "every source: name=NAME, mount tx=,ty=,tz=,qx=,qy=,qz=,qw=, poses=FILE (TUM) | poses=stream, "
+                 "pose_gap=S, turntable=DEG_PER_S,axis=X:Y:Z,axis_point=X:Y:Z\n");
     for (size_t i = 0; i < N_BACKENDS; i++) {
         fprintf(out, "%s: %s\n", BACKENDS[i]->scheme, BACKENDS[i]->summary);
         if (BACKENDS[i]->list)

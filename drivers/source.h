@@ -9,6 +9,7 @@
 #include <stdint.h>
 #include <stdio.h>
 #include "drivers/frame.h"
+#include "drivers/pose.h"
 
 #define SOURCE_EOF (-2)
 #define SOURCE_ERR (-1)
@@ -20,6 +21,14 @@ typedef struct source_counters {
     uint64_t malformed;    /* counted and dropped */
     uint64_t reopens;      /* device lost and reopened */
     uint64_t timeouts;
+    /* poses (the keys every source takes, source.c; docs/drivers.md "Poses") */
+    uint64_t no_pose_range;   /* dropped: outside the pose file's / stream's time range */
+    uint64_t no_pose_gap;     /* dropped: in a gap between poses longer than pose_gap= */
+    uint64_t no_pose_late;    /* dropped (poses=stream): no bracketing pose within --pose-wait */
+    uint64_t poses_received;  /* poses=stream: POSE samples accepted */
+    uint64_t poses_backwards; /* poses=stream: POSE samples dropped, timestamp not increasing */
+    uint64_t pose_lag_us;     /* poses=stream: how long the last frame waited for its pose */
+    uint64_t pose_lag_us_max;
 } source_counters;
 
 typedef struct source_ops {
@@ -46,7 +55,27 @@ struct source {
                              * -1 none; sim slices follow it unless lattice= says otherwise */
     int slice_lattice;      /* set by open: the lattice_kind slice frames are on, -1 if the frames
                              * carry none (depth) or the backend cannot tell */
+    char name[64];          /* name= (POSE messages address a source by it); "" until set */
+    int pose_wait_ms;       /* poses=stream: how long a frame waits for poses (default 100) */
 };
+
+/* Keys every source URI takes, handled here and never seen by the backend:
+ *   name=NAME                     the source's name (POSE messages, STATS, logs)
+ *   tx=,ty=,tz=,qx=,qy=,qz=,qw=   the mount M (metres, unit quaternion): pose = P * M, where P is
+ *                                 the source's own pose, or the pose file's / stream's
+ *   poses=FILE | poses=stream     replace P by a TUM file's pose at each frame's timestamp, or by
+ *                                 POSE messages (source_push_pose); linear + slerp, never
+ *                                 extrapolated; pose_gap=SECONDS (0.1): longer gaps drop frames
+ *   turntable=DEG_PER_S,axis=X:Y:Z,axis_point=X:Y:Z
+ *                                 the object turns, the camera stays: pose = T(-w*(t - t0)) * P * M,
+ *                                 t0 the first frame's timestamp */
+#define SOURCE_COMMON_KEYS "name, tx, ty, tz, qx, qy, qz, qw, poses, pose_gap, turntable, axis, axis_point"
+/* poses=stream: add a live pose. 0 accepted, 1 dropped (timestamp not after the last one;
+ * counted), -1 the source does not take a pose stream. Thread-safe against source_next. */
+int source_push_pose(source *s, const pose_sample *p);
+int source_pose_stream(const source *s);   /* opened with poses=stream */
+/* Wake a source_next waiting for poses (shutdown); frames still waiting are dropped. */
+void source_pose_close(source *s);
 
 /* Open by URI; NULL with a message in err if the scheme is unknown or open fails. */
 source *source_open(const char *uri, char *err, size_t errlen);

@@ -91,6 +91,34 @@ int fccmesh_ping(fccmesh_client *c, uint64_t nonce)
     return send_msg(c, &m);
 }
 
+int fccmesh_send_pose(fccmesh_client *c, const char *source, uint64_t t_ns, const double p[3], const double q[4])
+{
+    if (!c->have_welcome || c->welcome.version < 2)
+        return -PROTO_E_VERSION;
+    if (!source || !*source || strlen(source) > PROTO_MAX_NAME)
+        return -PROTO_E_VALUE;
+    double n2 = 0;
+    for (int i = 0; i < 3; i++)
+        if (!(p[i] - p[i] == 0))
+            return -PROTO_E_VALUE;   /* NaN or infinite */
+    for (int i = 0; i < 4; i++) {
+        if (!(q[i] - q[i] == 0))
+            return -PROTO_E_VALUE;
+        n2 += q[i] * q[i];
+    }
+    /* |n - 1| <= tol  <=>  (1 - tol)^2 <= n2 <= (1 + tol)^2 */
+    if (n2 < (1 - PROTO_POSE_QUAT_TOL) * (1 - PROTO_POSE_QUAT_TOL) || n2 > (1 + PROTO_POSE_QUAT_TOL) * (1 + PROTO_POSE_QUAT_TOL))
+        return -PROTO_E_VALUE;
+    proto_msg m;
+    memset(&m, 0, sizeof m);
+    m.h.type = PROTO_POSE;
+    m.u.pose.timestamp_ns = t_ns;
+    memcpy(m.u.pose.p, p, sizeof m.u.pose.p);
+    memcpy(m.u.pose.q, q, sizeof m.u.pose.q);
+    snprintf(m.u.pose.source, sizeof m.u.pose.source, "%s", source);
+    return send_msg(c, &m);
+}
+
 int fccmesh_subscribe(fccmesh_client *c, const proto_subscribe *region)
 {
     proto_msg m;
@@ -156,7 +184,7 @@ static int handle(fccmesh_client *c, proto_msg *m)
         if (c->have_welcome)
             return -PROTO_E_STATE;
         const proto_welcome *w = &m->u.welcome;
-        if (w->version != PROTO_VERSION)
+        if (w->version < PROTO_VERSION_MIN || w->version > PROTO_VERSION_MAX)
             return -PROTO_E_VERSION;
         if (w->coding != PROTO_CODING_RAW && !(c->opt.codings & (1u << w->coding)))
             return -PROTO_E_CODEC;
@@ -406,7 +434,8 @@ int fccmesh_attach(int fd, const fccmesh_options *opt, fccmesh_client **out)
     proto_msg h;
     memset(&h, 0, sizeof h);
     h.h.type = PROTO_HELLO;
-    h.u.hello.version_min = h.u.hello.version_max = PROTO_VERSION;
+    h.u.hello.version_min = PROTO_VERSION_MIN;
+    h.u.hello.version_max = PROTO_VERSION_MAX;
     h.u.hello.codings = c->opt.codings;
     if (c->opt.token && strlen(c->opt.token) > PROTO_MAX_TOKEN) {
         fccmesh_close(c);

@@ -82,6 +82,10 @@ int fccmesh_wait_live(fccmesh_client *c, int timeout_ms);
 int fccmesh_ping(fccmesh_client *c, uint64_t nonce);
 int fccmesh_subscribe(fccmesh_client *c, const proto_subscribe *region);  /* answered by a snapshot */
 int fccmesh_request_stats(fccmesh_client *c);
+/* POSE (protocol version 2): the camera-to-world pose of the daemon's source `source` (its
+ * name=) at the sensor timestamp t_ns: world = R(q)*cam + p, q = x, y, z, w. -PROTO_E_VERSION
+ * if the server speaks only version 1, -PROTO_E_VALUE for NaN, a non-unit q or a bad name. */
+int fccmesh_send_pose(fccmesh_client *c, const char *source, uint64_t t_ns, const double p[3], const double q[4]);
 int fccmesh_resync(fccmesh_client *c);                                    /* ask for a snapshot */
 
 int fccmesh_fd(const fccmesh_client *c);

@@ -31,7 +31,11 @@
 #include "march/mesh.h"
 
 #define PROTO_MAGIC "FCCM"               /* bytes 0..3 of every message */
-#define PROTO_VERSION 1                  /* the version this codec speaks */
+#define PROTO_VERSION 1                  /* the header byte of every version-1 message type */
+#define PROTO_VERSION_MIN 1              /* the versions this codec speaks: 1 .. PROTO_VERSION_MAX */
+#define PROTO_VERSION_MAX 2              /* version 2 = version 1 + POSE (docs/protocol.md §3) */
+/* A message's version byte is the version that defined its type: types 1..11 (version 1) are
+ * always sent with byte 1, POSE (version 2) with byte 2. Other pairings are E_VERSION / E_TYPE. */
 #define PROTO_HEADER_SIZE 16
 #define PROTO_BLOCK_HEADER_SIZE 44       /* fixed part of a block record */
 
@@ -61,8 +65,12 @@ typedef enum proto_type {
     PROTO_PONG = 9,
     PROTO_ERROR = 10,    /* code + text; the sender closes after it */
     PROTO_BYE = 11,      /* orderly close */
-    PROTO_TYPE_MAX = 11
+    PROTO_POSE = 12,     /* client -> server (version 2): a sensor pose for a poses=stream source */
+    PROTO_TYPE_MAX = 12
 } proto_type;
+#define PROTO_TYPE_MAX_V1 11
+/* The version that defined a message type (1 or 2), 0 if none. */
+int proto_type_version(int type);
 
 /* Header flags: only SNAPSHOT defines any in version 1; all other bits must be 0. */
 #define PROTO_FLAG_BEGIN 0x0001u   /* first part of a snapshot: the receiver starts afresh */
@@ -162,6 +170,15 @@ typedef struct proto_stats { uint16_t n; proto_stat e[PROTO_MAX_STATS]; } proto_
 typedef struct proto_ping { uint64_t nonce, time_ns; } proto_ping;   /* PING and PONG */
 typedef struct proto_error { uint16_t code; char text[PROTO_MAX_TEXT + 1]; } proto_error; /* ERROR and BYE */
 
+/* POSE: camera-to-world pose of a named source at a sensor timestamp; world = R(q)*cam + p. */
+typedef struct proto_pose {
+    uint64_t timestamp_ns;              /* the sensor's clock, as in its frames */
+    double p[3];                        /* position (world units) */
+    double q[4];                        /* quaternion x, y, z, w; |q| = 1 within 1e-6 */
+    char source[PROTO_MAX_NAME + 1];    /* the source's name= */
+} proto_pose;
+#define PROTO_POSE_QUAT_TOL 1e-6
+
 typedef struct proto_msg {
     proto_header h;                     /* type, flags and seq are used by proto_encode */
     union {
@@ -173,6 +190,7 @@ typedef struct proto_msg {
         proto_stats stats;
         proto_ping ping;
         proto_error error;
+        proto_pose pose;
     } u;
 } proto_msg;
 

@@ -19,7 +19,7 @@ static int begin(proto_buf *b, const proto_header *h, uint8_t type, size_t *star
 {
     *start = b->n;
     proto_header hh = *h;
-    hh.version = PROTO_VERSION;
+    hh.version = (uint8_t)proto_type_version(type);
     hh.type = type;
     hh.length = 0;
     if (proto_buf_reserve(b, PROTO_HEADER_SIZE))
@@ -233,6 +233,16 @@ static int enc_payload(proto_buf *b, const proto_msg *m)
         r = wb_u16(b, m->u.error.code);
         r = r ? r : put_str(b, m->u.error.text, PROTO_MAX_TEXT);
         break;
+    case PROTO_POSE: {
+        const proto_pose *x = &m->u.pose;
+        r = wb_u64(b, x->timestamp_ns);
+        for (int i = 0; i < 3; i++)
+            r = r ? r : wb_f64(b, x->p[i]);
+        for (int i = 0; i < 4; i++)
+            r = r ? r : wb_f64(b, x->q[i]);
+        r = r ? r : put_str(b, x->source, PROTO_MAX_NAME);
+        break;
+    }
     default:
         return -PROTO_E_TYPE;
     }
@@ -381,7 +391,7 @@ static int dec_payload(const proto_header *h, rd *r, proto_msg *out)
             x->xf.t[i] = rd_f64(r);
         if (r->bad)
             return -PROTO_E_LENGTH;
-        if (z || x->version < 1 || x->version > PROTO_VERSION || x->lattice > LATTICE_CUBIC ||
+        if (z || x->version < 1 || x->version > PROTO_VERSION_MAX || x->lattice > LATTICE_CUBIC ||
             x->coding >= PROTO_CODING_COUNT || x->block_log2 < 1 || x->block_log2 > 12 || x->vkey_den != VKEY_DEN ||
             !(x->xf.s > 0) || !finite_all(&x->xf.s, 1) || !finite_all(x->xf.R, 9) || !finite_all(x->xf.t, 3))
             return -PROTO_E_VALUE;
@@ -457,6 +467,24 @@ static int dec_payload(const proto_header *h, rd *r, proto_msg *out)
         if ((e = get_str(r, out->u.error.text, PROTO_MAX_TEXT)))
             return e;
         break;
+    case PROTO_POSE: {
+        proto_pose *x = &out->u.pose;
+        x->timestamp_ns = rd_u64(r);
+        for (int i = 0; i < 3; i++)
+            x->p[i] = rd_f64(r);
+        for (int i = 0; i < 4; i++)
+            x->q[i] = rd_f64(r);
+        if (r->bad)
+            return -PROTO_E_LENGTH;
+        if ((e = get_str(r, x->source, PROTO_MAX_NAME)))
+            return e;
+        if (!finite_all(x->p, 3) || !finite_all(x->q, 4) || !x->source[0])
+            return -PROTO_E_VALUE;
+        double n = sqrt(x->q[0] * x->q[0] + x->q[1] * x->q[1] + x->q[2] * x->q[2] + x->q[3] * x->q[3]);
+        if (!(fabs(n - 1.0) <= PROTO_POSE_QUAT_TOL))
+            return -PROTO_E_VALUE;
+        break;
+    }
     default:
         return -PROTO_E_TYPE;
     }

@@ -50,10 +50,12 @@ int proto_header_parse(const uint8_t in[PROTO_HEADER_SIZE], proto_header *h)
     h->flags = le_get16(in + 6);
     h->length = le_get32(in + 8);
     h->seq = le_get32(in + 12);
-    if (h->version != PROTO_VERSION)
+    if (h->version < PROTO_VERSION_MIN || h->version > PROTO_VERSION_MAX)
         return -PROTO_E_VERSION;
-    if (h->type < PROTO_HELLO || h->type > PROTO_TYPE_MAX)
+    if (h->type < PROTO_HELLO || h->type > (h->version == 1 ? PROTO_TYPE_MAX_V1 : PROTO_TYPE_MAX))
         return -PROTO_E_TYPE;
+    if (proto_type_version(h->type) != h->version)
+        return -PROTO_E_VERSION;   /* a version-1 type carries version byte 1 */
     if (h->flags & ~allowed_flags(h->type))
         return -PROTO_E_FLAGS;
     return 0;
@@ -61,8 +63,15 @@ int proto_header_parse(const uint8_t in[PROTO_HEADER_SIZE], proto_header *h)
 
 void proto_set_seq(uint8_t *frame, uint32_t seq) { le_put32(frame + 12, seq); }
 
-static const char *const TYPE_NAMES[] = {NULL,    "HELLO",  "WELCOME", "SUBSCRIBE", "SNAPSHOT", "DELTA",
-                                         "RESYNC", "STATS", "PING",    "PONG",      "ERROR",    "BYE"};
+static const char *const TYPE_NAMES[] = {NULL,    "HELLO",  "WELCOME", "SUBSCRIBE", "SNAPSHOT", "DELTA", "RESYNC",
+                                         "STATS", "PING",    "PONG",      "ERROR",    "BYE",   "POSE"};
+
+int proto_type_version(int type)
+{
+    if (type >= PROTO_HELLO && type <= PROTO_TYPE_MAX_V1)
+        return 1;
+    return type == PROTO_POSE ? 2 : 0;
+}
 
 const char *proto_type_name(int type)
 {

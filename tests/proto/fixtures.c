@@ -3,6 +3,7 @@
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
+#include <math.h>
 #include <string.h>
 #include "proto/wire_le.h"
 #include "tests/proto/proto_samples.h"
@@ -74,6 +75,22 @@ static void fix_len(proto_buf *b) { le_put32(b->p + 8, (uint32_t)(b->n - PROTO_H
 static void e_magic(proto_buf *b) { b->p[0] = 'X'; }
 static void e_version(proto_buf *b) { b->p[4] = 2; }
 static void e_type(proto_buf *b) { b->p[5] = 42; }
+/* POSE: u64 t, f64 p[3] at +8, f64 q[4] at +32, str source at +64 */
+static void put_f64_at(proto_buf *b, size_t off, double v)
+{
+    uint64_t u;
+    memcpy(&u, &v, 8);
+    le_put64(b->p + PROTO_HEADER_SIZE + off, u);
+}
+static void e_pose_nan(proto_buf *b) { put_f64_at(b, 16, NAN); }
+static void e_pose_quat(proto_buf *b) { put_f64_at(b, 56, 0.801); }   /* |q| = 1.0008 */
+static void e_pose_v1(proto_buf *b) { b->p[4] = 1; }                  /* POSE is not a version-1 type */
+static void e_pose_empty_source(proto_buf *b)
+{
+    le_put16(b->p + PROTO_HEADER_SIZE + 64, 0);
+    b->n = PROTO_HEADER_SIZE + 66;
+    fix_len(b);
+}
 static void e_flags(proto_buf *b) { le_put16(b->p + 6, 0x0100); }
 static void e_toobig(proto_buf *b)
 {
@@ -247,7 +264,7 @@ int fixtures_build(fixture_set *s)
 {
     memset(s, 0, sizeof *s);
     static const char *tn[] = {NULL, "hello", "welcome", "subscribe", "snapshot", "delta", "resync",
-                               "stats", "ping", "pong", "error", "bye"};
+                               "stats", "ping", "pong", "error", "bye", "pose"};
     int r = 0;
     for (int type = PROTO_HELLO; type <= PROTO_TYPE_MAX && !r; type++) {
         char name[64];
@@ -307,6 +324,10 @@ int fixtures_build(fixture_set *s)
         {"bad_hello_versions", PROTO_E_VALUE, PROTO_HELLO, e_hello_versions},
         {"bad_subscribe_box", PROTO_E_VALUE, PROTO_SUBSCRIBE, e_subscribe_box},
         {"bad_seq", PROTO_E_SEQ, PROTO_PING, e_seq},
+        {"bad_pose_nan", PROTO_E_VALUE, PROTO_POSE, e_pose_nan},
+        {"bad_pose_quat_norm", PROTO_E_VALUE, PROTO_POSE, e_pose_quat},
+        {"bad_pose_version1", PROTO_E_TYPE, PROTO_POSE, e_pose_v1},
+        {"bad_pose_empty_source", PROTO_E_VALUE, PROTO_POSE, e_pose_empty_source},
     };
     for (size_t i = 0; i < sizeof B / sizeof B[0] && !r; i++)
         r = bad(s, B[i].name, B[i].err, B[i].type, 0, B[i].edit);
@@ -505,6 +526,22 @@ static void msg_json(sb *s, const proto_msg *m)
     case PROTO_BYE:
         sbf(s, ", \"code\": %u, \"text\": ", m->u.error.code);
         str(s, m->u.error.text);
+        break;
+    case PROTO_POSE:
+        sbf(s, ", \"timestamp_ns\": ");
+        u64s(s, m->u.pose.timestamp_ns);
+        sbf(s, ", \"p\": [");
+        for (int i = 0; i < 3; i++) {
+            sbf(s, i ? ", " : "");
+            f64s(s, m->u.pose.p[i]);
+        }
+        sbf(s, "], \"q\": [");
+        for (int i = 0; i < 4; i++) {
+            sbf(s, i ? ", " : "");
+            f64s(s, m->u.pose.q[i]);
+        }
+        sbf(s, "], \"source\": ");
+        str(s, m->u.pose.source);
         break;
     }
     sbf(s, "}");

@@ -98,6 +98,19 @@ int sample_message(int type, int variant, proto_msg *m)
         m->u.error.code = 0;
         strcpy(m->u.error.text, "server shutting down");
         break;
+    case PROTO_POSE: {
+        proto_pose *x = &m->u.pose;
+        x->timestamp_ns = 1305031102175304000ull + (uint64_t)variant * 10000000ull; /* a TUM-like time */
+        x->p[0] = 1.25;
+        x->p[1] = -0.5 + 0.125 * variant;
+        x->p[2] = 0.75;
+        x->q[0] = 0.6;   /* (0.6, 0, 0, 0.8): exactly unit */
+        x->q[1] = 0;
+        x->q[2] = 0;
+        x->q[3] = 0.8;
+        strcpy(x->source, variant ? "cam_left" : "source0");
+        break;
+    }
     default:
         return -1;
     }
@@ -155,6 +168,9 @@ bool msg_equal(const proto_msg *a, const proto_msg *b)
     case PROTO_ERROR:
     case PROTO_BYE:
         return a->u.error.code == b->u.error.code && !strcmp(a->u.error.text, b->u.error.text);
+    case PROTO_POSE:
+        return a->u.pose.timestamp_ns == b->u.pose.timestamp_ns && !memcmp(a->u.pose.p, b->u.pose.p, sizeof a->u.pose.p) &&
+               !memcmp(a->u.pose.q, b->u.pose.q, sizeof a->u.pose.q) && !strcmp(a->u.pose.source, b->u.pose.source);
     }
     return false;
 }

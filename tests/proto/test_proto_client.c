@@ -170,7 +170,8 @@ static void test_session_over_socketpair(void **st)
         srv_recv(&s, &m);
         assert_int_equal(m.h.type, PROTO_HELLO);
         assert_string_equal(m.u.hello.token, "T0k3n");
-        assert_int_equal(m.u.hello.version_max, PROTO_VERSION);
+        assert_int_equal(m.u.hello.version_min, PROTO_VERSION_MIN);
+        assert_int_equal(m.u.hello.version_max, PROTO_VERSION_MAX);
         assert_true(m.u.hello.codings & (1u << coding));
 
         /* snapshot in three parts */

@@ -14,7 +14,8 @@ import { MeshoptDecoder } from 'meshoptimizer/decoder';
 import { decompress as zstdDecompress } from 'fzstd';
 
 export const MAGIC = [0x46, 0x43, 0x43, 0x4d]; // "FCCM"
-export const VERSION = 1;
+export const VERSION = 1;       // header byte of every version-1 type
+export const VERSION_MAX = 2;   // version 2 = version 1 + POSE (docs/protocol.md §3)
 export const HEADER_SIZE = 16;
 export const BLOCK_HEADER_SIZE = 44;
 export const VKEY_DEN = 840;
@@ -36,10 +37,12 @@ export const LIMITS = {
 
 export const TYPE = {
   HELLO: 1, WELCOME: 2, SUBSCRIBE: 3, SNAPSHOT: 4, DELTA: 5, RESYNC: 6,
-  STATS: 7, PING: 8, PONG: 9, ERROR: 10, BYE: 11,
+  STATS: 7, PING: 8, PONG: 9, ERROR: 10, BYE: 11, POSE: 12,
 };
 export const TYPE_NAMES = [null, 'HELLO', 'WELCOME', 'SUBSCRIBE', 'SNAPSHOT', 'DELTA', 'RESYNC',
-  'STATS', 'PING', 'PONG', 'ERROR', 'BYE'];
+  'STATS', 'PING', 'PONG', 'ERROR', 'BYE', 'POSE'];
+// The version that defined a type: its header version byte.
+export const typeVersion = (t) => (t >= TYPE.HELLO && t <= TYPE.BYE ? 1 : t === TYPE.POSE ? 2 : 0);
 export const FLAG_BEGIN = 1;
 export const FLAG_END = 2;
 export const CODING = { RAW: 0, MESHOPT: 1, ZSTD: 2 };
@@ -111,8 +114,9 @@ export function parseHeader(u8) {
     version: u8[4], type: u8[5], flags: dv.getUint16(6, true),
     length: dv.getUint32(8, true), seq: dv.getUint32(12, true),
   };
-  if (h.version !== VERSION) fail(ERR.E_VERSION, `version ${h.version}`);
-  if (h.type < TYPE.HELLO || h.type > TYPE.BYE) fail(ERR.E_TYPE, `type ${h.type}`);
+  if (h.version < VERSION || h.version > VERSION_MAX) fail(ERR.E_VERSION, `version ${h.version}`);
+  if (h.type < TYPE.HELLO || h.type > (h.version === 1 ? TYPE.BYE : TYPE.POSE)) fail(ERR.E_TYPE, `type ${h.type}`);
+  if (typeVersion(h.type) !== h.version) fail(ERR.E_VERSION, `type ${h.type} with version ${h.version}`);
   const allowed = h.type === TYPE.SNAPSHOT ? (FLAG_BEGIN | FLAG_END) : 0;
   if (h.flags & ~allowed) fail(ERR.E_FLAGS, `flags ${h.flags}`);
   return h;
@@ -395,7 +399,7 @@ export function decodePayload(h, payload) {
       msg.R = []; for (let i = 0; i < 9; i++) msg.R.push(r.f64());
       msg.t = []; for (let i = 0; i < 3; i++) msg.t.push(r.f64());
       if (r.bad) fail(ERR.E_LENGTH);
-      if (z || msg.version < 1 || msg.version > VERSION || msg.lattice > 1 || msg.coding >= 3 ||
+      if (z || msg.version < 1 || msg.version > VERSION_MAX || msg.lattice > 1 || msg.coding >= 3 ||
           msg.blockLog2 < 1 || msg.blockLog2 > 12 || msg.vkeyDen !== VKEY_DEN ||
           !(msg.s > 0) || !finiteAll([msg.s]) || !finiteAll(msg.R) || !finiteAll(msg.t)) fail(ERR.E_VALUE, 'WELCOME field');
       msg.method = getStr(r, LIMITS.MAX_NAME);
@@ -458,6 +462,17 @@ export function decodePayload(h, payload) {
       if (r.bad) fail(ERR.E_LENGTH);
       msg.text = getStr(r, LIMITS.MAX_TEXT);
       break;
+    case TYPE.POSE: {
+      msg.timestampNs = r.u64();
+      msg.p = [r.f64(), r.f64(), r.f64()];
+      msg.q = [r.f64(), r.f64(), r.f64(), r.f64()];
+      if (r.bad) fail(ERR.E_LENGTH);
+      msg.source = getStr(r, LIMITS.MAX_NAME);
+      if (!finiteAll(msg.p) || !finiteAll(msg.q) || !msg.source) fail(ERR.E_VALUE, 'POSE field');
+      const n = Math.hypot(...msg.q);
+      if (!(Math.abs(n - 1) <= 1e-6)) fail(ERR.E_VALUE, 'POSE quaternion not unit');
+      break;
+    }
     default:
       fail(ERR.E_TYPE);
   }

@@ -66,6 +66,9 @@ function normal(m) {
     case 'BYE':
       Object.assign(o, { code: m.code, text: m.text });
       break;
+    case 'POSE':
+      Object.assign(o, { timestamp_ns: s64(m.timestampNs), p: m.p, q: m.q, source: m.source });
+      break;
   }
   return o;
 }
