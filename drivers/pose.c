@@ -389,7 +389,7 @@ int pose_live_wait(pose_live *l, uint64_t t_ns, uint64_t gap_ns, uint64_t deadli
     pthread_mutex_lock(&l->mu);
     int r;
     for (;;) {
-        r = track_at(l->ring, l->n, l->head, POSE_LIVE_KEEP, t_ns, gap_ns, out);
+        r = l->n ? track_at(l->ring, l->n, l->head, POSE_LIVE_KEEP, t_ns, gap_ns, out) : POSE_AFTER;
         if (r != POSE_AFTER || l->closed)
             break;
         struct timespec now;

@@ -1,0 +1,448 @@
+/* Poses for real sensors (drivers/pose.h, the keys every source takes in drivers/source.c):
+ *   - a mount composes with the source's pose, checked against Rodrigues' formula on points;
+ *   - a non-unit mount quaternion is an error naming the source and the norm;
+ *   - TUM parsing: comments and blank lines skipped, bad lines named by line number;
+ *   - interpolation (linear + slerp) on an analytic trajectory sampled every 10 ms stays within
+ *     1e-9 of the true pose; times outside the samples or in a gap have none;
+ *   - poses=FILE: a pose file at the frames' exact timestamps gives bit-identical poses; frames
+ *     outside the range and in gaps are dropped and counted, the others kept;
+ *   - poses=stream: a frame waits for bracketing poses (pushed from another thread) and is
+ *     interpolated; without poses it is dropped after the wait (counted); backwards poses are
+ *     dropped and counted;
+ *   - turntable: a fixed camera with turntable= gives the orbit's poses. */
+#include <stdarg.h>
+#include <stddef.h>
+#include <setjmp.h>
+#include <stdint.h>
+#include <cmocka.h>
+#include <math.h>
+#include <pthread.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+#include "drivers/pose.h"
+#include "drivers/source.h"
+#include "tests/poses/pose_rec.h"
+
+#define SIM "sim:scene=ball,width=32,height=24,fps=1000,orbit=12"
+
+static char g_dir[256];
+
+static void path_in(char *out, size_t n, const char *name) { snprintf(out, n, "%s/%s", g_dir, name); }
+
+static int setup(void **st)
+{
+    (void)st;
+    const char *t = getenv("TMPDIR");
+    snprintf(g_dir, sizeof g_dir, "%s/fccmesh-poses-XXXXXX", t && *t ? t : "/tmp");
+    return mkdtemp(g_dir) ? 0 : -1;
+}
+
+static int teardown(void **st)
+{
+    (void)st;
+    char cmd[400];
+    snprintf(cmd, sizeof cmd, "rm -rf '%s'", g_dir);
+    return system(cmd) == 0 ? 0 : -1;
+}
+
+static void write_text(const char *path, const char *text)
+{
+    FILE *f = fopen(path, "w");
+    assert_non_null(f);
+    fputs(text, f);
+    assert_int_equal(fclose(f), 0);
+}
+
+/* Rodrigues: rotation by angle about unit axis n (independent of the quaternion code). */
+static void rodrigues(const double n[3], double a, double R[9])
+{
+    double c = cos(a), s = sin(a), C = 1 - c;
+    double x = n[0], y = n[1], z = n[2];
+    double M[9] = {c + x * x * C,     x * y * C - z * s, x * z * C + y * s, y * x * C + z * s, c + y * y * C,
+                   y * z * C - x * s, z * x * C - y * s, z * y * C + x * s, c + z * z * C};
+    memcpy(R, M, sizeof M);
+}
+
+static void apply(const double R[9], const double t[3], const double x[3], double y[3])
+{
+    for (int i = 0; i < 3; i++)
+        y[i] = R[3 * i] * x[0] + R[3 * i + 1] * x[1] + R[3 * i + 2] * x[2] + t[i];
+}
+
+static void first_frame(const char *uri, frame *f, source **keep)
+{
+    char err[512];
+    source *s = source_open(uri, err, sizeof err);
+    if (!s)
+        fail_msg("%s: %s", uri, err);
+    assert_int_equal(source_next(s, f, 5000), 1);
+    *keep = s;
+}
+
+static void test_mount_composition(void **st)
+{
+    (void)st;
+    const double n[3] = {0.267261241912424, 0.534522483824849, 0.801783725737273}; /* (1,2,3)/sqrt(14) */
+    const double a = 0.7, tm[3] = {0.3, -1.25, 2.5};
+    char uri[512];
+    snprintf(uri, sizeof uri, "%s,frames=1,name=cam,tx=%.17g,ty=%.17g,tz=%.17g,qx=%.17g,qy=%.17g,qz=%.17g,qw=%.17g", SIM,
+             tm[0], tm[1], tm[2], n[0] * sin(a / 2), n[1] * sin(a / 2), n[2] * sin(a / 2), cos(a / 2));
+    frame plain, mounted;
+    source *s1, *s2;
+    first_frame(SIM ",frames=1", &plain, &s1);
+    first_frame(uri, &mounted, &s2);
+    assert_string_equal(s2->name, "cam");
+    double Rm[9];
+    rodrigues(n, a, Rm);
+    const double xs[3][3] = {{0, 0, 1}, {0.5, -0.25, 2}, {-1, 3, 0.1}};
+    for (int k = 0; k < 3; k++) {
+        double inner[3], want[3], got[3];
+        apply(Rm, tm, xs[k], inner);                               /* mount: camera -> rig */
+        apply(plain.pose.R, plain.pose.t, inner, want);            /* source pose: rig -> world */
+        apply(mounted.pose.R, mounted.pose.t, xs[k], got);
+        for (int i = 0; i < 3; i++)
+            assert_true(fabs(got[i] - want[i]) < 1e-12);
+    }
+    source_close(s1);
+    source_close(s2);
+}
+
+static void test_mount_quaternion_norm(void **st)
+{
+    (void)st;
+    char err[512];
+    source *s = source_open(SIM ",name=left,qx=0,qy=0,qz=0,qw=0.9", err, sizeof err);
+    assert_null(s);
+    assert_non_null(strstr(err, "left"));
+    assert_non_null(strstr(err, "norm 0.9"));
+    /* 1e-7 off: accepted */
+    s = source_open(SIM ",qw=1.0000001", err, sizeof err);
+    assert_non_null(s);
+    source_close(s);
+    /* a backend's unknown key still fails by name, and the common keys are listed */
+    s = source_open(SIM ",txx=1", err, sizeof err);
+    assert_null(s);
+    assert_non_null(strstr(err, "'txx'"));
+    assert_non_null(strstr(err, "poses"));
+    /* axis without turntable, a bad axis */
+    assert_null(source_open(SIM ",axis=0:0:1", err, sizeof err));
+    assert_non_null(strstr(err, "turntable"));
+    assert_null(source_open(SIM ",turntable=10,axis=0:0", err, sizeof err));
+    assert_non_null(strstr(err, "X:Y:Z"));
+}
+
+static void test_tum_parsing(void **st)
+{
+    (void)st;
+    char p[300], err[512];
+    path_in(p, sizeof p, "good.txt");
+    write_text(p, "# ground truth\n\n  # indented comment\n1.5 1 2 3 0 0 0 1\n"
+                  "1.600000001 1 2 3 0 0 0.6 0.8  # trailing comment\n\t2 0 0 0 0 0 0 1\n");
+    pose_track t;
+    assert_int_equal(pose_tum_load(p, &t, err, sizeof err), 0);
+    assert_int_equal(t.n, 3);
+    assert_true(t.s[0].t_ns == 1500000000ull);
+    assert_true(t.s[1].t_ns == 1600000001ull);
+    assert_true(t.s[1].q[2] == 0.6);
+    pose_track_free(&t);
+    struct {
+        const char *text, *want;
+    } bad[] = {
+        {"# c\n1 0 0 0 0 0 0 1\n2 0 0 0 0 0 1\n", ":3:"},                      /* 7 fields */
+        {"1 0 0 0 0 0 0 1\n2 0 0 x 0 0 0 1\n", ":2:"},                        /* not a number */
+        {"1 0 0 0 0 0 0 1\n\n0.5 0 0 0 0 0 0 1\n", ":3:"},                    /* backwards */
+        {"1 0 0 0 0 0 0 1\n1 0 0 0 0 0 0 1\n", ":2:"},                        /* repeated */
+        {"1 0 0 0 0 0 0 2\n", "norm 2"},                                     /* not unit */
+        {"-1 0 0 0 0 0 0 1\n", ":1:"},                                       /* negative time */
+        {"1 0 0 0 0 0 0 nan\n", ":1:"},
+        {"# only comments\n", "no poses"},
+    };
+    for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++) {
+        write_text(p, bad[i].text);
+        err[0] = 0;
+        assert_int_equal(pose_tum_load(p, &t, err, sizeof err), -1);
+        if (!strstr(err, bad[i].want))
+            fail_msg("case %zu: '%s' lacks '%s'", i, err, bad[i].want);
+    }
+    assert_int_equal(pose_tum_load("/nonexistent/poses.txt", &t, err, sizeof err), -1);
+    assert_non_null(strstr(err, "/nonexistent/poses.txt"));
+    /* and through a source URI: the error names the file and the line */
+    write_text(p, "1 0 0 0 0 0 0 1\nbogus\n");
+    char uri[600];
+    snprintf(uri, sizeof uri, "%s,poses=%s", SIM, p);
+    assert_null(source_open(uri, err, sizeof err));
+    assert_non_null(strstr(err, ":2:"));
+}
+
+/* Analytic trajectory: p(t) = p0 + v t, rotation angle w t about a fixed axis after R0. */
+static void truth(double t, double p[3], double R[9])
+{
+    static const double n[3] = {0.48, 0.6, 0.64}; /* unit */
+    const double p0[3] = {1, -2, 0.5}, v[3] = {0.3, 0.1, -0.2}, w = 2.5;
+    for (int i = 0; i < 3; i++)
+        p[i] = p0[i] + v[i] * t;
+    double Rn[9], R0[9];
+    rodrigues(n, w * t, Rn);
+    static const double n0[3] = {0, 0.6, 0.8};
+    rodrigues(n0, 1.1, R0);
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++)
+            R[3 * i + j] = Rn[3 * i] * R0[j] + Rn[3 * i + 1] * R0[3 + j] + Rn[3 * i + 2] * R0[6 + j];
+}
+
+static void test_interpolation(void **st)
+{
+    (void)st;
+    pose_track tr = {0};
+    const uint64_t T0 = 1000000000ull, DT = 10000000ull; /* 10 ms */
+    for (int k = 0; k <= 100; k++) {
+        pose_sample s;
+        s.t_ns = T0 + (uint64_t)k * DT;
+        double R[9];
+        truth((double)(k * DT) * 1e-9, s.p, R);
+        pose_R_to_quat(R, s.q);
+        assert_int_equal(pose_track_push(&tr, &s), 0);
+    }
+    uint64_t x = 12345;
+    double worst = 0;
+    for (int i = 0; i < 1000; i++) {
+        x = x * 6364136223846793005ull + 1442695040888963407ull;
+        uint64_t t = T0 + (x >> 11) % (100 * DT);
+        pose_sample got;
+        assert_int_equal(pose_track_at(&tr, t, 100000000ull, &got), POSE_OK);
+        frame_pose fp;
+        pose_from_sample(&got, &fp);
+        double p[3], R[9];
+        truth((double)(t - T0) * 1e-9, p, R);
+        for (int j = 0; j < 3; j++)
+            worst = fmax(worst, fabs(fp.t[j] - p[j]));
+        for (int j = 0; j < 9; j++)
+            worst = fmax(worst, fabs(fp.R[j] - R[j]));
+    }
+    assert_true(worst < 1e-9);
+    pose_sample o;
+    assert_int_equal(pose_track_at(&tr, T0 - 1, 100000000ull, &o), POSE_BEFORE);
+    assert_int_equal(pose_track_at(&tr, T0 + 100 * DT + 1, 100000000ull, &o), POSE_AFTER);
+    assert_int_equal(pose_track_at(&tr, T0 + 5 * DT + 1, DT - 1, &o), POSE_GAP); /* a 10 ms gap > 9.99 ms */
+    assert_int_equal(pose_track_at(&tr, T0 + 5 * DT, DT - 1, &o), POSE_OK);     /* exactly on a sample */
+    /* the slerp takes the short way even when the stored quaternions have opposite signs */
+    pose_sample a = {0, {0, 0, 0}, {0, 0, 0, 1}}, b = {100, {0, 0, 0}, {0, 0, -sin(0.05), -cos(0.05)}};
+    pose_interp(&a, &b, 50, &o);
+    assert_true(fabs(fabs(o.q[2]) - sin(0.025)) < 1e-12);
+    pose_track_free(&tr);
+}
+
+static void test_pose_file(void **st)
+{
+    (void)st;
+    char rec_own[300], rec_bare[300], tum[300], uri[800], err[512];
+    path_in(rec_own, sizeof rec_own, "own.fccrec");
+    path_in(rec_bare, sizeof rec_bare, "bare.fccrec");
+    path_in(tum, sizeof tum, "poses.txt");
+    const uint64_t T0 = 5000000000ull, DT = 33333333ull;
+    pose_rec_frame fr[10];
+    assert_int_equal(pose_rec_make(SIM ",frames=10", 10, T0, DT, 0, rec_own, tum, fr), 0);
+    assert_int_equal(pose_rec_make(SIM ",frames=10", 10, T0, DT, 1, rec_bare, NULL, NULL), 0);
+    /* exact timestamps: the same poses, bit for bit */
+    snprintf(uri, sizeof uri, "replay:%s,rate=0,poses=%s", rec_bare, tum);
+    source *s = source_open(uri, err, sizeof err);
+    if (!s)
+        fail_msg("%s", err);
+    frame f;
+    for (int k = 0; k < 10; k++) {
+        assert_int_equal(source_next(s, &f, 5000), 1);
+        assert_memory_equal(&f.pose, &fr[k].pose, sizeof f.pose);
+    }
+    assert_int_equal(source_next(s, &f, 5000), SOURCE_EOF);
+    source_close(s);
+    /* a file covering frames 2..8 with frame 5's pose missing (a 67 ms gap) */
+    FILE *tf = fopen(tum, "w");
+    assert_non_null(tf);
+    for (int k = 2; k <= 8; k++) {
+        if (k == 5)
+            continue;
+        char ts[40];
+        pose_rec_seconds(fr[k].t_ns, ts, sizeof ts);
+        fprintf(tf, "%s %.17g %.17g %.17g %.17g %.17g %.17g %.17g\n", ts, fr[k].pose.t[0], fr[k].pose.t[1],
+                fr[k].pose.t[2], fr[k].q[0], fr[k].q[1], fr[k].q[2], fr[k].q[3]);
+    }
+    assert_int_equal(fclose(tf), 0);
+    snprintf(uri, sizeof uri, "replay:%s,rate=0,poses=%s,pose_gap=0.05", rec_bare, tum);
+    s = source_open(uri, err, sizeof err);
+    assert_non_null(s);
+    int got = 0;
+    uint64_t seen[10];
+    int r;
+    while ((r = source_next(s, &f, 5000)) != SOURCE_EOF) {
+        if (r == 0)
+            continue;
+        assert_int_equal(r, 1);
+        seen[got++] = f.sequence;
+    }
+    assert_int_equal(got, 6);   /* 2, 3, 4, 6, 7, 8 */
+    assert_true(seen[0] == 2 && seen[1] == 3 && seen[2] == 4 && seen[3] == 6 && seen[4] == 7 && seen[5] == 8);
+    assert_true(s->c.no_pose_range == 3);   /* 0, 1, 9 */
+    assert_true(s->c.no_pose_gap == 1);     /* 5: between 4 and 6 */
+    assert_true(s->c.frames == 6);
+    source_close(s);
+    /* with the default gap (0.1 s) frames 5 and 6 are interpolated */
+    snprintf(uri, sizeof uri, "replay:%s,rate=0,poses=%s", rec_bare, tum);
+    s = source_open(uri, err, sizeof err);
+    assert_non_null(s);
+    got = 0;
+    while ((r = source_next(s, &f, 5000)) != SOURCE_EOF)
+        if (r == 1) {
+            if (f.sequence == 5)
+                for (int i = 0; i < 3; i++)  /* on the orbit's chord between frames 4 and 6 */
+                    assert_true(fabs(f.pose.t[i] - (fr[4].pose.t[i] + fr[6].pose.t[i]) / 2) < 1e-9);
+            got++;
+        }
+    assert_int_equal(got, 7);
+    assert_true(s->c.no_pose_gap == 0 && s->c.no_pose_range == 3);
+    source_close(s);
+}
+
+typedef struct pusher {
+    source *s;
+    const pose_rec_frame *fr;
+    int n;
+} pusher;
+
+static void *push_main(void *p)
+{
+    pusher *pu = p;
+    for (int k = 0; k < pu->n; k++) {
+        usleep(2000);
+        pose_sample ps = {pu->fr[k].t_ns, {0}, {0}};
+        memcpy(ps.p, pu->fr[k].pose.t, sizeof ps.p);
+        memcpy(ps.q, pu->fr[k].q, sizeof ps.q);
+        source_push_pose(pu->s, &ps);
+    }
+    return NULL;
+}
+
+static void test_pose_stream(void **st)
+{
+    (void)st;
+    char rec_bare[300], uri[800], err[512];
+    path_in(rec_bare, sizeof rec_bare, "bare2.fccrec");
+    const uint64_t T0 = 7000000000ull, DT = 33333333ull;
+    pose_rec_frame fr[6];
+    assert_int_equal(pose_rec_make(SIM ",frames=6", 6, T0, DT, 1, rec_bare, NULL, fr), 0);
+    snprintf(uri, sizeof uri, "replay:%s,rate=0,poses=stream,name=arm", rec_bare);
+    source *s = source_open(uri, err, sizeof err);
+    assert_non_null(s);
+    assert_true(source_pose_stream(s));
+    s->pose_wait_ms = 20000;   /* frames wait for the pusher however slow the machine is */
+    pusher pu = {s, fr, 6};
+    pthread_t th;
+    assert_int_equal(pthread_create(&th, NULL, push_main, &pu), 0);
+    frame f;
+    for (int k = 0; k < 6; k++) {
+        int r;
+        while ((r = source_next(s, &f, 1000)) == 0)
+            ;
+        assert_int_equal(r, 1);
+        assert_memory_equal(&f.pose, &fr[k].pose, sizeof f.pose);
+    }
+    pthread_join(th, NULL);
+    assert_true(s->c.poses_received == 6);
+    /* backwards and repeated poses: dropped and counted */
+    pose_sample old = {fr[2].t_ns, {0, 0, 0}, {0, 0, 0, 1}};
+    assert_int_equal(source_push_pose(s, &old), 1);
+    assert_int_equal(source_push_pose(s, &old), 1);
+    source_close(s);
+    /* no poses at all: each frame waits pose_wait_ms, then is dropped and counted */
+    s = source_open(uri, err, sizeof err);
+    assert_non_null(s);
+    s->pose_wait_ms = 5;
+    int r;
+    while ((r = source_next(s, &f, 1000)) != SOURCE_EOF)
+        assert_int_equal(r, 0);
+    assert_true(s->c.no_pose_late == 6);
+    assert_true(s->c.frames == 0);
+    source_close(s);
+    /* a plain source takes no pose stream */
+    s = source_open(SIM, err, sizeof err);
+    pose_sample any = {1, {0, 0, 0}, {0, 0, 0, 1}};
+    assert_int_equal(source_push_pose(s, &any), -1);
+    source_close(s);
+}
+
+/* The sim orbit's frame k pose is D^k * P0 for a rotation D about the orbit's axis: a fixed
+ * camera at P0 with turntable= turning the other way gives the same poses. */
+static void test_turntable(void **st)
+{
+    (void)st;
+    char rec_bare[300], uri[1200], err[512];
+    path_in(rec_bare, sizeof rec_bare, "bare3.fccrec");
+    const int N = 12;
+    const uint64_t T0 = 1000000000ull, DT = 50000000ull; /* 20 fps */
+    pose_rec_frame fr[12];
+    assert_int_equal(pose_rec_make(SIM ",frames=12", N, T0, DT, 1, rec_bare, NULL, fr), 0);
+    /* D = P1 * P0^-1: R_D = R1 R0^T, t_D = t1 - R_D t0 */
+    const frame_pose *P0 = &fr[0].pose, *P1 = &fr[1].pose;
+    double RD[9], tD[3];
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++)
+            RD[3 * i + j] = P1->R[3 * i] * P0->R[3 * j] + P1->R[3 * i + 1] * P0->R[3 * j + 1] + P1->R[3 * i + 2] * P0->R[3 * j + 2];
+    for (int i = 0; i < 3; i++)
+        tD[i] = P1->t[i] - (RD[3 * i] * P0->t[0] + RD[3 * i + 1] * P0->t[1] + RD[3 * i + 2] * P0->t[2]);
+    /* axis and angle of R_D */
+    double ax[3] = {RD[7] - RD[5], RD[2] - RD[6], RD[3] - RD[1]};
+    double s2 = sqrt(ax[0] * ax[0] + ax[1] * ax[1] + ax[2] * ax[2]);
+    double ang = atan2(s2 / 2, (RD[0] + RD[4] + RD[8] - 1) / 2);
+    for (int i = 0; i < 3; i++)
+        ax[i] /= s2;
+    /* a point c on the axis: (I - R_D) c = t_D in the plane normal to the axis; pick u, v there */
+    double u[3] = {1, 0, 0};
+    if (fabs(ax[0]) > 0.9)
+        u[0] = 0, u[1] = 1;
+    double d = u[0] * ax[0] + u[1] * ax[1] + u[2] * ax[2];
+    for (int i = 0; i < 3; i++)
+        u[i] -= d * ax[i];
+    double nu = sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2]);
+    for (int i = 0; i < 3; i++)
+        u[i] /= nu;
+    double v[3] = {ax[1] * u[2] - ax[2] * u[1], ax[2] * u[0] - ax[0] * u[2], ax[0] * u[1] - ax[1] * u[0]};
+    /* in (u, v) coordinates (I - R_D) is [[1-cos, sin], [-sin, 1-cos]] */
+    double tu = tD[0] * u[0] + tD[1] * u[1] + tD[2] * u[2], tv = tD[0] * v[0] + tD[1] * v[1] + tD[2] * v[2];
+    double a11 = 1 - cos(ang), a12 = sin(ang), det = a11 * a11 + a12 * a12;
+    double cu = (a11 * tu - a12 * tv) / det, cv = (a12 * tu + a11 * tv) / det;
+    double c[3];
+    for (int i = 0; i < 3; i++)
+        c[i] = cu * u[i] + cv * v[i];
+    double deg_per_s = -ang / ((double)DT * 1e-9) * 180 / 3.14159265358979323846;
+    snprintf(uri, sizeof uri,
+             "replay:%s,rate=0,tx=%.17g,ty=%.17g,tz=%.17g,qx=%.17g,qy=%.17g,qz=%.17g,qw=%.17g,turntable=%.17g,"
+             "axis=%.17g:%.17g:%.17g,axis_point=%.17g:%.17g:%.17g",
+             rec_bare, P0->t[0], P0->t[1], P0->t[2], fr[0].q[0], fr[0].q[1], fr[0].q[2], fr[0].q[3], deg_per_s, ax[0],
+             ax[1], ax[2], c[0], c[1], c[2]);
+    source *s = source_open(uri, err, sizeof err);
+    if (!s)
+        fail_msg("%s", err);
+    frame f;
+    double worst = 0;
+    for (int k = 0; k < N; k++) {
+        assert_int_equal(source_next(s, &f, 5000), 1);
+        for (int i = 0; i < 9; i++)
+            worst = fmax(worst, fabs(f.pose.R[i] - fr[k].pose.R[i]));
+        for (int i = 0; i < 3; i++)
+            worst = fmax(worst, fabs(f.pose.t[i] - fr[k].pose.t[i]));
+    }
+    assert_true(worst < 1e-9);
+    source_close(s);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_mount_composition), cmocka_unit_test(test_mount_quaternion_norm),
+        cmocka_unit_test(test_tum_parsing),       cmocka_unit_test(test_interpolation),
+        cmocka_unit_test(test_pose_file),         cmocka_unit_test(test_pose_stream),
+        cmocka_unit_test(test_turntable),
+    };
+    return cmocka_run_group_tests(tests, setup, teardown);
+}
