@@ -1,0 +1,228 @@
+/* POSE over the socket, against the real fccmeshd (loopback / Unix socket only):
+ *   - with --token, a POSE before a HELLO with the token is E_AUTH; a version-1 session's POSE
+ *     is E_TYPE; NaN, a non-unit quaternion, an unknown source, a source without poses=stream
+ *     are E_VALUE; each error closes only that client, another client keeps working;
+ *   - backwards POSE timestamps are dropped and counted (STATS poses_backwards), and frames of
+ *     a poses=stream source that get no bracketing pose within --pose-wait are dropped and
+ *     counted (frames_no_pose, s0_no_pose);
+ *   - end to end: a depth recording with its poses stripped, re-supplied by a TUM file or by
+ *     POSE messages (fccmesh_send_pose through libfccmesh, and fccmesh-pose), gives the mesh of
+ *     the recording with its own poses. */
+#include <stdarg.h>
+#include <stddef.h>
+#include <setjmp.h>
+#include <stdint.h>
+#include <cmocka.h>
+#include <math.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+#include "march/mesh.h"
+#include "proto/fccmesh.h"
+#include "tests/daemon/harness.h"
+#include "tests/poses/pose_rec.h"
+
+#define SIM "sim:scene=ball,width=64,height=48,fps=1000,orbit=8"
+#define NF 8
+static char g_dir[256], g_own[300], g_bare[300], g_tum[300];
+static pose_rec_frame g_fr[NF];
+
+static int setup(void **st)
+{
+    (void)st;
+    if (harness_tmpdir(g_dir, sizeof g_dir))
+        return -1;
+    snprintf(g_own, sizeof g_own, "%s/own.fccrec", g_dir);
+    snprintf(g_bare, sizeof g_bare, "%s/bare.fccrec", g_dir);
+    snprintf(g_tum, sizeof g_tum, "%s/poses.txt", g_dir);
+    if (pose_rec_make(SIM ",frames=8", NF, 3000000000ull, 33333333ull, 0, g_own, g_tum, g_fr) ||
+        pose_rec_make(SIM ",frames=8", NF, 3000000000ull, 33333333ull, 1, g_bare, NULL, NULL))
+        return -1;
+    return 0;
+}
+
+static int teardown(void **st)
+{
+    (void)st;
+    harness_kill_all();
+    harness_rmtree(g_dir);
+    return 0;
+}
+
+static void hello(tclient *c, const char *token, int vmax)
+{
+    proto_msg m;
+    memset(&m, 0, sizeof m);
+    m.h.type = PROTO_HELLO;
+    m.u.hello.version_min = 1;
+    m.u.hello.version_max = (uint16_t)vmax;
+    m.u.hello.codings = 1;
+    snprintf(m.u.hello.token, sizeof m.u.hello.token, "%s", token ? token : "");
+    snprintf(m.u.hello.name, sizeof m.u.hello.name, "pose-test");
+    assert_int_equal(tclient_send(c, &m), 0);
+}
+
+static void send_pose(tclient *c, const char *src, uint64_t t, double px, double qx, double qw)
+{
+    proto_msg m;
+    memset(&m, 0, sizeof m);
+    m.h.type = PROTO_POSE;
+    m.u.pose.timestamp_ns = t;
+    m.u.pose.p[0] = px;
+    m.u.pose.q[0] = qx;
+    m.u.pose.q[3] = qw;
+    snprintf(m.u.pose.source, sizeof m.u.pose.source, "%s", src);
+    assert_int_equal(tclient_send(c, &m), 0);
+}
+
+/* Connect, optionally HELLO, send one POSE; the error code that comes back (0 = none in 1 s). */
+static int pose_error(const char *addr, int do_hello, int vmax, const char *src, uint64_t t, double px, double qx,
+                      double qw)
+{
+    tclient c;
+    assert_int_equal(tclient_open(&c, addr), 0);
+    if (do_hello) {
+        hello(&c, "T", vmax);
+        for (int i = 0; i < 40 && !c.welcomed && !c.closed; i++)
+            tclient_pump(&c, 50);
+        assert_true(c.welcomed);
+        assert_int_equal(c.welcome.version, vmax);
+    }
+    send_pose(&c, src, t, px, qx, qw);
+    for (int i = 0; i < 40 && !c.closed; i++)
+        tclient_pump(&c, 50);
+    int e = c.error_code;
+    tclient_close(&c);
+    return e;
+}
+
+static void test_pose_errors(void **st)
+{
+    (void)st;
+    char src[400];
+    snprintf(src, sizeof src, "replay:%s,rate=0,poses=stream,name=arm", g_bare);
+    const char *args[] = {"--source", src, "--source", SIM ",name=fixed,frames=2", "--token", "T", "--pose-wait", "50",
+                          "--stats-interval", "0", NULL};
+    daemon_proc d;
+    assert_int_equal(daemon_start(&d, NULL, args), 0);
+    tclient keep;
+    assert_int_equal(tclient_open(&keep, d.addr), 0);
+    hello(&keep, "T", 2);
+    assert_int_equal(tclient_wait_quiet(&keep, 60000), 0);
+    /* every frame of the stream source went without a pose: dropped after the wait, counted */
+    assert_int_equal(tclient_stat(&keep, "s0_no_pose"), NF);
+    assert_int_equal(tclient_stat(&keep, "s0_frames"), 0);
+    assert_int_equal(tclient_stat(&keep, "frames_no_pose"), NF);
+    assert_int_equal(tclient_stat(&keep, "s1_frames"), 2);
+
+    assert_int_equal(pose_error(d.addr, 0, 2, "arm", 1, 0, 0, 1), PROTO_E_AUTH);
+    assert_int_equal(pose_error(d.addr, 1, 1, "arm", 1, 0, 0, 1), PROTO_E_TYPE);
+    assert_int_equal(pose_error(d.addr, 1, 2, "arm", 1, NAN, 0, 1), PROTO_E_VALUE);
+    assert_int_equal(pose_error(d.addr, 1, 2, "arm", 1, 0, 0, 1.001), PROTO_E_VALUE);
+    assert_int_equal(pose_error(d.addr, 1, 2, "arm", 1, 0, NAN, 1), PROTO_E_VALUE);
+    assert_int_equal(pose_error(d.addr, 1, 2, "nosuch", 1, 0, 0, 1), PROTO_E_VALUE);
+    assert_int_equal(pose_error(d.addr, 1, 2, "fixed", 1, 0, 0, 1), PROTO_E_VALUE);
+    /* accepted (the 1e-7 norm error is within tolerance), then backwards and repeated: dropped */
+    tclient c;
+    assert_int_equal(tclient_open(&c, d.addr), 0);
+    hello(&c, "T", 2);
+    send_pose(&c, "arm", 1000, 0, 0, 1.0000001);
+    send_pose(&c, "arm", 2000, 0, 0, 1);
+    send_pose(&c, "arm", 1500, 0, 0, 1);
+    send_pose(&c, "arm", 2000, 0, 0, 1);
+    assert_int_equal(tclient_wait_quiet(&c, 20000), 0);
+    assert_int_equal(c.error_code, 0);
+    assert_false(c.closed);
+    assert_int_equal(tclient_stat(&c, "poses_received"), 2);
+    assert_int_equal(tclient_stat(&c, "poses_backwards"), 2);
+    assert_int_equal(tclient_stat(&c, "s0_poses"), 2);
+    tclient_close(&c);
+    /* the first client lost nothing */
+    assert_int_equal(tclient_wait_quiet(&keep, 20000), 0);
+    assert_false(keep.closed);
+    assert_int_equal(keep.gaps, 0);
+    tclient_close(&keep);
+    assert_int_equal(daemon_stop(&d, SIGTERM, 20000), 0);
+    char *log = daemon_log(&d);
+    assert_non_null(strstr(log, "not after the previous one"));
+    free(log);
+}
+
+/* Run a daemon on source URI, optionally feed poses, and return its mesh once quiet. */
+enum { FEED_NONE, FEED_LIB, FEED_TOOL };
+static void mesh_of(const char *uri, int feed, mesh *out)
+{
+    const char *args[] = {"--source", uri, "--pose-wait", "60000", "--queue-frames", "64", "--stats-interval", "0", NULL};
+    daemon_proc d;
+    assert_int_equal(daemon_start(&d, NULL, args), 0);
+    if (feed == FEED_LIB) {
+        fccmesh_options o;
+        memset(&o, 0, sizeof o);
+        fccmesh_client *fc;
+        assert_int_equal(fccmesh_connect(d.addr, &o, &fc), 0);
+        assert_int_equal(fccmesh_welcome(fc)->version, 2);
+        /* every bad input is refused locally, nothing is sent */
+        double p[3] = {0, 0, 0}, qbad[4] = {0, 0, 0, 2}, pnan[3] = {NAN, 0, 0}, q1[4] = {0, 0, 0, 1};
+        assert_int_equal(fccmesh_send_pose(fc, "source0", 1, p, qbad), -PROTO_E_VALUE);
+        assert_int_equal(fccmesh_send_pose(fc, "source0", 1, pnan, q1), -PROTO_E_VALUE);
+        assert_int_equal(fccmesh_send_pose(fc, "", 1, p, q1), -PROTO_E_VALUE);
+        for (int k = 0; k < NF; k++)
+            assert_int_equal(fccmesh_send_pose(fc, "source0", g_fr[k].t_ns, g_fr[k].pose.t, g_fr[k].q), 0);
+        fccmesh_close(fc);
+    } else if (feed == FEED_TOOL) {
+        char bin[300];
+        harness_bin("fccmesh-pose", bin, sizeof bin);
+        const char *argv[] = {bin, "--connect", d.addr, "--source", "source0", "--rate", "0", g_tum, NULL};
+        assert_int_equal(run_cmd(argv, 60000, NULL, NULL), 0);
+    }
+    tclient c;
+    assert_int_equal(tclient_open(&c, d.addr), 0);
+    assert_int_equal(tclient_hello(&c, NULL, 1), 0);
+    assert_int_equal(tclient_wait_quiet(&c, 120000), 0);
+    assert_int_equal(tclient_stat(&c, "frames_no_pose"), 0);
+    assert_int_equal(tclient_stat(&c, "frames_integrated"), NF);
+    if (feed != FEED_NONE)
+        assert_int_equal(tclient_stat(&c, "poses_received"), NF);
+    assert_int_equal(tclient_mesh(&c, out), 0);
+    tclient_close(&c);
+    assert_int_equal(daemon_stop(&d, SIGTERM, 20000), 0);
+}
+
+static void test_stripped_poses_resupplied(void **st)
+{
+    (void)st;
+    char uri[800];
+    mesh own = {0}, file = {0}, stream = {0}, tool = {0};
+    snprintf(uri, sizeof uri, "replay:%s,rate=0", g_own);
+    mesh_of(uri, FEED_NONE, &own);
+    assert_true(own.nt > 100);
+    snprintf(uri, sizeof uri, "replay:%s,rate=0,poses=%s", g_bare, g_tum);
+    mesh_of(uri, FEED_NONE, &file);
+    assert_true(mesh_equal(&own, &file));
+    snprintf(uri, sizeof uri, "replay:%s,rate=0,poses=stream", g_bare);
+    mesh_of(uri, FEED_LIB, &stream);
+    assert_true(mesh_equal(&own, &stream));
+    mesh_of(uri, FEED_TOOL, &tool);
+    assert_true(mesh_equal(&own, &tool));
+    /* and without the poses the mesh is another one (the test can tell) */
+    mesh bare = {0};
+    snprintf(uri, sizeof uri, "replay:%s,rate=0", g_bare);
+    mesh_of(uri, FEED_NONE, &bare);
+    assert_false(mesh_equal(&own, &bare));
+    mesh_free(&own);
+    mesh_free(&file);
+    mesh_free(&stream);
+    mesh_free(&tool);
+    mesh_free(&bare);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_pose_errors),
+        cmocka_unit_test(test_stripped_poses_resupplied),
+    };
+    return cmocka_run_group_tests(tests, setup, teardown);
+}
