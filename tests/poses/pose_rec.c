@@ -14,6 +14,12 @@ void pose_rec_seconds(uint64_t t_ns, char *buf, size_t n)
 int pose_rec_make(const char *sim_uri, int n, uint64_t t0, uint64_t dt, int strip, const char *rec_path,
                   const char *tum_path, pose_rec_frame *out)
 {
+    return pose_rec_make_some(sim_uri, n, 0xffffffffu, t0, dt, strip, rec_path, tum_path, out);
+}
+
+int pose_rec_make_some(const char *sim_uri, int n, uint32_t keep, uint64_t t0, uint64_t dt, int strip,
+                       const char *rec_path, const char *tum_path, pose_rec_frame *out)
+{
     char err[512];
     source *s = source_open(sim_uri, err, sizeof err);
     if (!s) {
@@ -48,6 +54,8 @@ int pose_rec_make(const char *sim_uri, int n, uint64_t t0, uint64_t dt, int stri
             out[k].pose = P;
             memcpy(out[k].q, q, sizeof q);
         }
+        if (k < 32 && !(keep >> k & 1))
+            continue;
         if (strip)
             pose_identity(&f.pose);
         else

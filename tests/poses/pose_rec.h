@@ -15,6 +15,10 @@ typedef struct pose_rec_frame { uint64_t t_ns; frame_pose pose; double q[4]; } p
  * 0 or -1 (message on stderr). */
 int pose_rec_make(const char *sim_uri, int n, uint64_t t0, uint64_t dt, int strip, const char *rec_path,
                   const char *tum_path, pose_rec_frame *out);
+/* The same writing only the frames k with bit k of keep set (all are read, timestamps and out
+ * as above). */
+int pose_rec_make_some(const char *sim_uri, int n, uint32_t keep, uint64_t t0, uint64_t dt, int strip,
+                       const char *rec_path, const char *tum_path, pose_rec_frame *out);
 /* "SECONDS" with nine decimals, exactly t_ns. */
 void pose_rec_seconds(uint64_t t_ns, char *buf, size_t n);
 #endif

@@ -9,7 +9,9 @@
  *   - poses=stream: a frame waits for bracketing poses (pushed from another thread) and is
  *     interpolated; without poses it is dropped after the wait (counted); backwards poses are
  *     dropped and counted;
- *   - turntable: a fixed camera with turntable= gives the orbit's poses. */
+ *   - turntable: a fixed camera with turntable= gives the orbit's poses;
+ *   - two fixed cameras on opposite sides of a ball, each told its mount, fuse into exactly the
+ *     occupancy of one camera visiting both positions; moving one mount by 2 cm changes it. */
 #include <stdarg.h>
 #include <stddef.h>
 #include <setjmp.h>
@@ -23,6 +25,8 @@
 #include <unistd.h>
 #include "drivers/pose.h"
 #include "drivers/source.h"
+#include "grid/grid.h"
+#include "grid/integrate.h"
 #include "tests/poses/pose_rec.h"
 
 #define SIM "sim:scene=ball,width=32,height=24,fps=1000,orbit=12"
@@ -436,13 +440,109 @@ static void test_turntable(void **st)
     source_close(s);
 }
 
+/* Integrate every frame of each URI in turn into a fresh grid over the sim ball's volume. */
+static grid_t *fuse(const char *const *uris, int n)
+{
+    char err[512];
+    source *sim = source_open(SIM, err, sizeof err);
+    assert_non_null(sim);
+    assert_true(sim->has_volume);
+    lattice_xf xf;
+    xf_identity(&xf);
+    xf.s = 0.02;
+    grid_t *g = grid_new(LATTICE_FCC, &xf);
+    int blo[3], bhi[3];
+    grid_volume_from_world(g, sim->volume, sim->volume + 3, blo, bhi);
+    assert_int_equal(grid_set_volume(g, blo, bhi, NULL), 0);
+    integrate_opts o;
+    integrate_default_opts(&o, 0.02);
+    o.no_return_free = sim->no_return_free;
+    source_close(sim);
+    integrator *it = integrator_new(&o);
+    for (int i = 0; i < n; i++) {
+        source *s = source_open(uris[i], err, sizeof err);
+        if (!s)
+            fail_msg("%s: %s", uris[i], err);
+        frame f;
+        int r;
+        while ((r = source_next(s, &f, 5000)) != SOURCE_EOF) {
+            assert_int_equal(r, 1);
+            assert_int_equal(integrate_frame(it, g, &f, NULL, NULL, err, sizeof err), 0);
+        }
+        source_close(s);
+    }
+    integrator_free(it);
+    return g;
+}
+
+static uint64_t occupancy_diff(const grid_t *a, const grid_t *b)
+{
+    int blo[3], bhi[3];
+    assert_true(grid_volume(a, blo, bhi));
+    int lo[3], dim[3];
+    for (int i = 0; i < 3; i++) {
+        lo[i] = blo[i] * GRID_B - 2;
+        dim[i] = (bhi[i] - blo[i]) * GRID_B + 4;
+    }
+    size_t n = (size_t)dim[0] * (size_t)dim[1] * (size_t)dim[2];
+    uint8_t *oa = malloc(n), *ob = malloc(n);
+    assert_non_null(oa);
+    assert_non_null(ob);
+    grid_gather(a, lo, dim, oa);
+    grid_gather(b, lo, dim, ob);
+    uint64_t d = 0;
+    for (size_t i = 0; i < n; i++)
+        d += oa[i] != ob[i];
+    free(oa);
+    free(ob);
+    return d;
+}
+
+static void mount_uri(char *out, size_t n, const char *rec, const pose_rec_frame *p, double dx)
+{
+    snprintf(out, n, "replay:%s,rate=0,tx=%.17g,ty=%.17g,tz=%.17g,qx=%.17g,qy=%.17g,qz=%.17g,qw=%.17g", rec,
+             p->pose.t[0] + dx, p->pose.t[1], p->pose.t[2], p->q[0], p->q[1], p->q[2], p->q[3]);
+}
+
+static void test_two_mounted_cameras(void **st)
+{
+    (void)st;
+    char ra[300], rb[300], rab[300];
+    path_in(ra, sizeof ra, "cam_a.fccrec");
+    path_in(rb, sizeof rb, "cam_b.fccrec");
+    path_in(rab, sizeof rab, "visits.fccrec");
+    pose_rec_frame fr[7];
+    const char *sim = SIM ",frames=7"; /* orbit=12: frames 0 and 6 are on opposite sides */
+    assert_int_equal(pose_rec_make_some(sim, 7, 1u << 0, 1000000000ull, 0, 1, ra, NULL, fr), 0);
+    assert_int_equal(pose_rec_make_some(sim, 7, 1u << 6, 1000000000ull, 0, 1, rb, NULL, NULL), 0);
+    assert_int_equal(pose_rec_make_some(sim, 7, 1u << 0 | 1u << 6, 1000000000ull, 0, 0, rab, NULL, NULL), 0);
+    /* the views really are opposite */
+    double dot = fr[0].pose.R[2] * fr[6].pose.R[2] + fr[0].pose.R[5] * fr[6].pose.R[5] + fr[0].pose.R[8] * fr[6].pose.R[8];
+    if (!(dot < -0.5)) /* the orbit looks down at the ball: opposite sides, not anti-parallel axes */
+        fail_msg("optical axes not opposite: cos %g", dot);
+    char ua[600], ub[600], ub2[600], uab[400];
+    mount_uri(ua, sizeof ua, ra, &fr[0], 0);
+    mount_uri(ub, sizeof ub, rb, &fr[6], 0);
+    mount_uri(ub2, sizeof ub2, rb, &fr[6], 0.02);
+    snprintf(uab, sizeof uab, "replay:%s,rate=0", rab);
+    const char *two[] = {ua, ub}, *one[] = {uab}, *moved[] = {ua, ub2};
+    grid_t *g2 = fuse(two, 2), *g1 = fuse(one, 1), *gm = fuse(moved, 2);
+    assert_true(grid_count_occupied(g1) > 0);
+    assert_true(occupancy_diff(g1, g2) == 0);
+    uint64_t d = occupancy_diff(g1, gm);
+    assert_true(d > 100);   /* 2 cm = one lattice unit: a visible shell of points moves */
+    grid_free(g1);
+    grid_free(g2);
+    grid_free(gm);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_mount_composition), cmocka_unit_test(test_mount_quaternion_norm),
         cmocka_unit_test(test_tum_parsing),       cmocka_unit_test(test_interpolation),
         cmocka_unit_test(test_pose_file),         cmocka_unit_test(test_pose_stream),
-        cmocka_unit_test(test_turntable),
+        cmocka_unit_test(test_turntable),         cmocka_unit_test(test_two_mounted_cameras),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }
