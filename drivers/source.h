@@ -1,5 +1,6 @@
 /* One interface for every frame source, chosen by URI:
  *   sim:KEY=VAL,...   v4l2:/dev/videoN   libcamera:ID   usb:kinect[:SERIAL]   replay:FILE[,rate=X]
+ *   tum:DIR (TUM RGB-D benchmark layout)
  * A backend is a small ops table (one file per backend); nothing else knows which runs.
  * next() returns 1 with a frame, 0 on timeout, SOURCE_EOF at the end of a finite stream, or
  * SOURCE_ERR with a message in src->err. Malformed frames are counted and skipped inside the
@@ -57,6 +58,8 @@ struct source {
                              * carry none (depth) or the backend cannot tell */
     char name[64];          /* name= (POSE messages address a source by it); "" until set */
     int pose_wait_ms;       /* poses=stream: how long a frame waits for poses (default 100) */
+    char default_poses[512]; /* set by open: a TUM file to use as poses=FILE when no poses= is given
+                              * (tum: its groundtruth.txt) */
 };
 
 /* Keys every source URI takes, handled here and never seen by the backend:

@@ -11,7 +11,10 @@
  *     dropped and counted;
  *   - turntable: a fixed camera with turntable= gives the orbit's poses;
  *   - two fixed cameras on opposite sides of a ball, each told its mount, fuse into exactly the
- *     occupancy of one camera visiting both positions; moving one mount by 2 cm changes it. */
+ *     occupancy of one camera visiting both positions; moving one mount by 2 cm changes it;
+ *   - tum:DIR: a folder in the TUM RGB-D layout written from the simulator (16-bit PNGs through
+ *     libpng, depth.txt, groundtruth.txt) fuses exactly like the same frames replayed with their
+ *     poses; a corrupt and a missing PNG are counted and skipped; no depth.txt: error at open. */
 #include <stdarg.h>
 #include <stddef.h>
 #include <setjmp.h>
@@ -22,9 +25,12 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 #include <unistd.h>
 #include "drivers/pose.h"
 #include "drivers/source.h"
+#include <png.h>
+#include "drivers/record.h"
 #include "grid/grid.h"
 #include "grid/integrate.h"
 #include "tests/poses/pose_rec.h"
@@ -536,6 +542,140 @@ static void test_two_mounted_cameras(void **st)
     grid_free(gm);
 }
 
+static void write_png16(const char *path, const uint16_t *v, uint32_t w, uint32_t h)
+{
+    FILE *f = fopen(path, "wb");
+    assert_non_null(f);
+    png_structp p = png_create_write_struct(PNG_LIBPNG_VER_STRING, NULL, NULL, NULL);
+    png_infop info = png_create_info_struct(p);
+    assert_non_null(p);
+    assert_non_null(info);
+    png_init_io(p, f);
+    png_set_IHDR(p, info, w, h, 16, PNG_COLOR_TYPE_GRAY, PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT,
+                 PNG_FILTER_TYPE_DEFAULT);
+    png_write_info(p, info);
+    png_set_swap(p);
+    for (uint32_t y = 0; y < h; y++)
+        png_write_row(p, (png_const_bytep)(v + (size_t)y * w));
+    png_write_end(p, NULL);
+    png_destroy_write_struct(&p, &info);
+    assert_int_equal(fclose(f), 0);
+}
+
+static void test_tum_dataset(void **st)
+{
+    (void)st;
+    char dir[300], sub[330], path[400], ref[300], err[512];
+    path_in(dir, sizeof dir, "rgbd_dataset_sim");
+    snprintf(sub, sizeof sub, "%s/depth", dir);
+    assert_int_equal(mkdir(dir, 0755), 0);
+    assert_int_equal(mkdir(sub, 0755), 0);
+    path_in(ref, sizeof ref, "tum_ref.fccrec");
+    /* the simulator at the benchmark's intrinsics (640x480, 525, 319.5, 239.5 are the sim's own
+     * defaults only by accident; give them explicitly on both sides) */
+    const int N = 6;
+    source *sim = source_open(SIM ",frames=6", err, sizeof err);
+    assert_non_null(sim);
+    record_hints hints = {sim->has_volume, {0}, sim->no_return_free};
+    memcpy(hints.volume, sim->volume, sizeof hints.volume);
+    record_writer *w = record_writer_open_hints(ref, 0, &hints, err, sizeof err);
+    assert_non_null(w);
+    snprintf(path, sizeof path, "%s/depth.txt", dir);
+    FILE *dt = fopen(path, "w");
+    snprintf(path, sizeof path, "%s/groundtruth.txt", dir);
+    FILE *gt = fopen(path, "w");
+    assert_non_null(dt);
+    assert_non_null(gt);
+    fprintf(dt, "# depth maps\n# file: 'rgbd_dataset_sim'\n# timestamp filename\n");
+    fprintf(gt, "# ground truth trajectory\n# timestamp tx ty tz qx qy qz qw\n");
+    frame_intrinsics K = {0, 0, 0, 0};
+    for (int k = 0; k < N; k++) {
+        frame f;
+        assert_int_equal(source_next(sim, &f, 5000), 1);
+        assert_int_equal(f.format, FRAME_Z16);
+        K = f.K;
+        uint64_t t = 1305031102175304000ull + (uint64_t)k * 33333333ull;
+        uint16_t *v = malloc((size_t)f.width * f.height * 2);
+        float *m = malloc((size_t)f.width * f.height * 4);
+        assert_non_null(v);
+        assert_non_null(m);
+        for (uint32_t y = 0; y < f.height; y++)
+            for (uint32_t x = 0; x < f.width; x++) {
+                uint16_t mm;
+                memcpy(&mm, f.data + (size_t)y * f.stride + 2 * x, 2);
+                uint32_t u = (uint32_t)mm * 5u;   /* 5000 per metre */
+                v[(size_t)y * f.width + x] = (uint16_t)(u > 65535 ? 0 : u);
+                m[(size_t)y * f.width + x] = (float)((double)v[(size_t)y * f.width + x] / 5000.0);
+            }
+        char ts[40], name[64];
+        pose_rec_seconds(t, ts, sizeof ts);
+        snprintf(name, sizeof name, "depth/%s.png", ts);
+        snprintf(path, sizeof path, "%s/%s", dir, name);
+        write_png16(path, v, f.width, f.height);
+        fprintf(dt, "%s %s\n", ts, name);
+        double q[4];
+        pose_R_to_quat(f.pose.R, q);
+        fprintf(gt, "%s %.17g %.17g %.17g %.17g %.17g %.17g %.17g\n", ts, f.pose.t[0], f.pose.t[1], f.pose.t[2], q[0], q[1],
+                q[2], q[3]);
+        frame g = f;
+        g.format = FRAME_F32;
+        g.stride = f.width * 4;
+        g.data = (const uint8_t *)m;
+        g.size = (size_t)f.width * f.height * 4;
+        g.timestamp_ns = t;
+        pose_quat_to_R(q, g.pose.R);
+        assert_int_equal(record_writer_write(w, &g, err, sizeof err), 0);
+        free(v);
+        free(m);
+    }
+    assert_int_equal(record_writer_close(w, err, sizeof err), 0);
+    source_close(sim);
+    assert_int_equal(fclose(dt), 0);
+    assert_int_equal(fclose(gt), 0);
+    char uri[900], uref[400];
+    snprintf(uri, sizeof uri, "tum:%s,rate=0,fx=%.17g,fy=%.17g,cx=%.17g,cy=%.17g", dir, K.fx, K.fy, K.cx, K.cy);
+    snprintf(uref, sizeof uref, "replay:%s,rate=0", ref);
+    const char *a[] = {uri}, *b[] = {uref};
+    grid_t *ga = fuse(a, 1), *gb = fuse(b, 1);
+    assert_true(grid_count_occupied(gb) > 0);
+    assert_true(occupancy_diff(ga, gb) == 0);
+    grid_free(ga);
+    grid_free(gb);
+    /* the benchmark's default intrinsics */
+    snprintf(uri, sizeof uri, "tum:%s,rate=0", dir);
+    source *s = source_open(uri, err, sizeof err);
+    assert_non_null(s);
+    frame f;
+    assert_int_equal(source_next(s, &f, 5000), 1);
+    assert_true(f.K.fx == 525 && f.K.fy == 525 && f.K.cx == 319.5 && f.K.cy == 239.5);
+    source_close(s);
+    /* a corrupt PNG and a missing one: counted, skipped; the others still come */
+    snprintf(path, sizeof path, "%s/depth.txt", dir);
+    FILE *d2 = fopen(path, "a");
+    assert_non_null(d2);
+    fprintf(d2, "1305031102.999 depth/missing.png\n1305031103.000 depth/corrupt.png\n");
+    assert_int_equal(fclose(d2), 0);
+    snprintf(path, sizeof path, "%s/depth/corrupt.png", dir);
+    write_text(path, "\x89PNG\r\n\x1a\nthis is not a png at all");
+    s = source_open(uri, err, sizeof err);
+    assert_non_null(s);
+    int got = 0, r;
+    while ((r = source_next(s, &f, 5000)) != SOURCE_EOF) {
+        assert_int_equal(r, 1);
+        got++;
+    }
+    assert_int_equal(got, N);
+    assert_true(s->c.malformed == 2);
+    source_close(s);
+    /* no depth.txt: an error at open, naming it */
+    char empty[300];
+    path_in(empty, sizeof empty, "not_a_dataset");
+    assert_int_equal(mkdir(empty, 0755), 0);
+    snprintf(uri, sizeof uri, "tum:%s", empty);
+    assert_null(source_open(uri, err, sizeof err));
+    assert_non_null(strstr(err, "depth.txt"));
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -543,6 +683,7 @@ int main(void)
         cmocka_unit_test(test_tum_parsing),       cmocka_unit_test(test_interpolation),
         cmocka_unit_test(test_pose_file),         cmocka_unit_test(test_pose_stream),
         cmocka_unit_test(test_turntable),         cmocka_unit_test(test_two_mounted_cameras),
+        cmocka_unit_test(test_tum_dataset),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }
