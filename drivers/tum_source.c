@@ -219,7 +219,7 @@ static int read_depth_png(tum_state *st, const char *path, uint32_t *w, uint32_t
     for (png_uint_32 y = 0; y < H; y++) {
         png_read_row(p, (png_bytep)row, NULL);
         for (png_uint_32 x = 0; x < W; x++)
-            st->px[(size_t)y * W + x] = (float)((double)row[x] / 5001.0);
+            st->px[(size_t)y * W + x] = (float)((double)row[x] / 5000.0);
     }
     png_read_end(p, NULL);
     free(row);
