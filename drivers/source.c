@@ -10,6 +10,7 @@
 
 extern const source_ops SOURCE_SIM;
 extern const source_ops SOURCE_REPLAY;
+extern const source_ops SOURCE_TUM;       /* drivers/tum_source.c */
 extern const source_ops SOURCE_V4L2;      /* drivers/v4l2.c */
 extern const source_ops SOURCE_LIBCAMERA; /* drivers/libcamera_source.c (says "not built in" without libcamera) */
 extern const source_ops SOURCE_USB;       /* drivers/kinect_usb.c (says "not built in" without libusb) */
@@ -20,6 +21,7 @@ extern const source_ops SOURCE_USB;       /* drivers/kinect_usb.c (says "not bui
 static const source_ops *const BACKENDS[] = {
     &SOURCE_SIM,
     &SOURCE_REPLAY,
+    &SOURCE_TUM,
     /* add device backends here, one line each */
     &SOURCE_V4L2,
     &SOURCE_LIBCAMERA,
@@ -279,6 +281,14 @@ source *source_open_hint(const char *uri, int lattice_hint, char *err, size_t er
         return NULL;
     }
     free(rest);
+    if (si->poses == POSES_OWN && si->pub.default_poses[0]) {
+        if (pose_tum_load(si->pub.default_poses, &si->track, why, sizeof why)) {
+            snprintf(err, errlen, "%s: %s", ops->scheme, why);
+            source_close(&si->pub);
+            return NULL;
+        }
+        si->poses = POSES_FILE;
+    }
     return &si->pub;
 }
 
