@@ -1,0 +1,177 @@
+/* fccmesh-bench poses [--seconds S]: the cost of the pose keys (drivers/pose.h, source.c).
+ *   1. pose matching: frames per second through pose_track_at (a 100 Hz TUM-like trajectory,
+ *      slerp) + the mount + a turntable, with 1, 2 and 4 sensors in parallel threads, one
+ *      trajectory each. JSON: sensors, fps.
+ *   2. poses=stream latency: frames at 30 fps (they arrive at their timestamps), poses at
+ *      100 Hz each arriving 0..10 ms (uniform jitter) after its timestamp, in order, through the
+ *      real pose_live track; the added latency of a frame is how long pose_live_wait held it
+ *      (--pose-wait 100). JSON: sensors 1, fps, pose_rate_hz, added_latency_p50_ms / p99 / max,
+ *      frames, frames_dropped. Target: p99 <= the pose interval + 5 ms, nothing dropped. */
+#include <math.h>
+#include <pthread.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+#include "bench/benchlib.h"
+#include "drivers/pose.h"
+
+static uint64_t mono_ns(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (uint64_t)ts.tv_sec * 1000000000ull + (uint64_t)ts.tv_nsec;
+}
+
+static void sleep_until(uint64_t t)
+{
+    struct timespec ts = {(time_t)(t / 1000000000ull), (long)(t % 1000000000ull)};
+    while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, NULL))
+        ;
+}
+
+static void traj(pose_track *t, int seed, double seconds)
+{
+    memset(t, 0, sizeof *t);
+    for (int k = 0; k <= (int)(seconds * 100); k++) {
+        double a = 0.7 * k * 0.01 + seed;
+        pose_sample s = {1000000000ull + (uint64_t)k * 10000000ull,
+                         {cos(a), sin(a), 0.1 * seed},
+                         {0, 0, sin(a / 2), cos(a / 2)}};
+        pose_track_push(t, &s);
+    }
+}
+
+typedef struct match_job {
+    pose_track t;
+    uint64_t frames;
+    double checksum;
+} match_job;
+
+static void *match_main(void *p)
+{
+    match_job *j = p;
+    frame_pose M, T, P;
+    pose_sample ms = {0, {0.1, 0.2, 0.3}, {0, 0.6, 0, 0.8}};
+    pose_from_sample(&ms, &M);
+    const double axis[3] = {0, 0, 1}, c[3] = {0, 0, 0};
+    uint64_t t0 = j->t.s[0].t_ns, t1 = j->t.s[j->t.n - 1].t_ns;
+    for (uint64_t t = t0; t <= t1; t += 1000000ull) { /* 1000 "frames" a second of trajectory */
+        pose_sample s;
+        if (pose_track_at(&j->t, t, 100000000ull, &s) != POSE_OK)
+            continue;
+        pose_from_sample(&s, &P);
+        pose_compose(&P, &M, &P);
+        pose_axis_angle(axis, -0.5 * (double)(t - t0) * 1e-9, c, &T);
+        pose_compose(&T, &P, &P);
+        j->checksum += P.t[0];
+        j->frames++;
+    }
+    return NULL;
+}
+
+typedef struct stream_job {
+    pose_live *l;
+    uint64_t start, end;
+    uint64_t rng;
+} stream_job;
+
+static double urand(uint64_t *x)
+{
+    *x = *x * 6364136223846793005ull + 1442695040888963407ull;
+    return (double)(*x >> 11) / 9007199254740992.0;
+}
+
+/* Poses every 10 ms of the clock, each pushed 0..10 ms after its time, in order. */
+static void *pose_main(void *p)
+{
+    stream_job *j = p;
+    uint64_t last_arrival = 0;
+    for (uint64_t t = j->start; t < j->end + 50000000ull; t += 10000000ull) {
+        uint64_t arrival = t + (uint64_t)(urand(&j->rng) * 10e6);
+        if (arrival < last_arrival)
+            arrival = last_arrival;
+        last_arrival = arrival;
+        sleep_until(arrival);
+        pose_sample s = {t, {0, 0, 0}, {0, 0, 0, 1}};
+        pose_live_push(j->l, &s);
+    }
+    return NULL;
+}
+
+static int cmp_d(const void *a, const void *b)
+{
+    double x = *(const double *)a, y = *(const double *)b;
+    return x < y ? -1 : x > y;
+}
+
+int bench_poses(int argc, char **argv)
+{
+    double seconds = 5;
+    for (int i = 1; i < argc; i++)
+        if (!strcmp(argv[i], "--seconds") && i + 1 < argc)
+            seconds = atof(argv[++i]);
+        else {
+            fprintf(stderr, "usage: fccmesh-bench poses [--seconds S]\n");
+            return 2;
+        }
+    static const int NS[] = {1, 2, 4};
+    for (int k = 0; k < 3; k++) {
+        int n = NS[k];
+        match_job jobs[4];
+        pthread_t th[4];
+        for (int i = 0; i < n; i++) {
+            memset(&jobs[i], 0, sizeof jobs[i]);
+            traj(&jobs[i].t, i, 60);
+        }
+        double t0 = bench_now_s();
+        for (int i = 0; i < n; i++)
+            pthread_create(&th[i], NULL, match_main, &jobs[i]);
+        uint64_t frames = 0;
+        double cs = 0;
+        for (int i = 0; i < n; i++) {
+            pthread_join(th[i], NULL);
+            frames += jobs[i].frames;
+            cs += jobs[i].checksum;
+            pose_track_free(&jobs[i].t);
+        }
+        double dt = bench_now_s() - t0;
+        printf("{\"bench\":\"poses\",\"test\":\"match\",\"sensors\":%d,\"frames\":%llu,\"seconds\":%.4f,\"fps\":%.0f,"
+               "\"checksum\":%.3f}\n",
+               n, (unsigned long long)frames, dt, (double)frames / dt, cs);
+        fflush(stdout);
+    }
+    /* the live stream */
+    pose_live l;
+    if (pose_live_init(&l))
+        return 1;
+    uint64_t start = mono_ns() + 20000000ull;
+    int nf = (int)(seconds * 30);
+    stream_job sj = {&l, start, start + (uint64_t)nf * 33333333ull, 42};
+    pthread_t pt;
+    pthread_create(&pt, NULL, pose_main, &sj);
+    double *lat = calloc((size_t)nf, sizeof *lat);
+    int dropped = 0, got = 0;
+    for (int f = 0; f < nf; f++) {
+        uint64_t ts = start + (uint64_t)f * 33333333ull;
+        sleep_until(ts);   /* the frame arrives at its timestamp */
+        uint64_t t_in = mono_ns();
+        pose_sample s;
+        int r = pose_live_wait(&l, ts, 100000000ull, t_in + 100000000ull, &s);
+        if (r != POSE_OK) {
+            dropped++;
+            continue;
+        }
+        lat[got++] = (double)(mono_ns() - t_in) * 1e-6;
+    }
+    pthread_join(pt, NULL);
+    pose_live_destroy(&l);
+    qsort(lat, (size_t)got, sizeof *lat, cmp_d);
+    double p50 = got ? lat[got / 2] : 0, p99 = got ? lat[(size_t)(0.99 * (got - 1))] : 0, mx = got ? lat[got - 1] : 0;
+    printf("{\"bench\":\"poses\",\"test\":\"stream\",\"sensors\":1,\"fps\":30,\"pose_rate_hz\":100,\"jitter_ms\":10,"
+           "\"frames\":%d,\"added_latency_p50_ms\":%.2f,\"added_latency_p99_ms\":%.2f,\"added_latency_max_ms\":%.2f,"
+           "\"frames_dropped\":%d,\"target_p99_ms\":15}\n",
+           nf, p50, p99, mx, dropped);
+    free(lat);
+    return 0;
+}
