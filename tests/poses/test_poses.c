@@ -9,7 +9,7 @@
  *   - poses=stream: a frame waits for bracketing poses (pushed from another thread) and is
  *     interpolated; without poses it is dropped after the wait (counted); backwards poses are
  *     dropped and counted;
- *   - turntable: a fixed camera with turntable= gives the orbit's poses;
+ *   - turntable: a fixed camera with turntable= gives the orbit's poses and its occupancy;
  *   - two fixed cameras on opposite sides of a ball, each told its mount, fuse into exactly the
  *     occupancy of one camera visiting both positions; moving one mount by 2 cm changes it;
  *   - tum:DIR: a folder in the TUM RGB-D layout written from the simulator (16-bit PNGs through
@@ -381,6 +381,9 @@ static void test_pose_stream(void **st)
     source_close(s);
 }
 
+static grid_t *fuse(const char *const *uris, int n);
+static uint64_t occupancy_diff(const grid_t *a, const grid_t *b);
+
 /* The sim orbit's frame k pose is D^k * P0 for a rotation D about the orbit's axis: a fixed
  * camera at P0 with turntable= turning the other way gives the same poses. */
 static void test_turntable(void **st)
@@ -444,6 +447,17 @@ static void test_turntable(void **st)
     }
     assert_true(worst < 1e-9);
     source_close(s);
+    /* and the scans agree: the turntable's occupancy is the orbit's */
+    char own[300], uown[400];
+    path_in(own, sizeof own, "orbit3.fccrec");
+    assert_int_equal(pose_rec_make(SIM ",frames=12", N, T0, DT, 0, own, NULL, NULL), 0);
+    snprintf(uown, sizeof uown, "replay:%s,rate=0", own);
+    const char *a[] = {uri}, *b[] = {uown};
+    grid_t *ga = fuse(a, 1), *gb = fuse(b, 1);
+    assert_true(grid_count_occupied(gb) > 0);
+    assert_true(occupancy_diff(ga, gb) == 0);
+    grid_free(ga);
+    grid_free(gb);
 }
 
 /* Integrate every frame of each URI in turn into a fresh grid over the sim ball's volume. */
