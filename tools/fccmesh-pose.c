@@ -127,6 +127,15 @@ int main(int argc, char **argv)
         fccmesh_close(c);
         return 1;
     }
+    /* no mesh wanted: an empty region keeps the snapshot small (the server reads a client only
+     * while its output drains) */
+    proto_subscribe none = {PROTO_REGION_LATTICE, {2000000, 2000000, 2000000}, {2000000, 2000000, 2000000}};
+    r = fccmesh_subscribe(c, &none);
+    if (r) {
+        fprintf(stderr, "fccmesh-pose: %s: %s\n", addr, proto_strerror(r));
+        fccmesh_close(c);
+        return 1;
+    }
     char line[1024];
     unsigned long ln = 0, sent = 0, bad = 0;
     uint64_t t0_pose = 0, t0_wall = 0;

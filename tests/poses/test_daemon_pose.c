@@ -150,6 +150,15 @@ static void test_pose_errors(void **st)
     free(log);
 }
 
+static int g_pongs;
+static void on_pong(void *u, uint64_t nonce, uint64_t rtt)
+{
+    (void)u;
+    (void)rtt;
+    if (nonce == 77)
+        g_pongs++;
+}
+
 /* Run a daemon on source URI, optionally feed poses, and return its mesh once quiet. */
 enum { FEED_NONE, FEED_LIB, FEED_TOOL };
 static void mesh_of(const char *uri, int feed, mesh *out)
@@ -160,6 +169,8 @@ static void mesh_of(const char *uri, int feed, mesh *out)
     if (feed == FEED_LIB) {
         fccmesh_options o;
         memset(&o, 0, sizeof o);
+        o.cb.on_pong = on_pong;
+        g_pongs = 0;
         fccmesh_client *fc;
         assert_int_equal(fccmesh_connect(d.addr, &o, &fc), 0);
         assert_int_equal(fccmesh_welcome(fc)->version, 2);
@@ -170,6 +181,12 @@ static void mesh_of(const char *uri, int feed, mesh *out)
         assert_int_equal(fccmesh_send_pose(fc, "", 1, p, q1), -PROTO_E_VALUE);
         for (int k = 0; k < NF; k++)
             assert_int_equal(fccmesh_send_pose(fc, "source0", g_fr[k].t_ns, g_fr[k].pose.t, g_fr[k].q), 0);
+        /* the server reads a client only while it drains its output (the snapshot): read until
+         * a PING sent after the poses comes back, so every pose has been handled */
+        assert_int_equal(fccmesh_ping(fc, 77), 0);
+        for (int i = 0; i < 600 && !g_pongs; i++)
+            assert_true(fccmesh_poll(fc, 100) >= 0);
+        assert_true(g_pongs > 0);
         fccmesh_close(fc);
     } else if (feed == FEED_TOOL) {
         char bin[300];
@@ -218,11 +235,57 @@ static void test_stripped_poses_resupplied(void **st)
     mesh_free(&bare);
 }
 
+/* Two fixed cameras, each with its own mount, into one grid: both are integrated and shown per
+ * source in STATS; their names must differ. */
+static void test_two_sources_one_grid(void **st)
+{
+    (void)st;
+    char ra[300], rb[300], ua[700], ub[700];
+    snprintf(ra, sizeof ra, "%s/cam_a.fccrec", g_dir);
+    snprintf(rb, sizeof rb, "%s/cam_b.fccrec", g_dir);
+    pose_rec_frame fr[5];
+    assert_int_equal(pose_rec_make_some(SIM ",frames=5", 5, 1u << 0, 4000000000ull, 0, 1, ra, NULL, fr), 0);
+    assert_int_equal(pose_rec_make_some(SIM ",frames=5", 5, 1u << 4, 4000000000ull, 0, 1, rb, NULL, NULL), 0);
+    snprintf(ua, sizeof ua, "replay:%s,rate=0,name=left,tx=%.17g,ty=%.17g,tz=%.17g,qx=%.17g,qy=%.17g,qz=%.17g,qw=%.17g", ra,
+             fr[0].pose.t[0], fr[0].pose.t[1], fr[0].pose.t[2], fr[0].q[0], fr[0].q[1], fr[0].q[2], fr[0].q[3]);
+    snprintf(ub, sizeof ub, "replay:%s,rate=0,name=right,tx=%.17g,ty=%.17g,tz=%.17g,qx=%.17g,qy=%.17g,qz=%.17g,qw=%.17g", rb,
+             fr[4].pose.t[0], fr[4].pose.t[1], fr[4].pose.t[2], fr[4].q[0], fr[4].q[1], fr[4].q[2], fr[4].q[3]);
+    const char *args[] = {"--source", ua, "--source", ub, "--stats-interval", "0", NULL};
+    daemon_proc d;
+    assert_int_equal(daemon_start(&d, NULL, args), 0);
+    tclient c;
+    assert_int_equal(tclient_open(&c, d.addr), 0);
+    assert_int_equal(tclient_hello(&c, NULL, 1), 0);
+    assert_int_equal(tclient_wait_quiet(&c, 60000), 0);
+    assert_int_equal(tclient_stat(&c, "frames_integrated"), 2);
+    assert_int_equal(tclient_stat(&c, "s0_frames"), 1);
+    assert_int_equal(tclient_stat(&c, "s1_frames"), 1);
+    assert_int_equal(tclient_stat(&c, "frames_no_pose"), 0);
+    mesh m = {0};
+    assert_int_equal(tclient_mesh(&c, &m), 0);
+    assert_true(m.nt > 100);
+    mesh_free(&m);
+    tclient_close(&c);
+    assert_int_equal(daemon_stop(&d, SIGTERM, 20000), 0);
+    /* one name twice: refused at start */
+    snprintf(ub, sizeof ub, "replay:%s,rate=0,name=left", rb);
+    char bin[300], out[400];
+    harness_bin("fccmeshd", bin, sizeof bin);
+    snprintf(out, sizeof out, "%s/dup.err", g_dir);
+    const char *argv[] = {bin, "--source", ua, "--source", ub, "--listen", "unix:/nonexistent/x.sock", NULL};
+    assert_int_equal(run_cmd(argv, 20000, NULL, out), 1);
+    char *e = read_file_all(out, NULL);
+    assert_non_null(e);
+    assert_non_null(strstr(e, "both named 'left'"));
+    free(e);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_pose_errors),
         cmocka_unit_test(test_stripped_poses_resupplied),
+        cmocka_unit_test(test_two_sources_one_grid),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }
