@@ -94,7 +94,7 @@ int main(int argc, char **argv)
         return 0;
     }
     if (d->cfg.want_version) {
-        printf("fccmeshd %s (protocol version %d)\n", FCCMESHD_VERSION, PROTO_VERSION);
+        printf("fccmeshd %s (protocol versions %d..%d)\n", FCCMESHD_VERSION, PROTO_VERSION_MIN, PROTO_VERSION_MAX);
         return 0;
     }
     if (d->cfg.want_list_sources) {
