@@ -436,6 +436,38 @@ static int to_world(const grid_t *g, const mesh *in, wmesh *out)
 
 /* ---- one case ---------------------------------------------------------------------------- */
 
+/* The sim URI of a scan: n frames on a path (sphere: n views; orbit: n per turn; turntable:
+ * its default three rings share the n frames). */
+static void scan_uri(char *uri, size_t len, const char *scene, const char *path, int n, int width, int height,
+                     double noise_mm)
+{
+    int k = !strcmp(path, "turntable") ? (n / 3 > 0 ? n / 3 : 1) : n;
+    snprintf(uri, len, "sim:scene=%s,fps=0,frames=%d,width=%d,height=%d,noise=%g,seed=5,path=%s,%s=%d", scene, n,
+             width, height, noise_mm / 1000, path, strcmp(path, "sphere") ? "orbit" : "views", k);
+}
+
+/* An fcc grid of spacing s with the source's working volume and min weight 2 (the daemon's
+ * default); NULL if the source suggests no volume. */
+static grid_t *scan_grid(const source *src, double s)
+{
+    if (!src->has_volume)
+        return NULL;
+    lattice_xf xf;
+    xf_identity(&xf);
+    xf.s = s;
+    grid_t *g = grid_new(LATTICE_FCC, &xf);
+    if (!g)
+        return NULL;
+    grid_set_min_weight(g, 2);
+    int blo[3], bhi[3];
+    grid_volume_from_world(g, src->volume, src->volume + 3, blo, bhi);
+    if (grid_set_volume(g, blo, bhi, NULL)) {
+        grid_free(g);
+        return NULL;
+    }
+    return g;
+}
+
 typedef struct opts {
     int width, height, frames, views, peer;
     size_t samples;
@@ -491,14 +523,7 @@ static int run_case(const char *scene, double noise_mm, double s, const char *pa
 {
     char uri[512], err[256];
     int n = strcmp(path, "sphere") ? o->frames : o->views;
-    snprintf(uri, sizeof uri, "sim:scene=%s,fps=0,frames=%d,width=%d,height=%d,noise=%g,seed=5,path=%s%s", scene, n,
-             o->width, o->height, noise_mm / 1000, path, strcmp(path, "sphere") ? "" : "");
-    if (!strcmp(path, "sphere"))
-        snprintf(uri + strlen(uri), sizeof uri - strlen(uri), ",views=%d", n);
-    else if (!strcmp(path, "orbit"))
-        snprintf(uri + strlen(uri), sizeof uri - strlen(uri), ",orbit=%d", n);
-    else if (!strcmp(path, "turntable")) /* the default three rings share the frames */
-        snprintf(uri + strlen(uri), sizeof uri - strlen(uri), ",orbit=%d", n / 3 > 0 ? n / 3 : 1);
+    scan_uri(uri, sizeof uri, scene, path, n, o->width, o->height, noise_mm);
     source *src = source_open(uri, err, sizeof err);
     if (!src || source_start(src)) {
         fprintf(stderr, "accuracy: %s: %s\n", uri, src ? src->err : err);
@@ -512,28 +537,12 @@ static int run_case(const char *scene, double noise_mm, double s, const char *pa
         source_close(src);
         return -1;
     }
-    frame *fr = calloc((size_t)n, sizeof *fr);
-    uint8_t **data = calloc((size_t)n, sizeof *data);
-    for (int i = 0; i < n; i++) {
-        frame f;
-        if (source_next(src, &f, -1) != 1) {
-            fprintf(stderr, "accuracy: %s: %s\n", uri, src->err);
-            return -1;
-        }
-        fr[i] = f;
-        data[i] = malloc(f.size);
-        memcpy(data[i], f.data, f.size);
-        fr[i].data = data[i];
-    }
-    lattice_xf xf;
-    xf_identity(&xf);
-    xf.s = s;
-    grid_t *g = grid_new(LATTICE_FCC, &xf);
-    grid_set_min_weight(g, 2);
-    int blo[3], bhi[3];
-    grid_volume_from_world(g, src->volume, src->volume + 3, blo, bhi);
-    if (!src->has_volume || grid_set_volume(g, blo, bhi, NULL)) {
-        fprintf(stderr, "accuracy: no working volume for %s\n", uri);
+    bench_frame *fr = bench_hold_frames(src, n, "accuracy");
+    grid_t *g = fr ? scan_grid(src, s) : NULL;
+    if (!g) {
+        fprintf(stderr, "accuracy: no frames or no working volume for %s\n", uri);
+        bench_free_frames(fr, n);
+        source_close(src);
         return -1;
     }
     integrate_opts io;
@@ -542,7 +551,7 @@ static int run_case(const char *scene, double noise_mm, double s, const char *pa
     integrator *it = integrator_new(&io);
     double t0 = bench_now_s();
     for (int i = 0; i < n; i++)
-        if (integrate_frame(it, g, &fr[i], NULL, NULL, err, sizeof err)) {
+        if (integrate_frame(it, g, &fr[i].f, NULL, NULL, err, sizeof err)) {
             fprintf(stderr, "accuracy: %s\n", err);
             return -1;
         }
@@ -562,7 +571,7 @@ static int run_case(const char *scene, double noise_mm, double s, const char *pa
             record_writer *w = record_writer_open_hints(rec, 1, &h, err, sizeof err);
             int ok = w != NULL;
             for (int i = 0; ok && i < n; i++)
-                ok = record_writer_write(w, &fr[i], err, sizeof err) == 0;
+                ok = record_writer_write(w, &fr[i].f, err, sizeof err) == 0;
             ok = w && record_writer_close(w, err, sizeof err) == 0 && ok;
             if (ok) {
                 run_peer(rec, s, &sc, s, truth, ntruth, o, &peer[0]);
@@ -619,10 +628,7 @@ static int run_case(const char *scene, double noise_mm, double s, const char *pa
     free(truth);
     integrator_free(it);
     grid_free(g);
-    for (int i = 0; i < n; i++)
-        free(data[i]);
-    free(data);
-    free(fr);
+    bench_free_frames(fr, n);
     return 0;
 }
 
@@ -630,26 +636,19 @@ struct grid *bench_scan_grid(const char *scene, double spacing, const char *path
                              double noise_mm)
 {
     char uri[512], err[256];
-    snprintf(uri, sizeof uri, "sim:scene=%s,fps=0,frames=%d,width=%d,height=%d,noise=%g,seed=5,path=%s,%s=%d", scene,
-             frames, width, height, noise_mm / 1000, path, strcmp(path, "sphere") ? "orbit" : "views", frames);
+    scan_uri(uri, sizeof uri, scene, path, frames, width, height, noise_mm);
     source *src = source_open(uri, err, sizeof err);
     if (!src || source_start(src)) {
         fprintf(stderr, "%s: %s\n", uri, src ? src->err : err);
         source_close(src);
         return NULL;
     }
-    lattice_xf xf;
-    xf_identity(&xf);
-    xf.s = spacing;
-    grid_t *g = grid_new(LATTICE_FCC, &xf);
-    grid_set_min_weight(g, 2);
-    int blo[3], bhi[3];
-    grid_volume_from_world(g, src->volume, src->volume + 3, blo, bhi);
+    grid_t *g = scan_grid(src, spacing);
     integrate_opts io;
     integrate_default_opts(&io, spacing);
     io.no_return_free = src->no_return_free;
     integrator *it = integrator_new(&io);
-    int ok = src->has_volume && !grid_set_volume(g, blo, bhi, NULL);
+    int ok = g != NULL;
     for (int i = 0; ok && i < frames; i++) {
         frame f;
         ok = source_next(src, &f, -1) == 1 && !integrate_frame(it, g, &f, NULL, NULL, err, sizeof err);

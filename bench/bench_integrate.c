@@ -24,12 +24,7 @@ static double cpu_now_s(void)
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
-typedef struct held {
-    frame f;
-    uint8_t *data;
-} held;
-
-static int run_pass(const char *name, grid_t *g, const integrate_opts *o, held *fr, int n, int W, int H, double s)
+static int run_pass(const char *name, grid_t *g, const integrate_opts *o, bench_frame *fr, int n, int W, int H, double s)
 {
     integrator *it = integrator_new(o);
     flip_list fl = {0};
@@ -93,19 +88,10 @@ int bench_integrate(int argc, char **argv)
         fprintf(stderr, "integrate: %s\n", err);
         return 1;
     }
-    held *fr = calloc((size_t)n, sizeof *fr);
     double tr = bench_now_s();
-    for (int i = 0; i < n; i++) {
-        frame f;
-        if (source_next(src, &f, -1) != 1) {
-            fprintf(stderr, "integrate: %s\n", src->err);
-            return 1;
-        }
-        fr[i].f = f;
-        fr[i].data = malloc(f.size);
-        memcpy(fr[i].data, f.data, f.size);
-        fr[i].f.data = fr[i].data;
-    }
+    bench_frame *fr = bench_hold_frames(src, n, "integrate");
+    if (!fr)
+        return 1;
     fprintf(stderr, "integrate: rendered %d frames in %.1f s (not timed)\n", n, bench_now_s() - tr);
     lattice_xf xf;
     xf_identity(&xf);
@@ -124,8 +110,6 @@ int bench_integrate(int argc, char **argv)
     integrate_default_opts(&o, s);
     int rc = run_pass("first", g, &o, fr, n, W, H, s) || run_pass("steady", g, &o, fr, n, W, H, s);
     grid_free(g);
-    for (int i = 0; i < n; i++)
-        free(fr[i].data);
-    free(fr);
+    bench_free_frames(fr, n);
     return rc ? 1 : 0;
 }

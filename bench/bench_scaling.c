@@ -13,11 +13,6 @@
 #include "grid/task_pool.h"
 #include "march/incremental.h"
 
-typedef struct held {
-    frame f;
-    uint8_t *data;
-} held;
-
 static uint64_t fnv(uint64_t h, const void *p, size_t n)
 {
     const unsigned char *c = p;
@@ -26,7 +21,7 @@ static uint64_t fnv(uint64_t h, const void *p, size_t n)
     return h;
 }
 
-static int run(const extractor *ex, const double vol[6], int has_vol, double s, held *fr, int n, int threads,
+static int run(const extractor *ex, const double vol[6], int has_vol, double s, bench_frame *fr, int n, int threads,
                double *integ_ms, double *march_ms, uint64_t *digest, double *blocks)
 {
     lattice_xf xf;
@@ -125,18 +120,9 @@ int bench_scaling(int argc, char **argv)
         fprintf(stderr, "scaling: %s\n", err);
         return 1;
     }
-    held *fr = calloc((size_t)n, sizeof *fr);
-    for (int i = 0; i < n; i++) {
-        frame f;
-        if (source_next(src, &f, -1) != 1) {
-            fprintf(stderr, "scaling: %s\n", src->err);
-            return 1;
-        }
-        fr[i].f = f;
-        fr[i].data = malloc(f.size);
-        memcpy(fr[i].data, f.data, f.size);
-        fr[i].f.data = fr[i].data;
-    }
+    bench_frame *fr = bench_hold_frames(src, n, "scaling");
+    if (!fr)
+        return 1;
     double vol[6] = {0};
     int has_vol = src->has_volume;
     if (has_vol)
@@ -166,8 +152,6 @@ int bench_scaling(int argc, char **argv)
                ex->name, W, H, s, n, cores, t, im, mm, im + mm, total1 / (im + mm), nb, dg == d1 ? "true" : "false");
         fflush(stdout);
     }
-    for (int i = 0; i < n; i++)
-        free(fr[i].data);
-    free(fr);
+    bench_free_frames(fr, n);
     return rc;
 }

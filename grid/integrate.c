@@ -233,9 +233,10 @@ static int mark_free(integrator *it, const depth_view *v)
     return 0;
 }
 
-/* Per-tile depth range of the valid pixels. */
-static int make_tiles(integrator *it, const depth_view *v)
+/* Per-tile depth range of the valid pixels; *valid counts them. */
+static int make_tiles(integrator *it, const depth_view *v, uint64_t *valid)
 {
+    uint64_t n_valid = 0;
     int tw = (v->W + TILE - 1) / TILE, th = (v->H + TILE - 1) / TILE;
     size_t n = (size_t)tw * (size_t)th;
     if (n > it->tile_cap) {
@@ -270,6 +271,8 @@ static int make_tiles(integrator *it, const depth_view *v)
             if (d < 0) {
                 fl[x / TILE] |= TILE_FREE;
                 d = 1e30f; /* free as far as no_return_free: behind nothing, in front of everything */
+            } else {
+                n_valid++;
             }
             if (d < mn[x / TILE])
                 mn[x / TILE] = d;
@@ -277,12 +280,15 @@ static int make_tiles(integrator *it, const depth_view *v)
                 mx[x / TILE] = d;
         }
     }
+    *valid = n_valid;
     return 0;
 }
 
-/* What this view can do to block b: 0 nothing (outside the frustum, wholly behind the
- * measured depth plus the truncation, or settled free space wholly in front of it), 1 update.
- * Conservative: a block is skipped only when updating it would change no value. */
+/* What this view can do to a box of positions: 0 nothing (outside the frustum, settled free
+ * space wholly in front of the surface, or wholly hidden with nothing left to mark), 1 project
+ * every point, 2 all free space (no projection), 3 all hidden behind the surface (only never-
+ * seen points are marked). Conservative: it skips or shortcuts only where the per-point
+ * update would give the same values. */
 static int box_mode(const integrator *it, const depth_view *v, const int lo[3], int size, int settled,
                     int settled_occluded, double trunc)
 {
@@ -604,10 +610,10 @@ static int integrate_depth(integrator *it, grid_t *g, const frame *f, flip_list 
     depth_view v;
     if (depth_prepare(it, g, f, &v, err, errlen))
         return -1;
-    if ((it->o.no_return_free > 0 && mark_free(it, &v)) || make_tiles(it, &v))
+    uint64_t valid = 0;
+    if ((it->o.no_return_free > 0 && mark_free(it, &v)) || make_tiles(it, &v, &valid))
         goto oom;
-    for (size_t i = 0, n = (size_t)v.W * (size_t)v.H; i < n; i++)
-        st->pixels += it->depth[i] > 0;
+    st->pixels += valid;
     it->n = 0;
     uint64_t skipped = 0;
     for (int bz = vlo[2]; bz <= vhi[2]; bz++)

@@ -108,14 +108,13 @@ int march_full(const grid_t *g, const extractor *ex, mesh *out, march_stats *st)
     return r;
 }
 
-int march_welded(const grid_t *g, const extractor *ex, mesh *out, march_stats *st)
+/* The box [lo, hi) of the candidate blocks: their count, 0 if none, -1 on OOM. */
+static long candidate_box(const grid_t *g, const extractor *ex, int lo[3], int hi[3])
 {
     block_id *ids;
     size_t n;
-    memset(out, 0, sizeof *out);
     if (march_candidate_blocks(g, ex, &ids, &n))
         return -1;
-    int lo[3] = {0}, hi[3] = {0};
     for (size_t i = 0; i < n; i++) {
         int b[3];
         block_id_unpack(ids[i], b);
@@ -127,8 +126,16 @@ int march_welded(const grid_t *g, const extractor *ex, mesh *out, march_stats *s
         }
     }
     free(ids);
-    if (!n)
-        return 0;
+    return (long)n;
+}
+
+int march_welded(const grid_t *g, const extractor *ex, mesh *out, march_stats *st)
+{
+    int lo[3] = {0}, hi[3] = {0};
+    memset(out, 0, sizeof *out);
+    long n = candidate_box(g, ex, lo, hi);
+    if (n <= 0)
+        return (int)n;
     march_scratch *sc = march_scratch_new();
     if (!sc)
         return -1;
@@ -139,27 +146,11 @@ int march_welded(const grid_t *g, const extractor *ex, mesh *out, march_stats *s
 
 int march_full_box(const grid_t *g, const extractor *ex, mesh *out, march_stats *st)
 {
-    block_id *ids;
-    size_t n;
-    memset(out, 0, sizeof *out);
-    if (march_candidate_blocks(g, ex, &ids, &n))
-        return -1;
-    if (!n) {
-        free(ids);
-        return 0;
-    }
     int lo[3] = {0}, hi[3] = {0};
-    for (size_t i = 0; i < n; i++) {
-        int b[3];
-        block_id_unpack(ids[i], b);
-        for (int a = 0; a < 3; a++) {
-            if (!i || b[a] * GRID_B < lo[a])
-                lo[a] = b[a] * GRID_B;
-            if (!i || b[a] * GRID_B + GRID_B > hi[a])
-                hi[a] = b[a] * GRID_B + GRID_B;
-        }
-    }
-    free(ids);
+    memset(out, 0, sizeof *out);
+    long n = candidate_box(g, ex, lo, hi);
+    if (n <= 0)
+        return (int)n;
     tri_soup s = {0};
     int r = ex->march_box(g, lo, hi, &s, st);
     if (!r)
