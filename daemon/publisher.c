@@ -19,16 +19,7 @@ struct publisher {
     int cap, head, len;
     int shut;
     int efd;
-    /* network thread only */
-    uint64_t epoch, seq;
-    mesh_store *store;
-    record_cache *cache;
-    block_id *ids;
-    size_t idcap;
-    proto_buf frame[PROTO_CODING_COUNT];
-    int frame_state[PROTO_CODING_COUNT];   /* 0 not built, 1 built, -1 too large */
-    pub_frame *shared[PROTO_CODING_COUNT]; /* the built frame as a shared buffer, or NULL */
-    const pub_delta *cur;
+    feed *feed;             /* network thread only */
 };
 
 publisher *publisher_new(uint64_t epoch, uint64_t start_seq, int inbox_capacity)
@@ -38,22 +29,18 @@ publisher *publisher_new(uint64_t epoch, uint64_t start_seq, int inbox_capacity)
         return NULL;
     p->cap = inbox_capacity > 0 ? inbox_capacity : 4;
     p->box = calloc((size_t)p->cap, sizeof *p->box);
-    p->store = mesh_store_new();
-    p->cache = record_cache_new();
+    p->feed = feed_new(epoch, start_seq);
     p->efd = eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC);
-    if (!p->box || !p->store || !p->cache || p->efd < 0) {
+    if (!p->box || !p->feed || p->efd < 0) {
         if (p->efd >= 0)
             close(p->efd);
         free(p->box);
-        mesh_store_free(p->store);
-        record_cache_free(p->cache);
+        feed_free(p->feed);
         free(p);
         return NULL;
     }
     pthread_mutex_init(&p->mu, NULL);
     pthread_cond_init(&p->room, NULL);
-    p->epoch = epoch;
-    p->seq = start_seq;
     return p;
 }
 
@@ -65,13 +52,7 @@ void publisher_free(publisher *p)
         mesh_delta_free(&p->box[(p->head + i) % p->cap].d);
     free(p->box);
     close(p->efd);
-    mesh_store_free(p->store);
-    record_cache_free(p->cache);
-    free(p->ids);
-    for (int i = 0; i < PROTO_CODING_COUNT; i++) {
-        proto_buf_free(&p->frame[i]);
-        pub_frame_unref(p->shared[i]);
-    }
+    feed_free(p->feed);
     pthread_mutex_destroy(&p->mu);
     pthread_cond_destroy(&p->room);
     free(p);
@@ -132,113 +113,14 @@ int publisher_drain(publisher *p, pub_fanout_fn fan, void *ud)
     int applied = 0;
     inbox_item it;
     while (take(p, &it)) {
-        mesh_delta *d = &it.d;
-        if (d->n > p->idcap) {
-            block_id *ni = realloc(p->ids, d->n * sizeof *ni);
-            if (!ni) {
-                mesh_delta_free(d);
-                return -1;
-            }
-            p->ids = ni;
-            p->idcap = d->n;
-        }
-        size_t k = 0;
-        for (size_t i = 0; i < d->n; i++) {
-            block_update *u = &d->u[i];
-            int rc = mesh_store_put(p->store, u->id, u->revision, &u->m);
-            if (rc < 0) {
-                mesh_delta_free(d);
-                return -1;
-            }
-            if (rc == 1) {
-                p->ids[k++] = u->id;
-                if (!mesh_store_find(p->store, u->id, NULL))
-                    record_cache_drop(p->cache, u->id);
-            }
-        }
-        pub_delta pd = {.epoch = p->epoch, .base_seq = p->seq, .seq = d->seq, .ids = p->ids, .n = k,
-                        .t_in_ns = it.t_in_ns, .pub = p};
-        if (d->seq > p->seq)
-            p->seq = d->seq;
-        mesh_delta_free(d);
-        for (int c = 0; c < PROTO_CODING_COUNT; c++) {
-            p->frame_state[c] = 0;
-            pub_frame_unref(p->shared[c]);
-            p->shared[c] = NULL;
-        }
-        p->cur = &pd;
+        pub_delta pd;
+        if (feed_apply(p->feed, &it.d, it.t_in_ns, &pd) < 0)
+            return -1;
         fan(&pd, ud);
-        p->cur = NULL;
+        feed_end_delta(p->feed);
         applied++;
     }
     return applied;
 }
 
-const uint8_t *publisher_record(publisher *p, block_id id, proto_coding coding, size_t *len, int *err)
-{
-    uint64_t rev;
-    const mesh *m = mesh_store_find(p->store, id, &rev);
-    return record_cache_get(p->cache, id, rev, m, coding, len, err);
-}
-
-const uint8_t *pub_delta_frame(const pub_delta *pd, proto_coding coding, size_t *len)
-{
-    publisher *p = pd->pub;
-    if ((int)coding < 0 || coding >= PROTO_CODING_COUNT || p->cur != pd)
-        return NULL;
-    if (p->frame_state[coding] == 0) {
-        proto_buf *b = &p->frame[coding];
-        b->n = 0;
-        proto_mark mk;
-        int rc = proto_begin_delta(b, &mk, 0, pd->epoch, pd->base_seq, pd->seq);
-        for (size_t i = 0; rc >= 0 && i < pd->n; i++) {
-            size_t rl;
-            int err;
-            const uint8_t *rec = publisher_record(p, pd->ids[i], coding, &rl, &err);
-            rc = rec ? proto_append_record(b, &mk, rec, rl) : err;
-        }
-        if (rc >= 0)
-            rc = proto_finish(b, &mk);
-        p->frame_state[coding] = rc >= 0 ? 1 : -1;
-    }
-    if (p->frame_state[coding] != 1)
-        return NULL;
-    *len = p->frame[coding].n;
-    return p->frame[coding].p;
-}
-
-pub_frame *pub_delta_shared(const pub_delta *pd, proto_coding coding)
-{
-    size_t len;
-    const uint8_t *f = pub_delta_frame(pd, coding, &len);
-    if (!f)
-        return NULL;
-    publisher *p = pd->pub;
-    if (!p->shared[coding]) {
-        pub_frame *x = malloc(sizeof *x + len);
-        if (!x)
-            return NULL;
-        x->refs = 1;
-        x->len = len;
-        memcpy(x->data, f, len);
-        p->shared[coding] = x;
-    }
-    return p->shared[coding];
-}
-
-pub_frame *pub_frame_ref(pub_frame *f)
-{
-    f->refs++;
-    return f;
-}
-
-void pub_frame_unref(pub_frame *f)
-{
-    if (f && --f->refs == 0)
-        free(f);
-}
-
-const mesh_store *publisher_store(const publisher *p) { return p->store; }
-record_cache *publisher_cache(publisher *p) { return p->cache; }
-uint64_t publisher_epoch(const publisher *p) { return p->epoch; }
-uint64_t publisher_seq(const publisher *p) { return p->seq; }
+feed *publisher_feed(publisher *p) { return p->feed; }

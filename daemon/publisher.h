@@ -1,29 +1,19 @@
-/* The publisher: fan-out of the worker's deltas to the sessions.
+/* The publisher: the hand-over of the worker's deltas to the network thread.
  *
  * Worker side: publisher_post hands over a delta (ownership) and wakes the network thread
  * through an eventfd. The inbox is bounded: when it is full the worker waits (backpressure,
  * which in turn makes the frame queue drop its oldest frames); deltas are never dropped.
- * Network side: publisher_drain applies each delta to the published mesh_store (the store
- * that snapshots and pending-block flushes read) and gives every session a pub_delta: the
- * changed ids plus the DELTA message encoded once per coding on first use.
+ * Network side: publisher_drain applies each delta to the feed (feed.h: the published store
+ * and its encoded records and frames) and calls the fan-out with the pub_delta. Sessions read
+ * the feed only; nothing calls back into the publisher.
  */
 #ifndef FCCMESH_DAEMON_PUBLISHER_H
 #define FCCMESH_DAEMON_PUBLISHER_H
-#include <stddef.h>
 #include <stdint.h>
-#include "daemon/record_cache.h"
+#include "daemon/feed.h"
 #include "march/delta.h"
-#include "proto/proto.h"
 
 typedef struct publisher publisher;
-
-typedef struct pub_delta {
-    uint64_t epoch, base_seq, seq;
-    const block_id *ids;           /* changed blocks, ascending */
-    size_t n;
-    uint64_t t_in_ns;              /* when its oldest frame entered the daemon */
-    publisher *pub;
-} pub_delta;
 
 publisher *publisher_new(uint64_t epoch, uint64_t start_seq, int inbox_capacity);
 void publisher_free(publisher *p);
@@ -35,29 +25,9 @@ void publisher_shut(publisher *p);               /* wakes a waiting worker; post
 
 /* Network thread. */
 typedef void (*pub_fanout_fn)(const pub_delta *pd, void *ud);
-/* Apply every waiting delta and call fan(pd, ud) for each. Returns deltas applied, -1 on OOM. */
+/* Apply every waiting delta to the feed and call fan(pd, ud) for each (pd and its frames are
+ * valid during the call). Returns deltas applied, -1 on OOM. */
 int publisher_drain(publisher *p, pub_fanout_fn fan, void *ud);
-/* The DELTA message of pd coded with coding (header seq 0; patch it with proto_set_seq).
- * NULL if it cannot be one message (too large: send its blocks as pending instead). */
-const uint8_t *pub_delta_frame(const pub_delta *pd, proto_coding coding, size_t *len);
-
-/* The same message as a reference-counted buffer that sessions queue without copying (each
- * sends its own copy of the 16-byte header with its seq, then the shared rest). Borrowed:
- * valid while pd is being fanned out; pub_frame_ref to keep it. Network thread only. */
-typedef struct pub_frame {
-    unsigned refs;
-    size_t len;
-    uint8_t data[];
-} pub_frame;
-pub_frame *pub_delta_shared(const pub_delta *pd, proto_coding coding);
-pub_frame *pub_frame_ref(pub_frame *f);
-void pub_frame_unref(pub_frame *f);    /* frees at zero; NULL is fine */
-
-const mesh_store *publisher_store(const publisher *p);
-record_cache *publisher_cache(publisher *p);
-uint64_t publisher_epoch(const publisher *p);
-uint64_t publisher_seq(const publisher *p);      /* seq of the last applied delta */
-/* The current record of block id (a removal if it has no mesh), from the record cache. */
-const uint8_t *publisher_record(publisher *p, block_id id, proto_coding coding, size_t *len, int *err);
+feed *publisher_feed(publisher *p);              /* what sessions read */
 
 #endif

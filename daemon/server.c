@@ -283,7 +283,7 @@ server *server_new(fccmeshd *d, char *err, size_t errlen)
         return NULL;
     }
     s->env.cfg = &d->cfg;
-    s->env.pub = d->pub;
+    s->env.feed = publisher_feed(d->pub);
     s->env.lattice = grid_lattice(d->grid);
     s->env.xf = *grid_xf(d->grid);
     s->env.method = d->ex->name;
@@ -359,7 +359,8 @@ static void fill_stats(void *ud, proto_stats *st)
 {
     server *s = ud;
     fccmeshd *d = s->d;
-    const mesh_store *ms = publisher_store(d->pub);
+    const feed *fd = publisher_feed(d->pub);
+    const mesh_store *ms = feed_store(fd);
     size_t pend = 0, mem = 0;
     for (int i = 0; i < s->nsess; i++) {
         size_t p = session_pending(s->sess[i]);
@@ -386,8 +387,8 @@ static void fill_stats(void *ud, proto_stats *st)
     stat_u(st, "triangles", mesh_store_triangles(ms));
     stat_u(st, "blocks", mesh_store_count(ms));
     stat_u(st, "block_ids", mesh_store_ids(ms));
-    stat_u(st, "epoch", publisher_epoch(d->pub));
-    stat_u(st, "seq", publisher_seq(d->pub));
+    stat_u(st, "epoch", feed_epoch(fd));
+    stat_u(st, "seq", feed_seq(fd));
     stat_u(st, "pending_max", pend);
     stat_u(st, "session_bytes", mem);
     stat_u(st, "sources_running", (uint64_t)atomic_load(&d->c.sources_running));

@@ -108,7 +108,7 @@ size_t session_bytes(const session *s)
 int session_in_step(const session *s)
 {
     return s->st == SESSION_LIVE && !s->snap_active && s->pending.n == 0 && s->synced &&
-           s->seq == publisher_seq(s->env->pub);
+           s->seq == feed_seq(s->env->feed);
 }
 
 /* ---- output ---- */
@@ -132,7 +132,7 @@ static int gather(const session *s, struct iovec *iov, int n)
             iov[k++] = (struct iovec){(void *)(r->hdr + r->sent), PROTO_HEADER_SIZE - r->sent};
         size_t b = r->sent > PROTO_HEADER_SIZE ? r->sent : PROTO_HEADER_SIZE;
         if (r->f->len > b)
-            iov[k++] = (struct iovec){r->f->data + b, r->f->len - b};
+            iov[k++] = (struct iovec){(void *)(r->f->data + b), r->f->len - b};
     }
     if (i == s->nrefs && k < n && s->out.n > pos)
         iov[k++] = (struct iovec){s->out.p + pos, s->out.n - pos};
@@ -422,10 +422,10 @@ static size_t store_lower_bound(const mesh_store *st, block_id cursor)
 /* Build the next snapshot part into the output buffer. 0 ok, < 0 proto error. */
 static int snapshot_part(session *s)
 {
-    publisher *pub = s->env->pub;
-    const mesh_store *st = publisher_store(pub);
+    feed *fd = s->env->feed;
+    const mesh_store *st = feed_store(fd);
     if (!s->snap_begun) {
-        s->snap_seq = publisher_seq(pub);
+        s->snap_seq = feed_seq(fd);
         s->snap_cursor = 0;
     }
     size_t n = mesh_store_count(st);
@@ -436,13 +436,12 @@ static int snapshot_part(session *s)
     size_t first = i, bytes = 0, count = 0, end = i;
     for (; end < n; end++) {
         block_id id;
-        uint64_t rev;
-        const mesh *m = mesh_store_at(st, end, &id, &rev);
+        mesh_store_at(st, end, &id, NULL);
         if (!block_wanted(s, id))
             continue;
         size_t rl;
         int err;
-        if (!record_cache_get(publisher_cache(pub), id, rev, m, s->coding, &rl, &err))
+        if (!feed_record(fd, id, s->coding, &rl, &err))
             return err;
         if (count && (bytes + rl > budget || count >= PROTO_MAX_BLOCKS || bytes + rl > soft))
             break;
@@ -453,16 +452,15 @@ static int snapshot_part(session *s)
     uint16_t flags = (s->snap_part == 0 ? PROTO_FLAG_BEGIN : 0) | (last ? PROTO_FLAG_END : 0);
     proto_mark mk;
     size_t start = s->out.n;
-    int rc = proto_begin_snapshot(&s->out, &mk, s->hseq, flags, publisher_epoch(pub), s->snap_seq, s->snap_part);
+    int rc = proto_begin_snapshot(&s->out, &mk, s->hseq, flags, feed_epoch(fd), s->snap_seq, s->snap_part);
     for (size_t j = first; rc >= 0 && j < end; j++) {
         block_id id;
-        uint64_t rev;
-        const mesh *m = mesh_store_at(st, j, &id, &rev);
+        mesh_store_at(st, j, &id, NULL);
         if (!block_wanted(s, id))
             continue;
         size_t rl;
         int err;
-        const uint8_t *rec = record_cache_get(publisher_cache(pub), id, rev, m, s->coding, &rl, &err);
+        const uint8_t *rec = feed_record(fd, id, s->coding, &rl, &err);
         rc = rec ? proto_append_record(&s->out, &mk, rec, rl) : err;
     }
     if (rc >= 0)
@@ -489,8 +487,8 @@ static int snapshot_part(session *s)
 /* Send the pending blocks' current state in one DELTA; resync if they do not fit. */
 static int pending_flush(session *s)
 {
-    publisher *pub = s->env->pub;
-    uint64_t cur = publisher_seq(pub);
+    feed *fd = s->env->feed;
+    uint64_t cur = feed_seq(fd);
     if (cur <= s->seq) {
         /* nothing newer than what the client holds: pending ids are stale marks */
         block_set_clear(&s->pending);
@@ -511,12 +509,12 @@ static int pending_flush(session *s)
     n = block_set_take_sorted(&s->pending, s->scratch, n);
     proto_mark mk;
     size_t start = s->out.n;
-    int rc = proto_begin_delta(&s->out, &mk, s->hseq, publisher_epoch(pub), s->seq, cur);
+    int rc = proto_begin_delta(&s->out, &mk, s->hseq, feed_epoch(fd), s->seq, cur);
     size_t bytes = 0;
     for (size_t i = 0; rc >= 0 && i < n; i++) {
         size_t rl;
         int err;
-        const uint8_t *rec = publisher_record(pub, s->scratch[i], s->coding, &rl, &err);
+        const uint8_t *rec = feed_record(fd, s->scratch[i], s->coding, &rl, &err);
         if (!rec) {
             rc = err;
             break;
@@ -552,7 +550,7 @@ static void progress(session *s, uint64_t now_ns)
         int rc;
         if (s->snap_active)
             rc = snapshot_part(s);
-        else if (s->synced && (s->pending.n || s->seq < publisher_seq(s->env->pub)))
+        else if (s->synced && (s->pending.n || s->seq < feed_seq(s->env->feed)))
             rc = pending_flush(s);
         else
             break;
@@ -578,7 +576,7 @@ void session_on_delta(session *s, const pub_delta *pd)
         return;   /* blocks at or past the cursor go out in their current state anyway */
     }
     if (!s->region_on && s->pending.n == 0 && s->synced && s->seq == pd->base_seq) {
-        pub_frame *f = pub_delta_shared(pd, s->coding);
+        pub_frame *f = feed_delta_frame(pd, s->coding);
         if (f && f->len >= PROTO_HEADER_SIZE && session_buffered(s) + f->len <= out_limit(s) &&
             queue_shared(s, f, s->hseq) == 0) {
             s->hseq++;
@@ -670,8 +668,8 @@ static void on_hello(session *s, const proto_hello *h)
     w->coding = (uint8_t)s->coding;
     w->block_log2 = GRID_B_LOG2;
     w->vkey_den = VKEY_DEN;
-    w->epoch = publisher_epoch(s->env->pub);
-    w->seq = publisher_seq(s->env->pub);
+    w->epoch = feed_epoch(s->env->feed);
+    w->seq = feed_seq(s->env->feed);
     w->xf = s->env->xf;
     snprintf(w->method, sizeof w->method, "%s", s->env->method);
     snprintf(w->units, sizeof w->units, "m");

@@ -30,7 +30,7 @@
 #include <stddef.h>
 #include <stdint.h>
 #include "daemon/config.h"
-#include "daemon/publisher.h"
+#include "daemon/feed.h"
 #include "grid/lattice.h"
 #include "proto/proto.h"
 
@@ -39,7 +39,7 @@ typedef struct session session;
 /* What a session needs to know about its daemon (shared, read-only for sessions). */
 typedef struct session_env {
     const daemon_config *cfg;
-    publisher *pub;
+    feed *feed;              /* the published mesh: read only, never written by sessions */
     lattice_kind lattice;
     lattice_xf xf;
     const char *method;

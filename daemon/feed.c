@@ -1,0 +1,153 @@
+/* The feed (see feed.h). */
+#include "daemon/feed.h"
+#include <stdlib.h>
+#include <string.h>
+#include "daemon/record_cache.h"
+
+struct feed {
+    uint64_t epoch, seq;
+    mesh_store *store;
+    record_cache *cache;
+    block_id *ids;                         /* the current delta's changed blocks */
+    size_t idcap;
+    const pub_delta *cur;                  /* the delta being fanned out, or NULL */
+    int frame_state[PROTO_CODING_COUNT];   /* 0 not built, 1 built, -1 cannot be one message */
+    pub_frame *frame[PROTO_CODING_COUNT];
+};
+
+pub_frame *pub_frame_ref(pub_frame *f)
+{
+    f->refs++;
+    return f;
+}
+
+void pub_frame_unref(pub_frame *f)
+{
+    if (f && --f->refs == 0) {
+        proto_buf_free(&f->buf);
+        free(f);
+    }
+}
+
+feed *feed_new(uint64_t epoch, uint64_t start_seq)
+{
+    feed *f = calloc(1, sizeof *f);
+    if (!f)
+        return NULL;
+    f->store = mesh_store_new();
+    f->cache = record_cache_new();
+    if (!f->store || !f->cache) {
+        feed_free(f);
+        return NULL;
+    }
+    f->epoch = epoch;
+    f->seq = start_seq;
+    return f;
+}
+
+void feed_free(feed *f)
+{
+    if (!f)
+        return;
+    feed_end_delta(f);
+    mesh_store_free(f->store);
+    record_cache_free(f->cache);
+    free(f->ids);
+    free(f);
+}
+
+int feed_apply(feed *f, mesh_delta *d, uint64_t t_in_ns, pub_delta *pd)
+{
+    feed_end_delta(f);
+    if (d->n > f->idcap) {
+        block_id *ni = realloc(f->ids, d->n * sizeof *ni);
+        if (!ni) {
+            mesh_delta_free(d);
+            return -1;
+        }
+        f->ids = ni;
+        f->idcap = d->n;
+    }
+    size_t k = 0;
+    for (size_t i = 0; i < d->n; i++) {
+        block_update *u = &d->u[i];
+        int rc = mesh_store_put(f->store, u->id, u->revision, &u->m);
+        if (rc < 0) {
+            mesh_delta_free(d);
+            return -1;
+        }
+        if (rc == 1) {
+            f->ids[k++] = u->id;
+            if (!mesh_store_find(f->store, u->id, NULL))
+                record_cache_drop(f->cache, u->id);
+        }
+    }
+    *pd = (pub_delta){.epoch = f->epoch, .base_seq = f->seq, .seq = d->seq, .ids = f->ids, .n = k,
+                      .t_in_ns = t_in_ns, .f = f};
+    if (d->seq > f->seq)
+        f->seq = d->seq;
+    mesh_delta_free(d);
+    f->cur = pd;
+    return 0;
+}
+
+void feed_end_delta(feed *f)
+{
+    for (int c = 0; c < PROTO_CODING_COUNT; c++) {
+        f->frame_state[c] = 0;
+        pub_frame_unref(f->frame[c]);
+        f->frame[c] = NULL;
+    }
+    f->cur = NULL;
+}
+
+const mesh_store *feed_store(const feed *f) { return f->store; }
+uint64_t feed_epoch(const feed *f) { return f->epoch; }
+uint64_t feed_seq(const feed *f) { return f->seq; }
+
+const uint8_t *feed_record(feed *f, block_id id, proto_coding coding, size_t *len, int *err)
+{
+    uint64_t rev;
+    const mesh *m = mesh_store_find(f->store, id, &rev);
+    return record_cache_get(f->cache, id, rev, m, coding, len, err);
+}
+
+/* Encode pd's DELTA message straight into a new shared frame. NULL if it cannot be one. */
+static pub_frame *build_delta(feed *f, const pub_delta *pd, proto_coding coding)
+{
+    pub_frame *x = calloc(1, sizeof *x);
+    if (!x)
+        return NULL;
+    proto_buf *b = &x->buf;
+    proto_mark mk;
+    int rc = proto_begin_delta(b, &mk, 0, pd->epoch, pd->base_seq, pd->seq);
+    for (size_t i = 0; rc >= 0 && i < pd->n; i++) {
+        size_t rl;
+        int err;
+        const uint8_t *rec = feed_record(f, pd->ids[i], coding, &rl, &err);
+        rc = rec ? proto_append_record(b, &mk, rec, rl) : err;
+    }
+    if (rc >= 0)
+        rc = proto_finish(b, &mk);
+    if (rc < 0) {
+        proto_buf_free(b);
+        free(x);
+        return NULL;
+    }
+    x->refs = 1;
+    x->data = b->p;
+    x->len = b->n;
+    return x;
+}
+
+pub_frame *feed_delta_frame(const pub_delta *pd, proto_coding coding)
+{
+    feed *f = pd->f;
+    if ((int)coding < 0 || coding >= PROTO_CODING_COUNT || f->cur != pd)
+        return NULL;
+    if (f->frame_state[coding] == 0) {
+        f->frame[coding] = build_delta(f, pd, coding);
+        f->frame_state[coding] = f->frame[coding] ? 1 : -1;
+    }
+    return f->frame[coding];
+}
