@@ -180,89 +180,194 @@ static int read_client(const char *path, cl *c, uint64_t *bytes_in, uint64_t *cp
 }
 
 
-static int run_one(const char *daemon_bin, int nclients, int frames, int w, int h, const char *rec, int forked)
+/* One run of run_one: its folder, addresses and what the stages hand on. */
+typedef struct e2e_run {
+    char dir[64], sock[256], lat[256], addr[300];
+    int nclients, frames, w, h, forked;
+    const char *rec;
+    cl *c;                    /* the clients' (seq, apply time) samples */
+    pid_t *kids;              /* forked client processes */
+    uint64_t end;             /* the stream is over three seconds after this */
+    int failed;
+} e2e_run;
+
+/* The daemon on the replay (or live sim) source, its latency log in the run's folder. */
+static pid_t spawn_daemon(const e2e_run *r, const char *daemon_bin)
 {
-    char dir[] = "/tmp/fccmesh-bench-e2e-XXXXXX";
-    if (!mkdtemp(dir))
-        return -1;
-    char sock[256], lat[256], src[512], addr[300];
-    snprintf(sock, sizeof sock, "%s/d.sock", dir);
-    snprintf(lat, sizeof lat, "%s/latency.txt", dir);
-    snprintf(addr, sizeof addr, "unix:%s", sock);
-    if (rec)
-        snprintf(src, sizeof src, "replay:%s,rate=1", rec);
+    char src[512];
+    if (r->rec)
+        snprintf(src, sizeof src, "replay:%s,rate=1", r->rec);
     else
-        snprintf(src, sizeof src, "sim:scene=moving,mode=depth,fps=30,frames=%d,width=%d,height=%d", frames, w, h);
+        snprintf(src, sizeof src, "sim:scene=moving,mode=depth,fps=30,frames=%d,width=%d,height=%d", r->frames, r->w,
+                 r->h);
     pid_t pid = fork();
     if (pid == 0) {
-        setenv("FCCMESHD_LATENCY_LOG", lat, 1);
+        setenv("FCCMESHD_LATENCY_LOG", r->lat, 1);
         char l2[300];
-        snprintf(l2, sizeof l2, "unix:%s", sock);
+        snprintf(l2, sizeof l2, "unix:%s", r->sock);
         if (!freopen("/dev/null", "w", stderr))
             _exit(127);
         execl(daemon_bin, daemon_bin, "--source", src, "--listen", l2, "--spacing", "0.02", "--stats-interval", "0",
               "--log-level", "error", (char *)NULL);
         _exit(127);
     }
-    cl *c = calloc((size_t)nclients, sizeof *c);
-    pid_t *kids = calloc((size_t)nclients, sizeof *kids);
-    uint64_t stream_ns = (uint64_t)(frames / 30.0 * 1e9), end = mono() + stream_ns + 3000000000ull;
-    int failed = 0;
-    if (forked) {
-        for (int i = 0; i < nclients; i++) {
+    return pid;
+}
+
+/* The clients: forked processes (which write their samples when the daemon says BYE), or all
+ * polled here until the stream has been over for three seconds. */
+static void run_clients(e2e_run *r)
+{
+    if (r->forked) {
+        for (int i = 0; i < r->nclients; i++) {
             char out[300];
-            snprintf(out, sizeof out, "%s/client-%d.bin", dir, i);
+            snprintf(out, sizeof out, "%s/client-%d.bin", r->dir, i);
             fflush(stdout);
-            kids[i] = fork();
-            if (kids[i] == 0) {
+            r->kids[i] = fork();
+            if (r->kids[i] == 0) {
                 if (client_nice && nice(client_nice) == -1 && errno)
                     _exit(1);
-                _exit(client_proc(addr, out, end + 30000000000ull));
+                _exit(client_proc(r->addr, out, r->end + 30000000000ull));
             }
         }
-    } else {
-        fccmesh_options o;
-        memset(&o, 0, sizeof o);
-        o.codings = client_codings;
-        o.cb.on_delta = on_delta;
-        for (int i = 0; i < nclients && !failed; i++) {
-            o.cb.user = &c[i];
-            failed = connect_retry(addr, &o, &c[i].c) < 0;
-        }
-        /* poll every client until the stream has been over for three seconds */
-        struct pollfd *pf = calloc((size_t)nclients, sizeof *pf);
-        while (!failed && mono() < end) {
-            for (int i = 0; i < nclients; i++)
-                pf[i] = (struct pollfd){.fd = fccmesh_fd(c[i].c), .events = POLLIN};
-            if (poll(pf, (nfds_t)nclients, 50) < 0 && errno != EINTR)
-                break;
-            for (int i = 0; i < nclients; i++)
-                if (pf[i].revents)
-                    fccmesh_poll(c[i].c, 0);
-        }
-        free(pf);
-    }
-    if (forked)
-        while (mono() < end)
+        while (mono() < r->end)
             usleep(50000);
-    /* a fresh client's snapshot: wire bytes per triangle */
+        return;
+    }
+    fccmesh_options o;
+    memset(&o, 0, sizeof o);
+    o.codings = client_codings;
+    o.cb.on_delta = on_delta;
+    for (int i = 0; i < r->nclients && !r->failed; i++) {
+        o.cb.user = &r->c[i];
+        r->failed = connect_retry(r->addr, &o, &r->c[i].c) < 0;
+    }
+    struct pollfd *pf = calloc((size_t)r->nclients, sizeof *pf);
+    while (!r->failed && mono() < r->end) {
+        for (int i = 0; i < r->nclients; i++)
+            pf[i] = (struct pollfd){.fd = fccmesh_fd(r->c[i].c), .events = POLLIN};
+        if (poll(pf, (nfds_t)r->nclients, 50) < 0 && errno != EINTR)
+            break;
+        for (int i = 0; i < r->nclients; i++)
+            if (pf[i].revents)
+                fccmesh_poll(r->c[i].c, 0);
+    }
+    free(pf);
+}
+
+/* A fresh client's snapshot: wire bytes per triangle (and the triangles in *tris). */
+static double snapshot_bytes_per_triangle(const e2e_run *r, uint64_t *tris)
+{
     fccmesh_client *f = NULL;
     fccmesh_options fo;
     memset(&fo, 0, sizeof fo);
     fo.codings = client_codings;
     double bpt = 0;
-    uint64_t tris = 0;
-    if (!failed && fccmesh_connect(addr, &fo, &f) >= 0 && fccmesh_wait_live(f, 10000) >= 0) {
+    *tris = 0;
+    if (!r->failed && fccmesh_connect(r->addr, &fo, &f) >= 0 && fccmesh_wait_live(f, 10000) >= 0) {
         fccmesh_counters k;
         fccmesh_get_counters(f, &k);
-        tris = mesh_store_triangles(fccmesh_store(f));
-        bpt = tris ? (double)k.bytes_in / (double)tris : 0;
+        *tris = mesh_store_triangles(fccmesh_store(f));
+        bpt = *tris ? (double)k.bytes_in / (double)*tris : 0;
     }
     fccmesh_close(f);
+    return bpt;
+}
+
+/* Forked clients: wait for each and read its samples; client 0's stream bytes in *bytes0. */
+static void collect_clients(e2e_run *r, uint64_t *bytes0, uint64_t *cpu_us)
+{
+    for (int i = 0; i < r->nclients; i++) {
+        int cs;
+        char out[300];
+        snprintf(out, sizeof out, "%s/client-%d.bin", r->dir, i);
+        uint64_t b = 0, cu = 0;
+        if (waitpid(r->kids[i], &cs, 0) < 0 || !WIFEXITED(cs) || WEXITSTATUS(cs) || read_client(out, &r->c[i], &b, &cu)) {
+            fprintf(stderr, "bench e2e: client process %d failed\n", i);
+            r->failed = 1;
+        }
+        if (i == 0)
+            *bytes0 = b;
+        *cpu_us += cu;
+        unlink(out);
+    }
+}
+
+typedef struct e2e_latency { size_t n; double p50, p99, max, p99_after_1s; } e2e_latency;
+
+/* Match the daemon's per-seq arrival times with the clients' apply times (the clients are
+ * closed and their samples freed on the way). */
+static e2e_latency match_latency(e2e_run *r)
+{
+    size_t nlat = 0, cap = 1024, nsteady = 0;
+    double *ms = malloc(cap * sizeof *ms), *steady = malloc(cap * sizeof *steady);
+    FILE *lf = fopen(r->lat, "r");
+    unsigned long long seq, tin, tpub;
+    uint64_t *tin_of = calloc(1u << 20, sizeof *tin_of);
+    while (lf && fscanf(lf, "%llu %llu %llu", &seq, &tin, &tpub) == 3)
+        if (seq < (1u << 20))
+            tin_of[seq] = tin;
+    if (lf)
+        fclose(lf);
+    /* FCCMESH_BENCH_E2E_DUMP=FILE: every sample as "clients client seq ms bytes_in" (appended) */
+    const char *dump = getenv("FCCMESH_BENCH_E2E_DUMP");
+    FILE *df = dump && *dump ? fopen(dump, "a") : NULL;
+    for (int i = 0; i < r->nclients; i++) {
+        cl *c = &r->c[i];
+        for (size_t j = 0; j < c->n; j++) {
+            applied a = c->a[j];
+            if (a.seq >= (1u << 20) || !tin_of[a.seq])
+                continue;
+            if (df)
+                fprintf(df, "%d %d %llu %.3f %llu\n", r->nclients, i, (unsigned long long)a.seq,
+                        (double)(a.t - tin_of[a.seq]) / 1e6, (unsigned long long)a.bytes_in);
+            if (nlat == cap) {
+                cap *= 2;
+                ms = realloc(ms, cap * sizeof *ms);
+                steady = realloc(steady, cap * sizeof *steady);
+            }
+            ms[nlat++] = (double)(a.t - tin_of[a.seq]) / 1e6;
+            if (a.seq > 30) /* after the first second: the volume no longer changes everywhere */
+                steady[nsteady++] = ms[nlat - 1];
+        }
+        fccmesh_close(c->c);
+        free(c->a);
+    }
+    if (df)
+        fclose(df);
+    qsort(ms, nlat, sizeof *ms, cmp_d);
+    qsort(steady, nsteady, sizeof *steady, cmp_d);
+    e2e_latency L = {.n = nlat,
+                     .p50 = nlat ? ms[nlat / 2] : -1,
+                     .p99 = nlat ? ms[(size_t)((double)(nlat - 1) * 0.99)] : -1,
+                     .max = nlat ? ms[nlat - 1] : -1,
+                     .p99_after_1s = nsteady ? steady[(size_t)((double)(nsteady - 1) * 0.99)] : -1};
+    free(ms);
+    free(steady);
+    free(tin_of);
+    return L;
+}
+
+static int run_one(const char *daemon_bin, int nclients, int frames, int w, int h, const char *rec, int forked)
+{
+    e2e_run r = {.nclients = nclients, .frames = frames, .w = w, .h = h, .forked = forked, .rec = rec};
+    snprintf(r.dir, sizeof r.dir, "/tmp/fccmesh-bench-e2e-XXXXXX");
+    if (!mkdtemp(r.dir))
+        return -1;
+    snprintf(r.sock, sizeof r.sock, "%s/d.sock", r.dir);
+    snprintf(r.lat, sizeof r.lat, "%s/latency.txt", r.dir);
+    snprintf(r.addr, sizeof r.addr, "unix:%s", r.sock);
+    pid_t pid = spawn_daemon(&r, daemon_bin);
+    r.c = calloc((size_t)nclients, sizeof *r.c);
+    r.kids = calloc((size_t)nclients, sizeof *r.kids);
+    r.end = mono() + (uint64_t)(frames / 30.0 * 1e9) + 3000000000ull;
+    run_clients(&r);
+    uint64_t tris;
+    double bpt = snapshot_bytes_per_triangle(&r, &tris);
     uint64_t bytes0 = 0;
-    if (!forked && !failed) {
+    if (!forked && !r.failed) {
         fccmesh_counters k0;
-        fccmesh_get_counters(c[0].c, &k0);
+        fccmesh_get_counters(r.c[0].c, &k0);
         bytes0 = k0.bytes_in;
     }
     kill(pid, SIGTERM); /* BYE to every client: the client processes write their results */
@@ -274,83 +379,28 @@ static int run_one(const char *daemon_bin, int nclients, int frames, int w, int 
                         (double)(dru.ru_utime.tv_usec + dru.ru_stime.tv_usec) / 1e6;
     uint64_t client_cpu_us = 0;
     if (forked)
-        for (int i = 0; i < nclients; i++) {
-            int cs;
-            char out[300];
-            snprintf(out, sizeof out, "%s/client-%d.bin", dir, i);
-            uint64_t b = 0, cu = 0;
-            if (waitpid(kids[i], &cs, 0) < 0 || !WIFEXITED(cs) || WEXITSTATUS(cs) ||
-                read_client(out, &c[i], &b, &cu)) {
-                fprintf(stderr, "bench e2e: client process %d failed\n", i);
-                failed = 1;
-            }
-            if (i == 0)
-                bytes0 = b;
-            client_cpu_us += cu;
-            unlink(out);
-        }
-    /* match the daemon's per-seq arrival times with the clients' apply times */
-    size_t nlat = 0, cap = 1024, nsteady = 0;
-    double *ms = malloc(cap * sizeof *ms), *steady = malloc(cap * sizeof *steady);
-    FILE *lf = fopen(lat, "r");
-    unsigned long long seq, tin, tpub;
-    uint64_t *tin_of = calloc(1u << 20, sizeof *tin_of);
-    while (lf && fscanf(lf, "%llu %llu %llu", &seq, &tin, &tpub) == 3)
-        if (seq < (1u << 20))
-            tin_of[seq] = tin;
-    if (lf)
-        fclose(lf);
-    /* FCCMESH_BENCH_E2E_DUMP=FILE: every sample as "clients client seq ms bytes_in" (appended) */
-    const char *dump = getenv("FCCMESH_BENCH_E2E_DUMP");
-    FILE *df = dump && *dump ? fopen(dump, "a") : NULL;
-    for (int i = 0; i < nclients; i++) {
-        for (size_t j = 0; j < c[i].n; j++) {
-            applied a = c[i].a[j];
-            if (a.seq >= (1u << 20) || !tin_of[a.seq])
-                continue;
-            if (df)
-                fprintf(df, "%d %d %llu %.3f %llu\n", nclients, i, (unsigned long long)a.seq,
-                        (double)(a.t - tin_of[a.seq]) / 1e6, (unsigned long long)a.bytes_in);
-            if (nlat == cap) {
-                cap *= 2;
-                ms = realloc(ms, cap * sizeof *ms);
-                steady = realloc(steady, cap * sizeof *steady);
-            }
-            ms[nlat++] = (double)(a.t - tin_of[a.seq]) / 1e6;
-            if (a.seq > 30) /* after the first second: the volume no longer changes everywhere */
-                steady[nsteady++] = ms[nlat - 1];
-        }
-        fccmesh_close(c[i].c);
-        free(c[i].a);
-    }
-    if (df)
-        fclose(df);
-    qsort(ms, nlat, sizeof *ms, cmp_d);
-    double p50 = nlat ? ms[nlat / 2] : -1, p99 = nlat ? ms[(size_t)((double)(nlat - 1) * 0.99)] : -1;
-    qsort(steady, nsteady, sizeof *steady, cmp_d);
-    double p99s = nsteady ? steady[(size_t)((double)(nsteady - 1) * 0.99)] : -1;
-    if (!failed)
+        collect_clients(&r, &bytes0, &client_cpu_us);
+    e2e_latency L = match_latency(&r);
+    if (!r.failed)
         printf("{\"bench\":\"e2e\",\"clients\":%d,\"source\":\"%s\",\"client_mode\":\"%s\",\"coding\":\"%s\",\"frames\":%d,\"width\":%d,"
                "\"height\":%d,\"samples\":%zu,\"p50_ms\":%.3f,\"p99_ms\":%.3f,\"max_ms\":%.3f,\"p99_ms_after_1s\":%.3f,"
                "\"bytes_per_triangle\":%.3f,\"triangles\":%llu,"
                "\"voxblox_bytes_per_triangle\":18,\"nvblox_bytes_per_triangle_min\":%.1f,"
                "\"stream_bytes_client0\":%llu,\"daemon_cpu_ms_per_frame\":%.2f,"
                "\"client_cpu_ms_per_frame\":%.3f,\"client_nice\":%d,\"daemon_exit\":%d}\n",
-               nclients, rec ? "replay" : "live", forked ? "fork" : "single", coding_name, frames, w, h, nlat, p50, p99,
-               nlat ? ms[nlat - 1] : -1, p99s, bpt, (unsigned long long)tris,
+               nclients, rec ? "replay" : "live", forked ? "fork" : "single", coding_name, frames, w, h, L.n, L.p50,
+               L.p99, L.max, L.p99_after_1s, bpt, (unsigned long long)tris,
                /* nvblox: float32 xyz per vertex + int32 index per corner; a closed mesh has ~V = T/2 */
                (12.0 * 0.5 + 12.0), (unsigned long long)bytes0, daemon_cpu * 1e3 / frames,
-               forked ? (double)client_cpu_us / 1e3 / nclients / frames : -1.0, forked ? client_nice : 0, WIFEXITED(st) ? WEXITSTATUS(st) : -1);
+               forked ? (double)client_cpu_us / 1e3 / nclients / frames : -1.0, forked ? client_nice : 0,
+               WIFEXITED(st) ? WEXITSTATUS(st) : -1);
     fflush(stdout);
-    free(ms);
-    free(steady);
-    free(tin_of);
-    free(kids);
-    free(c);
-    unlink(lat);
-    unlink(sock);
-    rmdir(dir);
-    return failed ? -1 : 0;
+    free(r.kids);
+    free(r.c);
+    unlink(r.lat);
+    unlink(r.sock);
+    rmdir(r.dir);
+    return r.failed ? -1 : 0;
 }
 
 int bench_e2e(int argc, char **argv)

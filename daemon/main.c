@@ -75,12 +75,9 @@ static void stop_threads(fccmeshd *d)
     checkpoint_stop(d);   /* after the worker: no new copies; before the final save */
 }
 
-int main(int argc, char **argv)
+/* SIGTERM/SIGINT go to the server's signalfd: blocked in every thread, before any starts. */
+static void block_signals(void)
 {
-    static fccmeshd D;
-    fccmeshd *d = &D;
-    char err[512];
-
     sigset_t set;
     sigemptyset(&set);
     sigaddset(&set, SIGTERM);
@@ -88,8 +85,13 @@ int main(int argc, char **argv)
     pthread_sigmask(SIG_BLOCK, &set, NULL);
     signal(SIGPIPE, SIG_IGN);
     signal(SIGXFSZ, SIG_IGN);   /* a save past the file-size limit fails with EFBIG, reported */
+}
 
-    if (config_from_args(&d->cfg, argc, argv, err, sizeof err))
+/* Flags and config file, --help/--version/--list-sources, the method. -1: go on; else the
+ * exit status. */
+static int configure(fccmeshd *d, int argc, char **argv, char *err, size_t errlen)
+{
+    if (config_from_args(&d->cfg, argc, argv, err, errlen))
         return usage_error(err);
     if (d->cfg.want_help) {
         config_usage(stdout);
@@ -103,7 +105,7 @@ int main(int argc, char **argv)
         source_list_all(stdout);
         return 0;
     }
-    if (config_validate(&d->cfg, err, sizeof err))
+    if (config_validate(&d->cfg, err, errlen))
         return usage_error(err);
     d->ex = extractor_find(d->cfg.method);
     if (!d->ex) {
@@ -118,22 +120,24 @@ int main(int argc, char **argv)
         return 2;
     }
     dlog_set_level(d->cfg.log_level);
+    return -1;
+}
 
+/* The grid: from --state if the file exists (*loaded = 1, its epoch and seq), else empty;
+ * then the new epoch. 0, or 1 (the exit status) with the reason printed. */
+static int open_grid(fccmeshd *d, int *loaded, uint64_t *epoch, uint64_t *seq, char *err, size_t errlen)
+{
     /* --state: saves must be possible, checked now rather than lost at the first save */
     if (d->cfg.state[0]) {
         state_remove_stale(d->cfg.state);
-        if (state_check(d->cfg.state, err, sizeof err)) {
+        if (state_check(d->cfg.state, err, errlen)) {
             fprintf(stderr, "fccmeshd: --state %s\n", err);
             return 1;
         }
     }
-
-    /* the grid: from --state if the file exists, else empty */
-    uint64_t epoch = 0, seq = 0;
-    int loaded = 0;
     struct stat st;
     if (d->cfg.state[0] && stat(d->cfg.state, &st) == 0) {
-        d->grid = state_load(d->cfg.state, d->ex->name, &epoch, &seq, err, sizeof err);
+        d->grid = state_load(d->cfg.state, d->ex->name, epoch, seq, err, errlen);
         if (!d->grid) {
             fprintf(stderr, "fccmeshd: --state %s\n", err);
             return 1;
@@ -147,20 +151,24 @@ int main(int argc, char **argv)
         if (grid_xf(d->grid)->s != d->cfg.spacing)
             dlog(LOG_INFO, "using the spacing %g of %s (not --spacing %g)", grid_xf(d->grid)->s, d->cfg.state,
                  d->cfg.spacing);
-        loaded = 1;
+        *loaded = 1;
     } else {
         lattice_xf xf;
         xf_identity(&xf);
         xf.s = d->cfg.spacing;
         d->grid = grid_new(d->ex->lattice, &xf);
     }
-    d->epoch = fresh_epoch(loaded ? epoch : 0);
+    d->epoch = fresh_epoch(*loaded ? *epoch : 0);
+    return 0;
+}
 
-    /* sources: an unreachable one is a clear error before anything listens */
+/* Sources: an unreachable one is a clear error before anything listens. 0, or 1 (torn down). */
+static int open_sources(fccmeshd *d, char *err, size_t errlen)
+{
     for (int i = 0; i < d->cfg.n_source; i++) {
         d->cap[i].d = d;
         d->cap[i].index = i;
-        d->cap[i].src = source_open_hint(d->cfg.source[i], (int)d->ex->lattice, err, sizeof err);
+        d->cap[i].src = source_open_hint(d->cfg.source[i], (int)d->ex->lattice, err, errlen);
         if (!d->cap[i].src) {
             fprintf(stderr, "fccmeshd: cannot open source '%s': %s\n", d->cfg.source[i], err);
             d->n_cap = i;
@@ -188,7 +196,14 @@ int main(int argc, char **argv)
             return 1;
         }
     }
+    return 0;
+}
 
+/* The integrator and, on a fresh grid, its minimum weight and working volume: --volume, else
+ * the union of the sources' suggestions, else made from the first depth frame by the
+ * integrator (docs/depth-fusion.md). 0, or 1 (torn down). */
+static int setup_fusion(fccmeshd *d, int loaded)
+{
     integrate_opts io;
     integrate_default_opts(&io, grid_xf(d->grid)->s);
     if (d->cfg.truncation > 0)
@@ -201,44 +216,48 @@ int main(int argc, char **argv)
         io.no_return_free = d->cfg.no_return_free;
     d->hints.no_return_free = io.no_return_free;
     d->integ = integrator_new(&io);
-    if (d->grid && !loaded) {
-        grid_set_min_weight(d->grid, (uint8_t)d->cfg.min_weight);
-        /* the working volume: --volume, else the union of the sources' suggestions, else made
-         * from the first depth frame by the integrator (docs/depth-fusion.md) */
-        double vb[6];
-        int have = 0;
-        if (d->cfg.has_volume) {
-            memcpy(vb, d->cfg.volume, sizeof vb);
+    if (!d->grid || loaded)
+        return 0;
+    grid_set_min_weight(d->grid, (uint8_t)d->cfg.min_weight);
+    double vb[6];
+    int have = 0;
+    if (d->cfg.has_volume) {
+        memcpy(vb, d->cfg.volume, sizeof vb);
+        have = 1;
+    } else {
+        for (int i = 0; i < d->n_cap; i++) {
+            const source *src = d->cap[i].src;
+            if (!src->has_volume)
+                continue;
+            for (int a = 0; a < 3; a++) {
+                vb[a] = have && vb[a] < src->volume[a] ? vb[a] : src->volume[a];
+                vb[a + 3] = have && vb[a + 3] > src->volume[a + 3] ? vb[a + 3] : src->volume[a + 3];
+            }
             have = 1;
-        } else {
-            for (int i = 0; i < d->n_cap; i++) {
-                const source *src = d->cap[i].src;
-                if (!src->has_volume)
-                    continue;
-                for (int a = 0; a < 3; a++) {
-                    vb[a] = have && vb[a] < src->volume[a] ? vb[a] : src->volume[a];
-                    vb[a + 3] = have && vb[a + 3] > src->volume[a + 3] ? vb[a + 3] : src->volume[a + 3];
-                }
-                have = 1;
-            }
-        }
-        if (have && d->ex->lattice == LATTICE_FCC) {
-            int blo[3], bhi[3];
-            grid_volume_from_world(d->grid, vb, vb + 3, blo, bhi);
-            int r = grid_set_volume(d->grid, blo, bhi, NULL);
-            if (r) {
-                fprintf(stderr, "fccmeshd: %s (--volume %g,%g,%g,%g,%g,%g at spacing %g)\n",
-                        r == -2 ? "out of memory creating the working volume" : "the working volume is too large",
-                        vb[0], vb[1], vb[2], vb[3], vb[4], vb[5], grid_xf(d->grid)->s);
-                teardown(d);
-                return 1;
-            }
-            dlog(LOG_INFO, "working volume %g,%g,%g .. %g,%g,%g m: %zu blocks", vb[0], vb[1], vb[2], vb[3], vb[4],
-                 vb[5], grid_block_count(d->grid));
-            d->hints.has_volume = 1;
-            memcpy(d->hints.volume, vb, sizeof vb);
         }
     }
+    if (!have || d->ex->lattice != LATTICE_FCC)
+        return 0;
+    int blo[3], bhi[3];
+    grid_volume_from_world(d->grid, vb, vb + 3, blo, bhi);
+    int r = grid_set_volume(d->grid, blo, bhi, NULL);
+    if (r) {
+        fprintf(stderr, "fccmeshd: %s (--volume %g,%g,%g,%g,%g,%g at spacing %g)\n",
+                r == -2 ? "out of memory creating the working volume" : "the working volume is too large", vb[0],
+                vb[1], vb[2], vb[3], vb[4], vb[5], grid_xf(d->grid)->s);
+        teardown(d);
+        return 1;
+    }
+    dlog(LOG_INFO, "working volume %g,%g,%g .. %g,%g,%g m: %zu blocks", vb[0], vb[1], vb[2], vb[3], vb[4], vb[5],
+         grid_block_count(d->grid));
+    d->hints.has_volume = 1;
+    memcpy(d->hints.volume, vb, sizeof vb);
+    return 0;
+}
+
+/* Mesher, frame queue, publisher, thread pool and the bound listeners. 0, or 1 (torn down). */
+static int build_pipeline(fccmeshd *d, int loaded, char *err, size_t errlen)
+{
     d->mesher = d->grid ? mesher_new(d->grid, d->ex, d->epoch) : NULL;
     d->frames = frame_queue_new(d->cfg.queue_frames);
     d->pub = publisher_new(d->epoch, 0, 4);
@@ -256,16 +275,19 @@ int main(int argc, char **argv)
         teardown(d);
         return 1;
     }
-    d->srv = server_new(d, err, sizeof err);
+    d->srv = server_new(d, err, errlen);
     if (!d->srv) {
         fprintf(stderr, "fccmeshd: %s\n", err);
         teardown(d);
         return 1;
     }
-    if (loaded)
-        dlog(LOG_INFO, "loaded %s: %zu blocks, %llu occupied points (epoch %llu seq %llu -> new epoch %llu, seq from 0)",
-             d->cfg.state, grid_block_count(d->grid), (unsigned long long)grid_count_occupied(d->grid),
-             (unsigned long long)epoch, (unsigned long long)seq, (unsigned long long)d->epoch);
+    return 0;
+}
+
+/* Threads, the listening lines tools wait for, --http. The viewer's bridge (NULL without
+ * --http) in *web; 0, or 1 (stopped and torn down). */
+static int start_running(fccmeshd *d, web_bridge **web, char *err, size_t errlen)
+{
     if (checkpoint_start(d) || worker_start(d) || capture_start(d)) {
         stop_threads(d);
         teardown(d);
@@ -277,17 +299,20 @@ int main(int argc, char **argv)
         fprintf(stderr, "fccmeshd: listening on %s\n", name);   /* always: tools and tests read it */
     }
     /* --http: the browser viewer (web_viewer.h) */
-    web_bridge *web = web_viewer_start(d, err, sizeof err);
-    if (!web && err[0]) {
+    *web = web_viewer_start(d, err, errlen);
+    if (!*web && err[0]) {
         fprintf(stderr, "fccmeshd: --http: %s\n", err);
         stop_threads(d);
         teardown(d);
         return 1;
     }
-    dlog(LOG_INFO, "method %s on %s, spacing %g, epoch %llu, %d source(s)", d->ex->name,
-         lattice_name(d->ex->lattice), grid_xf(d->grid)->s, (unsigned long long)d->epoch, d->n_cap);
-    notify("READY=1");
+    return 0;
+}
 
+/* Serve until a signal, stop, save --state. The exit status. */
+static int serve_and_stop(fccmeshd *d, web_bridge *web, char *err, size_t errlen)
+{
+    notify("READY=1");
     int sig = server_run(d->srv);
     notify("STOPPING=1");
     web_bridge_stop(web); /* after server_run: the BYEs went out through it */
@@ -297,7 +322,7 @@ int main(int argc, char **argv)
 
     int status = sig > 0 ? 0 : 1;
     if (d->cfg.state[0]) {
-        if (state_save(d->cfg.state, d, err, sizeof err)) {
+        if (state_save(d->cfg.state, d, err, errlen)) {
             fprintf(stderr, "fccmeshd: cannot save state: %s\n", err);
             status = 1;
         } else {
@@ -306,4 +331,30 @@ int main(int argc, char **argv)
     }
     teardown(d);
     return status;
+}
+
+int main(int argc, char **argv)
+{
+    static fccmeshd D;
+    fccmeshd *d = &D;
+    char err[512];
+    block_signals();
+    int rc = configure(d, argc, argv, err, sizeof err);
+    if (rc >= 0)
+        return rc;
+    uint64_t epoch = 0, seq = 0;
+    int loaded = 0;
+    if (open_grid(d, &loaded, &epoch, &seq, err, sizeof err) || open_sources(d, err, sizeof err) ||
+        setup_fusion(d, loaded) || build_pipeline(d, loaded, err, sizeof err))
+        return 1;
+    if (loaded)
+        dlog(LOG_INFO, "loaded %s: %zu blocks, %llu occupied points (epoch %llu seq %llu -> new epoch %llu, seq from 0)",
+             d->cfg.state, grid_block_count(d->grid), (unsigned long long)grid_count_occupied(d->grid),
+             (unsigned long long)epoch, (unsigned long long)seq, (unsigned long long)d->epoch);
+    web_bridge *web = NULL;
+    if (start_running(d, &web, err, sizeof err))
+        return 1;
+    dlog(LOG_INFO, "method %s on %s, spacing %g, epoch %llu, %d source(s)", d->ex->name,
+         lattice_name(d->ex->lattice), grid_xf(d->grid)->s, (unsigned long long)d->epoch, d->n_cap);
+    return serve_and_stop(d, web, err, sizeof err);
 }
