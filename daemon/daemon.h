@@ -4,13 +4,14 @@
  *   worker thread (worker.c):    frame_queue -> integrate_frame -> mesher_note_flips ->
  *                                march_dirty -> mesh_delta -> publisher inbox + eventfd
  *   network thread (server.c):   epoll loop: listeners, sessions (session.c), signals, the
- *                                STATS timer; publisher.c applies each delta to the published
- *                                mesh_store and fans it out to the sessions.
+ *                                STATS timer; publisher.c applies each delta to the feed
+ *                                (feed.c: the published mesh_store, its encoded records and
+ *                                delta frames) and fans it out; sessions only read the feed.
  *
- * The worker owns the grid and the mesher; the network thread owns the published store, the
- * record cache and every session. They meet only in the publisher inbox (mutex) and the
- * counters (atomics). Shutdown: signal -> network thread sends BYE, closes the frame queue,
- * joins the threads; main saves --state from the worker's grid.
+ * The worker owns the grid and the mesher; the network thread owns the feed (the published
+ * store and the record cache) and every session. They meet only in the publisher inbox
+ * (mutex) and the counters (atomics). Shutdown: signal -> network thread sends BYE, closes
+ * the frame queue, joins the threads; main saves --state from the worker's grid.
  */
 #ifndef FCCMESH_DAEMON_DAEMON_H
 #define FCCMESH_DAEMON_DAEMON_H

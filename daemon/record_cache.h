@@ -1,6 +1,7 @@
 /* Encoded block records, cached per (block id, revision, coding): each block state is encoded
  * once per coding however many clients receive it (in deltas, snapshots or pending flushes).
  * An entry for an older revision is replaced. Memory is about the wire size of the mesh.
+ * Used only by the feed (feed.h), whose feed_record is what everything else calls.
  */
 #ifndef FCCMESH_DAEMON_RECORD_CACHE_H
 #define FCCMESH_DAEMON_RECORD_CACHE_H

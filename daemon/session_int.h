@@ -67,7 +67,7 @@ static inline int has_room(const session *s) { return session_buffered(s) < out_
 static inline void die(session *s) { s->st = SESSION_DEAD; }
 
 /* session_queue.c */
-void sess_flush(session *s, uint64_t now_ns);                   /* write what the socket takes */
+void sess_flush(session *s, uint64_t now_ns);                    /* write what the socket takes */
 int sess_queue_shared(session *s, pub_frame *f, uint32_t hseq);  /* 0, or -1 on OOM */
 int sess_put_msg(session *s, proto_msg *m);                      /* a small message, next header seq */
 void sess_cut_unsent(session *s);                                /* drop every message not begun */
