@@ -5,6 +5,7 @@ fccmesh_test(daemon_e2e SOURCES test_daemon_e2e.c ${_harness} LIBS fcc_tools fcc
 fccmesh_test(daemon_abuse SOURCES test_daemon_abuse.c ${_harness} LIBS fcc_proto fcc_march fcc_grid TIMEOUT 300)
 fccmesh_test(daemon_stream SOURCES test_daemon_stream.c ${_harness} LIBS fcc_proto fcc_march fcc_grid TIMEOUT 180)
 fccmesh_test(daemon_cli SOURCES test_daemon_cli.c ${_harness} LIBS fcc_proto fcc_march fcc_grid TIMEOUT 120)
+fccmesh_test(daemon_rules SOURCES test_daemon_rules.c ${_harness} LIBS fcc_proto fcc_march fcc_grid TIMEOUT 180)
 foreach(t daemon_e2e daemon_abuse daemon_cli daemon_stream)
   add_dependencies(test_${t} fccmeshd)
   if(TARGET fccmesh-extract)

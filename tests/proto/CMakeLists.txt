@@ -7,7 +7,7 @@ fccmesh_test(proto_codec SOURCES test_proto_codec.c LIBS fcc_proto_samples fcc_p
 fccmesh_test(proto_client SOURCES test_proto_client.c LIBS fcc_proto_samples fcc_client Threads::Threads TIMEOUT 120)
 
 add_library(fcc_proto_fixtures STATIC fixtures.c)
-target_link_libraries(fcc_proto_fixtures PUBLIC fcc_proto_samples)
+target_link_libraries(fcc_proto_fixtures PUBLIC fcc_proto_samples fcc_tools)
 add_executable(fccmesh-proto-fixtures fixtures_main.c)
 target_link_libraries(fccmesh-proto-fixtures PRIVATE fcc_proto_fixtures)
 fccmesh_test(proto_fixtures SOURCES test_proto_fixtures.c LIBS fcc_proto_fixtures TIMEOUT 120)

@@ -7,6 +7,7 @@
 #include <string.h>
 #include "proto/wire_le.h"
 #include "tests/proto/proto_samples.h"
+#include "tools/mesh_export.h"
 
 /* ---- building ---- */
 
@@ -133,6 +134,14 @@ static void e_vertex_order(proto_buf *b)
     memcpy(b->p + BODY0 + 3, t, 3);
 }
 static void e_den(proto_buf *b) { le_put16(b->p + REC0 + 36, 9); }
+static void e_den_not_smallest(proto_buf *b)
+{
+    /* den and every local coordinate doubled: the same keys, but den / 2 would do */
+    uint32_t nv = le_get32(b->p + REC0 + 16);
+    le_put16(b->p + REC0 + 36, (uint16_t)(2 * le_get16(b->p + REC0 + 36)));
+    for (uint32_t i = 0; i < 3 * nv; i++)
+        b->p[BODY0 + i] = (uint8_t)(2 * b->p[BODY0 + i]);
+}
 static void e_coding(proto_buf *b) { b->p[REC0 + 38] = 7; }
 static void e_width(proto_buf *b) { b->p[REC0 + 39] = 0x14; } /* coordinate width 4 */
 static void e_id_bit63(proto_buf *b) { b->p[REC0 + 7] |= 0x80; }
@@ -218,6 +227,36 @@ static int bad_totals(fixture_set *s)
     return 0;
 }
 
+/* Undefined codings bits are not an error (docs/protocol.md §10). */
+static int hello_undefined_codings(fixture_set *s)
+{
+    fixture *f = add(s, "hello_codings_undefined_bits", 0);
+    proto_msg m;
+    if (!f || sample_message(PROTO_HELLO, 0, &m))
+        return -1;
+    m.h.seq = 0;
+    m.u.hello.codings |= 0xfffffff8u;
+    return put(f, &m, PROTO_CODING_RAW, 1);
+}
+
+/* WELCOME (a rotated, scaled, shifted lattice) then a DELTA: the JSON lists every vertex's
+ * world position as libfccmesh computes it, for a second implementation to match bit for bit. */
+static int world_transform(fixture_set *s)
+{
+    fixture *f = add(s, "world_transform", 0);
+    proto_msg m;
+    if (!f || sample_message(PROTO_WELCOME, 0, &m))
+        return -1;
+    m.h.seq = 0;
+    m.u.welcome.xf.t[1] = 0.3;
+    m.u.welcome.xf.t[2] = 1.0 / 3.0;
+    if (put(f, &m, PROTO_CODING_RAW, 1) || sample_message(PROTO_DELTA, 1, &m))
+        return -1;
+    m.h.seq = 1;
+    f->world = 1;
+    return put(f, &m, PROTO_CODING_RAW, 1);
+}
+
 /* A stream of every type, then a good message and garbage: messages before the error count. */
 static int streams(fixture_set *s)
 {
@@ -283,6 +322,10 @@ int fixtures_build(fixture_set *s)
         r = valid(s, "subscribe_world", PROTO_SUBSCRIBE, 1, PROTO_CODING_RAW);
     if (!r)
         r = valid(s, "hello_no_token", PROTO_HELLO, 1, PROTO_CODING_RAW);
+    if (!r)
+        r = hello_undefined_codings(s);
+    if (!r)
+        r = world_transform(s);
     struct {
         const char *name;
         int err, type;
@@ -309,6 +352,7 @@ int fixtures_build(fixture_set *s)
         {"bad_zero_index_step", PROTO_E_INDEX, PROTO_DELTA, e_zero_delta},
         {"bad_vertex_order", PROTO_E_CANON, PROTO_DELTA, e_vertex_order},
         {"bad_den", PROTO_E_VALUE, PROTO_DELTA, e_den},
+        {"bad_den_not_smallest", PROTO_E_CANON, PROTO_DELTA, e_den_not_smallest},
         {"bad_coding", PROTO_E_CODEC, PROTO_DELTA, e_coding},
         {"bad_width", PROTO_E_VALUE, PROTO_DELTA, e_width},
         {"bad_id_bit63", PROTO_E_VALUE, PROTO_DELTA, e_id_bit63},
@@ -560,7 +604,36 @@ char *fixture_json(const fixture *f)
         sbf(&s, i ? ",\n" : "\n");
         msg_json(&s, &f->msgs[i]);
     }
-    sbf(&s, "]}\n");
+    sbf(&s, "]");
+    if (f->world && f->nmsgs && f->msgs[0].h.type == PROTO_WELCOME) {
+        const lattice_xf *xf = &f->msgs[0].u.welcome.xf;
+        int first = 1;
+        sbf(&s, ", \"world\": [");
+        for (int i = 1; i < f->nmsgs; i++) {
+            const proto_msg *m = &f->msgs[i];
+            if (m->h.type != PROTO_DELTA && m->h.type != PROTO_SNAPSHOT)
+                continue;
+            for (size_t j = 0; j < m->u.blocks.d.n; j++) {
+                const mesh *bm = &m->u.blocks.d.u[j].m;
+                for (uint32_t k = 0; k < bm->nv; k++) {
+                    float w[3];
+                    uint32_t u[3];
+                    double p[3], d[3];
+                    uint64_t q[3];
+                    mesh_vertex_world(xf, bm->v[k], w);
+                    memcpy(u, w, sizeof u);
+                    vkey_to_lattice(bm->v[k], p);
+                    xf_to_world(xf, p, d);
+                    memcpy(q, d, sizeof q);
+                    sbf(&s, "%s[\"%08x\", \"%08x\", \"%08x\", \"%016" PRIx64 "\", \"%016" PRIx64 "\", \"%016" PRIx64 "\"]",
+                        first ? "\n" : ",\n", u[0], u[1], u[2], q[0], q[1], q[2]);
+                    first = 0;
+                }
+            }
+        }
+        sbf(&s, "]");
+    }
+    sbf(&s, "}\n");
     if (s.oom) {
         free(s.p);
         return NULL;

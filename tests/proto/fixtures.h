@@ -12,6 +12,9 @@ typedef struct fixture {
     int error;             /* 0, or the proto_err (positive) decoding must end with */
     proto_msg *msgs;       /* the messages decoded before the end / the error */
     int nmsgs;
+    int world;             /* JSON also lists "world": each block vertex's world position under the
+                            * first message's WELCOME transform, as binary32 x, y, z then binary64
+                            * x, y, z bit patterns (hex) */
 } fixture;
 
 typedef struct fixture_set { fixture *f; int n; } fixture_set;

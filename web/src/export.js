@@ -3,6 +3,17 @@
 // world coordinates, and a binary little-endian PLY writer.
 import { VKEY_DEN } from './decoder.js';
 
+// The world position of vertex key (x, y, z) in binary64, with the operations in the order of
+// docs/protocol.md §10 (so it equals libfccmesh's bit for bit); w null: lattice units.
+export function worldPosition(x, y, z, w) {
+  const p = [x / VKEY_DEN, y / VKEY_DEN, z / VKEY_DEN];
+  if (!w) return p;
+  const R = w.R;
+  return [w.t[0] + w.s * ((R[0] * p[0] + R[1] * p[1]) + R[2] * p[2]),
+          w.t[1] + w.s * ((R[3] * p[0] + R[4] * p[1]) + R[5] * p[2]),
+          w.t[2] + w.s * ((R[6] * p[0] + R[7] * p[1]) + R[8] * p[2])];
+}
+
 // blocks: iterable of decoded blocks; w: WELCOME (s, R, t) or null for lattice units.
 export function weldedMesh(blocks, w) {
   const index = new Map();  // "x,y,z" key -> welded vertex
@@ -17,13 +28,7 @@ export function weldedMesh(blocks, w) {
       if (v === undefined) {
         v = index.size;
         index.set(k, v);
-        const p = [x / VKEY_DEN, y / VKEY_DEN, z / VKEY_DEN];
-        if (w) {
-          const R = w.R;
-          pos.push(w.t[0] + w.s * (R[0] * p[0] + R[1] * p[1] + R[2] * p[2]),
-                   w.t[1] + w.s * (R[3] * p[0] + R[4] * p[1] + R[5] * p[2]),
-                   w.t[2] + w.s * (R[6] * p[0] + R[7] * p[1] + R[8] * p[2]));
-        } else pos.push(...p);
+        pos.push(...worldPosition(x, y, z, w));
       }
       local[i] = v;
     }

@@ -15,6 +15,7 @@ import {
   encodeHello, encodeResync, encodePing, encodeStatsRequest,
 } from '../src/decoder.js';
 import { BlockStore } from '../src/session.js';
+import { weldedMesh, worldPosition } from '../src/export.js';
 
 const here = dirname(fileURLToPath(import.meta.url));
 const dir = process.env.FCCMESH_SOURCE_DIR
@@ -115,6 +116,33 @@ for (const fx of index.fixtures) {
     }
   });
 }
+
+// docs/protocol.md §10: world positions bit for bit, binary64 and the exported binary32
+test('world coordinates match the C client bit for bit', () => {
+  const withWorld = index.fixtures.map((fx) => JSON.parse(readFileSync(join(dir, `${fx.name}.json`), 'utf8')))
+    .filter((want) => want.world);
+  assert.ok(withWorld.length >= 1, 'no fixture lists world positions');
+  const hex = (u, n) => u.toString(16).padStart(n, '0');
+  for (const want of withWorld) {
+    const msgs = runStream(new Uint8Array(readFileSync(join(dir, want.file))), 1 << 30).msgs;
+    const w = msgs[0];
+    assert.equal(TYPE_NAMES[w.type], 'WELCOME');
+    const got = [];
+    const f64 = new DataView(new ArrayBuffer(8));
+    for (const m of msgs.slice(1)) for (const b of m.blocks || []) {
+      const f32 = new Uint32Array(weldedMesh([b], w).positions.buffer);
+      for (let i = 0; i < b.nv; i++) {
+        const d = worldPosition(b.keys[3 * i], b.keys[3 * i + 1], b.keys[3 * i + 2], w).map((v) => {
+          f64.setFloat64(0, v);
+          return hex(f64.getBigUint64(0), 16);
+        });
+        got.push([...[...f32.subarray(3 * i, 3 * i + 3)].map((u) => hex(u, 8)), ...d]);
+      }
+    }
+    assert.equal(got.length, want.world.length);
+    assert.deepEqual(got, want.world);
+  }
+});
 
 test('block store: snapshot then delta applies per-block replace by revision, removals drop blocks', () => {
   for (const coding of ['none', 'meshopt', 'zstd']) {

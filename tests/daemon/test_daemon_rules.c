@@ -1,0 +1,275 @@
+/* The session rules of docs/protocol.md §10 that a second implementation must know, checked on
+ * the real daemon: a server without a token takes any token; the version is checked before the
+ * token; undefined codings bits are ignored and the server picks meshopt, zstd, raw in that
+ * order; the snapshot comes without SUBSCRIBE, its parts consecutive with one epoch and seq;
+ * server-only message types from a client are E_STATE; a passive client of a still scene on a
+ * server without periodic STATS is cut at the idle limit, one that PINGs is not.
+ */
+#include <stdarg.h>
+#include <stddef.h>
+#include <setjmp.h>
+#include <stdint.h>
+#include <cmocka.h>
+#include <signal.h>
+#include <stdio.h>
+#include <string.h>
+#include "harness.h"
+
+static const char *TORUS = "sim:scene=torus,mode=slices,fps=0";
+
+static void start(daemon_proc *d, const char *k1, const char *v1, const char *k2, const char *v2)
+{
+    const char *args[] = {"--source", TORUS, "--queue-frames", "4096", "--log-level", "warn", k1, v1, k2, v2, NULL};
+    assert_int_equal(daemon_start(d, NULL, args), 0);
+}
+
+static void stop(daemon_proc *d)
+{
+    assert_int_equal(daemon_stop(d, SIGTERM, 10000), 0);
+    harness_rmtree(d->dir);
+}
+
+static void pump_until_closed(tclient *c)
+{
+    for (int k = 0; k < 200 && !c->closed; k++)
+        tclient_pump(c, 20);
+    assert_true(c->closed);
+}
+
+static void hello(tclient *c, uint16_t vmin, uint16_t vmax, uint32_t codings, const char *token)
+{
+    proto_msg m;
+    memset(&m, 0, sizeof m);
+    m.h.type = PROTO_HELLO;
+    m.u.hello.version_min = vmin;
+    m.u.hello.version_max = vmax;
+    m.u.hello.codings = codings;
+    snprintf(m.u.hello.token, sizeof m.u.hello.token, "%s", token);
+    snprintf(m.u.hello.name, sizeof m.u.hello.name, "rules");
+    assert_int_equal(tclient_send(c, &m), 0);
+}
+
+/* No --token: any token is taken, and the whole mesh arrives with no SUBSCRIBE sent. */
+static void test_no_server_token_takes_any(void **st)
+{
+    (void)st;
+    daemon_proc d;
+    start(&d, NULL, NULL, NULL, NULL);
+    tclient c;
+    assert_int_equal(tclient_open(&c, d.addr), 0);
+    hello(&c, 1, 1, 1u, "a token the server never asked for");
+    assert_int_equal(tclient_wait_quiet(&c, 30000), 0);
+    assert_true(c.welcomed && c.live);
+    assert_true(c.snapshots >= 1);
+    assert_int_equal(c.error_code, 0);
+    mesh m = {0};
+    assert_int_equal(tclient_mesh(&c, &m), 0);
+    assert_true(m.nt > 1000);
+    mesh_free(&m);
+    tclient_close(&c);
+    stop(&d);
+}
+
+/* With a token: no common version and a wrong token gives E_VERSION (the version comes first);
+ * a right version and a wrong token gives E_AUTH. */
+static void test_version_checked_before_token(void **st)
+{
+    (void)st;
+    daemon_proc d;
+    start(&d, "--token", "open-sesame", NULL, NULL);
+    tclient a, b;
+    assert_int_equal(tclient_open(&a, d.addr), 0);
+    hello(&a, 9, 9, 1u, "wrong");
+    pump_until_closed(&a);
+    assert_int_equal(a.error_code, PROTO_E_VERSION);
+    assert_false(a.welcomed);
+    tclient_close(&a);
+    assert_int_equal(tclient_open(&b, d.addr), 0);
+    hello(&b, 1, 9, 1u, "wrong");
+    pump_until_closed(&b);
+    assert_int_equal(b.error_code, PROTO_E_AUTH);
+    tclient_close(&b);
+    stop(&d);
+}
+
+static int welcome_coding(const daemon_proc *d, uint32_t codings)
+{
+    tclient c;
+    assert_int_equal(tclient_open(&c, d->addr), 0);
+    hello(&c, 1, 1, codings, "");
+    for (int k = 0; k < 200 && !c.welcomed && !c.closed; k++)
+        tclient_pump(&c, 20);
+    assert_true(c.welcomed);
+    int coding = c.welcome.coding;
+    tclient_close(&c);
+    return coding;
+}
+
+static void test_codings_choice(void **st)
+{
+    (void)st;
+    daemon_proc d;
+    start(&d, NULL, NULL, NULL, NULL);
+    const uint32_t undefined = 0xfffffff8u;
+    assert_int_equal(welcome_coding(&d, 0), PROTO_CODING_RAW);            /* 0 on the wire: raw only */
+    assert_int_equal(welcome_coding(&d, undefined), PROTO_CODING_RAW);    /* undefined bits ignored */
+    assert_int_equal(welcome_coding(&d, undefined | 1u << PROTO_CODING_ZSTD), PROTO_CODING_ZSTD);
+    assert_int_equal(welcome_coding(&d, 1u << PROTO_CODING_ZSTD | 1u << PROTO_CODING_MESHOPT), PROTO_CODING_MESHOPT);
+    assert_int_equal(welcome_coding(&d, 7u), PROTO_CODING_MESHOPT);
+    stop(&d);
+}
+
+/* Snapshot parts: consecutive among mesh messages, one epoch and seq, part 0, 1, 2, ... */
+typedef struct snap_watch {
+    int in_snap, parts, bad, delta_inside, ended;
+    uint64_t epoch, seq;
+} snap_watch;
+
+static void watch(tclient *c, const proto_msg *m)
+{
+    snap_watch *w = c->ud;
+    if (m->h.type == PROTO_DELTA && w->in_snap)
+        w->delta_inside++;
+    if (m->h.type != PROTO_SNAPSHOT)
+        return;
+    const proto_blocks *x = &m->u.blocks;
+    if (m->h.flags & PROTO_FLAG_BEGIN) {
+        w->in_snap = 1;
+        w->parts = 0;
+        w->epoch = x->d.epoch;
+        w->seq = x->d.seq;
+    }
+    if (!w->in_snap || x->part != (uint32_t)w->parts || x->d.epoch != w->epoch || x->d.seq != w->seq)
+        w->bad++;
+    w->parts++;
+    if (m->h.flags & PROTO_FLAG_END) {
+        w->in_snap = 0;
+        w->ended++;
+    }
+}
+
+static void test_snapshot_parts_consecutive(void **st)
+{
+    (void)st;
+    daemon_proc d;
+    /* a small output bound splits the torus' snapshot into many parts */
+    start(&d, "--client-buffer", "65536", NULL, NULL);
+    tclient c;
+    snap_watch w = {0};
+    assert_int_equal(tclient_open(&c, d.addr), 0);
+    assert_int_equal(tclient_hello(&c, NULL, 1u), 0);
+    assert_int_equal(tclient_wait_quiet(&c, 30000), 0);
+    c.on_msg = watch;
+    c.ud = &w;
+    proto_msg m;
+    memset(&m, 0, sizeof m);
+    m.h.type = PROTO_RESYNC;
+    assert_int_equal(tclient_send(&c, &m), 0);
+    for (int k = 0; k < 500 && !w.ended; k++)
+        tclient_pump(&c, 20);
+    assert_int_equal(w.ended, 1);
+    assert_true(w.parts >= 3);
+    assert_int_equal(w.bad, 0);
+    assert_int_equal(w.delta_inside, 0);
+    assert_int_equal(c.gaps, 0);
+    tclient_close(&c);
+    stop(&d);
+}
+
+static void send_type(tclient *c, int type)
+{
+    proto_msg m;
+    memset(&m, 0, sizeof m);
+    m.h.type = (uint8_t)type;
+    if (type == PROTO_DELTA) {
+        m.u.blocks.base_seq = 1;
+        m.u.blocks.d.seq = 2;
+    } else if (type == PROTO_WELCOME) {
+        proto_welcome *x = &m.u.welcome;
+        x->version = 1;
+        x->block_log2 = 4;
+        x->vkey_den = 840;
+        x->xf.s = 1;
+        x->xf.R[0] = x->xf.R[4] = x->xf.R[8] = 1;
+    }
+    assert_int_equal(tclient_send(c, &m), 0);
+}
+
+static void test_server_types_from_client(void **st)
+{
+    (void)st;
+    daemon_proc d;
+    start(&d, NULL, NULL, NULL, NULL);
+    const int types[] = {PROTO_WELCOME, PROTO_SNAPSHOT, PROTO_DELTA};
+    for (size_t i = 0; i < sizeof types / sizeof types[0]; i++)
+        for (int before_hello = 0; before_hello < 2; before_hello++) {
+            tclient c;
+            assert_int_equal(tclient_open(&c, d.addr), 0);
+            if (!before_hello) {
+                assert_int_equal(tclient_hello(&c, NULL, 1u), 0);
+                for (int k = 0; k < 200 && !c.live; k++)
+                    tclient_pump(&c, 20);
+                assert_true(c.live);
+            }
+            if (types[i] == PROTO_SNAPSHOT) {
+                proto_msg m;
+                memset(&m, 0, sizeof m);
+                m.h.type = PROTO_SNAPSHOT;
+                m.h.flags = PROTO_FLAG_BEGIN | PROTO_FLAG_END;
+                assert_int_equal(tclient_send(&c, &m), 0);
+            } else {
+                send_type(&c, types[i]);
+            }
+            pump_until_closed(&c);
+            if (c.error_code != PROTO_E_STATE)
+                fail_msg("type %d %s HELLO: error %d, want E_STATE", types[i], before_hello ? "before" : "after",
+                         c.error_code);
+            tclient_close(&c);
+        }
+    stop(&d);
+}
+
+/* A still scene, no periodic STATS: the passive client is cut at the idle limit, the pinger
+ * stays. */
+static void test_passive_client_must_ping(void **st)
+{
+    (void)st;
+    daemon_proc d;
+    start(&d, "--idle-timeout", "1.5", "--stats-interval", "0");
+    tclient passive, pinger;
+    assert_int_equal(tclient_open(&passive, d.addr), 0);
+    assert_int_equal(tclient_hello(&passive, NULL, 1u), 0);
+    assert_int_equal(tclient_open(&pinger, d.addr), 0);
+    assert_int_equal(tclient_hello(&pinger, NULL, 1u), 0);
+    assert_int_equal(tclient_wait_quiet(&passive, 30000), 0);
+    assert_int_equal(tclient_wait_quiet(&pinger, 30000), 0);
+    for (int round = 0; round < 12; round++) {   /* 12 x 400 ms: over 3 idle limits */
+        proto_msg m;
+        memset(&m, 0, sizeof m);
+        m.h.type = PROTO_PING;
+        m.u.ping.nonce = (uint64_t)round;
+        assert_int_equal(tclient_send(&pinger, &m), 0);
+        tclient_pump(&pinger, 200);
+        tclient_pump(&passive, 200);
+    }
+    assert_true(passive.closed);
+    assert_int_equal(passive.error_code, PROTO_E_TIMEOUT);
+    assert_false(pinger.closed);
+    assert_int_equal(pinger.error_code, 0);
+    tclient_close(&passive);
+    tclient_close(&pinger);
+    stop(&d);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_no_server_token_takes_any),
+        cmocka_unit_test(test_version_checked_before_token),
+        cmocka_unit_test(test_codings_choice),
+        cmocka_unit_test(test_snapshot_parts_consecutive),
+        cmocka_unit_test(test_server_types_from_client),
+        cmocka_unit_test(test_passive_client_must_ping),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
