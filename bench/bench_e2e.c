@@ -27,7 +27,7 @@
 #include <unistd.h>
 #include "drivers/record.h"
 #include "drivers/source.h"
-#include "proto/fccmesh.h"
+#include "proto/client.h"
 
 static uint64_t mono(void)
 {
@@ -61,7 +61,7 @@ static int cmp_d(const void *a, const void *b)
 }
 
 static int client_nice;        /* --client-nice: the client processes' niceness */
-static uint32_t client_codings; /* --coding: the codings the clients offer (0: all; the daemon picks meshopt) */
+static uint32_t client_codings = FCCMESH_CODINGS_ALL; /* --coding: the codings the clients offer (all by default; the daemon picks meshopt) */
 static const char *coding_name = "all";
 
 /* Render the sim once into rec (frames stamped with the sensor clock, i/30 s). */
@@ -376,7 +376,7 @@ int bench_e2e(int argc, char **argv)
             client_codings = !strcmp(coding_name, "raw")       ? 1u << PROTO_CODING_RAW
                              : !strcmp(coding_name, "meshopt") ? 1u << PROTO_CODING_MESHOPT
                              : !strcmp(coding_name, "zstd")    ? 1u << PROTO_CODING_ZSTD
-                                                               : 0;
+                                                               : FCCMESH_CODINGS_ALL;
         } else if (!strcmp(argv[i], "--client-nice"))
             client_nice = atoi(argv[i + 1]);
         else if (!strcmp(argv[i], "--source") && (!strcmp(argv[i + 1], "live") || !strcmp(argv[i + 1], "replay")))

@@ -30,7 +30,7 @@
 #include <time.h>
 #include <unistd.h>
 #include "bench/benchlib.h"
-#include "proto/fccmesh.h"
+#include "proto/client.h"
 
 #define MAX_CLIENTS 64
 
@@ -272,6 +272,7 @@ int bench_soak(int argc, char **argv)
                 o.cb.user = h;
                 o.cb.on_delta = on_delta;
                 o.cb.on_snapshot = on_snapshot;
+                o.codings = FCCMESH_CODINGS_ALL;
                 o.name = "soak-honest";
                 h->have = 0;
                 char addr[320];

@@ -1,6 +1,7 @@
 /* libfccmesh: connection, handshake, and the client side of the session state machine
  * (docs/protocol.md, section 6). */
-#include "proto/fccmesh.h"
+#include "proto/client.h"
+#include <assert.h>
 #include <errno.h>
 #include <netdb.h>
 #include <netinet/in.h>
@@ -29,7 +30,34 @@ struct fccmesh_client {
     char err_text[PROTO_MAX_TEXT + 1];
     int closed_err;              /* what poll returns once closed */
     proto_buf out;
+    proto_stats stats;           /* the last STATS received */
+    fccmesh_stat stat_view[PROTO_MAX_STATS];
+    uint64_t last_mesh_ns;       /* when the last SNAPSHOT part or DELTA arrived */
 };
+
+/* The public header restates the codec's numbers and layouts; they must agree. */
+static_assert((int)FCCMESH_E_MAGIC == (int)PROTO_E_MAGIC && (int)FCCMESH_E_ADDR == (int)PROTO_E_ADDR &&
+                  (int)FCCMESH_E_TIMEOUT == (int)PROTO_E_TIMEOUT && (int)FCCMESH_E_ADDR == (int)PROTO_E_MAX,
+              "error codes");
+static_assert((int)FCCMESH_CODING_MESHOPT == (int)PROTO_CODING_MESHOPT && (int)FCCMESH_CODING_ZSTD == (int)PROTO_CODING_ZSTD &&
+                  FCCMESH_CODINGS_ALL == (1u << PROTO_CODING_COUNT) - 1,
+              "codings");
+static_assert(sizeof(fccmesh_key) == sizeof(vkey) && FCCMESH_KEY_DEN == VKEY_DEN, "keys");
+static_assert(sizeof(((fccmesh_info *)0)->method) == sizeof(((proto_welcome *)0)->method) &&
+              sizeof(((fccmesh_info *)0)->units) == sizeof(((proto_welcome *)0)->units) &&
+              sizeof(((fccmesh_info *)0)->name) == sizeof(((proto_welcome *)0)->name), "names");
+
+const char *fccmesh_strerror(int err) { return proto_strerror(err); }
+
+void fccmesh_block_view(fccmesh_block_id id, uint64_t revision, const mesh *m, fccmesh_block *out)
+{
+    out->id = id;
+    out->revision = revision;
+    out->nv = m->nv;
+    out->nt = m->nt;
+    out->keys = (const fccmesh_key *)(const void *)m->v;
+    out->triangles = (const uint32_t(*)[3])m->t;
+}
 
 static uint64_t now_ns(void)
 {
@@ -119,12 +147,19 @@ int fccmesh_send_pose(fccmesh_client *c, const char *source, uint64_t t_ns, cons
     return send_msg(c, &m);
 }
 
-int fccmesh_subscribe(fccmesh_client *c, const proto_subscribe *region)
+int fccmesh_subscribe(fccmesh_client *c, const fccmesh_region *region)
 {
+    if (region->frame < 0 || region->frame > 2)
+        return -PROTO_E_VALUE;
     proto_msg m;
     memset(&m, 0, sizeof m);
     m.h.type = PROTO_SUBSCRIBE;
-    m.u.subscribe = *region;
+    m.u.subscribe.frame = (uint8_t)region->frame;
+    if (region->frame)
+        for (int i = 0; i < 3; i++) {
+            m.u.subscribe.lo[i] = region->lo[i];
+            m.u.subscribe.hi[i] = region->hi[i];
+        }
     int r = send_msg(c, &m);
     if (!r && c->state != FCCMESH_IN_SNAPSHOT)
         c->state = FCCMESH_WAIT_SNAPSHOT;
@@ -166,7 +201,10 @@ static int apply_blocks(fccmesh_client *c, proto_msg *m)
             if (c->opt.cb.on_block) {
                 uint64_t rev;
                 const mesh *now = mesh_store_find(c->store, u->id, &rev);
-                c->opt.cb.on_block(c->opt.cb.user, u->id, u->revision, now && now->nt ? now : NULL);
+                fccmesh_block b;
+                if (now && now->nt)
+                    fccmesh_block_view(u->id, u->revision, now, &b);
+                c->opt.cb.on_block(c->opt.cb.user, u->id, u->revision, now && now->nt ? &b : NULL);
             }
         }
     }
@@ -240,8 +278,15 @@ static int handle(fccmesh_client *c, proto_msg *m)
         return 0;
     }
     case PROTO_STATS:
+        c->stats = m->u.stats;
+        for (int i = 0; i < c->stats.n; i++) {
+            const proto_stat *e = &c->stats.e[i];
+            c->stat_view[i] = (fccmesh_stat){e->key, e->kind == PROTO_STAT_F64, e->kind == PROTO_STAT_F64 ? 0 : e->v.u,
+                                             e->kind == PROTO_STAT_F64 ? e->v.f : 0};
+        }
+        c->n.stats++;
         if (cb->on_stats)
-            cb->on_stats(cb->user, &m->u.stats);
+            cb->on_stats(cb->user, c->stat_view, c->stats.n);
         return 0;
     case PROTO_PING: {
         proto_msg p;
@@ -293,7 +338,11 @@ static int read_some(fccmesh_client *c, int timeout_ms, int *processed)
     int r;
     while (c->state != FCCMESH_CLOSED && (r = proto_decoder_next(c->dec, &p, &n, &m)) == 1) {
         c->n.messages_in++;
-        (*processed)++;
+        if (m.h.type == PROTO_SNAPSHOT || m.h.type == PROTO_DELTA) {
+            (*processed)++;
+            c->n.mesh_messages++;
+            c->last_mesh_ns = now_ns();
+        }
         int e = handle(c, &m);
         proto_msg_free(&m);
         if (e)
@@ -418,9 +467,8 @@ int fccmesh_attach(int fd, const fccmesh_options *opt, fccmesh_client **out)
     c->fd = fd;
     if (opt)
         c->opt = *opt;
-    if (!c->opt.codings)
-        c->opt.codings = (1u << PROTO_CODING_COUNT) - 1;
-    c->opt.codings |= 1u << PROTO_CODING_RAW;
+    /* raw is always acceptable (so 0 means raw only, as on the wire); undefined bits dropped */
+    c->opt.codings = (c->opt.codings & FCCMESH_CODINGS_ALL) | 1u << PROTO_CODING_RAW;
     if (!c->opt.timeout_ms)
         c->opt.timeout_ms = 5000;
     c->dec = proto_decoder_new(0);
@@ -495,4 +543,114 @@ void fccmesh_position(const fccmesh_client *c, uint64_t *epoch, uint64_t *seq)
 {
     *epoch = c->epoch;
     *seq = c->seq;
+}
+
+int fccmesh_wait_idle(fccmesh_client *c, int quiet_ms, int timeout_ms)
+{
+    uint64_t start = now_ns(), end = start + (uint64_t)timeout_ms * 1000000u, quiet = (uint64_t)quiet_ms * 1000000u;
+    for (;;) {
+        uint64_t t = now_ns();
+        uint64_t last = c->last_mesh_ns > start ? c->last_mesh_ns : start;
+        if (c->state == FCCMESH_LIVE && t - last >= quiet)
+            return 0;
+        if (t >= end)
+            return -PROTO_E_TIMEOUT;
+        uint64_t wait = end - t;
+        if (c->state == FCCMESH_LIVE && last + quiet - t < wait)
+            wait = last + quiet - t;
+        int r = fccmesh_poll(c, (int)(wait / 1000000u) + 1);
+        if (r < 0)
+            return r;
+    }
+}
+
+void fccmesh_get_info(const fccmesh_client *c, fccmesh_info *out)
+{
+    const proto_welcome *w = &c->welcome;
+    memset(out, 0, sizeof *out);
+    out->version = w->version;
+    out->lattice = w->lattice;
+    out->coding = w->coding;
+    out->block_log2 = w->block_log2;
+    out->epoch = w->epoch;
+    out->seq = w->seq;
+    out->s = w->xf.s;
+    memcpy(out->R, w->xf.R, sizeof out->R);
+    memcpy(out->t, w->xf.t, sizeof out->t);
+    memcpy(out->method, w->method, sizeof out->method);
+    memcpy(out->units, w->units, sizeof out->units);
+    memcpy(out->name, w->name, sizeof out->name);
+}
+
+size_t fccmesh_block_count(const fccmesh_client *c) { return mesh_store_count(c->store); }
+uint64_t fccmesh_triangle_count(const fccmesh_client *c) { return mesh_store_triangles(c->store); }
+
+size_t fccmesh_vertex_count(const fccmesh_client *c)
+{
+    mesh m = {0};
+    if (mesh_store_union(c->store, &m))
+        return 0;
+    size_t nv = m.nv;
+    mesh_free(&m);
+    return nv;
+}
+
+int fccmesh_get_block(const fccmesh_client *c, size_t i, fccmesh_block *out)
+{
+    if (i >= mesh_store_count(c->store))
+        return -PROTO_E_VALUE;
+    block_id id;
+    uint64_t rev;
+    const mesh *m = mesh_store_at(c->store, i, &id, &rev);
+    fccmesh_block_view(id, rev, m, out);
+    return 0;
+}
+
+int fccmesh_get_mesh(const fccmesh_client *c, int world, fccmesh_mesh *out)
+{
+    memset(out, 0, sizeof *out);
+    mesh m = {0};
+    if (mesh_store_union(c->store, &m))
+        return -PROTO_E_NOMEM;
+    out->vertices = malloc((m.nv ? m.nv : 1) * 3 * sizeof *out->vertices);
+    out->triangles = malloc((m.nt ? m.nt : 1) * 3 * sizeof *out->triangles);
+    if (!out->vertices || !out->triangles) {
+        mesh_free(&m);
+        fccmesh_mesh_free(out);
+        return -PROTO_E_NOMEM;
+    }
+    const lattice_xf *xf = &c->welcome.xf;
+    for (uint32_t i = 0; i < m.nv; i++) {
+        /* docs/protocol.md section 10: binary64, these operations in this order, then float */
+        double p[3] = {(double)m.v[i].x / VKEY_DEN, (double)m.v[i].y / VKEY_DEN, (double)m.v[i].z / VKEY_DEN};
+        for (int a = 0; a < 3; a++) {
+            double w = p[a];
+            if (world) {
+                double r = xf->R[3 * a] * p[0] + xf->R[3 * a + 1] * p[1] + xf->R[3 * a + 2] * p[2];
+                w = xf->t[a] + xf->s * r;
+            }
+            out->vertices[3 * i + a] = (float)w;
+        }
+    }
+    memcpy(out->triangles, m.t, (size_t)m.nt * 3 * sizeof *out->triangles);
+    out->nv = m.nv;
+    out->nt = m.nt;
+    mesh_free(&m);
+    return 0;
+}
+
+void fccmesh_mesh_free(fccmesh_mesh *m)
+{
+    if (!m)
+        return;
+    free(m->vertices);
+    free(m->triangles);
+    memset(m, 0, sizeof *m);
+}
+
+size_t fccmesh_get_stats(const fccmesh_client *c, fccmesh_stat *out, size_t cap)
+{
+    for (size_t i = 0; i < c->stats.n && i < cap; i++)
+        out[i] = c->stat_view[i];
+    return c->stats.n;
 }

@@ -15,7 +15,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
-#include "proto/fccmesh.h"
+#include "proto/client.h"
 #include "tools/mesh_export.h"
 
 static volatile sig_atomic_t g_stop;
@@ -50,7 +50,7 @@ static int bad(const char *what, const char *arg)
 }
 
 static double g_last_change;
-static void on_block(void *u, block_id id, uint64_t rev, const mesh *m)
+static void on_block(void *u, fccmesh_block_id id, uint64_t rev, const fccmesh_block *m)
 {
     (void)u;
     (void)id;
@@ -111,6 +111,7 @@ int main(int argc, char **argv)
     fccmesh_options o;
     memset(&o, 0, sizeof o);
     o.token = token;
+    o.codings = FCCMESH_CODINGS_ALL;
     o.name = "fccmesh-cat";
     o.cb.on_block = on_block;
     fccmesh_client *c = NULL;

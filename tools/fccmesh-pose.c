@@ -17,7 +17,7 @@
 #include <string.h>
 #include <time.h>
 #include "drivers/pose.h"
-#include "proto/fccmesh.h"
+#include "proto/client.h"
 
 static volatile sig_atomic_t g_stop;
 static void on_signal(int s) { g_stop = s; }
@@ -114,6 +114,7 @@ int main(int argc, char **argv)
     fccmesh_options o;
     memset(&o, 0, sizeof o);
     o.token = token;
+    o.codings = FCCMESH_CODINGS_ALL;
     o.name = "fccmesh-pose";
     o.cb.on_pong = on_pong;
     fccmesh_client *c;
@@ -129,7 +130,7 @@ int main(int argc, char **argv)
     }
     /* no mesh wanted: an empty region keeps the snapshot small (the server reads a client only
      * while its output drains) */
-    proto_subscribe none = {PROTO_REGION_LATTICE, {2000000, 2000000, 2000000}, {2000000, 2000000, 2000000}};
+    fccmesh_region none = {1, {2000000, 2000000, 2000000}, {2000000, 2000000, 2000000}};
     r = fccmesh_subscribe(c, &none);
     if (r) {
         fprintf(stderr, "fccmesh-pose: %s: %s\n", addr, proto_strerror(r));

@@ -20,7 +20,7 @@
 #include <string.h>
 #include <unistd.h>
 #include "march/mesh.h"
-#include "proto/fccmesh.h"
+#include "proto/client.h"
 #include "tests/daemon/harness.h"
 #include "tests/poses/pose_rec.h"
 

@@ -15,7 +15,7 @@
 #include <sys/socket.h>
 #include <sys/un.h>
 #include <unistd.h>
-#include "proto/fccmesh.h"
+#include "proto/client.h"
 #include "tests/proto/proto_samples.h"
 
 typedef struct server {
@@ -93,7 +93,7 @@ typedef struct seen {
     uint64_t pong_nonce;
 } seen;
 
-static void on_block(void *u, block_id id, uint64_t rev, const mesh *m)
+static void on_block(void *u, fccmesh_block_id id, uint64_t rev, const fccmesh_block *m)
 {
     seen *s = u;
     s->blocks++;
@@ -109,7 +109,7 @@ static void on_snapshot(void *u, int begin, uint64_t e, uint64_t q)
 }
 static void on_delta(void *u, uint64_t e, uint64_t q, size_t n) { ((seen *)u)->deltas++; }
 static void on_resync(void *u, uint64_t e, uint64_t q) { ((seen *)u)->resyncs++; }
-static void on_stats(void *u, const proto_stats *st) { ((seen *)u)->stats += st->n; }
+static void on_stats(void *u, const fccmesh_stat *e, size_t n) { ((seen *)u)->stats += (int)n; }
 static void on_pong(void *u, uint64_t nonce, uint64_t rtt)
 {
     ((seen *)u)->pongs++;
@@ -122,6 +122,7 @@ static fccmesh_options options(seen *s, const char *token)
     memset(&o, 0, sizeof o);
     o.token = token;
     o.timeout_ms = 3000;
+    o.codings = FCCMESH_CODINGS_ALL;
     o.cb = (fccmesh_callbacks){s, on_block, on_snapshot, on_delta, on_resync, on_stats, on_pong};
     return o;
 }
@@ -141,6 +142,62 @@ static void assert_store_is(const mesh_store *st, const mesh_delta *d)
         assert_true(mesh_equal(m, &d->u[i].m));
     }
     assert_int_equal(mesh_store_count(st), live);
+}
+
+/* The public header's view of the store (fccmesh.h only) agrees with the blocks of d, checked
+ * with the codec's own types: counts, per-block views, the welded mesh in lattice units. */
+static void assert_public_view(const fccmesh_client *c, const mesh_delta *d)
+{
+    size_t live = 0;
+    uint64_t tris = 0;
+    for (size_t i = 0; i < d->n; i++)
+        if (d->u[i].m.nt) {
+            live++;
+            tris += d->u[i].m.nt;
+        }
+    assert_int_equal(fccmesh_block_count(c), live);
+    assert_true(fccmesh_triangle_count(c) == tris);
+    block_id prev = 0;
+    for (size_t i = 0; i < live; i++) {
+        fccmesh_block b;
+        assert_int_equal(fccmesh_get_block(c, i, &b), 0);
+        assert_true(i == 0 || b.id > prev);
+        prev = b.id;
+        const mesh *m = NULL;
+        for (size_t j = 0; j < d->n; j++)
+            if (d->u[j].id == b.id)
+                m = &d->u[j].m;
+        assert_non_null(m);
+        assert_int_equal(b.nv, m->nv);
+        assert_int_equal(b.nt, m->nt);
+        for (uint32_t k = 0; k < m->nv; k++)
+            assert_true(b.keys[k].x == m->v[k].x && b.keys[k].y == m->v[k].y && b.keys[k].z == m->v[k].z);
+        for (uint32_t k = 0; k < m->nt; k++)
+            assert_memory_equal(b.triangles[k], m->t[k], sizeof m->t[k]);
+    }
+    assert_int_equal(fccmesh_get_block(c, live, &(fccmesh_block){0}), -PROTO_E_VALUE);
+    /* the welded union, independently: every block's triangles by key, merged */
+    const mesh **parts = calloc(d->n + 1, sizeof *parts);
+    size_t np = 0;
+    for (size_t i = 0; i < d->n; i++)
+        if (d->u[i].m.nt)
+            parts[np++] = &d->u[i].m;
+    mesh u = {0};
+    assert_int_equal(mesh_merge(&u, parts, np), 0);
+    free(parts);
+    fccmesh_mesh w;
+    assert_int_equal(fccmesh_get_mesh(c, 0, &w), 0);
+    assert_int_equal(w.nv, u.nv);
+    assert_int_equal(w.nt, u.nt);
+    assert_int_equal(fccmesh_vertex_count(c), u.nv);
+    for (uint32_t k = 0; k < u.nv; k++) {
+        assert_true(w.vertices[3 * k] == (float)((double)u.v[k].x / VKEY_DEN));
+        assert_true(w.vertices[3 * k + 1] == (float)((double)u.v[k].y / VKEY_DEN));
+        assert_true(w.vertices[3 * k + 2] == (float)((double)u.v[k].z / VKEY_DEN));
+    }
+    assert_memory_equal(w.triangles, u.t, (size_t)u.nt * 3 * sizeof(uint32_t));
+    fccmesh_mesh_free(&w);
+    mesh_free(&u);
 }
 
 static void poll_until(fccmesh_client *c, int *counter, int want)
@@ -183,6 +240,8 @@ static void test_session_over_socketpair(void **st)
         assert_int_equal(sn.snap_end, 1);
         assert_int_equal(sn.blocks, (int)d.n);
         assert_store_is(fccmesh_store(c), &d);
+        assert_public_view(c, &d);
+        assert_int_equal(fccmesh_wait_idle(c, 30, 2000), 0);
 
         /* a delta: replace block 0, remove block 1 */
         mesh_delta other = {0};
@@ -236,7 +295,7 @@ static void test_session_over_socketpair(void **st)
         m.h.type = PROTO_PING;
         m.u.ping.nonce = 77;
         srv_send(&s, &m, PROTO_CODING_RAW);
-        assert_true(fccmesh_poll(c, 1000) >= 1);
+        assert_int_equal(fccmesh_poll(c, 1000), 0);   /* handled, but no mesh progress */
         srv_recv(&s, &m);
         assert_int_equal(m.h.type, PROTO_PONG);
         assert_true(m.u.ping.nonce == 77);
@@ -256,6 +315,22 @@ static void test_session_over_socketpair(void **st)
         assert_int_equal(sample_message(PROTO_STATS, 0, &m), 0);
         srv_send(&s, &m, PROTO_CODING_RAW);
         poll_until(c, &sn.stats, 8);
+        {
+            fccmesh_stat e[PROTO_MAX_STATS];
+            size_t ne = fccmesh_get_stats(c, e, PROTO_MAX_STATS);
+            assert_int_equal(ne, m.u.stats.n);
+            for (size_t i = 0; i < ne; i++) {
+                assert_string_equal(e[i].key, m.u.stats.e[i].key);
+                assert_int_equal(e[i].is_f64, m.u.stats.e[i].kind == PROTO_STAT_F64);
+                if (e[i].is_f64)
+                    assert_true(e[i].f64 == m.u.stats.e[i].v.f);
+                else
+                    assert_true(e[i].u64 == m.u.stats.e[i].v.u);
+            }
+            fccmesh_counters k;
+            fccmesh_get_counters(c, &k);
+            assert_true(k.stats == 1);
+        }
 
         /* BYE closes the session; the next poll says so */
         memset(&m, 0, sizeof m);
@@ -274,6 +349,36 @@ static void test_session_over_socketpair(void **st)
         fccmesh_close(c);
         mesh_delta_free(&d);
         mesh_delta_free(&other);
+        proto_decoder_free(s.dec);
+        close(sv[1]);
+    }
+}
+
+/* codings = 0 offers raw only, as on the wire; undefined bits are not sent. */
+static void test_codings_zero_is_raw(void **st)
+{
+    (void)st;
+    const uint32_t asked[] = {0, 0xfffffff8u, FCCMESH_CODINGS_ALL, 1u << FCCMESH_CODING_ZSTD};
+    const uint32_t sent[] = {1, 1, 7, 5};
+    for (int i = 0; i < 4; i++) {
+        int sv[2];
+        assert_int_equal(socketpair(AF_UNIX, SOCK_STREAM, 0, sv), 0);
+        server s = {sv[1], 0, proto_decoder_new(0)};
+        proto_msg m;
+        welcome(&m, PROTO_CODING_RAW);
+        srv_send(&s, &m, PROTO_CODING_RAW);
+        fccmesh_options o = options(NULL, NULL);
+        o.codings = asked[i];
+        fccmesh_client *c;
+        assert_int_equal(fccmesh_attach(sv[0], &o, &c), 0);
+        srv_recv(&s, &m);
+        assert_int_equal(m.h.type, PROTO_HELLO);
+        assert_int_equal(m.u.hello.codings, sent[i]);
+        fccmesh_info info;
+        fccmesh_get_info(c, &info);
+        assert_string_equal(info.method, "rd");
+        assert_int_equal(info.coding, 0);
+        fccmesh_close(c);
         proto_decoder_free(s.dec);
         close(sv[1]);
     }
@@ -447,6 +552,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_session_over_socketpair),
         cmocka_unit_test(test_bad_token_and_bad_server),
+        cmocka_unit_test(test_codings_zero_is_raw),
         cmocka_unit_test(test_tcp_and_unix),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
