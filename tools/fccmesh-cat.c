@@ -38,6 +38,7 @@ static void usage(FILE *f)
           "                          (default: run until the server says BYE or a signal arrives)\n"
           "  --stats                 print one JSON line (triangles, vertices, blocks, deltas, bytes)\n"
           "  --token T               shared token for the server\n"
+          "  --help                  this text\n"
           "exit status: 0 after writing, 1 connection/protocol/file error, 2 bad usage\n",
           f);
 }

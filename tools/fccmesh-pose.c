@@ -52,7 +52,8 @@ static void usage(FILE *f)
           "  --token T        shared token for the server\n"
           "  --rate X         FILE: replay speed (default 1 = real time; 0 = as fast as possible)\n"
           "  FILE             TUM lines: timestamp tx ty tz qx qy qz qw (default or '-': standard input,\n"
-          "                   each line sent as it is read)\n",
+          "                   each line sent as it is read)\n"
+          "  --help           this text\n",
           f);
 }
 

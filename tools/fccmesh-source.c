@@ -24,7 +24,8 @@ static void usage(FILE *f)
             "  --frames N       stop after N frames (default: until the stream ends)\n"
             "  --record FILE    write every frame, losslessly, to FILE (see docs/recording.md)\n"
             "  --stats          add frame format, size and the measured rate to the JSON\n"
-            "  --timeout MS     give up when no frame comes for MS milliseconds (default 5000)\n",
+            "  --timeout MS     give up when no frame comes for MS milliseconds (default 5000)\n"
+            "  --help           this text\n",
             prog, prog);
 }
 
