@@ -12,6 +12,7 @@
 #include <cmocka.h>
 #include <signal.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 #include "harness.h"
 
@@ -261,6 +262,63 @@ static void test_passive_client_must_ping(void **st)
     stop(&d);
 }
 
+/* STATS carries exactly the keys of docs/protocol.md's table (sN_ for the one source: s0_). */
+static void test_stats_keys_documented(void **st)
+{
+    (void)st;
+    const char *src = getenv("FCCMESH_SOURCE_DIR");
+    char path[1024];
+    snprintf(path, sizeof path, "%s/docs/protocol.md", src && *src ? src : "..");
+    char *doc = read_file_all(path, NULL);
+    assert_non_null(doc);
+    char keys[80][40];
+    int kinds[80], nk = 0;
+    for (const char *p = doc; (p = strstr(p, "\n  | `")) && nk < 80; p += 6) {
+        char k[40], kind[8];
+        if (sscanf(p, "\n  | `%39[a-zN_0-9]` | %7[a-z0-9] |", k, kind) != 2)
+            continue;
+        if (!strncmp(k, "sN_", 3))
+            k[1] = '0';
+        snprintf(keys[nk], sizeof keys[nk], "%s", k);
+        kinds[nk++] = !strcmp(kind, "f64");
+    }
+    free(doc);
+    assert_true(nk >= 30);
+    daemon_proc d;
+    start(&d, NULL, NULL, NULL, NULL);
+    tclient c;
+    assert_int_equal(tclient_open(&c, d.addr), 0);
+    assert_int_equal(tclient_hello(&c, NULL, 1u), 0);
+    assert_int_equal(tclient_wait_quiet(&c, 30000), 0);
+    uint64_t before = c.stats_count;
+    proto_msg m;
+    memset(&m, 0, sizeof m);
+    m.h.type = PROTO_STATS;
+    assert_int_equal(tclient_send(&c, &m), 0);
+    for (int k = 0; k < 200 && c.stats_count == before; k++)
+        tclient_pump(&c, 20);
+    assert_true(c.stats_count > before);
+    for (int i = 0; i < c.stats.n; i++) {
+        int found = -1;
+        for (int j = 0; j < nk; j++)
+            if (!strcmp(keys[j], c.stats.e[i].key))
+                found = j;
+        if (found < 0)
+            fail_msg("the daemon sends STATS key %s, docs/protocol.md does not list it", c.stats.e[i].key);
+        if (kinds[found] != (c.stats.e[i].kind == PROTO_STAT_F64))
+            fail_msg("STATS key %s: kind differs from docs/protocol.md", c.stats.e[i].key);
+    }
+    for (int j = 0; j < nk; j++) {
+        int found = 0;
+        for (int i = 0; i < c.stats.n; i++)
+            found |= !strcmp(keys[j], c.stats.e[i].key);
+        if (!found)
+            fail_msg("docs/protocol.md lists STATS key %s, the daemon does not send it", keys[j]);
+    }
+    tclient_close(&c);
+    stop(&d);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -270,6 +328,7 @@ int main(void)
         cmocka_unit_test(test_snapshot_parts_consecutive),
         cmocka_unit_test(test_server_types_from_client),
         cmocka_unit_test(test_passive_client_must_ping),
+        cmocka_unit_test(test_stats_keys_documented),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
