@@ -35,11 +35,8 @@ endif()
 include(GNUInstallDirs)
 install(TARGETS fccmesh_shared fccmesh_static
         LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
-install(FILES proto.h fccmesh.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/fccmesh/proto)
-install(FILES ${CMAKE_SOURCE_DIR}/march/mesh.h ${CMAKE_SOURCE_DIR}/march/delta.h
-        DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/fccmesh/march)
-install(FILES ${CMAKE_SOURCE_DIR}/grid/grid.h ${CMAKE_SOURCE_DIR}/grid/lattice.h
-        DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/fccmesh/grid)
+# one public header, self-contained: #include <fccmesh.h>
+install(FILES fccmesh.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 # relocatable: the prefix is found from the .pc file's own place
 file(RELATIVE_PATH FCCMESH_PC_UP "${CMAKE_INSTALL_FULL_LIBDIR}/pkgconfig" "${CMAKE_INSTALL_PREFIX}")
 configure_file(fccmesh.pc.in ${CMAKE_CURRENT_BINARY_DIR}/fccmesh.pc @ONLY)
