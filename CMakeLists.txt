@@ -50,8 +50,9 @@ endfunction()
 
 enable_testing()
 
-# Libraries in pipeline order; each folder owns its CMakeLists.txt.
-foreach(dir grid march sim proto drivers daemon web tools bench tests)
+# Libraries in pipeline order (base/ first: every library links fcc_base); each folder owns its
+# CMakeLists.txt.
+foreach(dir base grid march sim proto drivers daemon web tools bench tests)
   if(EXISTS ${CMAKE_SOURCE_DIR}/${dir}/CMakeLists.txt)
     add_subdirectory(${dir})
   endif()

@@ -6,7 +6,7 @@
 #ifndef FCCMESH_DAEMON_FRAME_QUEUE_H
 #define FCCMESH_DAEMON_FRAME_QUEUE_H
 #include <stdint.h>
-#include "drivers/frame.h"
+#include "base/frame.h"
 
 typedef struct queued_frame {
     frame f;            /* f.data points into buf */

@@ -1,6 +1,6 @@
 /* Record cache (see record_cache.h): open addressing on block id, one buffer per coding. */
 #include "daemon/record_cache.h"
-#include "grid/block_hash.h"
+#include "base/block_hash.h"
 #include <stdlib.h>
 #include <string.h>
 

@@ -11,7 +11,7 @@ set_property(CACHE FCCMESH_WITH_LIBUSB PROPERTY STRINGS AUTO ON OFF)
 file(GLOB _drv_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.c)
 add_library(fcc_drivers STATIC ${_drv_srcs})
 pkg_check_modules(PNG REQUIRED IMPORTED_TARGET libpng)   # tum: depth PNGs
-target_link_libraries(fcc_drivers PUBLIC fcc_sim fcc_grid PkgConfig::ZSTD PkgConfig::PNG Threads::Threads ${MATH_LIB})
+target_link_libraries(fcc_drivers PUBLIC fcc_base fcc_sim fcc_grid PkgConfig::ZSTD PkgConfig::PNG Threads::Threads ${MATH_LIB})
 
 # fccmesh_optional_pkg(OPTION MODULE PREFIX): pkg_check_modules honouring AUTO/ON/OFF.
 macro(fccmesh_optional_pkg opt module prefix)

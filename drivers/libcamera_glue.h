@@ -14,7 +14,7 @@
 #ifdef __cplusplus
 extern "C" {
 #endif
-#include "drivers/frame.h" /* a C header without its own extern "C" */
+#include "base/frame.h" /* a C header without its own extern "C" */
 
 typedef struct lcg lcg;
 

@@ -10,7 +10,7 @@
 #include <pthread.h>
 #include <stddef.h>
 #include <stdint.h>
-#include "drivers/frame.h"
+#include "base/frame.h"
 
 #define POSE_QUAT_TOL 1e-6        /* |norm(q) - 1| allowed */
 

@@ -8,7 +8,7 @@
 #include <stddef.h>
 #include <stdint.h>
 #include <stdio.h>
-#include "drivers/frame.h"
+#include "base/frame.h"
 
 #define RECORD_FILE_MAGIC "FCCMREC1"
 #define RECORD_FRAME_MAGIC "FRM1"

@@ -9,7 +9,7 @@
 #define FCCMESH_DRIVERS_SOURCE_H
 #include <stdint.h>
 #include <stdio.h>
-#include "drivers/frame.h"
+#include "base/frame.h"
 #include "drivers/pose.h"
 
 #define SOURCE_EOF (-2)

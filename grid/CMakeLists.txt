@@ -1,6 +1,6 @@
 file(GLOB _grid_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.c)
 add_library(fcc_grid STATIC ${_grid_srcs})
-target_link_libraries(fcc_grid PUBLIC ${MATH_LIB} PkgConfig::ZSTD)
+target_link_libraries(fcc_grid PUBLIC fcc_base ${MATH_LIB} PkgConfig::ZSTD)
 # grid_file.c checksums with XXH64 (Debian libxxhash-dev)
 pkg_check_modules(XXHASH REQUIRED IMPORTED_TARGET libxxhash)
 target_link_libraries(fcc_grid PUBLIC PkgConfig::XXHASH)

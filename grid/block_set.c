@@ -1,6 +1,6 @@
 /* Open-addressing set of block ids (see block_set.h). */
 #include "grid/block_set.h"
-#include "grid/block_hash.h"
+#include "base/block_hash.h"
 #include <stdlib.h>
 #include <string.h>
 

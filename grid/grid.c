@@ -1,5 +1,5 @@
 #include "grid/grid.h"
-#include "grid/block_hash.h"
+#include "base/block_hash.h"
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>

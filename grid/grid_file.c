@@ -1,6 +1,6 @@
 /* Grid files: encoder, strict decoder, atomic save. Layout in docs/grid-file.md. */
 #include "grid/grid_file.h"
-#include "grid/atomic_file.h"
+#include "base/atomic_file.h"
 #include <errno.h>
 #include <fcntl.h>
 #include <math.h>

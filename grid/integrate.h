@@ -28,7 +28,7 @@
 #ifndef FCCMESH_GRID_INTEGRATE_H
 #define FCCMESH_GRID_INTEGRATE_H
 #include <stdint.h>
-#include "drivers/frame.h"
+#include "base/frame.h"
 #include "grid/grid.h"
 
 typedef struct integrate_opts {

@@ -1,5 +1,5 @@
 #include "march/delta.h"
-#include "grid/block_hash.h"
+#include "base/block_hash.h"
 #include <stdlib.h>
 #include <string.h>
 

@@ -11,7 +11,7 @@ set(FCC_PROTO_SRCS
   ${CMAKE_CURRENT_SOURCE_DIR}/proto_stream.c
   CACHE INTERNAL "codec sources (also compiled into the fuzz harness)")
 add_library(fcc_proto STATIC ${FCC_PROTO_SRCS})
-target_link_libraries(fcc_proto PUBLIC fcc_march ${FCCMESH_MESHOPT_LIB} PkgConfig::ZSTD ${MATH_LIB})
+target_link_libraries(fcc_proto PUBLIC fcc_base fcc_march ${FCCMESH_MESHOPT_LIB} PkgConfig::ZSTD ${MATH_LIB})
 
 # fcc_client: the client library for in-tree users (fccmesh-cat, tests, benches).
 add_library(fcc_client STATIC ${CMAKE_CURRENT_SOURCE_DIR}/client.c)

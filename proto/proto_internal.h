@@ -3,7 +3,7 @@
 #ifndef FCCMESH_PROTO_INTERNAL_H
 #define FCCMESH_PROTO_INTERNAL_H
 #include "proto/proto.h"
-#include "proto/wire_le.h"
+#include "base/le.h"
 
 static inline int wb_bytes(proto_buf *b, const void *p, size_t n)
 {

@@ -1,7 +1,7 @@
 # Command-line tools. Code shared by several tools goes into fcc_tools (list its .c files
 # here); each tool is one fccmesh_tool() line and lands in build/bin/.
 add_library(fcc_tools STATIC mesh_export.c)
-target_link_libraries(fcc_tools PUBLIC fcc_march fcc_grid ${MATH_LIB})
+target_link_libraries(fcc_tools PUBLIC fcc_base fcc_march fcc_grid ${MATH_LIB})
 
 # fccmesh_tool(NAME SOURCES a.c ... [LIBS x y]): an executable linked with fcc_tools.
 function(fccmesh_tool name)

@@ -1,6 +1,6 @@
 /* PLY and OBJ writers. */
 #include "tools/mesh_export.h"
-#include "grid/atomic_file.h"
+#include "base/atomic_file.h"
 #include <errno.h>
 #include <stdarg.h>
 #include <stdio.h>

@@ -1,8 +1,8 @@
 # Device backends tested through their seams (no V4L2, USB or camera on the CI machines).
-# Each test compiles the backend files it exercises (plus frame.c), not all of fcc_drivers.
+# Each test compiles the backend files it exercises (plus fcc_base), not all of fcc_drivers.
 set(_drv ${CMAKE_SOURCE_DIR}/drivers)
-fccmesh_test(drivers_v4l2 SOURCES test_v4l2.c fake_v4l2.c ${_drv}/v4l2.c ${_drv}/v4l2_sys.c ${_drv}/source_args.c ${_drv}/frame.c
-             TIMEOUT 60)
+fccmesh_test(drivers_v4l2 SOURCES test_v4l2.c fake_v4l2.c ${_drv}/v4l2.c ${_drv}/v4l2_sys.c ${_drv}/source_args.c
+             LIBS fcc_base TIMEOUT 60)
 target_include_directories(test_drivers_v4l2 PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 fccmesh_test(drivers_kinect_stream SOURCES test_kinect_stream.c ${_drv}/kinect_stream.c TIMEOUT 60)
 # usb:kinect end to end through libusb against a umockdev testbed (re-executes under umockdev-wrapper)
@@ -12,21 +12,21 @@ if(FCCMESH_LIBUSB_USED)
   find_program(UMOCKDEV_WRAPPER umockdev-wrapper)
   if(UMOCKDEV_FOUND AND UMOCKDEV_WRAPPER)
     fccmesh_test(drivers_kinect_usb SOURCES test_kinect_usb.c ${_drv}/kinect_usb.c ${_drv}/kinect_stream.c ${_drv}/source_args.c
-                 ${_drv}/frame.c LIBS PkgConfig::LIBUSB PkgConfig::UMOCKDEV Threads::Threads TIMEOUT 120)
+                 LIBS fcc_base PkgConfig::LIBUSB PkgConfig::UMOCKDEV Threads::Threads TIMEOUT 120)
     target_compile_definitions(test_drivers_kinect_usb PRIVATE FCCMESH_HAVE_LIBUSB=1)
   else()
     message(STATUS "fccmesh: umockdev not found; drivers_kinect_usb test not built")
   endif()
 endif()
 # libcamera without a camera: the real CameraManager (or the "not built in" answer)
-set(_lc_srcs test_libcamera.c ${_drv}/libcamera_source.c ${_drv}/source_args.c ${_drv}/frame.c)
+set(_lc_srcs test_libcamera.c ${_drv}/libcamera_source.c ${_drv}/source_args.c)
 if(FCCMESH_LIBCAMERA_USED)
   enable_language(CXX) # language settings are per directory: drivers/ enabled it for itself
   set(CMAKE_CXX_STANDARD 17)
   pkg_check_modules(LIBCAMERA REQUIRED IMPORTED_TARGET libcamera)
   list(APPEND _lc_srcs ${_drv}/libcamera_glue.cpp)
 endif()
-fccmesh_test(drivers_libcamera SOURCES ${_lc_srcs} TIMEOUT 60)
+fccmesh_test(drivers_libcamera SOURCES ${_lc_srcs} LIBS fcc_base TIMEOUT 60)
 if(FCCMESH_LIBCAMERA_USED)
   target_link_libraries(test_drivers_libcamera PRIVATE PkgConfig::LIBCAMERA)
   target_compile_definitions(test_drivers_libcamera PRIVATE FCCMESH_HAVE_LIBCAMERA=1)

@@ -6,7 +6,7 @@
 #define FCCMESH_TESTS_POSES_POSE_REC_H
 #include <stddef.h>
 #include <stdint.h>
-#include "drivers/frame.h"
+#include "base/frame.h"
 
 typedef struct pose_rec_frame { uint64_t t_ns; frame_pose pose; double q[4]; } pose_rec_frame;
 

@@ -5,7 +5,7 @@
 #include <stdlib.h>
 #include <math.h>
 #include <string.h>
-#include "proto/wire_le.h"
+#include "base/le.h"
 #include "tests/proto/proto_samples.h"
 
 /* ---- building ---- */

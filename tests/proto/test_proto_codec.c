@@ -8,7 +8,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include "proto/proto.h"
-#include "proto/wire_le.h"
+#include "base/le.h"
 #include "tests/proto/proto_samples.h"
 
 static int sanitized(void) { return getenv("FCCMESH_SANITIZED") != NULL; }

@@ -10,7 +10,8 @@ target_link_libraries(gen_replay_data PRIVATE PkgConfig::ZSTD)
 # libFuzzer harness of the recording reader (FCCMESH_FUZZ=ON with clang): its own instrumented
 # copy of the reader; the ctest runs it ~10 s over the committed seeds (tests/data/rec-corpus).
 if(FCCMESH_FUZZ AND CMAKE_C_COMPILER_ID MATCHES "Clang")
-  add_executable(fuzz_recording fuzz_recording.c ${CMAKE_SOURCE_DIR}/drivers/record.c ${CMAKE_SOURCE_DIR}/drivers/frame.c)
+  add_executable(fuzz_recording fuzz_recording.c ${CMAKE_SOURCE_DIR}/drivers/record.c ${CMAKE_SOURCE_DIR}/base/frame.c
+                 ${CMAKE_SOURCE_DIR}/base/err.c)
   target_compile_options(fuzz_recording PRIVATE -fsanitize=fuzzer)
   target_link_options(fuzz_recording PRIVATE -fsanitize=fuzzer)
   target_link_libraries(fuzz_recording PRIVATE PkgConfig::ZSTD ${MATH_LIB})

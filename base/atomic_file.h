@@ -1,8 +1,8 @@
 /* Atomic file replacement: write into a temporary file beside the target, then commit
  * (flush, mode 0644, fsync, rename over the target, fsync the folder). Readers see the old
  * file or the new one, never a part. Errors name the target and the step that failed. */
-#ifndef FCCMESH_GRID_ATOMIC_FILE_H
-#define FCCMESH_GRID_ATOMIC_FILE_H
+#ifndef FCCMESH_BASE_ATOMIC_FILE_H
+#define FCCMESH_BASE_ATOMIC_FILE_H
 #include <stddef.h>
 #include <stdio.h>
 

@@ -1,4 +1,4 @@
-#include "drivers/frame.h"
+#include "base/frame.h"
 #include <stdio.h>
 
 const char *frame_format_name(frame_format f)

@@ -1,7 +1,7 @@
 /* The one hash of block ids (a 64-bit finaliser mix), shared by every open-addressing table
  * keyed by block id: the grid's block map, block id sets, the mesh store, record caches. */
-#ifndef FCCMESH_GRID_BLOCK_HASH_H
-#define FCCMESH_GRID_BLOCK_HASH_H
+#ifndef FCCMESH_BASE_BLOCK_HASH_H
+#define FCCMESH_BASE_BLOCK_HASH_H
 #include <stdint.h>
 
 static inline uint64_t block_hash(uint64_t k)

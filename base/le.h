@@ -1,6 +1,8 @@
-/* Little-endian byte helpers and a bounds-checked reader, private to proto/. */
-#ifndef FCCMESH_PROTO_WIRE_LE_H
-#define FCCMESH_PROTO_WIRE_LE_H
+/* Little-endian byte order, the one set of helpers for every file and wire format (the protocol,
+ * grid files, recordings): put/get of 16/32/64-bit integers and doubles (IEEE bits), and a
+ * bounds-checked reader for untrusted bytes. */
+#ifndef FCCMESH_BASE_LE_H
+#define FCCMESH_BASE_LE_H
 #include <stddef.h>
 #include <stdint.h>
 #include <string.h>
@@ -22,6 +24,19 @@ static inline uint32_t le_get32(const uint8_t *p)
     return (uint32_t)p[0] | ((uint32_t)p[1] << 8) | ((uint32_t)p[2] << 16) | ((uint32_t)p[3] << 24);
 }
 static inline uint64_t le_get64(const uint8_t *p) { return (uint64_t)le_get32(p) | ((uint64_t)le_get32(p + 4) << 32); }
+static inline void le_putf64(uint8_t *p, double d)
+{
+    uint64_t v;
+    memcpy(&v, &d, sizeof v);
+    le_put64(p, v);
+}
+static inline double le_getf64(const uint8_t *p)
+{
+    uint64_t v = le_get64(p);
+    double d;
+    memcpy(&d, &v, sizeof d);
+    return d;
+}
 
 /* A cursor over untrusted bytes: every get checks the remaining length first and sets bad. */
 typedef struct rd {
@@ -47,10 +62,8 @@ static inline uint32_t rd_u32(rd *r) { const uint8_t *q = rd_take(r, 4); return 
 static inline uint64_t rd_u64(rd *r) { const uint8_t *q = rd_take(r, 8); return q ? le_get64(q) : 0; }
 static inline double rd_f64(rd *r)
 {
-    uint64_t u = rd_u64(r);
-    double d;
-    memcpy(&d, &u, sizeof d);
-    return d;
+    const uint8_t *q = rd_take(r, 8);
+    return q ? le_getf64(q) : 0.0;
 }
 
 #endif

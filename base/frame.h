@@ -4,8 +4,8 @@
  * y down, z forward). Slice frames: Y16 or GREY, one layer of the volume: pixel (u, v) of
  * layer k is lattice point (u, v, k) (on fcc only pixels with u+v+k even are used), with a
  * threshold; the pose places the slice stack (identity: lattice coordinates). */
-#ifndef FCCMESH_DRIVERS_FRAME_H
-#define FCCMESH_DRIVERS_FRAME_H
+#ifndef FCCMESH_BASE_FRAME_H
+#define FCCMESH_BASE_FRAME_H
 #include <stddef.h>
 #include <stdint.h>
 
