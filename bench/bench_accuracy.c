@@ -22,6 +22,7 @@
 #include <string.h>
 #include <unistd.h>
 #include "bench/benchlib.h"
+#include "base/clock.h"
 #include "drivers/record.h"
 #include "drivers/source.h"
 #include "grid/integrate.h"
@@ -549,13 +550,13 @@ static int run_case(const char *scene, double noise_mm, double s, const char *pa
     integrate_default_opts(&io, s);
     io.no_return_free = src->no_return_free;
     integrator *it = integrator_new(&io);
-    double t0 = bench_now_s();
+    double t0 = fcc_now_s();
     for (int i = 0; i < n; i++)
         if (integrate_frame(it, g, &fr[i].f, NULL, NULL, err, sizeof err)) {
             fprintf(stderr, "accuracy: %s\n", err);
             return -1;
         }
-    double ims = (bench_now_s() - t0) * 1000 / n;
+    double ims = (fcc_now_s() - t0) * 1000 / n;
     size_t ntruth = 0;
     double *truth = surface_samples(&sc, o->samples / 4, 0.5 * s, 11, &ntruth);
 
@@ -592,10 +593,10 @@ static int run_case(const char *scene, double noise_mm, double s, const char *pa
             continue;
         }
         mesh mm;
-        double m0 = bench_now_s();
+        double m0 = fcc_now_s();
         if (march_full(g, ex, &mm, NULL))
             return -1;
-        double mms = (bench_now_s() - m0) * 1000;
+        double mms = (fcc_now_s() - m0) * 1000;
         mesh_topology tp;
         mesh_topology_compute(&mm, &tp);
         wmesh wm;

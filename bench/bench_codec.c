@@ -11,11 +11,12 @@
 #include <stdlib.h>
 #include <string.h>
 #include "bench/benchlib.h"
+#include "base/clock.h"
 #include "march/incremental.h"
 #include "proto/proto.h"
 #include "sim/shape.h"
 
-static double now(void) { return bench_now_s(); }
+static double now(void) { return fcc_now_s(); }
 
 static int encode_all(const mesh_delta *d, proto_coding c, proto_buf *out)
 {

@@ -26,15 +26,9 @@
 #include <time.h>
 #include <unistd.h>
 #include "drivers/record.h"
+#include "base/clock.h"
 #include "drivers/source.h"
 #include "proto/fccmesh.h"
-
-static uint64_t mono(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (uint64_t)ts.tv_sec * 1000000000ull + (uint64_t)ts.tv_nsec;
-}
 
 typedef struct applied { uint64_t seq, t, bytes_in; } applied;
 typedef struct cl { fccmesh_client *c; applied *a; size_t n, cap; } cl;
@@ -51,7 +45,7 @@ static void on_delta(void *u, uint64_t epoch, uint64_t seq, size_t nb)
     fccmesh_counters k = {0};
     if (x->c)
         fccmesh_get_counters(x->c, &k);
-    x->a[x->n++] = (applied){seq, mono(), k.bytes_in};
+    x->a[x->n++] = (applied){seq, fcc_now_ns(), k.bytes_in};
 }
 
 static int cmp_d(const void *a, const void *b)
@@ -69,7 +63,7 @@ static int record_sim(const char *rec, int frames, int w, int h, double *seconds
 {
     char uri[256], err[256];
     snprintf(uri, sizeof uri, "sim:scene=moving,mode=depth,fps=0,frames=%d,width=%d,height=%d", frames, w, h);
-    uint64_t t0 = mono();
+    uint64_t t0 = fcc_now_ns();
     source *src = source_open(uri, err, sizeof err);
     if (!src || source_start(src)) {
         fprintf(stderr, "bench e2e: %s: %s\n", uri, src ? src->err : err);
@@ -112,7 +106,7 @@ static int record_sim(const char *rec, int frames, int w, int h, double *seconds
         fprintf(stderr, "bench e2e: %s\n", err);
         rc = -1;
     }
-    *seconds = (double)(mono() - t0) / 1e9;
+    *seconds = (double)(fcc_now_ns() - t0) / 1e9;
     return rc;
 }
 
@@ -142,7 +136,7 @@ static int client_proc(const char *addr, const char *out, uint64_t deadline)
     o.cb.user = &c;
     if (connect_retry(addr, &o, &c.c) < 0)
         return 1;
-    while (mono() < deadline && fccmesh_poll(c.c, 100) >= 0)
+    while (fcc_now_ns() < deadline && fccmesh_poll(c.c, 100) >= 0)
         ;
     fccmesh_counters k;
     fccmesh_get_counters(c.c, &k);
@@ -206,7 +200,7 @@ static int run_one(const char *daemon_bin, int nclients, int frames, int w, int 
     }
     cl *c = calloc((size_t)nclients, sizeof *c);
     pid_t *kids = calloc((size_t)nclients, sizeof *kids);
-    uint64_t stream_ns = (uint64_t)(frames / 30.0 * 1e9), end = mono() + stream_ns + 3000000000ull;
+    uint64_t stream_ns = (uint64_t)(frames / 30.0 * 1e9), end = fcc_now_ns() + stream_ns + 3000000000ull;
     int failed = 0;
     if (forked) {
         for (int i = 0; i < nclients; i++) {
@@ -231,7 +225,7 @@ static int run_one(const char *daemon_bin, int nclients, int frames, int w, int 
         }
         /* poll every client until the stream has been over for three seconds */
         struct pollfd *pf = calloc((size_t)nclients, sizeof *pf);
-        while (!failed && mono() < end) {
+        while (!failed && fcc_now_ns() < end) {
             for (int i = 0; i < nclients; i++)
                 pf[i] = (struct pollfd){.fd = fccmesh_fd(c[i].c), .events = POLLIN};
             if (poll(pf, (nfds_t)nclients, 50) < 0 && errno != EINTR)
@@ -243,7 +237,7 @@ static int run_one(const char *daemon_bin, int nclients, int frames, int w, int 
         free(pf);
     }
     if (forked)
-        while (mono() < end)
+        while (fcc_now_ns() < end)
             usleep(50000);
     /* a fresh client's snapshot: wire bytes per triangle */
     fccmesh_client *f = NULL;

@@ -18,6 +18,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include "bench/benchlib.h"
+#include "base/clock.h"
 #include "bench/vtk_peer.h"
 #include "march/extractor.h"
 #include "sim/shape.h"
@@ -140,13 +141,13 @@ int bench_extract(int argc, char **argv)
         for (int r = 0; r < reps; r++) {
             soup_clear(&s);
             march_stats one = {0};
-            double t0 = bench_now_s();
+            double t0 = fcc_now_s();
             if (ex->march_box(g, lo, hi, &s, &one)) {
                 fprintf(stderr, "fccmesh-bench extract: %s: out of memory\n", ex->name);
                 rc = 1;
                 break;
             }
-            double dt = bench_now_s() - t0;
+            double dt = fcc_now_s() - t0;
             if (dt < best)
                 best = dt;
             st = one;
@@ -156,19 +157,19 @@ int bench_extract(int argc, char **argv)
             break;
         }
         mesh me;
-        double t0 = bench_now_s();
+        double t0 = fcc_now_s();
         if (mesh_from_soup(&me, &s)) {
             soup_free(&s);
             rc = 1;
             break;
         }
-        double t_canon = bench_now_s() - t0;
+        double t_canon = fcc_now_s() - t0;
         mesh_free(&me);
         double best_w = 1e30;
         uint32_t welded_nt = 0, welded_nv = 0;
         for (int r = 0; r < reps && !rc; r++) {
             mesh wm;
-            double t1 = bench_now_s();
+            double t1 = fcc_now_s();
             march_scratch *sc = march_scratch_new();
             if (!sc || march_box_mesh(ex, g, lo, hi, sc, &wm, NULL)) {
                 march_scratch_free(sc);
@@ -176,7 +177,7 @@ int bench_extract(int argc, char **argv)
                 break;
             }
             march_scratch_free(sc);
-            double dt = bench_now_s() - t1;
+            double dt = fcc_now_s() - t1;
             if (dt < best_w)
                 best_w = dt;
             welded_nt = wm.nt;

@@ -9,6 +9,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include "bench/benchlib.h"
+#include "base/clock.h"
 #include "march/incremental.h"
 #include "proto/proto.h"
 #include "sim/shape.h"
@@ -62,9 +63,9 @@ static int run(const extractor *ex, int n, int frames, double rb)
     mesh full;
     double best_full = 1e30;
     for (int r = 0; r < 2; r++) {
-        double t0 = bench_now_s();
+        double t0 = fcc_now_s();
         march_full(g, ex, &full, NULL);
-        double dt = bench_now_s() - t0;
+        double dt = fcc_now_s() - t0;
         if (dt < best_full)
             best_full = dt;
         if (r == 0)
@@ -82,10 +83,10 @@ static int run(const extractor *ex, int n, int frames, double rb)
         memcpy(c, nc, sizeof c);
         ball(g, c, rb, GRID_LOGODDS_ONE, &f);
         uint64_t marched0 = mesher_get_stats(m)->blocks_marched;
-        double t0 = bench_now_s();
+        double t0 = fcc_now_s();
         mesher_note_flips(m, &f);
         march_dirty(m, &d);
-        double dt = bench_now_s() - t0;
+        double dt = fcc_now_s() - t0;
         if (i) { /* frame 0 places the ball: not timed */
             inc += dt;
             dbytes += (double)delta_bytes(&d);

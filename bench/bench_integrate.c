@@ -13,6 +13,7 @@
 #include <string.h>
 #include <time.h>
 #include "bench/benchlib.h"
+#include "base/clock.h"
 #include "drivers/source.h"
 #include "grid/integrate.h"
 
@@ -30,7 +31,7 @@ static int run_pass(const char *name, grid_t *g, const integrate_opts *o, bench_
     flip_list fl = {0};
     integrate_stats st = {0};
     char err[256];
-    double t0 = bench_now_s(), c0 = cpu_now_s();
+    double t0 = fcc_now_s(), c0 = cpu_now_s();
     for (int i = 0; i < n; i++) {
         flip_list_clear(&fl);
         if (integrate_frame(it, g, &fr[i].f, &fl, &st, err, sizeof err)) {
@@ -38,7 +39,7 @@ static int run_pass(const char *name, grid_t *g, const integrate_opts *o, bench_
             return -1;
         }
     }
-    double t = bench_now_s() - t0, ct = cpu_now_s() - c0;
+    double t = fcc_now_s() - t0, ct = cpu_now_s() - c0;
     printf("{\"bench\":\"integrate\",\"pass\":\"%s\",\"width\":%d,\"height\":%d,\"spacing\":%g,\"frames\":%d,"
            "\"ms_per_frame\":%.3f,\"cpu_ms_per_frame\":%.3f,\"points_per_s\":%.4g,\"points_per_frame\":%.0f,\"blocks\":%.1f,"
            "\"blocks_free\":%.1f,\"blocks_skipped\":%.1f,\"blocks_new\":%llu,\"blocks_total\":%zu,\"flips\":%.1f,\"pixels_per_frame\":%.0f,\"target_ms\":33}\n",
@@ -88,11 +89,11 @@ int bench_integrate(int argc, char **argv)
         fprintf(stderr, "integrate: %s\n", err);
         return 1;
     }
-    double tr = bench_now_s();
+    double tr = fcc_now_s();
     bench_frame *fr = bench_hold_frames(src, n, "integrate");
     if (!fr)
         return 1;
-    fprintf(stderr, "integrate: rendered %d frames in %.1f s (not timed)\n", n, bench_now_s() - tr);
+    fprintf(stderr, "integrate: rendered %d frames in %.1f s (not timed)\n", n, fcc_now_s() - tr);
     lattice_xf xf;
     xf_identity(&xf);
     xf.s = s;

@@ -14,14 +14,8 @@
 #include <string.h>
 #include <time.h>
 #include "bench/benchlib.h"
+#include "base/clock.h"
 #include "drivers/pose.h"
-
-static uint64_t mono_ns(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (uint64_t)ts.tv_sec * 1000000000ull + (uint64_t)ts.tv_nsec;
-}
 
 static void sleep_until(uint64_t t)
 {
@@ -124,7 +118,7 @@ int bench_poses(int argc, char **argv)
             memset(&jobs[i], 0, sizeof jobs[i]);
             traj(&jobs[i].t, i, 60);
         }
-        double t0 = bench_now_s();
+        double t0 = fcc_now_s();
         for (int i = 0; i < n; i++)
             pthread_create(&th[i], NULL, match_main, &jobs[i]);
         uint64_t frames = 0;
@@ -135,7 +129,7 @@ int bench_poses(int argc, char **argv)
             cs += jobs[i].checksum;
             pose_track_free(&jobs[i].t);
         }
-        double dt = bench_now_s() - t0;
+        double dt = fcc_now_s() - t0;
         printf("{\"bench\":\"poses\",\"test\":\"match\",\"sensors\":%d,\"frames\":%llu,\"seconds\":%.4f,\"fps\":%.0f,"
                "\"checksum\":%.3f}\n",
                n, (unsigned long long)frames, dt, (double)frames / dt, cs);
@@ -145,7 +139,7 @@ int bench_poses(int argc, char **argv)
     pose_live l;
     if (pose_live_init(&l))
         return 1;
-    uint64_t start = mono_ns() + 20000000ull;
+    uint64_t start = fcc_now_ns() + 20000000ull;
     int nf = (int)(seconds * 30);
     stream_job sj = {&l, start, start + (uint64_t)nf * 33333333ull, 42};
     pthread_t pt;
@@ -155,14 +149,14 @@ int bench_poses(int argc, char **argv)
     for (int f = 0; f < nf; f++) {
         uint64_t ts = start + (uint64_t)f * 33333333ull;
         sleep_until(ts);   /* the frame arrives at its timestamp */
-        uint64_t t_in = mono_ns();
+        uint64_t t_in = fcc_now_ns();
         pose_sample s;
         int r = pose_live_wait(&l, ts, 100000000ull, t_in + 100000000ull, &s);
         if (r != POSE_OK) {
             dropped++;
             continue;
         }
-        lat[got++] = (double)(mono_ns() - t_in) * 1e-6;
+        lat[got++] = (double)(fcc_now_ns() - t_in) * 1e-6;
     }
     pthread_join(pt, NULL);
     pose_live_destroy(&l);

@@ -8,6 +8,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include "bench/benchlib.h"
+#include "base/clock.h"
 #include "drivers/source.h"
 #include "grid/integrate.h"
 #include "grid/task_pool.h"
@@ -54,16 +55,16 @@ static int run(const extractor *ex, const double vol[6], int has_vol, double s, 
     char err[256];
     for (int i = 0; i < n; i++) {
         flip_list_clear(&fl);
-        double t0 = bench_now_s();
+        double t0 = fcc_now_s();
         if (integrate_frame(it, g, &fr[i].f, &fl, NULL, err, sizeof err)) {
             fprintf(stderr, "scaling: %s\n", err);
             return -1;
         }
-        double t1 = bench_now_s();
+        double t1 = fcc_now_s();
         uint64_t b0 = mesher_get_stats(m)->blocks_marched;
         mesher_note_flips(m, &fl);
         march_dirty(m, &d);
-        double t2 = bench_now_s();
+        double t2 = fcc_now_s();
         ti += t1 - t0;
         tm += t2 - t1;
         nb += (double)(mesher_get_stats(m)->blocks_marched - b0);

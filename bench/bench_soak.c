@@ -30,6 +30,7 @@
 #include <time.h>
 #include <unistd.h>
 #include "bench/benchlib.h"
+#include "base/clock.h"
 #include "proto/fccmesh.h"
 
 #define MAX_CLIENTS 64
@@ -258,12 +259,12 @@ int bench_soak(int argc, char **argv)
     memset(hc, 0, sizeof hc);
     for (int i = 0; i < nabusers; i++)
         ab[i] = (abuser){-1, i % 4, 0, 0, 0};
-    double t0 = bench_now_s(), end = t0 + 60 * minutes, next_kill = t0 + kill_every, next_rss = t0 + 2;
+    double t0 = fcc_now_s(), end = t0 + 60 * minutes, next_kill = t0 + kill_every, next_rss = t0 + 2;
     long rss_start = -1, rss_peak = 0, rss_end = 0;
     uint64_t restarts = 0, cut = 0;
     double lost_max = 0;
-    while (bench_now_s() < end) {
-        double now = bench_now_s();
+    while (fcc_now_s() < end) {
+        double now = fcc_now_s();
         for (int i = 0; i < nclients; i++) {
             honest *h = &hc[i];
             if (!h->c) {

@@ -6,6 +6,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include "bench/benchlib.h"
+#include "base/clock.h"
 #include "bench/vtk_peer.h"
 #include "march/extractor.h"
 #include "sim/shape.h"
@@ -63,12 +64,12 @@ int bench_extract_cubic(int argc, char **argv)
         tri_soup s = {0};
         for (int r = 0; r < reps; r++) {
             soup_clear(&s);
-            double t0 = bench_now_s();
+            double t0 = fcc_now_s();
             if (ex->march_box(g, lo, hi, &s, NULL)) {
                 rc = 1;
                 break;
             }
-            double t = bench_now_s() - t0;
+            double t = fcc_now_s() - t0;
             if (best < 0 || t < best)
                 best = t;
             tris = s.n;

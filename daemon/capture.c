@@ -5,6 +5,7 @@
 #include <stdio.h>
 #include <string.h>
 #include "daemon/daemon.h"
+#include "base/clock.h"
 #include "drivers/record.h"
 
 static record_writer *g_rec;   /* --record of source 0; written by its thread only */
@@ -32,7 +33,7 @@ static void *capture_main(void *p)
             dlog(LOG_ERROR, "source %s: %s", d->cfg.source[cx->index], cx->src->err);
             break;
         }
-        uint64_t now = mono_ns();
+        uint64_t now = fcc_now_ns();
         if (cx->index == 0 && g_rec && record_writer_write(g_rec, &f, err, sizeof err)) {
             dlog(LOG_ERROR, "--record: %s (recording stopped)", err);
             record_writer_close(g_rec, err, sizeof err);

@@ -1,28 +1,18 @@
 /* fccmeshd configuration: defaults, config file, flags (see config.h). */
 #include "daemon/config.h"
+#include "base/err.h"
 #include "daemon/web_bridge.h"
+#include "proto/addr.h"
 #include <arpa/inet.h>
 #include <ctype.h>
 #include <errno.h>
 #include <math.h>
 #include <netinet/in.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/socket.h>
 #include <sys/un.h>
-
-static int fail(char *err, size_t errlen, const char *fmt, ...)
-{
-    if (errlen) {
-        va_list ap;
-        va_start(ap, fmt);
-        vsnprintf(err, errlen, fmt, ap);
-        va_end(ap);
-    }
-    return -1;
-}
 
 void config_defaults(daemon_config *c)
 {
@@ -59,7 +49,7 @@ static int copy_str(char *dst, size_t n, const char *v, const char *key, char *e
 {
     size_t l = strlen(v);
     if (l >= n)
-        return fail(err, errlen, "--%s: value too long (at most %zu bytes)", key, n - 1);
+        return fcc_err(err, errlen, "--%s: value too long (at most %zu bytes)", key, n - 1);
     memcpy(dst, v, l + 1);
     return 0;
 }
@@ -70,7 +60,7 @@ static int parse_double(const char *v, double lo, double hi, double *out, const 
     errno = 0;
     double d = strtod(v, &end);
     if (end == v || *end || errno || !isfinite(d) || d < lo || d > hi)
-        return fail(err, errlen, "--%s: '%s' is not a number in [%g, %g]", key, v, lo, hi);
+        return fcc_err(err, errlen, "--%s: '%s' is not a number in [%g, %g]", key, v, lo, hi);
     *out = d;
     return 0;
 }
@@ -81,7 +71,7 @@ static int parse_long(const char *v, long lo, long hi, long *out, const char *ke
     errno = 0;
     long d = strtol(v, &end, 10);
     if (end == v || *end || errno || d < lo || d > hi)
-        return fail(err, errlen, "--%s: '%s' is not an integer in [%ld, %ld]", key, v, lo, hi);
+        return fcc_err(err, errlen, "--%s: '%s' is not an integer in [%ld, %ld]", key, v, lo, hi);
     *out = d;
     return 0;
 }
@@ -93,7 +83,7 @@ static int parse_bool(const char *v, int *out, const char *key, char *err, size_
     else if (!strcmp(v, "false") || !strcmp(v, "no") || !strcmp(v, "0") || !strcmp(v, "off"))
         *out = 0;
     else
-        return fail(err, errlen, "--%s: '%s' is not true/false", key, v);
+        return fcc_err(err, errlen, "--%s: '%s' is not true/false", key, v);
     return 0;
 }
 
@@ -109,25 +99,25 @@ int config_set(daemon_config *c, const char *key, const char *v, char *err, size
     long l = 0;
     if (!strcmp(key, "source")) {
         if (c->n_source >= CONFIG_MAX_SOURCES)
-            return fail(err, errlen, "--source: at most %d sources", CONFIG_MAX_SOURCES);
+            return fcc_err(err, errlen, "--source: at most %d sources", CONFIG_MAX_SOURCES);
         if (!*v)
-            return fail(err, errlen, "--source: empty URI");
+            return fcc_err(err, errlen, "--source: empty URI");
         if (copy_str(c->source[c->n_source], sizeof c->source[0], v, key, err, errlen))
             return -1;
         c->n_source++;
     } else if (!strcmp(key, "listen")) {
         if (c->n_listen >= CONFIG_MAX_LISTEN)
-            return fail(err, errlen, "--listen: at most %d addresses", CONFIG_MAX_LISTEN);
+            return fcc_err(err, errlen, "--listen: at most %d addresses", CONFIG_MAX_LISTEN);
         if (copy_str(c->listen_text[c->n_listen], sizeof c->listen_text[0], v, key, err, errlen))
             return -1;
         c->n_listen++;
     } else if (!strcmp(key, "method")) {
         if (!*v)
-            return fail(err, errlen, "--method: empty name");
+            return fcc_err(err, errlen, "--method: empty name");
         return copy_str(c->method, sizeof c->method, v, key, err, errlen);
     } else if (!strcmp(key, "lattice")) {
         if (strcmp(v, "fcc") && strcmp(v, "cubic"))
-            return fail(err, errlen, "--lattice: '%s' is not fcc or cubic", v);
+            return fcc_err(err, errlen, "--lattice: '%s' is not fcc or cubic", v);
         return copy_str(c->lattice, sizeof c->lattice, v, key, err, errlen);
     } else if (!strcmp(key, "spacing")) {
         if (parse_double(v, 1e-9, 1e6, &c->spacing, key, err, errlen))
@@ -136,10 +126,10 @@ int config_set(daemon_config *c, const char *key, const char *v, char *err, size
         double b[6];
         char tail;
         if (sscanf(v, "%lf,%lf,%lf,%lf,%lf,%lf%c", &b[0], &b[1], &b[2], &b[3], &b[4], &b[5], &tail) != 6)
-            return fail(err, errlen, "--volume: '%s' is not X0,Y0,Z0,X1,Y1,Z1 (metres)", v);
+            return fcc_err(err, errlen, "--volume: '%s' is not X0,Y0,Z0,X1,Y1,Z1 (metres)", v);
         for (int i = 0; i < 3; i++)
             if (!isfinite(b[i]) || !isfinite(b[i + 3]) || !(b[i] < b[i + 3]))
-                return fail(err, errlen, "--volume: '%s' needs finite X0 < X1, Y0 < Y1, Z0 < Z1", v);
+                return fcc_err(err, errlen, "--volume: '%s' needs finite X0 < X1, Y0 < Y1, Z0 < Z1", v);
         memcpy(c->volume, b, sizeof b);
         c->has_volume = 1;
     } else if (!strcmp(key, "truncation")) {
@@ -189,9 +179,9 @@ int config_set(daemon_config *c, const char *key, const char *v, char *err, size
             return -1;
     } else if (!strcmp(key, "http-origin")) {
         if (c->n_http_origin >= CONFIG_MAX_ORIGINS)
-            return fail(err, errlen, "--http-origin: at most %d origins", CONFIG_MAX_ORIGINS);
+            return fcc_err(err, errlen, "--http-origin: at most %d origins", CONFIG_MAX_ORIGINS);
         if (strncmp(v, "http://", 7) && strncmp(v, "https://", 8))
-            return fail(err, errlen, "--http-origin: '%s' is not http://HOST[:PORT] or https://HOST[:PORT]", v);
+            return fcc_err(err, errlen, "--http-origin: '%s' is not http://HOST[:PORT] or https://HOST[:PORT]", v);
         if (copy_str(c->http_origin[c->n_http_origin], sizeof c->http_origin[0], v, key, err, errlen))
             return -1;
         c->n_http_origin++;
@@ -210,9 +200,9 @@ int config_set(daemon_config *c, const char *key, const char *v, char *err, size
         return parse_bool(v, &c->allow_remote, key, err, errlen);
     } else if (!strcmp(key, "log-level")) {
         if (log_level_parse(v, &c->log_level))
-            return fail(err, errlen, "--log-level: '%s' is not error, warn, info or debug", v);
+            return fcc_err(err, errlen, "--log-level: '%s' is not error, warn, info or debug", v);
     } else {
-        return fail(err, errlen, "unknown option '%s'", key);
+        return fcc_err(err, errlen, "unknown option '%s'", key);
     }
     return 0;
 }
@@ -237,13 +227,13 @@ int config_parse_text(daemon_config *c, const char *text, const char *name, char
         size_t n = nl ? (size_t)(nl - p) : strlen(p);
         lineno++;
         if (n >= sizeof line)
-            return fail(err, errlen, "%s:%d: line too long", name, lineno);
+            return fcc_err(err, errlen, "%s:%d: line too long", name, lineno);
         memcpy(line, p, n);
         line[n] = 0;
         p += n + (nl ? 1 : 0);
         for (size_t i = 0; i < n; i++)
             if (line[i] == '\0' || (line[i] == '\r' && i + 1 != n))
-                return fail(err, errlen, "%s:%d: control character in line", name, lineno);
+                return fcc_err(err, errlen, "%s:%d: control character in line", name, lineno);
         char *hash = strchr(line, '#');
         if (hash)
             *hash = 0;
@@ -252,17 +242,17 @@ int config_parse_text(daemon_config *c, const char *text, const char *name, char
             continue;
         char *eq = strchr(s, '=');
         if (!eq)
-            return fail(err, errlen, "%s:%d: expected 'key = value'", name, lineno);
+            return fcc_err(err, errlen, "%s:%d: expected 'key = value'", name, lineno);
         *eq = 0;
         char *key = trim(s), *val = trim(eq + 1);
         if (!*key)
-            return fail(err, errlen, "%s:%d: missing key", name, lineno);
+            return fcc_err(err, errlen, "%s:%d: missing key", name, lineno);
         if (!strcmp(key, "config") || !strcmp(key, "help") || !strcmp(key, "version") ||
             !strcmp(key, "list-sources"))
-            return fail(err, errlen, "%s:%d: '%s' is not allowed in a config file", name, lineno, key);
+            return fcc_err(err, errlen, "%s:%d: '%s' is not allowed in a config file", name, lineno, key);
         char e2[384];
         if (config_set(c, key, val, e2, sizeof e2))
-            return fail(err, errlen, "%s:%d: %s", name, lineno, e2);
+            return fcc_err(err, errlen, "%s:%d: %s", name, lineno, e2);
     }
     return 0;
 }
@@ -271,25 +261,25 @@ int config_load_file(daemon_config *c, const char *path, char *err, size_t errle
 {
     FILE *f = fopen(path, "rb");
     if (!f)
-        return fail(err, errlen, "%s: %s", path, strerror(errno));
+        return fcc_err(err, errlen, "%s: %s", path, strerror(errno));
     size_t cap = 4096, n = 0;
     char *buf = malloc(cap);
     if (!buf) {
         fclose(f);
-        return fail(err, errlen, "%s: out of memory", path);
+        return fcc_err(err, errlen, "%s: out of memory", path);
     }
     for (;;) {
         if (n + 1 >= cap) {
             if (cap >= (1u << 20)) {
                 free(buf);
                 fclose(f);
-                return fail(err, errlen, "%s: larger than 1 MiB", path);
+                return fcc_err(err, errlen, "%s: larger than 1 MiB", path);
             }
             char *nb = realloc(buf, cap * 2);
             if (!nb) {
                 free(buf);
                 fclose(f);
-                return fail(err, errlen, "%s: out of memory", path);
+                return fcc_err(err, errlen, "%s: out of memory", path);
             }
             buf = nb;
             cap *= 2;
@@ -303,11 +293,11 @@ int config_load_file(daemon_config *c, const char *path, char *err, size_t errle
     fclose(f);
     if (rerr) {
         free(buf);
-        return fail(err, errlen, "%s: read error", path);
+        return fcc_err(err, errlen, "%s: read error", path);
     }
     if (memchr(buf, 0, n)) {
         free(buf);
-        return fail(err, errlen, "%s: not a text file (NUL byte)", path);
+        return fcc_err(err, errlen, "%s: not a text file (NUL byte)", path);
     }
     buf[n] = 0;
     int rc = config_parse_text(c, buf, path, err, errlen);
@@ -334,20 +324,20 @@ static int take_flag(int argc, char **argv, int i, char *key, size_t keylen, con
 {
     const char *a = argv[i];
     if (strncmp(a, "--", 2) != 0 || !a[2]) {
-        fail(err, errlen, "unexpected argument '%s'", a);
+        fcc_err(err, errlen, "unexpected argument '%s'", a);
         return 0;
     }
     a += 2;
     const char *eq = strchr(a, '=');
     size_t kl = eq ? (size_t)(eq - a) : strlen(a);
     if (kl >= keylen) {
-        fail(err, errlen, "unknown option '%s'", argv[i]);
+        fcc_err(err, errlen, "unknown option '%s'", argv[i]);
         return 0;
     }
     memcpy(key, a, kl);
     key[kl] = 0;
     if (!is_known(key)) {
-        fail(err, errlen, "unknown option '%s'", argv[i]);
+        fcc_err(err, errlen, "unknown option '%s'", argv[i]);
         return 0;
     }
     if (eq) {
@@ -359,7 +349,7 @@ static int take_flag(int argc, char **argv, int i, char *key, size_t keylen, con
         return 1;
     }
     if (i + 1 >= argc) {
-        fail(err, errlen, "--%s needs a value", key);
+        fcc_err(err, errlen, "--%s needs a value", key);
         return 0;
     }
     *val = argv[i + 1];
@@ -437,44 +427,26 @@ static int is_loopback(int family, const void *addr)
 int listen_addr_parse(const char *text, int allow_remote, listen_addr *out, char *err, size_t errlen)
 {
     memset(out, 0, sizeof *out);
-    if (!strncmp(text, "unix:", 5)) {
-        const char *p = text + 5;
-        if (!*p)
-            return fail(err, errlen, "listen address '%s': empty socket path", text);
-        if (strlen(p) >= sizeof out->path)
-            return fail(err, errlen, "listen address '%s': socket path longer than %zu bytes", text,
-                        sizeof out->path - 1);
+    addr_parts a;
+    char why[128];
+    if (addr_split(text, &a, why, sizeof why))
+        return fcc_err(err, errlen, "listen address '%s': %s", text, why);
+    if (a.kind == ADDR_UNIX) {
+        _Static_assert(sizeof out->path == sizeof a.path, "one socket path size");
         out->kind = LISTEN_UNIX;
-        snprintf(out->path, sizeof out->path, "%s", p);
+        memcpy(out->path, a.path, sizeof out->path);
         return 0;
     }
-    if (strncmp(text, "tcp://", 6))
-        return fail(err, errlen, "listen address '%s': expected tcp://HOST:PORT or unix:PATH", text);
-    const char *h = text + 6, *colon;
     char host[64];
-    if (*h == '[') {
-        const char *rb = strchr(h, ']');
-        if (!rb || rb[1] != ':')
-            return fail(err, errlen, "listen address '%s': expected [IPv6]:PORT", text);
-        if ((size_t)(rb - h - 1) >= sizeof host)
-            return fail(err, errlen, "listen address '%s': host too long", text);
-        memcpy(host, h + 1, (size_t)(rb - h - 1));
-        host[rb - h - 1] = 0;
-        colon = rb + 1;
-    } else {
-        colon = strrchr(h, ':');
-        if (!colon || colon == h)
-            return fail(err, errlen, "listen address '%s': expected tcp://HOST:PORT", text);
-        if ((size_t)(colon - h) >= sizeof host)
-            return fail(err, errlen, "listen address '%s': host too long", text);
-        memcpy(host, h, (size_t)(colon - h));
-        host[colon - h] = 0;
-    }
+    size_t hl = strlen(a.host);
+    if (hl >= sizeof host)
+        return fcc_err(err, errlen, "listen address '%s': host too long", text);
+    memcpy(host, a.host, hl + 1);
     char *end;
     errno = 0;
-    long port = strtol(colon + 1, &end, 10);
-    if (!colon[1] || *end || errno || port < 0 || port > 65535)
-        return fail(err, errlen, "listen address '%s': port must be 0..65535", text);
+    long port = strtol(a.port, &end, 10);
+    if (!*a.port || *end || errno || port < 0 || port > 65535)
+        return fcc_err(err, errlen, "listen address '%s': port must be 0..65535", text);
     if (!strcmp(host, "localhost"))
         snprintf(host, sizeof host, "127.0.0.1");
     uint8_t buf[16];
@@ -484,9 +456,9 @@ int listen_addr_parse(const char *text, int allow_remote, listen_addr *out, char
     else if (inet_pton(AF_INET6, host, buf) == 1)
         fam = AF_INET6;
     else
-        return fail(err, errlen, "listen address '%s': host must be a numeric address or localhost", text);
+        return fcc_err(err, errlen, "listen address '%s': host must be a numeric address or localhost", text);
     if (!allow_remote && !is_loopback(fam, buf))
-        return fail(err, errlen, "listen address '%s' is not loopback; pass --allow-remote to bind it", text);
+        return fcc_err(err, errlen, "listen address '%s' is not loopback; pass --allow-remote to bind it", text);
     out->kind = LISTEN_TCP;
     out->family = fam;
     out->port = (int)port;
@@ -507,7 +479,7 @@ void listen_addr_format(const listen_addr *a, char *out, size_t n)
 int config_validate(daemon_config *c, char *err, size_t errlen)
 {
     if (c->n_source == 0)
-        return fail(err, errlen, "no source: give --source URI (see --list-sources)");
+        return fcc_err(err, errlen, "no source: give --source URI (see --list-sources)");
     if (c->n_listen == 0) {
         snprintf(c->listen_text[0], sizeof c->listen_text[0], "tcp://127.0.0.1:7878");
         c->n_listen = 1;
@@ -516,7 +488,7 @@ int config_validate(daemon_config *c, char *err, size_t errlen)
         if (listen_addr_parse(c->listen_text[i], c->allow_remote, &c->listen[i], err, errlen))
             return -1;
     if (c->client_buffer < c->max_message / 64 && c->client_buffer < 65536)
-        return fail(err, errlen, "--client-buffer %u is too small", c->client_buffer);
+        return fcc_err(err, errlen, "--client-buffer %u is too small", c->client_buffer);
     if (c->http[0]) { /* web viewer address (web_bridge.h) */
         char host[64];
         int port;

@@ -15,13 +15,6 @@ struct frame_queue {
     uint64_t dropped, pushed;
 };
 
-uint64_t mono_ns(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (uint64_t)ts.tv_sec * 1000000000u + (uint64_t)ts.tv_nsec;
-}
-
 frame_queue *frame_queue_new(int capacity)
 {
     if (capacity < 1)

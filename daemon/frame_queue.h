@@ -29,6 +29,4 @@ uint64_t frame_queue_pushed(frame_queue *q);
 int frame_queue_length(frame_queue *q);
 void queued_frame_free(queued_frame *qf);
 
-uint64_t mono_ns(void);                      /* CLOCK_MONOTONIC nanoseconds */
-
 #endif

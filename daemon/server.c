@@ -1,6 +1,7 @@
 /* The network thread (see server.h). */
 #define _GNU_SOURCE 1 /* accept4 */
 #include "daemon/server.h"
+#include "base/clock.h"
 #include <arpa/inet.h>
 #include <errno.h>
 #include <netinet/in.h>
@@ -476,7 +477,7 @@ static void on_session(event_loop *l, int fd, uint32_t ev, void *ud)
     if (i < 0)
         return;
     session *x = s->sess[i];
-    uint64_t now = mono_ns();
+    uint64_t now = fcc_now_ns();
     if (ev & EV_READ)
         session_on_readable(x, now);
     else if ((ev & EV_HUP) && session_get_state(x) != SESSION_DEAD)
@@ -515,7 +516,7 @@ static void refuse(int fd, int code, const char *text)
 /* A repeated warning at most every 10 s, with the number of repeats left out. */
 static void accept_warn(server *s, const char *what)
 {
-    uint64_t now = mono_ns();
+    uint64_t now = fcc_now_ns();
     if (s->accept_log_ns && now - s->accept_log_ns < 10000000000ull) {
         s->accept_log_suppressed++;
         return;
@@ -638,7 +639,7 @@ static void on_listener(event_loop *l, int fd, uint32_t ev, void *ud)
                 accept_warn(s, strerror(errno));
             break;
         }
-        uint64_t now = mono_ns();
+        uint64_t now = fcc_now_ns();
         if (!make_room(s, now)) {
             s->refused++;
             refuse(c, PROTO_E_FULL, "too many clients");
@@ -700,7 +701,7 @@ static void fanout(const pub_delta *pd, void *ud)
     FILE *lf = latency_log();
     if (lf) {
         fprintf(lf, "%llu %llu %llu\n", (unsigned long long)pd->seq, (unsigned long long)pd->t_in_ns,
-                (unsigned long long)mono_ns());
+                (unsigned long long)fcc_now_ns());
         fflush(lf);
     }
     for (int i = 0; i < s->nsess; i++)
@@ -709,7 +710,7 @@ static void fanout(const pub_delta *pd, void *ud)
 
 static void after_all(server *s)
 {
-    uint64_t now = mono_ns();
+    uint64_t now = fcc_now_ns();
     for (int i = 0; i < s->nsess;) {
         session *x = s->sess[i];
         session_progress(x, now);
@@ -739,7 +740,7 @@ static void on_timer(event_loop *l, int fd, uint32_t ev, void *ud)
     uint64_t n;
     ssize_t r = read(fd, &n, sizeof n);
     (void)r;
-    uint64_t now = mono_ns();
+    uint64_t now = fcc_now_ns();
     resume_accepting(s);   /* after EMFILE: try again each tick (accept pauses again if still out) */
     for (int i = 0; i < s->nsess; i++)
         session_check_idle(s->sess[i], now, s->d->cfg.idle_timeout);
@@ -776,7 +777,7 @@ int server_run(server *s)
         return -1;
     struct itimerspec its = {.it_interval = {0, 100000000L}, .it_value = {0, 100000000L}};
     timerfd_settime(s->timerfd, 0, &its, NULL);
-    s->last_stats_ns = mono_ns();
+    s->last_stats_ns = fcc_now_ns();
     while (!evloop_stopped(s->loop))
         if (evloop_run_once(s->loop, -1) < 0) {
             dlog(LOG_ERROR, "epoll: %s", strerror(errno));
@@ -790,8 +791,8 @@ int server_run(server *s)
     for (int i = 0; i < s->nsess; i++)
         session_send_bye(s->sess[i], "server shutting down");
     after_all(s);
-    uint64_t deadline = mono_ns() + 1000000000ull;
-    while (s->nsess && mono_ns() < deadline) {
+    uint64_t deadline = fcc_now_ns() + 1000000000ull;
+    while (s->nsess && fcc_now_ns() < deadline) {
         evloop_run_once(s->loop, 50);
         after_all(s);
     }

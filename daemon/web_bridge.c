@@ -1,8 +1,8 @@
 /* The browser bridge (web_bridge.h): libwebsockets serves the viewer and relays each
- * WebSocket to a socketpair whose other end the daemon adopts as a stream client.
+ * WebSocket to a connection of the daemon's own (open_upstream), an ordinary stream client.
  *
  * Each bridged connection (struct conn) is seen by lws twice: as the WebSocket wsi (protocol
- * "fccmesh") and as a raw-file wsi over our end of the socketpair (protocol "fccmesh-raw"),
+ * "fccmesh") and as a raw-file wsi over the upstream connection (protocol "fccmesh-raw"),
  * both serviced by the one bridge thread. Two fixed buffers:
  *   up   (browser -> daemon): WebSocket payload bytes not yet written to the socket; above
  *        UP_HIGH the WebSocket's rx is paused until the daemon reads.
@@ -44,9 +44,8 @@ struct web_bridge {
     atomic_int nconn;
     int port;
     char host[64];        /* lws keeps a pointer to the interface name */
-    web_bridge_adopt_fn adopt;        /* socketpair mode, or */
-    web_bridge_upstream_fn upstream;  /* upstream mode */
-    void *adopt_ctx;
+    web_bridge_upstream_fn upstream;
+    void *upstream_ctx;
     char static_dir[1024];
     char origins[WEB_BRIDGE_MAX_ORIGINS][160];   /* accepted besides the loopback ones */
     int n_origins;
@@ -58,7 +57,7 @@ struct conn {
     web_bridge *b;
     struct lws *ws;       /* NULL once the WebSocket closed */
     struct lws *raw;      /* NULL once our socket end closed */
-    int fd;               /* our end of the socketpair */
+    int fd;               /* the upstream connection */
     int refs;             /* wsis still holding this conn */
     int daemon_eof;       /* daemon side ended: flush down, then close the WebSocket */
     int ws_rx_paused, raw_rx_paused;
@@ -323,42 +322,32 @@ static int origin_ok(struct lws *wsi)
 static void conn_open(struct lws *wsi, struct conn **slot)
 {
     web_bridge *b = lws_context_user(lws_get_context(wsi));
-    int sv[2] = {-1, -1};
     *slot = NULL;
-    if (b->upstream) {
-        sv[0] = b->upstream(b->adopt_ctx);
-        if (sv[0] < 0) {
-            lwsl_warn("no upstream connection for a WebSocket\n");
-            return;
-        }
-    } else if (socketpair(AF_UNIX, SOCK_STREAM | SOCK_NONBLOCK | SOCK_CLOEXEC, 0, sv) < 0) {
-        lwsl_err("socketpair: %s\n", strerror(errno));
+    int fd = b->upstream(b->upstream_ctx);
+    if (fd < 0) {
+        lwsl_warn("no upstream connection for a WebSocket\n");
         return;
     }
     struct conn *c = calloc(1, sizeof *c);
     if (!c) {
-        close(sv[0]);
-        if (sv[1] >= 0)
-            close(sv[1]);
+        close(fd);
         return;
     }
     c->b = b;
     c->ws = wsi;
-    c->fd = sv[0];
+    c->fd = fd;
     c->refs = 1;
     atomic_fetch_add(&b->nconn, 1);
     lws_adopt_desc_t ad;
     memset(&ad, 0, sizeof ad);
     ad.vh = lws_get_vhost(wsi);
     ad.type = LWS_ADOPT_RAW_FILE_DESC;
-    ad.fd.filefd = sv[0];
+    ad.fd.filefd = fd;
     ad.vh_prot_name = "fccmesh-raw";
     ad.opaque = c;
-    struct lws *raw = lws_adopt_descriptor_vhost_via_info(&ad); /* closes sv[0] on failure */
+    struct lws *raw = lws_adopt_descriptor_vhost_via_info(&ad); /* closes fd on failure */
     if (!raw) {
         lwsl_err("cannot adopt the relay socket\n");
-        if (sv[1] >= 0)
-            close(sv[1]);
         conn_unref(c);
         return;
     }
@@ -366,10 +355,6 @@ static void conn_open(struct lws *wsi, struct conn **slot)
     c->raw = raw;
     c->refs++;
     *slot = c;
-    if (!b->upstream && b->adopt(b->adopt_ctx, sv[1]) != 0) {
-        close(sv[1]); /* our end reads EOF: the WebSocket closes after an empty flush */
-        c->daemon_eof = 1;
-    }
 }
 
 static int ws_callback(struct lws *wsi, enum lws_callback_reasons reason, void *user, void *in, size_t len)
@@ -387,10 +372,6 @@ static int ws_callback(struct lws *wsi, enum lws_callback_reasons reason, void *
         conn_open(wsi, slot);
         if (!*slot) {
             lws_close_reason(wsi, (enum lws_close_status)1013 /* try again later */, (unsigned char *)"busy", 4);
-            return -1;
-        }
-        if ((*slot)->daemon_eof) {
-            lws_close_reason(wsi, (enum lws_close_status)1013 /* try again later */, (unsigned char *)"refused", 7);
             return -1;
         }
         return 0;
@@ -412,7 +393,7 @@ static int ws_callback(struct lws *wsi, enum lws_callback_reasons reason, void *
     }
 }
 
-/* ---- our end of the socketpair -------------------------------------------------------- */
+/* ---- the upstream connection ---------------------------------------------------------- */
 
 static int raw_callback(struct lws *wsi, enum lws_callback_reasons reason, void *user, void *in, size_t len)
 {
@@ -521,15 +502,15 @@ int web_bridge_parse_addr(const char *text, unsigned flags, char *host, size_t h
     return 0;
 }
 
-static web_bridge *start(const char *http_addr, const char *static_dir, unsigned flags, web_bridge_adopt_fn adopt_client,
-                         web_bridge_upstream_fn upstream, void *ctx, char *err, size_t errlen)
+web_bridge *web_bridge_start(const char *http_addr, const char *static_dir, unsigned flags,
+                             web_bridge_upstream_fn open_upstream, void *ctx, char *err, size_t errlen)
 {
     char host[64];
     int port;
     if (web_bridge_parse_addr(http_addr, flags, host, sizeof host, &port, err, errlen))
         return NULL;
-    if (!adopt_client == !upstream) {
-        snprintf(err, errlen, "web bridge: give exactly one of adopt_client and open_upstream");
+    if (!open_upstream) {
+        snprintf(err, errlen, "web bridge: no open_upstream");
         return NULL;
     }
     struct stat st;
@@ -557,9 +538,8 @@ static web_bridge *start(const char *http_addr, const char *static_dir, unsigned
     strcpy(b->host, host);
     b->n_origins = g_n_origins;
     memcpy(b->origins, g_origins, sizeof b->origins);
-    b->adopt = adopt_client;
-    b->upstream = upstream;
-    b->adopt_ctx = ctx;
+    b->upstream = open_upstream;
+    b->upstream_ctx = ctx;
     b->mount.mountpoint = "/";
     b->mount.mountpoint_len = 1;
     b->mount.origin = b->static_dir;
@@ -606,18 +586,6 @@ static web_bridge *start(const char *http_addr, const char *static_dir, unsigned
     }
     b->thread_started = 1;
     return b;
-}
-
-web_bridge *web_bridge_start(const char *http_addr, const char *static_dir, unsigned flags,
-                             web_bridge_adopt_fn adopt_client, void *ctx, char *err, size_t errlen)
-{
-    return start(http_addr, static_dir, flags, adopt_client, NULL, ctx, err, errlen);
-}
-
-web_bridge *web_bridge_start_upstream(const char *http_addr, const char *static_dir, unsigned flags,
-                                      web_bridge_upstream_fn open_upstream, void *ctx, char *err, size_t errlen)
-{
-    return start(http_addr, static_dir, flags, NULL, open_upstream, ctx, err, errlen);
 }
 
 const char *web_bridge_default_root(void)

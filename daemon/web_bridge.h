@@ -2,31 +2,29 @@
  * socket protocol. It serves the bundled viewer's static files and turns every WebSocket
  * into what looks, to the daemon, like one more stream client.
  *
- * Per WebSocket connection the bridge makes a socketpair(AF_UNIX, SOCK_STREAM), keeps one
- * end and hands the other to the daemon through adopt_client(ctx, fd) -- the daemon treats
- * that fd exactly like an accepted TCP client (HELLO, WELCOME, SNAPSHOT, DELTA... in the
- * protocol of docs/protocol.md). There is no second format:
- *   browser -> daemon: the payloads of binary WebSocket messages are written to the socket
- *     as one byte stream (message boundaries do not matter; the protocol is length-prefixed).
- *     Text frames close the WebSocket (1003).
+ * Per WebSocket connection the bridge asks open_upstream(ctx) for a connection to the daemon
+ * (the daemon's own --listen address, web_viewer.c) and relays between the two; to the daemon
+ * that is one more stream client (HELLO, WELCOME, SNAPSHOT, DELTA... in the protocol of
+ * docs/protocol.md), with the sessions, limits and token checks of any other. There is no
+ * second format:
+ *   browser -> daemon: the payloads of binary WebSocket messages are written to the upstream
+ *     connection as one byte stream (message boundaries do not matter; the protocol is
+ *     length-prefixed). Text frames close the WebSocket (1003).
  *   daemon -> browser: the byte stream is cut back into protocol messages using the 16-byte
  *     header's length field (offset 8, little-endian u32); each protocol message becomes
  *     exactly one binary WebSocket message (sent as fragments of at most
  *     WEB_BRIDGE_FRAGMENT bytes, so no whole message is ever buffered). A stream that is
  *     not "FCCM" framing or whose length exceeds PROTO_MAX_MESSAGE closes the WebSocket (1011).
  * Buffers are fixed per connection (WEB_BRIDGE_BUFFER each way): when the browser does not
- * keep up the bridge stops reading its end of the socketpair, so the daemon sees an
- * ordinary slow client (its own pending-blocks logic applies); memory never grows with the
- * backlog. When the daemon closes its end, buffered bytes (e.g. ERROR/BYE) are delivered,
- * then the WebSocket is closed (1000). When the browser goes away, the bridge closes its end
- * and the daemon reads EOF.
+ * keep up the bridge stops reading the upstream connection, so the daemon sees an ordinary
+ * slow client (its own pending-blocks logic applies); memory never grows with the backlog.
+ * When the daemon closes its end, buffered bytes (e.g. ERROR/BYE) are delivered, then the
+ * WebSocket is closed (1000). When the browser goes away, the bridge closes the upstream
+ * connection and the daemon reads EOF.
  *
- * Threads: the bridge runs its own service thread. adopt_client is CALLED FROM THAT THREAD;
- * it must be thread-safe with respect to the daemon's network loop (e.g. push the fd to a
- * queue and wake the loop with an eventfd). It returns 0 when it took ownership of fd (it
- * must close it eventually), or -1 to refuse (the bridge then closes fd and the WebSocket,
- * status 1013). To refuse with a protocol ERROR (e.g. E_FULL) the daemon should instead
- * accept the fd, write the ERROR and close it.
+ * Threads: the bridge runs its own service thread; open_upstream is CALLED FROM THAT THREAD.
+ * It returns a non-blocking connected fd the bridge then owns, or -1 to refuse the WebSocket
+ * (closed with status 1013).
  *
  * Addresses: "HOST:PORT" with HOST an IPv4 address, "localhost", or "[IPv6]"; PORT 0 picks
  * a free port (see web_bridge_port). Only loopback hosts unless WEB_BRIDGE_ALLOW_REMOTE.
@@ -50,22 +48,15 @@
 
 typedef struct web_bridge web_bridge;
 
-/* The daemon's hook: take fd as a new stream client. 0 = taken, -1 = refused. */
-typedef int (*web_bridge_adopt_fn)(void *ctx, int fd);
-
-/* Upstream mode, for a daemon without an adopt hook: instead of a socketpair, each WebSocket
- * is relayed to a fresh connection that open_upstream(ctx) returns (e.g. connected to the
- * daemon's own --listen address); -1 refuses the WebSocket (1013). Same relay, same bounds. */
+/* A new connection to the daemon for one WebSocket: a connected non-blocking fd, or -1. */
 typedef int (*web_bridge_upstream_fn)(void *ctx);
 
 /* Start serving on http_addr with static files from static_dir (must be a directory holding
- * index.html). Returns NULL with a message in err on a bad address, a missing directory or a
- * bind failure. flags: 0 or WEB_BRIDGE_ALLOW_REMOTE. */
+ * index.html), relaying each WebSocket to a connection open_upstream(ctx) returns. Returns
+ * NULL with a message in err on a bad address, a missing directory or a bind failure.
+ * flags: 0 or WEB_BRIDGE_ALLOW_REMOTE. */
 web_bridge *web_bridge_start(const char *http_addr, const char *static_dir, unsigned flags,
-                             web_bridge_adopt_fn adopt_client, void *ctx, char *err, size_t errlen);
-web_bridge *web_bridge_start_upstream(const char *http_addr, const char *static_dir, unsigned flags,
-                                      web_bridge_upstream_fn open_upstream, void *ctx, char *err,
-                                      size_t errlen);
+                             web_bridge_upstream_fn open_upstream, void *ctx, char *err, size_t errlen);
 /* Origins ("http://host:port", exact) accepted besides the loopback ones by bridges started
  * after this call (the list is copied at start). */
 void web_bridge_set_origins(const char *const *origins, int n);
@@ -76,7 +67,7 @@ const char *web_bridge_default_root(void);
 int web_bridge_port(const web_bridge *b);
 /* Number of WebSocket connections currently bridged (for STATS and tests). */
 int web_bridge_connections(const web_bridge *b);
-/* Stop the service thread, close every WebSocket and socketpair end, free. NULL is fine. */
+/* Stop the service thread, close every WebSocket and upstream connection, free. NULL is fine. */
 void web_bridge_stop(web_bridge *b);
 
 /* Parse "HOST:PORT" as above (exposed for the daemon's config checks and tests).

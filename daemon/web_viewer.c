@@ -74,8 +74,8 @@ web_bridge *web_viewer_start(fccmeshd *d, char *err, size_t errlen)
     for (int i = 0; i < d->cfg.n_http_origin; i++)
         origins[i] = d->cfg.http_origin[i];
     web_bridge_set_origins(origins, d->cfg.n_http_origin);
-    web_bridge *b = web_bridge_start_upstream(d->cfg.http, root, d->cfg.allow_remote ? WEB_BRIDGE_ALLOW_REMOTE : 0,
-                                              open_upstream, &g_upstream, err, errlen);
+    web_bridge *b = web_bridge_start(d->cfg.http, root, d->cfg.allow_remote ? WEB_BRIDGE_ALLOW_REMOTE : 0,
+                                     open_upstream, &g_upstream, err, errlen);
     if (b) {
         char host[64];
         int port;

@@ -11,6 +11,7 @@
  * is being written no new one is made, so at most one copy exists. */
 #include <stdio.h>
 #include "daemon/daemon.h"
+#include "base/clock.h"
 #include "daemon/publisher.h"
 
 #define WORKER_BATCH 8
@@ -19,11 +20,11 @@ static void march_and_post(fccmeshd *d, uint64_t t_in)
 {
     mesh_delta delta = {0};
     size_t dirty = mesher_dirty_count(d->mesher);
-    uint64_t t0 = mono_ns();
+    uint64_t t0 = fcc_now_ns();
     if (march_dirty(d->mesher, &delta) < 0) /* the finished part is still published */
         dlog(LOG_ERROR, "out of memory re-marching %zu blocks; %zu left dirty for the next pass", dirty,
              mesher_dirty_count(d->mesher));
-    uint64_t us = (mono_ns() - t0) / 1000;
+    uint64_t us = (fcc_now_ns() - t0) / 1000;
     atomic_store(&d->c.march_us_last, us);
     atomic_fetch_add(&d->c.march_us_total, us);
     atomic_fetch_add(&d->c.dirty_blocks, dirty);
@@ -41,7 +42,7 @@ void checkpoint_maybe(fccmeshd *d)
     double iv = d->cfg.checkpoint_interval;
     if (!d->ckpt_started || iv <= 0)
         return;
-    uint64_t now = mono_ns();
+    uint64_t now = fcc_now_ns();
     if ((double)(now - d->ckpt_last_ns) < iv * 1e9)
         return;
     uint64_t seq = mesher_seq(d->mesher), frames = atomic_load(&d->c.frames_done);
@@ -52,9 +53,9 @@ void checkpoint_maybe(fccmeshd *d)
     pthread_mutex_unlock(&d->ckpt_mu);
     if (busy)
         return;
-    uint64_t t0 = mono_ns();
+    uint64_t t0 = fcc_now_ns();
     grid_t *copy = grid_clone(d->grid);
-    atomic_store(&d->checkpoint_copy_us_last, (mono_ns() - t0) / 1000);
+    atomic_store(&d->checkpoint_copy_us_last, (fcc_now_ns() - t0) / 1000);
     d->ckpt_last_ns = now;
     if (!copy) {
         atomic_fetch_add(&d->checkpoint_failures, 1);
@@ -86,10 +87,10 @@ static void *checkpoint_main(void *p)
         uint64_t seq = d->ckpt_seq, frames = d->ckpt_frames;
         d->ckpt_grid = NULL;
         pthread_mutex_unlock(&d->ckpt_mu);
-        uint64_t t0 = mono_ns();
+        uint64_t t0 = fcc_now_ns();
         int rc = state_save_grid(d->cfg.state, g, d->ex->name, d->epoch, seq, d->cfg.n_source ? d->cfg.source[0] : "",
                                  err, sizeof err);
-        atomic_store(&d->checkpoint_write_us_last, (mono_ns() - t0) / 1000);
+        atomic_store(&d->checkpoint_write_us_last, (fcc_now_ns() - t0) / 1000);
         grid_free(g);
         if (rc) {
             atomic_fetch_add(&d->checkpoint_failures, 1);
@@ -116,7 +117,7 @@ int checkpoint_start(fccmeshd *d)
         return 0;
     pthread_mutex_init(&d->ckpt_mu, NULL);
     pthread_cond_init(&d->ckpt_cv, NULL);
-    d->ckpt_last_ns = mono_ns();
+    d->ckpt_last_ns = fcc_now_ns();
     d->ckpt_last_frames = 0;
     if (pthread_create(&d->ckpt_thread, NULL, checkpoint_main, d)) {
         pthread_cond_destroy(&d->ckpt_cv);
@@ -149,7 +150,7 @@ static void *worker_main(void *p)
     flip_list flips = {0};
     char err[256];
     if (mesher_dirty_count(d->mesher))
-        march_and_post(d, mono_ns());
+        march_and_post(d, fcc_now_ns());
     for (;;) {
         queued_frame *qf;
         int r = frame_queue_pop(d->frames, &qf, 200);
@@ -162,7 +163,7 @@ static void *worker_main(void *p)
             checkpoint_maybe(d);
             continue;
         }
-        uint64_t t_in = qf->t_in_ns, t0 = mono_ns(), batch = 0;
+        uint64_t t_in = qf->t_in_ns, t0 = fcc_now_ns(), batch = 0;
         for (int k = 0; qf; k++) {
             batch++;
             integrate_stats ist = {0};
@@ -181,7 +182,7 @@ static void *worker_main(void *p)
             if (k + 1 < WORKER_BATCH && frame_queue_pop(d->frames, &qf, 0) != 1)
                 qf = NULL;
         }
-        atomic_fetch_add(&d->c.integrate_us_total, (mono_ns() - t0) / 1000);
+        atomic_fetch_add(&d->c.integrate_us_total, (fcc_now_ns() - t0) / 1000);
         if (mesher_dirty_count(d->mesher))
             march_and_post(d, t_in);
         atomic_fetch_add(&d->c.frames_settled, batch);

@@ -1,5 +1,6 @@
 /* usb backend: Kinect v1 depth over libusb isochronous transfers. See kinect_usb.h. */
 #include "drivers/kinect_usb.h"
+#include "base/clock.h"
 #include "drivers/source_args.h"
 #include <stdlib.h>
 #include <string.h>
@@ -34,20 +35,16 @@ static int usb_open(source *s, const char *arg)
     char serial[64];
     source_args a;
     if (parse_target(arg, &a, serial, sizeof serial, s->err, sizeof s->err) < 0) return SOURCE_ERR;
-    snprintf(s->err, sizeof s->err, "not built in (configure with libusb-1.0 present, FCCMESH_WITH_LIBUSB=ON)");
-    return SOURCE_ERR;
+    return source_not_built(s, "libusb-1.0 present, FCCMESH_WITH_LIBUSB=ON");
 }
-static int usb_start(source *s) { (void)s; return SOURCE_ERR; }
-static int usb_next(source *s, frame *out, int timeout_ms) { (void)out; (void)timeout_ms; (void)s; return SOURCE_ERR; }
-static int usb_fd(source *s) { (void)s; return -1; }
-static void usb_stop(source *s) { (void)s; }
-static void usb_close(source *s) { (void)s; }
-static int usb_list(FILE *out)
-{
-    fprintf(out, "  (not built in: no libusb-1.0 at build time)\n");
-    return 0;
-}
-#define USB_SUMMARY "Kinect v1 depth over libusb (not built in)"
+static int usb_list(FILE *out) { return source_not_built_list(out, "libusb-1.0"); }
+
+const source_ops SOURCE_USB = {
+    .scheme = "usb",
+    .summary = "Kinect v1 depth over libusb (not built in)",
+    .open = usb_open,
+    .list = usb_list,
+};
 
 #else
 
@@ -106,13 +103,6 @@ typedef struct kinect_state {
     uint64_t seq;
     uint64_t reported;                 /* of the current reassembler's drops, added to c.malformed */
 } kinect_state;
-
-static uint64_t now_ns(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (uint64_t)ts.tv_sec * 1000000000u + (uint64_t)ts.tv_nsec;
-}
 
 static void wake(kinect_state *st)
 {
@@ -292,7 +282,7 @@ static void deliver(kinect_state *st)
     st->ready = st->work;
     st->work = t;
     st->have_ready = 1;
-    st->ready_ts = now_ns();
+    st->ready_ts = fcc_now_ns();
     pthread_mutex_unlock(&st->mu);
     wake(st);
 }
@@ -529,7 +519,7 @@ static void go_down(source *s, kinect_state *st)
     close_device(st);
     st->down = 1;
     st->backoff_ms = st->backoff0_ms;
-    st->retry_at_ns = now_ns() + (uint64_t)st->backoff_ms * 1000000u;
+    st->retry_at_ns = fcc_now_ns() + (uint64_t)st->backoff_ms * 1000000u;
 }
 
 static int try_reopen(source *s, kinect_state *st)
@@ -543,7 +533,7 @@ static int try_reopen(source *s, kinect_state *st)
         return 0;
     }
     close_device(st);
-    st->retry_at_ns = now_ns() + (uint64_t)st->backoff_ms * 1000000u;
+    st->retry_at_ns = fcc_now_ns() + (uint64_t)st->backoff_ms * 1000000u;
     if (st->backoff_ms < 2000) st->backoff_ms *= 2;
     return -1;
 }
@@ -555,7 +545,7 @@ static int usb_next(source *s, frame *out, int timeout_ms)
         snprintf(s->err, sizeof s->err, "next() before start()");
         return SOURCE_ERR;
     }
-    uint64_t deadline = timeout_ms < 0 ? UINT64_MAX : now_ns() + (uint64_t)timeout_ms * 1000000u;
+    uint64_t deadline = timeout_ms < 0 ? UINT64_MAX : fcc_now_ns() + (uint64_t)timeout_ms * 1000000u;
     for (;;) {
         pthread_mutex_lock(&st->mu);
         int lost = st->lost, arrived = st->arrived, ready = st->have_ready;
@@ -591,9 +581,9 @@ static int usb_next(source *s, frame *out, int timeout_ms)
             return 1;
         }
         if (!st->down && lost) go_down(s, st);
-        uint64_t now = now_ns();
+        uint64_t now = fcc_now_ns();
         if (st->down && (arrived || now >= st->retry_at_ns) && try_reopen(s, st) == 0) continue;
-        now = now_ns();
+        now = fcc_now_ns();
         if (now >= deadline) {
             return 0;
         }
@@ -673,13 +663,10 @@ static int usb_list(FILE *out)
     libusb_exit(ctx);
     return found;
 }
-#define USB_SUMMARY "Kinect v1 depth camera (045e:02ae) over libusb, 11-bit 640x480 at 30 Hz"
-
-#endif
 
 const source_ops SOURCE_USB = {
     .scheme = "usb",
-    .summary = USB_SUMMARY,
+    .summary = "Kinect v1 depth camera (045e:02ae) over libusb, 11-bit 640x480 at 30 Hz",
     .open = usb_open,
     .start = usb_start,
     .next = usb_next,
@@ -688,3 +675,5 @@ const source_ops SOURCE_USB = {
     .close = usb_close,
     .list = usb_list,
 };
+
+#endif

@@ -7,6 +7,7 @@
 #include <string.h>
 #include <time.h>
 #include "drivers/libcamera_source.h"
+#include "base/clock.h"
 #include "drivers/source_args.h"
 
 #ifndef FCCMESH_HAVE_LIBCAMERA
@@ -14,21 +15,16 @@
 static int lc_open(source *s, const char *arg)
 {
     (void)arg;
-    snprintf(s->err, sizeof s->err,
-             "not built in (configure with libcamera-dev present and FCCMESH_WITH_LIBCAMERA=AUTO or ON)");
-    return SOURCE_ERR;
+    return source_not_built(s, "libcamera-dev present and FCCMESH_WITH_LIBCAMERA=AUTO or ON");
 }
-static int lc_start(source *s) { (void)s; return SOURCE_ERR; }
-static int lc_next(source *s, frame *out, int timeout_ms) { (void)s; (void)out; (void)timeout_ms; return SOURCE_ERR; }
-static int lc_fd(source *s) { (void)s; return -1; }
-static void lc_stop(source *s) { (void)s; }
-static void lc_close(source *s) { (void)s; }
-static int lc_list(FILE *out)
-{
-    fprintf(out, "  (not built in: no libcamera at build time)\n");
-    return 0;
-}
-#define LC_SUMMARY "libcamera mono camera (not built in)"
+static int lc_list(FILE *out) { return source_not_built_list(out, "libcamera"); }
+
+const source_ops SOURCE_LIBCAMERA = {
+    .scheme = "libcamera",
+    .summary = "libcamera mono camera (not built in)",
+    .open = lc_open,
+    .list = lc_list,
+};
 
 #else
 
@@ -41,13 +37,6 @@ typedef struct lc_state {
     int threshold;
     uint64_t delivered;
 } lc_state;
-
-static uint64_t now_ns(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (uint64_t)ts.tv_sec * 1000000000u + (uint64_t)ts.tv_nsec;
-}
 
 #define LC_KNOWN "format, width, height, fx, fy, cx, cy, threshold"
 
@@ -105,7 +94,7 @@ static int lc_start(source *s)
 static int lc_next(source *s, frame *out, int timeout_ms)
 {
     lc_state *st = s->apidata;
-    uint64_t deadline = timeout_ms < 0 ? UINT64_MAX : now_ns() + (uint64_t)timeout_ms * 1000000u;
+    uint64_t deadline = timeout_ms < 0 ? UINT64_MAX : fcc_now_ns() + (uint64_t)timeout_ms * 1000000u;
     for (;;) {
         lcg_frame f;
         if (lcg_next(st->g, &f)) {
@@ -119,7 +108,7 @@ static int lc_next(source *s, frame *out, int timeout_ms)
             out->width = f.width;
             out->height = f.height;
             out->stride = f.stride;
-            out->timestamp_ns = f.timestamp_ns ? f.timestamp_ns : now_ns();
+            out->timestamp_ns = f.timestamp_ns ? f.timestamp_ns : fcc_now_ns();
             out->sequence = f.sequence;
             out->K.fx = st->fx > 0 ? st->fx : 0.866 * f.width;
             out->K.fy = st->fy > 0 ? st->fy : out->K.fx;
@@ -137,7 +126,7 @@ static int lc_next(source *s, frame *out, int timeout_ms)
             st->delivered++;
             return 1;
         }
-        uint64_t now = now_ns();
+        uint64_t now = fcc_now_ns();
         if (now >= deadline) {
             return 0;
         }
@@ -169,13 +158,10 @@ static void lc_close(source *s)
 }
 
 static int lc_list(FILE *out) { return lcg_list(out); }
-#define LC_SUMMARY "libcamera mono camera (GREY, or 16-bit mono as Y16 slices / Z16 depth)"
-
-#endif
 
 const source_ops SOURCE_LIBCAMERA = {
     .scheme = "libcamera",
-    .summary = LC_SUMMARY,
+    .summary = "libcamera mono camera (GREY, or 16-bit mono as Y16 slices / Z16 depth)",
     .open = lc_open,
     .start = lc_start,
     .next = lc_next,
@@ -184,3 +170,5 @@ const source_ops SOURCE_LIBCAMERA = {
     .close = lc_close,
     .list = lc_list,
 };
+
+#endif

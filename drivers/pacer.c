@@ -6,13 +6,6 @@
 #include <time.h>
 #include <unistd.h>
 
-uint64_t pacer_now_ns(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (uint64_t)ts.tv_sec * 1000000000u + (uint64_t)ts.tv_nsec;
-}
-
 int pacer_init(pacer *p, int paced)
 {
     p->paced = paced;

@@ -11,7 +11,6 @@ typedef struct pacer {
     int paced;
 } pacer;
 
-uint64_t pacer_now_ns(void);                  /* CLOCK_MONOTONIC */
 int pacer_init(pacer *p, int paced);          /* 0, or -1 (errno) */
 void pacer_close(pacer *p);
 int pacer_arm(pacer *p, uint64_t due_ns);     /* readable from due_ns on (absolute) */

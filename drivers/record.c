@@ -1,4 +1,5 @@
 #include "drivers/record.h"
+#include "base/le.h"
 #include <errno.h>
 #include <math.h>
 #include <stdio.h>
@@ -25,44 +26,6 @@ uint32_t record_crc32(const uint8_t *p, size_t n)
     return c ^ 0xffffffffu;
 }
 
-/* little-endian field codecs */
-static void put32(uint8_t *p, uint32_t v)
-{
-    for (int i = 0; i < 4; i++)
-        p[i] = (uint8_t)(v >> (8 * i));
-}
-static void put64(uint8_t *p, uint64_t v)
-{
-    for (int i = 0; i < 8; i++)
-        p[i] = (uint8_t)(v >> (8 * i));
-}
-static void putf64(uint8_t *p, double d)
-{
-    uint64_t v;
-    memcpy(&v, &d, 8);
-    put64(p, v);
-}
-static uint32_t get32(const uint8_t *p)
-{
-    uint32_t v = 0;
-    for (int i = 0; i < 4; i++)
-        v |= (uint32_t)p[i] << (8 * i);
-    return v;
-}
-static uint64_t get64(const uint8_t *p)
-{
-    uint64_t v = 0;
-    for (int i = 0; i < 8; i++)
-        v |= (uint64_t)p[i] << (8 * i);
-    return v;
-}
-static double getf64(const uint8_t *p)
-{
-    uint64_t v = get64(p);
-    double d;
-    memcpy(&d, &v, 8);
-    return d;
-}
 
 /* ---- writer ---- */
 
@@ -74,22 +37,6 @@ struct record_writer {
     int failed;
 };
 
-static void put64f(uint8_t *p, double d)
-{
-    uint64_t v;
-    memcpy(&v, &d, 8);
-    for (int i = 0; i < 8; i++)
-        p[i] = (uint8_t)(v >> (8 * i));
-}
-static double get64f(const uint8_t *p)
-{
-    uint64_t v = 0;
-    for (int i = 0; i < 8; i++)
-        v |= (uint64_t)p[i] << (8 * i);
-    double d;
-    memcpy(&d, &v, 8);
-    return d;
-}
 
 record_writer *record_writer_open(const char *path, int level, char *err, size_t errlen)
 {
@@ -122,21 +69,21 @@ record_writer *record_writer_open_hints(const char *path, int level, const recor
     ZSTD_CCtx_setParameter(w->cc, ZSTD_c_contentSizeFlag, 1);
     uint8_t h[RECORD_FILE_HEADER] = {0};
     memcpy(h, RECORD_FILE_MAGIC, 8);
-    put32(h + 8, RECORD_VERSION);
-    put32(h + 12, RECORD_FILE_HEADER);
+    le_put32(h + 8, RECORD_VERSION);
+    le_put32(h + 12, RECORD_FILE_HEADER);
     uint32_t flags = 0;
     if (hints && hints->has_volume) {
         flags |= 1;
         for (int i = 0; i < 6; i++)
-            put64f(h + 32 + 8 * i, hints->volume[i]);
+            le_putf64(h + 32 + 8 * i, hints->volume[i]);
     }
     if (hints && hints->no_return_free > 0) {
         flags |= 2;
-        put64f(h + 80, hints->no_return_free);
+        le_putf64(h + 80, hints->no_return_free);
     }
-    put32(h + 16, flags);
-    put32(h + 28, record_crc32(h, 28));
-    put32(h + 92, record_crc32(h + 32, 60));
+    le_put32(h + 16, flags);
+    le_put32(h + 28, record_crc32(h, 28));
+    le_put32(h + 92, record_crc32(h + 32, 60));
     if (fwrite(h, 1, sizeof h, w->f) != sizeof h) {
         snprintf(err, errlen, "cannot write recording %s: %s", path, strerror(errno));
         fclose(w->f);
@@ -170,25 +117,25 @@ int record_writer_write(record_writer *w, const frame *f, char *err, size_t errl
     }
     uint8_t h[RECORD_FRAME_HEADER] = {0};
     memcpy(h, RECORD_FRAME_MAGIC, 4);
-    put32(h + 4, (uint32_t)f->format);
-    put32(h + 8, f->width);
-    put32(h + 12, f->height);
-    put32(h + 16, f->stride);
-    put32(h + 20, (uint32_t)f->layer);
-    put64(h + 24, f->timestamp_ns);
-    put64(h + 32, f->sequence);
-    putf64(h + 40, f->K.fx);
-    putf64(h + 48, f->K.fy);
-    putf64(h + 56, f->K.cx);
-    putf64(h + 64, f->K.cy);
+    le_put32(h + 4, (uint32_t)f->format);
+    le_put32(h + 8, f->width);
+    le_put32(h + 12, f->height);
+    le_put32(h + 16, f->stride);
+    le_put32(h + 20, (uint32_t)f->layer);
+    le_put64(h + 24, f->timestamp_ns);
+    le_put64(h + 32, f->sequence);
+    le_putf64(h + 40, f->K.fx);
+    le_putf64(h + 48, f->K.fy);
+    le_putf64(h + 56, f->K.cx);
+    le_putf64(h + 64, f->K.cy);
     for (int i = 0; i < 9; i++)
-        putf64(h + 72 + 8 * i, f->pose.R[i]);
+        le_putf64(h + 72 + 8 * i, f->pose.R[i]);
     for (int i = 0; i < 3; i++)
-        putf64(h + 144 + 8 * i, f->pose.t[i]);
-    put32(h + 168, f->threshold);
-    put64(h + 176, f->size);
-    put64(h + 184, n);
-    put32(h + 192, record_crc32(h, 192));
+        le_putf64(h + 144 + 8 * i, f->pose.t[i]);
+    le_put32(h + 168, f->threshold);
+    le_put64(h + 176, f->size);
+    le_put64(h + 184, n);
+    le_put32(h + 192, record_crc32(h, 192));
     if (fwrite(h, 1, sizeof h, w->f) != sizeof h || fwrite(w->buf, 1, n, w->f) != n || fflush(w->f)) {
         w->failed = 1;
         snprintf(err, errlen, "cannot write recording: %s", strerror(errno));
@@ -247,17 +194,17 @@ record_reader *record_reader_open_stream(FILE *f, const char *path, char *err, s
         why = "file shorter than its 32-byte header";
     else if (memcmp(h, RECORD_FILE_MAGIC, 8))
         why = "not an fccmesh recording (bad magic)";
-    else if (get32(h + 28) != record_crc32(h, 28))
+    else if (le_get32(h + 28) != record_crc32(h, 28))
         why = "file header checksum mismatch";
-    else if ((version = get32(h + 8)) != 1 && version != 2)
+    else if ((version = le_get32(h + 8)) != 1 && version != 2)
         why = "unsupported recording version";
-    else if ((hsize = get32(h + 12)) != (version == 1 ? RECORD_FILE_HEADER_V1 : RECORD_FILE_HEADER))
+    else if ((hsize = le_get32(h + 12)) != (version == 1 ? RECORD_FILE_HEADER_V1 : RECORD_FILE_HEADER))
         why = "unexpected file header size";
     else if (version == 2 && fread(h + 32, 1, RECORD_FILE_HEADER - 32, f) != RECORD_FILE_HEADER - 32)
         why = "file shorter than its 96-byte header";
-    else if (version == 2 && get32(h + 92) != record_crc32(h + 32, 60))
+    else if (version == 2 && le_get32(h + 92) != record_crc32(h + 32, 60))
         why = "file header extension checksum mismatch";
-    else if (version == 2 && ((flags = get32(h + 16)) & ~3u))
+    else if (version == 2 && ((flags = le_get32(h + 16)) & ~3u))
         why = "unknown header flags";
     if (why) {
         snprintf(err, errlen, "%s: %s", path, why);
@@ -276,14 +223,14 @@ record_reader *record_reader_open_stream(FILE *f, const char *path, char *err, s
     if (flags & 1) {
         r->hints.has_volume = 1;
         for (int i = 0; i < 6; i++)
-            r->hints.volume[i] = get64f(h + 32 + 8 * i);
+            r->hints.volume[i] = le_getf64(h + 32 + 8 * i);
         for (int i = 0; i < 3; i++)
             if (!isfinite(r->hints.volume[i]) || !isfinite(r->hints.volume[i + 3]) ||
                 !(r->hints.volume[i] < r->hints.volume[i + 3]))
                 r->hints.has_volume = 0; /* a nonsensical volume is no hint */
     }
     if (flags & 2) {
-        double d = get64f(h + 80);
+        double d = le_getf64(h + 80);
         r->hints.no_return_free = isfinite(d) && d > 0 ? d : 0;
     }
     return r;
@@ -323,9 +270,9 @@ int record_reader_next(record_reader *r, frame *f, char *err, size_t errlen)
         return fail(r, err, errlen, "truncated record header");
     if (memcmp(h, RECORD_FRAME_MAGIC, 4))
         return fail(r, err, errlen, "bad record magic (corrupt file)");
-    if (get32(h + 192) != record_crc32(h, 192))
+    if (le_get32(h + 192) != record_crc32(h, 192))
         return fail(r, err, errlen, "record header checksum mismatch (corrupt file)");
-    uint64_t raw = get64(h + 176), comp = get64(h + 184);
+    uint64_t raw = le_get64(h + 176), comp = le_get64(h + 184);
     if (raw > RECORD_MAX_FRAME_BYTES || comp > ZSTD_compressBound((size_t)raw))
         return fail(r, err, errlen, "record sizes out of range");
     if (grow(&r->comp, &r->comp_cap, (size_t)comp) || grow(&r->raw, &r->raw_cap, (size_t)raw))
@@ -343,22 +290,22 @@ int record_reader_next(record_reader *r, frame *f, char *err, size_t errlen)
         return fail(r, err, errlen, why);
     }
     memset(f, 0, sizeof *f);
-    f->format = (frame_format)get32(h + 4);
-    f->width = get32(h + 8);
-    f->height = get32(h + 12);
-    f->stride = get32(h + 16);
-    f->layer = (int32_t)get32(h + 20);
-    f->timestamp_ns = get64(h + 24);
-    f->sequence = get64(h + 32);
-    f->K.fx = getf64(h + 40);
-    f->K.fy = getf64(h + 48);
-    f->K.cx = getf64(h + 56);
-    f->K.cy = getf64(h + 64);
+    f->format = (frame_format)le_get32(h + 4);
+    f->width = le_get32(h + 8);
+    f->height = le_get32(h + 12);
+    f->stride = le_get32(h + 16);
+    f->layer = (int32_t)le_get32(h + 20);
+    f->timestamp_ns = le_get64(h + 24);
+    f->sequence = le_get64(h + 32);
+    f->K.fx = le_getf64(h + 40);
+    f->K.fy = le_getf64(h + 48);
+    f->K.cx = le_getf64(h + 56);
+    f->K.cy = le_getf64(h + 64);
     for (int i = 0; i < 9; i++)
-        f->pose.R[i] = getf64(h + 72 + 8 * i);
+        f->pose.R[i] = le_getf64(h + 72 + 8 * i);
     for (int i = 0; i < 3; i++)
-        f->pose.t[i] = getf64(h + 144 + 8 * i);
-    f->threshold = (uint16_t)get32(h + 168);
+        f->pose.t[i] = le_getf64(h + 144 + 8 * i);
+    f->threshold = (uint16_t)le_get32(h + 168);
     f->data = r->raw;
     f->size = (size_t)raw;
     r->index++;

@@ -7,6 +7,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include "drivers/pacer.h"
+#include "base/clock.h"
 #include "drivers/record.h"
 #include "drivers/source.h"
 #include "drivers/source_args.h"
@@ -60,7 +61,7 @@ static int replay_open(source *s, const char *arg)
 static int replay_start(source *s)
 {
     replay_state *st = s->apidata;
-    return pacer_arm(&st->pace, pacer_now_ns()); /* readable: the first frame is due */
+    return pacer_arm(&st->pace, fcc_now_ns()); /* readable: the first frame is due */
 }
 
 static int replay_next(source *s, frame *f, int timeout_ms)
@@ -81,7 +82,7 @@ static int replay_next(source *s, frame *f, int timeout_ms)
             if (!st->started_clock) {
                 st->started_clock = 1;
                 st->t0_rec = ts;
-                st->t0_mono = pacer_now_ns();
+                st->t0_mono = fcc_now_ns();
             }
             due = st->t0_mono + (ts > st->t0_rec ? (uint64_t)((double)(ts - st->t0_rec) / st->rate) : 0);
             if (due < st->last_due) /* timestamps going backwards: no waiting */
@@ -97,7 +98,7 @@ static int replay_next(source *s, frame *f, int timeout_ms)
         }
         if (!w)
             return 0;
-        pacer_arm(&st->pace, pacer_now_ns()); /* readable again: call next() for the next one */
+        pacer_arm(&st->pace, fcc_now_ns()); /* readable again: call next() for the next one */
     }
     *f = st->pending;
     st->have_pending = 0;

@@ -21,6 +21,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include "drivers/pacer.h"
+#include "base/clock.h"
 #include "drivers/source.h"
 #include "drivers/source_args.h"
 #include "sim/camera_path.h"
@@ -217,7 +218,7 @@ static int sim_open(source *s, const char *arg)
 static int sim_start(source *s)
 {
     sim_state *st = s->apidata;
-    st->start_ns = pacer_now_ns();
+    st->start_ns = fcc_now_ns();
     st->seq = 0;
     return pacer_arm(&st->pace, st->start_ns);
 }
@@ -236,7 +237,7 @@ static int sim_next(source *s, frame *f, int timeout_ms)
         return 0;
     memset(f, 0, sizeof *f);
     f->sequence = st->seq;
-    f->timestamp_ns = pacer_now_ns();
+    f->timestamp_ns = fcc_now_ns();
     if (st->slices) {
         int k = st->slicer.lo[2] + (int)st->seq;
         sim_slicer_render(&st->slicer, &st->scene, k, st->bpp, st->bpp == 1 ? 255 : 65535, st->buf);

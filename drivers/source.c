@@ -2,6 +2,7 @@
  * no backend can hand a malformed frame downstream: it is counted, logged (rate-limited) and
  * dropped, and the stream goes on. */
 #include "drivers/source.h"
+#include "base/clock.h"
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -12,8 +13,8 @@ extern const source_ops SOURCE_SIM;
 extern const source_ops SOURCE_REPLAY;
 extern const source_ops SOURCE_TUM;       /* drivers/tum_source.c */
 extern const source_ops SOURCE_V4L2;      /* drivers/v4l2.c */
-extern const source_ops SOURCE_LIBCAMERA; /* drivers/libcamera_source.c (says "not built in" without libcamera) */
-extern const source_ops SOURCE_USB;       /* drivers/kinect_usb.c (says "not built in" without libusb) */
+extern const source_ops SOURCE_LIBCAMERA; /* drivers/libcamera_source.c (source_not_built without libcamera) */
+extern const source_ops SOURCE_USB;       /* drivers/kinect_usb.c (source_not_built without libusb) */
 /* Device backends (drivers/v4l2..., libcamera..., kinect.../usb...): declare `extern const source_ops
  * SOURCE_<NAME>;` above and add one line per backend to the table below (wrap a line in
  * #ifdef if the backend is optional at build time). Nothing else needs to change. */
@@ -303,20 +304,6 @@ int source_start(source *s)
     return r;
 }
 
-static int64_t now_ms(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (int64_t)ts.tv_sec * 1000 + ts.tv_nsec / 1000000;
-}
-
-static uint64_t mono_ns(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (uint64_t)ts.tv_sec * 1000000000ull + (uint64_t)ts.tv_nsec;
-}
-
 /* The common pose keys on one delivered frame: 0, or a reason to drop it (counted). */
 static int apply_poses(source_impl *si, frame *f, int64_t deadline_ms)
 {
@@ -329,14 +316,14 @@ static int apply_poses(source_impl *si, frame *f, int64_t deadline_ms)
         if (si->poses == POSES_FILE) {
             r = pose_track_at(&si->track, f->timestamp_ns, si->gap_ns, &ps);
         } else {
-            uint64_t t_in = mono_ns();
+            uint64_t t_in = fcc_now_ns();
             r = pose_live_wait(&si->live, f->timestamp_ns, si->gap_ns,
                                t_in + (uint64_t)(s->pose_wait_ms > 0 ? s->pose_wait_ms : 0) * 1000000ull, &ps);
             pthread_mutex_lock(&si->live.mu);
             s->c.poses_received = si->live.received;
             s->c.poses_backwards = si->live.backwards;
             pthread_mutex_unlock(&si->live.mu);
-            uint64_t lag = (mono_ns() - t_in) / 1000;
+            uint64_t lag = (fcc_now_ns() - t_in) / 1000;
             s->c.pose_lag_us = lag;
             if (lag > s->c.pose_lag_us_max)
                 s->c.pose_lag_us_max = lag;
@@ -377,14 +364,14 @@ int source_next(source *s, frame *out, int timeout_ms)
     source_impl *si = (source_impl *)s;
     if (!si->started && source_start(s))
         return SOURCE_ERR;
-    int64_t deadline = timeout_ms >= 0 ? now_ms() + timeout_ms : -1;
+    int64_t deadline = timeout_ms >= 0 ? (int64_t)fcc_now_ms() + timeout_ms : -1;
     for (;;) {
         int left = timeout_ms;
         if (deadline >= 0) {
-            int64_t l = deadline - now_ms();
+            int64_t l = deadline - (int64_t)fcc_now_ms();
             left = l > 0 ? (int)l : 0;
         }
-        int r = s->ops->next(s, out, left);
+        int r = s->ops->next ? s->ops->next(s, out, left) : SOURCE_ERR;
         if (r == 0) {
             s->c.timeouts++;
             return 0;
@@ -411,7 +398,7 @@ int source_next(source *s, frame *out, int timeout_ms)
                                        : "outside the poses' time range");
                 si->nopose_logged++;
             }
-            if (deadline >= 0 && now_ms() >= deadline)
+            if (deadline >= 0 && (int64_t)fcc_now_ms() >= deadline)
                 return 0;
             continue;
         }
@@ -433,6 +420,18 @@ void source_close(source *s)
         s->ops->close(s);
     free_common(si);
     free(si);
+}
+
+int source_not_built(source *s, const char *how)
+{
+    snprintf(s->err, sizeof s->err, "not built in (configure with %s)", how);
+    return SOURCE_ERR;
+}
+
+int source_not_built_list(FILE *out, const char *lib)
+{
+    fprintf(out, "  (not built in: no %s at build time)\n", lib);
+    return 0;
 }
 
 void source_list_all(FILE *out)

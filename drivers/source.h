@@ -91,4 +91,11 @@ void source_close(source *s);              /* stops if started */
 /* Print every compiled-in backend and the devices each sees. */
 void source_list_all(FILE *out);
 
+/* For a backend whose library was absent at build time: it still registers (so open() and
+ * --list-sources say why) with only open and list, which answer through these.
+ * source_not_built: err = "not built in (configure with HOW)", SOURCE_ERR.
+ * source_not_built_list: "  (not built in: no LIB at build time)", 0 devices. */
+int source_not_built(source *s, const char *how);
+int source_not_built_list(FILE *out, const char *lib);
+
 #endif

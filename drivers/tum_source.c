@@ -16,6 +16,7 @@
 #include <string.h>
 #include <time.h>
 #include "drivers/source.h"
+#include "base/clock.h"
 #include "drivers/source_args.h"
 
 #define TUM_KNOWN "fx, fy, cx, cy, rate"
@@ -35,13 +36,6 @@ typedef struct tum_state {
     uint64_t t0_data, t0_mono;
     int started;
 } tum_state;
-
-static uint64_t mono_ns(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (uint64_t)ts.tv_sec * 1000000000ull + (uint64_t)ts.tv_nsec;
-}
 
 static void tum_free(tum_state *st)
 {
@@ -239,7 +233,7 @@ static int tum_next(source *s, frame *out, int timeout_ms)
             return SOURCE_EOF;
         const tum_entry *e = &st->e[st->next];
         if (st->rate > 0) {
-            uint64_t now = mono_ns();
+            uint64_t now = fcc_now_ns();
             if (!st->started) {
                 st->started = 1;
                 st->t0_data = e->t_ns;

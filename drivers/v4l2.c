@@ -1,12 +1,13 @@
 /* v4l2 backend: capability check, format negotiation, mmap streaming, reopen on loss.
  * Every system call goes through st->sys (drivers/v4l2_sys.h). */
 #include "drivers/v4l2.h"
+#include "base/clock.h"
+#include "base/err.h"
 #include "drivers/source_args.h"
 #include <errno.h>
 #include <fcntl.h>
 #include <glob.h>
 #include <linux/videodev2.h>
-#include <stdarg.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/mman.h>
@@ -50,13 +51,6 @@ typedef struct v4l2_state {
 static const uint32_t supported[] = {V4L2_PIX_FMT_Z16, V4L2_PIX_FMT_Y16, V4L2_PIX_FMT_GREY};
 #define NSUPPORTED (sizeof supported / sizeof supported[0])
 
-static uint64_t now_ns(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (uint64_t)ts.tv_sec * 1000000000u + (uint64_t)ts.tv_nsec;
-}
-
 static void sleep_ns(uint64_t ns)
 {
     struct timespec ts = {(time_t)(ns / 1000000000u), (long)(ns % 1000000000u)};
@@ -93,14 +87,6 @@ static int xioctl(v4l2_state *st, unsigned long req, void *arg)
     return r;
 }
 
-static void seterr(char *err, size_t errlen, const char *fmt, ...)
-{
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(err, errlen, fmt, ap);
-    va_end(ap);
-}
-
 static void supported_list(char *out, size_t n)
 {
     out[0] = 0;
@@ -122,7 +108,7 @@ static int parse_options(v4l2_state *st, const char *arg, char *err, size_t errl
     if (source_args_parse(&a, arg, err, errlen) < 0) return -1;
     size_t plen = strlen(a.positional);
     if (plen == 0 || plen >= sizeof st->path) {
-        seterr(err, errlen, "expected v4l2:/dev/videoN[,key=value...], got '%.100s'", arg);
+        fcc_err(err, errlen, "expected v4l2:/dev/videoN[,key=value...], got '%.100s'", arg);
         return -1;
     }
     memcpy(st->path, a.positional, plen + 1);
@@ -156,7 +142,7 @@ static int parse_options(v4l2_state *st, const char *arg, char *err, size_t errl
         if (!st->want_fourcc) {
             char sup[64];
             supported_list(sup, sizeof sup);
-            seterr(err, errlen, "format=%s not supported; supported: %s", fmt, sup);
+            fcc_err(err, errlen, "format=%s not supported; supported: %s", fmt, sup);
             return -1;
         }
     }
@@ -179,7 +165,7 @@ static int negotiate(v4l2_state *st, char *err, size_t errlen)
         d.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
         if (xioctl(st, VIDIOC_ENUM_FMT, &d) < 0) {
             if (errno == EINVAL) break;
-            seterr(err, errlen, "%s: VIDIOC_ENUM_FMT: %s", st->path, strerror(errno));
+            fcc_err(err, errlen, "%s: VIDIOC_ENUM_FMT: %s", st->path, strerror(errno));
             return -1;
         }
         offered[noff++] = d.pixelformat;
@@ -203,10 +189,10 @@ static int negotiate(v4l2_state *st, char *err, size_t errlen)
         supported_list(sup, sizeof sup);
         if (st->want_fourcc) {
             fourcc_str(st->want_fourcc, want);
-            seterr(err, errlen, "%s does not offer %s; it offers %s; supported: %s", st->path, want,
+            fcc_err(err, errlen, "%s does not offer %s; it offers %s; supported: %s", st->path, want,
                    offs, sup);
         } else {
-            seterr(err, errlen, "%s offers %s; supported: %s", st->path, offs, sup);
+            fcc_err(err, errlen, "%s offers %s; supported: %s", st->path, offs, sup);
         }
         return -1;
     }
@@ -214,7 +200,7 @@ static int negotiate(v4l2_state *st, char *err, size_t errlen)
     memset(&f, 0, sizeof f);
     f.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
     if (xioctl(st, VIDIOC_G_FMT, &f) < 0) {
-        seterr(err, errlen, "%s: VIDIOC_G_FMT: %s", st->path, strerror(errno));
+        fcc_err(err, errlen, "%s: VIDIOC_G_FMT: %s", st->path, strerror(errno));
         return -1;
     }
     f.fmt.pix.pixelformat = pick;
@@ -224,14 +210,14 @@ static int negotiate(v4l2_state *st, char *err, size_t errlen)
     f.fmt.pix.bytesperline = 0;
     f.fmt.pix.sizeimage = 0;
     if (xioctl(st, VIDIOC_S_FMT, &f) < 0) {
-        seterr(err, errlen, "%s: VIDIOC_S_FMT: %s", st->path, strerror(errno));
+        fcc_err(err, errlen, "%s: VIDIOC_S_FMT: %s", st->path, strerror(errno));
         return -1;
     }
     char got[5], asked[5];
     fourcc_str(f.fmt.pix.pixelformat, got);
     fourcc_str(pick, asked);
     if (f.fmt.pix.pixelformat != pick) {
-        seterr(err, errlen, "%s: asked for %s, driver set %s", st->path, asked, got);
+        fcc_err(err, errlen, "%s: asked for %s, driver set %s", st->path, asked, got);
         return -1;
     }
     return 0;
@@ -244,7 +230,7 @@ static int load_format(v4l2_state *st, char *err, size_t errlen)
     memset(&f, 0, sizeof f);
     f.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
     if (xioctl(st, VIDIOC_G_FMT, &f) < 0) {
-        seterr(err, errlen, "%s: VIDIOC_G_FMT: %s", st->path, strerror(errno));
+        fcc_err(err, errlen, "%s: VIDIOC_G_FMT: %s", st->path, strerror(errno));
         return -1;
     }
     frame_format ff = fourcc_format(f.fmt.pix.pixelformat);
@@ -252,7 +238,7 @@ static int load_format(v4l2_state *st, char *err, size_t errlen)
     fourcc_str(f.fmt.pix.pixelformat, got);
     if (!ff) {
         supported_list(sup, sizeof sup);
-        seterr(err, errlen, "%s switched to %s; supported: %s", st->path, got, sup);
+        fcc_err(err, errlen, "%s switched to %s; supported: %s", st->path, got, sup);
         return -1;
     }
     uint32_t bpp = (uint32_t)frame_format_bpp(ff);
@@ -260,7 +246,7 @@ static int load_format(v4l2_state *st, char *err, size_t errlen)
     uint32_t stride = f.fmt.pix.bytesperline ? f.fmt.pix.bytesperline : w * bpp;
     if (!w || !h || w > 16384 || h > 16384 || stride < w * bpp ||
         (f.fmt.pix.sizeimage && f.fmt.pix.sizeimage < (uint64_t)stride * h)) {
-        seterr(err, errlen, "%s: inconsistent format %s %ux%u, %u bytes per line, %u bytes per image",
+        fcc_err(err, errlen, "%s: inconsistent format %s %ux%u, %u bytes per line, %u bytes per image",
                st->path, got, w, h, f.fmt.pix.bytesperline, f.fmt.pix.sizeimage);
         return -1;
     }
@@ -277,24 +263,24 @@ static int dev_open(v4l2_state *st, char *err, size_t errlen)
 {
     st->fd = st->sys->open(st->sys->ctx, st->path, O_RDWR | O_NONBLOCK | O_CLOEXEC);
     if (st->fd < 0) {
-        seterr(err, errlen, "cannot open %s: %s", st->path, strerror(errno));
+        fcc_err(err, errlen, "cannot open %s: %s", st->path, strerror(errno));
         return -1;
     }
     struct v4l2_capability cap;
     memset(&cap, 0, sizeof cap);
     if (xioctl(st, VIDIOC_QUERYCAP, &cap) < 0) {
-        seterr(err, errlen, "%s is not a V4L2 device (VIDIOC_QUERYCAP: %s)", st->path, strerror(errno));
+        fcc_err(err, errlen, "%s is not a V4L2 device (VIDIOC_QUERYCAP: %s)", st->path, strerror(errno));
         goto fail;
     }
     memcpy(st->card, cap.card, sizeof st->card - 1);
     st->card[sizeof st->card - 1] = 0;
     uint32_t caps = (cap.capabilities & V4L2_CAP_DEVICE_CAPS) ? cap.device_caps : cap.capabilities;
     if (!(caps & V4L2_CAP_VIDEO_CAPTURE)) {
-        seterr(err, errlen, "%s (%s) is not a single-planar video capture device", st->path, st->card);
+        fcc_err(err, errlen, "%s (%s) is not a single-planar video capture device", st->path, st->card);
         goto fail;
     }
     if (!(caps & V4L2_CAP_STREAMING)) {
-        seterr(err, errlen, "%s (%s) does not support streaming I/O", st->path, st->card);
+        fcc_err(err, errlen, "%s (%s) does not support streaming I/O", st->path, st->card);
         goto fail;
     }
     if (negotiate(st, err, errlen) < 0 || load_format(st, err, errlen) < 0) goto fail;
@@ -340,11 +326,11 @@ static int stream_on(v4l2_state *st, char *err, size_t errlen)
     rb.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
     rb.memory = V4L2_MEMORY_MMAP;
     if (xioctl(st, VIDIOC_REQBUFS, &rb) < 0) {
-        seterr(err, errlen, "%s: VIDIOC_REQBUFS (mmap): %s", st->path, strerror(errno));
+        fcc_err(err, errlen, "%s: VIDIOC_REQBUFS (mmap): %s", st->path, strerror(errno));
         return -1;
     }
     if (rb.count < 2 || rb.count > V4L2_MAX_BUFS) {
-        seterr(err, errlen, "%s: driver gave %u buffers, need 2..%d", st->path, rb.count, V4L2_MAX_BUFS);
+        fcc_err(err, errlen, "%s: driver gave %u buffers, need 2..%d", st->path, rb.count, V4L2_MAX_BUFS);
         st->nbuf = rb.count > V4L2_MAX_BUFS ? 0 : rb.count;
         goto fail;
     }
@@ -356,18 +342,18 @@ static int stream_on(v4l2_state *st, char *err, size_t errlen)
         b.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
         b.memory = V4L2_MEMORY_MMAP;
         if (xioctl(st, VIDIOC_QUERYBUF, &b) < 0) {
-            seterr(err, errlen, "%s: VIDIOC_QUERYBUF %u: %s", st->path, i, strerror(errno));
+            fcc_err(err, errlen, "%s: VIDIOC_QUERYBUF %u: %s", st->path, i, strerror(errno));
             goto fail;
         }
         if (b.length < st->sizeimage) {
-            seterr(err, errlen, "%s: buffer %u holds %u bytes, a frame needs %u", st->path, i, b.length,
+            fcc_err(err, errlen, "%s: buffer %u holds %u bytes, a frame needs %u", st->path, i, b.length,
                    st->sizeimage);
             goto fail;
         }
         void *m = st->sys->mmap(st->sys->ctx, b.length, PROT_READ | PROT_WRITE, MAP_SHARED, st->fd,
                                 (off_t)b.m.offset);
         if (m == MAP_FAILED) {
-            seterr(err, errlen, "%s: mmap of buffer %u: %s", st->path, i, strerror(errno));
+            fcc_err(err, errlen, "%s: mmap of buffer %u: %s", st->path, i, strerror(errno));
             goto fail;
         }
         st->bufs[i].mem = m;
@@ -380,13 +366,13 @@ static int stream_on(v4l2_state *st, char *err, size_t errlen)
         b.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
         b.memory = V4L2_MEMORY_MMAP;
         if (xioctl(st, VIDIOC_QBUF, &b) < 0) {
-            seterr(err, errlen, "%s: VIDIOC_QBUF %u: %s", st->path, i, strerror(errno));
+            fcc_err(err, errlen, "%s: VIDIOC_QBUF %u: %s", st->path, i, strerror(errno));
             goto fail;
         }
     }
     int type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
     if (xioctl(st, VIDIOC_STREAMON, &type) < 0) {
-        seterr(err, errlen, "%s: VIDIOC_STREAMON: %s", st->path, strerror(errno));
+        fcc_err(err, errlen, "%s: VIDIOC_STREAMON: %s", st->path, strerror(errno));
         goto fail;
     }
     st->streaming = 1;
@@ -414,7 +400,7 @@ static void lose(source *s, v4l2_state *st, const char *what, int e)
     dev_close(st);
     st->lost = 1;
     st->backoff_ms = st->backoff0_ms;
-    st->retry_at_ns = now_ns() + (uint64_t)st->backoff_ms * 1000000u;
+    st->retry_at_ns = fcc_now_ns() + (uint64_t)st->backoff_ms * 1000000u;
     (void)s;
 }
 
@@ -435,7 +421,7 @@ static int try_reopen(source *s, v4l2_state *st)
     if (st->failed_reopens <= 3 || st->backoff_ms < st->backoff_max_ms || st->failed_reopens % 30 == 0)
         fprintf(stderr, "v4l2: %s: reopen failed (%u tries), retrying in %d ms: %s\n", st->path, st->failed_reopens,
                 st->backoff_ms, why);
-    st->retry_at_ns = now_ns() + (uint64_t)st->backoff_ms * 1000000u;
+    st->retry_at_ns = fcc_now_ns() + (uint64_t)st->backoff_ms * 1000000u;
     st->backoff_ms = st->backoff_ms * 2 > st->backoff_max_ms ? st->backoff_max_ms : st->backoff_ms * 2;
     return -1;
 }
@@ -514,7 +500,7 @@ static int v4l2_next(source *s, frame *out, int timeout_ms)
         snprintf(s->err, sizeof s->err, "%s: next() before start()", st->path);
         return SOURCE_ERR;
     }
-    uint64_t t0 = now_ns();
+    uint64_t t0 = fcc_now_ns();
     uint64_t deadline = timeout_ms < 0 ? UINT64_MAX : t0 + (uint64_t)timeout_ms * 1000000u;
     if (st->held >= 0 && !st->lost) {
         unsigned idx = (unsigned)st->held;
@@ -528,10 +514,10 @@ static int v4l2_next(source *s, frame *out, int timeout_ms)
         }
     }
     for (;;) {
-        uint64_t now = now_ns();
+        uint64_t now = fcc_now_ns();
         if (st->lost) {
             if (now >= st->retry_at_ns && try_reopen(s, st) == 0) continue;
-            now = now_ns();
+            now = fcc_now_ns();
             if (now >= deadline) {
                 return 0;
             }
@@ -571,7 +557,7 @@ static int v4l2_next(source *s, frame *out, int timeout_ms)
         if (xioctl(st, VIDIOC_DQBUF, &b) < 0) {
             int e = errno;
             if (e == EAGAIN) {
-                if (now_ns() >= deadline) {
+                if (fcc_now_ns() >= deadline) {
                     return 0;
                 }
                 continue;
@@ -611,7 +597,7 @@ static int v4l2_next(source *s, frame *out, int timeout_ms)
         out->height = st->h;
         out->stride = st->stride;
         uint64_t ts = (uint64_t)b.timestamp.tv_sec * 1000000000u + (uint64_t)b.timestamp.tv_usec * 1000u;
-        out->timestamp_ns = ts ? ts : now_ns();
+        out->timestamp_ns = ts ? ts : fcc_now_ns();
         out->sequence = st->seq_base + b.sequence;
         st->last_seq = out->sequence;
         st->any_frame = 1;

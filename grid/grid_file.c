@@ -1,10 +1,11 @@
 /* Grid files: encoder, strict decoder, atomic save. Layout in docs/grid-file.md. */
 #include "grid/grid_file.h"
 #include "base/atomic_file.h"
+#include "base/err.h"
+#include "base/le.h"
 #include <errno.h>
 #include <fcntl.h>
 #include <math.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -205,48 +206,6 @@ size_t grid_meta_count(const grid_meta *m) { return m ? m->n : 0; }
 const char *grid_meta_key_at(const grid_meta *m, size_t i) { return m && i < m->n ? m->key[i] : NULL; }
 const char *grid_meta_value_at(const grid_meta *m, size_t i) { return m && i < m->n ? m->val[i] : NULL; }
 
-/* ---- little-endian helpers ------------------------------------------------------------- */
-
-static void put_u16(uint8_t *p, uint16_t v)
-{
-    p[0] = (uint8_t)v;
-    p[1] = (uint8_t)(v >> 8);
-}
-static void put_u32(uint8_t *p, uint32_t v)
-{
-    for (int i = 0; i < 4; i++)
-        p[i] = (uint8_t)(v >> (8 * i));
-}
-static void put_u64(uint8_t *p, uint64_t v)
-{
-    for (int i = 0; i < 8; i++)
-        p[i] = (uint8_t)(v >> (8 * i));
-}
-static void put_f64(uint8_t *p, double d)
-{
-    uint64_t v;
-    memcpy(&v, &d, 8);
-    put_u64(p, v);
-}
-static uint16_t get_u16(const uint8_t *p) { return (uint16_t)(p[0] | (p[1] << 8)); }
-static uint32_t get_u32(const uint8_t *p)
-{
-    return (uint32_t)p[0] | ((uint32_t)p[1] << 8) | ((uint32_t)p[2] << 16) | ((uint32_t)p[3] << 24);
-}
-static uint64_t get_u64(const uint8_t *p)
-{
-    uint64_t v = 0;
-    for (int i = 7; i >= 0; i--)
-        v = (v << 8) | p[i];
-    return v;
-}
-static double get_f64(const uint8_t *p)
-{
-    uint64_t v = get_u64(p);
-    double d;
-    memcpy(&d, &v, 8);
-    return d;
-}
 
 /* ---- encoder --------------------------------------------------------------------------- */
 
@@ -298,28 +257,28 @@ int grid_file_encode(const grid_t *g, const grid_meta *meta, uint8_t **buf, size
     if (ok) {
         memset(h, 0, HEADER_BYTES);
         memcpy(h + OFF_MAGIC, GRID_FILE_MAGIC, 8);
-        put_u32(h + OFF_VERSION, GRID_FILE_VERSION);
-        put_u32(h + OFF_FLAGS, 0);
+        le_put32(h + OFF_VERSION, GRID_FILE_VERSION);
+        le_put32(h + OFF_FLAGS, 0);
         h[OFF_LATTICE] = (uint8_t)grid_lattice(g);
         h[OFF_BLOCK_LOG2] = GRID_B_LOG2;
         int8_t lo, hi;
         grid_get_clamp(g, &lo, &hi);
         h[OFF_CLAMP_LO] = (uint8_t)lo;
         h[OFF_CLAMP_HI] = (uint8_t)hi;
-        put_u32(h + OFF_META_COUNT, (uint32_t)nm);
-        put_u64(h + OFF_BLOCK_COUNT, nb);
+        le_put32(h + OFF_META_COUNT, (uint32_t)nm);
+        le_put64(h + OFF_BLOCK_COUNT, nb);
         const lattice_xf *xf = grid_xf(g);
-        put_f64(h + OFF_SPACING, xf->s);
+        le_putf64(h + OFF_SPACING, xf->s);
         for (int i = 0; i < 9; i++)
-            put_f64(h + OFF_ROTATION + 8 * i, xf->R[i]);
+            le_putf64(h + OFF_ROTATION + 8 * i, xf->R[i]);
         for (int i = 0; i < 3; i++)
-            put_f64(h + OFF_TRANSLATION + 8 * i, xf->t[i]);
+            le_putf64(h + OFF_TRANSLATION + 8 * i, xf->t[i]);
         int vlo[3], vhi[3];
         if (grid_volume(g, vlo, vhi)) {
             h[OFF_HAS_VOLUME] = 1;
             for (int a = 0; a < 3; a++) {
-                put_u32(h + OFF_VOLUME + 4 * a, (uint32_t)vlo[a]);
-                put_u32(h + OFF_VOLUME + 12 + 4 * a, (uint32_t)vhi[a]);
+                le_put32(h + OFF_VOLUME + 4 * a, (uint32_t)vlo[a]);
+                le_put32(h + OFF_VOLUME + 12 + 4 * a, (uint32_t)vhi[a]);
             }
         }
         h[OFF_MIN_WEIGHT] = grid_min_weight(g);
@@ -332,8 +291,8 @@ int grid_file_encode(const grid_t *g, const grid_meta *meta, uint8_t **buf, size
         uint8_t *e = ob_grow(&o, META_HEAD_BYTES + kl + vl);
         if (!(ok = e != NULL))
             break;
-        put_u16(e, (uint16_t)kl);
-        put_u32(e + 2, (uint32_t)vl);
+        le_put16(e, (uint16_t)kl);
+        le_put32(e + 2, (uint32_t)vl);
         memcpy(e + META_HEAD_BYTES, k, kl);
         memcpy(e + META_HEAD_BYTES + kl, v, vl);
     }
@@ -348,15 +307,15 @@ int grid_file_encode(const grid_t *g, const grid_meta *meta, uint8_t **buf, size
         if (!(ok = !ZSTD_isError(z)))
             break;
         for (int a = 0; a < 3; a++)
-            put_u32(e + 4 * a, (uint32_t)b->b[a]);
-        put_u32(e + 12, (uint32_t)z);
+            le_put32(e + 4 * a, (uint32_t)b->b[a]);
+        le_put32(e + 12, (uint32_t)z);
         o.n -= zcap - z;
     }
     uint8_t *c = ok ? ob_grow(&o, CHECKSUM_BYTES) : NULL;
     ok = c != NULL;
     if (ok) {
-        put_u64(o.p + OFF_FILE_BYTES, o.n);
-        put_u64(o.p + o.n - CHECKSUM_BYTES, XXH64(o.p, o.n - CHECKSUM_BYTES, 0));
+        le_put64(o.p + OFF_FILE_BYTES, o.n);
+        le_put64(o.p + o.n - CHECKSUM_BYTES, XXH64(o.p, o.n - CHECKSUM_BYTES, 0));
         *buf = o.p;
         *len = o.n;
     } else {
@@ -370,275 +329,291 @@ int grid_file_encode(const grid_t *g, const grid_meta *meta, uint8_t **buf, size
 
 /* ---- decoder --------------------------------------------------------------------------- */
 
-static void fail(char *err, size_t errlen, const char *name, const char *fmt, ...)
+/* Every message starts with the file's name, or "grid file". */
+typedef struct decode_ctx {
+    const uint8_t *buf;
+    size_t end;            /* where the checksum starts */
+    size_t at;             /* the next byte to read */
+    const char *who;
+    char *err;
+    size_t errlen;
+} decode_ctx;
+
+/* The header's fields, checked. */
+typedef struct file_header {
+    lattice_kind kind;
+    int8_t clo, chi;
+    lattice_xf xf;
+    unsigned has_volume, min_weight;
+    int vlo[3], vhi[3];
+    uint32_t nm;           /* metadata entries */
+    uint64_t nb;           /* blocks */
+} file_header;
+
+/* Magic, version, length and checksum: is this a whole grid file of this version? 0 or -1. */
+static int decode_envelope(const uint8_t *buf, size_t len, decode_ctx *c)
 {
-    if (!err || !errlen)
-        return;
-    int k = snprintf(err, errlen, "%s: ", name ? name : "grid file");
-    if (k < 0 || (size_t)k >= errlen)
-        return;
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(err + k, errlen - (size_t)k, fmt, ap);
-    va_end(ap);
+    if (!len)
+        return fcc_err_at(c->err, c->errlen, c->who, "empty file (0 bytes), not a grid file");
+    size_t mlen = len < 8 ? len : 8;
+    if (memcmp(buf, GRID_FILE_MAGIC, mlen))
+        return fcc_err_at(c->err, c->errlen, c->who, "not an fccmesh grid file (bad magic; expected \"%s\")",
+                          GRID_FILE_MAGIC);
+    if (len < OFF_VERSION + 4)
+        return fcc_err_at(c->err, c->errlen, c->who, "truncated: %zu bytes, shorter than the %d-byte header", len,
+                          HEADER_BYTES);
+    uint32_t version = le_get32(buf + OFF_VERSION);
+    if (version > GRID_FILE_VERSION)
+        return fcc_err_at(c->err, c->errlen, c->who,
+                          "format version %u is newer than this program reads (version %u); upgrade fccmesh",
+                          version, GRID_FILE_VERSION);
+    if (version == 0)
+        return fcc_err_at(c->err, c->errlen, c->who, "bad format version 0");
+    if (version < GRID_FILE_VERSION)
+        return fcc_err_at(c->err, c->errlen, c->who,
+                          "format version %u is older than this program reads (version %u: values with evidence "
+                          "weights and a working volume); re-create the grid or state with this fccmesh",
+                          version, GRID_FILE_VERSION);
+    if (len < HEADER_BYTES + CHECKSUM_BYTES)
+        return fcc_err_at(c->err, c->errlen, c->who,
+                          "truncated: %zu bytes, shorter than the %d-byte header and checksum", len,
+                          HEADER_BYTES + CHECKSUM_BYTES);
+    uint64_t want = le_get64(buf + OFF_FILE_BYTES);
+    if (want > len)
+        return fcc_err_at(c->err, c->errlen, c->who, "truncated: %zu of %llu bytes", len, (unsigned long long)want);
+    if (want < len)
+        return fcc_err_at(c->err, c->errlen, c->who,
+                          "%zu bytes where the header says %llu (trailing data or corrupt header)", len,
+                          (unsigned long long)want);
+    uint64_t stored = le_get64(buf + len - CHECKSUM_BYTES), sum = XXH64(buf, len - CHECKSUM_BYTES, 0);
+    if (stored != sum)
+        return fcc_err_at(c->err, c->errlen, c->who, "corrupt: checksum mismatch (stored %016llx, computed %016llx)",
+                          (unsigned long long)stored, (unsigned long long)sum);
+    return 0;
+}
+
+/* The bytes are what was written; still check every field, since a writer may be buggy. */
+static int decode_header(decode_ctx *c, file_header *h)
+{
+    const uint8_t *buf = c->buf;
+    uint32_t flags = le_get32(buf + OFF_FLAGS);
+    if (flags)
+        return fcc_err_at(c->err, c->errlen, c->who, "unknown header flags 0x%08x", flags);
+    unsigned kind = buf[OFF_LATTICE];
+    if (kind != LATTICE_FCC && kind != LATTICE_CUBIC)
+        return fcc_err_at(c->err, c->errlen, c->who, "unknown lattice kind %u", kind);
+    h->kind = (lattice_kind)kind;
+    if (buf[OFF_BLOCK_LOG2] != GRID_B_LOG2)
+        return fcc_err_at(c->err, c->errlen, c->who, "block edge 2^%u, this program uses 2^%d", buf[OFF_BLOCK_LOG2],
+                          GRID_B_LOG2);
+    h->clo = (int8_t)buf[OFF_CLAMP_LO];
+    h->chi = (int8_t)buf[OFF_CLAMP_HI];
+    if (h->clo > h->chi)
+        return fcc_err_at(c->err, c->errlen, c->who, "bad clamp range %d..%d", h->clo, h->chi);
+    lattice_xf *xf = &h->xf;
+    xf->s = le_getf64(buf + OFF_SPACING);
+    for (int i = 0; i < 9; i++)
+        xf->R[i] = le_getf64(buf + OFF_ROTATION + 8 * i);
+    for (int i = 0; i < 3; i++)
+        xf->t[i] = le_getf64(buf + OFF_TRANSLATION + 8 * i);
+    int finite = isfinite(xf->s) && xf->s > 0;
+    for (int i = 0; i < 9; i++)
+        finite = finite && isfinite(xf->R[i]);
+    for (int i = 0; i < 3; i++)
+        finite = finite && isfinite(xf->t[i]);
+    if (!finite)
+        return fcc_err_at(c->err, c->errlen, c->who, "bad transform (spacing must be > 0, all entries finite)");
+    h->has_volume = buf[OFF_HAS_VOLUME];
+    h->min_weight = buf[OFF_MIN_WEIGHT];
+    for (int a = 0; a < 3; a++) {
+        h->vlo[a] = (int32_t)le_get32(buf + OFF_VOLUME + 4 * a);
+        h->vhi[a] = (int32_t)le_get32(buf + OFF_VOLUME + 12 + 4 * a);
+    }
+    int zero_ok = le_get16(buf + OFF_HAS_VOLUME + 2) == 0 && le_get32(buf + OFF_HAS_VOLUME + 4) == 0;
+    for (int a = 0; a < 3 && zero_ok && !h->has_volume; a++)
+        zero_ok = !h->vlo[a] && !h->vhi[a];
+    if (h->has_volume > 1 || !h->min_weight || !zero_ok)
+        return fcc_err_at(c->err, c->errlen, c->who, "bad volume fields (flag %u, min weight %u)", h->has_volume,
+                          h->min_weight);
+    for (int a = 0; a < 3 && h->has_volume; a++)
+        if (h->vlo[a] > h->vhi[a] || h->vlo[a] <= -BLOCK_COORD_LIMIT || h->vhi[a] >= BLOCK_COORD_LIMIT)
+            return fcc_err_at(c->err, c->errlen, c->who, "bad working volume (blocks %d..%d on axis %d)", h->vlo[a],
+                              h->vhi[a], a);
+    h->nm = le_get32(buf + OFF_META_COUNT);
+    h->nb = le_get64(buf + OFF_BLOCK_COUNT);
+    if (h->nm > GRID_META_COUNT_MAX)
+        return fcc_err_at(c->err, c->errlen, c->who, "%u metadata entries, more than the limit %d", h->nm,
+                          GRID_META_COUNT_MAX);
+    if (h->nb > (c->end - c->at) / BLOCK_HEAD_BYTES)
+        return fcc_err_at(c->err, c->errlen, c->who, "header claims %llu blocks, more than %zu bytes can hold",
+                          (unsigned long long)h->nb, c->end - c->at);
+    return 0;
+}
+
+/* nm metadata entries into meta. */
+static int decode_meta(decode_ctx *c, uint32_t nm, grid_meta *meta)
+{
+    const uint8_t *buf = c->buf;
+    size_t end = c->end;
+    for (uint32_t i = 0; i < nm; i++) {
+        if (end - c->at < META_HEAD_BYTES)
+            return fcc_err_at(c->err, c->errlen, c->who, "metadata entry %u runs past the end", i);
+        size_t kl = le_get16(buf + c->at), vl = le_get32(buf + c->at + 2);
+        c->at += META_HEAD_BYTES;
+        if (kl > end - c->at || vl > end - c->at - kl)
+            return fcc_err_at(c->err, c->errlen, c->who, "metadata entry %u runs past the end", i);
+        const char *k = (const char *)buf + c->at, *v = k + kl;
+        if (!key_valid(k, kl) || !value_valid(v, vl))
+            return fcc_err_at(c->err, c->errlen, c->who, "metadata entry %u: invalid key or value", i);
+        if (meta_index(meta, k, kl) >= 0)
+            return fcc_err_at(c->err, c->errlen, c->who, "metadata key \"%.*s\" appears twice", (int)kl, k);
+        if (meta_set_n(meta, k, kl, v, vl))
+            return fcc_err_at(c->err, c->errlen, c->who, "out of memory");
+        c->at += kl + vl;
+    }
+    return 0;
+}
+
+/* On fcc, positions off the lattice hold the fixed filler: solid in the volume, else nothing. */
+static int off_lattice_ok(const grid_block *b, int inv)
+{
+    /* the block origin is a multiple of GRID_B (even), so parity is that of the local coords */
+    for (int lz = 0; lz < GRID_B; lz++)
+        for (int ly = 0; ly < GRID_B; ly++)
+            for (int lx = (ly + lz + 1) & 1; lx < GRID_B; lx += 2) {
+                size_t q = (size_t)(lz * GRID_B + ly) * GRID_B + lx;
+                if (inv ? (b->v[q] != -GRID_V_MAX || b->w[q] != GRID_W_MAX) : (b->v[q] || b->w[q]))
+                    return 0;
+            }
+    return 1;
+}
+
+/* The nb blocks, strictly increasing by id, each one zstd frame of PAYLOAD_BYTES, into g. */
+static int decode_blocks(decode_ctx *c, const file_header *h, grid_t *g)
+{
+    const uint8_t *buf = c->buf;
+    size_t end = c->end;
+    ZSTD_DCtx *dc = ZSTD_createDCtx();
+    uint8_t *payload = malloc(PAYLOAD_BYTES);
+    int rc = -1;
+    if (!dc || !payload) {
+        fcc_err_at(c->err, c->errlen, c->who, "out of memory");
+        goto out;
+    }
+    block_id prev = 0;
+    for (uint64_t i = 0; i < h->nb; i++) {
+        unsigned long long bi = (unsigned long long)i;
+        if (end - c->at < BLOCK_HEAD_BYTES) {
+            fcc_err_at(c->err, c->errlen, c->who, "block %llu runs past the end", bi);
+            goto out;
+        }
+        int32_t bc[3];
+        for (int a = 0; a < 3; a++)
+            bc[a] = (int32_t)le_get32(buf + c->at + 4 * a);
+        size_t zl = le_get32(buf + c->at + 12);
+        c->at += BLOCK_HEAD_BYTES;
+        if (zl > end - c->at) {
+            fcc_err_at(c->err, c->errlen, c->who, "block %llu runs past the end", bi);
+            goto out;
+        }
+        for (int a = 0; a < 3; a++)
+            if (bc[a] <= -BLOCK_COORD_LIMIT || bc[a] >= BLOCK_COORD_LIMIT) {
+                fcc_err_at(c->err, c->errlen, c->who, "block %llu: coordinate %d out of range", bi, bc[a]);
+                goto out;
+            }
+        block_id id = block_id_pack(bc[0], bc[1], bc[2]);
+        if (i && id <= prev) {
+            fcc_err_at(c->err, c->errlen, c->who, "block %llu (%d,%d,%d) out of order or repeated", bi, bc[0], bc[1],
+                       bc[2]);
+            goto out;
+        }
+        prev = id;
+        const uint8_t *z = buf + c->at;
+        if (ZSTD_getFrameContentSize(z, zl) != PAYLOAD_BYTES || ZSTD_findFrameCompressedSize(z, zl) != zl) {
+            fcc_err_at(c->err, c->errlen, c->who, "block %llu (%d,%d,%d): payload is not one zstd frame of %d bytes",
+                       bi, bc[0], bc[1], bc[2], PAYLOAD_BYTES);
+            goto out;
+        }
+        int inv = (int)h->has_volume;
+        for (int a = 0; a < 3; a++)
+            inv = inv && bc[a] >= h->vlo[a] && bc[a] <= h->vhi[a];
+        grid_block *b = grid_get_block(g, bc[0], bc[1], bc[2]);
+        if (!b) {
+            fcc_err_at(c->err, c->errlen, c->who, "out of memory");
+            goto out;
+        }
+        size_t got = ZSTD_decompressDCtx(dc, payload, PAYLOAD_BYTES, z, zl);
+        if (ZSTD_isError(got) || got != PAYLOAD_BYTES) {
+            fcc_err_at(c->err, c->errlen, c->who, "block %llu (%d,%d,%d): bad zstd payload (%s)", bi, bc[0], bc[1],
+                       bc[2], ZSTD_isError(got) ? ZSTD_getErrorName(got) : "short");
+            goto out;
+        }
+        memcpy(b->v, payload, GRID_B_VOL);
+        memcpy(b->w, payload + GRID_B_VOL, GRID_B_VOL);
+        b->in_volume = (uint8_t)inv;
+        if (h->kind == LATTICE_FCC && !off_lattice_ok(b, inv)) {
+            fcc_err_at(c->err, c->errlen, c->who, "block %llu (%d,%d,%d): value at non-lattice position", bi, bc[0],
+                       bc[1], bc[2]);
+            goto out;
+        }
+        grid_block_recount(g, b);
+        c->at += zl;
+    }
+    rc = 0;
+out:
+    ZSTD_freeDCtx(dc);
+    free(payload);
+    return rc;
+}
+
+/* Every block of the working volume must be in the file; then set the volume on g. */
+static int decode_volume(decode_ctx *c, const file_header *h, grid_t *g)
+{
+    uint64_t want_nb = 1;
+    for (int a = 0; a < 3; a++)
+        want_nb *= (uint64_t)(h->vhi[a] - h->vlo[a] + 1);
+    uint64_t have = 0;
+    for (size_t i = 0; i < grid_block_count(g); i++)
+        have += grid_block_at(g, i)->in_volume;
+    if (have != want_nb)
+        return fcc_err_at(c->err, c->errlen, c->who, "working volume of %llu blocks, but %llu of them are in the file",
+                          (unsigned long long)want_nb, (unsigned long long)have);
+    if (grid_set_volume(g, h->vlo, h->vhi, NULL))
+        return fcc_err_at(c->err, c->errlen, c->who, "out of memory");
+    return 0;
 }
 
 grid_t *grid_file_decode(const uint8_t *buf, size_t len, const char *name, grid_meta **meta_out, char *err,
                          size_t errlen)
 {
-    if (!len) {
-        fail(err, errlen, name, "empty file (0 bytes), not a grid file");
+    decode_ctx c = {.buf = buf, .who = name ? name : "grid file", .err = err, .errlen = errlen};
+    if (decode_envelope(buf, len, &c))
         return NULL;
-    }
-    size_t mlen = len < 8 ? len : 8;
-    if (memcmp(buf, GRID_FILE_MAGIC, mlen)) {
-        fail(err, errlen, name, "not an fccmesh grid file (bad magic; expected \"%s\")", GRID_FILE_MAGIC);
+    c.end = len - CHECKSUM_BYTES;
+    c.at = HEADER_BYTES;
+    file_header h;
+    if (decode_header(&c, &h))
         return NULL;
-    }
-    if (len < OFF_VERSION + 4) {
-        fail(err, errlen, name, "truncated: %zu bytes, shorter than the %d-byte header", len, HEADER_BYTES);
-        return NULL;
-    }
-    uint32_t version = get_u32(buf + OFF_VERSION);
-    if (version > GRID_FILE_VERSION) {
-        fail(err, errlen, name, "format version %u is newer than this program reads (version %u); upgrade fccmesh",
-             version, GRID_FILE_VERSION);
-        return NULL;
-    }
-    if (version == 0) {
-        fail(err, errlen, name, "bad format version 0");
-        return NULL;
-    }
-    if (version < GRID_FILE_VERSION) {
-        fail(err, errlen, name,
-             "format version %u is older than this program reads (version %u: values with evidence weights and "
-             "a working volume); re-create the grid or state with this fccmesh",
-             version, GRID_FILE_VERSION);
-        return NULL;
-    }
-    if (len < HEADER_BYTES + CHECKSUM_BYTES) {
-        fail(err, errlen, name, "truncated: %zu bytes, shorter than the %d-byte header and checksum", len,
-             HEADER_BYTES + CHECKSUM_BYTES);
-        return NULL;
-    }
-    uint64_t want = get_u64(buf + OFF_FILE_BYTES);
-    if (want > len) {
-        fail(err, errlen, name, "truncated: %zu of %llu bytes", len, (unsigned long long)want);
-        return NULL;
-    }
-    if (want < len) {
-        fail(err, errlen, name, "%zu bytes where the header says %llu (trailing data or corrupt header)", len,
-             (unsigned long long)want);
-        return NULL;
-    }
-    uint64_t stored = get_u64(buf + len - CHECKSUM_BYTES), sum = XXH64(buf, len - CHECKSUM_BYTES, 0);
-    if (stored != sum) {
-        fail(err, errlen, name, "corrupt: checksum mismatch (stored %016llx, computed %016llx)",
-             (unsigned long long)stored, (unsigned long long)sum);
-        return NULL;
-    }
-
-    /* The bytes are what was written; still check every field, since a writer may be buggy. */
-    uint32_t flags = get_u32(buf + OFF_FLAGS);
-    if (flags) {
-        fail(err, errlen, name, "unknown header flags 0x%08x", flags);
-        return NULL;
-    }
-    unsigned kind = buf[OFF_LATTICE];
-    if (kind != LATTICE_FCC && kind != LATTICE_CUBIC) {
-        fail(err, errlen, name, "unknown lattice kind %u", kind);
-        return NULL;
-    }
-    if (buf[OFF_BLOCK_LOG2] != GRID_B_LOG2) {
-        fail(err, errlen, name, "block edge 2^%u, this program uses 2^%d", buf[OFF_BLOCK_LOG2], GRID_B_LOG2);
-        return NULL;
-    }
-    int8_t clo = (int8_t)buf[OFF_CLAMP_LO], chi = (int8_t)buf[OFF_CLAMP_HI];
-    if (clo > chi) {
-        fail(err, errlen, name, "bad clamp range %d..%d", clo, chi);
-        return NULL;
-    }
-    lattice_xf xf;
-    xf.s = get_f64(buf + OFF_SPACING);
-    for (int i = 0; i < 9; i++)
-        xf.R[i] = get_f64(buf + OFF_ROTATION + 8 * i);
-    for (int i = 0; i < 3; i++)
-        xf.t[i] = get_f64(buf + OFF_TRANSLATION + 8 * i);
-    int finite = isfinite(xf.s) && xf.s > 0;
-    for (int i = 0; i < 9; i++)
-        finite = finite && isfinite(xf.R[i]);
-    for (int i = 0; i < 3; i++)
-        finite = finite && isfinite(xf.t[i]);
-    if (!finite) {
-        fail(err, errlen, name, "bad transform (spacing must be > 0, all entries finite)");
-        return NULL;
-    }
-    unsigned has_volume = buf[OFF_HAS_VOLUME], min_weight = buf[OFF_MIN_WEIGHT];
-    int vlo[3], vhi[3];
-    for (int a = 0; a < 3; a++) {
-        vlo[a] = (int32_t)get_u32(buf + OFF_VOLUME + 4 * a);
-        vhi[a] = (int32_t)get_u32(buf + OFF_VOLUME + 12 + 4 * a);
-    }
-    int zero_ok = get_u16(buf + OFF_HAS_VOLUME + 2) == 0 && get_u32(buf + OFF_HAS_VOLUME + 4) == 0;
-    for (int a = 0; a < 3 && zero_ok && !has_volume; a++)
-        zero_ok = !vlo[a] && !vhi[a];
-    if (has_volume > 1 || !min_weight || !zero_ok) {
-        fail(err, errlen, name, "bad volume fields (flag %u, min weight %u)", has_volume, min_weight);
-        return NULL;
-    }
-    for (int a = 0; a < 3 && has_volume; a++)
-        if (vlo[a] > vhi[a] || vlo[a] <= -BLOCK_COORD_LIMIT || vhi[a] >= BLOCK_COORD_LIMIT) {
-            fail(err, errlen, name, "bad working volume (blocks %d..%d on axis %d)", vlo[a], vhi[a], a);
-            return NULL;
-        }
-    uint32_t nm = get_u32(buf + OFF_META_COUNT);
-    uint64_t nb = get_u64(buf + OFF_BLOCK_COUNT);
-    size_t end = len - CHECKSUM_BYTES, at = HEADER_BYTES;
-    if (nm > GRID_META_COUNT_MAX) {
-        fail(err, errlen, name, "%u metadata entries, more than the limit %d", nm, GRID_META_COUNT_MAX);
-        return NULL;
-    }
-    if (nb > (end - at) / BLOCK_HEAD_BYTES) {
-        fail(err, errlen, name, "header claims %llu blocks, more than %zu bytes can hold", (unsigned long long)nb,
-             end - at);
-        return NULL;
-    }
-
     grid_meta *meta = grid_meta_new();
-    grid_t *g = grid_new((lattice_kind)kind, &xf);
-    ZSTD_DCtx *dc = ZSTD_createDCtx();
-    uint8_t *payload = malloc(PAYLOAD_BYTES);
-    if (!meta || !g || !dc || !payload) {
-        fail(err, errlen, name, "out of memory");
+    grid_t *g = grid_new(h.kind, &h.xf);
+    if (!meta || !g) {
+        fcc_err_at(err, errlen, c.who, "out of memory");
         goto bad;
     }
-    grid_set_clamp(g, clo, chi);
-    grid_set_min_weight(g, (uint8_t)min_weight);
-
-    for (uint32_t i = 0; i < nm; i++) {
-        if (end - at < META_HEAD_BYTES) {
-            fail(err, errlen, name, "metadata entry %u runs past the end", i);
-            goto bad;
-        }
-        size_t kl = get_u16(buf + at), vl = get_u32(buf + at + 2);
-        at += META_HEAD_BYTES;
-        if (kl > end - at || vl > end - at - kl) {
-            fail(err, errlen, name, "metadata entry %u runs past the end", i);
-            goto bad;
-        }
-        const char *k = (const char *)buf + at, *v = k + kl;
-        if (!key_valid(k, kl) || !value_valid(v, vl)) {
-            fail(err, errlen, name, "metadata entry %u: invalid key or value", i);
-            goto bad;
-        }
-        if (meta_index(meta, k, kl) >= 0) {
-            fail(err, errlen, name, "metadata key \"%.*s\" appears twice", (int)kl, k);
-            goto bad;
-        }
-        if (meta_set_n(meta, k, kl, v, vl)) {
-            fail(err, errlen, name, "out of memory");
-            goto bad;
-        }
-        at += kl + vl;
-    }
-
-    block_id prev = 0;
-    for (uint64_t i = 0; i < nb; i++) {
-        if (end - at < BLOCK_HEAD_BYTES) {
-            fail(err, errlen, name, "block %llu runs past the end", (unsigned long long)i);
-            goto bad;
-        }
-        int32_t bc[3];
-        for (int a = 0; a < 3; a++)
-            bc[a] = (int32_t)get_u32(buf + at + 4 * a);
-        size_t zl = get_u32(buf + at + 12);
-        at += BLOCK_HEAD_BYTES;
-        if (zl > end - at) {
-            fail(err, errlen, name, "block %llu runs past the end", (unsigned long long)i);
-            goto bad;
-        }
-        for (int a = 0; a < 3; a++)
-            if (bc[a] <= -BLOCK_COORD_LIMIT || bc[a] >= BLOCK_COORD_LIMIT) {
-                fail(err, errlen, name, "block %llu: coordinate %d out of range", (unsigned long long)i, bc[a]);
-                goto bad;
-            }
-        block_id id = block_id_pack(bc[0], bc[1], bc[2]);
-        if (i && id <= prev) {
-            fail(err, errlen, name, "block %llu (%d,%d,%d) out of order or repeated", (unsigned long long)i, bc[0],
-                 bc[1], bc[2]);
-            goto bad;
-        }
-        prev = id;
-        const uint8_t *z = buf + at;
-        if (ZSTD_getFrameContentSize(z, zl) != PAYLOAD_BYTES || ZSTD_findFrameCompressedSize(z, zl) != zl) {
-            fail(err, errlen, name, "block %llu (%d,%d,%d): payload is not one zstd frame of %d bytes",
-                 (unsigned long long)i, bc[0], bc[1], bc[2], PAYLOAD_BYTES);
-            goto bad;
-        }
-        int inv = has_volume;
-        for (int a = 0; a < 3; a++)
-            inv = inv && bc[a] >= vlo[a] && bc[a] <= vhi[a];
-        grid_block *b = grid_get_block(g, bc[0], bc[1], bc[2]);
-        if (!b) {
-            fail(err, errlen, name, "out of memory");
-            goto bad;
-        }
-        size_t got = ZSTD_decompressDCtx(dc, payload, PAYLOAD_BYTES, z, zl);
-        if (ZSTD_isError(got) || got != PAYLOAD_BYTES) {
-            fail(err, errlen, name, "block %llu (%d,%d,%d): bad zstd payload (%s)", (unsigned long long)i, bc[0],
-                 bc[1], bc[2], ZSTD_isError(got) ? ZSTD_getErrorName(got) : "short");
-            goto bad;
-        }
-        memcpy(b->v, payload, GRID_B_VOL);
-        memcpy(b->w, payload + GRID_B_VOL, GRID_B_VOL);
-        b->in_volume = (uint8_t)inv;
-        if (kind == LATTICE_FCC) {
-            /* the block origin is a multiple of GRID_B (even), so parity is that of the local coords */
-            for (int lz = 0; lz < GRID_B; lz++)
-                for (int ly = 0; ly < GRID_B; ly++)
-                    for (int lx = (ly + lz + 1) & 1; lx < GRID_B; lx += 2)
-                        if (inv ? (b->v[(lz * GRID_B + ly) * GRID_B + lx] != -GRID_V_MAX ||
-                                   b->w[(lz * GRID_B + ly) * GRID_B + lx] != GRID_W_MAX)
-                                : (b->v[(lz * GRID_B + ly) * GRID_B + lx] || b->w[(lz * GRID_B + ly) * GRID_B + lx])) {
-                            fail(err, errlen, name, "block %llu (%d,%d,%d): value at non-lattice position",
-                                 (unsigned long long)i, bc[0], bc[1], bc[2]);
-                            goto bad;
-                        }
-        }
-        grid_block_recount(g, b);
-        at += zl;
-    }
-    if (has_volume) { /* every block of the volume must be there */
-        uint64_t want_nb = 1;
-        for (int a = 0; a < 3; a++)
-            want_nb *= (uint64_t)(vhi[a] - vlo[a] + 1);
-        uint64_t have = 0;
-        for (size_t i = 0; i < grid_block_count(g); i++)
-            have += grid_block_at(g, i)->in_volume;
-        if (have != want_nb) {
-            fail(err, errlen, name, "working volume of %llu blocks, but %llu of them are in the file",
-                 (unsigned long long)want_nb, (unsigned long long)have);
-            goto bad;
-        }
-        if (grid_set_volume(g, vlo, vhi, NULL)) {
-            fail(err, errlen, name, "out of memory");
-            goto bad;
-        }
-    }
-    if (at != end) {
-        fail(err, errlen, name, "%zu unexplained bytes before the checksum", end - at);
+    grid_set_clamp(g, h.clo, h.chi);
+    grid_set_min_weight(g, (uint8_t)h.min_weight);
+    if (decode_meta(&c, h.nm, meta) || decode_blocks(&c, &h, g) || (h.has_volume && decode_volume(&c, &h, g)))
+        goto bad;
+    if (c.at != c.end) {
+        fcc_err_at(err, errlen, c.who, "%zu unexplained bytes before the checksum", c.end - c.at);
         goto bad;
     }
-    ZSTD_freeDCtx(dc);
-    free(payload);
     if (meta_out)
         *meta_out = meta;
     else
         grid_meta_free(meta);
     return g;
 bad:
-    ZSTD_freeDCtx(dc);
-    free(payload);
     grid_free(g);
     grid_meta_free(meta);
     return NULL;
@@ -651,7 +626,7 @@ int grid_file_save(const char *path, const grid_t *g, const grid_meta *meta, cha
     uint8_t *buf;
     size_t len;
     if (grid_file_encode(g, meta, &buf, &len)) {
-        fail(err, errlen, path, "cannot encode the grid (out of memory)");
+        fcc_err_at(err, errlen, path, "cannot encode the grid (out of memory)");
         return -1;
     }
     atomic_file af;
@@ -665,7 +640,7 @@ int grid_file_save(const char *path, const grid_t *g, const grid_meta *meta, cha
     free(buf);
     if (!ok) {
         atomic_file_abort(&af);
-        fail(err, errlen, path, "write failed: %s", strerror(e));
+        fcc_err_at(err, errlen, path, "write failed: %s", strerror(e));
         return -1;
     }
     return atomic_file_commit(&af, err, errlen);
@@ -675,24 +650,24 @@ grid_t *grid_file_load(const char *path, grid_meta **meta, char *err, size_t err
 {
     int fd = open(path, O_RDONLY);
     if (fd < 0) {
-        fail(err, errlen, path, "cannot open: %s", strerror(errno));
+        fcc_err_at(err, errlen, path, "cannot open: %s", strerror(errno));
         return NULL;
     }
     struct stat st;
     if (fstat(fd, &st)) {
-        fail(err, errlen, path, "cannot stat: %s", strerror(errno));
+        fcc_err_at(err, errlen, path, "cannot stat: %s", strerror(errno));
         close(fd);
         return NULL;
     }
     if (!S_ISREG(st.st_mode)) {
-        fail(err, errlen, path, "not a regular file");
+        fcc_err_at(err, errlen, path, "not a regular file");
         close(fd);
         return NULL;
     }
     size_t cap = st.st_size > 0 ? (size_t)st.st_size : 0, n = 0;
     uint8_t *buf = malloc(cap + 1);
     if (!buf) {
-        fail(err, errlen, path, "out of memory reading %zu bytes", cap);
+        fcc_err_at(err, errlen, path, "out of memory reading %zu bytes", cap);
         close(fd);
         return NULL;
     }
@@ -702,7 +677,7 @@ grid_t *grid_file_load(const char *path, grid_meta **meta, char *err, size_t err
             size_t nc = 2 * (cap + 1);
             uint8_t *q = realloc(buf, nc);
             if (!q) {
-                fail(err, errlen, path, "out of memory");
+                fcc_err_at(err, errlen, path, "out of memory");
                 free(buf);
                 close(fd);
                 return NULL;
@@ -714,7 +689,7 @@ grid_t *grid_file_load(const char *path, grid_meta **meta, char *err, size_t err
         if (r < 0) {
             if (errno == EINTR)
                 continue;
-            fail(err, errlen, path, "read failed: %s", strerror(errno));
+            fcc_err_at(err, errlen, path, "read failed: %s", strerror(errno));
             free(buf);
             close(fd);
             return NULL;

@@ -3,6 +3,7 @@
  * mesh differs from the held one. Revisions are the delta
  * sequence number at which a block last changed, so they grow across removal and re-adding. */
 #include "march/incremental.h"
+#include "base/clock.h"
 #include "grid/block_set.h"
 #include "grid/task_pool.h"
 #include <stdlib.h>
@@ -139,16 +140,9 @@ int mesher_mark_all(mesher *m)
 
 size_t mesher_dirty_count(const mesher *m) { return m->dirty.n; }
 
-static double now_ms(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return 1e3 * (double)ts.tv_sec + 1e-6 * (double)ts.tv_nsec;
-}
-
 int march_dirty(mesher *m, mesh_delta *out)
 {
-    double t0 = now_ms();
+    double t0 = 1e3 * fcc_now_s();
     mesh_delta_clear(out);
     out->epoch = m->epoch;
     out->seq = m->seq;
@@ -226,7 +220,7 @@ int march_dirty(mesher *m, mesh_delta *out)
     m->st.blocks_changed += out->n;
     if (out->n)
         out->seq = ++m->seq;
-    m->st.last_ms = now_ms() - t0;
+    m->st.last_ms = 1e3 * fcc_now_s() - t0;
     return err;
 }
 

@@ -5,6 +5,7 @@ find_library(FCCMESH_MESHOPT_LIB meshoptimizer REQUIRED)
 find_path(FCCMESH_MESHOPT_INCLUDE meshoptimizer.h REQUIRED)
 
 set(FCC_PROTO_SRCS
+  ${CMAKE_CURRENT_SOURCE_DIR}/addr.c
   ${CMAKE_CURRENT_SOURCE_DIR}/proto_wire.c
   ${CMAKE_CURRENT_SOURCE_DIR}/proto_block.c
   ${CMAKE_CURRENT_SOURCE_DIR}/proto_msg.c

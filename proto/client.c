@@ -1,6 +1,8 @@
 /* libfccmesh: connection, handshake, and the client side of the session state machine
  * (docs/protocol.md, section 6). */
 #include "proto/fccmesh.h"
+#include "base/clock.h"
+#include "proto/addr.h"
 #include <errno.h>
 #include <netdb.h>
 #include <netinet/in.h>
@@ -30,13 +32,6 @@ struct fccmesh_client {
     int closed_err;              /* what poll returns once closed */
     proto_buf out;
 };
-
-static uint64_t now_ns(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (uint64_t)ts.tv_sec * 1000000000u + (uint64_t)ts.tv_nsec;
-}
 
 static int send_all(fccmesh_client *c, const uint8_t *p, size_t n)
 {
@@ -87,7 +82,7 @@ int fccmesh_ping(fccmesh_client *c, uint64_t nonce)
     memset(&m, 0, sizeof m);
     m.h.type = PROTO_PING;
     m.u.ping.nonce = nonce;
-    m.u.ping.time_ns = now_ns();
+    m.u.ping.time_ns = fcc_now_ns();
     return send_msg(c, &m);
 }
 
@@ -252,7 +247,7 @@ static int handle(fccmesh_client *c, proto_msg *m)
     }
     case PROTO_PONG:
         if (cb->on_pong)
-            cb->on_pong(cb->user, m->u.ping.nonce, now_ns() - m->u.ping.time_ns);
+            cb->on_pong(cb->user, m->u.ping.nonce, fcc_now_ns() - m->u.ping.time_ns);
         return 0;
     case PROTO_ERROR:
         snprintf(c->err_text, sizeof c->err_text, "%s", m->u.error.text);
@@ -329,9 +324,9 @@ int fccmesh_poll(fccmesh_client *c, int timeout_ms)
 
 int fccmesh_wait_live(fccmesh_client *c, int timeout_ms)
 {
-    uint64_t end = now_ns() + (uint64_t)timeout_ms * 1000000u;
+    uint64_t end = fcc_now_ns() + (uint64_t)timeout_ms * 1000000u;
     while (c->state != FCCMESH_LIVE) {
-        uint64_t t = now_ns();
+        uint64_t t = fcc_now_ns();
         if (t >= end)
             return -PROTO_E_TIMEOUT;
         int r = fccmesh_poll(c, (int)((end - t) / 1000000u) + 1);
@@ -343,14 +338,14 @@ int fccmesh_wait_live(fccmesh_client *c, int timeout_ms)
 
 static int dial(const char *addr, int *fd)
 {
-    if (!strncmp(addr, "unix:", 5)) {
+    addr_parts a;
+    if (addr_split(addr, &a, NULL, 0))
+        return -PROTO_E_ADDR;
+    if (a.kind == ADDR_UNIX) {
         struct sockaddr_un sa;
         memset(&sa, 0, sizeof sa);
         sa.sun_family = AF_UNIX;
-        size_t n = strlen(addr + 5);
-        if (!n || n >= sizeof sa.sun_path)
-            return -PROTO_E_ADDR;
-        memcpy(sa.sun_path, addr + 5, n);
+        memcpy(sa.sun_path, a.path, strlen(a.path));
         int s = socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
         if (s < 0)
             return -PROTO_E_IO;
@@ -361,23 +356,13 @@ static int dial(const char *addr, int *fd)
         *fd = s;
         return 0;
     }
-    if (strncmp(addr, "tcp://", 6))
+    if (!*a.port)
         return -PROTO_E_ADDR;
-    char host[256];
-    const char *hp = addr + 6, *colon = strrchr(hp, ':');
-    if (!colon || colon == hp || (size_t)(colon - hp) >= sizeof host || !colon[1])
-        return -PROTO_E_ADDR;
-    memcpy(host, hp, (size_t)(colon - hp));
-    host[colon - hp] = 0;
-    if (host[0] == '[' && host[strlen(host) - 1] == ']') { /* [::1]:7878 */
-        memmove(host, host + 1, strlen(host));
-        host[strlen(host) - 1] = 0;
-    }
     struct addrinfo hints, *res = NULL;
     memset(&hints, 0, sizeof hints);
     hints.ai_family = AF_UNSPEC;
     hints.ai_socktype = SOCK_STREAM;
-    if (getaddrinfo(host, colon + 1, &hints, &res) || !res)
+    if (getaddrinfo(a.host, a.port, &hints, &res) || !res)
         return -PROTO_E_ADDR;
     int r = -PROTO_E_ADDR;
     for (struct addrinfo *ai = res; ai; ai = ai->ai_next) {
@@ -445,9 +430,9 @@ int fccmesh_attach(int fd, const fccmesh_options *opt, fccmesh_client **out)
     snprintf(h.u.hello.name, sizeof h.u.hello.name, "%s", c->opt.name ? c->opt.name : "libfccmesh/" FCCMESH_VERSION_STRING);
     int r = send_msg(c, &h);
     if (!r) {
-        uint64_t end = now_ns() + (uint64_t)c->opt.timeout_ms * 1000000u;
+        uint64_t end = fcc_now_ns() + (uint64_t)c->opt.timeout_ms * 1000000u;
         while (!c->have_welcome && !r) {
-            uint64_t t = now_ns();
+            uint64_t t = fcc_now_ns();
             if (t >= end) {
                 r = -PROTO_E_TIMEOUT;
                 break;

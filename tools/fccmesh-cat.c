@@ -16,17 +16,11 @@
 #include <string.h>
 #include <time.h>
 #include "proto/fccmesh.h"
+#include "base/clock.h"
 #include "tools/mesh_export.h"
 
 static volatile sig_atomic_t g_stop;
 static void on_signal(int s) { g_stop = s; }
-
-static double now_s(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + (double)ts.tv_nsec * 1e-9;
-}
 
 static void usage(FILE *f)
 {
@@ -56,7 +50,7 @@ static void on_block(void *u, block_id id, uint64_t rev, const mesh *m)
     (void)id;
     (void)rev;
     (void)m;
-    g_last_change = now_s();
+    g_last_change = fcc_now_s();
 }
 
 int main(int argc, char **argv)
@@ -121,7 +115,7 @@ int main(int argc, char **argv)
         fccmesh_close(c);
         return 1;
     }
-    g_last_change = now_s();
+    g_last_change = fcc_now_s();
     int status = 0;
     while (!g_stop) {
         rc = fccmesh_poll(c, 50);
@@ -133,7 +127,7 @@ int main(int argc, char **argv)
             status = 1;
             break;
         }
-        if (idle >= 0 && fccmesh_get_state(c) == FCCMESH_LIVE && now_s() - g_last_change >= idle)
+        if (idle >= 0 && fccmesh_get_state(c) == FCCMESH_LIVE && fcc_now_s() - g_last_change >= idle)
             break;
     }
     if (status == 0 && fccmesh_get_state(c) != FCCMESH_LIVE && fccmesh_get_state(c) != FCCMESH_CLOSED) {

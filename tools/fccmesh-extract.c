@@ -11,6 +11,7 @@
 #include <string.h>
 #include <time.h>
 #include "grid/grid.h"
+#include "base/clock.h"
 #include "grid/grid_file.h"
 #include "march/extractor.h"
 #include "march/mesh_topology.h"
@@ -144,13 +145,6 @@ static unsigned long long grid_lattice_points(const grid_t *g)
 {
     unsigned long long per = grid_lattice(g) == LATTICE_FCC ? GRID_B_VOL / 2 : GRID_B_VOL;
     return per * grid_block_count(g);
-}
-
-static double now_ms(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return ts.tv_sec * 1e3 + ts.tv_nsec / 1e6;
 }
 
 typedef struct opts {
@@ -362,9 +356,9 @@ int main(int argc, char **argv)
     if (!status && need_march) {
         mesh m;
         march_stats ms = {0};
-        double t0 = now_ms();
+        double t0 = 1e3 * fcc_now_s();
         int r = march_welded(g, ex, &m, &ms); /* welded as marched, no sort (march/fcc_weld.h) */
-        double dt = now_ms() - t0;
+        double dt = 1e3 * fcc_now_s() - t0;
         /* files stay canonical (byte-comparable with the daemon's mesh): sorted after timing */
         if (!r)
             r = mesh_canonicalize(&m);

@@ -17,6 +17,7 @@
 #include <string.h>
 #include <time.h>
 #include "drivers/pose.h"
+#include "base/clock.h"
 #include "proto/fccmesh.h"
 
 static volatile sig_atomic_t g_stop;
@@ -34,13 +35,6 @@ static const char *etext(const fccmesh_client *c)
 {
     const char *t = fccmesh_error_text(c);
     return t ? t : "";
-}
-
-static uint64_t now_ns(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (uint64_t)ts.tv_sec * 1000000000ull + (uint64_t)ts.tv_nsec;
 }
 
 static void usage(FILE *f)
@@ -155,11 +149,11 @@ int main(int argc, char **argv)
         if (!from_stdin && rate > 0) {
             if (!have_t0) {
                 t0_pose = s.t_ns;
-                t0_wall = now_ns();
+                t0_wall = fcc_now_ns();
                 have_t0 = 1;
             }
             uint64_t due = t0_wall + (s.t_ns > t0_pose ? (uint64_t)((double)(s.t_ns - t0_pose) / rate) : 0);
-            for (uint64_t n = now_ns(); n < due && !g_stop; n = now_ns()) {
+            for (uint64_t n = fcc_now_ns(); n < due && !g_stop; n = fcc_now_ns()) {
                 uint64_t w = due - n;
                 int ms = (int)(w / 1000000u);
                 if (fccmesh_poll(c, ms > 50 ? 50 : ms) < 0)
@@ -183,8 +177,8 @@ int main(int argc, char **argv)
     if (!rc) {
         /* a PING answered means the daemon has handled every POSE before it */
         r = fccmesh_ping(c, 0x504f5345u);
-        uint64_t end = now_ns() + 10000000000ull;
-        while (!r && !g_pong && now_ns() < end)
+        uint64_t end = fcc_now_ns() + 10000000000ull;
+        while (!r && !g_pong && fcc_now_ns() < end)
             if ((r = fccmesh_poll(c, 100)) > 0)
                 r = 0;
         if (r < 0 || !g_pong) {

@@ -10,6 +10,7 @@
 #include <string.h>
 #include <time.h>
 #include "drivers/record.h"
+#include "base/clock.h"
 #include "drivers/source.h"
 
 static const char *prog = "fccmesh-source";
@@ -36,13 +37,6 @@ static int parse_u64(const char *s, unsigned long long *out)
         return -1;
     *out = strtoull(s, &end, 10);
     return (*end || errno) ? -1 : 0;
-}
-
-static double now_s(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
 static void json_string(const char *s)
@@ -124,7 +118,7 @@ int main(int argc, char **argv)
     int status = 0, r = 0;
     const char *end = "eof";
     frame f, last = {0};
-    double t0 = now_s(), t_first = 0, t_last = 0;
+    double t0 = fcc_now_s(), t_first = 0, t_last = 0;
     unsigned long long n = 0;
     if (source_start(s)) {
         fprintf(stderr, "%s: cannot start: %s\n", prog, s->err);
@@ -135,8 +129,8 @@ int main(int argc, char **argv)
         r = source_next(s, &f, (int)timeout);
         if (r == 1) {
             if (!n)
-                t_first = now_s();
-            t_last = now_s();
+                t_first = fcc_now_s();
+            t_last = fcc_now_s();
             n++;
             last = f;
             if (w && record_writer_write(w, &f, err, sizeof err)) {
@@ -169,7 +163,7 @@ int main(int argc, char **argv)
            end, (unsigned long long)s->c.frames, (unsigned long long)s->c.malformed,
            (unsigned long long)s->c.reopens, (unsigned long long)s->c.timeouts);
     if (stats) {
-        printf(",\"seconds\":%.3f,\"fps\":%.2f", now_s() - t0, n > 1 ? (n - 1) / (t_last - t_first) : 0.0);
+        printf(",\"seconds\":%.3f,\"fps\":%.2f", fcc_now_s() - t0, n > 1 ? (n - 1) / (t_last - t_first) : 0.0);
         if (n)
             printf(",\"format\":\"%s\",\"width\":%u,\"height\":%u,\"last_sequence\":%llu",
                    frame_format_name(last.format), last.width, last.height, (unsigned long long)last.sequence);

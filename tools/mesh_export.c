@@ -1,8 +1,8 @@
 /* PLY and OBJ writers. */
 #include "tools/mesh_export.h"
 #include "base/atomic_file.h"
+#include "base/err.h"
 #include <errno.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -27,19 +27,6 @@ void mesh_vertex_world(const lattice_xf *xf, vkey k, float out[3])
     xf_to_world(xf, p, w);
     for (int i = 0; i < 3; i++)
         out[i] = (float)w[i];
-}
-
-static void fail(char *err, size_t errlen, const char *path, const char *fmt, ...)
-{
-    if (!err || !errlen)
-        return;
-    int k = snprintf(err, errlen, "%s: ", path);
-    if (k < 0 || (size_t)k >= errlen)
-        return;
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(err + k, errlen - (size_t)k, fmt, ap);
-    va_end(ap);
 }
 
 static void put_f32le(unsigned char *p, float f)
@@ -105,11 +92,11 @@ int mesh_export(const char *path, mesh_format fmt, const mesh *m, const lattice_
                 char *err, size_t errlen)
 {
     if (fmt != MESH_FORMAT_PLY && fmt != MESH_FORMAT_OBJ) {
-        fail(err, errlen, path, "unknown mesh format (use .ply or .obj)");
+        fcc_err_at(err, errlen, path, "unknown mesh format (use .ply or .obj)");
         return -1;
     }
     if (comment && strchr(comment, '\n')) {
-        fail(err, errlen, path, "comment must be one line");
+        fcc_err_at(err, errlen, path, "comment must be one line");
         return -1;
     }
     atomic_file af;
@@ -120,7 +107,7 @@ int mesh_export(const char *path, mesh_format fmt, const mesh *m, const lattice_
     if (r) {
         int e = errno;
         atomic_file_abort(&af);
-        fail(err, errlen, path, "write failed: %s", strerror(e));
+        fcc_err_at(err, errlen, path, "write failed: %s", strerror(e));
         return -1;
     }
     r = atomic_file_commit(&af, err, errlen);

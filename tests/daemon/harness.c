@@ -1,6 +1,7 @@
 #define _XOPEN_SOURCE 700 /* nftw */
 /* Daemon test harness (see harness.h). */
 #include "harness.h"
+#include "base/clock.h"
 #include <arpa/inet.h>
 #include <errno.h>
 #include <fcntl.h>
@@ -18,13 +19,6 @@
 #include <sys/wait.h>
 #include <time.h>
 #include <unistd.h>
-
-static uint64_t now_ms(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (uint64_t)ts.tv_sec * 1000 + (uint64_t)ts.tv_nsec / 1000000;
-}
 
 int harness_sanitized(void)
 {
@@ -190,7 +184,7 @@ static pid_t spawn(const char *const *argv, const char *out_path, const char *er
 
 static int wait_exit(pid_t pid, int timeout_ms)
 {
-    uint64_t end = now_ms() + (uint64_t)timeout_ms;
+    uint64_t end = fcc_now_ms() + (uint64_t)timeout_ms;
     for (;;) {
         int st;
         pid_t r = waitpid(pid, &st, WNOHANG);
@@ -198,7 +192,7 @@ static int wait_exit(pid_t pid, int timeout_ms)
             return WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
         if (r < 0)
             return -1;
-        if (now_ms() >= end)
+        if (fcc_now_ms() >= end)
             return -2;
         usleep(10000);
     }
@@ -248,8 +242,8 @@ int daemon_start(daemon_proc *p, const char *dir, const char *const *args)
     if (p->pid < 0)
         return -1;
     track(p->pid);
-    uint64_t end = now_ms() + 15000;
-    while (now_ms() < end) {
+    uint64_t end = fcc_now_ms() + 15000;
+    while (fcc_now_ms() < end) {
         char *log = daemon_log(p);
         const char *l = log ? strstr(log, "listening on ") : NULL;
         if (l) {
@@ -484,10 +478,10 @@ int tclient_feed(tclient *c, const uint8_t *p, size_t n)
 
 int tclient_pump(tclient *c, int timeout_ms)
 {
-    uint64_t end = now_ms() + (uint64_t)timeout_ms;
+    uint64_t end = fcc_now_ms() + (uint64_t)timeout_ms;
     uint8_t buf[65536];
     for (;;) {
-        int left = (int)(end > now_ms() ? end - now_ms() : 0);
+        int left = (int)(end > fcc_now_ms() ? end - fcc_now_ms() : 0);
         struct pollfd pf = {.fd = c->fd, .events = POLLIN};
         int pr = poll(&pf, 1, left);
         if (pr <= 0)
@@ -520,8 +514,8 @@ int64_t tclient_stat(const tclient *c, const char *key)
 
 int tclient_wait_quiet(tclient *c, int timeout_ms)
 {
-    uint64_t end = now_ms() + (uint64_t)timeout_ms;
-    while (now_ms() < end && !c->closed) {
+    uint64_t end = fcc_now_ms() + (uint64_t)timeout_ms;
+    while (fcc_now_ms() < end && !c->closed) {
         proto_msg m;
         memset(&m, 0, sizeof m);
         m.h.type = PROTO_STATS;
@@ -530,8 +524,8 @@ int tclient_wait_quiet(tclient *c, int timeout_ms)
             return -1;
         }
         uint64_t want = c->stats_count + 1;
-        uint64_t until = now_ms() + 2000;
-        while (c->stats_count < want && now_ms() < until && !c->closed)
+        uint64_t until = fcc_now_ms() + 2000;
+        while (c->stats_count < want && fcc_now_ms() < until && !c->closed)
             if (tclient_pump(c, 50) < 0)
                 return -1;
         int64_t in = tclient_stat(c, "frames_in"), settled = tclient_stat(c, "frames_settled"),

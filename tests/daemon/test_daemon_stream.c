@@ -35,16 +35,10 @@
 #include <time.h>
 #include <unistd.h>
 #include "grid/grid.h"
+#include "base/clock.h"
 #include "harness.h"
 
 #define ALL_CODINGS ((1u << PROTO_CODING_RAW) | (1u << PROTO_CODING_MESHOPT) | (1u << PROTO_CODING_ZSTD))
-
-static uint64_t now_ms(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (uint64_t)ts.tv_sec * 1000 + (uint64_t)ts.tv_nsec / 1000000;
-}
 
 static void start_daemon(daemon_proc *d, const char *dir, const char *source, const char *k1, const char *v1,
                          const char *k2, const char *v2)
@@ -56,8 +50,8 @@ static void start_daemon(daemon_proc *d, const char *dir, const char *source, co
 /* Pump until the first snapshot is complete. */
 static void wait_live(tclient *c)
 {
-    uint64_t end = now_ms() + 20000;
-    while (!c->live && !c->closed && now_ms() < end)
+    uint64_t end = fcc_now_ms() + 20000;
+    while (!c->live && !c->closed && fcc_now_ms() < end)
         assert_int_equal(tclient_pump(c, 20), 0);
     assert_true(c->live);
 }
@@ -298,8 +292,8 @@ static void test_subscribe_region(void **state)
         assert_int_equal(tclient_hello(&e, NULL, 1u), 0);
         wait_live(&e);
         assert_int_equal(send_subscribe(&e, bad[k].frame, bad[k].lo, bad[k].hi), 0);
-        uint64_t end = now_ms() + 10000;
-        while (!e.closed && now_ms() < end)
+        uint64_t end = fcc_now_ms() + 10000;
+        while (!e.closed && fcc_now_ms() < end)
             assert_int_equal(tclient_pump(&e, 20), 0);
         assert_true(e.closed);
         assert_int_equal(e.error_code, PROTO_E_VALUE);
@@ -511,8 +505,8 @@ static void test_slow_reader_partial_frames(void **state)
     open_slow(&slow[1], unixaddr);
 
     /* while the scan runs (~1 s at 25 fps) and after: 100-byte reads with pauses */
-    uint64_t end = now_ms() + 3000, max_lag[NS] = {0}, iter = 0;
-    while (now_ms() < end) {
+    uint64_t end = fcc_now_ms() + 3000, max_lag[NS] = {0}, iter = 0;
+    while (fcc_now_ms() < end) {
         for (int i = 0; i < NS; i++)
             if (!slow[i].closed)
                 read_piece(&slow[i]);
@@ -531,9 +525,9 @@ static void test_slow_reader_partial_frames(void **state)
         assert_true(max_lag[i] > 0);   /* it was behind: the daemon held output for it */
     }
     /* drain the rest in small pieces, without pauses */
-    uint64_t until = now_ms() + 30000;
+    uint64_t until = fcc_now_ms() + 30000;
     for (int i = 0; i < NS; i++)
-        while (now_ms() < until && !slow[i].closed && !(slow[i].live && slow[i].seq == fast.seq)) {
+        while (fcc_now_ms() < until && !slow[i].closed && !(slow[i].live && slow[i].seq == fast.seq)) {
             struct pollfd pf = {.fd = slow[i].fd, .events = POLLIN};
             if (poll(&pf, 1, 200) > 0)
                 read_piece(&slow[i]);

@@ -10,23 +10,8 @@
 #include <stdio.h>
 #include <string.h>
 #include <zstd.h>
+#include "base/le.h"
 
-static void le32(uint8_t *p, uint32_t v)
-{
-    for (int i = 0; i < 4; i++)
-        p[i] = (uint8_t)(v >> (8 * i));
-}
-static void le64(uint8_t *p, uint64_t v)
-{
-    for (int i = 0; i < 8; i++)
-        p[i] = (uint8_t)(v >> (8 * i));
-}
-static void lef64(uint8_t *p, double d)
-{
-    uint64_t v;
-    memcpy(&v, &d, 8);
-    le64(p, v);
-}
 static uint32_t crc32(const uint8_t *p, size_t n)
 {
     uint32_t c = 0xffffffffu;
@@ -51,23 +36,23 @@ static int put_frame(FILE *f, uint32_t format, uint32_t w, uint32_t h, uint32_t 
         return -1;
     uint8_t hd[196] = {0};
     memcpy(hd, "FRM1", 4);
-    le32(hd + 4, format);
-    le32(hd + 8, w);
-    le32(hd + 12, h);
-    le32(hd + 16, stride);
-    le32(hd + 20, (uint32_t)layer);
-    le64(hd + 24, ts);
-    le64(hd + 32, seq);
+    le_put32(hd + 4, format);
+    le_put32(hd + 8, w);
+    le_put32(hd + 12, h);
+    le_put32(hd + 16, stride);
+    le_put32(hd + 20, (uint32_t)layer);
+    le_put64(hd + 24, ts);
+    le_put64(hd + 32, seq);
     for (int i = 0; i < 4; i++)
-        lef64(hd + 40 + 8 * i, K[i]);
+        le_putf64(hd + 40 + 8 * i, K[i]);
     for (int i = 0; i < 9; i++)
-        lef64(hd + 72 + 8 * i, i % 4 == 0 ? 1.0 : 0.0);
+        le_putf64(hd + 72 + 8 * i, i % 4 == 0 ? 1.0 : 0.0);
     for (int i = 0; i < 3; i++)
-        lef64(hd + 144 + 8 * i, t[i]);
-    le32(hd + 168, threshold);
-    le64(hd + 176, n);
-    le64(hd + 184, cn);
-    le32(hd + 192, crc32(hd, 192));
+        le_putf64(hd + 144 + 8 * i, t[i]);
+    le_put32(hd + 168, threshold);
+    le_put64(hd + 176, n);
+    le_put64(hd + 184, cn);
+    le_put32(hd + 192, crc32(hd, 192));
     return fwrite(hd, 1, sizeof hd, f) == sizeof hd && fwrite(comp, 1, cn, f) == cn ? 0 : -1;
 }
 
@@ -82,9 +67,9 @@ int main(int argc, char **argv)
         return 1;
     uint8_t fh[32] = {0};
     memcpy(fh, "FCCMREC1", 8);
-    le32(fh + 8, 1);
-    le32(fh + 12, 32);
-    le32(fh + 28, crc32(fh, 28));
+    le_put32(fh + 8, 1);
+    le_put32(fh + 12, 32);
+    le_put32(fh + 28, crc32(fh, 28));
     fwrite(fh, 1, sizeof fh, f);
     const double K[4] = {30, 30, 15.5, 11.5}, K0[4] = {0, 0, 0, 0};
     for (int i = 0; i < 3; i++) {

@@ -1,7 +1,8 @@
-/* web_bridge: HTTP static files, WebSocket <-> socketpair relay with protocol-message framing,
+/* web_bridge: HTTP static files, WebSocket <-> upstream relay with protocol-message framing,
  * bounded buffering against a browser that does not read, close propagation both ways,
  * origin and frame-type checks, address parsing. The "browser" is a minimal RFC 6455 client
- * written here over a plain TCP socket; the "daemon" is the test holding the adopted fd. */
+ * written here over a plain TCP socket; the "daemon" is the test holding the other end of
+ * each upstream socketpair. */
 #include <stdarg.h>
 #include <stddef.h>
 #include <setjmp.h>
@@ -22,35 +23,36 @@
 #include <unistd.h>
 
 #include "daemon/web_bridge.h"
+#include "base/clock.h"
 #include "proto/proto.h"
 
-/* ---- the fake daemon: adopted fds land here ---- */
+/* ---- the fake daemon: its ends of the upstream connections land here ---- */
 static pthread_mutex_t g_mu = PTHREAD_MUTEX_INITIALIZER;
 static int g_fd = -1;
 static int g_refuse;
 
-static int adopt(void *ctx, int fd)
+static void to_daemon(int fd)
 {
-    (void)ctx;
-    if (g_refuse)
-        return -1;
     pthread_mutex_lock(&g_mu);
     g_fd = fd;
     pthread_mutex_unlock(&g_mu);
-    return 0;
 }
 
-static double now_s(void)
+/* The fixture's open_upstream: a non-blocking socketpair, one end to the bridge. */
+static int upstream_pair(void *ctx)
 {
-    struct timespec t;
-    clock_gettime(CLOCK_MONOTONIC, &t);
-    return t.tv_sec + t.tv_nsec * 1e-9;
+    (void)ctx;
+    int sv[2];
+    if (g_refuse || socketpair(AF_UNIX, SOCK_STREAM | SOCK_NONBLOCK | SOCK_CLOEXEC, 0, sv))
+        return -1;
+    to_daemon(sv[1]);
+    return sv[0];
 }
 
 static int take_daemon_fd(void)
 {
-    double t0 = now_s();
-    while (now_s() - t0 < 5) {
+    double t0 = fcc_now_s();
+    while (fcc_now_s() - t0 < 5) {
         pthread_mutex_lock(&g_mu);
         int fd = g_fd;
         g_fd = -1;
@@ -77,7 +79,7 @@ static int setup(void **state)
     fputs("<!doctype html><title>fccmesh test page</title>\n", fp);
     fclose(fp);
     char err[256];
-    f->b = web_bridge_start("127.0.0.1:0", f->dir, 0, adopt, NULL, err, sizeof err);
+    f->b = web_bridge_start("127.0.0.1:0", f->dir, 0, upstream_pair, NULL, err, sizeof err);
     if (!f->b) {
         fprintf(stderr, "%s\n", err);
         return -1;
@@ -342,8 +344,8 @@ static void test_messages_both_ways(void **state)
     ws_send(s, 2, "+two", 4);
     char rx[64] = {0};
     size_t got = 0;
-    double t0 = now_s();
-    while (got < 17 && now_s() - t0 < 5) {
+    double t0 = fcc_now_s();
+    while (got < 17 && fcc_now_s() - t0 < 5) {
         ssize_t k = recv(d, rx + got, sizeof rx - 1 - got, MSG_DONTWAIT);
         if (k > 0)
             got += (size_t)k;
@@ -386,8 +388,8 @@ static void test_slow_browser_is_bounded(void **state)
         }
         assert_true(errno == EAGAIN || errno == EWOULDBLOCK);
         if (stalled_since < 0)
-            stalled_since = now_s();
-        else if (now_s() - stalled_since > 0.5)
+            stalled_since = fcc_now_s();
+        else if (fcc_now_s() - stalled_since > 0.5)
             break;
         usleep(2000);
     }
@@ -447,8 +449,8 @@ static void test_browser_close_gives_daemon_eof(void **state)
     char c;
     assert_int_equal(recv(d, &c, 1, 0), 0);
     close(d);
-    double t0 = now_s();
-    while (web_bridge_connections(f->b) != 0 && now_s() - t0 < 5)
+    double t0 = fcc_now_s();
+    while (web_bridge_connections(f->b) != 0 && fcc_now_s() - t0 < 5)
         usleep(2000);
     assert_int_equal(web_bridge_connections(f->b), 0);
 }
@@ -511,7 +513,7 @@ static void test_foreign_origin_refused(void **state)
     close(d);
 }
 
-static void test_refused_adoption_closes(void **state)
+static void test_refused_upstream_closes(void **state)
 {
     fx *f = *state;
     g_refuse = 1;
@@ -527,13 +529,14 @@ static void test_refused_adoption_closes(void **state)
     g_refuse = 0;
 }
 
-/* upstream mode: the bridge relays to the fd open_upstream returns */
+/* a blocking upstream on a second bridge: the bridge relays to the fd open_upstream returns */
 static int upstream(void *ctx)
 {
+    (void)ctx;
     int sv[2];
     if (socketpair(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0, sv))
         return -1;
-    adopt(ctx, sv[1]); /* the test's "daemon" end */
+    to_daemon(sv[1]); /* the test's "daemon" end */
     return sv[0];
 }
 
@@ -541,7 +544,7 @@ static void test_upstream_mode(void **state)
 {
     fx *f = *state;
     char err[256];
-    web_bridge *b = web_bridge_start_upstream("127.0.0.1:0", f->dir, 0, upstream, NULL, err, sizeof err);
+    web_bridge *b = web_bridge_start("127.0.0.1:0", f->dir, 0, upstream, NULL, err, sizeof err);
     assert_non_null(b);
     fx g = *f;
     g.b = b;
@@ -591,8 +594,8 @@ static void test_parse_addr(void **state)
     for (size_t i = 0; i < sizeof bad / sizeof *bad; i++)
         assert_int_equal(web_bridge_parse_addr(bad[i], 0, host, sizeof host, &port, err, sizeof err), -1);
     /* start refuses a missing directory and a directory without index.html */
-    assert_null(web_bridge_start("127.0.0.1:0", "/nonexistent/dir", 0, adopt, NULL, err, sizeof err));
-    assert_null(web_bridge_start("127.0.0.1:0", "/", 0, adopt, NULL, err, sizeof err));
+    assert_null(web_bridge_start("127.0.0.1:0", "/nonexistent/dir", 0, upstream_pair, NULL, err, sizeof err));
+    assert_null(web_bridge_start("127.0.0.1:0", "/", 0, upstream_pair, NULL, err, sizeof err));
     assert_non_null(strstr(err, "index.html"));
 }
 
@@ -608,7 +611,7 @@ int main(void)
         cmocka_unit_test_setup_teardown(test_bad_stream_closes, setup, teardown),
         cmocka_unit_test_setup_teardown(test_text_frame_closes, setup, teardown),
         cmocka_unit_test_setup_teardown(test_foreign_origin_refused, setup, teardown),
-        cmocka_unit_test_setup_teardown(test_refused_adoption_closes, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_refused_upstream_closes, setup, teardown),
         cmocka_unit_test_setup_teardown(test_upstream_mode, setup, teardown),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
