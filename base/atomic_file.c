@@ -1,4 +1,5 @@
 #include "base/atomic_file.h"
+#include "base/err.h"
 #include <errno.h>
 #include <fcntl.h>
 #include <stdlib.h>
@@ -8,8 +9,7 @@
 
 static void say(char *err, size_t errlen, const char *path, const char *what, int e)
 {
-    if (err && errlen)
-        snprintf(err, errlen, "%s: %s%s%s", path, what, e ? ": " : "", e ? strerror(e) : "");
+    fcc_err_at(err, errlen, path, "%s%s%s", what, e ? ": " : "", e ? strerror(e) : "");
 }
 
 FILE *atomic_file_open(atomic_file *a, const char *path, char *err, size_t errlen)

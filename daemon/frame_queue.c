@@ -1,5 +1,6 @@
 /* Bounded drop-oldest frame queue (see frame_queue.h): a ring of pointers under a mutex. */
 #include "daemon/frame_queue.h"
+#include "base/clock.h"
 #include <errno.h>
 #include <pthread.h>
 #include <stdlib.h>
@@ -100,16 +101,9 @@ int frame_queue_push(frame_queue *q, const frame *f, int source, uint64_t t_in_n
 
 int frame_queue_pop(frame_queue *q, queued_frame **out, int timeout_ms)
 {
-    struct timespec dl;
-    if (timeout_ms >= 0) {
-        clock_gettime(CLOCK_MONOTONIC, &dl);
-        dl.tv_sec += timeout_ms / 1000;
-        dl.tv_nsec += (long)(timeout_ms % 1000) * 1000000L;
-        if (dl.tv_nsec >= 1000000000L) {
-            dl.tv_sec++;
-            dl.tv_nsec -= 1000000000L;
-        }
-    }
+    struct timespec dl = {0, 0};
+    if (timeout_ms >= 0)
+        dl = fcc_timespec(fcc_now_ns() + (uint64_t)timeout_ms * 1000000u);
     pthread_mutex_lock(&q->mu);
     while (q->len == 0 && !q->closed) {
         if (timeout_ms < 0)

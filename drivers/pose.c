@@ -1,5 +1,6 @@
 /* Quaternions, mounts, TUM files, interpolation and the live pose track (pose.h). */
 #include "drivers/pose.h"
+#include "base/clock.h"
 #include <ctype.h>
 #include <errno.h>
 #include <math.h>
@@ -392,12 +393,9 @@ int pose_live_wait(pose_live *l, uint64_t t_ns, uint64_t gap_ns, uint64_t deadli
         r = l->n ? track_at(l->ring, l->n, l->head, POSE_LIVE_KEEP, t_ns, gap_ns, out) : POSE_AFTER;
         if (r != POSE_AFTER || l->closed)
             break;
-        struct timespec now;
-        clock_gettime(CLOCK_MONOTONIC, &now);
-        uint64_t nn = (uint64_t)now.tv_sec * 1000000000ull + (uint64_t)now.tv_nsec;
-        if (nn >= deadline_ns)
+        if (fcc_now_ns() >= deadline_ns)
             break;
-        struct timespec dl = {(time_t)(deadline_ns / 1000000000ull), (long)(deadline_ns % 1000000000ull)};
+        struct timespec dl = fcc_timespec(deadline_ns);
         pthread_cond_timedwait(&l->cv, &l->mu, &dl);
     }
     if (r == POSE_OK && l->n) {

@@ -15,6 +15,7 @@
  * *triangles = 0, never an exception across the C boundary. */
 extern "C" {
 #include "bench/vtk_peer.h"
+#include "base/clock.h" /* header-only: the library stands alone */
 }
 
 #include <cstdio>
@@ -33,14 +34,6 @@ extern "C" {
 #include <vtkUnsignedCharArray.h>
 
 namespace {
-
-/* the clock of bench_now_s() (bench/benchlib.h), kept here so the library stands alone */
-double now_s()
-{
-    timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
 
 void use_one_thread()
 {
@@ -99,9 +92,9 @@ double best_update_s(vtkImageData *img, int reps, Setup setup, size_t *triangles
         f->ComputeScalarsOff();
         f->InterpolateAttributesOff();
         setup(f.Get());
-        double t0 = now_s();
+        double t0 = fcc_now_s();
         f->Update();
-        double t = now_s() - t0;
+        double t = fcc_now_s() - t0;
         long long n = triangle_count(f->GetOutput());
         if (n < 0)
             return -1;
