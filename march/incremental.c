@@ -142,7 +142,7 @@ size_t mesher_dirty_count(const mesher *m) { return m->dirty.n; }
 
 int march_dirty(mesher *m, mesh_delta *out)
 {
-    double t0 = 1e3 * fcc_now_s();
+    double t0 = fcc_now_s();
     mesh_delta_clear(out);
     out->epoch = m->epoch;
     out->seq = m->seq;
@@ -220,7 +220,7 @@ int march_dirty(mesher *m, mesh_delta *out)
     m->st.blocks_changed += out->n;
     if (out->n)
         out->seq = ++m->seq;
-    m->st.last_ms = 1e3 * fcc_now_s() - t0;
+    m->st.last_ms = 1e3 * (fcc_now_s() - t0);
     return err;
 }
 

@@ -356,9 +356,9 @@ int main(int argc, char **argv)
     if (!status && need_march) {
         mesh m;
         march_stats ms = {0};
-        double t0 = 1e3 * fcc_now_s();
+        double t0 = fcc_now_s();
         int r = march_welded(g, ex, &m, &ms); /* welded as marched, no sort (march/fcc_weld.h) */
-        double dt = 1e3 * fcc_now_s() - t0;
+        double dt = 1e3 * (fcc_now_s() - t0);
         /* files stay canonical (byte-comparable with the daemon's mesh): sorted after timing */
         if (!r)
             r = mesh_canonicalize(&m);
