@@ -26,15 +26,9 @@
 #include <time.h>
 #include <unistd.h>
 #include "drivers/record.h"
+#include "base/clock.h"
 #include "drivers/source.h"
 #include "proto/client.h"
-
-static uint64_t mono(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (uint64_t)ts.tv_sec * 1000000000ull + (uint64_t)ts.tv_nsec;
-}
 
 typedef struct applied { uint64_t seq, t, bytes_in; } applied;
 typedef struct cl { fccmesh_client *c; applied *a; size_t n, cap; } cl;
@@ -51,7 +45,7 @@ static void on_delta(void *u, uint64_t epoch, uint64_t seq, size_t nb)
     fccmesh_counters k = {0};
     if (x->c)
         fccmesh_get_counters(x->c, &k);
-    x->a[x->n++] = (applied){seq, mono(), k.bytes_in};
+    x->a[x->n++] = (applied){seq, fcc_now_ns(), k.bytes_in};
 }
 
 static int cmp_d(const void *a, const void *b)
@@ -69,7 +63,7 @@ static int record_sim(const char *rec, int frames, int w, int h, double *seconds
 {
     char uri[256], err[256];
     snprintf(uri, sizeof uri, "sim:scene=moving,mode=depth,fps=0,frames=%d,width=%d,height=%d", frames, w, h);
-    uint64_t t0 = mono();
+    uint64_t t0 = fcc_now_ns();
     source *src = source_open(uri, err, sizeof err);
     if (!src || source_start(src)) {
         fprintf(stderr, "bench e2e: %s: %s\n", uri, src ? src->err : err);
@@ -112,7 +106,7 @@ static int record_sim(const char *rec, int frames, int w, int h, double *seconds
         fprintf(stderr, "bench e2e: %s\n", err);
         rc = -1;
     }
-    *seconds = (double)(mono() - t0) / 1e9;
+    *seconds = (double)(fcc_now_ns() - t0) / 1e9;
     return rc;
 }
 
@@ -142,7 +136,7 @@ static int client_proc(const char *addr, const char *out, uint64_t deadline)
     o.cb.user = &c;
     if (connect_retry(addr, &o, &c.c) < 0)
         return 1;
-    while (mono() < deadline && fccmesh_poll(c.c, 100) >= 0)
+    while (fcc_now_ns() < deadline && fccmesh_poll(c.c, 100) >= 0)
         ;
     fccmesh_counters k;
     fccmesh_get_counters(c.c, &k);
@@ -230,7 +224,7 @@ static void run_clients(e2e_run *r)
                 _exit(client_proc(r->addr, out, r->end + 30000000000ull));
             }
         }
-        while (mono() < r->end)
+        while (fcc_now_ns() < r->end)
             usleep(50000);
         return;
     }
@@ -243,7 +237,7 @@ static void run_clients(e2e_run *r)
         r->failed = connect_retry(r->addr, &o, &r->c[i].c) < 0;
     }
     struct pollfd *pf = calloc((size_t)r->nclients, sizeof *pf);
-    while (!r->failed && mono() < r->end) {
+    while (!r->failed && fcc_now_ns() < r->end) {
         for (int i = 0; i < r->nclients; i++)
             pf[i] = (struct pollfd){.fd = fccmesh_fd(r->c[i].c), .events = POLLIN};
         if (poll(pf, (nfds_t)r->nclients, 50) < 0 && errno != EINTR)
@@ -360,7 +354,7 @@ static int run_one(const char *daemon_bin, int nclients, int frames, int w, int 
     pid_t pid = spawn_daemon(&r, daemon_bin);
     r.c = calloc((size_t)nclients, sizeof *r.c);
     r.kids = calloc((size_t)nclients, sizeof *r.kids);
-    r.end = mono() + (uint64_t)(frames / 30.0 * 1e9) + 3000000000ull;
+    r.end = fcc_now_ns() + (uint64_t)(frames / 30.0 * 1e9) + 3000000000ull;
     run_clients(&r);
     uint64_t tris;
     double bpt = snapshot_bytes_per_triangle(&r, &tris);

@@ -6,7 +6,7 @@
 #ifndef FCCMESH_DAEMON_FRAME_QUEUE_H
 #define FCCMESH_DAEMON_FRAME_QUEUE_H
 #include <stdint.h>
-#include "drivers/frame.h"
+#include "base/frame.h"
 
 typedef struct queued_frame {
     frame f;            /* f.data points into buf */
@@ -28,7 +28,5 @@ uint64_t frame_queue_dropped(frame_queue *q);
 uint64_t frame_queue_pushed(frame_queue *q);
 int frame_queue_length(frame_queue *q);
 void queued_frame_free(queued_frame *qf);
-
-uint64_t mono_ns(void);                      /* CLOCK_MONOTONIC nanoseconds */
 
 #endif

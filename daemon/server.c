@@ -1,5 +1,6 @@
 /* The network thread (see server.h and server_int.h): set-up and the event dispatch. */
 #include "daemon/server_int.h"
+#include "base/clock.h"
 #include <errno.h>
 #include <fcntl.h>
 #include <signal.h>
@@ -116,7 +117,7 @@ void srv_on_session(event_loop *l, int fd, uint32_t ev, void *ud)
     if (i < 0)
         return;
     session *x = s->sess[i];
-    uint64_t now = mono_ns();
+    uint64_t now = fcc_now_ns();
     if (ev & EV_READ)
         session_on_readable(x, now);
     else if ((ev & EV_HUP) && session_get_state(x) != SESSION_DEAD)
@@ -152,7 +153,7 @@ static void fanout(const pub_delta *pd, void *ud)
     FILE *lf = latency_log();
     if (lf) {
         fprintf(lf, "%llu %llu %llu\n", (unsigned long long)pd->seq, (unsigned long long)pd->t_in_ns,
-                (unsigned long long)mono_ns());
+                (unsigned long long)fcc_now_ns());
         fflush(lf);
     }
     for (int i = 0; i < s->nsess; i++)
@@ -161,7 +162,7 @@ static void fanout(const pub_delta *pd, void *ud)
 
 static void after_all(server *s)
 {
-    uint64_t now = mono_ns();
+    uint64_t now = fcc_now_ns();
     for (int i = 0; i < s->nsess;) {
         session *x = s->sess[i];
         session_progress(x, now);
@@ -191,7 +192,7 @@ static void on_timer(event_loop *l, int fd, uint32_t ev, void *ud)
     uint64_t n;
     ssize_t r = read(fd, &n, sizeof n);
     (void)r;
-    uint64_t now = mono_ns();
+    uint64_t now = fcc_now_ns();
     srv_resume_accepting(s);   /* after EMFILE: try again each tick (accept pauses again if still out) */
     for (int i = 0; i < s->nsess; i++)
         session_check_idle(s->sess[i], now, s->d->cfg.idle_timeout);
@@ -228,7 +229,7 @@ int server_run(server *s)
         return -1;
     struct itimerspec its = {.it_interval = {0, 100000000L}, .it_value = {0, 100000000L}};
     timerfd_settime(s->timerfd, 0, &its, NULL);
-    s->last_stats_ns = mono_ns();
+    s->last_stats_ns = fcc_now_ns();
     while (!evloop_stopped(s->loop))
         if (evloop_run_once(s->loop, -1) < 0) {
             dlog(LOG_ERROR, "epoll: %s", strerror(errno));
@@ -242,8 +243,8 @@ int server_run(server *s)
     for (int i = 0; i < s->nsess; i++)
         session_send_bye(s->sess[i], "server shutting down");
     after_all(s);
-    uint64_t deadline = mono_ns() + 1000000000ull;
-    while (s->nsess && mono_ns() < deadline) {
+    uint64_t deadline = fcc_now_ns() + 1000000000ull;
+    while (s->nsess && fcc_now_ns() < deadline) {
         evloop_run_once(s->loop, 50);
         after_all(s);
     }

@@ -1,6 +1,7 @@
 /* The network thread's listeners and accepting (see server_int.h). */
 #define _GNU_SOURCE 1 /* accept4 */
 #include "daemon/server_int.h"
+#include "base/clock.h"
 #include <arpa/inet.h>
 #include <errno.h>
 #include <fcntl.h>
@@ -233,7 +234,7 @@ static void refuse(int fd, int code, const char *text)
 /* A repeated warning at most every 10 s, with the number of repeats left out. */
 static void accept_warn(server *s, const char *what)
 {
-    uint64_t now = mono_ns();
+    uint64_t now = fcc_now_ns();
     if (s->accept_log_ns && now - s->accept_log_ns < 10000000000ull) {
         s->accept_log_suppressed++;
         return;
@@ -356,7 +357,7 @@ void srv_on_listener(event_loop *l, int fd, uint32_t ev, void *ud)
                 accept_warn(s, strerror(errno));
             break;
         }
-        uint64_t now = mono_ns();
+        uint64_t now = fcc_now_ns();
         if (!make_room(s, now)) {
             s->refused++;
             refuse(c, PROTO_E_FULL, "too many clients");
