@@ -51,7 +51,7 @@ endfunction()
 enable_testing()
 
 # Libraries in pipeline order; each folder owns its CMakeLists.txt.
-foreach(dir grid march sim proto drivers daemon web tools bench tests)
+foreach(dir grid mesh march sim proto drivers daemon web tools bench tests)
   if(EXISTS ${CMAKE_SOURCE_DIR}/${dir}/CMakeLists.txt)
     add_subdirectory(${dir})
   endif()

@@ -26,7 +26,7 @@
 #include "drivers/source.h"
 #include "grid/integrate.h"
 #include "march/extractor.h"
-#include "march/mesh_topology.h"
+#include "mesh/mesh_topology.h"
 #include "sim/rng.h"
 #include "sim/scene.h"
 

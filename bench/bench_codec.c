@@ -62,7 +62,7 @@ int bench_codec(int argc, char **argv)
     mesher *ms = g ? mesher_new(g, ex, 1) : NULL;
     mesh_delta d = {0};
     if (!ms || (!depth && shape_digitise(g, &t, lo, hi, 0, NULL) < 0) || mesher_mark_all(ms) < 0 ||
-        march_dirty(ms, &d) < 0) {
+        mesher_march(ms, &d) < 0) {
         fprintf(stderr, "fccmesh-bench codec: out of memory\n");
         return 1;
     }

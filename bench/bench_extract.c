@@ -10,7 +10,7 @@
  * of samples (m^3, m = round(cbrt(points))); null when VTK is not built in. ms_canonical is
  * the extra time to weld the soup into a canonical mesh (mesh_from_soup), reported apart.
  * ms_welded: the best of K march_box_mesh calls, each with a fresh scratch (march + the
- * element-welded indexed mesh a caller gets, no sort; march/fcc_weld.h), and
+ * element-welded indexed mesh a caller gets, no sort; march/fcc/fcc_weld.h), and
  * vs_flying_edges_welded its ratio to vtkFlyingEdges3D (which also outputs an indexed mesh).
  * One JSON object per line. */
 #include <math.h>

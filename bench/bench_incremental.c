@@ -58,7 +58,7 @@ static int run(const extractor *ex, int n, int frames, double rb)
     mesher *m = mesher_new(g, ex, 1);
     mesh_delta d = {0};
     mesher_mark_all(m);
-    march_dirty(m, &d);
+    mesher_march(m, &d);
     mesh full;
     double best_full = 1e30;
     for (int r = 0; r < 2; r++) {
@@ -84,7 +84,7 @@ static int run(const extractor *ex, int n, int frames, double rb)
         uint64_t marched0 = mesher_get_stats(m)->blocks_marched;
         double t0 = bench_now_s();
         mesher_note_flips(m, &f);
-        march_dirty(m, &d);
+        mesher_march(m, &d);
         double dt = bench_now_s() - t0;
         if (i) { /* frame 0 places the ball: not timed */
             inc += dt;

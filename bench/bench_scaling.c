@@ -48,7 +48,7 @@ static int run(const extractor *ex, const double vol[6], int has_vol, double s, 
         return -1;
     mesher_note_flips(m, &fl);
     mesh_delta d = {0};
-    march_dirty(m, &d);
+    mesher_march(m, &d);
     uint64_t h = 14695981039346656037ULL;
     double ti = 0, tm = 0, nb = 0;
     char err[256];
@@ -62,7 +62,7 @@ static int run(const extractor *ex, const double vol[6], int has_vol, double s, 
         double t1 = bench_now_s();
         uint64_t b0 = mesher_get_stats(m)->blocks_marched;
         mesher_note_flips(m, &fl);
-        march_dirty(m, &d);
+        mesher_march(m, &d);
         double t2 = bench_now_s();
         ti += t1 - t0;
         tm += t2 - t1;

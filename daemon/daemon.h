@@ -2,7 +2,7 @@
  *
  *   capture threads (capture.c): source_next -> copy -> frame_queue (drop oldest when full)
  *   worker thread (worker.c):    frame_queue -> integrate_frame -> mesher_note_flips ->
- *                                march_dirty -> mesh_delta -> publisher inbox + eventfd
+ *                                mesher_march -> mesh_delta -> publisher inbox + eventfd
  *   network thread (server.c):   epoll loop: listeners, sessions (session.c), signals, the
  *                                STATS timer; publisher.c applies each delta to the published
  *                                mesh_store and fans it out to the sessions.
@@ -37,7 +37,7 @@ typedef struct daemon_counters {
     atomic_uint_fast64_t frames_done;      /* frames integrated */
     atomic_uint_fast64_t deltas;           /* deltas the worker produced */
     atomic_uint_fast64_t dirty_blocks;     /* blocks re-marched, total */
-    atomic_uint_fast64_t march_us_last;    /* last march_dirty, microseconds */
+    atomic_uint_fast64_t march_us_last;    /* last mesher_march, microseconds */
     atomic_uint_fast64_t march_us_total;
     atomic_uint_fast64_t integrate_us_total;
     atomic_uint_fast64_t frames_settled;   /* frames whose delta (if any) was posted */

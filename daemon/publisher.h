@@ -12,7 +12,7 @@
 #include <stddef.h>
 #include <stdint.h>
 #include "daemon/record_cache.h"
-#include "march/delta.h"
+#include "mesh/delta.h"
 #include "proto/proto.h"
 
 typedef struct publisher publisher;

@@ -20,7 +20,7 @@ static void march_and_post(fccmeshd *d, uint64_t t_in)
     mesh_delta delta = {0};
     size_t dirty = mesher_dirty_count(d->mesher);
     uint64_t t0 = mono_ns();
-    if (march_dirty(d->mesher, &delta) < 0) /* the finished part is still published */
+    if (mesher_march(d->mesher, &delta) < 0) /* the finished part is still published */
         dlog(LOG_ERROR, "out of memory re-marching %zu blocks; %zu left dirty for the next pass", dirty,
              mesher_dirty_count(d->mesher));
     uint64_t us = (mono_ns() - t0) / 1000;

@@ -12,7 +12,7 @@
 #define FCCMESH_MARCH_EXTRACTOR_H
 #include <stdint.h>
 #include "grid/grid.h"
-#include "march/mesh.h"
+#include "mesh/mesh.h"
 
 typedef struct march_stats {
     uint64_t cells;          /* cells visited that were neither all object nor all background */
@@ -20,7 +20,7 @@ typedef struct march_stats {
     uint64_t nonmanifold;    /* patches emitted that are non-manifold by design (sharp: P9) */
 } march_stats;
 
-typedef struct march_scratch march_scratch; /* per-thread scratch (march/fcc_weld.h) */
+typedef struct march_scratch march_scratch; /* per-thread scratch (march/fcc/fcc_weld.h) */
 
 typedef struct extractor {
     const char *name;       /* as on the command line: "delaunay", "rd", "sharp", ... */
@@ -32,7 +32,7 @@ typedef struct extractor {
      * processed in tiles of bounded memory. */
     int (*march_box)(const grid_t *g, const int lo[3], const int hi[3], tri_soup *out, march_stats *st);
     /* Optional: the same cells as an indexed mesh welded as it is marched (unique keys, not
-     * canonical; march/fcc_weld.h). NULL: march_box_mesh welds march_box's soup by sorting. */
+     * canonical; march/fcc/fcc_weld.h). NULL: march_box_mesh welds march_box's soup by sorting. */
     int (*march_mesh)(const grid_t *g, const int lo[3], const int hi[3], march_scratch *sc, mesh *out, march_stats *st);
 } extractor;
 

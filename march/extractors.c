@@ -3,7 +3,7 @@
 #include <string.h>
 #include "march/extractor.h"
 
-extern const extractor EXTRACTOR_SHARP, EXTRACTOR_DMC; /* cubic (march/extract_sharp.c, extract_dmc.c) */
+extern const extractor EXTRACTOR_SHARP, EXTRACTOR_DMC; /* cubic (march/cubic/cubic_sharp.c, cubic_dmc.c) */
 
 extern const extractor EXTRACTOR_DELAUNAY, EXTRACTOR_TETRA, EXTRACTOR_RD, EXTRACTOR_RD_E2; /* fcc */
 

@@ -1,4 +1,4 @@
-/* The incremental mesher. Dirty blocks live in a block_set; march_dirty takes them sorted,
+/* The incremental mesher. Dirty blocks live in a block_set; mesher_march takes them sorted,
  * re-marches each block with the extractor, and emits an update where the canonical block
  * mesh differs from the held one. Revisions are the delta
  * sequence number at which a block last changed, so they grow across removal and re-adding. */
@@ -146,7 +146,7 @@ static double now_ms(void)
     return 1e3 * (double)ts.tv_sec + 1e-6 * (double)ts.tv_nsec;
 }
 
-int march_dirty(mesher *m, mesh_delta *out)
+int mesher_march(mesher *m, mesh_delta *out)
 {
     double t0 = now_ms();
     mesh_delta_clear(out);

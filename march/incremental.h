@@ -1,24 +1,24 @@
 /* The incremental mesher: flipped points -> dirty blocks -> re-march -> delta.
  *
  * A flip at point p dirties every block holding an anchor a with |a_i - p_i| <= reach (the
- * extractor's dependency reach), so cells owned by neighbour blocks are included. march_dirty
+ * extractor's dependency reach), so cells owned by neighbour blocks are included. mesher_march
  * re-marches exactly the dirty blocks, compares each result with the held block mesh and
  * emits an update only for blocks whose mesh changed (new revision). After any sequence of
  * updates the union of the held block meshes equals march_full of the grid, bit for bit.
  */
 #ifndef FCCMESH_MARCH_INCREMENTAL_H
 #define FCCMESH_MARCH_INCREMENTAL_H
-#include "march/delta.h"
+#include "mesh/delta.h"
 #include "march/extractor.h"
 
 typedef struct mesher mesher;
 
 typedef struct mesher_stats {
-    uint64_t marches;        /* march_dirty calls */
+    uint64_t marches;        /* mesher_march calls */
     uint64_t blocks_marched; /* total blocks re-marched */
     uint64_t blocks_changed; /* total updates emitted */
-    double last_ms;          /* wall time of the last march_dirty */
-    march_stats cells;       /* extractor counts of the last march_dirty */
+    double last_ms;          /* wall time of the last mesher_march */
+    march_stats cells;       /* extractor counts of the last mesher_march */
 } mesher_stats;
 
 mesher *mesher_new(const grid_t *g, const extractor *ex, uint64_t epoch);
@@ -36,7 +36,7 @@ size_t mesher_dirty_count(const mesher *m);
  * advances only when the delta holds updates. On -1 (out of memory) out is still a valid
  * delta of the blocks finished before the failure (publish it as usual); the rest stay dirty
  * for the next call. */
-int march_dirty(mesher *m, mesh_delta *out);
+int mesher_march(mesher *m, mesh_delta *out);
 const mesh_store *mesher_store(const mesher *m);
 const mesher_stats *mesher_get_stats(const mesher *m);
 uint64_t mesher_epoch(const mesher *m);

@@ -1,7 +1,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include "march/extractor.h"
-#include "march/fcc_weld.h"
+#include "march/fcc/fcc_weld.h"
 
 march_scratch *march_scratch_new(void) { return calloc(1, sizeof(march_scratch)); }
 

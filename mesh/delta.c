@@ -1,4 +1,4 @@
-#include "march/delta.h"
+#include "mesh/delta.h"
 #include "grid/block_hash.h"
 #include <stdlib.h>
 #include <string.h>

@@ -9,12 +9,12 @@
  * epoch names one life of the producer (a restart gives a new epoch); seq numbers its deltas
  * 1, 2, 3, ... within an epoch.
  */
-#ifndef FCCMESH_MARCH_DELTA_H
-#define FCCMESH_MARCH_DELTA_H
+#ifndef FCCMESH_MESH_DELTA_H
+#define FCCMESH_MESH_DELTA_H
 #include <stddef.h>
 #include <stdint.h>
 #include "grid/grid.h"
-#include "march/mesh.h"
+#include "mesh/mesh.h"
 
 typedef struct block_update {
     block_id id;

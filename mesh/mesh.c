@@ -1,5 +1,5 @@
-#include "march/mesh.h"
-#include "march/radix_sort.h"
+#include "mesh/mesh.h"
+#include "mesh/radix_sort.h"
 #include <stdlib.h>
 #include <string.h>
 

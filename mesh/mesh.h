@@ -11,8 +11,8 @@
  * byte for byte. Orientation: counter-clockwise seen from the background (normals point
  * from object to background).
  */
-#ifndef FCCMESH_MARCH_MESH_H
-#define FCCMESH_MARCH_MESH_H
+#ifndef FCCMESH_MESH_MESH_H
+#define FCCMESH_MESH_MESH_H
 #include <stdbool.h>
 #include <stddef.h>
 #include <stdint.h>
@@ -61,7 +61,7 @@ typedef struct mesh {
  * key, are dropped). 0 or -1 on OOM. out is overwritten (not freed first). */
 int mesh_from_soup(mesh *out, const tri_soup *s);
 /* Make an indexed mesh canonical in place: its vertex keys must be unique (an element-welded
- * mesh, march/fcc_weld.h); sorts the vertices, rotates and sorts the triangles, drops
+ * mesh, march/fcc/fcc_weld.h); sorts the vertices, rotates and sorts the triangles, drops
  * degenerate triangles and unused vertices. Equal to mesh_from_soup of its triangles.
  * 0, or -1 on OOM (m is then freed). */
 int mesh_canonicalize(mesh *m);

@@ -1,4 +1,4 @@
-#include "march/mesh_topology.h"
+#include "mesh/mesh_topology.h"
 #include <stdlib.h>
 #include <string.h>
 

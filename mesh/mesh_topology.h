@@ -2,11 +2,11 @@
  * edges, orientation and vertex links. `manifold` means every edge lies in exactly two
  * triangles and the link of every vertex is one cycle; `oriented` means every interior edge
  * is used once in each direction. */
-#ifndef FCCMESH_MARCH_MESH_TOPOLOGY_H
-#define FCCMESH_MARCH_MESH_TOPOLOGY_H
+#ifndef FCCMESH_MESH_MESH_TOPOLOGY_H
+#define FCCMESH_MESH_MESH_TOPOLOGY_H
 #include <stdbool.h>
 #include <stdint.h>
-#include "march/mesh.h"
+#include "mesh/mesh.h"
 
 typedef struct mesh_topology {
     uint32_t vertices, triangles;

@@ -1,4 +1,4 @@
-#include "march/radix_sort.h"
+#include "mesh/radix_sort.h"
 #include <string.h>
 
 radix_pair *radix_sort_pairs(radix_pair *a, radix_pair *tmp, size_t n, int bits)

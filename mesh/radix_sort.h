@@ -1,7 +1,7 @@
 /* Stable LSD radix sort of (64-bit key, 32-bit payload) pairs on the low `bits` bits of the
  * key, 8 or 11 bits per pass. Used to canonicalise meshes without comparison sorts. */
-#ifndef FCCMESH_MARCH_RADIX_SORT_H
-#define FCCMESH_MARCH_RADIX_SORT_H
+#ifndef FCCMESH_MESH_RADIX_SORT_H
+#define FCCMESH_MESH_RADIX_SORT_H
 #include <stddef.h>
 #include <stdint.h>
 

@@ -11,16 +11,16 @@ set(FCC_PROTO_SRCS
   ${CMAKE_CURRENT_SOURCE_DIR}/proto_stream.c
   CACHE INTERNAL "codec sources (also compiled into the fuzz harness)")
 add_library(fcc_proto STATIC ${FCC_PROTO_SRCS})
-target_link_libraries(fcc_proto PUBLIC fcc_march ${FCCMESH_MESHOPT_LIB} PkgConfig::ZSTD ${MATH_LIB})
+target_link_libraries(fcc_proto PUBLIC fcc_mesh ${FCCMESH_MESHOPT_LIB} PkgConfig::ZSTD ${MATH_LIB})
 
 # fcc_client: the client library for in-tree users (fccmesh-cat, tests, benches).
 add_library(fcc_client STATIC ${CMAKE_CURRENT_SOURCE_DIR}/client.c)
-target_link_libraries(fcc_client PUBLIC fcc_proto fcc_march)
+target_link_libraries(fcc_client PUBLIC fcc_proto fcc_mesh)
 
 # libfccmesh: the codec, the client, and the mesh/store code it hands to users, compiled in
 # so the library stands alone.
 set(FCCMESH_LIB_SRCS ${FCC_PROTO_SRCS} ${CMAKE_CURRENT_SOURCE_DIR}/client.c
-    ${CMAKE_SOURCE_DIR}/march/mesh.c ${CMAKE_SOURCE_DIR}/march/radix_sort.c ${CMAKE_SOURCE_DIR}/march/delta.c)
+    ${CMAKE_SOURCE_DIR}/mesh/mesh.c ${CMAKE_SOURCE_DIR}/mesh/radix_sort.c ${CMAKE_SOURCE_DIR}/mesh/delta.c)
 add_library(fccmesh_shared SHARED ${FCCMESH_LIB_SRCS})
 add_library(fccmesh_static STATIC ${FCCMESH_LIB_SRCS})
 foreach(t fccmesh_shared fccmesh_static)
@@ -36,8 +36,8 @@ include(GNUInstallDirs)
 install(TARGETS fccmesh_shared fccmesh_static
         LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
 install(FILES proto.h fccmesh.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/fccmesh/proto)
-install(FILES ${CMAKE_SOURCE_DIR}/march/mesh.h ${CMAKE_SOURCE_DIR}/march/delta.h
-        DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/fccmesh/march)
+install(FILES ${CMAKE_SOURCE_DIR}/mesh/mesh.h ${CMAKE_SOURCE_DIR}/mesh/delta.h
+        DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/fccmesh/mesh)
 install(FILES ${CMAKE_SOURCE_DIR}/grid/grid.h ${CMAKE_SOURCE_DIR}/grid/lattice.h
         DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/fccmesh/grid)
 # relocatable: the prefix is found from the .pc file's own place

@@ -1,7 +1,7 @@
 /* libfccmesh: the C client of the fccmesh protocol (docs/protocol.md).
  *
  * Connects to a daemon (tcp://HOST:PORT or unix:PATH), shakes hands (token, codings), keeps
- * the mesh as a mesh_store (march/delta.h) from the snapshot and the deltas, calls back per
+ * the mesh as a mesh_store (mesh/delta.h) from the snapshot and the deltas, calls back per
  * block update, detects sequence gaps and resyncs (RESYNC -> SNAPSHOT) by itself, answers
  * PINGs. One client object per connection; not thread-safe; no threads of its own: the
  * caller drives it with fccmesh_poll (or polls fccmesh_fd itself and then calls
@@ -19,7 +19,7 @@
 #define FCCMESH_PROTO_FCCMESH_H
 #include <stddef.h>
 #include <stdint.h>
-#include "march/delta.h"
+#include "mesh/delta.h"
 #include "proto/proto.h"
 
 #define FCCMESH_VERSION_STRING "0.1.0"

@@ -27,8 +27,8 @@
 #include <stdint.h>
 #include "grid/grid.h"
 #include "grid/lattice.h"
-#include "march/delta.h"
-#include "march/mesh.h"
+#include "mesh/delta.h"
+#include "mesh/mesh.h"
 
 #define PROTO_MAGIC "FCCM"               /* bytes 0..3 of every message */
 #define PROTO_VERSION 1                  /* the header byte of every version-1 message type */

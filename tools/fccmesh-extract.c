@@ -13,7 +13,7 @@
 #include "grid/grid.h"
 #include "grid/grid_file.h"
 #include "march/extractor.h"
-#include "march/mesh_topology.h"
+#include "mesh/mesh_topology.h"
 #include "sim/shape.h"
 #include "tools/mesh_export.h"
 
@@ -363,7 +363,7 @@ int main(int argc, char **argv)
         mesh m;
         march_stats ms = {0};
         double t0 = now_ms();
-        int r = march_welded(g, ex, &m, &ms); /* welded as marched, no sort (march/fcc_weld.h) */
+        int r = march_welded(g, ex, &m, &ms); /* welded as marched, no sort (march/fcc/fcc_weld.h) */
         double dt = now_ms() - t0;
         /* files stay canonical (byte-comparable with the daemon's mesh): sorted after timing */
         if (!r)

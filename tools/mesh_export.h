@@ -1,4 +1,4 @@
-/* Mesh export: a canonical mesh (march/mesh.h) to a file, vertices in world coordinates
+/* Mesh export: a canonical mesh (mesh/mesh.h) to a file, vertices in world coordinates
  * (w = t + s*R*p of the grid's transform, p the key's lattice position), as float32.
  *   PLY: binary_little_endian 1.0; element vertex (float x, y, z); element face
  *        (list uchar int vertex_indices); one optional comment line.
@@ -11,7 +11,7 @@
 #define FCCMESH_TOOLS_MESH_EXPORT_H
 #include <stddef.h>
 #include "grid/lattice.h"
-#include "march/mesh.h"
+#include "mesh/mesh.h"
 
 typedef enum { MESH_FORMAT_UNKNOWN = 0, MESH_FORMAT_PLY, MESH_FORMAT_OBJ } mesh_format;
 

@@ -1,4 +1,4 @@
-#include "march/cubic_bits.h"
+#include "march/cubic/cubic_bits.h"
 #include <string.h>
 
 static uint64_t span_mask(int a, int b) /* bits [a, b), 0 <= a <= b <= 64 */

@@ -6,8 +6,8 @@
  * set whole row spans) and returns CB_EMPTY if no point of the box is occupied, CB_FULL if
  * every point is, CB_MIXED otherwise.
  */
-#ifndef FCCMESH_MARCH_CUBIC_BITS_H
-#define FCCMESH_MARCH_CUBIC_BITS_H
+#ifndef FCCMESH_MARCH_CUBIC_CUBIC_BITS_H
+#define FCCMESH_MARCH_CUBIC_CUBIC_BITS_H
 #include <stdint.h>
 #include "grid/grid.h"
 

@@ -1,15 +1,15 @@
-/* Generator of the sharp and dmc case tables (see cuberille_table.h and
+/* Generator of the sharp and dmc case tables (see cubic_cases.h and
  * docs/sharp-boundary.md). Everything is derived from the cube: faces from their normals,
  * face regions from the corner bits, components and curves by cancelling directed segments.
  *
  * Cell vertex ids: 0..7 corners, 8..19 edge midpoints (8 + edge index), 20.. centres.
  * Positions are kept doubled (corner 0/2, midpoint 1) until the table is written.
  */
-#include "march/cuberille_table.h"
+#include "march/cubic/cubic_cases.h"
 #include <pthread.h>
 #include <stdlib.h>
 #include <string.h>
-#include "march/mesh.h"
+#include "mesh/mesh.h"
 
 enum { MODE_SHARP, MODE_DMC };
 

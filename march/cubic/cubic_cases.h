@@ -10,8 +10,8 @@
  * offsets from the anchor in units of 1/VKEY_DEN, oriented with dD = -dR (normals from
  * object to background). Tables are built once, thread-safely (pthread_once).
  */
-#ifndef FCCMESH_MARCH_CUBERILLE_TABLE_H
-#define FCCMESH_MARCH_CUBERILLE_TABLE_H
+#ifndef FCCMESH_MARCH_CUBIC_CUBIC_CASES_H
+#define FCCMESH_MARCH_CUBIC_CUBIC_CASES_H
 #include <stdint.h>
 
 typedef struct ct_tri { int16_t v[3][3]; } ct_tri;

@@ -3,13 +3,13 @@
  * neighbouring cuberilles agree and the surface is closed (docs/sharp-boundary.md).
  *
  * Passes, per tile of at most 63 x 64 x 64 anchors: gather the occupancy of the tile's
- * corners [lo, hi+1) as bit rows (march/cubic_bits.h; uniform tiles stop here); per anchor
+ * corners [lo, hi+1) as bit rows (march/cubic/cubic_bits.h; uniform tiles stop here); per anchor
  * row find the mixed cuberilles with word operations, index the table by their occupancy
  * byte and emit. Reach 1: a cell reads only its corners.
  */
-#include "march/cubic_bits.h"
-#include "march/cubic_march.h"
-#include "march/cuberille_table.h"
+#include "march/cubic/cubic_bits.h"
+#include "march/cubic/cubic_march.h"
+#include "march/cubic/cubic_cases.h"
 #include "march/extractor.h"
 
 enum { DMC_TX = CB_MAX_X - 1, DMC_TYZ = 64 };

@@ -1,4 +1,4 @@
-#include "march/cubic_march.h"
+#include "march/cubic/cubic_march.h"
 #include <stdlib.h>
 
 int cubic_tiles(const grid_t *g, const int lo[3], const int hi[3], const int tile[3], size_t scratch_words,

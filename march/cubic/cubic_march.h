@@ -1,16 +1,16 @@
 /* Shared driver of the cubic-lattice extractors (sharp, dmc): splits a box of anchors into
  * tiles (bounded memory; each extractor picks a tile whose padded x extent fits one 64-bit
- * row, march/cubic_bits.h), finds the cuberilles of a row of anchors that are neither all
+ * row, march/cubic/cubic_bits.h), finds the cuberilles of a row of anchors that are neither all
  * object nor all background with word operations, and emits a table entry's triangles at an
  * anchor. */
-#ifndef FCCMESH_MARCH_CUBIC_MARCH_H
-#define FCCMESH_MARCH_CUBIC_MARCH_H
+#ifndef FCCMESH_MARCH_CUBIC_CUBIC_MARCH_H
+#define FCCMESH_MARCH_CUBIC_CUBIC_MARCH_H
 #include <stddef.h>
 #include <stdint.h>
 #include "grid/grid.h"
-#include "march/cuberille_table.h"
+#include "march/cubic/cubic_cases.h"
 #include "march/extractor.h"
-#include "march/mesh.h"
+#include "mesh/mesh.h"
 
 /* One tile: anchors [lo, hi); scratch holds the words asked for in cubic_tiles. */
 typedef int (*cubic_tile_fn)(const grid_t *g, const int lo[3], const int hi[3], tri_soup *out, march_stats *st,

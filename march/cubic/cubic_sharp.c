@@ -2,7 +2,7 @@
  *
  * Passes, per tile of at most 55 x 64 x 64 anchors (padded by SHARP_S_RADIUS below and
  * SHARP_S_RADIUS + 1 above, so a padded row is one 64-bit word):
- *   1. gather the occupancy as bit rows (march/cubic_bits.h); uniform tiles stop here;
+ *   1. gather the occupancy as bit rows (march/cubic/cubic_bits.h); uniform tiles stop here;
  *   2. boundary S on the rows (sharp_boundary_rows: 6-border, pass 1 concave edges, pass 2
  *      concave corners), rows far from the background skipped by word tests;
  *   3. per anchor row, the mixed cuberilles by word operations; per cuberille index =
@@ -13,17 +13,17 @@
  * A cuberille's output depends on O and S at its 8 corners and on O at anchor - 1 .. anchor
  * + 2 (the emptiness byte), hence on O within distance 4 of its corners: reach 5. The output of a cell does not depend on the box it is marched in.
  */
-#include "march/cubic_bits.h"
-#include "march/cubic_march.h"
-#include "march/cuberille_table.h"
+#include "march/cubic/cubic_bits.h"
+#include "march/cubic/cubic_march.h"
+#include "march/cubic/cubic_cases.h"
 #include "march/extractor.h"
-#include "march/sharp_boundary.h"
+#include "march/cubic/cubic_sharp_boundary.h"
 
 #define PAD_LO SHARP_S_RADIUS
 #define PAD_HI (SHARP_S_RADIUS + 1)
 enum { SHARP_TX = CB_MAX_X - PAD_LO - PAD_HI, SHARP_TYZ = 64, SHARP_ROWS = (SHARP_TYZ + PAD_LO + PAD_HI) * (SHARP_TYZ + PAD_LO + PAD_HI) };
 
-/* The emptiness byte (cuberille_table.h) of the cuberille at bit i of anchor row `row`: bit
+/* The emptiness byte (cubic_cases.h) of the cuberille at bit i of anchor row `row`: bit
  * 2a+s set when the 4 corners of the neighbour across that face, off the face, are all
  * background. Reads O at anchor - 1 .. anchor + 2 (inside the padding). */
 static unsigned emptiness_byte(const uint64_t *o, long row, int ny, int i)

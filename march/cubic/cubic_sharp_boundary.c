@@ -1,6 +1,6 @@
-/* Boundary S of the sharp method (see sharp_boundary.h). The masks are generated from the
+/* Boundary S of the sharp method (see cubic_sharp_boundary.h). The masks are generated from the
  * axis permutations and sign flips of one quadrant / one octant pattern at first use. */
-#include "march/sharp_boundary.h"
+#include "march/cubic/cubic_sharp_boundary.h"
 #include <string.h>
 
 /* pass-1 pattern in the (u,v) plane: black (object) and white (not object) offsets */
@@ -115,7 +115,7 @@ void sharp_boundary_compute(const uint8_t *occ, const int dim[3], uint8_t *f)
 
 /* ---- bit-row form ---- */
 #include <pthread.h>
-#include "march/cubic_bits.h"
+#include "march/cubic/cubic_bits.h"
 
 typedef struct roff { int8_t dx, dy, dz; } roff;
 typedef struct row_masks {

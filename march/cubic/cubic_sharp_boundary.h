@@ -8,13 +8,13 @@
  * pass 1) on points at distance >= 2 from the box faces, SB_S (the boundary S) on points at
  * distance >= SHARP_S_RADIUS. Other bits are 0.
  *
- * sharp_boundary_rows: the same on bit rows (march/cubic_bits.h layout, dim[0] <= 64): from
+ * sharp_boundary_rows: the same on bit rows (march/cubic/cubic_bits.h layout, dim[0] <= 64): from
  * the object rows o, s1 gets the SB_S1 bits and s the SB_S bits, equal bit for bit to
  * sharp_boundary_compute (the byte form is the reference; the rows are what `sharp` runs).
  * Rows without a background point within distance 2 are skipped with a few word operations.
  */
-#ifndef FCCMESH_MARCH_SHARP_BOUNDARY_H
-#define FCCMESH_MARCH_SHARP_BOUNDARY_H
+#ifndef FCCMESH_MARCH_CUBIC_CUBIC_SHARP_BOUNDARY_H
+#define FCCMESH_MARCH_CUBIC_CUBIC_SHARP_BOUNDARY_H
 #include <stdint.h>
 
 #define SHARP_S_RADIUS 4

@@ -11,7 +11,7 @@
  *      triangles keep the loop's orientation (normals from object to background).
  * All coordinates are integers in half lattice units relative to the cell's anchor.
  */
-#include "march/fcc_cases.h"
+#include "march/fcc/fcc_cases.h"
 #include <math.h>
 #include <pthread.h>
 #include <string.h>

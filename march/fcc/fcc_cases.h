@@ -12,8 +12,8 @@
  * dodecahedra; choice matters only in case (e): which object rhombus carries the surface,
  * candidate normals in rd_normal), rd_e2 (case (e) replaced by Fig. 13 (e2)).
  */
-#ifndef FCCMESH_MARCH_FCC_CASES_H
-#define FCCMESH_MARCH_FCC_CASES_H
+#ifndef FCCMESH_MARCH_FCC_FCC_CASES_H
+#define FCCMESH_MARCH_FCC_FCC_CASES_H
 #include <stdint.h>
 #include "grid/lattice.h"
 

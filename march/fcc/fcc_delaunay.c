@@ -1,6 +1,6 @@
 /* delaunay: the Delaunay cells of the fcc lattice, octahedra at odd points and regular
- * tetrahedra in unit cubes (paper section 3.1); tables in march/fcc_cases.c. */
-#include "march/fcc_weld.h"
+ * tetrahedra in unit cubes (paper section 3.1); tables in march/fcc/fcc_cases.c. */
+#include "march/fcc/fcc_weld.h"
 
 static int march(const grid_t *g, const int lo[3], const int hi[3], tri_soup *out, march_stats *st)
 {

@@ -1,10 +1,10 @@
-#include "march/fcc_march.h"
+#include "march/fcc/fcc_march.h"
 #include <stdlib.h>
 #include <string.h>
 
-#include "march/popcount.h"
-#include "march/fcc_cases.h"
-#include "march/fcc_place.h"
+#include "march/fcc/fcc_popcount.h"
+#include "march/fcc/fcc_cases.h"
+#include "march/fcc/fcc_place.h"
 
 #define TX 62 /* cells per tile along x: the padded row (64 positions) is one word */
 #define TY 62

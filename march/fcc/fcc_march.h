@@ -9,12 +9,12 @@
  *      centres) and the four corners of the tetrahedra are shifted words; AND / OR give the
  *      mixed cells (non-lattice positions read 0, so even centres never look mixed);
  *   5. emit: for each mixed cell, its case index (6 or 4 bits) selects a generated table
- *      entry (march/fcc_cases.h) whose vertices are added to the anchor's key.
+ *      entry (march/fcc/fcc_cases.h) whose vertices are added to the anchor's key.
  * A cell's output depends only on its own corners (and R, for rd), so marching a box gives
  * exactly the triangles of the cells anchored in it, whatever box it is part of.
  */
-#ifndef FCCMESH_MARCH_FCC_MARCH_H
-#define FCCMESH_MARCH_FCC_MARCH_H
+#ifndef FCCMESH_MARCH_FCC_FCC_MARCH_H
+#define FCCMESH_MARCH_FCC_FCC_MARCH_H
 #include "march/extractor.h"
 
 typedef enum { FCC_METHOD_DELAUNAY, FCC_METHOD_TETRA, FCC_METHOD_RD, FCC_METHOD_RD_E2 } fcc_method;
@@ -24,7 +24,7 @@ typedef enum { FCC_METHOD_DELAUNAY, FCC_METHOD_TETRA, FCC_METHOD_RD, FCC_METHOD_
 int fcc_march_box(const grid_t *g, const int lo[3], const int hi[3], fcc_method m, tri_soup *out, march_stats *st);
 
 /* The same march with every vertex left at its lattice element's centre (no fcc_place): the
- * element-welding path (march/fcc_weld.h) places each distinct vertex once instead. */
+ * element-welding path (march/fcc/fcc_weld.h) places each distinct vertex once instead. */
 int fcc_march_box_centres(const grid_t *g, const int lo[3], const int hi[3], fcc_method m, tri_soup *out, march_stats *st);
 
 #endif

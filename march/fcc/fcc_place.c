@@ -1,4 +1,4 @@
-#include "march/fcc_place.h"
+#include "march/fcc/fcc_place.h"
 #include <math.h>
 #include <stdlib.h>
 

@@ -18,11 +18,11 @@
  * digitised shapes, whose values are +-v of equal size and would give the midpoints anyway)
  * placement does nothing, so they cost nothing.
  */
-#ifndef FCCMESH_MARCH_FCC_PLACE_H
-#define FCCMESH_MARCH_FCC_PLACE_H
+#ifndef FCCMESH_MARCH_FCC_FCC_PLACE_H
+#define FCCMESH_MARCH_FCC_FCC_PLACE_H
 #include <stddef.h>
 #include "grid/grid.h"
-#include "march/mesh.h"
+#include "mesh/mesh.h"
 
 #define FCC_PLACE_STEPS 40 /* positions per lattice unit per axis */
 

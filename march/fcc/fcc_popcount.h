@@ -1,7 +1,7 @@
 /* popcount of a 64-bit word without a libgcc call when the target has no POPCNT
  * (the fcc marcher's row masks and the element welder's prefix counts). */
-#ifndef FCCMESH_MARCH_POPCOUNT_H
-#define FCCMESH_MARCH_POPCOUNT_H
+#ifndef FCCMESH_MARCH_FCC_FCC_POPCOUNT_H
+#define FCCMESH_MARCH_FCC_FCC_POPCOUNT_H
 #include <stdint.h>
 
 static inline int popc64(uint64_t x)

@@ -1,7 +1,7 @@
 /* rd and rd-e2: rhombic dodecahedra of the shifted grid, one per odd point (paper section
  * 3.3). rd resolves case (e) by the rhombus whose normal is closest to R(1,1,1); rd-e2 uses
- * the Fig. 13 (e2) patches, valid only when sqrt(2) r' < r. Tables in march/fcc_cases.c. */
-#include "march/fcc_weld.h"
+ * the Fig. 13 (e2) patches, valid only when sqrt(2) r' < r. Tables in march/fcc/fcc_cases.c. */
+#include "march/fcc/fcc_weld.h"
 
 static int march_rd(const grid_t *g, const int lo[3], const int hi[3], tri_soup *out, march_stats *st)
 {

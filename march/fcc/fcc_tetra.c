@@ -1,6 +1,6 @@
 /* tetra: the Delaunay tetrahedra plus every octahedron split into four tetrahedra around its
- * z diagonal (paper section 3.2, Fig. 5); tables in march/fcc_cases.c. */
-#include "march/fcc_weld.h"
+ * z diagonal (paper section 3.2, Fig. 5); tables in march/fcc/fcc_cases.c. */
+#include "march/fcc/fcc_weld.h"
 
 static int march(const grid_t *g, const int lo[3], const int hi[3], tri_soup *out, march_stats *st)
 {

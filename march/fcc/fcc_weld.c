@@ -1,9 +1,9 @@
-#include "march/fcc_weld.h"
+#include "march/fcc/fcc_weld.h"
 #include <stdlib.h>
 #include <string.h>
 
-#include "march/popcount.h"
-#include "march/fcc_place.h"
+#include "march/fcc/fcc_popcount.h"
+#include "march/fcc/fcc_place.h"
 
 #define H (VKEY_DEN / 2) /* key units per half lattice unit */
 

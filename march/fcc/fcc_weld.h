@@ -2,7 +2,7 @@
  *
  * Every vertex of delaunay, tetra and rd lies on one lattice element (an fcc edge, an odd
  * point's split diagonal, a unit cube) whose centre is a point of the half-unit grid, and
- * fcc_place keeps keys unique per element (march/fcc_place.h). So a vertex is named by its
+ * fcc_place keeps keys unique per element (march/fcc/fcc_place.h). So a vertex is named by its
  * element's centre c (in half units): the march emits centre keys, pass 1 sets one bit per
  * used centre in x-row bit masks over the box's half-unit grid, pass 2 gives each row word a
  * prefix count (vertex ids in element order: z, then y, then x of the centre) and places each
@@ -10,9 +10,9 @@
  * below it. Only touched rows are scanned and cleared, so the cost follows the surface.
  * Keys off the half-unit grid (rd-e2's quarter points) take the sorting path instead.
  */
-#ifndef FCCMESH_MARCH_FCC_WELD_H
-#define FCCMESH_MARCH_FCC_WELD_H
-#include "march/fcc_march.h"
+#ifndef FCCMESH_MARCH_FCC_FCC_WELD_H
+#define FCCMESH_MARCH_FCC_FCC_WELD_H
+#include "march/fcc/fcc_march.h"
 
 /* Scratch of one thread, reused between calls (bit masks stay cleared between calls). */
 typedef struct march_scratch {

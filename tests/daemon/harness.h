@@ -8,7 +8,7 @@
 #include <stddef.h>
 #include <stdint.h>
 #include <sys/types.h>
-#include "march/delta.h"
+#include "mesh/delta.h"
 #include "proto/proto.h"
 
 typedef struct daemon_proc {

@@ -14,7 +14,7 @@
 #include <cmocka.h>
 #include "grid/task_pool.h"
 #include "march/incremental.h"
-#include "march/mesh_topology.h"
+#include "mesh/mesh_topology.h"
 #include "tests/incremental/faces_extractor.h"
 
 static uint64_t rng_state;
@@ -90,7 +90,7 @@ static int within_reach_of_flip(const harness *h, block_id id)
 static void h_step(harness *h)
 {
     assert_int_equal(mesher_note_flips(h->m, &h->flips), 0);
-    assert_int_equal(march_dirty(h->m, &h->d), 0);
+    assert_int_equal(mesher_march(h->m, &h->d), 0);
     digest(&h->d.seq, sizeof h->d.seq);
     for (size_t i = 0; i < h->d.n; i++) {
         digest(&h->d.u[i].id, sizeof h->d.u[i].id);
@@ -296,7 +296,7 @@ static void test_failed_march_recovers(void **s)
     size_t dirty = mesher_dirty_count(h.m);
     assert_true(dirty >= 8);
     fail_after = 3;
-    assert_int_equal(march_dirty(h.m, &h.d), -1);
+    assert_int_equal(mesher_march(h.m, &h.d), -1);
     assert_int_equal(h.d.n, 3);                        /* the three finished blocks */
     assert_int_equal(h.d.seq, 1);
     assert_int_equal(mesher_dirty_count(h.m), dirty - 3); /* the rest stay dirty */

@@ -160,7 +160,7 @@ static void test_sharp_single_flips(void **unused)
         mesh_delta d = {0};
         flip_list fl = {0};
         assert_int_equal(mesher_mark_all(m), 0);
-        assert_int_equal(march_dirty(m, &d), 0);
+        assert_int_equal(mesher_march(m, &d), 0);
         check_blocks(g, ex, m, NULL, 0, 0, 0); /* every anchor of the 8 blocks is within 16 of the origin */
         uint64_t deep_c = 0;
         for (int z = REG_LO; z <= REG_HI; z++)
@@ -171,7 +171,7 @@ static void test_sharp_single_flips(void **unused)
                         flip_list_clear(&fl);
                         assert_int_equal(grid_set(g, x, y, z, v, &fl), 1);
                         assert_int_equal(mesher_note_flips(m, &fl), 0);
-                        assert_int_equal(march_dirty(m, &d), 0);
+                        assert_int_equal(mesher_march(m, &d), 0);
                         const int p[3] = {x, y, z};
                         int is_deep = 0;
                         for (size_t i = 0; i < d.n; i++) {

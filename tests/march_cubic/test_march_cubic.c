@@ -12,11 +12,11 @@
 #include <stdlib.h>
 #include <string.h>
 #include <cmocka.h>
-#include "march/cubic_bits.h"
-#include "march/cuberille_table.h"
+#include "march/cubic/cubic_bits.h"
+#include "march/cubic/cubic_cases.h"
 #include "march/extractor.h"
-#include "march/mesh_topology.h"
-#include "march/sharp_boundary.h"
+#include "mesh/mesh_topology.h"
+#include "march/cubic/cubic_sharp_boundary.h"
 #include "sim/shape.h"
 
 extern const extractor EXTRACTOR_SHARP, EXTRACTOR_DMC;

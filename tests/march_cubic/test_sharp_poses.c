@@ -11,7 +11,7 @@
 #include <stdlib.h>
 #include <cmocka.h>
 #include "march/extractor.h"
-#include "march/mesh_topology.h"
+#include "mesh/mesh_topology.h"
 
 extern const extractor EXTRACTOR_SHARP, EXTRACTOR_DMC;
 

@@ -1,6 +1,6 @@
 /* The boundary S of `sharp` against a slow reference written from the definitions (the seed
  * paper, section III-A, as read in docs/sharp-boundary.md "The boundary S"), point by point
- * with coordinates, sharing nothing with march/sharp_boundary.c:
+ * with coordinates, sharing nothing with march/cubic/cubic_sharp_boundary.c:
  *   B0 = object points with a background 6-neighbour;
  *   pass 1: for each plane (i, j) and orientation (su, sv), with u = su e_i, v = sv e_j:
  *           p, p+u, p+2u, p+v, p+2v object and p+au+bv background for a, b in {1, 2};
@@ -25,7 +25,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <cmocka.h>
-#include "march/sharp_boundary.h"
+#include "march/cubic/cubic_sharp_boundary.h"
 
 static int sanitized(void) { const char *e = getenv("FCCMESH_SANITIZED"); return e && *e == '1'; }
 

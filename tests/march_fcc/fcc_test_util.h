@@ -5,7 +5,7 @@
 #include <math.h>
 #include <stdlib.h>
 #include "march/extractor.h"
-#include "march/mesh_topology.h"
+#include "mesh/mesh_topology.h"
 #include "sim/shape.h"
 
 static inline double rnd01(uint64_t *s)

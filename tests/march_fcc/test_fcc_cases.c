@@ -11,7 +11,7 @@
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
-#include "march/fcc_cases.h"
+#include "march/fcc/fcc_cases.h"
 
 typedef struct { double p[3]; } v3;
 

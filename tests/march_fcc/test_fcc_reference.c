@@ -1,6 +1,6 @@
 /* delaunay against an independent slow reference mesher, cell by cell, from the paper's
  * construction as written in docs/fcc-geometry.md ("Cells", "Where the surface crosses a
- * face", "Triangulating a loop"), sharing no table or code with march/fcc_cases.c:
+ * face", "Triangulating a loop"), sharing no table or code with march/fcc/fcc_cases.c:
  *   cells: an octahedron at every odd point c (corners c +- e_i, 8 faces, one per octant) and
  *   a regular tetrahedron in every unit cube (its 4 even corners, 4 faces);
  *   a face whose corners are not all equal is crossed by the segment between the midpoints of
@@ -8,7 +8,7 @@
  *   is on its right; the segments of a cell chain into loops;
  *   a loop of n vertices is spanned by n - 2 triangles in loop order, of minimum total area.
  * On small random grids written with grid_set (values +-16: every vertex stays at its edge
- * midpoint, march/fcc_place.c) every triangle of fcc_march's delaunay mesh must lie in one
+ * midpoint, march/fcc/fcc_place.c) every triangle of fcc_march's delaunay mesh must lie in one
  * loop of one cell with the loop's orientation, each loop must get n - 2 triangles that use
  * its edges once and their chords once in each direction (a triangulation of the loop), of
  * the minimum area found by brute force over all triangulations of the loop. */

@@ -8,8 +8,8 @@
 #include <stdlib.h>
 #include <string.h>
 #include <cmocka.h>
-#include "march/mesh.h"
-#include "march/mesh_topology.h"
+#include "mesh/mesh.h"
+#include "mesh/mesh_topology.h"
 
 static uint64_t st = 99;
 static uint32_t rnd(void)

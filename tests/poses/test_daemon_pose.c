@@ -19,7 +19,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <unistd.h>
-#include "march/mesh.h"
+#include "mesh/mesh.h"
 #include "proto/fccmesh.h"
 #include "tests/daemon/harness.h"
 #include "tests/poses/pose_rec.h"

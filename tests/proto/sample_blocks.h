@@ -4,7 +4,7 @@
  * marching involved, so the codec is tested independently of the extractors. */
 #ifndef FCCMESH_TESTS_PROTO_SAMPLE_BLOCKS_H
 #define FCCMESH_TESTS_PROTO_SAMPLE_BLOCKS_H
-#include "march/delta.h"
+#include "mesh/delta.h"
 
 typedef struct sample_spec {
     int torus;            /* 0 sphere (radius R), 1 torus (R, r; axis z) */

@@ -26,7 +26,7 @@
 #include "grid/task_pool.h"
 #include "march/extractor.h"
 #include "march/incremental.h"
-#include "march/mesh_topology.h"
+#include "mesh/mesh_topology.h"
 #include "sim/depth_camera.h"
 #include "sim/rng.h"
 
@@ -636,7 +636,7 @@ static void incremental_equals_full(void **st)
             assert_int_equal(mesher_note_flips(ms, &fl) < 0, 0);
             mesh_delta d;
             memset(&d, 0, sizeof d);
-            assert_int_equal(march_dirty(ms, &d), 0);
+            assert_int_equal(mesher_march(ms, &d), 0);
             mesh_delta_free(&d);
             if (k % 4 == 3 || k == views - 1) {
                 mesh inc, full;
@@ -700,7 +700,7 @@ static void threads_are_bit_identical(void **st)
                 assert_int_equal(mesher_note_flips(ms, &fl) < 0, 0);
                 mesh_delta d;
                 memset(&d, 0, sizeof d);
-                assert_int_equal(march_dirty(ms, &d), 0);
+                assert_int_equal(mesher_march(ms, &d), 0);
                 for (size_t i = 0; i < d.n; i++) {
                     h = fnv(h, &d.u[i].id, sizeof d.u[i].id);
                     h = fnv(h, &d.u[i].revision, sizeof d.u[i].revision);
