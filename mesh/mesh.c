@@ -85,13 +85,12 @@ static int bits_for(uint64_t range)
     return b;
 }
 
-/* Sort nk keys: returns the pairs (key rank or packed key, index) in key order (x, then y,
- * then z), equal keys adjacent. Keys are packed into 64 bits relative to their minimum and
- * divided by their common step for a radix sort, with a comparison-sort fallback when the
- * coordinate ranges need more than 64 bits (vs: nk keys of scratch). */
-static radix_pair *sort_keys(const vkey *keys, size_t nk, radix_pair *p, radix_pair *tmp, vkey *vs)
+/* Per-axis minimum and maximum of nk >= 1 keys. */
+static void key_bounds(const vkey *keys, size_t nk, int32_t lo[3], int32_t hi[3])
 {
-    int32_t lo[3] = {keys[0].x, keys[0].y, keys[0].z}, hi[3] = {keys[0].x, keys[0].y, keys[0].z};
+    lo[0] = hi[0] = keys[0].x;
+    lo[1] = hi[1] = keys[0].y;
+    lo[2] = hi[2] = keys[0].z;
     for (size_t i = 1; i < nk; i++) {
         const int32_t c[3] = {keys[i].x, keys[i].y, keys[i].z};
         for (int a = 0; a < 3; a++) {
@@ -101,15 +100,20 @@ static radix_pair *sort_keys(const vkey *keys, size_t nk, radix_pair *p, radix_p
                 hi[a] = c[a];
         }
     }
-    /* common step of all offsets from the minimum (fcc keys are multiples of 21): dividing by
-     * it shrinks the packed keys and so the number of radix passes */
+}
+
+/* Common step g >= 1 of all coordinate offsets from lo (fcc keys are multiples of 21), with
+ * ed set to divide by it: dividing by it shrinks the packed keys and so the number of radix
+ * passes. */
+static uint32_t key_step(const vkey *keys, size_t nk, const int32_t lo[3], exact_div *ed)
+{
     uint32_t g = 0;
-    exact_div ed = {0};
+    *ed = (exact_div){0};
     for (size_t i = 0; i < nk && g != 1; i++) {
         uint32_t d[3] = {(uint32_t)((int64_t)keys[i].x - lo[0]), (uint32_t)((int64_t)keys[i].y - lo[1]),
                          (uint32_t)((int64_t)keys[i].z - lo[2])};
         for (int a = 0; a < 3; a++) {
-            if (g && exact_div_divides(&ed, d[a]))
+            if (g && exact_div_divides(ed, d[a]))
                 continue; /* the common case: a multiply and a compare */
             uint32_t x = g, y = d[a];
             while (y) {
@@ -119,25 +123,20 @@ static radix_pair *sort_keys(const vkey *keys, size_t nk, radix_pair *p, radix_p
             }
             g = x;
             if (g)
-                exact_div_init(&ed, g);
+                exact_div_init(ed, g);
         }
     }
     if (!g) {
         g = 1;
-        exact_div_init(&ed, 1);
+        exact_div_init(ed, 1);
     }
-    int bx = bits_for((uint64_t)((int64_t)hi[0] - lo[0]) / g), by = bits_for((uint64_t)((int64_t)hi[1] - lo[1]) / g),
-        bz = bits_for((uint64_t)((int64_t)hi[2] - lo[2]) / g);
-    if (bx + by + bz <= 64) {
-        for (size_t i = 0; i < nk; i++) {
-            uint64_t k = ((uint64_t)exact_div_quot(&ed, (uint32_t)((int64_t)keys[i].x - lo[0])) << (by + bz)) |
-                         ((uint64_t)exact_div_quot(&ed, (uint32_t)((int64_t)keys[i].y - lo[1])) << bz) |
-                         (uint64_t)exact_div_quot(&ed, (uint32_t)((int64_t)keys[i].z - lo[2]));
-            p[i] = (radix_pair){k, (uint32_t)i};
-        }
-        return radix_sort_pairs(p, tmp, nk, bx + by + bz);
-    }
-    /* ranges too wide to pack: rank by a comparison sort of the keys */
+    return g;
+}
+
+/* Ranks of the keys by a comparison sort (ranges too wide to pack), radix-sorted with their
+ * indices (vs: nk keys of scratch). */
+static radix_pair *rank_keys(const vkey *keys, size_t nk, radix_pair *p, radix_pair *tmp, vkey *vs)
+{
     memcpy(vs, keys, nk * sizeof *vs);
     qsort(vs, nk, sizeof *vs, cmp_vkey);
     uint32_t m = 0;
@@ -149,18 +148,35 @@ static radix_pair *sort_keys(const vkey *keys, size_t nk, radix_pair *p, radix_p
     return radix_sort_pairs(p, tmp, nk, bits_for(m));
 }
 
-/* The triangle half of canonicalisation: v (nv sorted unique keys, taken over) and ntri
- * triangles as corner ids into v -> out. Drops degenerate triangles and unused vertices,
- * rotates each triangle's smallest id first, sorts the triangles. p, tmp: ntri pairs of
- * scratch; vid: nv ids of scratch. */
-static int finish(mesh *out, vkey *v, uint32_t nv, const uint32_t *cid, size_t ntri, radix_pair *p, radix_pair *tmp,
-                  uint32_t *vid)
+/* Sort nk keys: returns the pairs (key rank or packed key, index) in key order (x, then y,
+ * then z), equal keys adjacent. Keys are packed into 64 bits relative to their minimum and
+ * divided by their common step for a radix sort, with a comparison-sort fallback when the
+ * coordinate ranges need more than 64 bits (vs: nk keys of scratch). */
+static radix_pair *sort_keys(const vkey *keys, size_t nk, radix_pair *p, radix_pair *tmp, vkey *vs)
 {
-    uint32_t(*t)[3] = malloc((ntri ? ntri : 1) * sizeof *t);
-    if (!t) {
-        free(v);
-        return -1;
+    int32_t lo[3], hi[3];
+    key_bounds(keys, nk, lo, hi);
+    exact_div ed;
+    uint32_t g = key_step(keys, nk, lo, &ed);
+    int bx = bits_for((uint64_t)((int64_t)hi[0] - lo[0]) / g), by = bits_for((uint64_t)((int64_t)hi[1] - lo[1]) / g),
+        bz = bits_for((uint64_t)((int64_t)hi[2] - lo[2]) / g);
+    if (bx + by + bz > 64)
+        return rank_keys(keys, nk, p, tmp, vs);
+    for (size_t i = 0; i < nk; i++) {
+        uint64_t k = ((uint64_t)exact_div_quot(&ed, (uint32_t)((int64_t)keys[i].x - lo[0])) << (by + bz)) |
+                     ((uint64_t)exact_div_quot(&ed, (uint32_t)((int64_t)keys[i].y - lo[1])) << bz) |
+                     (uint64_t)exact_div_quot(&ed, (uint32_t)((int64_t)keys[i].z - lo[2]));
+        p[i] = (radix_pair){k, (uint32_t)i};
     }
+    return radix_sort_pairs(p, tmp, nk, bx + by + bz);
+}
+
+typedef uint32_t tri3[3];
+
+/* The triangles of cid (3 corner ids each) without degenerate ones, each rotated so that its
+ * smallest id leads (orientation kept), into t. Returns their number. */
+static uint32_t rotated_triangles(const uint32_t *cid, size_t ntri, tri3 *t)
+{
     uint32_t nt = 0;
     for (size_t i = 0; i < ntri; i++) {
         uint32_t a = cid[3 * i], b = cid[3 * i + 1], c = cid[3 * i + 2];
@@ -183,7 +199,14 @@ static int finish(mesh *out, vkey *v, uint32_t nv, const uint32_t *cid, size_t n
         t[nt][2] = c;
         nt++;
     }
-    /* triangles in lexicographic order: stable sort by c, then by (a, b) */
+    return nt;
+}
+
+/* The nt triangles of t (ids below nv) in lexicographic order: a stable sort by c, then by
+ * (a, b). Returns a new array and frees t; NULL on OOM (t freed too). p, tmp: nt pairs of
+ * scratch. */
+static tri3 *sort_triangles(tri3 *t, uint32_t nt, uint32_t nv, radix_pair *p, radix_pair *tmp)
+{
     int bv = bits_for(nv);
     for (uint32_t i = 0; i < nt; i++)
         p[i] = (radix_pair){t[i][2], i};
@@ -194,17 +217,18 @@ static int finish(mesh *out, vkey *v, uint32_t nv, const uint32_t *cid, size_t n
         other[i] = (radix_pair){((uint64_t)t[j][0] << bv) | t[j][1], j};
     }
     sorted = radix_sort_pairs(other, sorted, nt, 2 * bv);
-    uint32_t(*t2)[3] = malloc((nt ? nt : 1) * sizeof *t2);
-    if (!t2) {
-        free(t);
-        free(v);
-        return -1;
-    }
-    for (uint32_t i = 0; i < nt; i++)
-        memcpy(t2[i], t[sorted[i].val], sizeof t2[i]);
+    tri3 *t2 = malloc((nt ? nt : 1) * sizeof *t2);
+    if (t2)
+        for (uint32_t i = 0; i < nt; i++)
+            memcpy(t2[i], t[sorted[i].val], sizeof t2[i]);
     free(t);
-    t = t2;
-    /* drop vertices no triangle uses (only possible after degenerate drops) */
+    return t2;
+}
+
+/* Drop the vertices of v (nv) that no triangle uses (only possible after degenerate drops),
+ * renumbering the triangles. Returns the vertices kept. vid: nv ids of scratch. */
+static uint32_t drop_unused_vertices(vkey *v, uint32_t nv, tri3 *t, uint32_t nt, uint32_t *vid)
+{
     memset(vid, 0, nv * sizeof *vid);
     for (uint32_t i = 0; i < nt; i++)
         for (int j = 0; j < 3; j++)
@@ -219,6 +243,28 @@ static int finish(mesh *out, vkey *v, uint32_t nv, const uint32_t *cid, size_t n
         for (uint32_t i = 0; i < nt; i++)
             for (int j = 0; j < 3; j++)
                 t[i][j] = vid[t[i][j]];
+    return m;
+}
+
+/* The triangle half of canonicalisation: v (nv sorted unique keys, taken over) and ntri
+ * triangles as corner ids into v -> out. Drops degenerate triangles and unused vertices,
+ * rotates each triangle's smallest id first, sorts the triangles. p, tmp: ntri pairs of
+ * scratch; vid: nv ids of scratch. */
+static int finish(mesh *out, vkey *v, uint32_t nv, const uint32_t *cid, size_t ntri, radix_pair *p, radix_pair *tmp,
+                  uint32_t *vid)
+{
+    tri3 *t = malloc((ntri ? ntri : 1) * sizeof *t);
+    if (!t) {
+        free(v);
+        return -1;
+    }
+    uint32_t nt = rotated_triangles(cid, ntri, t);
+    t = sort_triangles(t, nt, nv, p, tmp);
+    if (!t) {
+        free(v);
+        return -1;
+    }
+    uint32_t m = drop_unused_vertices(v, nv, t, nt, vid);
     if (!nt) {
         free(v);
         free(t);

@@ -153,24 +153,46 @@ static double now_ms(void)
     return ts.tv_sec * 1e3 + ts.tv_nsec / 1e6;
 }
 
+/* The flags as given (NULL: not given). */
 typedef struct opts {
     const char *shape, *grid, *state, *method, *lattice, *out, *save_grid;
     const char *radius, *minor, *center, *rotate, *offset, *points, *spacing, *image_min;
     int stats;
 } opts;
 
-int main(int argc, char **argv)
+/* The flags' values, checked. */
+typedef struct params {
+    const char *input; /* --grid or --state FILE; NULL: digitise sh */
+    lattice_kind kind;
+    shape sh;
+    unsigned long long npts;
+    double spacing, radius, minor, center[3], rot[3], offset[3];
+    int image_min[3];
+    mesh_format fmt;
+    const extractor *ex; /* --method, else chosen once the grid is known */
+} params;
+
+/* The grid to march and what --stats reports about it. */
+typedef struct input_grid {
+    grid_t *g;
+    grid_meta *meta;
+    unsigned long long points;
+    long long object_points;
+} input_grid;
+
+/* Read argv into o. Returns -1 to go on, else the exit status (0 after --help, 2 on a bad
+ * flag). */
+static int parse_args(int argc, char **argv, opts *o)
 {
-    opts o = {0};
     struct {
         const char *name;
         const char **val;
     } flags[] = {
-        {"--shape", &o.shape},       {"--grid", &o.grid},       {"--state", &o.state},
-        {"--method", &o.method},     {"--lattice", &o.lattice}, {"--out", &o.out},
-        {"--save-grid", &o.save_grid}, {"--radius", &o.radius}, {"--minor", &o.minor},
-        {"--center", &o.center},     {"--rotate", &o.rotate},   {"--offset", &o.offset},
-        {"--points", &o.points},     {"--spacing", &o.spacing}, {"--image-min", &o.image_min},
+        {"--shape", &o->shape},       {"--grid", &o->grid},       {"--state", &o->state},
+        {"--method", &o->method},     {"--lattice", &o->lattice}, {"--out", &o->out},
+        {"--save-grid", &o->save_grid}, {"--radius", &o->radius}, {"--minor", &o->minor},
+        {"--center", &o->center},     {"--rotate", &o->rotate},   {"--offset", &o->offset},
+        {"--points", &o->points},     {"--spacing", &o->spacing}, {"--image-min", &o->image_min},
     };
     const size_t nflags = sizeof flags / sizeof flags[0];
     for (int i = 1; i < argc; i++) {
@@ -180,7 +202,7 @@ int main(int argc, char **argv)
             return 0;
         }
         if (!strcmp(a, "--stats")) {
-            o.stats = 1;
+            o->stats = 1;
             continue;
         }
         const char *eq = strchr(a, '=');
@@ -197,224 +219,273 @@ int main(int argc, char **argv)
             return bad("%s given twice%s", flags[f].name, "");
         *flags[f].val = v;
     }
+    return -1;
+}
 
-    /* ---- check flags and values --------------------------------------------------------- */
-    const char *input = o.grid ? o.grid : o.state;
-    if (o.grid && o.state)
+/* Flag combinations and values -> p. 0, or 2 (usage printed). */
+static int check_opts(const opts *o, params *p)
+{
+    memset(p, 0, sizeof *p);
+    p->input = o->grid ? o->grid : o->state;
+    if (o->grid && o->state)
         return bad("--grid and --state are alternatives; give one%s%s", "", "");
-    if (input && o.shape)
-        return bad("--shape and %s are alternatives; give one%s", o.grid ? "--grid" : "--state", "");
-    if (input) {
-        const char *shape_only[][2] = {{"--radius", o.radius}, {"--minor", o.minor},   {"--center", o.center},
-                                       {"--rotate", o.rotate}, {"--offset", o.offset}, {"--points", o.points},
-                                       {"--spacing", o.spacing}, {"--image-min", o.image_min}};
+    if (p->input && o->shape)
+        return bad("--shape and %s are alternatives; give one%s", o->grid ? "--grid" : "--state", "");
+    if (p->input) {
+        const char *shape_only[][2] = {{"--radius", o->radius}, {"--minor", o->minor},   {"--center", o->center},
+                                       {"--rotate", o->rotate}, {"--offset", o->offset}, {"--points", o->points},
+                                       {"--spacing", o->spacing}, {"--image-min", o->image_min}};
         for (size_t k = 0; k < sizeof shape_only / sizeof shape_only[0]; k++)
             if (shape_only[k][1])
                 return bad("%s applies to --shape, not to a grid read from a file%s", shape_only[k][0], "");
     }
-    lattice_kind kind = LATTICE_FCC;
-    if (o.lattice && lattice_parse(o.lattice, &kind))
-        return bad("bad --lattice '%s' (fcc or cubic)%s", o.lattice, "");
-    shape sh = {.kind = SHAPE_BALL};
-    if (o.shape && shape_parse(o.shape, &sh.kind))
-        return bad("bad --shape '%s' (ball, torus, box, lshape or genus2)%s", o.shape, "");
-    unsigned long long npts = DEFAULT_POINTS;
-    if (o.points && (parse_count(o.points, &npts) || npts < 1 || npts > MAX_POINTS))
-        return bad("bad --points '%s' (an integer from 1 to 2^28)%s", o.points, "");
-    double spacing = 1, radius = 0, minor = 0, center[3], rot[3] = {0, 0, 0}, offset[3] = {0, 0, 0};
-    if (o.spacing && (parse_double(o.spacing, &spacing) || spacing <= 0))
-        return bad("bad --spacing '%s' (a number > 0)%s", o.spacing, "");
-    if (o.radius && (parse_double(o.radius, &radius) || radius <= 0))
-        return bad("bad --radius '%s' (a number > 0)%s", o.radius, "");
-    if (o.minor && (parse_double(o.minor, &minor) || minor <= 0))
-        return bad("bad --minor '%s' (a number > 0)%s", o.minor, "");
-    if (o.center && parse_triple(o.center, center))
-        return bad("bad --center '%s' (x,y,z)%s", o.center, "");
-    if (o.rotate && parse_triple(o.rotate, rot))
-        return bad("bad --rotate '%s' (ax,ay,az in degrees)%s", o.rotate, "");
-    if (o.offset && parse_triple(o.offset, offset))
-        return bad("bad --offset '%s' (x,y,z)%s", o.offset, "");
-    int image_min[3] = {0, 0, 0};
-    if (o.image_min) {
+    p->kind = LATTICE_FCC;
+    if (o->lattice && lattice_parse(o->lattice, &p->kind))
+        return bad("bad --lattice '%s' (fcc or cubic)%s", o->lattice, "");
+    p->sh = (shape){.kind = SHAPE_BALL};
+    if (o->shape && shape_parse(o->shape, &p->sh.kind))
+        return bad("bad --shape '%s' (ball, torus, box, lshape or genus2)%s", o->shape, "");
+    p->npts = DEFAULT_POINTS;
+    if (o->points && (parse_count(o->points, &p->npts) || p->npts < 1 || p->npts > MAX_POINTS))
+        return bad("bad --points '%s' (an integer from 1 to 2^28)%s", o->points, "");
+    p->spacing = 1;
+    if (o->spacing && (parse_double(o->spacing, &p->spacing) || p->spacing <= 0))
+        return bad("bad --spacing '%s' (a number > 0)%s", o->spacing, "");
+    if (o->radius && (parse_double(o->radius, &p->radius) || p->radius <= 0))
+        return bad("bad --radius '%s' (a number > 0)%s", o->radius, "");
+    if (o->minor && (parse_double(o->minor, &p->minor) || p->minor <= 0))
+        return bad("bad --minor '%s' (a number > 0)%s", o->minor, "");
+    if (o->center && parse_triple(o->center, p->center))
+        return bad("bad --center '%s' (x,y,z)%s", o->center, "");
+    if (o->rotate && parse_triple(o->rotate, p->rot))
+        return bad("bad --rotate '%s' (ax,ay,az in degrees)%s", o->rotate, "");
+    if (o->offset && parse_triple(o->offset, p->offset))
+        return bad("bad --offset '%s' (x,y,z)%s", o->offset, "");
+    if (o->image_min) {
         double m[3];
-        if (parse_triple(o.image_min, m))
-            return bad("bad --image-min '%s' (x,y,z, integers)%s", o.image_min, "");
+        if (parse_triple(o->image_min, m))
+            return bad("bad --image-min '%s' (x,y,z, integers)%s", o->image_min, "");
         for (int a = 0; a < 3; a++) {
             if (m[a] != floor(m[a]) || fabs(m[a]) > GRID_COORD_LIMIT / 2)
-                return bad("bad --image-min '%s' (x,y,z, integers of magnitude up to 2^20)%s", o.image_min, "");
-            image_min[a] = (int)m[a];
+                return bad("bad --image-min '%s' (x,y,z, integers of magnitude up to 2^20)%s", o->image_min, "");
+            p->image_min[a] = (int)m[a];
         }
     }
-    mesh_format fmt = MESH_FORMAT_UNKNOWN;
-    if (o.out && (fmt = mesh_format_from_path(o.out)) == MESH_FORMAT_UNKNOWN)
-        return bad("bad --out '%s' (the name must end in .ply or .obj)%s", o.out, "");
-    const extractor *ex = NULL;
-    if (o.method && !(ex = extractor_find(o.method)))
-        return bad("unknown --method '%s'%s (see the list of methods below)", o.method, "");
+    p->fmt = MESH_FORMAT_UNKNOWN;
+    if (o->out && (p->fmt = mesh_format_from_path(o->out)) == MESH_FORMAT_UNKNOWN)
+        return bad("bad --out '%s' (the name must end in .ply or .obj)%s", o->out, "");
+    if (o->method && !(p->ex = extractor_find(o->method)))
+        return bad("unknown --method '%s'%s (see the list of methods below)", o->method, "");
+    return 0;
+}
 
-    /* ---- the grid ----------------------------------------------------------------------- */
+/* The grid of --grid/--state; p->kind becomes the file's lattice. 0, 1 (file error) or 2
+ * (--lattice contradicts the file). */
+static int load_grid(const opts *o, params *p, input_grid *in)
+{
     char err[512];
-    grid_t *g = NULL;
-    grid_meta *meta = NULL;
-    unsigned long long points;
-    long long object_points;
-    if (input) {
-        g = grid_file_load(input, &meta, err, sizeof err);
-        if (!g) {
-            fprintf(stderr, "%s: %s\n", prog, err);
-            return 1;
-        }
-        kind = grid_lattice(g);
-        lattice_kind want;
-        if (o.lattice && !lattice_parse(o.lattice, &want) && want != kind) {
-            grid_free(g);
-            grid_meta_free(meta);
-            return bad("--lattice %s, but the grid in the file is on the %s lattice", o.lattice, lattice_name(kind));
-        }
-        uint64_t mp;
-        points = grid_meta_get_u64(meta, "points", &mp) ? grid_lattice_points(g) : mp;
-        object_points = (long long)grid_count_occupied(g);
+    in->g = grid_file_load(p->input, &in->meta, err, sizeof err);
+    if (!in->g) {
+        fprintf(stderr, "%s: %s\n", prog, err);
+        return 1;
+    }
+    p->kind = grid_lattice(in->g);
+    lattice_kind want;
+    if (o->lattice && !lattice_parse(o->lattice, &want) && want != p->kind)
+        return bad("--lattice %s, but the grid in the file is on the %s lattice", o->lattice, lattice_name(p->kind));
+    uint64_t mp;
+    in->points = grid_meta_get_u64(in->meta, "points", &mp) ? grid_lattice_points(in->g) : mp;
+    in->object_points = (long long)grid_count_occupied(in->g);
+    return 0;
+}
+
+/* The shape's size from the flags, else from the image edge ext (world units). */
+static void shape_size(const opts *o, const params *p, double ext, shape *sh)
+{
+    switch (sh->kind) {
+    case SHAPE_TORUS:
+        sh->R = o->radius ? p->radius : 0.25 * ext;
+        sh->r = o->minor ? p->minor : 0.4 * sh->R;
+        break;
+    case SHAPE_GENUS2:
+        sh->R = o->radius ? p->radius : 0.16 * ext;
+        sh->r = o->minor ? p->minor : 0.4 * sh->R;
+        break;
+    default:
+        sh->R = o->radius ? p->radius : 0.3 * ext;
+        sh->r = o->minor ? p->minor : 0;
+        break;
+    }
+}
+
+/* A new grid with the shape p->sh digitised in the image cube, and its metadata. 0 or 1. */
+static int make_shape_grid(const opts *o, params *p, input_grid *in)
+{
+    int n = image_edge(p->kind, p->npts);
+    in->points = image_points(p->kind, n);
+    lattice_xf xf;
+    xf_identity(&xf);
+    xf.s = p->spacing;
+    xf_set_rotation_deg(&xf, p->rot[0], p->rot[1], p->rot[2]);
+    for (int a = 0; a < 3; a++)
+        xf.t[a] = p->offset[a];
+    in->g = grid_new(p->kind, &xf);
+    if (!in->g) {
+        fprintf(stderr, "%s: out of memory\n", prog);
+        return 1;
+    }
+    shape *sh = &p->sh;
+    shape_size(o, p, n * p->spacing, sh);
+    const int *im = p->image_min;
+    if (o->center) {
+        memcpy(sh->c, p->center, sizeof p->center);
     } else {
-        int n = image_edge(kind, npts);
-        points = image_points(kind, n);
-        lattice_xf xf;
-        xf_identity(&xf);
-        xf.s = spacing;
-        xf_set_rotation_deg(&xf, rot[0], rot[1], rot[2]);
-        for (int a = 0; a < 3; a++)
-            xf.t[a] = offset[a];
-        g = grid_new(kind, &xf);
-        if (!g) {
-            fprintf(stderr, "%s: out of memory\n", prog);
-            return 1;
-        }
-        double ext = n * spacing; /* image edge in world units */
-        switch (sh.kind) {
-        case SHAPE_TORUS:
-            sh.R = o.radius ? radius : 0.25 * ext;
-            sh.r = o.minor ? minor : 0.4 * sh.R;
-            break;
-        case SHAPE_GENUS2:
-            sh.R = o.radius ? radius : 0.16 * ext;
-            sh.r = o.minor ? minor : 0.4 * sh.R;
-            break;
-        default:
-            sh.R = o.radius ? radius : 0.3 * ext;
-            sh.r = o.minor ? minor : 0;
-            break;
-        }
-        if (o.center) {
-            memcpy(sh.c, center, sizeof center);
-        } else {
-            double mid[3] = {image_min[0] + (n - 1) / 2.0, image_min[1] + (n - 1) / 2.0, image_min[2] + (n - 1) / 2.0};
-            xf_to_world(&xf, mid, sh.c);
-        }
-        int lo[3] = {image_min[0], image_min[1], image_min[2]};
-        int hi[3] = {lo[0] + n, lo[1] + n, lo[2] + n};
-        object_points = shape_digitise(g, &sh, lo, hi, 1, NULL);
-        if (object_points < 0) {
-            fprintf(stderr, "%s: out of memory digitising the shape\n", prog);
-            grid_free(g);
-            return 1;
-        }
-        meta = grid_meta_new();
-        char src[256];
-        snprintf(src, sizeof src, "fccmesh-extract:shape=%s,R=%.17g,r=%.17g,c=%.17g,%.17g,%.17g",
-                 shape_name(sh.kind), sh.R, sh.r, sh.c[0], sh.c[1], sh.c[2]);
-        if (!meta || grid_meta_set(meta, GRID_META_SOURCE, src) || grid_meta_set_u64(meta, "points", points)) {
-            fprintf(stderr, "%s: out of memory\n", prog);
-            grid_free(g);
-            grid_meta_free(meta);
-            return 1;
-        }
+        double mid[3] = {im[0] + (n - 1) / 2.0, im[1] + (n - 1) / 2.0, im[2] + (n - 1) / 2.0};
+        xf_to_world(&xf, mid, sh->c);
     }
+    int lo[3] = {im[0], im[1], im[2]};
+    int hi[3] = {lo[0] + n, lo[1] + n, lo[2] + n};
+    in->object_points = shape_digitise(in->g, sh, lo, hi, 1, NULL);
+    if (in->object_points < 0) {
+        fprintf(stderr, "%s: out of memory digitising the shape\n", prog);
+        return 1;
+    }
+    in->meta = grid_meta_new();
+    char src[256];
+    snprintf(src, sizeof src, "fccmesh-extract:shape=%s,R=%.17g,r=%.17g,c=%.17g,%.17g,%.17g", shape_name(sh->kind),
+             sh->R, sh->r, sh->c[0], sh->c[1], sh->c[2]);
+    if (!in->meta || grid_meta_set(in->meta, GRID_META_SOURCE, src) ||
+        grid_meta_set_u64(in->meta, "points", in->points)) {
+        fprintf(stderr, "%s: out of memory\n", prog);
+        return 1;
+    }
+    return 0;
+}
 
-    /* ---- method: explicit, else the file's, else the lattice's default ----------------- */
-    int need_march = o.out || o.stats;
-    if (!ex && need_march) {
-        const char *stored = grid_meta_get(meta, GRID_META_METHOD);
+/* The method: explicit, else the file's, else the lattice's default (only when marching);
+ * its lattice must be the grid's. 0 or 2. */
+static int choose_method(params *p, const input_grid *in, int need_march)
+{
+    if (!p->ex && need_march) {
+        const char *stored = grid_meta_get(in->meta, GRID_META_METHOD);
         const extractor *se = stored ? extractor_find(stored) : NULL;
-        if (se && se->lattice == kind)
-            ex = se;
+        if (se && se->lattice == p->kind)
+            p->ex = se;
         else
-            ex = extractor_find(kind == LATTICE_FCC ? "delaunay" : "sharp");
-        if (!ex) {
-            grid_free(g);
-            grid_meta_free(meta);
+            p->ex = extractor_find(p->kind == LATTICE_FCC ? "delaunay" : "sharp");
+        if (!p->ex)
             return bad("no --method given and the default for the %s lattice is not built in%s",
-                       lattice_name(kind), "");
-        }
+                       lattice_name(p->kind), "");
     }
-    if (ex && ex->lattice != kind) {
-        grid_free(g);
-        grid_meta_free(meta);
-        return bad("--method %s works on the %s lattice", ex->name, lattice_name(ex->lattice));
-    }
+    if (p->ex && p->ex->lattice != p->kind)
+        return bad("--method %s works on the %s lattice", p->ex->name, lattice_name(p->ex->lattice));
+    return 0;
+}
 
+/* --save-grid (a shape's grid records the method). 0 or 1. */
+static int save_grid(const opts *o, const params *p, input_grid *in)
+{
+    char err[512];
+    if (p->ex && !p->input && grid_meta_set(in->meta, GRID_META_METHOD, p->ex->name)) {
+        fprintf(stderr, "%s: out of memory\n", prog);
+        return 1;
+    }
+    if (grid_file_save(o->save_grid, in->g, in->meta, err, sizeof err)) {
+        fprintf(stderr, "%s: %s\n", prog, err);
+        return 1;
+    }
+    return 0;
+}
+
+/* --out. 0 or 1. */
+static int write_mesh(const opts *o, const params *p, const input_grid *in, const mesh *m)
+{
+    char comment[128], err[512];
+    snprintf(comment, sizeof comment, "fccmesh-extract method=%s lattice=%s", p->ex->name, lattice_name(p->kind));
+    if (mesh_export(o->out, p->fmt, m, grid_xf(in->g), comment, err, sizeof err)) {
+        fprintf(stderr, "%s: %s\n", prog, err);
+        return 1;
+    }
+    return 0;
+}
+
+/* --stats: one JSON line on stdout. 0 or 1. */
+static int print_stats(const params *p, const input_grid *in, const mesh *m, const march_stats *ms, double dt)
+{
+    mesh_topology tp;
+    if (mesh_topology_compute(m, &tp)) {
+        fprintf(stderr, "%s: out of memory computing the topology\n", prog);
+        return 1;
+    }
+    printf("{\"method\":");
+    json_string(stdout, p->ex->name);
+    printf(",\"lattice\":\"%s\",\"input\":", lattice_name(p->kind));
+    if (p->input)
+        json_string(stdout, p->input);
+    else
+        printf("\"%s\"", shape_name(p->sh.kind));
+    printf(",\"points\":%llu,\"object_points\":%lld,\"blocks\":%zu", in->points, in->object_points,
+           grid_block_count(in->g));
+    printf(",\"triangles\":%u,\"vertices\":%u,\"edges\":%llu,\"euler\":%lld,\"components\":%u", tp.triangles,
+           tp.vertices, (unsigned long long)tp.edges, (long long)tp.euler, tp.components);
+    printf(",\"manifold\":%s,\"oriented\":%s,\"boundary_edges\":%llu,\"nonmanifold_edges\":%llu",
+           tp.manifold ? "true" : "false", tp.oriented ? "true" : "false", (unsigned long long)tp.boundary_edges,
+           (unsigned long long)tp.nonmanifold_edges);
+    printf(",\"misoriented_edges\":%llu,\"nonmanifold_vertices\":%u", (unsigned long long)tp.misoriented_edges,
+           tp.nonmanifold_vertices);
+    printf(",\"cells\":%llu,\"unmapped\":%llu,\"nonmanifold\":%llu,\"ms\":%.3f,\"ms_welded\":%.3f}\n",
+           (unsigned long long)ms->cells, (unsigned long long)ms->unmapped, (unsigned long long)ms->nonmanifold, dt,
+           dt);
+    if (fflush(stdout) || ferror(stdout)) {
+        fprintf(stderr, "%s: cannot write the stats: %s\n", prog, strerror(errno));
+        return 1;
+    }
+    return 0;
+}
+
+/* March (timed to the welded mesh), canonicalise, then --out and --stats. 0 or 1. */
+static int march_and_report(const opts *o, const params *p, const input_grid *in)
+{
+    mesh m;
+    march_stats ms = {0};
+    double t0 = now_ms();
+    int r = march_welded(in->g, p->ex, &m, &ms); /* welded as marched, no sort (march/fcc/fcc_weld.h) */
+    double dt = now_ms() - t0;
+    /* files stay canonical (byte-comparable with the daemon's mesh): sorted after timing */
+    if (!r)
+        r = mesh_canonicalize(&m);
+    if (r) {
+        fprintf(stderr, "%s: out of memory while marching\n", prog);
+        return 1;
+    }
     int status = 0;
-    if (o.save_grid) {
-        if (ex && !input && grid_meta_set(meta, GRID_META_METHOD, ex->name))
-            status = 1, fprintf(stderr, "%s: out of memory\n", prog);
-        else if (grid_file_save(o.save_grid, g, meta, err, sizeof err))
-            status = 1, fprintf(stderr, "%s: %s\n", prog, err);
-    }
+    if (o->out)
+        status = write_mesh(o, p, in, &m);
+    if (!status && o->stats)
+        status = print_stats(p, in, &m, &ms, dt);
+    mesh_free(&m);
+    return status;
+}
 
-    if (!status && need_march) {
-        mesh m;
-        march_stats ms = {0};
-        double t0 = now_ms();
-        int r = march_welded(g, ex, &m, &ms); /* welded as marched, no sort (march/fcc/fcc_weld.h) */
-        double dt = now_ms() - t0;
-        /* files stay canonical (byte-comparable with the daemon's mesh): sorted after timing */
-        if (!r)
-            r = mesh_canonicalize(&m);
-        if (r) {
-            fprintf(stderr, "%s: out of memory while marching\n", prog);
-            status = 1;
-        }
-        if (!status && o.out) {
-            char comment[128];
-            snprintf(comment, sizeof comment, "fccmesh-extract method=%s lattice=%s", ex->name, lattice_name(kind));
-            if (mesh_export(o.out, fmt, &m, grid_xf(g), comment, err, sizeof err)) {
-                fprintf(stderr, "%s: %s\n", prog, err);
-                status = 1;
-            }
-        }
-        if (!status && o.stats) {
-            mesh_topology tp;
-            if (mesh_topology_compute(&m, &tp)) {
-                fprintf(stderr, "%s: out of memory computing the topology\n", prog);
-                status = 1;
-            } else {
-                printf("{\"method\":");
-                json_string(stdout, ex->name);
-                printf(",\"lattice\":\"%s\",\"input\":", lattice_name(kind));
-                if (input)
-                    json_string(stdout, input);
-                else
-                    printf("\"%s\"", shape_name(sh.kind));
-                printf(",\"points\":%llu,\"object_points\":%lld,\"blocks\":%zu", points, object_points,
-                       grid_block_count(g));
-                printf(",\"triangles\":%u,\"vertices\":%u,\"edges\":%llu,\"euler\":%lld,\"components\":%u",
-                       tp.triangles, tp.vertices, (unsigned long long)tp.edges, (long long)tp.euler, tp.components);
-                printf(",\"manifold\":%s,\"oriented\":%s,\"boundary_edges\":%llu,\"nonmanifold_edges\":%llu",
-                       tp.manifold ? "true" : "false", tp.oriented ? "true" : "false",
-                       (unsigned long long)tp.boundary_edges, (unsigned long long)tp.nonmanifold_edges);
-                printf(",\"misoriented_edges\":%llu,\"nonmanifold_vertices\":%u",
-                       (unsigned long long)tp.misoriented_edges, tp.nonmanifold_vertices);
-                printf(",\"cells\":%llu,\"unmapped\":%llu,\"nonmanifold\":%llu,\"ms\":%.3f,\"ms_welded\":%.3f}\n",
-                       (unsigned long long)ms.cells, (unsigned long long)ms.unmapped,
-                       (unsigned long long)ms.nonmanifold, dt, dt);
-                if (fflush(stdout) || ferror(stdout)) {
-                    fprintf(stderr, "%s: cannot write the stats: %s\n", prog, strerror(errno));
-                    status = 1;
-                }
-            }
-        }
-        if (!r)
-            mesh_free(&m);
-    }
-    grid_free(g);
-    grid_meta_free(meta);
+int main(int argc, char **argv)
+{
+    opts o = {0};
+    int status = parse_args(argc, argv, &o);
+    if (status >= 0)
+        return status;
+    params p;
+    if (check_opts(&o, &p))
+        return 2;
+    input_grid in = {0};
+    status = p.input ? load_grid(&o, &p, &in) : make_shape_grid(&o, &p, &in);
+    int need_march = o.out || o.stats;
+    if (!status)
+        status = choose_method(&p, &in, need_march);
+    if (!status && o.save_grid)
+        status = save_grid(&o, &p, &in);
+    if (!status && need_march)
+        status = march_and_report(&o, &p, &in);
+    grid_free(in.g);
+    grid_meta_free(in.meta);
     return status;
 }
