@@ -1,1 +1,1 @@
-fccmesh_test(mesh_canonical SOURCES test_mesh.c LIBS fcc_march fcc_grid)
+fccmesh_test(mesh_canonical SOURCES test_mesh.c LIBS fcc_mesh fcc_grid)
