@@ -52,7 +52,7 @@ enable_testing()
 
 # Libraries in pipeline order (base/ first: every library links fcc_base); each folder owns its
 # CMakeLists.txt.
-foreach(dir base grid march sim proto drivers daemon web tools bench tests)
+foreach(dir base grid mesh march sim proto drivers daemon web tools bench tests)
   if(EXISTS ${CMAKE_SOURCE_DIR}/${dir}/CMakeLists.txt)
     add_subdirectory(${dir})
   endif()

@@ -5,7 +5,7 @@
 #include <stddef.h>
 #include <stdint.h>
 #include "grid/grid.h"
-#include "march/mesh.h"
+#include "mesh/mesh.h"
 #include "sim/scene.h"
 
 typedef struct wmesh { /* a world-space triangle mesh */

@@ -13,7 +13,7 @@
 #define FCCMESH_DAEMON_FEED_H
 #include <stddef.h>
 #include <stdint.h>
-#include "march/delta.h"
+#include "mesh/delta.h"
 #include "proto/proto.h"
 
 typedef struct feed feed;

@@ -11,7 +11,7 @@
 #define FCCMESH_DAEMON_PUBLISHER_H
 #include <stdint.h>
 #include "daemon/feed.h"
-#include "march/delta.h"
+#include "mesh/delta.h"
 
 typedef struct publisher publisher;
 

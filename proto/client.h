@@ -3,7 +3,7 @@
  * Not installed. */
 #ifndef FCCMESH_PROTO_CLIENT_H
 #define FCCMESH_PROTO_CLIENT_H
-#include "march/delta.h"
+#include "mesh/delta.h"
 #include "proto/fccmesh.h"
 #include "proto/proto.h"
 

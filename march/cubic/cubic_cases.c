@@ -1,0 +1,734 @@
+/* Generator of the sharp and dmc case tables (see cubic_cases.h and
+ * docs/sharp-boundary.md). Everything is derived from the cube: faces from their normals,
+ * face regions from the corner bits, components and curves by cancelling directed segments.
+ *
+ * Cell vertex ids: 0..7 corners, 8..19 edge midpoints (8 + edge index), 20.. centres.
+ * Positions are kept doubled (corner 0/2, midpoint 1) until the table is written.
+ */
+#include "march/cubic/cubic_cases.h"
+#include <pthread.h>
+#include <stdlib.h>
+#include <string.h>
+#include "mesh/mesh.h"
+
+enum { MODE_SHARP, MODE_DMC };
+
+#define MAXSEG 64
+#define MAXPOLY 6
+
+typedef struct seg { uint8_t a, b; } seg;
+
+typedef struct face_region {
+    int nseg;
+    seg s[8];          /* directed boundary of the region, region on the left seen from outside */
+    int npoly;         /* polygon vertices (for the flat case), CCW seen from outside */
+    uint8_t poly[MAXPOLY];
+} face_region;
+
+static int face_corner[6][4];   /* CCW seen from outside */
+static int edge_of[8][8];       /* corner pair -> edge index, -1 if not a cube edge */
+
+static void geometry_init(void)
+{
+    int ne = 0;
+    for (int i = 0; i < 8; i++)
+        for (int j = 0; j < 8; j++)
+            edge_of[i][j] = -1;
+    for (int i = 0; i < 8; i++)
+        for (int a = 0; a < 3; a++)
+            if (!(i & (1 << a))) {
+                int j = i | (1 << a);
+                edge_of[i][j] = edge_of[j][i] = ne++;
+            }
+    for (int a = 0; a < 3; a++)
+        for (int s = 0; s < 2; s++) {
+            int b = (a + 1) % 3, c = (a + 2) % 3;
+            /* (b,c) = (0,0),(1,0),(1,1),(0,1): CCW seen from +e_a since e_b x e_c = e_a */
+            int uv[4][2] = {{0, 0}, {1, 0}, {1, 1}, {0, 1}};
+            int *f = face_corner[2 * a + s];
+            for (int k = 0; k < 4; k++) {
+                int q = k;
+                if (!s)
+                    q = (4 - k) % 4; /* reversed for the -e_a face */
+                f[k] = (s << a) | (uv[q][0] << b) | (uv[q][1] << c);
+            }
+        }
+}
+
+static int mid_id(int i, int j) { return 8 + edge_of[i][j]; }
+
+/* Face region for the sharp method: corners only. */
+static void face_sharp(const int f[4], unsigned occ, unsigned sb, int thin, face_region *r)
+{
+    int n = 0, miss = -1;
+    memset(r, 0, sizeof *r);
+    for (int k = 0; k < 4; k++) {
+        if (occ >> f[k] & 1)
+            n++;
+        else
+            miss = k;
+    }
+    if (n == 4) {
+        for (int k = 0; k < 4; k++) {
+            r->s[r->nseg++] = (seg){(uint8_t)f[k], (uint8_t)f[(k + 1) % 4]};
+            r->poly[r->npoly++] = (uint8_t)f[k];
+        }
+    } else if (n == 3) {
+        int p1 = f[(miss + 1) % 4], rc = f[(miss + 2) % 4], p3 = f[(miss + 3) % 4];
+        if ((sb >> rc & 1) && !thin)
+            return; /* diagonal p1-p3 blocked by the boundary point rc (rule B), unless an arm is thin */
+        r->s[0] = (seg){(uint8_t)p1, (uint8_t)rc};
+        r->s[1] = (seg){(uint8_t)rc, (uint8_t)p3};
+        r->s[2] = (seg){(uint8_t)p3, (uint8_t)p1};
+        r->nseg = 3;
+        r->poly[0] = (uint8_t)p1;
+        r->poly[1] = (uint8_t)rc;
+        r->poly[2] = (uint8_t)p3;
+        r->npoly = 3;
+    }
+}
+
+/* Face region for dmc: the object part of the face, cut at edge midpoints; two diagonal
+ * object corners are joined. */
+static void face_dmc(const int f[4], unsigned occ, face_region *r)
+{
+    memset(r, 0, sizeof *r);
+    int o[4], n = 0;
+    for (int k = 0; k < 4; k++)
+        n += o[k] = occ >> f[k] & 1;
+    if (!n)
+        return;
+    /* perimeter pieces */
+    int exit_m[2], entry_m[2], nx = 0, nn = 0;
+    for (int k = 0; k < 4; k++) {
+        int a = f[k], b = f[(k + 1) % 4];
+        if (o[k] && o[(k + 1) % 4])
+            r->s[r->nseg++] = (seg){(uint8_t)a, (uint8_t)b};
+        else if (o[k]) {
+            r->s[r->nseg++] = (seg){(uint8_t)a, (uint8_t)mid_id(a, b)};
+            exit_m[nx++] = mid_id(a, b);
+        } else if (o[(k + 1) % 4]) {
+            r->s[r->nseg++] = (seg){(uint8_t)mid_id(a, b), (uint8_t)b};
+            entry_m[nn++] = mid_id(a, b);
+        }
+    }
+    if (nx == 1) {
+        r->s[r->nseg++] = (seg){(uint8_t)exit_m[0], (uint8_t)entry_m[0]};
+    } else if (nx == 2) {
+        /* perimeter order: exit_m[0] is followed (CCW) by entry_m[?]. Joining the two object
+         * corners: the cut from an exit goes to the entry of the other arc, i.e. the entry
+         * that comes right after it along the perimeter. */
+        int perim[8], np = 0;
+        for (int k = 0; k < 4; k++) {
+            perim[np++] = f[k];
+            perim[np++] = mid_id(f[k], f[(k + 1) % 4]);
+        }
+        for (int e = 0; e < 2; e++) {
+            int pos = 0;
+            while (perim[pos] != exit_m[e])
+                pos++;
+            int q = (pos + 1) % 8;
+            while (perim[q] != entry_m[0] && perim[q] != entry_m[1])
+                q = (q + 1) % 8;
+            r->s[r->nseg++] = (seg){(uint8_t)exit_m[e], (uint8_t)perim[q]};
+        }
+    }
+}
+
+/* doubled position of a cell vertex id (corners and midpoints) */
+static void vpos2(int id, int p[3])
+{
+    if (id < 8) {
+        for (int a = 0; a < 3; a++)
+            p[a] = 2 * (id >> a & 1);
+        return;
+    }
+    int e = id - 8;
+    for (int i = 0; i < 8; i++)
+        for (int j = i + 1; j < 8; j++)
+            if (edge_of[i][j] == e) {
+                for (int a = 0; a < 3; a++)
+                    p[a] = (i >> a & 1) + (j >> a & 1);
+                return;
+            }
+}
+
+typedef struct builder {
+    ct_tri *t;
+    uint32_t n, cap;
+    int fail;
+} builder;
+
+static void put_tri(builder *b, const int16_t v[3][3])
+{
+    if (b->n == b->cap) {
+        uint32_t cap = b->cap ? 2 * b->cap : 4096;
+        ct_tri *t = realloc(b->t, cap * sizeof *t);
+        if (!t) {
+            b->fail = 1;
+            return;
+        }
+        b->t = t;
+        b->cap = cap;
+    }
+    memcpy(b->t[b->n++].v, v, sizeof(int16_t[3][3]));
+}
+
+static void key_of(int id, const int16_t centre[3], int16_t out[3])
+{
+    if (id == 255) {
+        memcpy(out, centre, 3 * sizeof *out);
+        return;
+    }
+    int p[3];
+    vpos2(id, p);
+    for (int a = 0; a < 3; a++)
+        out[a] = (int16_t)(p[a] * (VKEY_DEN / 2));
+}
+
+static void emit(builder *b, int x, int y, int z, const int16_t centre[3])
+{
+    int16_t v[3][3];
+    key_of(x, centre, v[0]);
+    key_of(y, centre, v[1]);
+    key_of(z, centre, v[2]);
+    put_tri(b, v);
+}
+
+static int coplanar(const uint8_t *cyc, int k)
+{
+    if (k <= 3)
+        return 1;
+    int p0[3], p1[3], p2[3];
+    vpos2(cyc[0], p0);
+    int nrm[3] = {0, 0, 0}, found = 0;
+    for (int i = 1; i < k && !found; i++)
+        for (int j = i + 1; j < k && !found; j++) {
+            vpos2(cyc[i], p1);
+            vpos2(cyc[j], p2);
+            int u[3] = {p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]};
+            int w[3] = {p2[0] - p0[0], p2[1] - p0[1], p2[2] - p0[2]};
+            nrm[0] = u[1] * w[2] - u[2] * w[1];
+            nrm[1] = u[2] * w[0] - u[0] * w[2];
+            nrm[2] = u[0] * w[1] - u[1] * w[0];
+            found = nrm[0] || nrm[1] || nrm[2];
+        }
+    for (int i = 1; i < k; i++) {
+        vpos2(cyc[i], p1);
+        if ((p1[0] - p0[0]) * nrm[0] + (p1[1] - p0[1]) * nrm[1] + (p1[2] - p0[2]) * nrm[2])
+            return 0;
+    }
+    return 1;
+}
+
+/* Build the patch of one cell; appends triangles to b, returns flags. */
+static unsigned build_cell(builder *b, int mode, unsigned occ, unsigned sb, unsigned thin)
+{
+    face_region fr[6];
+    unsigned thin_rc = 0; /* right-angle corners of the unblocked thin faces: not kept sharp here */
+    for (int f = 0; f < 6; f++) {
+        if (thin >> f & 1) {
+            int k = 0;
+            while (occ >> face_corner[f][k] & 1)
+                k++;
+            thin_rc |= 1u << face_corner[f][(k + 2) % 4];
+        }
+        if (mode == MODE_SHARP)
+            face_sharp(face_corner[f], occ, sb, (int)(thin >> f & 1), &fr[f]);
+        else
+            face_dmc(face_corner[f], occ, &fr[f]);
+    }
+    /* components of faces: joined when one face holds a->b and the other b->a */
+    int comp[6];
+    for (int f = 0; f < 6; f++)
+        comp[f] = f;
+    for (int f = 0; f < 6; f++)
+        for (int g = f + 1; g < 6; g++)
+            for (int i = 0; i < fr[f].nseg; i++)
+                for (int j = 0; j < fr[g].nseg; j++)
+                    if (fr[f].s[i].a == fr[g].s[j].b && fr[f].s[i].b == fr[g].s[j].a) {
+                        int cf = comp[f], cg = comp[g];
+                        for (int h = 0; h < 6; h++)
+                            if (comp[h] == cg)
+                                comp[h] = cf;
+                    }
+    unsigned flags = 0;
+    for (int c = 0; c < 6; c++) {
+        seg s[MAXSEG];
+        int ns = 0, any = 0;
+        unsigned corners = 0;
+        for (int f = 0; f < 6; f++)
+            if (comp[f] == c && fr[f].nseg) {
+                any = 1;
+                for (int i = 0; i < fr[f].nseg; i++) {
+                    seg q = fr[f].s[i];
+                    int k;
+                    for (k = 0; k < ns; k++)
+                        if (s[k].a == q.b && s[k].b == q.a)
+                            break;
+                    if (k < ns)
+                        s[k] = s[--ns];
+                    else
+                        s[ns++] = q;
+                    if (q.a < 8)
+                        corners |= 1u << q.a;
+                }
+            }
+        if (!any || !ns)
+            continue; /* no face, or a closed component (the whole cube surface) */
+        unsigned on_curve = 0;
+        for (int i = 0; i < ns; i++)
+            if (s[i].a < 8)
+                on_curve |= 1u << s[i].a;
+        int16_t centre[3] = {0, 0, 0};
+        if (mode == MODE_SHARP && !((corners & ~on_curve) & ~(sb & ~thin_rc))) {
+            /* flat: the component's face polygons, turned to face into the cell */
+            flags |= CT_FLAT;
+            for (int f = 0; f < 6; f++)
+                if (comp[f] == c && fr[f].npoly)
+                    for (int j = 1; j + 1 < fr[f].npoly; j++)
+                        emit(b, fr[f].poly[0], fr[f].poly[j + 1], fr[f].poly[j], centre);
+            continue;
+        }
+        /* spanned: trace the curve into cycles */
+        int used[MAXSEG] = {0}, ncyc = 0;
+        for (int st = 0; st < ns; st++) {
+            if (used[st])
+                continue;
+            uint8_t cyc[MAXSEG];
+            int k = 0, cur = st;
+            for (;;) {
+                used[cur] = 1;
+                cyc[k++] = s[cur].a;
+                int nxt = -1, outs = 0;
+                for (int i = 0; i < ns; i++)
+                    if (s[i].a == s[cur].b) {
+                        outs++;
+                        if (!used[i] && nxt < 0)
+                            nxt = i;
+                    }
+                if (outs > 1)
+                    flags |= CT_REPEAT | CT_UNMAPPED;
+                if (nxt < 0)
+                    break;
+                cur = nxt;
+            }
+            ncyc++;
+            if (k < 3)
+                continue;
+            if (k > 6 || ncyc > 1)
+                flags |= CT_UNMAPPED; /* longer than P6's hexagon, or a second curve */
+            if (mode == MODE_DMC || coplanar(cyc, k)) {
+                for (int j = 1; j + 1 < k; j++)
+                    emit(b, cyc[0], cyc[j + 1], cyc[j], centre);
+            } else {
+                unsigned distinct = 0;
+                int sum[3] = {0, 0, 0}, nd = 0;
+                for (int j = 0; j < k; j++)
+                    if (!(distinct >> cyc[j] & 1)) {
+                        distinct |= 1u << cyc[j];
+                        nd++;
+                        for (int a = 0; a < 3; a++)
+                            sum[a] += cyc[j] >> a & 1;
+                    }
+                for (int a = 0; a < 3; a++)
+                    centre[a] = (int16_t)(sum[a] * (VKEY_DEN / nd));
+                flags |= CT_CENTRE;
+                for (int j = 0; j < k; j++)
+                    emit(b, 255, cyc[(j + 1) % k], cyc[j], centre);
+            }
+        }
+    }
+    return flags;
+}
+
+/* ---- compound configurations P7, P8, P9 (docs/sharp-boundary.md) ---- */
+
+static int popcount8(unsigned v) { return __builtin_popcount(v & 255u); }
+
+/* emit the triangle (p, q, r) of key positions with its normal pointing away from the cube
+ * centre (out > 0) or towards it (out < 0); both orientations if out == 0 */
+static void emit_keys(builder *b, const int16_t p[3], const int16_t q[3], const int16_t r[3], int out)
+{
+    const int h = VKEY_DEN / 2;
+    long long u[3], w[3], c[3];
+    for (int a = 0; a < 3; a++) {
+        u[a] = q[a] - p[a];
+        w[a] = r[a] - p[a];
+        c[a] = (long long)p[a] + q[a] + r[a] - 3 * h;
+    }
+    long long n0 = u[1] * w[2] - u[2] * w[1], n1 = u[2] * w[0] - u[0] * w[2], n2 = u[0] * w[1] - u[1] * w[0];
+    long long d = n0 * c[0] + n1 * c[1] + n2 * c[2];
+    int16_t v[3][3];
+    memcpy(v[0], p, sizeof v[0]);
+    memcpy(v[1], q, sizeof v[1]);
+    memcpy(v[2], r, sizeof v[2]);
+    if (out == 0) {
+        put_tri(b, v);
+        memcpy(v[1], r, sizeof v[1]);
+        memcpy(v[2], q, sizeof v[2]);
+        put_tri(b, v);
+        return;
+    }
+    if ((d < 0) == (out > 0)) {
+        memcpy(v[1], r, sizeof v[1]);
+        memcpy(v[2], q, sizeof v[2]);
+    }
+    put_tri(b, v);
+}
+
+static void corner_key(int c, int16_t k[3])
+{
+    for (int a = 0; a < 3; a++)
+        k[a] = (int16_t)((c >> a & 1) * VKEY_DEN);
+}
+
+static void emit_corners(builder *b, int p, int q, int r, int out)
+{
+    int16_t kp[3], kq[3], kr[3];
+    corner_key(p, kp);
+    corner_key(q, kq);
+    corner_key(r, kr);
+    emit_keys(b, kp, kq, kr, out);
+}
+
+/* Isomorphism class of a graph on 4 vertices given by its edges (pairs of vertex ids 0..3),
+ * numbered as the paper's Fig. 7 is read here: by edge count, then 2 edges: adjacent 3,
+ * disjoint 4; 3 edges: triangle 5, star 6, path 7; 4 edges: 4-cycle 8, triangle + pendant 9;
+ * 5 edges 10; 6 edges 11; no edge 1, one edge 2. */
+static int graph4_class(const int (*edge)[2], int ne)
+{
+    int deg[4] = {0, 0, 0, 0};
+    for (int i = 0; i < ne; i++) {
+        deg[edge[i][0]]++;
+        deg[edge[i][1]]++;
+    }
+    int maxd = 0, zeros = 0;
+    for (int v = 0; v < 4; v++) {
+        if (deg[v] > maxd)
+            maxd = deg[v];
+        zeros += !deg[v];
+    }
+    switch (ne) {
+    case 0: return 1;
+    case 1: return 2;
+    case 2: return maxd == 2 ? 3 : 4;
+    case 3: return zeros ? 5 : maxd == 3 ? 6 : 7;
+    case 4: return maxd == 2 ? 8 : 9;
+    case 5: return 10;
+    default: return 11;
+    }
+}
+
+/* Choose the patches: each candidate patch covers some of the cuberille's boundary paths;
+ * want[p] = 1 for the paths of G (continued by a non-empty neighbour), 0 for the others (to
+ * be closed inside the cuberille). Minimise, in order: paths of G not covered; paths whose
+ * coverage parity differs from want; paths not covered at all; patches; the subset index. */
+static unsigned choose_patches(int npatch, const unsigned *cover, int npath, const int *want)
+{
+    unsigned best = 0;
+    int b0 = 1 << 30, b1 = 0, b2 = 0, bn = 0;
+    for (unsigned t = 0; t < 1u << npatch; t++) {
+        int d0 = 0, d1 = 0, d2 = 0;
+        for (int p = 0; p < npath; p++) {
+            int c = 0;
+            for (int i = 0; i < npatch; i++)
+                c += (t >> i & 1) && (cover[i] >> p & 1);
+            d0 += want[p] && c == 0;
+            d1 += (c & 1) != want[p];
+            d2 += c == 0;
+        }
+        int n = __builtin_popcount(t);
+        int better = d0 != b0 ? d0 < b0 : d1 != b1 ? d1 < b1 : d2 != b2 ? d2 < b2 : n < bn;
+        if (better) {
+            best = t;
+            b0 = d0;
+            b1 = d1;
+            b2 = d2;
+            bn = n;
+        }
+    }
+    return best;
+}
+
+/* 1 if every path is covered an even number of times: the chosen patches close up alone */
+static int patches_closed(int npatch, const unsigned *cover, int npath, unsigned t)
+{
+    for (int p = 0; p < npath; p++) {
+        int c = 0;
+        for (int i = 0; i < npatch; i++)
+            c += (t >> i & 1) && (cover[i] >> p & 1);
+        if (c & 1)
+            return 0;
+    }
+    return 1;
+}
+
+/* P7: tetrahedron tet (4 corners, pairwise face diagonals), emptiness byte eb */
+static void build_p7(builder *b, unsigned tet, unsigned eb, ct_entry *e)
+{
+    int vid[8], nv = 0, corner[4];
+    for (int c = 0; c < 8; c++)
+        if (tet >> c & 1) {
+            vid[c] = nv;
+            corner[nv++] = c;
+        }
+    /* path f: the tetrahedron's edge on face f */
+    int edge[6][2], want[6], gl[6][2], ng = 0;
+    for (int f = 0; f < 6; f++) {
+        int k = 0;
+        for (int j = 0; j < 4; j++)
+            if (tet >> face_corner[f][j] & 1)
+                edge[f][k++] = vid[face_corner[f][j]];
+        want[f] = !(eb >> f & 1);
+        if (want[f]) {
+            gl[ng][0] = edge[f][0];
+            gl[ng][1] = edge[f][1];
+            ng++;
+        }
+    }
+    /* patch i: the triangle without vertex i */
+    unsigned cover[4];
+    for (int i = 0; i < 4; i++) {
+        cover[i] = 0;
+        for (int f = 0; f < 6; f++)
+            if (edge[f][0] != i && edge[f][1] != i)
+                cover[i] |= 1u << f;
+    }
+    unsigned t = choose_patches(4, cover, 6, want);
+    int closed = patches_closed(4, cover, 6, t);
+    e->first = b->n;
+    for (int i = 0; i < 4; i++)
+        if (t >> i & 1) {
+            int q[3], k = 0;
+            for (int j = 0; j < 4; j++)
+                if (j != i)
+                    q[k++] = corner[j];
+            emit_corners(b, q[0], q[1], q[2], closed ? 1 : 0);
+        }
+    e->n = (uint16_t)(b->n - e->first);
+    e->flags = (uint8_t)(CT_P7 | (closed ? 0 : CT_NONMANIFOLD));
+    e->cls = (uint8_t)graph4_class((const int(*)[2])gl, ng);
+}
+
+/* P8: corner a with partners a^3, a^5, a^6 and antipode a^7, emptiness byte eb */
+static void build_p8(builder *b, int a, unsigned eb, ct_entry *e)
+{
+    const int x[3] = {a ^ 6, a ^ 5, a ^ 3}, ap = a ^ 7;
+    /* paths 0..2: a - x[i] (on the face of a not crossing axis i... found by search);
+     * paths 3..5: antipode - x[i] (cube edges, never continued by the graph) */
+    int want[6] = {0, 0, 0, 0, 0, 0}, ng = 0;
+    for (int f = 0; f < 6; f++) {
+        int has_a = 0, which = -1;
+        for (int j = 0; j < 4; j++) {
+            has_a |= face_corner[f][j] == a;
+            for (int i = 0; i < 3; i++)
+                if (face_corner[f][j] == x[i])
+                    which = i;
+        }
+        if (has_a && which >= 0 && !(eb >> f & 1)) {
+            want[which] = 1;
+            ng++;
+        }
+    }
+    /* patch i: the skew quad a - x[j] - antipode - x[k], {j, k} = the two others than i */
+    unsigned cover[3];
+    for (int i = 0; i < 3; i++) {
+        int j = (i + 1) % 3, k = (i + 2) % 3;
+        cover[i] = 1u << j | 1u << k | 1u << (3 + j) | 1u << (3 + k);
+    }
+    unsigned t = choose_patches(3, cover, 6, want);
+    int closed = patches_closed(3, cover, 6, t);
+    e->first = b->n;
+    for (int i = 0; i < 3; i++)
+        if (t >> i & 1) {
+            int cyc[4] = {a, x[(i + 1) % 3], ap, x[(i + 2) % 3]};
+            int16_t k[4][3], ctr[3];
+            for (int m = 0; m < 4; m++)
+                corner_key(cyc[m], k[m]);
+            for (int c = 0; c < 3; c++)
+                ctr[c] = (int16_t)((k[0][c] + k[1][c] + k[2][c] + k[3][c]) / 4);
+            for (int m = 0; m < 4; m++)
+                emit_keys(b, ctr, k[m], k[(m + 1) % 4], closed ? 1 : 0);
+        }
+    e->n = (uint16_t)(b->n - e->first);
+    e->flags = (uint8_t)(CT_P8 | CT_CENTRE | (closed ? 0 : CT_NONMANIFOLD));
+    e->cls = (uint8_t)(1 + ng);
+}
+
+/* P9 (occ has 6 corners, the two missing ones w1, w2 a diagonal of face f): the square of
+ * the opposite face split along its diagonal p'q' (the same chain as the flat patch), and
+ * the rectangle p q q' p' through the cube meeting it at p'q', emitted two-sided: three
+ * patches at one edge. Returns 1 if occ is P9. */
+static int build_p9(builder *b, unsigned occ, ct_entry *e)
+{
+    if (popcount8(occ) != 6)
+        return 0;
+    unsigned miss = ~occ & 255u;
+    for (int f = 0; f < 6; f++) {
+        const int *fc = face_corner[f];
+        for (int d = 0; d < 2; d++) {
+            if (miss != (1u << fc[d] | 1u << fc[d + 2]))
+                continue;
+            int axis = f / 2, p = fc[d + 1], q = fc[(d + 3) % 4];
+            int pp = p ^ (1 << axis), qq = q ^ (1 << axis), w1 = fc[d] ^ (1 << axis), w2 = fc[d + 2] ^ (1 << axis);
+            e->first = b->n;
+            emit_corners(b, pp, w1, qq, -1);
+            emit_corners(b, pp, w2, qq, -1);
+            emit_corners(b, p, pp, qq, 0);
+            emit_corners(b, p, qq, q, 0);
+            e->n = (uint16_t)(b->n - e->first);
+            e->flags = CT_P9 | CT_NONMANIFOLD | CT_FLAT;
+            return 1;
+        }
+    }
+    return 0;
+}
+
+static int is_tetra(unsigned occ) { return occ == 0x96u || occ == 0x69u; }
+static int p8_corner(unsigned occ)
+{
+    for (int a = 0; a < 8; a++)
+        if (occ == (1u << a | 1u << (a ^ 3) | 1u << (a ^ 5) | 1u << (a ^ 6) | 1u << (a ^ 7)))
+            return a;
+    return -1;
+}
+
+static cuberille_table T_SHARP, T_DMC;
+static ct_entry *E_SHARP, *E_DMC, *E_CTX, *E_UB;
+
+/* faces with 3 object corners whose right-angle corner is a boundary point: their diagonal is
+ * blocked (rule B) unless one of its arms is thin (ct_thin_faces) */
+static unsigned thin_eligible(unsigned occ, unsigned sb)
+{
+    unsigned el = 0;
+    for (int f = 0; f < 6; f++) {
+        const int *fc = face_corner[f];
+        int n = 0, miss = -1;
+        for (int k = 0; k < 4; k++) {
+            if (occ >> fc[k] & 1)
+                n++;
+            else
+                miss = k;
+        }
+        if (n == 3 && (sb >> fc[(miss + 2) % 4] & 1))
+            el |= 1u << f;
+    }
+    return el;
+}
+enum { NCTX = (2 + 8) * 64 };
+static pthread_once_t ONCE = PTHREAD_ONCE_INIT;
+
+static void build_all(void)
+{
+    geometry_init();
+    builder bs = {0}, bd = {0};
+    E_SHARP = calloc(65536, sizeof *E_SHARP);
+    E_DMC = calloc(256, sizeof *E_DMC);
+    E_CTX = calloc(NCTX, sizeof *E_CTX);
+    E_UB = NULL;
+    if (!E_SHARP || !E_DMC || !E_CTX)
+        goto fail;
+    for (unsigned eb = 0; eb < 64; eb++) {
+        build_p7(&bs, 0x96u, eb, &E_CTX[eb]);
+        build_p7(&bs, 0x69u, eb, &E_CTX[64 + eb]);
+        for (int a = 0; a < 8; a++)
+            build_p8(&bs, a, eb, &E_CTX[(2 + a) * 64 + eb]);
+    }
+    for (unsigned idx = 0; idx < 65536; idx++) {
+        unsigned occ = idx & 255, sb = idx >> 8;
+        if (sb & ~occ)
+            continue;
+        if (sb == occ) {
+            int a = p8_corner(occ);
+            if (is_tetra(occ) || a >= 0) {
+                E_SHARP[idx].ctx = (uint16_t)(1 + (is_tetra(occ) ? (occ == 0x96u ? 0 : 64) : (2 + a) * 64));
+                E_SHARP[idx].flags = is_tetra(occ) ? CT_P7 : CT_P8;
+                continue;
+            }
+            if (build_p9(&bs, occ, &E_SHARP[idx]))
+                continue;
+        }
+        for (int f = 0; f < 6; f++) {
+            const int *fc = face_corner[f];
+            unsigned m = (occ >> fc[0] & 1) | (occ >> fc[1] & 1) << 1 | (occ >> fc[2] & 1) << 2 | (occ >> fc[3] & 1) << 3;
+            if (m == 5u || m == 10u)
+                E_SHARP[idx].dface |= (uint8_t)(1u << f);
+        }
+        E_SHARP[idx].first = bs.n;
+        E_SHARP[idx].flags = (uint8_t)build_cell(&bs, MODE_SHARP, occ, sb, 0);
+        E_SHARP[idx].n = (uint16_t)(bs.n - E_SHARP[idx].first);
+    }
+    /* thin-arm variants: for every subset U != 0 of the eligible faces, the regular
+     * construction with the diagonals of the faces in U unblocked */
+    uint32_t nub = 0;
+    for (unsigned idx = 0; idx < 65536; idx++) {
+        unsigned occ = idx & 255, sb = idx >> 8;
+        if (sb & ~occ)
+            continue;
+        E_SHARP[idx].elig = (uint8_t)thin_eligible(occ, sb);
+        if (E_SHARP[idx].elig)
+            nub += (1u << popcount8(E_SHARP[idx].elig)) - 1;
+    }
+    E_UB = calloc(nub ? nub : 1, sizeof *E_UB);
+    if (!E_UB)
+        goto fail;
+    nub = 0;
+    for (unsigned idx = 0; idx < 65536; idx++) {
+        unsigned el = E_SHARP[idx].elig, occ = idx & 255, sb = idx >> 8;
+        if (!el || (sb & ~occ))
+            continue;
+        E_SHARP[idx].ub = nub + 1;
+        unsigned nv = 1u << popcount8(el);
+        for (unsigned j = 1; j < nv; j++) {
+            unsigned u = ct_pdep(j, el);
+            ct_entry *e = &E_UB[nub++];
+            e->first = bs.n;
+            e->flags = (uint8_t)build_cell(&bs, MODE_SHARP, occ, sb, u);
+            e->n = (uint16_t)(bs.n - e->first);
+            e->dface = E_SHARP[idx].dface;
+            if ((E_SHARP[idx].flags & (CT_P7 | CT_P8 | CT_P9)) && !E_SHARP[idx].dface) {
+                /* a compound configuration with a thin arm: its diagonal faces */
+                for (int f = 0; f < 6; f++) {
+                    const int *fc = face_corner[f];
+                    unsigned m = (occ >> fc[0] & 1) | (occ >> fc[1] & 1) << 1 | (occ >> fc[2] & 1) << 2 | (occ >> fc[3] & 1) << 3;
+                    if (m == 5u || m == 10u)
+                        e->dface |= (uint8_t)(1u << f);
+                }
+            }
+        }
+    }
+    for (unsigned occ = 0; occ < 256; occ++) {
+        E_DMC[occ].first = bd.n;
+        E_DMC[occ].flags = (uint8_t)build_cell(&bd, MODE_DMC, occ, 0, 0);
+        E_DMC[occ].n = (uint16_t)(bd.n - E_DMC[occ].first);
+    }
+    if (bs.fail || bd.fail)
+        goto fail;
+    T_SHARP = (cuberille_table){E_SHARP, bs.t, bs.n, E_CTX, NCTX, E_UB, nub, {{0}}};
+    T_DMC = (cuberille_table){E_DMC, bd.t, bd.n, NULL, 0, NULL, 0, {{0}}};
+    for (int f = 0; f < 6; f++)
+        for (int k = 0; k < 4; k++)
+            T_SHARP.fc[f][k] = T_DMC.fc[f][k] = (uint8_t)face_corner[f][k];
+    return;
+fail:
+    free(E_SHARP);
+    free(E_DMC);
+    free(E_CTX);
+    free(E_UB);
+    free(bs.t);
+    free(bd.t);
+    E_SHARP = E_DMC = E_CTX = E_UB = NULL;
+}
+
+const cuberille_table *cuberille_table_sharp(void)
+{
+    pthread_once(&ONCE, build_all);
+    return E_SHARP ? &T_SHARP : NULL;
+}
+
+const cuberille_table *cuberille_table_dmc(void)
+{
+    pthread_once(&ONCE, build_all);
+    return E_DMC ? &T_DMC : NULL;
+}

@@ -1,0 +1,78 @@
+/* Triangle meshes over exact vertex keys.
+ *
+ * Every vertex of every extractor lies on the rational sub-lattice (1/VKEY_DEN) Z^3 of
+ * lattice coordinates (edge midpoints: 1/2, rhombus and face centres: 1/4, the sharp method's
+ * centre vertices: means of up to 8 points: 1/k, k <= 8; 840 = lcm(1..8) covers them all).
+ * A key is that point times VKEY_DEN, so keys weld exactly across blocks.
+ *
+ * A canonical mesh has its vertices sorted by key (x, then y, then z) without duplicates,
+ * each triangle rotated so that its smallest index comes first (orientation kept), and the
+ * triangles sorted lexicographically. Two canonical meshes of the same surface are equal
+ * byte for byte. Orientation: counter-clockwise seen from the background (normals point
+ * from object to background).
+ */
+#ifndef FCCMESH_MESH_MESH_H
+#define FCCMESH_MESH_MESH_H
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+#include "grid/lattice.h"
+
+#define VKEY_DEN 840
+
+typedef struct vkey { int32_t x, y, z; } vkey;
+
+static inline vkey vkey_make(int32_t x, int32_t y, int32_t z) { return (vkey){x, y, z}; }
+/* key of lattice point p + (nx,ny,nz)/d, exact when d divides VKEY_DEN */
+static inline vkey vkey_frac(int px, int py, int pz, int nx, int ny, int nz, int d)
+{
+    int m = VKEY_DEN / d;
+    return (vkey){px * VKEY_DEN + nx * m, py * VKEY_DEN + ny * m, pz * VKEY_DEN + nz * m};
+}
+static inline int vkey_cmp(const vkey *a, const vkey *b)
+{
+    if (a->x != b->x) return a->x < b->x ? -1 : 1;
+    if (a->y != b->y) return a->y < b->y ? -1 : 1;
+    if (a->z != b->z) return a->z < b->z ? -1 : 1;
+    return 0;
+}
+static inline bool vkey_eq(vkey a, vkey b) { return a.x == b.x && a.y == b.y && a.z == b.z; }
+/* lattice coordinates of a key */
+void vkey_to_lattice(vkey k, double p[3]);
+
+/* Triangle soup: what extractors emit. */
+typedef struct tri_soup {
+    vkey *k;         /* 3 keys per triangle */
+    size_t n, cap;   /* triangles */
+} tri_soup;
+
+int soup_push(tri_soup *s, vkey a, vkey b, vkey c); /* 0, or -1 on OOM */
+void soup_clear(tri_soup *s);
+void soup_free(tri_soup *s);
+
+typedef struct mesh {
+    vkey *v;
+    uint32_t nv;
+    uint32_t (*t)[3];
+    uint32_t nt;
+} mesh;
+
+/* Canonical mesh from a soup (welds equal keys; degenerate triangles, i.e. with a repeated
+ * key, are dropped). 0 or -1 on OOM. out is overwritten (not freed first). */
+int mesh_from_soup(mesh *out, const tri_soup *s);
+/* Make an indexed mesh canonical in place: its vertex keys must be unique (an element-welded
+ * mesh, march/fcc/fcc_weld.h); sorts the vertices, rotates and sorts the triangles, drops
+ * degenerate triangles and unused vertices. Equal to mesh_from_soup of its triangles.
+ * 0, or -1 on OOM (m is then freed). */
+int mesh_canonicalize(mesh *m);
+/* Canonical union of n meshes (welded by key). */
+int mesh_merge(mesh *out, const mesh *const *parts, size_t n);
+int mesh_copy(mesh *out, const mesh *in);
+void mesh_free(mesh *m);
+bool mesh_equal(const mesh *a, const mesh *b);
+/* Append the mesh's triangles as keys to a soup. */
+int mesh_to_soup(const mesh *m, tri_soup *s);
+/* Bytes held by a mesh. */
+size_t mesh_bytes(const mesh *m);
+
+#endif
