@@ -48,6 +48,15 @@ function(fccmesh_test name)
     ENVIRONMENT "FCCMESH_SOURCE_DIR=${CMAKE_SOURCE_DIR};FCCMESH_BIN_DIR=${CMAKE_BINARY_DIR}/bin")
 endfunction()
 
+# The version is written in two headers (base/version.h for the programs, the public
+# proto/fccmesh.h for users); both must say project(VERSION).
+foreach(_vh base/version.h proto/fccmesh.h)
+  file(STRINGS ${CMAKE_SOURCE_DIR}/${_vh} _vl REGEX "#define FCCMESH_VERSION(_STRING)? \"")
+  if(NOT _vl MATCHES "\"${PROJECT_VERSION}\"")
+    message(FATAL_ERROR "${_vh} does not say version ${PROJECT_VERSION}: ${_vl}")
+  endif()
+endforeach()
+
 enable_testing()
 
 # Libraries in pipeline order (base/ first: every library links fcc_base); each folder owns its

@@ -18,6 +18,7 @@
 #include <pthread.h>
 #include <stdatomic.h>
 #include <stdint.h>
+#include "base/version.h"
 #include "daemon/config.h"
 #include "daemon/frame_queue.h"
 #include "drivers/source.h"
@@ -26,7 +27,7 @@
 #include "drivers/record.h"
 #include "march/incremental.h"
 
-#define FCCMESHD_VERSION "0.1.0"
+#define FCCMESHD_VERSION FCCMESH_VERSION
 
 typedef struct publisher publisher;
 typedef struct server server;

@@ -15,6 +15,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
+#include "base/version.h"
 #include "proto/client.h"
 #include "base/clock.h"
 #include "tools/mesh_export.h"
@@ -33,6 +34,7 @@ static void usage(FILE *f)
           "  --stats                 print one JSON line (triangles, vertices, blocks, deltas, bytes)\n"
           "  --token T               shared token for the server\n"
           "  --help                  this text\n"
+          "  --version               the version\n"
           "exit status: 0 after writing, 1 connection/protocol/file error, 2 bad usage\n",
           f);
 }
@@ -63,6 +65,9 @@ int main(int argc, char **argv)
         const char *a = argv[i];
         if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
             usage(stdout);
+            return 0;
+        } else if (!strcmp(a, "--version")) {
+            printf("fccmesh-cat %s\n", FCCMESH_VERSION);
             return 0;
         } else if (!strcmp(a, "--stats")) {
             stats = 1;

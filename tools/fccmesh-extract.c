@@ -10,6 +10,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
+#include "base/version.h"
 #include "grid/grid.h"
 #include "base/clock.h"
 #include "grid/grid_file.h"
@@ -49,6 +50,7 @@ static void usage(FILE *f)
             "  --save-grid FILE     save the grid (docs/grid-file.md) before marching\n"
             "  --stats              print one JSON line of mesh and grid statistics\n"
             "  --help               this text\n"
+            "  --version            the version\n"
             "methods:",
             prog, DEFAULT_POINTS);
     for (size_t i = 0; i < extractor_count(); i++)
@@ -193,6 +195,10 @@ static int parse_args(int argc, char **argv, opts *o)
         const char *a = argv[i];
         if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
             usage(stdout);
+            return 0;
+        }
+        if (!strcmp(a, "--version")) {
+            printf("fccmesh-extract %s\n", FCCMESH_VERSION);
             return 0;
         }
         if (!strcmp(a, "--stats")) {

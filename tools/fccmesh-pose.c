@@ -16,6 +16,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
+#include "base/version.h"
 #include "drivers/pose.h"
 #include "proto/client.h"
 #include "base/clock.h"
@@ -47,7 +48,8 @@ static void usage(FILE *f)
           "  --rate X         FILE: replay speed (default 1 = real time; 0 = as fast as possible)\n"
           "  FILE             TUM lines: timestamp tx ty tz qx qy qz qw (default or '-': standard input,\n"
           "                   each line sent as it is read)\n"
-          "  --help           this text\n",
+          "  --help           this text\n"
+          "  --version        the version\n",
           f);
 }
 
@@ -59,6 +61,10 @@ int main(int argc, char **argv)
         const char *a = argv[i];
         if (!strcmp(a, "--help")) {
             usage(stdout);
+            return 0;
+        }
+        if (!strcmp(a, "--version")) {
+            printf("fccmesh-pose %s\n", FCCMESH_VERSION);
             return 0;
         }
         if (!strcmp(a, "-") || a[0] != '-') {

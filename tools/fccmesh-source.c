@@ -9,6 +9,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
+#include "base/version.h"
 #include "drivers/record.h"
 #include "base/clock.h"
 #include "drivers/source.h"
@@ -26,7 +27,8 @@ static void usage(FILE *f)
             "  --record FILE    write every frame, losslessly, to FILE (see docs/recording.md)\n"
             "  --stats          add frame format, size and the measured rate to the JSON\n"
             "  --timeout MS     give up when no frame comes for MS milliseconds (default 5000)\n"
-            "  --help           this text\n",
+            "  --help           this text\n"
+            "  --version        the version\n",
             prog, prog);
 }
 
@@ -64,6 +66,9 @@ int main(int argc, char **argv)
         const char *a = argv[i];
         if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
             usage(stdout);
+            return 0;
+        } else if (!strcmp(a, "--version")) {
+            printf("fccmesh-source %s\n", FCCMESH_VERSION);
             return 0;
         } else if (!strcmp(a, "--list-sources"))
             list = 1;

@@ -9,6 +9,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include "base/version.h"
 
 static const struct { const char *prog, *page; } PAGES[] = {
     {"fccmeshd", "fccmeshd.8"},           {"fccmesh-cat", "fccmesh-cat.1"},
@@ -164,11 +165,30 @@ static void test_sections_and_references(void **st)
     }
 }
 
+/* Every program answers --version with its name and the project's version. */
+static void test_versions(void **st)
+{
+    (void)st;
+    for (size_t i = 0; i < sizeof PAGES / sizeof PAGES[0]; i++) {
+        char cmd[1200], want[128], got[256] = "";
+        snprintf(cmd, sizeof cmd, "'%s/%s' --version 2>&1", getenv("FCCMESH_BIN_DIR"), PAGES[i].prog);
+        FILE *f = popen(cmd, "r");
+        assert_non_null(f);
+        if (!fgets(got, sizeof got, f))
+            got[0] = 0;
+        assert_int_equal(pclose(f), 0);
+        snprintf(want, sizeof want, "%s %s", PAGES[i].prog, FCCMESH_VERSION);
+        if (strncmp(got, want, strlen(want)) || (got[strlen(want)] != '\n' && got[strlen(want)] != ' '))
+            fail_msg("%s --version says '%s', want '%s'", PAGES[i].prog, got, want);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_flags_both_ways),
         cmocka_unit_test(test_sections_and_references),
+        cmocka_unit_test(test_versions),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
