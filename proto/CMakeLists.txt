@@ -21,7 +21,8 @@ target_link_libraries(fcc_client PUBLIC fcc_proto fcc_mesh)
 # libfccmesh: the codec, the client, and the mesh/store code it hands to users, compiled in
 # so the library stands alone.
 set(FCCMESH_LIB_SRCS ${FCC_PROTO_SRCS} ${CMAKE_CURRENT_SOURCE_DIR}/client.c
-    ${CMAKE_SOURCE_DIR}/mesh/mesh.c ${CMAKE_SOURCE_DIR}/mesh/radix_sort.c ${CMAKE_SOURCE_DIR}/mesh/delta.c)
+    ${CMAKE_SOURCE_DIR}/mesh/mesh.c ${CMAKE_SOURCE_DIR}/mesh/radix_sort.c ${CMAKE_SOURCE_DIR}/mesh/delta.c
+    ${CMAKE_SOURCE_DIR}/base/err.c)
 add_library(fccmesh_shared SHARED ${FCCMESH_LIB_SRCS})
 add_library(fccmesh_static STATIC ${FCCMESH_LIB_SRCS})
 foreach(t fccmesh_shared fccmesh_static)

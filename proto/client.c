@@ -3,6 +3,7 @@
 #include "proto/client.h"
 #include <assert.h>
 #include "base/clock.h"
+#include "base/err.h"
 #include "proto/addr.h"
 #include <errno.h>
 #include <netdb.h>
@@ -385,39 +386,59 @@ int fccmesh_wait_live(fccmesh_client *c, int timeout_ms)
     return 0;
 }
 
-static int dial(const char *addr, int *fd)
+/* Connect to addr; on failure the cause in words into why (if given). */
+static int dial(const char *addr, int *fd, char *why, size_t n)
 {
     addr_parts a;
-    if (addr_split(addr, &a, NULL, 0))
+    char e[160];
+    if (addr_split(addr, &a, e, sizeof e)) {
+        fcc_err(why, n, "%s", e);
         return -PROTO_E_ADDR;
+    }
     if (a.kind == ADDR_UNIX) {
         struct sockaddr_un sa;
         memset(&sa, 0, sizeof sa);
         sa.sun_family = AF_UNIX;
         memcpy(sa.sun_path, a.path, strlen(a.path));
         int s = socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
-        if (s < 0)
+        if (s < 0) {
+            fcc_err(why, n, "socket: %s", strerror(errno));
             return -PROTO_E_IO;
+        }
         if (connect(s, (struct sockaddr *)&sa, sizeof sa)) {
+            int en = errno;
             close(s);
+            if (en == ENOENT)
+                fcc_err(why, n, "no such socket %s", a.path);
+            else if (en == ECONNREFUSED)
+                fcc_err(why, n, "connection refused: nothing listens on %s", a.path);
+            else
+                fcc_err(why, n, "%s: %s", a.path, strerror(en));
             return -PROTO_E_ADDR;
         }
         *fd = s;
         return 0;
     }
-    if (!*a.port)
+    if (!*a.port) {
+        fcc_err(why, n, "no port in %s (tcp://HOST:PORT)", addr);
         return -PROTO_E_ADDR;
+    }
     struct addrinfo hints, *res = NULL;
     memset(&hints, 0, sizeof hints);
     hints.ai_family = AF_UNSPEC;
     hints.ai_socktype = SOCK_STREAM;
-    if (getaddrinfo(a.host, a.port, &hints, &res) || !res)
+    int g = getaddrinfo(a.host, a.port, &hints, &res);
+    if (g || !res) {
+        fcc_err(why, n, "cannot resolve %s port %s: %s", a.host, a.port, g ? gai_strerror(g) : "no address");
         return -PROTO_E_ADDR;
-    int r = -PROTO_E_ADDR;
+    }
+    int r = -PROTO_E_ADDR, en = 0;
     for (struct addrinfo *ai = res; ai; ai = ai->ai_next) {
         int s = socket(ai->ai_family, ai->ai_socktype | SOCK_CLOEXEC, ai->ai_protocol);
-        if (s < 0)
+        if (s < 0) {
+            en = errno;
             continue;
+        }
         if (!connect(s, ai->ai_addr, ai->ai_addrlen)) {
             int one = 1;
             setsockopt(s, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
@@ -425,9 +446,14 @@ static int dial(const char *addr, int *fd)
             r = 0;
             break;
         }
+        en = errno;
         close(s);
     }
     freeaddrinfo(res);
+    if (r && en == ECONNREFUSED)
+        fcc_err(why, n, "connection refused by %s port %s", a.host, a.port);
+    else if (r)
+        fcc_err(why, n, "%s port %s: %s", a.host, a.port, strerror(en));
     return r;
 }
 
@@ -435,7 +461,7 @@ int fccmesh_connect(const char *addr, const fccmesh_options *opt, fccmesh_client
 {
     *out = NULL;
     int fd = -1;
-    int r = dial(addr, &fd);
+    int r = dial(addr, &fd, opt ? opt->why : NULL, opt ? opt->why_len : 0);
     if (r)
         return r;
     return fccmesh_attach(fd, opt, out);
@@ -492,6 +518,8 @@ int fccmesh_attach(int fd, const fccmesh_options *opt, fccmesh_client **out)
         }
     }
     if (r) {
+        if (opt && opt->why)
+            fcc_err(opt->why, opt->why_len, "%s", c->err_text[0] ? c->err_text : proto_strerror(r));
         fccmesh_close(c);
         return r;
     }

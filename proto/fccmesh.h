@@ -107,6 +107,11 @@ typedef struct fccmesh_options {
     const char *name;           /* client name sent in HELLO; NULL: "libfccmesh/VERSION" */
     int timeout_ms;             /* handshake timeout; 0: 5000 */
     fccmesh_callbacks cb;
+    /* Optional: where a failed fccmesh_connect / fccmesh_attach writes its cause in words
+     * ("no such socket /run/x.sock", "connection refused by 127.0.0.1:7878", "unknown scheme:
+     * expected tcp://HOST:PORT or unix:PATH", or the server's ERROR text). NULL: not wanted. */
+    char *why;
+    size_t why_len;
 } fccmesh_options;
 
 /* What the server said in WELCOME. World position of lattice point p: t + s * R * p. */

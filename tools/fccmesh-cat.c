@@ -114,12 +114,14 @@ int main(int argc, char **argv)
     o.codings = FCCMESH_CODINGS_ALL;
     o.name = "fccmesh-cat";
     o.cb.on_block = on_block;
+    char why[1100] = "";
+    o.why = why;
+    o.why_len = sizeof why;
     fccmesh_client *c = NULL;
     int rc = fccmesh_connect(addr, &o, &c);
     if (rc < 0) {
-        fprintf(stderr, "fccmesh-cat: %s: %s%s%s\n", addr, proto_strerror(rc), c && *fccmesh_error_text(c) ? ": " : "",
-                c ? fccmesh_error_text(c) : "");
-        fccmesh_close(c);
+        /* the cause (no such socket, refused, bad scheme) or the server's ERROR text */
+        fprintf(stderr, "fccmesh-cat: %s: %s%s%s\n", addr, proto_strerror(rc), why[0] ? ": " : "", why);
         return 1;
     }
     g_last_change = fcc_now_s();

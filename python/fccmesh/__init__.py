@@ -67,7 +67,8 @@ class _Callbacks(ctypes.Structure):
 
 class _Options(ctypes.Structure):
     _fields_ = [("token", ctypes.c_char_p), ("codings", ctypes.c_uint32), ("name", ctypes.c_char_p),
-                ("timeout_ms", ctypes.c_int), ("cb", _Callbacks)]
+                ("timeout_ms", ctypes.c_int), ("cb", _Callbacks), ("why", ctypes.c_char_p),
+                ("why_len", ctypes.c_size_t)]
 
 
 class _Info(ctypes.Structure):
@@ -184,10 +185,15 @@ class Client:
         o.name = name.encode() if name else None
         o.timeout_ms = max(1, int(timeout * 1000))
         o.cb.on_delta = self._thunk_delta
+        why = ctypes.create_string_buffer(1100)
+        o.why = ctypes.cast(why, ctypes.c_char_p)
+        o.why_len = len(why)
         self._opt = o
         r = self._lib.fccmesh_connect(address.encode(), ctypes.byref(o), ctypes.byref(self._c))
+        o.why, o.why_len = None, 0
         if r < 0:
-            raise Error(-r, self._lib.fccmesh_strerror(r).decode(), address)
+            detail = why.value.decode(errors="replace")
+            raise Error(-r, self._lib.fccmesh_strerror(r).decode(), address + (": " + detail if detail else ""))
 
     # ---- life ----
     def close(self):

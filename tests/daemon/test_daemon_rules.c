@@ -319,6 +319,45 @@ static void test_stats_keys_documented(void **st)
     stop(&d);
 }
 
+/* fccmesh-cat's failures: bad usage exits 2 with the reason; an unreachable address exits 1
+ * naming the cause; a refusal by the server shows its ERROR text. */
+static void cat_expect(const char *const *argv, int want_status, const char *want_text, const char *dir)
+{
+    char errp[400];
+    snprintf(errp, sizeof errp, "%s/cat.err", dir);
+    int st = run_cmd(argv, 20000, NULL, errp);
+    char *e = read_file_all(errp, NULL);
+    assert_non_null(e);
+    if (st != want_status || !strstr(e, want_text))
+        fail_msg("fccmesh-cat %s: status %d (want %d), stderr '%s' (want '%s')", argv[2] ? argv[2] : "", st,
+                 want_status, e, want_text);
+    free(e);
+}
+
+static void test_cat_errors(void **st)
+{
+    (void)st;
+    daemon_proc d;
+    start(&d, "--token", "open-sesame", NULL, NULL);
+    char cat[512], out[400], nosock[400];
+    harness_bin("fccmesh-cat", cat, sizeof cat);
+    snprintf(out, sizeof out, "%s/m.ply", d.dir);
+    snprintf(nosock, sizeof nosock, "unix:%s/none.sock", d.dir);
+    const char *usage[] = {cat, "--out", out, NULL};
+    cat_expect(usage, 2, "--connect ADDR is required", d.dir);
+    const char *badout[] = {cat, "--connect", d.addr, "--out", "m.stl", NULL};
+    cat_expect(badout, 2, ".ply or .obj", d.dir);
+    const char *missing[] = {cat, "--connect", nosock, "--out", out, NULL};
+    cat_expect(missing, 1, "no such socket", d.dir);
+    const char *scheme[] = {cat, "--connect", "http://127.0.0.1:1/", "--out", out, NULL};
+    cat_expect(scheme, 1, "expected tcp://HOST:PORT or unix:PATH", d.dir);
+    const char *refused[] = {cat, "--connect", "tcp://127.0.0.1:1", "--out", out, NULL};
+    cat_expect(refused, 1, "connection refused", d.dir);
+    const char *token[] = {cat, "--connect", d.addr, "--out", out, "--token", "wrong", NULL};
+    cat_expect(token, 1, "(bad token): bad token", d.dir); /* the server's own ERROR text */
+    stop(&d);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -329,6 +368,7 @@ int main(void)
         cmocka_unit_test(test_server_types_from_client),
         cmocka_unit_test(test_passive_client_must_ping),
         cmocka_unit_test(test_stats_keys_documented),
+        cmocka_unit_test(test_cat_errors),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
