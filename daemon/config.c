@@ -87,16 +87,84 @@ static int parse_bool(const char *v, int *out, const char *key, char *err, size_
     return 0;
 }
 
+/* Every option, once: the flag parser (is_known, is_switch), the config file (which takes
+ * the OPT_FILE ones), config_set (which refuses a key not here) and --help all read this
+ * table; the man page is held to --help by tests/docs/test_man_pages.c and config_set to the
+ * table by tests/daemon/test_daemon_config.c (every entry's example is accepted). */
+#define OPT_FILE 1u   /* allowed in a config file */
+static const daemon_option OPTIONS[] = {
+    {"source", "URI", OPT_FILE, "sim:scene=torus,mode=slices",
+     "frame source (repeatable): sim:scene=torus,mode=slices, v4l2:/dev/video0,\nreplay:FILE, ... (see --list-sources)"},
+    {"listen", "ADDR", OPT_FILE, "unix:/tmp/fccmeshd-test.sock", "tcp://127.0.0.1:7878 (default) or unix:PATH (repeatable)"},
+    {"allow-remote", NULL, OPT_FILE, "true", "permit non-loopback listen addresses"},
+    {"method", "NAME", OPT_FILE, "rd", "surface method: delaunay (default), tetra, rd, rd-e2, sharp, dmc"},
+    {"lattice", "fcc|cubic", OPT_FILE, "fcc", "check the lattice of the method"},
+    {"spacing", "S", OPT_FILE, "0.01", "world length of one lattice unit in metres (default 0.02)"},
+    {"volume", "X0,Y0,Z0,X1,Y1,Z1", OPT_FILE, "-1,-1,-1,1,1,1",
+     "depth: the working volume in world metres (default: the sim\nscene's box, else made from the first depth frame)"},
+    {"truncation", "M", OPT_FILE, "0.05", "depth: signed-distance truncation in metres (default 3 spacings)"},
+    {"min-weight", "N", OPT_FILE, "3", "depth: observations before a point counts as seen (default 2)"},
+    {"no-return-free", "M", OPT_FILE, "4",
+     "depth: a pixel with no return sees free space up to M metres (default:\nwhat the sources say; sim without dropout: its range; else 0 = off)"},
+    {"state", "FILE", OPT_FILE, "/tmp/fccmeshd-test.fccm", "load the grid at start, save it on SIGTERM/SIGINT and at checkpoints"},
+    {"checkpoint-interval", "SEC", OPT_FILE, "30",
+     "save --state in the background this often (default 60,\n0 = only at a clean stop)"},
+    {"token", "T", OPT_FILE, "s3cret", "shared token clients must present in HELLO"},
+    {"threads", "N", OPT_FILE, "2",
+     "threads that integrate and re-march dirty blocks (default: the cores;\nresults are bit-identical for any N)"},
+    {"max-clients", "N", OPT_FILE, "16", "(default 64)"},
+    {"max-message", "BYTES", OPT_FILE, "1048576", "largest message in or out (default and maximum 16777216)"},
+    {"idle-timeout", "SEC", OPT_FILE, "60",
+     "cut off clients that sent no complete message and were sent nothing\nthis long (default 300, 0 = never)"},
+    {"handshake-timeout", "SEC", OPT_FILE, "2",
+     "close connections without a complete HELLO this long after\nconnecting (default 5, 0 = no limit)"},
+    {"stats-interval", "SEC", OPT_FILE, "1", "periodic STATS to clients (default 5, 0 = on request only)"},
+    {"queue-frames", "N", OPT_FILE, "16", "capture -> worker queue length; full drops the oldest (default 8)"},
+    {"client-buffer", "BYTES", OPT_FILE, "1048576", "per-client output bound, replies included (default 4194304)"},
+    {"record", "FILE", OPT_FILE, "/tmp/fccmeshd-test.fccrec", "record the source's frames for replay:FILE"},
+    {"pose-wait", "MS", OPT_FILE, "50",
+     "poses=stream sources: hold a frame this long for POSE messages that\nbracket its timestamp, then interpolate or drop it (default 100)"},
+    {"http", "HOST:PORT", OPT_FILE, "127.0.0.1:8080",
+     "serve the browser viewer and its WebSocket (e.g. 127.0.0.1:8080; off\nunless given; loopback unless --allow-remote)"},
+    {"web-root", "DIR", OPT_FILE, "/tmp", "viewer files to serve (default: the built or installed bundle)"},
+    {"http-origin", "ORIGIN", OPT_FILE, "http://viewer.example:8080",
+     "a WebSocket Origin accepted besides the loopback ones, e.g.\nhttp://viewer.example:8080 (repeatable)"},
+    {"config", "FILE", 0, NULL, "key = value lines with these long names; flags override it"},
+    {"log-level", "L", OPT_FILE, "debug", "error, warn, info (default) or debug"},
+    {"list-sources", NULL, 0, NULL, "list source backends and devices, then exit"},
+    {"help", NULL, 0, NULL, "this text"},
+    {"version", NULL, 0, NULL, "the version and the protocol versions spoken"},
+};
+
+const daemon_option *config_options(size_t *n)
+{
+    *n = sizeof OPTIONS / sizeof OPTIONS[0];
+    return OPTIONS;
+}
+
+static const daemon_option *find_option(const char *key)
+{
+    for (size_t i = 0; i < sizeof OPTIONS / sizeof OPTIONS[0]; i++)
+        if (!strcmp(key, OPTIONS[i].key))
+            return &OPTIONS[i];
+    return NULL;
+}
+
 /* Keys that take no value on the command line. */
 static int is_switch(const char *key)
 {
-    return !strcmp(key, "allow-remote") || !strcmp(key, "help") || !strcmp(key, "version") ||
-           !strcmp(key, "list-sources");
+    const daemon_option *o = find_option(key);
+    return o && !o->arg;
 }
+
+static int is_known(const char *key) { return find_option(key) != NULL; }
 
 int config_set(daemon_config *c, const char *key, const char *v, char *err, size_t errlen)
 {
     long l = 0;
+    const daemon_option *o = find_option(key);
+    if (!o || !(o->where & OPT_FILE))
+        return fcc_err(err, errlen, "unknown option '%s'", key);
     if (!strcmp(key, "source")) {
         if (c->n_source >= CONFIG_MAX_SOURCES)
             return fcc_err(err, errlen, "--source: at most %d sources", CONFIG_MAX_SOURCES);
@@ -247,8 +315,8 @@ int config_parse_text(daemon_config *c, const char *text, const char *name, char
         char *key = trim(s), *val = trim(eq + 1);
         if (!*key)
             return fcc_err(err, errlen, "%s:%d: missing key", name, lineno);
-        if (!strcmp(key, "config") || !strcmp(key, "help") || !strcmp(key, "version") ||
-            !strcmp(key, "list-sources"))
+        const daemon_option *opt = find_option(key);
+        if (opt && !(opt->where & OPT_FILE))
             return fcc_err(err, errlen, "%s:%d: '%s' is not allowed in a config file", name, lineno, key);
         char e2[384];
         if (config_set(c, key, val, e2, sizeof e2))
@@ -303,19 +371,6 @@ int config_load_file(daemon_config *c, const char *path, char *err, size_t errle
     int rc = config_parse_text(c, buf, path, err, errlen);
     free(buf);
     return rc;
-}
-
-static int is_known(const char *key)
-{
-    static const char *keys[] = {"source", "listen", "method", "lattice", "spacing", "volume", "truncation", "min-weight", "no-return-free", "state", "token", "record",
-                                 "max-clients", "pose-wait", "max-message", "idle-timeout", "stats-interval", "queue-frames",
-                                 "client-buffer", "allow-remote", "log-level", "help", "version", "list-sources",
-                                 "config", "http", "web-root", "handshake-timeout", "checkpoint-interval",
-                                 "http-origin", "threads"};
-    for (size_t i = 0; i < sizeof keys / sizeof keys[0]; i++)
-        if (!strcmp(key, keys[i]))
-            return 1;
-    return 0;
 }
 
 /* Split "--key=value" / "--key value"; returns the number of argv entries used, 0 on error. */
@@ -502,50 +557,24 @@ int config_validate(daemon_config *c, char *err, size_t errlen)
 void config_usage(FILE *out)
 {
     fputs("usage: fccmeshd --source URI [options]\n"
-          "Turns a volumetric sensor stream into a live fcc-lattice mesh and streams mesh deltas.\n"
-          "\n"
-          "  --source URI          frame source (repeatable): sim:scene=torus,mode=slices, v4l2:/dev/video0,\n"
-          "                        replay:FILE, ... (see --list-sources)\n"
-          "  --listen ADDR         tcp://127.0.0.1:7878 (default) or unix:PATH (repeatable)\n"
-          "  --allow-remote        permit non-loopback listen addresses\n"
-          "  --method NAME         surface method: delaunay (default), tetra, rd, rd-e2, sharp, dmc\n"
-          "  --lattice fcc|cubic   check the lattice of the method\n"
-          "  --spacing S           world length of one lattice unit in metres (default 0.02)\n"
-          "  --volume X0,Y0,Z0,X1,Y1,Z1  depth: the working volume in world metres (default: the sim\n"
-          "                        scene's box, else made from the first depth frame)\n"
-          "  --truncation M        depth: signed-distance truncation in metres (default 3 spacings)\n"
-          "  --min-weight N        depth: observations before a point counts as seen (default 2)\n"
-          "  --no-return-free M    depth: a pixel with no return sees free space up to M metres (default:\n"
-          "                        what the sources say; sim without dropout: its range; else 0 = off)\n"
-          "  --state FILE          load the grid at start, save it on SIGTERM/SIGINT and at checkpoints\n"
-          "  --checkpoint-interval SEC  save --state in the background this often (default 60,\n"
-          "                        0 = only at a clean stop)\n"
-          "  --token T             shared token clients must present in HELLO\n"
-          "  --threads N           threads that integrate and re-march dirty blocks (default: the cores;\n"
-          "                        results are bit-identical for any N)\n"
-          "  --max-clients N       (default 64)\n"
-          "  --max-message BYTES   largest message in or out (default and maximum 16777216)\n"
-          "  --idle-timeout SEC    cut off clients that sent no complete message and were sent nothing\n"
-          "                        this long (default 300, 0 = never)\n"
-          "  --handshake-timeout SEC  close connections without a complete HELLO this long after\n"
-          "                        connecting (default 5, 0 = no limit)\n"
-          "  --stats-interval SEC  periodic STATS to clients (default 5, 0 = on request only)\n"
-          "  --queue-frames N      capture -> worker queue length; full drops the oldest (default 8)\n"
-          "  --client-buffer BYTES per-client output bound, replies included (default 4194304)\n"
-          "  --record FILE         record the source's frames for replay:FILE\n"
-          "  --pose-wait MS        poses=stream sources: hold a frame this long for POSE messages that\n"
-          "                        bracket its timestamp, then interpolate or drop it (default 100)\n"
-          "  --http HOST:PORT      serve the browser viewer and its WebSocket (e.g. 127.0.0.1:8080; off\n"
-          "                        unless given; loopback unless --allow-remote)\n"
-          "  --web-root DIR        viewer files to serve (default: the built or installed bundle)\n"
-          "  --http-origin ORIGIN  a WebSocket Origin accepted besides the loopback ones, e.g.\n"
-          "                        http://viewer.example:8080 (repeatable)\n"
-          "  --config FILE         key = value lines with these long names; flags override it\n"
-          "  --log-level L         error, warn, info (default) or debug\n"
-          "  --list-sources        list source backends and devices, then exit\n"
-          "  --help, --version\n"
-          "\n"
-          "Exit status: 0 after a clean stop (SIGTERM/SIGINT), 1 on a runtime error (source, bind,\n"
+          "Turns a volumetric sensor stream into a live fcc-lattice mesh and streams mesh deltas.\n\n",
+          out);
+    for (size_t i = 0; i < sizeof OPTIONS / sizeof OPTIONS[0]; i++) {
+        const daemon_option *o = &OPTIONS[i];
+        char head[64];
+        int n = snprintf(head, sizeof head, "  --%s%s%s", o->key, o->arg ? " " : "", o->arg ? o->arg : "");
+        fprintf(out, "%s%*s", head, n < 24 ? 24 - n : 2, "");
+        for (const char *h = o->help; *h;) {
+            size_t k = strcspn(h, "\n");
+            fprintf(out, "%.*s\n", (int)k, h);
+            h += k;
+            if (*h == '\n') {
+                h++;
+                fprintf(out, "%24s", "");
+            }
+        }
+    }
+    fputs("\nExit status: 0 after a clean stop (SIGTERM/SIGINT), 1 on a runtime error (source, bind,\n"
           "state file), 2 on bad usage.\n",
           out);
 }

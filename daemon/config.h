@@ -92,4 +92,14 @@ int log_level_parse(const char *s, log_level *out);
 /* The usage text (for --help and for bad flags). */
 void config_usage(FILE *out);
 
+/* The option table everything above reads (flags, config file, --help). */
+typedef struct daemon_option {
+    const char *key;        /* the long name, without "--" */
+    const char *arg;        /* its value's name in --help, NULL for a switch */
+    unsigned where;         /* 1: allowed in a config file (and by config_set) */
+    const char *example;    /* a value config_set accepts (tests), NULL for actions */
+    const char *help;       /* --help text, lines separated by '\n' */
+} daemon_option;
+const daemon_option *config_options(size_t *n);
+
 #endif

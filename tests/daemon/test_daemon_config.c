@@ -203,12 +203,67 @@ static void test_abuse_flags(void **st)
     assert_non_null(strstr(err, "--http-origin"));
 }
 
+/* The option table is the one truth: every entry is understood by config_set (its example
+ * value accepted, from a config file and as a flag), the actions are refused in a config file,
+ * a key outside the table is refused everywhere, and --help lists every entry. */
+static void test_option_table(void **st)
+{
+    (void)st;
+    size_t n;
+    const daemon_option *o = config_options(&n);
+    assert_true(n >= 30);
+    for (size_t i = 0; i < n; i++) {
+        daemon_config c;
+        config_defaults(&c);
+        char text[512];
+        if (o[i].where & 1) {
+            assert_non_null(o[i].example);
+            if (config_set(&c, o[i].key, o[i].example, err, sizeof err))
+                fail_msg("config_set does not take the table's --%s %s: %s", o[i].key, o[i].example, err);
+            snprintf(text, sizeof text, "%s = %s\n", o[i].key, o[i].example);
+            config_defaults(&c);
+            if (config_parse_text(&c, text, "t.conf", err, sizeof err))
+                fail_msg("a config file line '%s' is refused: %s", o[i].key, err);
+            char flag[128];
+            snprintf(flag, sizeof flag, "--%s=%s", o[i].key, o[i].example);
+            const char *argv[] = {"fccmeshd", flag, NULL};
+            if (parse(&c, 2, argv))
+                fail_msg("the flag %s is refused: %s", flag, err);
+        } else {
+            assert_int_not_equal(config_set(&c, o[i].key, "true", err, sizeof err), 0);
+            snprintf(text, sizeof text, "%s = x\n", o[i].key);
+            assert_int_not_equal(config_parse_text(&c, text, "t.conf", err, sizeof err), 0);
+            assert_non_null(strstr(err, "not allowed in a config file"));
+        }
+        assert_non_null(o[i].help);
+    }
+    daemon_config c;
+    config_defaults(&c);
+    assert_int_not_equal(config_set(&c, "no-such-option", "1", err, sizeof err), 0);
+    assert_int_not_equal(config_parse_text(&c, "no-such-option = 1\n", "t.conf", err, sizeof err), 0);
+    /* --help lists every entry */
+    char *buf = NULL;
+    size_t len = 0;
+    FILE *f = open_memstream(&buf, &len);
+    assert_non_null(f);
+    config_usage(f);
+    fclose(f);
+    for (size_t i = 0; i < n; i++) {
+        char flag[80];
+        snprintf(flag, sizeof flag, "  --%s", o[i].key);
+        if (!strstr(buf, flag))
+            fail_msg("--help does not list --%s", o[i].key);
+    }
+    free(buf);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_defaults_and_flags), cmocka_unit_test(test_bad_flags),
         cmocka_unit_test(test_listen_addresses),   cmocka_unit_test(test_config_file),
         cmocka_unit_test(test_config_text_errors), cmocka_unit_test(test_abuse_flags),
+        cmocka_unit_test(test_option_table),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
