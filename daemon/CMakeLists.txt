@@ -3,6 +3,11 @@ file(GLOB _daemon_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.c)
 list(REMOVE_ITEM _daemon_srcs ${CMAKE_CURRENT_SOURCE_DIR}/main.c)
 add_library(fcc_daemon STATIC ${_daemon_srcs})
 target_link_libraries(fcc_daemon PUBLIC fcc_proto fcc_drivers fcc_march fcc_grid Threads::Threads ${MATH_LIB})
+# issue 16: --publish (broker_pub.c) with libmosquitto when proto/ found it
+if(FCCMESH_MOSQUITTO_USED)
+  target_link_libraries(fcc_daemon PUBLIC PkgConfig::MOSQUITTO)
+  target_compile_definitions(fcc_daemon PRIVATE FCCMESH_HAVE_MOSQUITTO=1)
+endif()
 # --http: the browser viewer's bridge (web_bridge.c, web_viewer.c) uses libwebsockets; the
 # viewer bundle is built into ${CMAKE_BINARY_DIR}/viewer by web/CMakeLists.txt.
 include(GNUInstallDirs)

@@ -1,6 +1,7 @@
 /* fccmeshd configuration: defaults, config file, flags (see config.h). */
 #include "daemon/config.h"
 #include "daemon/web_bridge.h"
+#include "daemon/broker_pub.h"
 #include <arpa/inet.h>
 #include <ctype.h>
 #include <errno.h>
@@ -107,7 +108,9 @@ static int is_switch(const char *key)
 int config_set(daemon_config *c, const char *key, const char *v, char *err, size_t errlen)
 {
     long l = 0;
-    if (!strcmp(key, "source")) {
+    if (broker_config_key(key)) { /* issue 16: --publish, --region (broker_pub.c) */
+        return broker_config_set(c, key, v, err, errlen);
+    } else if (!strcmp(key, "source")) {
         if (c->n_source >= CONFIG_MAX_SOURCES)
             return fail(err, errlen, "--source: at most %d sources", CONFIG_MAX_SOURCES);
         if (!*v)
@@ -325,7 +328,7 @@ static int is_known(const char *key)
     for (size_t i = 0; i < sizeof keys / sizeof keys[0]; i++)
         if (!strcmp(key, keys[i]))
             return 1;
-    return 0;
+    return broker_config_key(key); /* issue 16 */
 }
 
 /* Split "--key=value" / "--key value"; returns the number of argv entries used, 0 on error. */
@@ -390,7 +393,7 @@ int config_from_args(daemon_config *c, int argc, char **argv, char *err, size_t 
     if (c->config_file[0] && config_load_file(c, c->config_file, err, errlen))
         return -1;
     /* pass 2: flags override; a list on the command line replaces the file's */
-    int cli_source = 0, cli_listen = 0, cli_origin = 0;
+    int cli_source = 0, cli_listen = 0, cli_origin = 0, cli_publish = 0;
     for (int i = 1; i < argc;) {
         if (!strcmp(argv[i], "-h")) {
             i++;
@@ -418,6 +421,8 @@ int config_from_args(daemon_config *c, int argc, char **argv, char *err, size_t 
             c->n_listen = 0;
         if (!strcmp(key, "http-origin") && !cli_origin++)
             c->n_http_origin = 0;
+        if (!strcmp(key, "publish") && !cli_publish++) /* issue 16 */
+            c->n_publish = 0;
         if (config_set(c, key, val, err, errlen))
             return -1;
     }
@@ -524,7 +529,7 @@ int config_validate(daemon_config *c, char *err, size_t errlen)
                                   errlen))
             return -1;
     }
-    return 0;
+    return broker_config_validate(c, err, errlen); /* issue 16 */
 }
 
 void config_usage(FILE *out)
@@ -568,7 +573,10 @@ void config_usage(FILE *out)
           "  --web-root DIR        viewer files to serve (default: the built or installed bundle)\n"
           "  --http-origin ORIGIN  a WebSocket Origin accepted besides the loopback ones, e.g.\n"
           "                        http://viewer.example:8080 (repeatable)\n"
-          "  --config FILE         key = value lines with these long names; flags override it\n"
+          "  --config FILE         key = value lines with these long names; flags override it\n",
+          out);
+    broker_config_usage(out); /* issue 16: --publish, --region */
+    fputs(
           "  --log-level L         error, warn, info (default) or debug\n"
           "  --list-sources        list source backends and devices, then exit\n"
           "  --help, --version\n"

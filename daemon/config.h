@@ -19,6 +19,7 @@
 #define CONFIG_MAX_LISTEN 8
 #define CONFIG_MAX_SOURCES 4
 #define CONFIG_MAX_ORIGINS 8
+#define CONFIG_MAX_PUBLISH 4   /* issue 16: --publish targets (broker_pub.h) */
 
 typedef enum { LISTEN_TCP = 1, LISTEN_UNIX = 2 } listen_kind;
 
@@ -65,6 +66,12 @@ typedef struct daemon_config {
     uint32_t client_buffer; /* per-client output buffer bound, bytes */
     int allow_remote;
     log_level log_level;
+    /* issue 16: --publish, --region (daemon/broker_pub.h parses and checks these) */
+    char publish[CONFIG_MAX_PUBLISH][512];
+    int n_publish;
+    char publish_ca[512], publish_user[256], publish_password_file[512], publish_id[65];
+    int has_region;
+    double region[6];
     /* actions, not settings */
     int want_help, want_version, want_list_sources;
     char config_file[512];

@@ -14,6 +14,7 @@
 #include "daemon/publisher.h"
 #include "daemon/server.h"
 #include "daemon/web_viewer.h"
+#include "daemon/broker_pub.h"
 #ifdef FCCMESH_HAVE_SYSTEMD
 #include <systemd/sd-daemon.h>
 #endif
@@ -276,10 +277,19 @@ int main(int argc, char **argv)
         server_listen_name(d->srv, i, name, sizeof name);
         fprintf(stderr, "fccmeshd: listening on %s\n", name);   /* always: tools and tests read it */
     }
+    /* issue 16: --publish (broker_pub.h) */
+    broker_set *brokers = broker_daemon_start(d, err, sizeof err);
+    if (!brokers && err[0]) {
+        fprintf(stderr, "fccmeshd: %s\n", err);
+        stop_threads(d);
+        teardown(d);
+        return 1;
+    }
     /* --http: the browser viewer (web_viewer.h) */
     web_bridge *web = web_viewer_start(d, err, sizeof err);
     if (!web && err[0]) {
         fprintf(stderr, "fccmeshd: --http: %s\n", err);
+        broker_set_stop(brokers); /* issue 16 */
         stop_threads(d);
         teardown(d);
         return 1;
@@ -291,6 +301,7 @@ int main(int argc, char **argv)
     int sig = server_run(d->srv);
     notify("STOPPING=1");
     web_bridge_stop(web); /* after server_run: the BYEs went out through it */
+    broker_set_stop(brokers); /* issue 16: after server_run: no more deltas; bounded flush */
     if (sig > 0)
         dlog(LOG_INFO, "signal %d: stopping", sig);
     stop_threads(d);

@@ -29,6 +29,8 @@ struct publisher {
     int frame_state[PROTO_CODING_COUNT];   /* 0 not built, 1 built, -1 too large */
     pub_frame *shared[PROTO_CODING_COUNT]; /* the built frame as a shared buffer, or NULL */
     const pub_delta *cur;
+    pub_fanout_fn obs;   /* issue 16: publisher_set_observer */
+    void *obs_ud;
 };
 
 publisher *publisher_new(uint64_t epoch, uint64_t start_seq, int inbox_capacity)
@@ -168,6 +170,8 @@ int publisher_drain(publisher *p, pub_fanout_fn fan, void *ud)
         }
         p->cur = &pd;
         fan(&pd, ud);
+        if (p->obs) /* issue 16: the broker publisher */
+            p->obs(&pd, p->obs_ud);
         p->cur = NULL;
         applied++;
     }
@@ -236,6 +240,12 @@ void pub_frame_unref(pub_frame *f)
 {
     if (f && --f->refs == 0)
         free(f);
+}
+
+void publisher_set_observer(publisher *p, pub_fanout_fn obs, void *ud)
+{
+    p->obs = obs;
+    p->obs_ud = ud;
 }
 
 const mesh_store *publisher_store(const publisher *p) { return p->store; }

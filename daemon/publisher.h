@@ -53,6 +53,10 @@ pub_frame *pub_delta_shared(const pub_delta *pd, proto_coding coding);
 pub_frame *pub_frame_ref(pub_frame *f);
 void pub_frame_unref(pub_frame *f);    /* frees at zero; NULL is fine */
 
+/* issue 16 hook: obs(pd, ud) is called after each fan-out, with the same pd (its records via
+ * publisher_record), e.g. the broker publisher (broker_pub.h). NULL removes it. */
+void publisher_set_observer(publisher *p, pub_fanout_fn obs, void *ud);
+
 const mesh_store *publisher_store(const publisher *p);
 record_cache *publisher_cache(publisher *p);
 uint64_t publisher_epoch(const publisher *p);

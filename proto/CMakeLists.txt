@@ -9,23 +9,53 @@ set(FCC_PROTO_SRCS
   ${CMAKE_CURRENT_SOURCE_DIR}/proto_block.c
   ${CMAKE_CURRENT_SOURCE_DIR}/proto_msg.c
   ${CMAKE_CURRENT_SOURCE_DIR}/proto_stream.c
+  ${CMAKE_CURRENT_SOURCE_DIR}/broker.c
   CACHE INTERNAL "codec sources (also compiled into the fuzz harness)")
 add_library(fcc_proto STATIC ${FCC_PROTO_SRCS})
 target_link_libraries(fcc_proto PUBLIC fcc_march ${FCCMESH_MESHOPT_LIB} PkgConfig::ZSTD ${MATH_LIB})
 
+# issue 16: MQTT through libmosquitto (Debian libmosquitto-dev), AUTO/ON/OFF like the other
+# optional backends. Without it, fccmeshd --publish and mqtt:// client addresses answer
+# "not built in". FCCMESH_MOSQUITTO_USED tells the daemon, tests and benches.
+set(FCCMESH_WITH_MOSQUITTO AUTO CACHE STRING "MQTT broker support through libmosquitto (AUTO, ON, OFF)")
+set_property(CACHE FCCMESH_WITH_MOSQUITTO PROPERTY STRINGS AUTO ON OFF)
+set(_mosq OFF)
+if(NOT FCCMESH_WITH_MOSQUITTO STREQUAL "OFF")
+  pkg_check_modules(MOSQUITTO IMPORTED_TARGET GLOBAL libmosquitto)
+  if(MOSQUITTO_FOUND)
+    set(_mosq ON)
+  elseif(FCCMESH_WITH_MOSQUITTO STREQUAL "ON")
+    message(FATAL_ERROR "FCCMESH_WITH_MOSQUITTO=ON but pkg-config cannot find libmosquitto")
+  endif()
+endif()
+message(STATUS "fccmesh: libmosquitto (MQTT): ${_mosq} (FCCMESH_WITH_MOSQUITTO=${FCCMESH_WITH_MOSQUITTO})")
+set(FCCMESH_MOSQUITTO_USED ${_mosq} CACHE INTERNAL "whether MQTT support is built")
+set(FCCMESH_PC_MOSQUITTO "")
+if(_mosq)
+  set(FCCMESH_PC_MOSQUITTO ", libmosquitto")
+endif()
+
 # fcc_client: the client library for in-tree users (fccmesh-cat, tests, benches).
-add_library(fcc_client STATIC ${CMAKE_CURRENT_SOURCE_DIR}/client.c)
+add_library(fcc_client STATIC ${CMAKE_CURRENT_SOURCE_DIR}/client.c ${CMAKE_CURRENT_SOURCE_DIR}/client_mqtt.c)
 target_link_libraries(fcc_client PUBLIC fcc_proto fcc_march)
+if(_mosq)
+  target_link_libraries(fcc_client PUBLIC PkgConfig::MOSQUITTO Threads::Threads)
+  target_compile_definitions(fcc_client PRIVATE FCCMESH_HAVE_MOSQUITTO=1)
+endif()
 
 # libfccmesh: the codec, the client, and the mesh/store code it hands to users, compiled in
 # so the library stands alone.
-set(FCCMESH_LIB_SRCS ${FCC_PROTO_SRCS} ${CMAKE_CURRENT_SOURCE_DIR}/client.c
+set(FCCMESH_LIB_SRCS ${FCC_PROTO_SRCS} ${CMAKE_CURRENT_SOURCE_DIR}/client.c ${CMAKE_CURRENT_SOURCE_DIR}/client_mqtt.c
     ${CMAKE_SOURCE_DIR}/march/mesh.c ${CMAKE_SOURCE_DIR}/march/radix_sort.c ${CMAKE_SOURCE_DIR}/march/delta.c)
 add_library(fccmesh_shared SHARED ${FCCMESH_LIB_SRCS})
 add_library(fccmesh_static STATIC ${FCCMESH_LIB_SRCS})
 foreach(t fccmesh_shared fccmesh_static)
   set_target_properties(${t} PROPERTIES OUTPUT_NAME fccmesh)
   target_link_libraries(${t} PRIVATE ${FCCMESH_MESHOPT_LIB} PkgConfig::ZSTD ${MATH_LIB})
+  if(_mosq)
+    target_link_libraries(${t} PRIVATE PkgConfig::MOSQUITTO Threads::Threads)
+    target_compile_definitions(${t} PRIVATE FCCMESH_HAVE_MOSQUITTO=1)
+  endif()
 endforeach()
 set_target_properties(fccmesh_shared PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
 if(NOT FCCMESH_SANITIZE)

@@ -1,6 +1,8 @@
 /* libfccmesh: connection, handshake, and the client side of the session state machine
  * (docs/protocol.md, section 6). */
 #include "proto/fccmesh.h"
+#include "proto/broker.h"
+#include "proto/client_broker.h"
 #include <errno.h>
 #include <netdb.h>
 #include <netinet/in.h>
@@ -29,6 +31,7 @@ struct fccmesh_client {
     char err_text[PROTO_MAX_TEXT + 1];
     int closed_err;              /* what poll returns once closed */
     proto_buf out;
+    fccmesh_broker *broker;      /* issue 16: mqtt:// (client_mqtt.c); everything dispatches to it */
 };
 
 static uint64_t now_ns(void)
@@ -62,6 +65,8 @@ static int send_all(fccmesh_client *c, const uint8_t *p, size_t n)
 
 static int send_msg(fccmesh_client *c, proto_msg *m)
 {
+    if (c->broker) /* issue 16: no requests over a broker */
+        return -PROTO_E_STATE;
     if (c->state == FCCMESH_CLOSED)
         return -PROTO_E_IO;
     c->out.n = 0;
@@ -135,6 +140,8 @@ int fccmesh_request_stats(fccmesh_client *c) { return send_simple(c, PROTO_STATS
 
 int fccmesh_resync(fccmesh_client *c)
 {
+    if (c->broker) /* issue 16 */
+        return fccmesh_broker_resync(c->broker);
     proto_msg m;
     memset(&m, 0, sizeof m);
     m.h.type = PROTO_RESYNC;
@@ -304,6 +311,8 @@ static int read_some(fccmesh_client *c, int timeout_ms, int *processed)
 
 int fccmesh_poll(fccmesh_client *c, int timeout_ms)
 {
+    if (c->broker) /* issue 16 */
+        return fccmesh_broker_poll(c->broker, timeout_ms);
     if (c->state == FCCMESH_CLOSED)
         return c->closed_err ? c->closed_err : -PROTO_E_IO;
     int processed = 0;
@@ -330,7 +339,7 @@ int fccmesh_poll(fccmesh_client *c, int timeout_ms)
 int fccmesh_wait_live(fccmesh_client *c, int timeout_ms)
 {
     uint64_t end = now_ns() + (uint64_t)timeout_ms * 1000000u;
-    while (c->state != FCCMESH_LIVE) {
+    while (fccmesh_get_state(c) != FCCMESH_LIVE) {
         uint64_t t = now_ns();
         if (t >= end)
             return -PROTO_E_TIMEOUT;
@@ -400,6 +409,21 @@ static int dial(const char *addr, int *fd)
 int fccmesh_connect(const char *addr, const fccmesh_options *opt, fccmesh_client **out)
 {
     *out = NULL;
+    if (broker_url_is(addr)) { /* issue 16: a broker (client_mqtt.c) */
+        fccmesh_client *c = calloc(1, sizeof *c);
+        if (!c)
+            return -PROTO_E_NOMEM;
+        c->fd = -1;
+        int r = fccmesh_broker_connect(addr, opt, &c->broker);
+        if (r) {
+            if (c->broker)
+                snprintf(c->err_text, sizeof c->err_text, "%s", fccmesh_broker_error_text(c->broker));
+            fccmesh_close(c);
+            return r;
+        }
+        *out = c;
+        return 0;
+    }
     int fd = -1;
     int r = dial(addr, &fd);
     if (r)
@@ -470,6 +494,7 @@ void fccmesh_close(fccmesh_client *c)
 {
     if (!c)
         return;
+    fccmesh_broker_close(c->broker); /* issue 16 */
     if (c->fd >= 0 && c->state != FCCMESH_CLOSED && c->have_welcome) {
         proto_msg m;
         memset(&m, 0, sizeof m);
@@ -484,15 +509,35 @@ void fccmesh_close(fccmesh_client *c)
     free(c);
 }
 
-int fccmesh_fd(const fccmesh_client *c) { return c->fd; }
-fccmesh_state fccmesh_get_state(const fccmesh_client *c) { return c->state; }
-const proto_welcome *fccmesh_welcome(const fccmesh_client *c) { return &c->welcome; }
-const mesh_store *fccmesh_store(const fccmesh_client *c) { return c->store; }
-void fccmesh_get_counters(const fccmesh_client *c, fccmesh_counters *out) { *out = c->n; }
-const char *fccmesh_error_text(const fccmesh_client *c) { return c->err_text; }
+/* issue 16: each getter answers from the broker reader when there is one */
+int fccmesh_fd(const fccmesh_client *c) { return c->broker ? fccmesh_broker_fd(c->broker) : c->fd; }
+fccmesh_state fccmesh_get_state(const fccmesh_client *c)
+{
+    return c->broker ? fccmesh_broker_state(c->broker) : c->state;
+}
+const proto_welcome *fccmesh_welcome(const fccmesh_client *c)
+{
+    return c->broker ? fccmesh_broker_welcome(c->broker) : &c->welcome;
+}
+const mesh_store *fccmesh_store(const fccmesh_client *c) { return c->broker ? fccmesh_broker_store(c->broker) : c->store; }
+void fccmesh_get_counters(const fccmesh_client *c, fccmesh_counters *out)
+{
+    if (c->broker)
+        fccmesh_broker_counters(c->broker, out);
+    else
+        *out = c->n;
+}
+const char *fccmesh_error_text(const fccmesh_client *c)
+{
+    return c->broker && !c->err_text[0] ? fccmesh_broker_error_text(c->broker) : c->err_text;
+}
 
 void fccmesh_position(const fccmesh_client *c, uint64_t *epoch, uint64_t *seq)
 {
+    if (c->broker) {
+        fccmesh_broker_position(c->broker, epoch, seq);
+        return;
+    }
     *epoch = c->epoch;
     *seq = c->seq;
 }

@@ -1,6 +1,7 @@
 /* libfccmesh: the C client of the fccmesh protocol (docs/protocol.md).
  *
- * Connects to a daemon (tcp://HOST:PORT or unix:PATH), shakes hands (token, codings), keeps
+ * Connects to a daemon (tcp://HOST:PORT or unix:PATH) or reads from an MQTT broker
+ * (mqtt://HOST:PORT/PREFIX, mqtts://...?ca=FILE&user=U&password_file=F; docs/broker.md), shakes hands (token, codings), keeps
  * the mesh as a mesh_store (march/delta.h) from the snapshot and the deltas, calls back per
  * block update, detects sequence gaps and resyncs (RESYNC -> SNAPSHOT) by itself, answers
  * PINGs. One client object per connection; not thread-safe; no threads of its own: the
@@ -61,9 +62,14 @@ typedef struct fccmesh_counters {
     uint64_t deltas;            /* applied */
     uint64_t blocks_changed;    /* on_block calls */
     uint64_t resyncs;           /* gaps detected */
+    uint64_t malformed;         /* broker (issue 16): payloads skipped (bad topic or record) */
 } fccmesh_counters;
 
-/* Connect and handshake (HELLO -> WELCOME). An ERROR from the server is returned as its code
+/* Connect and handshake (HELLO -> WELCOME). A broker address (mqtt://, mqtts://) subscribes
+ * and returns once the space's meta (the WELCOME fields) has arrived; the retained blocks
+ * then arrive as a snapshot (LIVE at its end), then live updates. Over a broker ping,
+ * subscribe, request_stats and send_pose are -PROTO_E_STATE, resync re-reads the retained
+ * blocks, and the client reconnects by itself (state WAIT_SNAPSHOT meanwhile). An ERROR from the server is returned as its code
  * (e.g. -PROTO_E_AUTH for a bad token; fccmesh_error_text has its text if c was created). */
 int fccmesh_connect(const char *addr, const fccmesh_options *opt, fccmesh_client **out);
 /* The same on a connected stream socket (takes ownership of fd, also on failure). */
