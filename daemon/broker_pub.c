@@ -804,18 +804,17 @@ void broker_set_on_delta(const pub_delta *pd, void *ud)
         block_id id = pd->ids[i];
         if (!broker_set_owns(b, id))
             continue;
-        size_t rl;
-        int err;
-        const uint8_t *rec = publisher_record(pd->pub, id, b->coding, &rl, &err);
-        if (!rec) {
-            dlog(LOG_ERROR, "publish: cannot encode block %016llx: %s", (unsigned long long)id, proto_strerror(err));
-            continue;
-        }
         const int removal = !mesh_store_find(publisher_store(pd->pub), id, NULL);
         b->frame.n = 0;
-        if (!removal && broker_block_payload(&b->frame, pd->epoch, pd->seq, rec, rl) < 0) {
-            dlog(LOG_ERROR, "publish: cannot frame block %016llx", (unsigned long long)id);
-            continue;
+        if (!removal) {
+            size_t rl;
+            int err;
+            const uint8_t *rec = publisher_record(pd->pub, id, b->coding, &rl, &err);   /* the record cache */
+            if (!rec || broker_block_payload(&b->frame, pd->epoch, pd->seq, rec, rl) < 0) {
+                dlog(LOG_ERROR, "publish: cannot encode block %016llx: %s", (unsigned long long)id,
+                     proto_strerror(rec ? -PROTO_E_LIMIT : err));
+                continue;
+            }
         }
         for (int k = 0; k < b->n; k++)
             if (target_put(b->t[k], id, removal ? NULL : b->frame.p, removal ? 0 : b->frame.n, pd->seq))
