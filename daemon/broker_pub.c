@@ -128,7 +128,7 @@ struct broker_set {
 
 /* The partition rule: the anchor of block id (lattice point id's block coordinates x 16) in
  * world coordinates lies in the half-open box r. */
-static int region_owns(int has, const double r[6], const lattice_xf *xf, block_id id)
+int broker_region_owns(int has, const double r[6], const lattice_xf *xf, block_id id)
 {
     if (!has)
         return 1;
@@ -144,7 +144,7 @@ static int region_owns(int has, const double r[6], const lattice_xf *xf, block_i
     return 1;
 }
 
-int broker_set_owns(const broker_set *b, block_id id) { return region_owns(b->has_region, b->region, &b->xf, id); }
+int broker_set_owns(const broker_set *b, block_id id) { return broker_region_owns(b->has_region, b->region, &b->xf, id); }
 
 #ifdef FCCMESH_HAVE_MOSQUITTO
 
@@ -379,7 +379,7 @@ static void on_message(struct mosquitto *m, void *ud, const struct mosquitto_mes
         pthread_mutex_unlock(&t->mu);
         if (held)
             return;
-        if (!region_owns(t->cfg->has_region, t->cfg->region, &t->meta.xf, id))
+        if (!broker_region_owns(t->cfg->has_region, t->cfg->region, &t->meta.xf, id))
             return;
         if (t->nstale == t->capstale) {
             size_t nc = t->capstale ? 2 * t->capstale : 256;

@@ -57,6 +57,9 @@ broker_set *broker_daemon_start(struct fccmeshd *d, char *err, size_t errlen);
 void broker_set_on_delta(const pub_delta *pd, void *ud);
 /* Stop: each connected target gets up to 2 s to publish what is queued, then disconnects. */
 void broker_set_stop(broker_set *b);
+/* The ownership rule: 1 if the world position (xf) of block id's anchor lies in the half-open
+ * box r (X0,Y0,Z0,X1,Y1,Z1); has = 0: always 1. */
+int broker_region_owns(int has, const double r[6], const lattice_xf *xf, block_id id);
 /* 1 if this daemon owns block id (no --region: every block). */
 int broker_set_owns(const broker_set *b, block_id id);
 

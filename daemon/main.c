@@ -263,11 +263,19 @@ int main(int argc, char **argv)
         teardown(d);
         return 1;
     }
+    /* issue 16: --publish (broker_pub.h); before any delta is drained (server_run) */
+    broker_set *brokers = broker_daemon_start(d, err, sizeof err);
+    if (!brokers && err[0]) {
+        fprintf(stderr, "fccmeshd: %s\n", err);
+        teardown(d);
+        return 1;
+    }
     if (loaded)
         dlog(LOG_INFO, "loaded %s: %zu blocks, %llu occupied points (epoch %llu seq %llu -> new epoch %llu, seq from 0)",
              d->cfg.state, grid_block_count(d->grid), (unsigned long long)grid_count_occupied(d->grid),
              (unsigned long long)epoch, (unsigned long long)seq, (unsigned long long)d->epoch);
     if (checkpoint_start(d) || worker_start(d) || capture_start(d)) {
+        broker_set_stop(brokers); /* issue 16 */
         stop_threads(d);
         teardown(d);
         return 1;
@@ -276,14 +284,6 @@ int main(int argc, char **argv)
         char name[200];
         server_listen_name(d->srv, i, name, sizeof name);
         fprintf(stderr, "fccmeshd: listening on %s\n", name);   /* always: tools and tests read it */
-    }
-    /* issue 16: --publish (broker_pub.h) */
-    broker_set *brokers = broker_daemon_start(d, err, sizeof err);
-    if (!brokers && err[0]) {
-        fprintf(stderr, "fccmeshd: %s\n", err);
-        stop_threads(d);
-        teardown(d);
-        return 1;
     }
     /* --http: the browser viewer (web_viewer.h) */
     web_bridge *web = web_viewer_start(d, err, sizeof err);

@@ -1,6 +1,8 @@
 # Broker tests (issue 16): fccmeshd --publish and libfccmesh's mqtt:// reader against a real
 # mosquitto (Debian package mosquitto) on a free 127.0.0.1 port. Built when MQTT support is
 # (libmosquitto-dev); skipped with a message when there is no mosquitto binary.
+# the mapping and flags, no broker needed (also without libmosquitto)
+fccmesh_test(broker_config SOURCES test_broker_config.c LIBS fcc_daemon TIMEOUT 60)
 if(NOT FCCMESH_MOSQUITTO_USED)
   message(STATUS "fccmesh: broker tests: off (no libmosquitto)")
   return()
