@@ -349,7 +349,7 @@ int bench_broker(int argc, char **argv)
     char subs[128] = "1,16,64,256";
     int frames = 75, fps = 5, w = 64, h = 48;
     const char *broker_bin = "/usr/sbin/mosquitto";
-    for (int i = 1; i < argc; i++) {
+    for (int i = 1; i < argc; i += 2) {
         const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
         if (!v) {
             fprintf(stderr, "fccmesh-bench broker: %s needs a value\n", a);
@@ -373,7 +373,6 @@ int bench_broker(int argc, char **argv)
             fprintf(stderr, "fccmesh-bench broker: unknown option %s\n", a);
             return 2;
         }
-        i++;
     }
     if (frames < 10 || fps < 1 || w < 16 || h < 16 || access(broker_bin, X_OK)) {
         fprintf(stderr, "fccmesh-bench broker: bad options or no broker at %s (Debian package mosquitto)\n", broker_bin);
