@@ -1,7 +1,8 @@
 /* libfccmesh over an MQTT broker (docs/broker.md): the mesh from the retained messages under
  * PREFIX, then live updates, with the callbacks and store of a daemon connection.
  *
- * No threads: fccmesh_poll drives libmosquitto (mosquitto_loop) in the caller's thread and
+ * No threads: fccmesh_poll drives libmosquitto (its external-loop calls: mosquitto_socket,
+ * mosquitto_loop_read/_write/_misc) in the caller's thread, and
  * the callbacks run inside it. On (re)connect the client subscribes to PREFIX/meta,
  * PREFIX/meta/+, PREFIX/blocks/+ and its echo topic PREFIX/sync/<name>, then publishes a token
  * there: the retained messages (the broker's snapshot) come before the echo, which ends the
@@ -233,15 +234,28 @@ static void lost(fccmesh_broker *b)
     b->backoff = b->backoff * 2 > 5 ? 5 : b->backoff * 2;
 }
 
-/* One pass of I/O within timeout_ms. 0 or -1 (connection lost). */
+/* One pass of I/O within timeout_ms: poll the socket, then read packets while they carry
+ * messages (libmosquitto's external-loop calls: no select per packet), write what is queued
+ * (PUBACKs go out as they are produced), keep alive. 0 or -1 (connection lost). */
 static int pump(fccmesh_broker *b, int timeout_ms)
 {
-    int rc = mosquitto_loop(b->mq, timeout_ms < 0 ? 1000 : timeout_ms, 1);
-    for (int k = 0; rc == MOSQ_ERR_SUCCESS && k < 256; k++) {
-        int before = b->processed;
-        rc = mosquitto_loop(b->mq, 0, 1);
-        if (b->processed == before)
-            break;
+    int rc = MOSQ_ERR_NO_CONN;
+    int s = mosquitto_socket(b->mq);
+    if (s >= 0) {
+        struct pollfd pf = {s, (short)(POLLIN | (mosquitto_want_write(b->mq) ? POLLOUT : 0)), 0};
+        int pr = poll(&pf, 1, timeout_ms < 0 ? 1000 : timeout_ms);
+        rc = pr < 0 && errno != EINTR ? MOSQ_ERR_ERRNO : MOSQ_ERR_SUCCESS;
+        if (!rc && pr > 0 && (pf.revents & (POLLIN | POLLHUP | POLLERR)))
+            for (int k = 0; k < 4096; k++) {
+                int before = b->processed;
+                rc = mosquitto_loop_read(b->mq, 1);
+                if (rc || b->processed == before)
+                    break;
+            }
+        if (!rc && mosquitto_want_write(b->mq))
+            rc = mosquitto_loop_write(b->mq, 1);
+        if (!rc)
+            rc = mosquitto_loop_misc(b->mq);
     }
     if (rc != MOSQ_ERR_SUCCESS) {
         snprintf(b->err_text, sizeof b->err_text, "broker: %s",
