@@ -3,6 +3,7 @@
 #include "base/err.h"
 #include "daemon/web_bridge.h"
 #include "proto/addr.h"
+#include "daemon/broker_pub.h"
 #include <arpa/inet.h>
 #include <ctype.h>
 #include <errno.h>
@@ -129,6 +130,15 @@ static const daemon_option OPTIONS[] = {
     {"web-root", "DIR", OPT_FILE, "/tmp", "viewer files to serve (default: the built or installed bundle)"},
     {"http-origin", "ORIGIN", OPT_FILE, "http://viewer.example:8080",
      "a WebSocket Origin accepted besides the loopback ones, e.g.\nhttp://viewer.example:8080 (repeatable)"},
+    {"publish", "URL", OPT_FILE, "mqtt://127.0.0.1:1883/fccmesh",
+     "mqtt://HOST:PORT/PREFIX or mqtts://...: publish every block as a retained\nmessage on PREFIX/blocks/<id>, PREFIX/meta (repeatable; docs/broker.md)"},
+    {"publish-ca", "FILE", OPT_FILE, "/etc/ssl/certs/ca-certificates.crt", "CA certificate(s) for mqtts:// (default: the system's)"},
+    {"publish-user", "NAME", OPT_FILE, "scanner", "broker login name"},
+    {"publish-password-file", "FILE", OPT_FILE, "/tmp/fccmeshd-test.pw", "a file holding the broker password (needs --publish-user)"},
+    {"publish-id", "NAME", OPT_FILE, "daemon1",
+     "this daemon's name under PREFIX/meta/ (default: the host name, with a\nregion hash when --region is given)"},
+    {"region", "X0,Y0,Z0,X1,Y1,Z1", OPT_FILE, "0,0,0,1,1,1",
+     "publish only blocks whose anchor lies in this box (world metres,\nhalf-open): disjoint regions on one PREFIX make one space"},
     {"config", "FILE", 0, NULL, "key = value lines with these long names; flags override it"},
     {"log-level", "L", OPT_FILE, "debug", "error, warn, info (default) or debug"},
     {"list-sources", NULL, 0, NULL, "list source backends and devices, then exit"},
@@ -165,6 +175,8 @@ int config_set(daemon_config *c, const char *key, const char *v, char *err, size
     const daemon_option *o = find_option(key);
     if (!o || !(o->where & OPT_FILE))
         return fcc_err(err, errlen, "unknown option '%s'", key);
+    if (broker_config_key(key)) /* issue 16: --publish, --region (broker_pub.c) */
+        return broker_config_set(c, key, v, err, errlen);
     if (!strcmp(key, "source")) {
         if (c->n_source >= CONFIG_MAX_SOURCES)
             return fcc_err(err, errlen, "--source: at most %d sources", CONFIG_MAX_SOURCES);
@@ -435,7 +447,7 @@ int config_from_args(daemon_config *c, int argc, char **argv, char *err, size_t 
     if (c->config_file[0] && config_load_file(c, c->config_file, err, errlen))
         return -1;
     /* pass 2: flags override; a list on the command line replaces the file's */
-    int cli_source = 0, cli_listen = 0, cli_origin = 0;
+    int cli_source = 0, cli_listen = 0, cli_origin = 0, cli_publish = 0;
     for (int i = 1; i < argc;) {
         if (!strcmp(argv[i], "-h")) {
             i++;
@@ -463,6 +475,8 @@ int config_from_args(daemon_config *c, int argc, char **argv, char *err, size_t 
             c->n_listen = 0;
         if (!strcmp(key, "http-origin") && !cli_origin++)
             c->n_http_origin = 0;
+        if (!strcmp(key, "publish") && !cli_publish++) /* issue 16 */
+            c->n_publish = 0;
         if (config_set(c, key, val, err, errlen))
             return -1;
     }
@@ -551,7 +565,7 @@ int config_validate(daemon_config *c, char *err, size_t errlen)
                                   errlen))
             return -1;
     }
-    return 0;
+    return broker_config_validate(c, err, errlen); /* issue 16 */
 }
 
 void config_usage(FILE *out)

@@ -14,6 +14,7 @@
 #include "daemon/publisher.h"
 #include "daemon/server.h"
 #include "daemon/web_viewer.h"
+#include "daemon/broker_pub.h"
 #ifdef FCCMESH_HAVE_SYSTEMD
 #include <systemd/sd-daemon.h>
 #endif
@@ -284,11 +285,21 @@ static int build_pipeline(fccmeshd *d, int loaded, char *err, size_t errlen)
     return 0;
 }
 
-/* Threads, the listening lines tools wait for, --http. The viewer's bridge (NULL without
- * --http) in *web; 0, or 1 (stopped and torn down). */
-static int start_running(fccmeshd *d, web_bridge **web, char *err, size_t errlen)
+/* Threads, the listening lines tools wait for, --http, --publish. The viewer's bridge (NULL
+ * without --http) in *web, the brokers (NULL without --publish) in *brokers; 0, or 1 (stopped
+ * and torn down). */
+static int start_running(fccmeshd *d, web_bridge **web, broker_set **brokers_out, char *err, size_t errlen)
 {
+    /* issue 16: --publish (broker_pub.h); before any delta is drained (server_run) */
+    broker_set *brokers = broker_daemon_start(d, err, errlen);
+    if (!brokers && err[0]) {
+        fprintf(stderr, "fccmeshd: %s\n", err);
+        teardown(d);
+        return 1;
+    }
+    *brokers_out = brokers;
     if (checkpoint_start(d) || worker_start(d) || capture_start(d)) {
+        broker_set_stop(brokers); /* issue 16 */
         stop_threads(d);
         teardown(d);
         return 1;
@@ -302,6 +313,7 @@ static int start_running(fccmeshd *d, web_bridge **web, char *err, size_t errlen
     *web = web_viewer_start(d, err, errlen);
     if (!*web && err[0]) {
         fprintf(stderr, "fccmeshd: --http: %s\n", err);
+        broker_set_stop(brokers); /* issue 16 */
         stop_threads(d);
         teardown(d);
         return 1;
@@ -310,12 +322,13 @@ static int start_running(fccmeshd *d, web_bridge **web, char *err, size_t errlen
 }
 
 /* Serve until a signal, stop, save --state. The exit status. */
-static int serve_and_stop(fccmeshd *d, web_bridge *web, char *err, size_t errlen)
+static int serve_and_stop(fccmeshd *d, web_bridge *web, broker_set *brokers, char *err, size_t errlen)
 {
     notify("READY=1");
     int sig = server_run(d->srv);
     notify("STOPPING=1");
     web_bridge_stop(web); /* after server_run: the BYEs went out through it */
+    broker_set_stop(brokers); /* issue 16: after server_run: no more deltas; bounded flush */
     if (sig > 0)
         dlog(LOG_INFO, "signal %d: stopping", sig);
     stop_threads(d);
@@ -352,9 +365,10 @@ int main(int argc, char **argv)
              d->cfg.state, grid_block_count(d->grid), (unsigned long long)grid_count_occupied(d->grid),
              (unsigned long long)epoch, (unsigned long long)seq, (unsigned long long)d->epoch);
     web_bridge *web = NULL;
-    if (start_running(d, &web, err, sizeof err))
+    broker_set *brokers = NULL;
+    if (start_running(d, &web, &brokers, err, sizeof err))
         return 1;
     dlog(LOG_INFO, "method %s on %s, spacing %g, epoch %llu, %d source(s)", d->ex->name,
          lattice_name(d->ex->lattice), grid_xf(d->grid)->s, (unsigned long long)d->epoch, d->n_cap);
-    return serve_and_stop(d, web, err, sizeof err);
+    return serve_and_stop(d, web, brokers, err, sizeof err);
 }

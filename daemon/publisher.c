@@ -20,6 +20,8 @@ struct publisher {
     int shut;
     int efd;
     feed *feed;             /* network thread only */
+    pub_fanout_fn obs;      /* issue 16: publisher_set_observer */
+    void *obs_ud;
 };
 
 publisher *publisher_new(uint64_t epoch, uint64_t start_seq, int inbox_capacity)
@@ -117,6 +119,8 @@ int publisher_drain(publisher *p, pub_fanout_fn fan, void *ud)
         if (feed_apply(p->feed, &it.d, it.t_in_ns, &pd) < 0)
             return -1;
         fan(&pd, ud);
+        if (p->obs) /* issue 16: the broker publisher */
+            p->obs(&pd, p->obs_ud);
         feed_end_delta(p->feed);
         applied++;
     }
@@ -124,3 +128,9 @@ int publisher_drain(publisher *p, pub_fanout_fn fan, void *ud)
 }
 
 feed *publisher_feed(publisher *p) { return p->feed; }
+
+void publisher_set_observer(publisher *p, pub_fanout_fn obs, void *ud)
+{
+    p->obs = obs;
+    p->obs_ud = ud;
+}

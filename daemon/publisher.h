@@ -29,5 +29,8 @@ typedef void (*pub_fanout_fn)(const pub_delta *pd, void *ud);
  * valid during the call). Returns deltas applied, -1 on OOM. */
 int publisher_drain(publisher *p, pub_fanout_fn fan, void *ud);
 feed *publisher_feed(publisher *p);              /* what sessions read */
+/* issue 16 hook: obs(pd, ud) is called after each fan-out, with the same pd (its records via
+ * feed_record(pd->f, ...)), e.g. the broker publisher (broker_pub.h). NULL removes it. */
+void publisher_set_observer(publisher *p, pub_fanout_fn obs, void *ud);
 
 #endif

@@ -2,11 +2,13 @@
  * self-contained, every name prefixed fccmesh_ / FCCMESH_, usable from C and C++.
  * `#include <fccmesh.h>` with `pkg-config --cflags --libs fccmesh`.
  *
- * Connects to a daemon (tcp://HOST:PORT or unix:PATH), shakes hands (token, codings), keeps
- * the mesh from the snapshot and the deltas, calls back per block update, detects sequence
- * gaps and resyncs (RESYNC -> SNAPSHOT) by itself, answers PINGs. One client object per
- * connection; not thread-safe; no threads of its own: the caller drives it with fccmesh_poll
- * (or polls fccmesh_fd itself and then calls fccmesh_poll(c, 0)).
+ * Connects to a daemon (tcp://HOST:PORT or unix:PATH) or reads from an MQTT broker
+ * (mqtt://HOST:PORT/PREFIX, mqtts://...?ca=FILE&user=U&password_file=F; docs/broker.md),
+ * shakes hands (token, codings), keeps the mesh from the snapshot and the deltas, calls back
+ * per block update, detects sequence gaps and resyncs (RESYNC -> SNAPSHOT) by itself, answers
+ * PINGs. One client object per connection; not thread-safe; no threads of its own: the
+ * caller drives it with fccmesh_poll (or polls fccmesh_fd itself and then calls
+ * fccmesh_poll(c, 0)).
  *
  *   fccmesh_client *c;
  *   fccmesh_options o = {0};
@@ -135,6 +137,7 @@ typedef struct fccmesh_counters {
     uint64_t blocks_changed;    /* on_block calls */
     uint64_t resyncs;           /* gaps detected */
     uint64_t stats;             /* STATS messages received */
+    uint64_t malformed;         /* broker: payloads skipped (bad topic or record) */
 } fccmesh_counters;
 
 /* A region to subscribe to: frame 0 everything (lo, hi ignored), 1 lattice coordinates,
@@ -148,8 +151,13 @@ typedef struct fccmesh_mesh {
     size_t nv, nt;
 } fccmesh_mesh;
 
-/* Connect and handshake (HELLO -> WELCOME). An ERROR from the server is returned as its code
- * (e.g. -FCCMESH_E_AUTH for a bad token; fccmesh_error_text has its text if c was created). */
+/* Connect and handshake (HELLO -> WELCOME). A broker address (mqtt://, mqtts://) subscribes
+ * and returns once the space's meta (the WELCOME fields) has arrived; the retained blocks
+ * then arrive as a snapshot (LIVE at its end), then live updates. Over a broker ping,
+ * subscribe, request_stats and send_pose are -FCCMESH_E_STATE, resync re-reads the retained
+ * blocks, and the client reconnects by itself (state WAIT_SNAPSHOT meanwhile). An ERROR from
+ * the server is returned as its code (e.g. -FCCMESH_E_AUTH for a bad token; options.why has
+ * its text). */
 int fccmesh_connect(const char *addr, const fccmesh_options *opt, fccmesh_client **out);
 /* The same on a connected stream socket (takes ownership of fd, also on failure). */
 int fccmesh_attach(int fd, const fccmesh_options *opt, fccmesh_client **out);
