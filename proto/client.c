@@ -416,8 +416,6 @@ int fccmesh_connect(const char *addr, const fccmesh_options *opt, fccmesh_client
         c->fd = -1;
         int r = fccmesh_broker_connect(addr, opt, &c->broker);
         if (r) {
-            if (c->broker)
-                snprintf(c->err_text, sizeof c->err_text, "%s", fccmesh_broker_error_text(c->broker));
             fccmesh_close(c);
             return r;
         }

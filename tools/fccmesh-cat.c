@@ -32,7 +32,8 @@ static void usage(FILE *f)
 {
     fputs("usage: fccmesh-cat --connect ADDR --out FILE.ply|FILE.obj [--exit-when-idle SECONDS] [--stats]\n"
           "                   [--token T]\n"
-          "  --connect ADDR          tcp://HOST:PORT or unix:PATH of a running fccmeshd\n"
+          "  --connect ADDR          tcp://HOST:PORT or unix:PATH of a running fccmeshd, or\n"
+          "                          mqtt://HOST:PORT/PREFIX (mqtts://...?ca=FILE) of a broker it publishes to\n"
           "  --out FILE              where to write the welded mesh (PLY binary or OBJ, by extension)\n"
           "  --exit-when-idle S      write and exit once the mesh is complete and unchanged for S seconds\n"
           "                          (default: run until the server says BYE or a signal arrives)\n"
