@@ -37,7 +37,8 @@ if(_mosq)
 endif()
 
 # fcc_client: the client library for in-tree users (fccmesh-cat, tests, benches).
-add_library(fcc_client STATIC ${CMAKE_CURRENT_SOURCE_DIR}/client.c ${CMAKE_CURRENT_SOURCE_DIR}/client_mqtt.c)
+add_library(fcc_client STATIC ${CMAKE_CURRENT_SOURCE_DIR}/client.c ${CMAKE_CURRENT_SOURCE_DIR}/client_mesh.c
+            ${CMAKE_CURRENT_SOURCE_DIR}/client_mqtt.c)
 target_link_libraries(fcc_client PUBLIC fcc_proto fcc_mesh)
 if(_mosq)
   target_link_libraries(fcc_client PUBLIC PkgConfig::MOSQUITTO Threads::Threads)
@@ -46,7 +47,8 @@ endif()
 
 # libfccmesh: the codec, the client, and the mesh/store code it hands to users, compiled in
 # so the library stands alone.
-set(FCCMESH_LIB_SRCS ${FCC_PROTO_SRCS} ${CMAKE_CURRENT_SOURCE_DIR}/client.c ${CMAKE_CURRENT_SOURCE_DIR}/client_mqtt.c
+set(FCCMESH_LIB_SRCS ${FCC_PROTO_SRCS} ${CMAKE_CURRENT_SOURCE_DIR}/client.c ${CMAKE_CURRENT_SOURCE_DIR}/client_mesh.c
+    ${CMAKE_CURRENT_SOURCE_DIR}/client_mqtt.c
     ${CMAKE_SOURCE_DIR}/mesh/mesh.c ${CMAKE_SOURCE_DIR}/mesh/radix_sort.c ${CMAKE_SOURCE_DIR}/mesh/delta.c
     ${CMAKE_SOURCE_DIR}/base/err.c)
 add_library(fccmesh_shared SHARED ${FCCMESH_LIB_SRCS})
