@@ -1,5 +1,6 @@
 /* Grid files: encoder, strict decoder, atomic save. Layout in docs/grid-file.md. */
 #include "grid/grid_file.h"
+#include "grid/grid_meta_int.h"
 #include "base/atomic_file.h"
 #include "base/err.h"
 #include "base/le.h"
@@ -44,168 +45,6 @@ enum {
 #define BLOCK_COORD_LIMIT (GRID_COORD_LIMIT / GRID_B) /* |block coordinate| < this */
 
 /* ---- metadata -------------------------------------------------------------------------- */
-
-struct grid_meta {
-    char **key, **val;
-    size_t n, cap;
-};
-
-grid_meta *grid_meta_new(void) { return calloc(1, sizeof(grid_meta)); }
-
-void grid_meta_free(grid_meta *m)
-{
-    if (!m)
-        return;
-    for (size_t i = 0; i < m->n; i++) {
-        free(m->key[i]);
-        free(m->val[i]);
-    }
-    free(m->key);
-    free(m->val);
-    free(m);
-}
-
-static int key_valid(const char *k, size_t n)
-{
-    if (n < 1 || n > GRID_META_KEY_MAX)
-        return 0;
-    for (size_t i = 0; i < n; i++) {
-        char c = k[i];
-        if (!((c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '_' ||
-              c == '.' || c == '-'))
-            return 0;
-    }
-    return 1;
-}
-
-static int value_valid(const char *v, size_t n)
-{
-    return n <= GRID_META_VALUE_MAX && memchr(v, 0, n) == NULL;
-}
-
-static long meta_index(const grid_meta *m, const char *key, size_t klen)
-{
-    for (size_t i = 0; i < m->n; i++)
-        if (strlen(m->key[i]) == klen && !memcmp(m->key[i], key, klen))
-            return (long)i;
-    return -1;
-}
-
-static char *dup_n(const char *s, size_t n)
-{
-    char *d = malloc(n + 1);
-    if (d) {
-        memcpy(d, s, n);
-        d[n] = 0;
-    }
-    return d;
-}
-
-/* Set key (klen bytes) to value (vlen bytes); both already validated. */
-static int meta_set_n(grid_meta *m, const char *key, size_t klen, const char *value, size_t vlen)
-{
-    char *v = dup_n(value, vlen);
-    if (!v)
-        return -2;
-    long i = meta_index(m, key, klen);
-    if (i >= 0) {
-        free(m->val[i]);
-        m->val[i] = v;
-        return 0;
-    }
-    if (m->n == GRID_META_COUNT_MAX) {
-        free(v);
-        return -1;
-    }
-    if (m->n == m->cap) {
-        size_t cap = m->cap ? 2 * m->cap : 8;
-        char **nk = realloc(m->key, cap * sizeof *nk);
-        if (!nk) {
-            free(v);
-            return -2;
-        }
-        m->key = nk;
-        char **nv = realloc(m->val, cap * sizeof *nv);
-        if (!nv) {
-            free(v);
-            return -2;
-        }
-        m->val = nv;
-        m->cap = cap;
-    }
-    char *k = dup_n(key, klen);
-    if (!k) {
-        free(v);
-        return -2;
-    }
-    m->key[m->n] = k;
-    m->val[m->n] = v;
-    m->n++;
-    return 0;
-}
-
-int grid_meta_set(grid_meta *m, const char *key, const char *value)
-{
-    if (!m || !key || !value)
-        return -1;
-    size_t kl = strlen(key), vl = strlen(value);
-    if (!key_valid(key, kl) || !value_valid(value, vl))
-        return -1;
-    return meta_set_n(m, key, kl, value, vl);
-}
-
-int grid_meta_set_u64(grid_meta *m, const char *key, uint64_t value)
-{
-    char buf[24];
-    snprintf(buf, sizeof buf, "%llu", (unsigned long long)value);
-    return grid_meta_set(m, key, buf);
-}
-
-const char *grid_meta_get(const grid_meta *m, const char *key)
-{
-    if (!m || !key)
-        return NULL;
-    long i = meta_index(m, key, strlen(key));
-    return i >= 0 ? m->val[i] : NULL;
-}
-
-int grid_meta_get_u64(const grid_meta *m, const char *key, uint64_t *out)
-{
-    const char *v = grid_meta_get(m, key);
-    if (!v || !*v || strlen(v) > 20)
-        return -1;
-    uint64_t x = 0;
-    for (const char *p = v; *p; p++) {
-        if (*p < '0' || *p > '9')
-            return -1;
-        unsigned d = (unsigned)(*p - '0');
-        if (x > (UINT64_MAX - d) / 10)
-            return -1;
-        x = x * 10 + d;
-    }
-    *out = x;
-    return 0;
-}
-
-int grid_meta_remove(grid_meta *m, const char *key)
-{
-    if (!m || !key)
-        return -1;
-    long i = meta_index(m, key, strlen(key));
-    if (i < 0)
-        return -1;
-    free(m->key[i]);
-    free(m->val[i]);
-    memmove(m->key + i, m->key + i + 1, (m->n - (size_t)i - 1) * sizeof *m->key);
-    memmove(m->val + i, m->val + i + 1, (m->n - (size_t)i - 1) * sizeof *m->val);
-    m->n--;
-    return 0;
-}
-
-size_t grid_meta_count(const grid_meta *m) { return m ? m->n : 0; }
-const char *grid_meta_key_at(const grid_meta *m, size_t i) { return m && i < m->n ? m->key[i] : NULL; }
-const char *grid_meta_value_at(const grid_meta *m, size_t i) { return m && i < m->n ? m->val[i] : NULL; }
-
 
 /* ---- encoder --------------------------------------------------------------------------- */
 
@@ -463,11 +302,11 @@ static int decode_meta(decode_ctx *c, uint32_t nm, grid_meta *meta)
         if (kl > end - c->at || vl > end - c->at - kl)
             return fcc_err_at(c->err, c->errlen, c->who, "metadata entry %u runs past the end", i);
         const char *k = (const char *)buf + c->at, *v = k + kl;
-        if (!key_valid(k, kl) || !value_valid(v, vl))
+        if (!gmeta_key_valid(k, kl) || !gmeta_value_valid(v, vl))
             return fcc_err_at(c->err, c->errlen, c->who, "metadata entry %u: invalid key or value", i);
-        if (meta_index(meta, k, kl) >= 0)
+        if (gmeta_index(meta, k, kl) >= 0)
             return fcc_err_at(c->err, c->errlen, c->who, "metadata key \"%.*s\" appears twice", (int)kl, k);
-        if (meta_set_n(meta, k, kl, v, vl))
+        if (gmeta_set_n(meta, k, kl, v, vl))
             return fcc_err_at(c->err, c->errlen, c->who, "out of memory");
         c->at += kl + vl;
     }
