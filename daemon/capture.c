@@ -1,7 +1,9 @@
 /* Capture threads: one per source. Each loops on source_next (100 ms timeout, so it notices
  * a stop promptly), optionally appends the frame to the --record file (first source only),
- * copies it into the frame queue (which drops its oldest frame when full) and counts it. A
- * source that ends (EOF) or fails stops its thread; the daemon keeps serving its mesh. */
+ * copies it into the frame queue (which drops its oldest frame when full and, with several
+ * sources, hands frames to the worker in timestamp order) and counts it. A source that ends
+ * (EOF) or fails stops its thread, tells the queue (it holds no other source's frames any
+ * longer) and logs its counters; the daemon keeps serving its mesh. */
 #include <stdio.h>
 #include <string.h>
 #include "daemon/daemon.h"
@@ -22,6 +24,7 @@ static void *capture_main(void *p)
         atomic_store(&cx->frames, sc->frames);
         atomic_store(&cx->no_pose, sc->no_pose_range + sc->no_pose_gap + sc->no_pose_late);
         atomic_store(&cx->pose_lag_us, sc->pose_lag_us);
+        atomic_store(&cx->pose_lag_us_max, sc->pose_lag_us_max);
         if (r == 0)
             continue;
         if (r == SOURCE_EOF) {
@@ -43,6 +46,10 @@ static void *capture_main(void *p)
         if (frame_queue_push(d->frames, &f, cx->index, now) < 0 && !atomic_load(&d->stopping))
             dlog(LOG_WARN, "out of memory queueing a frame (dropped)");
     }
+    frame_queue_source_done(d->frames, cx->index);   /* it no longer holds the other sources' frames */
+    char line[300];
+    source_counters_line(cx->src, line, sizeof line);
+    dlog(LOG_INFO, "source %s: %s", cx->src->name, line);
     atomic_fetch_sub(&d->c.sources_running, 1);
     return NULL;
 }

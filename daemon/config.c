@@ -27,6 +27,7 @@ void config_defaults(daemon_config *c)
     c->idle_timeout = 300;
     c->handshake_timeout = 5;
     c->pose_wait_ms = 100;
+    c->reorder_ms = 50;
     c->checkpoint_interval = 60;
     c->stats_interval = 5;
     c->queue_frames = 8;
@@ -164,6 +165,10 @@ int config_set(daemon_config *c, const char *key, const char *v, char *err, size
         if (parse_long(v, 0, 600000, &l, key, err, errlen))
             return -1;
         c->pose_wait_ms = (int)l;
+    } else if (!strcmp(key, "reorder-ms")) {
+        if (parse_long(v, 0, 60000, &l, key, err, errlen))
+            return -1;
+        c->reorder_ms = (int)l;
     } else if (!strcmp(key, "max-message")) {
         if (parse_long(v, 4096, 16L << 20, &l, key, err, errlen))
             return -1;
@@ -308,7 +313,7 @@ int config_load_file(daemon_config *c, const char *path, char *err, size_t errle
 static int is_known(const char *key)
 {
     static const char *keys[] = {"source", "listen", "method", "lattice", "spacing", "volume", "truncation", "min-weight", "no-return-free", "state", "token", "record",
-                                 "max-clients", "pose-wait", "max-message", "idle-timeout", "stats-interval", "queue-frames",
+                                 "max-clients", "pose-wait", "reorder-ms", "max-message", "idle-timeout", "stats-interval", "queue-frames",
                                  "client-buffer", "allow-remote", "log-level", "help", "version", "list-sources",
                                  "config", "http", "web-root", "handshake-timeout", "checkpoint-interval",
                                  "http-origin", "threads"};
@@ -535,6 +540,8 @@ void config_usage(FILE *out)
           "  --record FILE         record the source's frames for replay:FILE\n"
           "  --pose-wait MS        poses=stream sources: hold a frame this long for POSE messages that\n"
           "                        bracket its timestamp, then interpolate or drop it (default 100)\n"
+          "  --reorder-ms MS       several sources: integrate frames in timestamp order, holding one at\n"
+          "                        most this long for the other sources (default 50, 0 = arrival order)\n"
           "  --http HOST:PORT      serve the browser viewer and its WebSocket (e.g. 127.0.0.1:8080; off\n"
           "                        unless given; loopback unless --allow-remote)\n"
           "  --web-root DIR        viewer files to serve (default: the built or installed bundle)\n"

@@ -56,6 +56,7 @@ typedef struct daemon_config {
     int max_clients;
     int threads;           /* --threads: 0 = the cores */
     int pose_wait_ms;       /* --pose-wait: poses=stream frames wait this long for POSE messages */
+    int reorder_ms;         /* --reorder-ms: several sources: hold a frame this long for timestamp order */
     uint32_t max_message;   /* bytes, largest message accepted from or sent to a client */
     double idle_timeout;    /* seconds without a complete message in or a byte out before a client is cut off (0 = never) */
     double handshake_timeout; /* seconds a connection has to complete its HELLO (0 = no limit) */

@@ -53,7 +53,7 @@ typedef struct capture_ctx {
     pthread_t thread;
     int started;
     /* per-source counters for STATS / logs (capture thread writes, anyone reads) */
-    atomic_uint_fast64_t frames, no_pose, pose_lag_us;
+    atomic_uint_fast64_t frames, no_pose, pose_lag_us, pose_lag_us_max;
     uint64_t poses_rx, poses_backwards;   /* POSE messages taken / dropped (network thread) */
 } capture_ctx;
 

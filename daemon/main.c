@@ -260,6 +260,8 @@ static int build_pipeline(fccmeshd *d, int loaded, char *err, size_t errlen)
 {
     d->mesher = d->grid ? mesher_new(d->grid, d->ex, d->epoch) : NULL;
     d->frames = frame_queue_new(d->cfg.queue_frames);
+    if (d->frames)
+        frame_queue_order(d->frames, d->n_cap, (uint64_t)d->cfg.reorder_ms * 1000000u);
     d->pub = publisher_new(d->epoch, 0, 4);
     d->pool = task_pool_new(d->cfg.threads > 0 ? d->cfg.threads : task_pool_cores());
     if (d->pool && d->integ && d->mesher) {

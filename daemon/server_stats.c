@@ -40,7 +40,9 @@ void srv_fill_stats(void *ud, proto_stats *st)
     }
     st->n = 0;
     stat_u(st, "frames_in", atomic_load(&d->c.frames_in));
-    stat_u(st, "frames_dropped", frame_queue_dropped(d->frames));
+    frame_queue_stats qs;
+    frame_queue_get_stats(d->frames, &qs);
+    stat_u(st, "frames_dropped", qs.dropped);
     stat_u(st, "frames_bad", atomic_load(&d->c.frames_bad));
     stat_u(st, "frames_integrated", atomic_load(&d->c.frames_done));
     stat_u(st, "dirty_blocks", atomic_load(&d->c.dirty_blocks));
@@ -77,7 +79,11 @@ void srv_fill_stats(void *ud, proto_stats *st)
     stat_u(st, "poses_received", rx);
     stat_u(st, "poses_backwards", back);
     stat_u(st, "frames_no_pose", nop);
-    for (int i = 0; i < d->n_cap && st->n + 4 <= PROTO_MAX_STATS; i++) {
+    /* several sources: the timestamp-order window (--reorder-ms) */
+    stat_u(st, "frames_reordered", qs.reordered);
+    stat_u(st, "frames_out_of_order", qs.out_of_order);
+    stat_u(st, "frames_reorder_bound", qs.by_bound);
+    for (int i = 0; i < d->n_cap && st->n + 5 <= PROTO_MAX_STATS; i++) {
         char k[PROTO_MAX_STAT_KEY + 1];
         snprintf(k, sizeof k, "s%d_frames", i);
         stat_u(st, k, atomic_load(&d->cap[i].frames));
@@ -87,6 +93,8 @@ void srv_fill_stats(void *ud, proto_stats *st)
         stat_u(st, k, d->cap[i].poses_rx);
         snprintf(k, sizeof k, "s%d_pose_lag_ms", i);
         stat_f(st, k, (double)atomic_load(&d->cap[i].pose_lag_us) / 1000.0);
+        snprintf(k, sizeof k, "s%d_pose_lag_max_ms", i);
+        stat_f(st, k, (double)atomic_load(&d->cap[i].pose_lag_us_max) / 1000.0);
     }
 }
 

@@ -207,6 +207,37 @@ void source_pose_close(source *s)
         pose_live_close(&si->live);
 }
 
+void source_counters_get(source *s, source_counters *out)
+{
+    source_impl *si = (source_impl *)s;
+    *out = s->c;
+    if (si->poses == POSES_STREAM) {
+        pthread_mutex_lock(&si->live.mu);
+        out->poses_received = si->live.received;
+        out->poses_backwards = si->live.backwards;
+        pthread_mutex_unlock(&si->live.mu);
+    }
+}
+
+void source_counters_line(source *s, char *buf, size_t n)
+{
+    source_impl *si = (source_impl *)s;
+    source_counters c;
+    source_counters_get(s, &c);
+    size_t k = (size_t)snprintf(buf, n, "%llu frames", (unsigned long long)c.frames);
+    if (c.malformed && k < n)
+        k += (size_t)snprintf(buf + k, n - k, ", %llu malformed", (unsigned long long)c.malformed);
+    if (si->poses != POSES_OWN && k < n)
+        k += (size_t)snprintf(buf + k, n - k, ", %llu dropped for want of a pose (range %llu, gap %llu, late %llu)",
+                              (unsigned long long)(c.no_pose_range + c.no_pose_gap + c.no_pose_late),
+                              (unsigned long long)c.no_pose_range, (unsigned long long)c.no_pose_gap,
+                              (unsigned long long)c.no_pose_late);
+    if (si->poses == POSES_STREAM && k < n)
+        snprintf(buf + k, n - k, ", %llu poses received (%llu backwards), pose lag %.1f ms (max %.1f)",
+                 (unsigned long long)c.poses_received, (unsigned long long)c.poses_backwards,
+                 (double)c.pose_lag_us / 1000.0, (double)c.pose_lag_us_max / 1000.0);
+}
+
 static const source_ops *find_scheme(const char *uri, size_t len)
 {
     for (size_t i = 0; i < N_BACKENDS; i++)

@@ -79,6 +79,13 @@ int source_push_pose(source *s, const pose_sample *p);
 int source_pose_stream(const source *s);   /* opened with poses=stream */
 /* Wake a source_next waiting for poses (shutdown); frames still waiting are dropped. */
 void source_pose_close(source *s);
+/* The counters with the pose stream's received/backwards brought up to date. Call from the
+ * thread that reads the source (or after it stopped). */
+void source_counters_get(source *s, source_counters *out);
+/* One line for logs: "12 frames, 3 dropped for want of a pose (range 1, gap 0, late 2), 400
+ * poses received (0 backwards), pose lag 9.8 ms (max 21.0)"; the pose parts only where the
+ * source has poses=. */
+void source_counters_line(source *s, char *buf, size_t n);
 
 /* Open by URI; NULL with a message in err if the scheme is unknown or open fails. */
 source *source_open(const char *uri, char *err, size_t errlen);

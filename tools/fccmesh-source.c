@@ -158,11 +158,25 @@ int main(int argc, char **argv)
         fprintf(stderr, "%s: %s\n", prog, err);
         status = 1;
     }
+    source_counters c;
+    source_counters_get(s, &c);
     printf("{\"source\":");
     json_string(uri);
+    if (s->name[0]) {
+        printf(",\"name\":");
+        json_string(s->name);
+    }
     printf(",\"end\":\"%s\",\"frames\":%llu,\"malformed\":%llu,\"reopens\":%llu,\"timeouts\":%llu",
-           end, (unsigned long long)s->c.frames, (unsigned long long)s->c.malformed,
-           (unsigned long long)s->c.reopens, (unsigned long long)s->c.timeouts);
+           end, (unsigned long long)c.frames, (unsigned long long)c.malformed, (unsigned long long)c.reopens,
+           (unsigned long long)c.timeouts);
+    /* the pose keys (docs/drivers.md "Poses"): frames dropped for want of a pose, and the stream's */
+    printf(",\"no_pose\":%llu,\"no_pose_range\":%llu,\"no_pose_gap\":%llu,\"no_pose_late\":%llu",
+           (unsigned long long)(c.no_pose_range + c.no_pose_gap + c.no_pose_late),
+           (unsigned long long)c.no_pose_range, (unsigned long long)c.no_pose_gap, (unsigned long long)c.no_pose_late);
+    if (source_pose_stream(s))
+        printf(",\"poses_received\":%llu,\"poses_backwards\":%llu,\"pose_lag_ms\":%.3f,\"pose_lag_max_ms\":%.3f",
+               (unsigned long long)c.poses_received, (unsigned long long)c.poses_backwards,
+               (double)c.pose_lag_us / 1000.0, (double)c.pose_lag_us_max / 1000.0);
     if (stats) {
         printf(",\"seconds\":%.3f,\"fps\":%.2f", fcc_now_s() - t0, n > 1 ? (n - 1) / (t_last - t_first) : 0.0);
         if (n)

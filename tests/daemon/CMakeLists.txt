@@ -1,5 +1,6 @@
 # Daemon tests: config parsing (unit) and the real fccmeshd binary end to end over loopback.
 fccmesh_test(daemon_config SOURCES test_daemon_config.c LIBS fcc_daemon TIMEOUT 60)
+fccmesh_test(frame_queue SOURCES test_frame_queue.c LIBS fcc_daemon Threads::Threads TIMEOUT 60)
 set(_harness ${CMAKE_CURRENT_SOURCE_DIR}/harness.c)
 fccmesh_test(daemon_e2e SOURCES test_daemon_e2e.c ${_harness} LIBS fcc_tools fcc_sim fcc_proto fcc_march fcc_grid TIMEOUT 300)
 fccmesh_test(daemon_abuse SOURCES test_daemon_abuse.c ${_harness} LIBS fcc_proto fcc_march fcc_grid TIMEOUT 300)
