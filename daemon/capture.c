@@ -17,6 +17,7 @@ static void *capture_main(void *p)
     capture_ctx *cx = p;
     fccmeshd *d = cx->d;
     char err[256];
+    const char *end = "stopped";
     while (!atomic_load(&d->stopping)) {
         frame f;
         int r = source_next(cx->src, &f, 100);
@@ -28,12 +29,12 @@ static void *capture_main(void *p)
         if (r == 0)
             continue;
         if (r == SOURCE_EOF) {
-            dlog(LOG_INFO, "source %s ended after %llu frames", d->cfg.source[cx->index],
-                 (unsigned long long)cx->src->c.frames);
+            end = "ended";
             break;
         }
         if (r < 0) {
             dlog(LOG_ERROR, "source %s: %s", d->cfg.source[cx->index], cx->src->err);
+            end = "failed";
             break;
         }
         uint64_t now = fcc_now_ns();
@@ -49,7 +50,7 @@ static void *capture_main(void *p)
     frame_queue_source_done(d->frames, cx->index);   /* it no longer holds the other sources' frames */
     char line[300];
     source_counters_line(cx->src, line, sizeof line);
-    dlog(LOG_INFO, "source %s: %s", cx->src->name, line);
+    dlog(LOG_INFO, "source %s %s (%s): %s", cx->src->name, end, d->cfg.source[cx->index], line);
     atomic_fetch_sub(&d->c.sources_running, 1);
     return NULL;
 }

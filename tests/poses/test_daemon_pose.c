@@ -7,7 +7,8 @@
  *     counted (frames_no_pose, s0_no_pose);
  *   - end to end: a depth recording with its poses stripped, re-supplied by a TUM file or by
  *     POSE messages (fccmesh_send_pose through libfccmesh, and fccmesh-pose), gives the mesh of
- *     the recording with its own poses. */
+ *     the recording with its own poses;
+ *   - two sources, one delivering late, are integrated in timestamp order (--reorder-ms). */
 #include <stdarg.h>
 #include <stddef.h>
 #include <setjmp.h>
@@ -280,12 +281,57 @@ static void test_two_sources_one_grid(void **st)
     free(e);
 }
 
+/* Several sources interleave by timestamp: "a" is replayed as fast as possible, "b" (its
+ * timestamps 16 ms after a's) at its recorded pace, so b's frames arrive late. In arrival
+ * order the worker integrates b's frames after later ones of a (frames_out_of_order > 0); with
+ * the window (--reorder-ms) a's frames wait for b, and every frame is integrated in timestamp
+ * order. */
+static int run_two(const char *ua, const char *ub, const char *reorder_ms, uint64_t *out_of_order,
+                   uint64_t *reordered)
+{
+    const char *args[] = {"--source", ua, "--source", ub, "--reorder-ms", reorder_ms, "--queue-frames", "64",
+                          "--stats-interval", "0", NULL};
+    daemon_proc d;
+    assert_int_equal(daemon_start(&d, NULL, args), 0);
+    tclient c;
+    assert_int_equal(tclient_open(&c, d.addr), 0);
+    assert_int_equal(tclient_hello(&c, NULL, 1), 0);
+    assert_int_equal(tclient_wait_quiet(&c, 60000), 0);
+    int n = (int)tclient_stat(&c, "frames_integrated");
+    *out_of_order = tclient_stat(&c, "frames_out_of_order");
+    *reordered = tclient_stat(&c, "frames_reordered");
+    assert_int_equal(tclient_stat(&c, "frames_dropped"), 0);
+    tclient_close(&c);
+    assert_int_equal(daemon_stop(&d, SIGTERM, 20000), 0);
+    return n;
+}
+
+static void test_two_sources_timestamp_order(void **st)
+{
+    (void)st;
+    char ra[300], rb[300], ua[400], ub[400];
+    snprintf(ra, sizeof ra, "%s/ord_a.fccrec", g_dir);
+    snprintf(rb, sizeof rb, "%s/ord_b.fccrec", g_dir);
+    assert_int_equal(pose_rec_make(SIM ",frames=8", NF, 5000000000ull, 33333333ull, 0, ra, NULL, NULL), 0);
+    assert_int_equal(pose_rec_make(SIM ",frames=8", NF, 5016000000ull, 33333333ull, 0, rb, NULL, NULL), 0);
+    snprintf(ua, sizeof ua, "replay:%s,rate=0,name=a", ra);
+    snprintf(ub, sizeof ub, "replay:%s,rate=1,name=b", rb);
+    uint64_t ooo, reord;
+    assert_int_equal(run_two(ua, ub, "0", &ooo, &reord), 2 * NF);
+    assert_true(ooo > 0);
+    assert_int_equal(reord, 0);   /* arrival order: nothing taken ahead */
+    assert_int_equal(run_two(ua, ub, "5000", &ooo, &reord), 2 * NF);
+    assert_int_equal(ooo, 0);
+    assert_true(reord > 0);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_pose_errors),
         cmocka_unit_test(test_stripped_poses_resupplied),
         cmocka_unit_test(test_two_sources_one_grid),
+        cmocka_unit_test(test_two_sources_timestamp_order),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }
