@@ -40,6 +40,11 @@ static void test_defaults_and_flags(void **st)
     assert_string_equal(c.listen[0].host, "127.0.0.1");
     assert_int_equal(c.listen[0].port, 7878);
 
+    assert_int_equal(c.reorder_ms, 50);   /* the default */
+    const char *r[] = {"fccmeshd", "--source", "sim:", "--reorder-ms", "0"};
+    assert_int_equal(parse(&c, 5, r), 0);
+    assert_int_equal(c.reorder_ms, 0);
+
     const char *b[] = {"fccmeshd"};
     assert_int_equal(parse(&c, 1, b), 0);
     assert_string_equal(c.method, "delaunay");
@@ -55,6 +60,7 @@ static void test_bad_flags(void **st)
         {"fccmeshd", "--bogus", "1"},          {"fccmeshd", "--spacing", "abc"},   {"fccmeshd", "--spacing", "-1"},
         {"fccmeshd", "--max-clients", "0"},    {"fccmeshd", "--log-level", "loud"}, {"fccmeshd", "--lattice", "hex"},
         {"fccmeshd", "stray", "x"},            {"fccmeshd", "--max-message", "10"}, {"fccmeshd", "--idle-timeout", "1e400"},
+        {"fccmeshd", "--reorder-ms", "-1"},    {"fccmeshd", "--reorder-ms", "x"},
     };
     for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
         err[0] = 0;
