@@ -28,6 +28,7 @@ void config_defaults(daemon_config *c)
     c->idle_timeout = 300;
     c->handshake_timeout = 5;
     c->pose_wait_ms = 100;
+    c->reorder_ms = 50;
     c->checkpoint_interval = 60;
     c->stats_interval = 5;
     c->queue_frames = 8;
@@ -123,6 +124,8 @@ static const daemon_option OPTIONS[] = {
     {"queue-frames", "N", OPT_FILE, "16", "capture -> worker queue length; full drops the oldest (default 8)"},
     {"client-buffer", "BYTES", OPT_FILE, "1048576", "per-client output bound, replies included (default 4194304)"},
     {"record", "FILE", OPT_FILE, "/tmp/fccmeshd-test.fccrec", "record the source's frames for replay:FILE"},
+    {"reorder-ms", "MS", OPT_FILE, "20",
+     "several sources: integrate frames in timestamp order, holding one at\nmost this long for the other sources (default 50, 0 = arrival order)"},
     {"pose-wait", "MS", OPT_FILE, "50",
      "poses=stream sources: hold a frame this long for POSE messages that\nbracket its timestamp, then interpolate or drop it (default 100)"},
     {"http", "HOST:PORT", OPT_FILE, "127.0.0.1:8080",
@@ -244,6 +247,10 @@ int config_set(daemon_config *c, const char *key, const char *v, char *err, size
         if (parse_long(v, 0, 600000, &l, key, err, errlen))
             return -1;
         c->pose_wait_ms = (int)l;
+    } else if (!strcmp(key, "reorder-ms")) {
+        if (parse_long(v, 0, 60000, &l, key, err, errlen))
+            return -1;
+        c->reorder_ms = (int)l;
     } else if (!strcmp(key, "max-message")) {
         if (parse_long(v, 4096, 16L << 20, &l, key, err, errlen))
             return -1;
