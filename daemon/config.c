@@ -23,6 +23,7 @@ void config_defaults(daemon_config *c)
     c->spacing = 0.02;
     c->max_clients = 64;
     c->threads = 0; /* the cores */
+    c->hold_steps = 2;
     c->max_message = 16u << 20;
     c->idle_timeout = 300;
     c->handshake_timeout = 5;
@@ -156,6 +157,10 @@ int config_set(daemon_config *c, const char *key, const char *v, char *err, size
         if (parse_long(v, 1, 64, &l, key, err, errlen))
             return -1;
         c->threads = (int)l;
+    } else if (!strcmp(key, "hold-steps")) {
+        if (parse_long(v, 0, 20, &l, key, err, errlen))
+            return -1;
+        c->hold_steps = (int)l;
     } else if (!strcmp(key, "max-clients")) {
         if (parse_long(v, 1, 100000, &l, key, err, errlen))
             return -1;
@@ -311,7 +316,7 @@ static int is_known(const char *key)
                                  "max-clients", "pose-wait", "max-message", "idle-timeout", "stats-interval", "queue-frames",
                                  "client-buffer", "allow-remote", "log-level", "help", "version", "list-sources",
                                  "config", "http", "web-root", "handshake-timeout", "checkpoint-interval",
-                                 "http-origin", "threads"};
+                                 "http-origin", "threads", "hold-steps"};
     for (size_t i = 0; i < sizeof keys / sizeof keys[0]; i++)
         if (!strcmp(key, keys[i]))
             return 1;
@@ -523,6 +528,9 @@ void config_usage(FILE *out)
           "  --token T             shared token clients must present in HELLO\n"
           "  --threads N           threads that integrate and re-march dirty blocks (default: the cores;\n"
           "                        results are bit-identical for any N)\n"
+          "  --hold-steps N        depth: a block whose re-march keeps its triangles and moves no vertex\n"
+          "                        more than N placement steps (1/40 lattice unit) is not re-sent until\n"
+          "                        it moves more or the worker idles 100 ms (default 2, 0 = send all)\n"
           "  --max-clients N       (default 64)\n"
           "  --max-message BYTES   largest message in or out (default and maximum 16777216)\n"
           "  --idle-timeout SEC    cut off clients that sent no complete message and were sent nothing\n"

@@ -55,6 +55,7 @@ typedef struct daemon_config {
     int n_http_origin;
     int max_clients;
     int threads;           /* --threads: 0 = the cores */
+    int hold_steps;         /* --hold-steps: small vertex moves held back, in placement steps (0 = off) */
     int pose_wait_ms;       /* --pose-wait: poses=stream frames wait this long for POSE messages */
     uint32_t max_message;   /* bytes, largest message accepted from or sent to a client */
     double idle_timeout;    /* seconds without a complete message in or a byte out before a client is cut off (0 = never) */

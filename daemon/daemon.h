@@ -43,6 +43,8 @@ typedef struct daemon_counters {
     atomic_uint_fast64_t integrate_us_total;
     atomic_uint_fast64_t frames_settled;   /* frames whose delta (if any) was posted */
     atomic_uint_fast64_t worker_seq;       /* mesher seq after the last march */
+    atomic_uint_fast64_t blocks_held;      /* blocks held back (small moves) after the last march */
+    atomic_uint_fast64_t flushes;          /* idle flushes of the held blocks */
     atomic_int sources_running;
 } daemon_counters;
 

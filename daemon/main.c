@@ -262,6 +262,8 @@ static int build_pipeline(fccmeshd *d, int loaded, char *err, size_t errlen)
     d->frames = frame_queue_new(d->cfg.queue_frames);
     d->pub = publisher_new(d->epoch, 0, 4);
     d->pool = task_pool_new(d->cfg.threads > 0 ? d->cfg.threads : task_pool_cores());
+    if (d->mesher)
+        mesher_set_hold(d->mesher, d->cfg.hold_steps * MESHER_PLACE_STEP);
     if (d->pool && d->integ && d->mesher) {
         integrator_set_pool(d->integ, d->pool);
         if (mesher_set_pool(d->mesher, d->pool)) {

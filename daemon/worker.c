@@ -1,7 +1,10 @@
 /* The integrate+march worker: pops frames (up to 8 already waiting are integrated together,
  * so a burst costs one march), integrates them into the grid, notes the flipped points in
  * the mesher, re-marches the dirty blocks and posts the delta to the publisher. The delta is
- * stamped with the arrival time of the oldest frame in it (for latency measurement). After
+ * stamped with the arrival time of the oldest frame in it (for latency measurement). Blocks
+ * whose re-march only moved vertices a little are held back (--hold-steps); once no frame
+ * has come for WORKER_FLUSH_MS they are re-marched and posted exactly (the flush delta is
+ * stamped with the flush's own start), and only then are their frames counted as settled. After
  * a state load the mesher starts with every block dirty: the first march rebuilds the mesh.
  *
  * Checkpoints (--state with --checkpoint-interval): between batches, once an interval has
@@ -16,12 +19,16 @@
 
 #define WORKER_BATCH 8
 
-static void march_and_post(fccmeshd *d, uint64_t t_in)
+/* The worker has had no frame this long: the held blocks are re-marched and sent exactly. */
+#define WORKER_FLUSH_MS 100
+
+static void march_and_post(fccmeshd *d, uint64_t t_in, int flush)
 {
     mesh_delta delta = {0};
-    size_t dirty = mesher_dirty_count(d->mesher);
+    size_t dirty = mesher_dirty_count(d->mesher) + (flush ? mesher_held_count(d->mesher) : 0);
     uint64_t t0 = fcc_now_ns();
-    if (mesher_march(d->mesher, &delta) < 0) /* the finished part is still published */
+    int rc = flush ? mesher_flush(d->mesher, &delta) : mesher_march(d->mesher, &delta);
+    if (rc < 0) /* the finished part is still published */
         dlog(LOG_ERROR, "out of memory re-marching %zu blocks; %zu left dirty for the next pass", dirty,
              mesher_dirty_count(d->mesher));
     uint64_t us = (fcc_now_ns() - t0) / 1000;
@@ -29,6 +36,7 @@ static void march_and_post(fccmeshd *d, uint64_t t_in)
     atomic_fetch_add(&d->c.march_us_total, us);
     atomic_fetch_add(&d->c.dirty_blocks, dirty);
     atomic_store(&d->c.worker_seq, mesher_seq(d->mesher));
+    atomic_store(&d->c.blocks_held, mesher_held_count(d->mesher));
     if (delta.n == 0) {
         mesh_delta_free(&delta);
         return;
@@ -149,17 +157,26 @@ static void *worker_main(void *p)
     fccmeshd *d = p;
     flip_list flips = {0};
     char err[256];
+    uint64_t unsettled = 0; /* frames integrated whose changes are not all published (held) */
     if (mesher_dirty_count(d->mesher))
-        march_and_post(d, fcc_now_ns());
+        march_and_post(d, fcc_now_ns(), 0);
     for (;;) {
         queued_frame *qf;
-        int r = frame_queue_pop(d->frames, &qf, 200);
+        int r = frame_queue_pop(d->frames, &qf, mesher_held_count(d->mesher) ? WORKER_FLUSH_MS : 200);
         if (r < 0 || atomic_load(&d->stopping)) {
             if (r > 0)
                 queued_frame_free(qf);
             break;
         }
         if (r == 0) {
+            if (mesher_held_count(d->mesher)) { /* idle: send the held blocks exactly */
+                march_and_post(d, fcc_now_ns(), 1);
+                atomic_fetch_add(&d->c.flushes, 1);
+            }
+            if (unsettled && !mesher_held_count(d->mesher)) {
+                atomic_fetch_add(&d->c.frames_settled, unsettled);
+                unsettled = 0;
+            }
             checkpoint_maybe(d);
             continue;
         }
@@ -184,8 +201,13 @@ static void *worker_main(void *p)
         }
         atomic_fetch_add(&d->c.integrate_us_total, (fcc_now_ns() - t0) / 1000);
         if (mesher_dirty_count(d->mesher))
-            march_and_post(d, t_in);
-        atomic_fetch_add(&d->c.frames_settled, batch);
+            march_and_post(d, t_in, 0);
+        /* a frame is settled once its changes are all published: with blocks held, at the flush */
+        unsettled += batch;
+        if (!mesher_held_count(d->mesher)) {
+            atomic_fetch_add(&d->c.frames_settled, unsettled);
+            unsettled = 0;
+        }
         checkpoint_maybe(d);
     }
     flip_list_free(&flips);

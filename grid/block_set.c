@@ -46,6 +46,31 @@ int block_set_has(const block_set *s, block_id id)
     return 0;
 }
 
+int block_set_remove(block_set *s, block_id id)
+{
+    if (!s->n)
+        return 0;
+    size_t mask = s->cap - 1, j = block_hash(id) & mask;
+    while (s->slot[j] && s->slot[j] != id + 1)
+        j = (j + 1) & mask;
+    if (!s->slot[j])
+        return 0;
+    /* backward-shift deletion: move later members of the probe run into the hole when their
+     * home slot does not lie (cyclically) between the hole and them */
+    size_t hole = j;
+    for (size_t k = (j + 1) & mask; s->slot[k]; k = (k + 1) & mask) {
+        size_t home = block_hash(s->slot[k] - 1) & mask;
+        int stays = hole <= k ? (hole < home && home <= k) : (hole < home || home <= k);
+        if (!stays) {
+            s->slot[hole] = s->slot[k];
+            hole = k;
+        }
+    }
+    s->slot[hole] = 0;
+    s->n--;
+    return 1;
+}
+
 void block_set_clear(block_set *s)
 {
     if (s->slot)

@@ -15,6 +15,7 @@ typedef struct block_set {
 
 int block_set_add(block_set *s, block_id id);        /* 1 added, 0 present, -1 OOM */
 int block_set_has(const block_set *s, block_id id);
+int block_set_remove(block_set *s, block_id id);     /* 1 removed, 0 absent */
 void block_set_clear(block_set *s);
 void block_set_free(block_set *s);
 /* Remove and return up to max ids, smallest first, into out (sorted ascending). */

@@ -16,6 +16,9 @@ struct mesher {
     uint64_t epoch, seq;
     mesh_store *store;
     block_set dirty;
+    block_set held;         /* blocks whose published mesh is a held approximation */
+    int32_t hold_tol;       /* 0: publish every change */
+    int flushing;           /* this march publishes exactly */
     block_id *order;        /* the dirty ids, sorted, while marching */
     size_t order_cap;
     march_scratch *sc;
@@ -52,6 +55,7 @@ void mesher_free(mesher *m)
         return;
     mesh_store_free(m->store);
     block_set_free(&m->dirty);
+    block_set_free(&m->held);
     free(m->order);
     march_scratch_free(m->sc);
     for (int i = 0; i < m->nwsc; i++)
@@ -187,9 +191,19 @@ int mesher_march(mesher *m, mesh_delta *out)
         mesh empty = {0};
         if (mesh_equal(held ? held : &empty, &fresh)) {
             mesh_free(&fresh);
+            block_set_remove(&m->held, m->order[i]);
             done = i + 1;
             continue;
         }
+        /* a small move of the same triangles is held back (until it grows, or the flush) */
+        if (m->hold_tol > 0 && !m->flushing && held && mesh_near(held, &fresh, m->hold_tol) == 1 &&
+            block_set_add(&m->held, m->order[i]) >= 0) {
+            mesh_free(&fresh);
+            m->st.blocks_held++;
+            done = i + 1;
+            continue;
+        }
+        block_set_remove(&m->held, m->order[i]);
         mesh copy;
         if (mesh_copy(&copy, &fresh)) {
             mesh_free(&fresh);
@@ -222,6 +236,31 @@ int mesher_march(mesher *m, mesh_delta *out)
         out->seq = ++m->seq;
     m->st.last_ms = 1e3 * (fcc_now_s() - t0);
     return err;
+}
+
+void mesher_set_hold(mesher *m, int32_t tol) { m->hold_tol = tol > 0 ? tol : 0; }
+size_t mesher_held_count(const mesher *m) { return m->held.n; }
+
+int mesher_flush(mesher *m, mesh_delta *out)
+{
+    /* every held block is re-marched and published exactly, with whatever else is dirty */
+    size_t n = m->held.n;
+    block_id *ids = n ? malloc(n * sizeof *ids) : NULL;
+    if (n && !ids)
+        return -1;
+    n = block_set_take_sorted(&m->held, ids, n);
+    for (size_t i = 0; i < n; i++)
+        if (block_set_add(&m->dirty, ids[i]) < 0) {
+            for (size_t j = i; j < n; j++) /* back into the held set (it had room for them) */
+                block_set_add(&m->held, ids[j]);
+            free(ids);
+            return -1;
+        }
+    free(ids);
+    m->flushing = 1;
+    int r = mesher_march(m, out);
+    m->flushing = 0;
+    return r;
 }
 
 const mesh_store *mesher_store(const mesher *m) { return m->store; }

@@ -70,6 +70,9 @@ int mesh_merge(mesh *out, const mesh *const *parts, size_t n);
 int mesh_copy(mesh *out, const mesh *in);
 void mesh_free(mesh *m);
 bool mesh_equal(const mesh *a, const mesh *b);
+/* Whether canonical b is canonical a with its vertices moved by at most tol key units on
+ * every axis and the same triangles (mesh_near.c): 1 yes, 0 no, -1 out of memory. */
+int mesh_near(const mesh *a, const mesh *b, int32_t tol);
 /* Append the mesh's triangles as keys to a soup. */
 int mesh_to_soup(const mesh *m, tri_soup *s);
 /* Bytes held by a mesh. */

@@ -1,0 +1,281 @@
+/* Holding small moves (docs/depth-fusion.md, "Holding small moves"): a noisy depth scan of a
+ * torus fed to two meshers, one exact and one with mesher_set_hold, frame by frame.
+ *   - some re-marches are held back, and some held blocks are sent again later, once their
+ *     change passes the threshold or their triangles change;
+ *   - after every frame the held mesher's store has the exact one's blocks, each equal to the
+ *     exact block or with the same triangles and every vertex within the threshold;
+ *   - after mesher_flush the store is march_full of the grid, bit for bit, and block by block
+ *     equal to the exact mesher's (and it was not before the flush);
+ *   - mesh_near and block_set_remove on their own. */
+#include <stdarg.h>
+#include <stddef.h>
+#include <setjmp.h>
+#include <stdint.h>
+#include <cmocka.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+#include "grid/block_set.h"
+#include "grid/integrate.h"
+#include "march/extractor.h"
+#include "march/incremental.h"
+#include "sim/depth_camera.h"
+#include "sim/rng.h"
+
+#define S 0.02
+#define TOL (2 * MESHER_PLACE_STEP)
+
+static int sanitized(void) { return getenv("FCCMESH_SANITIZED") != NULL; }
+
+typedef struct scan {
+    sim_scene sc;
+    grid_t *g;
+    integrator *it;
+    sim_camera cam;
+    uint16_t *px;
+} scan;
+
+static void look_at(sim_camera *c, const double eye[3], const double at[3])
+{
+    double z[3] = {at[0] - eye[0], at[1] - eye[1], at[2] - eye[2]};
+    double n = sqrt(z[0] * z[0] + z[1] * z[1] + z[2] * z[2]);
+    for (int i = 0; i < 3; i++)
+        z[i] /= n;
+    double up[3] = {0, 0, 1};
+    if (fabs(z[2]) > 0.9)
+        up[0] = 1, up[2] = 0;
+    double x[3] = {z[1] * up[2] - z[2] * up[1], z[2] * up[0] - z[0] * up[2], z[0] * up[1] - z[1] * up[0]};
+    n = sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2]);
+    for (int i = 0; i < 3; i++)
+        x[i] /= n;
+    double y[3] = {z[1] * x[2] - z[2] * x[1], z[2] * x[0] - z[0] * x[2], z[0] * x[1] - z[1] * x[0]};
+    for (int i = 0; i < 3; i++) {
+        c->R[3 * i] = x[i];
+        c->R[3 * i + 1] = y[i];
+        c->R[3 * i + 2] = z[i];
+        c->t[i] = eye[i];
+    }
+}
+
+static void scan_open(scan *s, uint64_t seed)
+{
+    memset(s, 0, sizeof *s);
+    char err[256];
+    sim_scene_params p = {0.3, 0.12};
+    if (sim_scene_make(&s->sc, "torus", &p, err, sizeof err))
+        fail_msg("%s", err);
+    sim_rng rng;
+    sim_rng_seed(&rng, seed, 7);
+    lattice_xf xf;
+    xf_identity(&xf);
+    xf.s = S;
+    xf_set_rotation_deg(&xf, 360 * sim_rng_uniform(&rng), 360 * sim_rng_uniform(&rng), 360 * sim_rng_uniform(&rng));
+    for (int i = 0; i < 3; i++)
+        xf.t[i] = S * sim_rng_uniform(&rng);
+    s->g = grid_new(LATTICE_FCC, &xf);
+    assert_non_null(s->g);
+    grid_set_min_weight(s->g, 2);
+    double lo[3], hi[3];
+    for (int i = 0; i < 3; i++)
+        lo[i] = s->sc.lo[i] - 0.06, hi[i] = s->sc.hi[i] + 0.06;
+    int blo[3], bhi[3];
+    grid_volume_from_world(s->g, lo, hi, blo, bhi);
+    assert_int_equal(grid_set_volume(s->g, blo, bhi, NULL), 0);
+    integrate_opts o;
+    integrate_default_opts(&o, S);
+    o.no_return_free = 10;
+    s->it = integrator_new(&o);
+    sim_camera_default_intrinsics(&s->cam, 160, 120);
+    s->cam.max_range = 10;
+    s->px = malloc(160 * 120 * sizeof *s->px);
+    assert_non_null(s->it);
+    assert_non_null(s->px);
+}
+
+static void scan_close(scan *s)
+{
+    grid_free(s->g);
+    integrator_free(s->it);
+    free(s->px);
+}
+
+/* View k of n (a golden-spiral point), rendered with noise seed `seed`, integrated. */
+static void view_integrate(scan *s, int k, int n, uint64_t seed, flip_list *fl)
+{
+    double zc = 1 - (2 * k + 1.0) / n, rr = sqrt(1 - zc * zc), a = k * 2.399963229728653;
+    double eye[3] = {1.6 * rr * cos(a), 1.6 * rr * sin(a), 1.6 * zc};
+    look_at(&s->cam, eye, s->sc.centre);
+    s->cam.noise = 0.004;
+    s->cam.seed = seed;
+    sim_camera_render(&s->cam, &s->sc, 0, (uint64_t)k, s->px);
+    frame f;
+    memset(&f, 0, sizeof f);
+    f.format = FRAME_Z16;
+    f.width = 160, f.height = 120, f.stride = 320;
+    f.data = (const uint8_t *)s->px;
+    f.size = 160 * 120 * 2;
+    f.K = (frame_intrinsics){s->cam.fx, s->cam.fy, s->cam.cx, s->cam.cy};
+    memcpy(f.pose.R, s->cam.R, sizeof f.pose.R);
+    memcpy(f.pose.t, s->cam.t, sizeof f.pose.t);
+    char err[256];
+    if (integrate_frame(s->it, s->g, &f, fl, NULL, err, sizeof err))
+        fail_msg("%s", err);
+}
+
+/* Block by block: the same ids; each held block equal to the exact one or near it. Returns
+ * the number of blocks that differ. */
+static size_t compare_stores(const mesh_store *held, const mesh_store *exact, const char *when)
+{
+    if (mesh_store_count(held) != mesh_store_count(exact))
+        fail_msg("%s: %zu blocks held, %zu exact", when, mesh_store_count(held), mesh_store_count(exact));
+    size_t differ = 0;
+    for (size_t i = 0; i < mesh_store_count(exact); i++) {
+        block_id id, hid;
+        const mesh *e = mesh_store_at(exact, i, &id, NULL), *h = mesh_store_at(held, i, &hid, NULL);
+        if (id != hid)
+            fail_msg("%s: block %zu: ids differ", when, i);
+        if (mesh_equal(h, e))
+            continue;
+        differ++;
+        if (mesh_near(h, e, TOL) != 1)
+            fail_msg("%s: a held block is not within %d key units of the exact one", when, TOL);
+    }
+    return differ;
+}
+
+static void hold_and_flush(const char *method, uint64_t seed)
+{
+    scan s;
+    scan_open(&s, seed);
+    const extractor *ex = extractor_find(method);
+    mesher *exact = mesher_new(s.g, ex, 1), *hold = mesher_new(s.g, ex, 1);
+    assert_non_null(exact);
+    assert_non_null(hold);
+    mesher_set_hold(hold, TOL);
+    assert_int_equal(mesher_mark_all(exact), 0);
+    assert_int_equal(mesher_mark_all(hold), 0);
+    flip_list fl = {0};
+    int views = 8, passes = sanitized() ? 2 : 3;
+    size_t resent = 0, max_differ = 0;
+    for (int k = 0; k < views * passes; k++) {
+        flip_list_clear(&fl);
+        view_integrate(&s, k % views, views, 99 + (uint64_t)(k / views), &fl);
+        assert_int_equal(mesher_note_flips(exact, &fl) < 0, 0);
+        assert_int_equal(mesher_note_flips(hold, &fl) < 0, 0);
+        /* the blocks that differ before this march are the held ones */
+        block_set was_held = {0};
+        const mesh_store *hs = mesher_store(hold), *es = mesher_store(exact);
+        for (size_t i = 0; i < mesh_store_count(es); i++) {
+            block_id id;
+            const mesh *e = mesh_store_at(es, i, &id, NULL), *h = mesh_store_find(hs, id, NULL);
+            if (h && !mesh_equal(h, e))
+                assert_int_equal(block_set_add(&was_held, id) >= 0, 1);
+        }
+        mesh_delta de = {0}, dh = {0};
+        assert_int_equal(mesher_march(exact, &de), 0);
+        assert_int_equal(mesher_march(hold, &dh), 0);
+        for (size_t i = 0; i < dh.n; i++)
+            resent += block_set_has(&was_held, dh.u[i].id) ? 1 : 0;
+        block_set_free(&was_held);
+        mesh_delta_free(&de);
+        mesh_delta_free(&dh);
+        size_t differ = compare_stores(hs, es, method);
+        if (differ > max_differ)
+            max_differ = differ;
+        assert_int_equal(differ, mesher_held_count(hold));
+    }
+    const mesher_stats *st = mesher_get_stats(hold);
+    if (st->blocks_held == 0 || max_differ == 0)
+        fail_msg("%s: nothing was held back (%llu)", method, (unsigned long long)st->blocks_held);
+    if (resent == 0)
+        fail_msg("%s: no held block was sent again", method);
+    mesh full, inc;
+    assert_int_equal(march_full(s.g, ex, &full, NULL), 0);
+    assert_int_equal(mesh_store_union(mesher_store(hold), &inc), 0);
+    size_t held_now = mesher_held_count(hold);
+    if (held_now && mesh_equal(&inc, &full))
+        fail_msg("%s: %zu blocks held, yet the mesh is already exact", method, held_now);
+    mesh_free(&inc);
+    mesh_delta d = {0};
+    uint64_t seq0 = mesher_seq(hold);
+    assert_int_equal(mesher_flush(hold, &d), 0);
+    assert_int_equal(d.n, held_now);
+    assert_int_equal(mesher_seq(hold), seq0 + (held_now ? 1 : 0));
+    mesh_delta_free(&d);
+    assert_int_equal(mesher_held_count(hold), 0);
+    assert_int_equal(compare_stores(mesher_store(hold), mesher_store(exact), "flushed"), 0);
+    assert_int_equal(mesh_store_union(mesher_store(hold), &inc), 0);
+    if (!mesh_equal(&inc, &full))
+        fail_msg("%s: flushed != full (%u vs %u triangles)", method, inc.nt, full.nt);
+    mesh_free(&inc);
+    mesh_free(&full);
+    /* a second flush has nothing to do */
+    assert_int_equal(mesher_flush(hold, &d), 0);
+    assert_int_equal(d.n, 0);
+    mesh_delta_free(&d);
+    flip_list_free(&fl);
+    mesher_free(exact);
+    mesher_free(hold);
+    scan_close(&s);
+}
+
+static void hold_delaunay(void **st) { (void)st; hold_and_flush("delaunay", 21); }
+static void hold_rd(void **st) { (void)st; hold_and_flush("rd", 22); }
+static void hold_tetra(void **st) { (void)st; hold_and_flush("tetra", 23); }
+
+static void near_rules(void **st)
+{
+    (void)st;
+    /* canonical: O Z Y X sorted by key; triangles (O,X,Y) and (O,Y,Z) */
+    vkey v[4] = {{0, 0, 0}, {0, 0, 840}, {0, 840, 0}, {5, 0, 420}};
+    uint32_t t[2][3] = {{0, 2, 1}, {0, 3, 2}};
+    mesh a = {v, 4, t, 2};
+    vkey w[4];
+    memcpy(w, v, sizeof w);
+    mesh b = {w, 4, t, 2};
+    assert_int_equal(mesh_near(&a, &b, 0), 1);
+    w[2].y += 42;
+    assert_int_equal(mesh_near(&a, &b, 42), 1);
+    assert_int_equal(mesh_near(&a, &b, 41), 0);
+    /* X moves to x = -5 and comes first in sorted order: X O Z Y, the same triangles renamed */
+    vkey x[4] = {{-5, 0, 420}, {0, 0, 0}, {0, 0, 840}, {0, 840, 0}};
+    uint32_t y[2][3] = {{0, 3, 1}, {1, 3, 2}};
+    mesh c = {x, 4, y, 2};
+    assert_int_equal(mesh_near(&a, &c, 10), 1);
+    assert_int_equal(mesh_near(&a, &c, 9), 0);
+    /* the same vertices, one triangle turned over */
+    uint32_t z[2][3] = {{0, 1, 2}, {0, 3, 2}};
+    mesh e = {v, 4, z, 2};
+    assert_int_equal(mesh_near(&a, &e, 1000), 0);
+    mesh empty = {0};
+    assert_int_equal(mesh_near(&empty, &empty, 0), 1);
+    assert_int_equal(mesh_near(&a, &empty, 1000), 0);
+}
+
+static void set_remove(void **st)
+{
+    (void)st;
+    block_set s = {0};
+    enum { N = 3000 };
+    for (int i = 0; i < N; i++)
+        assert_int_equal(block_set_add(&s, block_id_pack(i % 17, i / 17, -i % 5)), 1);
+    for (int i = 0; i < N; i += 2)
+        assert_int_equal(block_set_remove(&s, block_id_pack(i % 17, i / 17, -i % 5)), 1);
+    assert_int_equal(block_set_remove(&s, block_id_pack(0, 0, 0)), 0);
+    assert_int_equal(s.n, N / 2);
+    for (int i = 0; i < N; i++)
+        assert_int_equal(block_set_has(&s, block_id_pack(i % 17, i / 17, -i % 5)), i % 2);
+    block_id out[N];
+    assert_int_equal(block_set_take_sorted(&s, out, N), N / 2);
+    assert_int_equal(s.n, 0);
+    block_set_free(&s);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(near_rules),      cmocka_unit_test(set_remove), cmocka_unit_test(hold_delaunay),
+        cmocka_unit_test(hold_rd),         cmocka_unit_test(hold_tetra),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
