@@ -12,7 +12,9 @@
  * compared with (voxblox: 18 B/triangle, nvblox: float32 xyz + int32 idx).
  *   fccmesh-bench e2e [--frames N] [--clients 1,8,32] [--width W --height H]
  *                     [--source replay|live] [--client-mode fork|single]
- *                     [--coding all|raw|meshopt|zstd] [--client-nice N]
+ *                     [--coding all|raw|meshopt|zstd] [--client-nice N] [--hold-steps N]
+ * stream_bytes_per_triangle is client 0's bytes over the whole stream per final triangle;
+ * --hold-steps is passed to the daemon (default: the daemon's own default).
  */
 #include <errno.h>
 #include <poll.h>
@@ -57,6 +59,7 @@ static int cmp_d(const void *a, const void *b)
 static int client_nice;        /* --client-nice: the client processes' niceness */
 static uint32_t client_codings = FCCMESH_CODINGS_ALL; /* --coding: the codings the clients offer (all by default; the daemon picks meshopt) */
 static const char *coding_name = "all";
+static int hold_steps = -1;    /* --hold-steps for the daemon; -1: its default */
 
 /* Render the sim once into rec (frames stamped with the sensor clock, i/30 s). */
 static int record_sim(const char *rec, int frames, int w, int h, double *seconds)
@@ -201,8 +204,14 @@ static pid_t spawn_daemon(const e2e_run *r, const char *daemon_bin)
         snprintf(l2, sizeof l2, "unix:%s", r->sock);
         if (!freopen("/dev/null", "w", stderr))
             _exit(127);
-        execl(daemon_bin, daemon_bin, "--source", src, "--listen", l2, "--spacing", "0.02", "--stats-interval", "0",
-              "--log-level", "error", (char *)NULL);
+        char hs[16];
+        snprintf(hs, sizeof hs, "%d", hold_steps);
+        if (hold_steps >= 0)
+            execl(daemon_bin, daemon_bin, "--source", src, "--listen", l2, "--spacing", "0.02", "--stats-interval", "0",
+                  "--log-level", "error", "--hold-steps", hs, (char *)NULL);
+        else
+            execl(daemon_bin, daemon_bin, "--source", src, "--listen", l2, "--spacing", "0.02", "--stats-interval", "0",
+                  "--log-level", "error", (char *)NULL);
         _exit(127);
     }
     return pid;
@@ -380,12 +389,13 @@ static int run_one(const char *daemon_bin, int nclients, int frames, int w, int 
                "\"height\":%d,\"samples\":%zu,\"p50_ms\":%.3f,\"p99_ms\":%.3f,\"max_ms\":%.3f,\"p99_ms_after_1s\":%.3f,"
                "\"bytes_per_triangle\":%.3f,\"triangles\":%llu,"
                "\"voxblox_bytes_per_triangle\":18,\"nvblox_bytes_per_triangle_min\":%.1f,"
-               "\"stream_bytes_client0\":%llu,\"daemon_cpu_ms_per_frame\":%.2f,"
+               "\"stream_bytes_client0\":%llu,\"stream_bytes_per_triangle\":%.1f,\"hold_steps\":%d,\"daemon_cpu_ms_per_frame\":%.2f,"
                "\"client_cpu_ms_per_frame\":%.3f,\"client_nice\":%d,\"daemon_exit\":%d}\n",
                nclients, rec ? "replay" : "live", forked ? "fork" : "single", coding_name, frames, w, h, L.n, L.p50,
                L.p99, L.max, L.p99_after_1s, bpt, (unsigned long long)tris,
                /* nvblox: float32 xyz per vertex + int32 index per corner; a closed mesh has ~V = T/2 */
-               (12.0 * 0.5 + 12.0), (unsigned long long)bytes0, daemon_cpu * 1e3 / frames,
+               (12.0 * 0.5 + 12.0), (unsigned long long)bytes0, tris ? (double)bytes0 / (double)tris : -1.0, hold_steps,
+               daemon_cpu * 1e3 / frames,
                forked ? (double)client_cpu_us / 1e3 / nclients / frames : -1.0, forked ? client_nice : 0,
                WIFEXITED(st) ? WEXITSTATUS(st) : -1);
     fflush(stdout);
@@ -421,7 +431,9 @@ int bench_e2e(int argc, char **argv)
                              : !strcmp(coding_name, "meshopt") ? 1u << PROTO_CODING_MESHOPT
                              : !strcmp(coding_name, "zstd")    ? 1u << PROTO_CODING_ZSTD
                                                                : FCCMESH_CODINGS_ALL;
-        } else if (!strcmp(argv[i], "--client-nice"))
+        } else if (!strcmp(argv[i], "--hold-steps"))
+            hold_steps = atoi(argv[i + 1]);
+        else if (!strcmp(argv[i], "--client-nice"))
             client_nice = atoi(argv[i + 1]);
         else if (!strcmp(argv[i], "--source") && (!strcmp(argv[i + 1], "live") || !strcmp(argv[i + 1], "replay")))
             live = !strcmp(argv[i + 1], "live");

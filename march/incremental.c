@@ -204,6 +204,8 @@ int mesher_march(mesher *m, mesh_delta *out)
             continue;
         }
         block_set_remove(&m->held, m->order[i]);
+        if (!held || held->nv != fresh.nv || held->nt != fresh.nt)
+            m->st.blocks_resized++;
         mesh copy;
         if (mesh_copy(&copy, &fresh)) {
             mesh_free(&fresh);

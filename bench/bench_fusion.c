@@ -1,0 +1,184 @@
+/* fccmesh-bench fusion [--frames N] [--width W] [--height H] [--spacing S] [--method M] [--holds 0,1,2,4]
+ * The live pipeline's work per frame, without the daemon's threads or the machine's load in
+ * the way: the frames fccmesh-bench e2e replays (the 30 fps camera orbiting the moving scene)
+ * integrated one by one into a fresh grid, the dirty blocks re-marched and every updated
+ * block encoded as the daemon's record cache does (meshopt), on this thread only. One JSON
+ * line per --hold-steps value with the thread's CPU time per frame for integration, march
+ * and encoding, the bytes per frame and per final triangle over the whole stream (the flush
+ * at the end included), the blocks re-marched, sent, held and re-marched for nothing per
+ * frame, and identical (the mesh after the final flush equals the first value's bit for bit).
+ * Frames are rendered first, not timed. */
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+#include "bench/benchlib.h"
+#include "drivers/source.h"
+#include "grid/integrate.h"
+#include "march/incremental.h"
+#include "proto/proto.h"
+
+static double cpu_s(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+    return (double)ts.tv_sec + (double)ts.tv_nsec * 1e-9;
+}
+
+typedef struct fusion_out {
+    double integ, march, enc;  /* CPU seconds, total */
+    uint64_t bytes, sent, deltas, tris;
+    mesh final;
+} fusion_out;
+
+static int encode(const mesh_delta *d, proto_buf *b, fusion_out *o)
+{
+    for (size_t k = 0; k < d->n; k++) {
+        b->n = 0;
+        if (proto_block_encode(b, d->u[k].id, d->u[k].revision, &d->u[k].m, PROTO_CODING_MESHOPT))
+            return -1;
+        o->bytes += b->n;
+    }
+    o->sent += d->n;
+    o->deltas += d->n ? 1 : 0;
+    return 0;
+}
+
+static int run(const extractor *ex, const source *src, double s, bench_frame *fr, int n, int hold, fusion_out *o)
+{
+    lattice_xf xf;
+    xf_identity(&xf);
+    xf.s = s;
+    grid_t *g = grid_new(LATTICE_FCC, &xf);
+    flip_list fl = {0};
+    if (!g)
+        return -1;
+    if (src->has_volume) {
+        int blo[3], bhi[3];
+        grid_volume_from_world(g, src->volume, src->volume + 3, blo, bhi);
+        if (grid_set_volume(g, blo, bhi, &fl))
+            return -1;
+    }
+    grid_set_min_weight(g, 2);
+    integrate_opts io;
+    integrate_default_opts(&io, s);
+    io.no_return_free = src->no_return_free;
+    integrator *it = integrator_new(&io);
+    mesher *m = mesher_new(g, ex, 1);
+    if (!it || !m)
+        return -1;
+    mesher_set_hold(m, hold * MESHER_PLACE_STEP);
+    mesher_note_flips(m, &fl);
+    mesh_delta d = {0};
+    proto_buf b = {0};
+    memset(o, 0, sizeof *o);
+    char err[256];
+    int rc = 0;
+    for (int i = 0; i < n && !rc; i++) {
+        flip_list_clear(&fl);
+        double t0 = cpu_s();
+        if (integrate_frame(it, g, &fr[i].f, &fl, NULL, err, sizeof err)) {
+            fprintf(stderr, "fusion: %s\n", err);
+            rc = -1;
+            break;
+        }
+        double t1 = cpu_s();
+        mesher_note_flips(m, &fl);
+        rc = mesher_march(m, &d);
+        double t2 = cpu_s();
+        rc = rc ? rc : encode(&d, &b, o);
+        o->integ += t1 - t0;
+        o->march += t2 - t1;
+        o->enc += cpu_s() - t2;
+    }
+    double t0 = cpu_s(); /* the stream has ended: the daemon's idle flush */
+    if (!rc)
+        rc = mesher_flush(m, &d);
+    double t1 = cpu_s();
+    rc = rc ? rc : encode(&d, &b, o);
+    o->march += t1 - t0;
+    o->enc += cpu_s() - t1;
+    o->tris = mesh_store_triangles(mesher_store(m));
+    if (!rc)
+        rc = mesh_store_union(mesher_store(m), &o->final);
+    const mesher_stats *st = mesher_get_stats(m);
+    printf("{\"bench\":\"fusion\",\"method\":\"%s\",\"frames\":%d,\"hold_steps\":%d,\"integrate_cpu_ms\":%.2f,"
+           "\"march_cpu_ms\":%.2f,\"encode_cpu_ms\":%.2f,\"total_cpu_ms\":%.2f,\"bytes_per_frame\":%.0f,"
+           "\"stream_bytes_per_triangle\":%.1f,\"triangles\":%llu,\"deltas\":%llu,\"blocks_marched_per_frame\":%.1f,"
+           "\"blocks_sent_per_frame\":%.1f,\"blocks_held_per_frame\":%.1f,\"blocks_unchanged_per_frame\":%.1f,\"blocks_resized_per_frame\":%.1f",
+           ex->name, n, hold, 1e3 * o->integ / n, 1e3 * o->march / n, 1e3 * o->enc / n,
+           1e3 * (o->integ + o->march + o->enc) / n, (double)o->bytes / n,
+           o->tris ? (double)o->bytes / (double)o->tris : -1.0, (unsigned long long)o->tris,
+           (unsigned long long)o->deltas, (double)st->blocks_marched / n, (double)o->sent / n,
+           (double)st->blocks_held / n, (double)(st->blocks_marched - st->blocks_changed - st->blocks_held) / n,
+           (double)st->blocks_resized / n);
+    proto_buf_free(&b);
+    mesh_delta_free(&d);
+    flip_list_free(&fl);
+    mesher_free(m);
+    integrator_free(it);
+    grid_free(g);
+    return rc;
+}
+
+int bench_fusion(int argc, char **argv)
+{
+    int n = 150, W = 320, H = 240;
+    double s = 0.02;
+    const char *method = "delaunay";
+    char holds[64] = "0,1,2,4";
+    for (int i = 1; i + 1 < argc; i += 2) {
+        const char *a = argv[i], *v = argv[i + 1];
+        if (!strcmp(a, "--frames"))
+            n = atoi(v);
+        else if (!strcmp(a, "--width"))
+            W = atoi(v);
+        else if (!strcmp(a, "--height"))
+            H = atoi(v);
+        else if (!strcmp(a, "--spacing"))
+            s = atof(v);
+        else if (!strcmp(a, "--method"))
+            method = v;
+        else if (!strcmp(a, "--holds"))
+            snprintf(holds, sizeof holds, "%s", v);
+        else {
+            fprintf(stderr, "usage: fccmesh-bench fusion [--frames N] [--width W] [--height H] [--spacing S] "
+                            "[--method M] [--holds 0,1,2,4]\n");
+            return 2;
+        }
+    }
+    const extractor *ex = extractor_find(method);
+    if (n < 1 || W < 1 || H < 1 || s <= 0 || !ex || ex->lattice != LATTICE_FCC) {
+        fprintf(stderr, "fusion: bad option values\n");
+        return 2;
+    }
+    char uri[256], err[256];
+    snprintf(uri, sizeof uri, "sim:scene=moving,mode=depth,fps=0,frames=%d,width=%d,height=%d", n, W, H);
+    source *src = source_open(uri, err, sizeof err);
+    if (!src || source_start(src)) {
+        fprintf(stderr, "fusion: %s\n", src ? src->err : err);
+        source_close(src);
+        return 1;
+    }
+    bench_frame *fr = bench_hold_frames(src, n, "fusion");
+    if (!fr) {
+        source_close(src);
+        return 1;
+    }
+    int rc = 0, first = 1;
+    mesh ref = {0};
+    for (char *tok = strtok(holds, ","); tok && !rc; tok = strtok(NULL, ",")) {
+        fusion_out o;
+        rc = run(ex, src, s, fr, n, atoi(tok), &o);
+        printf(",\"identical\":%s}\n", first || mesh_equal(&ref, &o.final) ? "true" : "false");
+        fflush(stdout);
+        if (first)
+            ref = o.final, first = 0;
+        else
+            mesh_free(&o.final);
+    }
+    mesh_free(&ref);
+    bench_free_frames(fr, n);
+    source_close(src);
+    return rc;
+}
