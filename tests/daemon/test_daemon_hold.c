@@ -1,0 +1,82 @@
+/* Holding small moves through the real fccmeshd (docs/depth-fusion.md): a noisy depth orbit
+ * at 30 fps, so the worker marches frame by frame and holds blocks back; once the source has
+ * ended the worker flushes, and a client that waits for the daemon to be quiet holds exactly
+ * march_full of the grid the daemon saves on SIGTERM, with nothing held any more. With
+ * --hold-steps 0 nothing is ever held. */
+#include <stdarg.h>
+#include <stddef.h>
+#include <setjmp.h>
+#include <stdint.h>
+#include <cmocka.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include "grid/grid_file.h"
+#include "harness.h"
+#include "march/extractor.h"
+
+static const char *SOURCE = "sim:scene=torus,mode=depth,frames=40,fps=30,width=160,height=120,noise=0.004,orbit=40";
+
+static void run(const char *hold, int expect_flush)
+{
+    char dir[256], st[300];
+    assert_int_equal(harness_tmpdir(dir, sizeof dir), 0);
+    snprintf(st, sizeof st, "%s/state.fccm", dir);
+    const char *args[] = {"--source", SOURCE, "--state", st, "--hold-steps", hold, "--queue-frames", "4096",
+                          "--log-level", "warn", NULL};
+    daemon_proc d;
+    assert_int_equal(daemon_start(&d, dir, args), 0);
+    tclient c;
+    assert_int_equal(tclient_open(&c, d.addr), 0);
+    assert_int_equal(tclient_hello(&c, NULL, 1u), 0);
+    assert_int_equal(tclient_wait_quiet(&c, 60000), 0);
+    assert_int_equal(c.gaps, 0);
+    assert_int_equal(tclient_stat(&c, "blocks_held"), 0);
+    int64_t flushes = tclient_stat(&c, "flushes");
+    if (expect_flush && !harness_sanitized() && flushes < 1)
+        fail_msg("no flush: nothing was held back");
+    if (!expect_flush)
+        assert_int_equal(flushes, 0);
+    mesh got = {0};
+    assert_int_equal(tclient_mesh(&c, &got), 0);
+    assert_true(got.nt > 100);
+    assert_int_equal(daemon_stop(&d, SIGTERM, 10000), 0);
+    tclient_close(&c);
+    char err[256];
+    grid_t *g = grid_file_load(st, NULL, err, sizeof err);
+    if (!g)
+        fail_msg("%s", err);
+    mesh want = {0};
+    assert_int_equal(march_full(g, extractor_find("delaunay"), &want, NULL), 0);
+    if (!mesh_equal(&got, &want))
+        fail_msg("hold %s: the client's mesh is not march_full of the saved grid (%u vs %u triangles)", hold, got.nt,
+                 want.nt);
+    mesh_free(&got);
+    mesh_free(&want);
+    grid_free(g);
+    harness_rmtree(dir);
+}
+
+static void test_flush_gives_full_mesh(void **state)
+{
+    (void)state;
+    run("2", 1);
+}
+
+static void test_hold_off(void **state)
+{
+    (void)state;
+    run("0", 0);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_flush_gives_full_mesh),
+        cmocka_unit_test(test_hold_off),
+    };
+    int rc = cmocka_run_group_tests(tests, NULL, NULL);
+    harness_kill_all();
+    return rc;
+}
