@@ -24,6 +24,7 @@ void config_defaults(daemon_config *c)
     c->spacing = 0.02;
     c->max_clients = 64;
     c->threads = 0; /* the cores */
+    c->hold_steps = 2;
     c->max_message = 16u << 20;
     c->idle_timeout = 300;
     c->handshake_timeout = 5;
@@ -124,6 +125,8 @@ static const daemon_option OPTIONS[] = {
     {"queue-frames", "N", OPT_FILE, "16", "capture -> worker queue length; full drops the oldest (default 8)"},
     {"client-buffer", "BYTES", OPT_FILE, "1048576", "per-client output bound, replies included (default 4194304)"},
     {"record", "FILE", OPT_FILE, "/tmp/fccmeshd-test.fccrec", "record the source's frames for replay:FILE"},
+    {"hold-steps", "N", OPT_FILE, "1",
+     "depth: a block whose re-march keeps its triangles and moves no vertex\nmore than N placement steps (1/40 lattice unit) is not re-sent until\nit moves more or the worker idles 100 ms (default 2, 0 = send all)"},
     {"reorder-ms", "MS", OPT_FILE, "20",
      "several sources: integrate frames in timestamp order, holding one at\nmost this long for the other sources (default 50, 0 = arrival order)"},
     {"pose-wait", "MS", OPT_FILE, "50",
@@ -239,6 +242,10 @@ int config_set(daemon_config *c, const char *key, const char *v, char *err, size
         if (parse_long(v, 1, 64, &l, key, err, errlen))
             return -1;
         c->threads = (int)l;
+    } else if (!strcmp(key, "hold-steps")) {
+        if (parse_long(v, 0, 20, &l, key, err, errlen))
+            return -1;
+        c->hold_steps = (int)l;
     } else if (!strcmp(key, "max-clients")) {
         if (parse_long(v, 1, 100000, &l, key, err, errlen))
             return -1;
