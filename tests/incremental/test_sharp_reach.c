@@ -6,7 +6,14 @@
  * held mesh of every block a flip there can influence equals a fresh march of that block.
  * The test counts the flips that changed a block farther than 2 from the flipped point on
  * some axis (what a dirty reach cut to 2, in march/incremental.c or in the extractor's
- * declared reach, would leave stale) and requires some of them, so it is not vacuous. */
+ * declared reach, would leave stale) and requires some of them, so it is not vacuous.
+ *
+ * A last context is built to need the full reach 5 (kind 6, the chain of docs/sharp-boundary.md
+ * "Dependency reach"): the boundary bit at the origin comes from pass 2's mask A, whose long arm
+ * (2,0,0) is a pass-1 point only through the arm end (4,0,0); the cuberille anchored at
+ * (-1,0,0), in the block below x = 0, changes when (4,0,0) flips. A dirty reach of 4 marks
+ * blocks from floor((4 - 4) / 16) = 0 up and leaves that block stale; the test requires such a
+ * flip (a block changed farther than 4 away) and checks every block within 5 after it. */
 #include <stdarg.h>
 #include <stddef.h>
 #include <setjmp.h>
@@ -27,7 +34,7 @@ static uint32_t rnd(void)
 }
 static int rnd_in(int lo, int hi) { return lo + (int)(rnd() % (uint32_t)(hi - lo + 1)); }
 
-enum { CTX_LO = -11, CTX_HI = 11, REG_LO = -6, REG_HI = 5, TRUE_REACH = 5, CUT_REACH = 2 };
+enum { CTX_LO = -11, CTX_HI = 11, REG_LO = -6, REG_HI = 5, TRUE_REACH = 5, CUT_REACH = 2, NEAR_REACH = 4 };
 
 static void set_box(grid_t *g, const int lo[3], const int hi[3], int8_t v)
 {
@@ -37,7 +44,7 @@ static void set_box(grid_t *g, const int lo[3], const int hi[3], int8_t v)
                 assert_true(grid_set(g, x, y, z, v, NULL) >= 0);
 }
 
-/* Contexts (the test uses kind 5; the others were measured while choosing it and give fewer
+/* Contexts (the test uses kind 5 and kind 6, described above; the others were measured while choosing it and give fewer
  * flips that change a block beyond distance 2: 0 - 20 in 3456):
  * kind 0: boxes of object, then box cavities, then sparse noise; 1: a solid with many small
  * cavities; 2: dense random fill; 3: cells of 2-3 points; 4: denser random fill; 5: a solid
@@ -81,6 +88,21 @@ static void context(grid_t *g, int kind)
         }
         nbox = ncav = 0;
         noise = 1;
+    } else if (kind == 6) { /* the long-arm chain: S(0,0,0) depends on O(4,0,0) */
+        const int lo[3] = {CTX_LO, CTX_LO, CTX_LO}, hi[3] = {CTX_HI, CTX_HI, CTX_HI};
+        set_box(g, lo, hi, GRID_LOGODDS_ONE);
+        const int oct_lo[3] = {1, 1, 1}, oct_hi[3] = {6, 6, 6}, ledge_lo[3] = {3, 1, 0}, ledge_hi[3] = {6, 6, 1};
+        set_box(g, oct_lo, oct_hi, -GRID_LOGODDS_ONE);     /* mask A's octant void {1,2}^3 and beyond */
+        set_box(g, ledge_lo, ledge_hi, -GRID_LOGODDS_ONE); /* pass 1 at (2,0,0) in the xy plane reads (4,0,0) */
+        static const int pts[4][3] = {
+            {1, 1, 0},  /* mask B at the origin fails: (1,1,0) is not object */
+            {2, 0, 2},  /* (2,0,0) is not a concave-edge point in the yz plane */
+            {0, -1, 2}, /* (0,0,2) stays a 6-border point */
+            {0, 1, 1},  /* the cuberille anchored at (-1,0,0) is mixed */
+        };
+        for (int i = 0; i < 4; i++)
+            assert_true(grid_set(g, pts[i][0], pts[i][1], pts[i][2], -GRID_LOGODDS_ONE, NULL) >= 0);
+        nbox = ncav = noise = 0;
     } else if (kind == 4) {
         nbox = ncav = 0;
         noise = rnd_in(80, 92);
@@ -149,12 +171,13 @@ static void test_sharp_single_flips(void **unused)
     const extractor *ex = extractor_find("sharp");
     assert_non_null(ex);
     int contexts = sanitized() ? 1 : 3;
-    uint64_t deep = 0, flips = 0, changed = 0;
+    uint64_t deep = 0, deeper = 0, flips = 0, changed = 0;
     rng_state = 0x5eed13bULL;
-    for (int c = 0; c < contexts; c++) {
+    for (int c = 0; c <= contexts; c++) {
+        const int kind = c < contexts ? 5 : 6; /* the random contexts, then the long-arm chain */
         grid_t *g = grid_new(LATTICE_CUBIC, NULL);
         assert_non_null(g);
-        context(g, 5);
+        context(g, kind);
         mesher *m = mesher_new(g, ex, 1);
         assert_non_null(m);
         mesh_delta d = {0};
@@ -162,7 +185,7 @@ static void test_sharp_single_flips(void **unused)
         assert_int_equal(mesher_mark_all(m), 0);
         assert_int_equal(mesher_march(m, &d), 0);
         check_blocks(g, ex, m, NULL, 0, 0, 0); /* every anchor of the 8 blocks is within 16 of the origin */
-        uint64_t deep_c = 0;
+        uint64_t deep_c = 0, deeper_c = 0;
         for (int z = REG_LO; z <= REG_HI; z++)
             for (int y = REG_LO; y <= REG_HI; y++)
                 for (int x = REG_LO; x <= REG_HI; x++) {
@@ -173,27 +196,33 @@ static void test_sharp_single_flips(void **unused)
                         assert_int_equal(mesher_note_flips(m, &fl), 0);
                         assert_int_equal(mesher_march(m, &d), 0);
                         const int p[3] = {x, y, z};
-                        int is_deep = 0;
+                        int is_deep = 0, is_deeper = 0;
                         for (size_t i = 0; i < d.n; i++) {
                             assert_true(block_within(d.u[i].id, p, TRUE_REACH));
                             is_deep |= !block_within(d.u[i].id, p, CUT_REACH);
+                            is_deeper |= !block_within(d.u[i].id, p, NEAR_REACH);
                         }
                         changed += d.n > 0;
                         deep_c += (uint64_t)is_deep;
+                        deeper_c += (uint64_t)is_deeper;
                         flips++;
                         check_blocks(g, ex, m, &d, x, y, z);
                     }
                 }
-        printf("context %d: %llu flips changed a block beyond distance %d of the flip\n", c, (unsigned long long)deep_c,
-               CUT_REACH);
+        printf("context %d (kind %d): %llu flips changed a block beyond distance %d of the flip, %llu beyond %d\n", c,
+               kind, (unsigned long long)deep_c, CUT_REACH, (unsigned long long)deeper_c, NEAR_REACH);
         deep += deep_c;
+        deeper += deeper_c;
+        if (kind == 6)
+            assert_true(deeper_c >= 1); /* the chain needs the full reach */
         mesh_delta_free(&d);
         flip_list_free(&fl);
         mesher_free(m);
         grid_free(g);
     }
-    printf("%llu single flips, %llu changed the mesh, %llu beyond distance %d\n", (unsigned long long)flips,
-           (unsigned long long)changed, (unsigned long long)deep, CUT_REACH);
+    printf("%llu single flips, %llu changed the mesh, %llu beyond distance %d, %llu beyond %d\n",
+           (unsigned long long)flips, (unsigned long long)changed, (unsigned long long)deep, CUT_REACH,
+           (unsigned long long)deeper, NEAR_REACH);
     assert_true(changed > flips / 4);
     assert_true(deep >= (uint64_t)contexts);
 }
