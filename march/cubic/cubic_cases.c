@@ -221,9 +221,39 @@ static int coplanar(const uint8_t *cyc, int k)
     return 1;
 }
 
-/* Build the patch of one cell; appends triangles to b, returns flags. */
-static unsigned build_cell(builder *b, int mode, unsigned occ, unsigned sb, unsigned thin)
+/* span one closed curve cyc[0..k) (k >= 3): a fan from its first vertex if planar, else a fan
+ * round the centre vertex (the mean of its distinct corners) */
+static unsigned span_cycle(builder *b, int mode, const uint8_t *cyc, int k)
 {
+    int16_t centre[3] = {0, 0, 0};
+    if (mode == MODE_DMC || coplanar(cyc, k)) {
+        for (int j = 1; j + 1 < k; j++)
+            emit(b, cyc[0], cyc[j + 1], cyc[j], centre);
+        return 0;
+    }
+    unsigned distinct = 0;
+    int sum[3] = {0, 0, 0}, nd = 0;
+    for (int j = 0; j < k; j++)
+        if (!(distinct >> cyc[j] & 1)) {
+            distinct |= 1u << cyc[j];
+            nd++;
+            for (int a = 0; a < 3; a++)
+                sum[a] += cyc[j] >> a & 1;
+        }
+    for (int a = 0; a < 3; a++)
+        centre[a] = (int16_t)(sum[a] * (VKEY_DEN / nd));
+    for (int j = 0; j < k; j++)
+        emit(b, 255, cyc[(j + 1) % k], cyc[j], centre);
+    return CT_CENTRE;
+}
+
+/* Build the patch of one cell; appends triangles to b, returns flags. thin: the unblocked
+ * thin faces; claim: the diagonal faces whose bridge this cell carries (docs/sharp-boundary.md,
+ * the diagonal-face rule); *unused gets the claimed faces whose bridge no curve could take. */
+static unsigned build_cell(builder *b, int mode, unsigned occ, unsigned sb, unsigned thin, unsigned claim, unsigned *unused)
+{
+    unsigned done = 0;
+    *unused = 0;
     face_region fr[6];
     unsigned thin_rc = 0; /* right-angle corners of the unblocked thin faces: not kept sharp here */
     for (int f = 0; f < 6; f++) {
@@ -281,7 +311,35 @@ static unsigned build_cell(builder *b, int mode, unsigned occ, unsigned sb, unsi
             if (s[i].a < 8)
                 on_curve |= 1u << s[i].a;
         int16_t centre[3] = {0, 0, 0};
-        if (mode == MODE_SHARP && !((corners & ~on_curve) & ~(sb & ~thin_rc))) {
+        /* a claimed diagonal face whose corners p, q this curve passes once each */
+        int sp = -1, sq = -1, sf = -1, split = 0;
+        for (unsigned m = claim & ~done; m && sp < 0; m &= m - 1) {
+            int f = __builtin_ctz(m), p = -1, q = -1, np = 0, nq = 0;
+            for (int j = 0; j < 4; j++)
+                if (occ >> face_corner[f][j] & 1) {
+                    if (p < 0)
+                        p = face_corner[f][j];
+                    else
+                        q = face_corner[f][j];
+                }
+            for (int i = 0; i < ns; i++) {
+                np += s[i].a == p;
+                nq += s[i].a == q;
+            }
+            if (np == 1 && nq == 1) {
+                sp = p;
+                sq = q;
+                sf = f;
+                done |= 1u << f;
+                for (int i = 1; i < ns; i++)
+                    if (s[i].a == p) {
+                        seg t = s[0];
+                        s[0] = s[i];
+                        s[i] = t;
+                    }
+            }
+        }
+        if (sp < 0 && mode == MODE_SHARP && !((corners & ~on_curve) & ~(sb & ~thin_rc))) {
             /* flat: the component's face polygons, turned to face into the cell */
             flags |= CT_FLAT;
             for (int f = 0; f < 6; f++)
@@ -316,29 +374,32 @@ static unsigned build_cell(builder *b, int mode, unsigned occ, unsigned sb, unsi
             ncyc++;
             if (k < 3)
                 continue;
-            if (k > 6 || ncyc > 1)
-                flags |= CT_UNMAPPED; /* longer than P6's hexagon, or a second curve */
-            if (mode == MODE_DMC || coplanar(cyc, k)) {
-                for (int j = 1; j + 1 < k; j++)
-                    emit(b, cyc[0], cyc[j + 1], cyc[j], centre);
-            } else {
-                unsigned distinct = 0;
-                int sum[3] = {0, 0, 0}, nd = 0;
-                for (int j = 0; j < k; j++)
-                    if (!(distinct >> cyc[j] & 1)) {
-                        distinct |= 1u << cyc[j];
-                        nd++;
-                        for (int a = 0; a < 3; a++)
-                            sum[a] += cyc[j] >> a & 1;
-                    }
-                for (int a = 0; a < 3; a++)
-                    centre[a] = (int16_t)(sum[a] * (VKEY_DEN / nd));
-                flags |= CT_CENTRE;
-                for (int j = 0; j < k; j++)
-                    emit(b, 255, cyc[(j + 1) % k], cyc[j], centre);
+            if (sp >= 0 && ncyc == 1 && cyc[0] == sp) {
+                /* the bridge p-q of a claimed diagonal face: two curves p..q and q..p, each
+                 * closed by the diagonal (the face's zero-width region, both directions) */
+                int j = 1;
+                while (j < k && cyc[j] != sq)
+                    j++;
+                if (j >= 2 && j <= k - 2) {
+                    uint8_t c2[MAXSEG];
+                    int k2 = 0;
+                    for (int i = j; i < k; i++)
+                        c2[k2++] = cyc[i];
+                    c2[k2++] = cyc[0];
+                    flags |= span_cycle(b, mode, cyc, j + 1);
+                    flags |= span_cycle(b, mode, c2, k2);
+                    split = 1;
+                    continue;
+                }
+                *unused |= 1u << sf; /* not split after all */
+                done &= ~(1u << sf);
             }
+            if (k > 6 || ncyc > 1 + split)
+                flags |= CT_UNMAPPED; /* longer than P6's hexagon, or a second curve */
+            flags |= span_cycle(b, mode, cyc, k);
         }
     }
+    *unused |= claim & ~done;
     return flags;
 }
 
@@ -616,6 +677,18 @@ static unsigned thin_eligible(unsigned occ, unsigned sb)
     }
     return el;
 }
+/* faces holding just two object corners, on a diagonal */
+static unsigned diagonal_faces(unsigned occ)
+{
+    unsigned d = 0;
+    for (int f = 0; f < 6; f++) {
+        const int *fc = face_corner[f];
+        unsigned m = (occ >> fc[0] & 1) | (occ >> fc[1] & 1) << 1 | (occ >> fc[2] & 1) << 2 | (occ >> fc[3] & 1) << 3;
+        if (m == 5u || m == 10u)
+            d |= 1u << f;
+    }
+    return d;
+}
 enum { NCTX = (2 + 8) * 64 };
 static pthread_once_t ONCE = PTHREAD_ONCE_INIT;
 
@@ -649,58 +722,50 @@ static void build_all(void)
             if (build_p9(&bs, occ, &E_SHARP[idx]))
                 continue;
         }
-        for (int f = 0; f < 6; f++) {
-            const int *fc = face_corner[f];
-            unsigned m = (occ >> fc[0] & 1) | (occ >> fc[1] & 1) << 1 | (occ >> fc[2] & 1) << 2 | (occ >> fc[3] & 1) << 3;
-            if (m == 5u || m == 10u)
-                E_SHARP[idx].dface |= (uint8_t)(1u << f);
-        }
+        unsigned unused;
+        E_SHARP[idx].diag = (uint8_t)diagonal_faces(occ);
         E_SHARP[idx].first = bs.n;
-        E_SHARP[idx].flags = (uint8_t)build_cell(&bs, MODE_SHARP, occ, sb, 0);
+        E_SHARP[idx].flags = (uint8_t)build_cell(&bs, MODE_SHARP, occ, sb, 0, 0, &unused);
         E_SHARP[idx].n = (uint16_t)(bs.n - E_SHARP[idx].first);
     }
-    /* thin-arm variants: for every subset U != 0 of the eligible faces, the regular
-     * construction with the diagonals of the faces in U unblocked */
+    /* variants: for every subset U != 0 of the eligible thin faces and the claimable diagonal
+     * faces, the regular construction with the diagonals of the thin faces unblocked and the
+     * bridges of the claimed faces taken */
     uint32_t nub = 0;
     for (unsigned idx = 0; idx < 65536; idx++) {
         unsigned occ = idx & 255, sb = idx >> 8;
         if (sb & ~occ)
             continue;
         E_SHARP[idx].elig = (uint8_t)thin_eligible(occ, sb);
-        if (E_SHARP[idx].elig)
-            nub += (1u << popcount8(E_SHARP[idx].elig)) - 1;
+        unsigned vm = E_SHARP[idx].elig | E_SHARP[idx].diag;
+        if (vm)
+            nub += (1u << popcount8(vm)) - 1;
     }
     E_UB = calloc(nub ? nub : 1, sizeof *E_UB);
     if (!E_UB)
         goto fail;
     nub = 0;
     for (unsigned idx = 0; idx < 65536; idx++) {
-        unsigned el = E_SHARP[idx].elig, occ = idx & 255, sb = idx >> 8;
-        if (!el || (sb & ~occ))
+        unsigned el = E_SHARP[idx].elig, dg = E_SHARP[idx].diag, vm = el | dg, occ = idx & 255, sb = idx >> 8;
+        if (!vm || (sb & ~occ))
             continue;
         E_SHARP[idx].ub = nub + 1;
-        unsigned nv = 1u << popcount8(el);
+        unsigned nv = 1u << popcount8(vm);
         for (unsigned j = 1; j < nv; j++) {
-            unsigned u = ct_pdep(j, el);
+            unsigned u = ct_pdep(j, vm), unused;
             ct_entry *e = &E_UB[nub++];
             e->first = bs.n;
-            e->flags = (uint8_t)build_cell(&bs, MODE_SHARP, occ, sb, u);
+            e->flags = (uint8_t)build_cell(&bs, MODE_SHARP, occ, sb, u & el, u & dg, &unused);
             e->n = (uint16_t)(bs.n - e->first);
-            e->dface = E_SHARP[idx].dface;
-            if ((E_SHARP[idx].flags & (CT_P7 | CT_P8 | CT_P9)) && !E_SHARP[idx].dface) {
-                /* a compound configuration with a thin arm: its diagonal faces */
-                for (int f = 0; f < 6; f++) {
-                    const int *fc = face_corner[f];
-                    unsigned m = (occ >> fc[0] & 1) | (occ >> fc[1] & 1) << 1 | (occ >> fc[2] & 1) << 2 | (occ >> fc[3] & 1) << 3;
-                    if (m == 5u || m == 10u)
-                        e->dface |= (uint8_t)(1u << f);
-                }
-            }
+            e->dface = (uint8_t)unused;
+            if (E_SHARP[idx].flags & (CT_P7 | CT_P8 | CT_P9))
+                e->dface = (uint8_t)diagonal_faces(occ); /* a compound configuration with a thin arm */
         }
     }
     for (unsigned occ = 0; occ < 256; occ++) {
         E_DMC[occ].first = bd.n;
-        E_DMC[occ].flags = (uint8_t)build_cell(&bd, MODE_DMC, occ, 0, 0);
+        unsigned unused;
+        E_DMC[occ].flags = (uint8_t)build_cell(&bd, MODE_DMC, occ, 0, 0, 0, &unused);
         E_DMC[occ].n = (uint16_t)(bd.n - E_DMC[occ].first);
     }
     if (bs.fail || bd.fail)

@@ -31,13 +31,18 @@ typedef struct ct_entry {
     uint8_t flags;   /* CT_* */
     uint8_t cls;     /* context entries: P7 graph class 1..11, P8 graph class 1..4; else 0 */
     uint16_t ctx;    /* P7/P8 main entries: 1 + index of the first of their 64 context entries */
-    uint8_t dface;   /* faces holding just two diagonal object corners whose path no patch of
-                      * this entry uses: unmapped when the neighbour across is not empty */
+    uint8_t dface;   /* faces holding just two diagonal object corners whose path this entry
+                      * should carry and does not (variants: claimed bridges no curve could
+                      * take; thin variants of P7/P8/P9: all diagonal faces): unmapped when
+                      * the neighbour across is not empty */
     uint8_t elig;    /* main entries: faces with 3 object corners whose right-angle corner rc is
                       * in S (diagonal blocked by rule B unless an arm is thin, ct_thin_faces) */
-    uint32_t ub;     /* main entries with elig: 1 + index in `ub` of 2^|elig| - 1 variants, the
-                      * construction with the diagonals of the thin faces U unblocked, U != 0,
-                      * at index pext(U, elig) - 1 */
+    uint8_t diag;    /* regular main entries: faces holding just two object corners, on a
+                      * diagonal, whose bridge the cuberille may claim (ct_claim_faces) */
+    uint32_t ub;     /* main entries with elig | diag: 1 + index in `ub` of 2^|elig | diag| - 1
+                      * variants, the construction with the diagonals of the thin faces in U
+                      * unblocked and the bridges of the claimed faces in U taken, U != 0, at
+                      * index pext(U, elig | diag) - 1 */
 } ct_entry;
 
 /* Emptiness byte of a cuberille: bit f (f = 2*axis + side, side 1 = +e_axis; the paper's
@@ -99,12 +104,38 @@ static inline unsigned ct_thin_faces(const cuberille_table *tb, unsigned elig, u
     return u;
 }
 
-/* the entry of index occ | S << 8 in the context of its emptiness byte and thin faces u */
+/* The diagonal-face rule (docs/sharp-boundary.md): a face f in diag holds just two object
+ * corners p, q (a diagonal). Of the two cuberilles sharing f, the one with more object corners
+ * off f carries the bridge p-q (splits its curve there); on a tie the one above f (f is its
+ * lower face, side 0) does, unless both have none. own = the cuberille's object corners off f,
+ * across = the 4 points beyond f (anchor - 1 or anchor + 2 on f's axis), read by occ_at as in
+ * ct_thin_faces; both cuberilles count the same 8 points. Returns the claimed faces. */
+static inline unsigned ct_claim_faces(const cuberille_table *tb, unsigned diag, unsigned occ,
+                                      int (*occ_at)(const void *ctx, int dx, int dy, int dz), const void *ctx)
+{
+    unsigned c = 0;
+    for (unsigned m = diag; m; m &= m - 1) {
+        int f = __builtin_ctz(m), a = f >> 1, side = f & 1, own = 0, across = 0;
+        for (int k = 0; k < 4; k++) {
+            int q = tb->fc[f][k], d[3] = {q & 1, q >> 1 & 1, q >> 2 & 1};
+            own += occ >> (q ^ (1 << a)) & 1;
+            d[a] += side ? 1 : -1;
+            across += occ_at(ctx, d[0], d[1], d[2]) != 0;
+        }
+        if (own > across || (own == across && own > 0 && side == 0))
+            c |= 1u << f;
+    }
+    return c;
+}
+
+/* the entry of index occ | S << 8 in the context of its emptiness byte, its thin faces and its
+ * claimed diagonal faces u */
 static inline const ct_entry *ct_lookup2(const cuberille_table *tb, unsigned idx, unsigned empty_byte, unsigned u)
 {
     const ct_entry *e = &tb->e[idx];
-    if (e->elig && (u & e->elig))
-        return &tb->ub[e->ub - 1u + ct_pext(u & e->elig, e->elig) - 1u];
+    const unsigned vm = (unsigned)e->elig | e->diag;
+    if (vm && (u & vm))
+        return &tb->ub[e->ub - 1u + ct_pext(u & vm, vm) - 1u];
     return e->ctx ? &tb->ctx[e->ctx - 1u + (empty_byte & 63u)] : e;
 }
 

@@ -76,9 +76,12 @@ static int sharp_tile(const grid_t *g, const int lo[3], const int hi[3], tri_sou
                 const unsigned idx = cubic_corners(ro, i) | cubic_corners(rs, i) << 8;
                 const ct_entry *e = &tb->e[idx];
                 unsigned eb = 0, u = 0;
-                if (e->elig) {
+                if (e->elig | e->diag) {
                     const rows_at ra = {o, row, ny, i};
-                    u = ct_thin_faces(tb, e->elig, idx & 255u, rows_occ, &ra);
+                    if (e->elig)
+                        u = ct_thin_faces(tb, e->elig, idx & 255u, rows_occ, &ra);
+                    if (e->diag)
+                        u |= ct_claim_faces(tb, e->diag, idx & 255u, rows_occ, &ra);
                 }
                 if (e->ctx || (st && e->dface) || u)
                     eb = emptiness_byte(o, row, ny, i);

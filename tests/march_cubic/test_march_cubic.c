@@ -145,6 +145,40 @@ static int dense_occ(const void *ctx, int x, int y, int z)
     return d->occ[((size_t)(z - d->plo[2]) * d->dim[1] + (y - d->plo[1])) * d->dim[0] + (x - d->plo[0])];
 }
 
+/* The diagonal faces the cuberille anchored at (x,y,z) claims, from the rule's text: a face
+ * whose object corners are just two, on a diagonal, is claimed when the cuberille has more
+ * object corners off that face than there are object points in the 2 x 2 square beyond it, or
+ * as many (not none) and the face is the cuberille's lower one on its axis. */
+static unsigned claim_by_definition(int (*O)(const void *, int, int, int), const void *ctx, int x, int y, int z,
+                                    unsigned o)
+{
+    unsigned c = 0;
+    for (int f = 0; f < 6; f++) {
+        int a = f / 2, side = f & 1, on = 0, off = 0, beyond = 0;
+        unsigned onm = 0;
+        for (int k = 0; k < 8; k++) {
+            int b = o >> k & 1;
+            if ((k >> a & 1) == side) {
+                on += b;
+                onm |= (unsigned)b << k;
+            } else
+                off += b;
+        }
+        if (on != 2 || __builtin_popcount((unsigned)(__builtin_ctz(onm) ^ (31 - __builtin_clz(onm)))) != 2)
+            continue;
+        for (int j = 0; j < 4; j++) {
+            int p[3] = {x, y, z};
+            p[a] += side ? 2 : -1;
+            p[(a + 1) % 3] += j & 1;
+            p[(a + 2) % 3] += j >> 1;
+            beyond += O(ctx, p[0], p[1], p[2]) != 0;
+        }
+        if (off > beyond || (off == beyond && off > 0 && !side))
+            c |= 1u << f;
+    }
+    return c;
+}
+
 /* state of point p of a w^3 block (0 outside) */
 static uint8_t st_at(const uint8_t *st, int w, int px, int py, int pz)
 {
@@ -856,7 +890,8 @@ static void test_p7_p8_p9_objects(void **unused)
     /* P8 alone: corner, its three face-diagonal partners and antipode. The three faces at
      * the antipode have 3 object corners with thin arms (nothing beyond): their diagonals are
      * open (thin-arm rule), so the regular construction closes it, a tetrahedron without the
-     * corner, whose diagonal faces are counted unmapped */
+     * corner. The cuberilles beyond the corner's faces are empty, so its diagonal paths are
+     * erased (the paper's rule), and not counted unmapped */
     static const int p8[5][3] = {{3, 3, 3}, {4, 4, 3}, {4, 3, 4}, {3, 4, 4}, {4, 4, 4}};
     g = grid_points(p8, 5);
     memset(&st, 0, sizeof st);
@@ -864,7 +899,7 @@ static void test_p7_p8_p9_objects(void **unused)
     check_closed(&m, 2, 1);
     assert_true(signed_volume(&m) > 0);
     assert_int_equal(st.nonmanifold, 0);
-    assert_true(st.unmapped > 0);
+    assert_int_equal(st.unmapped, 0);
     mesh_free(&m);
     grid_free(g);
     /* P9 alone (6 points, the missing two a diagonal of face x=3): its side faces' arms are
@@ -880,20 +915,27 @@ static void test_p7_p8_p9_objects(void **unused)
     grid_free(g);
 }
 
-/* unmapped, recomputed point by point: a cuberille that is not P7/P8/P9 with a face holding
- * just two diagonal object corners while the neighbour across that face is not empty */
+/* unmapped, recomputed point by point. A cuberille counts when some face f holds just two
+ * diagonal object corners p, q, the neighbour across f is not empty, and
+ * - it is P7/P8/P9 (S = O) with a thin face (the regular construction, which never uses a
+ *   diagonal), or
+ * - it is regular and claims f (claim_by_definition), yet none of its triangles has both p
+ *   and q as vertices (the bridge is not in its surface). */
 static uint64_t unmapped_by_definition(const grid_t *g, const int lo[3], const int hi[3])
 {
+    const cuberille_table *tb = cuberille_table_sharp();
+    assert_non_null(tb);
     int r = SHARP_S_RADIUS + 1, plo[3], dim[3];
     for (int a = 0; a < 3; a++) {
         plo[a] = lo[a] - r;
         dim[a] = hi[a] - lo[a] + 2 * r + 1;
     }
     size_t n = (size_t)dim[0] * dim[1] * dim[2];
-    uint8_t *occ = malloc(n), *f = malloc(n), *stt = malloc(n);
-    assert_true(occ && f && stt);
+    uint8_t *occ = malloc(n), *f = malloc(n);
+    assert_true(occ && f);
     grid_gather(g, plo, dim, occ);
     sharp_boundary_compute(occ, dim, f);
+    const dense dd = {occ, {plo[0], plo[1], plo[2]}, {dim[0], dim[1], dim[2]}};
     uint64_t count = 0;
     for (int z = lo[2]; z < hi[2]; z++)
         for (int y = lo[1]; y < hi[1]; y++)
@@ -907,14 +949,18 @@ static uint64_t unmapped_by_definition(const grid_t *g, const int lo[3], const i
                 }
                 if (!o || o == 255)
                     continue;
-                const dense dd = {occ, {plo[0], plo[1], plo[2]}, {dim[0], dim[1], dim[2]}};
-                if (sb == o && (o == 0x96u || o == 0x69u || is_p8(o) || is_p9(o)) &&
-                    !thin_by_definition(dense_occ, &dd, x, y, z, o, sb))
+                const int comp = sb == o && (o == 0x96u || o == 0x69u || is_p8(o) || is_p9(o));
+                const unsigned th = thin_by_definition(dense_occ, &dd, x, y, z, o, sb);
+                if (comp && !th)
                     continue;
+                const unsigned cl = comp ? 0 : claim_by_definition(dense_occ, &dd, x, y, z, o);
+                const ct_entry *e = ct_lookup2(tb, o | sb << 8, 0, th | cl);
                 int bad = 0;
                 for (int fc = 0; fc < 6 && !bad; fc++) {
                     unsigned on = o & face_mask(fc);
                     if (__builtin_popcount(on) != 2 || __builtin_popcount((unsigned)(__builtin_ctz(on) ^ (31 - __builtin_clz(on)))) != 2)
+                        continue;
+                    if (!comp && !(cl >> fc & 1))
                         continue;
                     int a = fc / 2, sd = fc & 1, any = 0;
                     for (int j = 0; j < 4; j++) {
@@ -922,15 +968,31 @@ static uint64_t unmapped_by_definition(const grid_t *g, const int lo[3], const i
                         p[a] += sd ? 2 : -1;
                         p[u] += j & 1;
                         p[v] += j >> 1;
-                        any |= occ[((size_t)(p[2] - plo[2]) * dim[1] + (p[1] - plo[1])) * dim[0] + (p[0] - plo[0])];
+                        any |= dense_occ(&dd, p[0], p[1], p[2]);
                     }
-                    bad = any;
+                    if (!any)
+                        continue;
+                    int used = 0, cp = __builtin_ctz(on), cq = 31 - __builtin_clz(on);
+                    for (uint32_t t = e->first; !comp && t < e->first + e->n && !used; t++) {
+                        int hp = 0, hq = 0;
+                        for (int k = 0; k < 3; k++) {
+                            const int16_t *v = tb->t[t].v[k];
+                            int isc = 1, c = 0;
+                            for (int d = 0; d < 3; d++) {
+                                isc &= v[d] == 0 || v[d] == VKEY_DEN;
+                                c |= (v[d] == VKEY_DEN) << d;
+                            }
+                            hp |= isc && c == cp;
+                            hq |= isc && c == cq;
+                        }
+                        used = hp && hq;
+                    }
+                    bad = !used;
                 }
                 count += bad;
             }
     free(occ);
     free(f);
-    free(stt);
     return count;
 }
 
@@ -947,7 +1009,7 @@ static void test_march_equals_definition(void **unused)
     const cuberille_table *tb = cuberille_table_sharp();
     assert_non_null(tb);
     int reps = sanitized() ? 4 : 24;
-    uint64_t compound = 0, thin_cells = 0;
+    uint64_t compound = 0, thin_cells = 0, claim_cells = 0;
     for (int r = 0; r < reps; r++) {
         grid_t *g = grid_new(LATTICE_CUBIC, NULL);
         int fill = 5 + (int)(rnd() % 46), w = 12;
@@ -990,9 +1052,11 @@ static void test_march_equals_definition(void **unused)
                     }
                     const dense dd = {occ, {plo[0], plo[1], plo[2]}, {dim[0], dim[1], dim[2]}};
                     unsigned th = thin_by_definition(dense_occ, &dd, x, y, z, o, sb);
+                    unsigned cl = claim_by_definition(dense_occ, &dd, x, y, z, o);
                     compound += tb->e[o | sb << 8].ctx != 0 && !th;
                     thin_cells += th != 0;
-                    emit_entry_thin(tb, o | sb << 8, eb, th, x, y, z, &a);
+                    claim_cells += cl != 0;
+                    emit_entry_thin(tb, o | sb << 8, eb, th | cl, x, y, z, &a);
                 }
         assert_int_equal(EXTRACTOR_SHARP.march_box(g, lo, hi, &b, NULL), 0);
         assert_int_equal(a.n, b.n);
@@ -1009,6 +1073,7 @@ static void test_march_equals_definition(void **unused)
     }
     assert_true(compound > 0);
     assert_true(thin_cells > 0);
+    assert_true(claim_cells > 0);
 }
 
 static int edge_cubes_fn(int x, int y, int z)
