@@ -244,6 +244,31 @@ static unsigned span_cycle(ct_builder *b, int mode, const uint8_t *cyc, int k)
     return CT_CENTRE;
 }
 
+/* 1 if the directed segments s[0..ns) form one simple cycle of at most 6 corners */
+static int single_cycle(const seg *s, int ns)
+{
+    if (ns < 3 || ns > 6)
+        return 0;
+    unsigned starts = 0;
+    for (int i = 0; i < ns; i++) {
+        if (starts >> s[i].a & 1)
+            return 0;
+        starts |= 1u << s[i].a;
+    }
+    int cur = 0, len = 0;
+    do {
+        int nxt = -1;
+        for (int i = 0; i < ns; i++)
+            if (s[i].a == s[cur].b)
+                nxt = i;
+        if (nxt < 0)
+            return 0;
+        cur = nxt;
+        len++;
+    } while (cur != 0 && len <= ns);
+    return len == ns;
+}
+
 /* Build the patch of one cell; appends triangles to b, returns flags. thin: the unblocked
  * thin faces; claim: the diagonal faces whose bridge this cell carries (docs/sharp-boundary.md,
  * the diagonal-face rule); *unused gets the claimed faces whose bridge no curve could take. */
@@ -336,7 +361,17 @@ static unsigned build_cell(ct_builder *b, int mode, unsigned occ, unsigned sb, u
                     }
             }
         }
-        if (sp < 0 && mode == MODE_SHARP && !((corners & ~on_curve) & ~(sb & ~thin_rc))) {
+        /* flat needs every corner off the curve in S (thin right-angle corners excepted), and
+         * a component with a thin face at least one corner off its curve: with all corners on
+         * it, the thin faces' polygons would put the shared cube edges in this cuberille's
+         * surface as creases, beside the neighbour's (the edges of 4 triangles at spikes);
+         * it is spanned when its curve is one simple cycle of at most 6 corners */
+        int has_thin = 0;
+        for (int f = 0; f < 6; f++)
+            has_thin |= comp[f] == c && (thin >> f & 1);
+        has_thin = has_thin && single_cycle(s, ns);
+        if (sp < 0 && mode == MODE_SHARP && !(has_thin && !(corners & ~on_curve)) &&
+            !((corners & ~on_curve) & ~(sb & ~thin_rc))) {
             /* flat: the component's face polygons, turned to face into the cell */
             flags |= CT_FLAT;
             for (int f = 0; f < 6; f++)

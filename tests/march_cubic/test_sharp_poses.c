@@ -147,12 +147,12 @@ static void test_random_poses(void **unused)
     /* The full property (bad == 0) does not hold yet: spikes (a point with one object
      * 6-neighbour) and one-point-thin ridges still give edges of 4 triangles
      * (docs/sharp-boundary.md, "Open"). Measured: 24 of 100 manifold before the thin-arm
-     * rule (2 with unmapped 0), 65 after (17), 66 with the diagonal-face rule (64). This is a
-     * ratchet: it may only go up. */
+     * rule (2 with unmapped 0), 65 after (17), 66 with the diagonal-face rule (64), 73 with
+     * thin components spanned (70). This is a ratchet: it may only go up. */
     (void)bad;
     if (n == 100) {
-        assert_true(sharp_manifold >= 66);
-        assert_true(sharp_ok >= 64);
+        assert_true(sharp_manifold >= 73);
+        assert_true(sharp_ok >= 70);
     }
 }
 
