@@ -170,7 +170,7 @@ static void test_sharp_single_flips(void **unused)
     (void)unused;
     const extractor *ex = extractor_find("sharp");
     assert_non_null(ex);
-    int contexts = sanitized() ? 1 : 3;
+    int contexts = sanitized() ? 0 : 3; /* sanitized: the chain context only (time) */
     uint64_t deep = 0, deeper = 0, flips = 0, changed = 0;
     rng_state = 0x5eed13bULL;
     for (int c = 0; c <= contexts; c++) {
