@@ -1,4 +1,5 @@
 /* Broker mapping helpers (see broker.h). */
+#include "base/block_hash.h"
 #include "proto/broker.h"
 #include <ctype.h>
 #include <errno.h>
@@ -231,21 +232,11 @@ int broker_meta_compatible(const proto_welcome *a, const proto_welcome *b, char 
     return 1;
 }
 
-static uint64_t mix(uint64_t x)
-{
-    x ^= x >> 33;
-    x *= 0xff51afd7ed558ccdull;
-    x ^= x >> 33;
-    x *= 0xc4ceb9fe1a85ec53ull;
-    x ^= x >> 33;
-    return x;
-}
-
 long broker_idmap_get(const broker_idmap *m, block_id id)
 {
     if (!m->cap)
         return -1;
-    for (size_t j = mix(id) & (m->cap - 1);; j = (j + 1) & (m->cap - 1)) {
+    for (size_t j = block_hash(id) & (m->cap - 1);; j = (j + 1) & (m->cap - 1)) {
         if (!m->key[j])
             return -1;
         if (m->key[j] == id + 1)
@@ -266,7 +257,7 @@ int broker_idmap_put(broker_idmap *m, block_id id, uint32_t val)
         }
         for (size_t i = 0; i < m->cap; i++)
             if (m->key[i]) {
-                size_t j = mix(m->key[i] - 1) & (nc - 1);
+                size_t j = block_hash(m->key[i] - 1) & (nc - 1);
                 while (nk[j])
                     j = (j + 1) & (nc - 1);
                 nk[j] = m->key[i];
@@ -278,7 +269,7 @@ int broker_idmap_put(broker_idmap *m, block_id id, uint32_t val)
         m->val = nv;
         m->cap = nc;
     }
-    size_t j = mix(id) & (m->cap - 1);
+    size_t j = block_hash(id) & (m->cap - 1);
     while (m->key[j] && m->key[j] != id + 1)
         j = (j + 1) & (m->cap - 1);
     if (!m->key[j])

@@ -98,8 +98,12 @@ static void end_snapshot(fccmesh_broker *b)
     b->synced = 1;
     /* blocks held from before a reconnect that the broker no longer has */
     for (size_t i = 0; i < b->nh; i++)
-        if (b->h[i].gen != b->gen)
+        if (b->h[i].gen != b->gen) {
             removed(b, b->h[i].id);
+            /* forget its (epoch, revision): a daemon republishing the same record to a broker that
+             * lost its store must be taken again */
+            b->h[i].epoch = b->h[i].rev = 0;
+        }
     b->state = FCCMESH_LIVE;
     b->ever_synced = 1;
     b->n.snapshots++;
@@ -118,8 +122,9 @@ static void on_block_msg(fccmesh_broker *b, const struct mosquitto_message *msg)
     if (!x)
         return;
     x->gen = b->gen;
-    if (!msg->payloadlen) {
+    if (!msg->payloadlen) { /* cleared: per-topic order makes whatever comes next newer */
         removed(b, id);
+        x->epoch = x->rev = 0;
         return;
     }
     proto_msg m;
