@@ -16,6 +16,20 @@ if(FCCMESH_WEB_DIR AND TARGET fccmeshd AND NODE_EXECUTABLE)
   set_tests_properties(web_viewer_chromium PROPERTIES TIMEOUT 120 SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)
 endif()
 
+# The viewer reading a real mosquitto's WebSocket listener (?mqtt=ws://...) fed by fccmeshd
+# --publish (issue 16): only with MQTT support and the mosquitto binary (skips with 77 without
+# chromium).
+find_program(FCCMESH_MOSQUITTO_BIN mosquitto PATHS /usr/sbin /usr/local/sbin)
+if(FCCMESH_WEB_DIR AND TARGET fccmeshd AND TARGET fccmesh-cat AND NODE_EXECUTABLE AND FCCMESH_MOSQUITTO_USED
+   AND FCCMESH_MOSQUITTO_BIN)
+  add_test(NAME web_viewer_broker_chromium
+    COMMAND ${NODE_EXECUTABLE} ${CMAKE_SOURCE_DIR}/web/test/viewer_broker_chromium.mjs
+            --daemon $<TARGET_FILE:fccmeshd> --cat $<TARGET_FILE:fccmesh-cat> --web-root ${FCCMESH_WEB_DIR}
+            --mosquitto ${FCCMESH_MOSQUITTO_BIN}
+    WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}/web)
+  set_tests_properties(web_viewer_broker_chromium PROPERTIES TIMEOUT 180 SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)
+endif()
+
 # The JS decoder against the same fixtures as the C codec (node's built-in test runner).
 if(NODE_EXECUTABLE AND FCCMESH_WEB_DIR)
   add_test(NAME web_decoder

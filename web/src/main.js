@@ -1,10 +1,14 @@
 // The fccmesh live viewer: one three.js BufferGeometry per block, updated from the protocol
 // session; lit and shaded, OrbitControls, stats panel, change flash, PLY/glTF download.
 // window.fccmesh exposes the live state for tests (triangles, blocks, state, frames drawn).
+// ?ws=URL: the daemon's WebSocket (default: this page's host, /ws); ?mqtt=ws://HOST:PORT/PREFIX
+// (or wss://): read the mesh from an MQTT broker's WebSocket listener instead (broker.js).
 import * as THREE from 'three';
 import { OrbitControls } from 'three/examples/jsm/controls/OrbitControls.js';
 import { GLTFExporter } from 'three/examples/jsm/exporters/GLTFExporter.js';
+import mqtt from 'mqtt';
 import { Session } from './session.js';
+import { BrokerSession } from './broker.js';
 import { decoderReady, VKEY_DEN } from './decoder.js';
 import { weldedMesh, plyBinary } from './export.js';
 
@@ -137,8 +141,13 @@ function animate() {
 
 // ---- session ----
 const wsUrl = params.get('ws') || `${location.protocol === 'https:' ? 'wss' : 'ws'}://${location.host}/ws`;
-const session = new Session(wsUrl, {
+const brokerUrl = params.get('mqtt');
+const sessionOpts = {
   token: params.get('token') || '',
+  connect: mqtt.connect,
+  wsPath: params.get('mqttpath') || '/mqtt',
+  username: params.get('user') || undefined,
+  password: params.get('password') || undefined,
   onBlock,
   onState: (s) => { $('conn').textContent = s; $('conn').className = `conn ${s}`; exposed.state = s; },
   onWelcome: (w) => {
@@ -146,12 +155,20 @@ const session = new Session(wsUrl, {
     $('method').textContent = w.method;
     $('lattice').textContent = w.latticeName;
     $('coding').textContent = w.codingName;
-    $('server').textContent = w.name;
+    $('server').textContent = brokerUrl ? `${w.name} via ${brokerUrl}` : w.name;
     $('spacing').textContent = `${w.s} ${w.units}`;
     exposed.welcome = { method: w.method, lattice: w.latticeName, coding: w.codingName, name: w.name };
   },
   onLog: (m) => { $('log').textContent = m; },
-});
+};
+let session;
+try {
+  session = brokerUrl ? new BrokerSession(brokerUrl, sessionOpts) : new Session(wsUrl, sessionOpts);
+} catch (e) {
+  $('log').textContent = String(e.message || e);
+  session = new Session(wsUrl, sessionOpts);
+  session.start = () => {};
+}
 
 const exposed = {
   state: 'idle', welcome: null, drawnTriangles: 0, drawnBlocks: 0,
@@ -162,6 +179,14 @@ const exposed = {
   get counters() { return { ...session.counters }; },
   get latencyMs() { return session.latencyMs; },
   get seq() { return session.seq === null ? null : String(session.seq); },
+  get source() { return brokerUrl ? 'mqtt' : 'ws'; },
+  // the welded mesh as the PLY download writes it, base64 (tests compare it with fccmesh-cat's)
+  plyBase64: () => {
+    const ply = plyBinary(weldedMesh(session.store.blocks.values(), session.welcome), '');
+    let s = '';
+    for (let i = 0; i < ply.length; i += 0x8000) s += String.fromCharCode(...ply.subarray(i, i + 0x8000));
+    return btoa(s);
+  },
   fitView: () => { fitted = fitView(); dirty = true; return fitted; },
 };
 window.fccmesh = exposed;
@@ -179,6 +204,7 @@ setInterval(() => {
   $('s-latency').textContent = session.latencyMs === null ? '–' : `${session.latencyMs.toFixed(1)} ms`;
   $('s-march').textContent = d.march_ms === undefined ? '–' : `${d.march_ms.toFixed(2)} ms`;
   $('s-resyncs').textContent = fmt(session.counters.resyncs);
+  $('s-malformed').textContent = fmt(session.counters.malformed);
 }, 250);
 
 // ---- controls ----

@@ -20,12 +20,16 @@ export class BlockStore {
     const held = this.revs.get(b.id);
     if (held !== undefined && b.revision <= held) return false;
     this.revs.set(b.id, b.revision);
-    const old = this.blocks.get(b.id);
-    if (old) this.triangles -= old.nt;
-    if (b.nt) { this.blocks.set(b.id, b); this.triangles += b.nt; }
-    else this.blocks.delete(b.id);
-    if (old || b.nt) onBlock?.(b.id, b.nt ? b : null);
+    this.put(b.id, b.nt ? b : null, onBlock);
     return true;
+  }
+  // Unconditional replace (b) or removal (null), for callers that order records themselves.
+  put(id, b, onBlock) {
+    const old = this.blocks.get(id);
+    if (old) this.triangles -= old.nt;
+    if (b) { this.blocks.set(id, b); this.triangles += b.nt; }
+    else this.blocks.delete(id);
+    if (old || b) onBlock?.(id, b);
   }
   get count() { return this.blocks.size; }
 }
