@@ -37,4 +37,10 @@ if(NODE_EXECUTABLE AND FCCMESH_WEB_DIR)
     WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}/web)
   set_tests_properties(web_decoder PROPERTIES TIMEOUT 120
     ENVIRONMENT "FCCMESH_SOURCE_DIR=${CMAKE_SOURCE_DIR}")
+  # the viewer's broker session (?mqtt=) against a fake MQTT client, records from the same fixtures
+  add_test(NAME web_broker_session
+    COMMAND ${NODE_EXECUTABLE} --test ${CMAKE_SOURCE_DIR}/web/test/broker.test.mjs
+    WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}/web)
+  set_tests_properties(web_broker_session PROPERTIES TIMEOUT 60
+    ENVIRONMENT "FCCMESH_SOURCE_DIR=${CMAKE_SOURCE_DIR}")
 endif()

@@ -2,8 +2,8 @@
 // a real fccmeshd --publish; everything on free loopback ports, in a temp dir:
 //   1. the page (opened while the scan runs) reaches LIVE over MQTT-over-WebSocket and shows
 //      the WELCOME of PREFIX/meta;
-//   2. once the scan has settled, the page's welded mesh (its PLY export) equals fccmesh-cat's
-//      read directly from the daemon, triangle for triangle, and nothing was skipped;
+//   2. once the scan has settled, it has drawn it, and its welded mesh (its PLY export) equals
+//      fccmesh-cat's read directly from the daemon, triangle for triangle; nothing was skipped;
 //   3. injected messages: three malformed ones (garbage on a block topic, a non-hex block
 //      topic, garbage on meta) are skipped and counted; an older record of a block (same
 //      epoch, lower revision) is ignored; an empty retained message and a newer removal record
@@ -166,10 +166,17 @@ try {
     return { ok: f.state === 'live' && now - s.at > 1500, tris: f.triangles };
   }, 'the scan to settle', 60000);
   check(settled.ok, `page settled at ${settled.tris} triangles`);
-  const direct = await catMesh(`tcp://127.0.0.1:${tcpPort}`, join(dir, 'direct.ply'));
+  // (a loaded machine may stall the scan past the settle time: then take the daemon's mesh again)
+  let direct = null, eq1 = { ok: false };
+  for (let i = 0; i < 4 && !eq1.ok; i++) {
+    direct = await catMesh(`tcp://127.0.0.1:${tcpPort}`, join(dir, 'direct.ply'));
+    eq1 = await pageEquals(page, direct, 8000);
+  }
   check(direct && direct.length > 1000, `fccmesh-cat from the daemon: ${direct?.length} triangles`);
-  const eq1 = await pageEquals(page, direct, 15000);
   check(eq1.ok, `page mesh (${eq1.n} triangles) == the daemon's (${direct?.length}), exact`);
+  const drawn = await waitFor(page, () => ({ ok: window.fccmesh.drawnTriangles === window.fccmesh.triangles && window.fccmesh.framesDrawn > 0,
+    drawn: window.fccmesh.drawnTriangles, meshes: window.fccmesh.drawnBlocks }), 'a frame drawn', 5000);
+  check(drawn.ok, `drawn: ${drawn.drawn} triangles in ${drawn.meshes} block meshes`);
   const k1 = await page.evaluate(() => window.fccmesh.counters);
   check(k1.malformed === 0, `nothing skipped (${k1.malformed} malformed)`);
 
