@@ -63,7 +63,9 @@ foreach(t fccmesh_shared fccmesh_static)
 endforeach()
 set_target_properties(fccmesh_shared PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
 if(NOT FCCMESH_SANITIZE)
-  target_link_options(fccmesh_shared PRIVATE -Wl,--no-undefined)
+  target_link_options(fccmesh_shared PRIVATE -Wl,--no-undefined
+                      -Wl,--version-script=${CMAKE_CURRENT_SOURCE_DIR}/fccmesh.map)
+  set_property(TARGET fccmesh_shared APPEND PROPERTY LINK_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/fccmesh.map)
 endif()
 
 include(GNUInstallDirs)
