@@ -42,28 +42,6 @@ typedef struct scan {
     uint16_t *px;
 } scan;
 
-static void look_at(sim_camera *c, const double eye[3], const double at[3])
-{
-    double z[3] = {at[0] - eye[0], at[1] - eye[1], at[2] - eye[2]};
-    double n = sqrt(z[0] * z[0] + z[1] * z[1] + z[2] * z[2]);
-    for (int i = 0; i < 3; i++)
-        z[i] /= n;
-    double up[3] = {0, 0, 1};
-    if (fabs(z[2]) > 0.9)
-        up[0] = 1, up[2] = 0;
-    double x[3] = {z[1] * up[2] - z[2] * up[1], z[2] * up[0] - z[0] * up[2], z[0] * up[1] - z[1] * up[0]};
-    n = sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2]);
-    for (int i = 0; i < 3; i++)
-        x[i] /= n;
-    double y[3] = {z[1] * x[2] - z[2] * x[1], z[2] * x[0] - z[0] * x[2], z[0] * x[1] - z[1] * x[0]};
-    for (int i = 0; i < 3; i++) {
-        c->R[3 * i] = x[i];
-        c->R[3 * i + 1] = y[i];
-        c->R[3 * i + 2] = z[i];
-        c->t[i] = eye[i];
-    }
-}
-
 /* A scene, a grid with a random rotation and offset of the lattice, the scene's box as the
  * working volume. */
 static void scan_open(scan *s, const char *scene, double R, double r, uint64_t seed, uint8_t min_weight)
@@ -113,7 +91,7 @@ static void view(scan *s, int k, int n, double dist, double noise)
 {
     double zc = 1 - (2 * k + 1.0) / n, rr = sqrt(1 - zc * zc), a = k * 2.399963229728653;
     double eye[3] = {dist * rr * cos(a), dist * rr * sin(a), dist * zc};
-    look_at(&s->cam, eye, s->sc.centre);
+    assert_int_equal(sim_camera_look_at(&s->cam, eye, s->sc.centre), 0);
     s->cam.noise = noise;
     s->cam.seed = 99;
     sim_camera_render(&s->cam, &s->sc, 0, (uint64_t)k, s->px);
