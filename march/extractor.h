@@ -34,6 +34,11 @@ typedef struct extractor {
     /* Optional: the same cells as an indexed mesh welded as it is marched (unique keys, not
      * canonical; march/fcc/fcc_weld.h). NULL: march_box_mesh welds march_box's soup by sorting. */
     int (*march_mesh)(const grid_t *g, const int lo[3], const int hi[3], march_scratch *sc, mesh *out, march_stats *st);
+    /* Optional: the same cells as a canonical mesh (mesh.h), bit for bit what mesh_from_soup
+     * of march_box's soup gives, built without a sort of all keys. NULL: march_box_canonical
+     * canonicalises march_mesh's (or sorts march_box's). */
+    int (*march_canonical)(const grid_t *g, const int lo[3], const int hi[3], march_scratch *sc, mesh *out,
+                           march_stats *st);
 } extractor;
 
 march_scratch *march_scratch_new(void);

@@ -98,25 +98,28 @@ static void march_one(void *arg, size_t i, int worker)
 
 static int mark(mesher *m, block_id id) { return block_set_add(&m->dirty, id) < 0 ? -1 : 0; }
 
+/* Block coordinate of position a: floor(a / GRID_B) (an arithmetic shift: two's complement) */
+static inline int32_t block_of(int32_t a) { return (int32_t)((int64_t)a >> GRID_B_LOG2); }
+
 int mesher_note_flips(mesher *m, const flip_list *f)
 {
-    int r = m->ex->reach;
-    /* consecutive flips often fall in the same block range: skip repeats cheaply */
-    int last[6] = {0}, have = 0;
+    const int32_t r = m->ex->reach;
+    /* Flips come in runs inside one block (rows of an update): a flip whose block range is
+     * the last one's costs six shifts and a compare. */
+    int32_t last[6] = {0}, have = 0;
     for (size_t i = 0; i < f->n; i++) {
-        int p[3] = {f->p[i].x, f->p[i].y, f->p[i].z}, lo[3], hi[3];
-        for (int a = 0; a < 3; a++) {
-            lo[a] = grid_floor_div(p[a] - r);
-            hi[a] = grid_floor_div(p[a] + r);
-        }
-        if (have && !memcmp(last, lo, sizeof lo) && !memcmp(last + 3, hi, sizeof hi))
+        const ipt3 p = f->p[i];
+        const int32_t lo[3] = {block_of(p.x - r), block_of(p.y - r), block_of(p.z - r)};
+        const int32_t hi[3] = {block_of(p.x + r), block_of(p.y + r), block_of(p.z + r)};
+        if (have && lo[0] == last[0] && lo[1] == last[1] && lo[2] == last[2] && hi[0] == last[3] &&
+            hi[1] == last[4] && hi[2] == last[5])
             continue;
         memcpy(last, lo, sizeof lo);
         memcpy(last + 3, hi, sizeof hi);
         have = 1;
-        for (int z = lo[2]; z <= hi[2]; z++)
-            for (int y = lo[1]; y <= hi[1]; y++)
-                for (int x = lo[0]; x <= hi[0]; x++)
+        for (int32_t z = lo[2]; z <= hi[2]; z++)
+            for (int32_t y = lo[1]; y <= hi[1]; y++)
+                for (int32_t x = lo[0]; x <= hi[0]; x++)
                     if (mark(m, block_id_pack(x, y, z)))
                         return -1;
     }

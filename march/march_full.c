@@ -10,10 +10,12 @@ void march_scratch_free(march_scratch *sc)
     if (!sc)
         return;
     soup_free(&sc->soup);
+    free(sc->lin.c);
     free(sc->mask);
+    free(sc->summ);
     free(sc->base);
-    free(sc->row_used);
-    free(sc->lin);
+    free(sc->perm);
+    free(sc->tri);
     free(sc);
 }
 
@@ -32,6 +34,8 @@ int march_box_mesh(const extractor *ex, const grid_t *g, const int lo[3], const 
 int march_box_canonical(const extractor *ex, const grid_t *g, const int lo[3], const int hi[3], march_scratch *sc,
                         mesh *out, march_stats *st)
 {
+    if (ex->march_canonical)
+        return ex->march_canonical(g, lo, hi, sc, out, st);
     if (!ex->march_mesh)
         return march_box_mesh(ex, g, lo, hi, sc, out, st); /* already canonical */
     if (ex->march_mesh(g, lo, hi, sc, out, st))

@@ -12,5 +12,10 @@ static int mesh_m(const grid_t *g, const int lo[3], const int hi[3], march_scrat
     return fcc_march_box_mesh(g, lo, hi, FCC_METHOD_DELAUNAY, sc, out, st);
 }
 
+static int canon_m(const grid_t *g, const int lo[3], const int hi[3], march_scratch *sc, mesh *out, march_stats *st)
+{
+    return fcc_march_box_canonical(g, lo, hi, FCC_METHOD_DELAUNAY, sc, out, st);
+}
+
 const extractor EXTRACTOR_DELAUNAY = {"delaunay", LATTICE_FCC, 1,
-                                      "fcc Delaunay cells: octahedra + tetrahedra (paper 3.1)", march, mesh_m};
+                                      "fcc Delaunay cells: octahedra + tetrahedra (paper 3.1)", march, mesh_m, canon_m};

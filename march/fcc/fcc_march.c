@@ -65,6 +65,32 @@ static int reserve(tri_soup *s, size_t more)
     return 0;
 }
 
+static int reserve_lin(fcc_lin *l, size_t more)
+{
+    if (l->n + more <= l->cap)
+        return 0;
+    size_t cap = l->cap ? 2 * l->cap : 1024;
+    while (cap < l->n + more)
+        cap *= 2;
+    uint32_t *c = realloc(l->c, cap * 3 * sizeof *c);
+    if (!c)
+        return -1;
+    l->c = c;
+    l->cap = cap;
+    return 0;
+}
+
+/* corner ids (x, y, z in lattice units; offsets in half units) */
+static inline void emit_lin(fcc_lin *l, const fcc_case *c, int x, int y, int z)
+{
+    const int64_t base = (2 * (int64_t)x - l->o[0]) * l->sx + (2 * (int64_t)y - l->o[1]) * l->sy + (2 * (int64_t)z - l->o[2]);
+    uint32_t *d = l->c + 3 * l->n;
+    for (int t = 0; t < c->n; t++)
+        for (int k = 0; k < 3; k++)
+            *d++ = (uint32_t)(base + c->v[t][k][0] * l->sx + c->v[t][k][1] * l->sy + c->v[t][k][2]);
+    l->n += c->n;
+}
+
 static inline void emit(tri_soup *s, const fcc_case *c, int x, int y, int z)
 {
     const int32_t h = VKEY_DEN / 2, bx = x * VKEY_DEN, by = y * VKEY_DEN, bz = z * VKEY_DEN;
@@ -75,7 +101,9 @@ static inline void emit(tri_soup *s, const fcc_case *c, int x, int y, int z)
     s->n += c->n;
 }
 
-int fcc_march_box_centres(const grid_t *g, const int lo[3], const int hi[3], fcc_method m, tri_soup *out, march_stats *st)
+/* The march, into centre keys (out) or corner ids (lin, when not NULL). */
+static int march_core(const grid_t *g, const int lo[3], const int hi[3], fcc_method m, tri_soup *out, fcc_lin *lin,
+                      march_stats *st)
 {
     const fcc_tables *t = fcc_tables_get();
     if (!t || grid_lattice(g) != LATTICE_FCC)
@@ -129,7 +157,8 @@ int fcc_march_box_centres(const grid_t *g, const int lo[3], const int hi[3], fcc
                         uint64_t any = xp | xm | B | C | D | E, all = xp & xm & B & C & D & E;
                         uint64_t mix = any & ~all & cmask;
                         if (mix) {
-                            if (reserve(out, (size_t)popc64(mix) * FCC_MAX_TRI)) {
+                            if (lin ? reserve_lin(lin, (size_t)popc64(mix) * FCC_MAX_TRI)
+                                    : reserve(out, (size_t)popc64(mix) * FCC_MAX_TRI)) {
                                 r = -1;
                                 break;
                             }
@@ -141,7 +170,10 @@ int fcc_march_box_centres(const grid_t *g, const int lo[3], const int hi[3], fcc
                             unsigned idx = (unsigned)((xp >> i) & 1) | (unsigned)((xm >> i) & 1) << 1 |
                                            (unsigned)((C >> i) & 1) << 2 | (unsigned)((B >> i) & 1) << 3 |
                                            (unsigned)((E >> i) & 1) << 4 | (unsigned)((D >> i) & 1) << 5;
-                            emit(out, six[idx], o[0] + i, o[1] + y, o[2] + z);
+                            if (lin)
+                                emit_lin(lin, six[idx], o[0] + i, o[1] + y, o[2] + z);
+                            else
+                                emit(out, six[idx], o[0] + i, o[1] + y, o[2] + z);
                         }
                         if (!tet)
                             continue;
@@ -150,7 +182,7 @@ int fcc_march_box_centres(const grid_t *g, const int lo[3], const int hi[3], fcc
                         uint64_t c0 = A | A >> 1, c1 = C | C >> 1, c2 = E | E >> 1, c3 = R[d[1] + 1] | R[d[1] + 1] >> 1;
                         mix = (c0 | c1 | c2 | c3) & ~(c0 & c1 & c2 & c3) & cmask;
                         if (mix) {
-                            if (reserve(out, (size_t)popc64(mix) * 2)) {
+                            if (lin ? reserve_lin(lin, (size_t)popc64(mix) * 2) : reserve(out, (size_t)popc64(mix) * 2)) {
                                 r = -1;
                                 break;
                             }
@@ -162,7 +194,10 @@ int fcc_march_box_centres(const grid_t *g, const int lo[3], const int hi[3], fcc
                             int x = o[0] + i, yy = o[1] + y, zz = o[2] + z;
                             unsigned idx = (unsigned)((c0 >> i) & 1) | (unsigned)((c1 >> i) & 1) << 1 |
                                            (unsigned)((c2 >> i) & 1) << 2 | (unsigned)((c3 >> i) & 1) << 3;
-                            emit(out, &tet[(x + yy + zz) & 1][idx], x, yy, zz);
+                            if (lin)
+                                emit_lin(lin, &tet[(x + yy + zz) & 1][idx], x, yy, zz);
+                            else
+                                emit(out, &tet[(x + yy + zz) & 1][idx], x, yy, zz);
                         }
                     }
             }
@@ -171,6 +206,16 @@ int fcc_march_box_centres(const grid_t *g, const int lo[3], const int hi[3], fcc
     if (st)
         st->cells += mixed_cells;
     return r;
+}
+
+int fcc_march_box_centres(const grid_t *g, const int lo[3], const int hi[3], fcc_method m, tri_soup *out, march_stats *st)
+{
+    return march_core(g, lo, hi, m, out, NULL, st);
+}
+
+int fcc_march_box_lin(const grid_t *g, const int lo[3], const int hi[3], fcc_method m, fcc_lin *out, march_stats *st)
+{
+    return march_core(g, lo, hi, m, NULL, out, st);
 }
 
 int fcc_march_box(const grid_t *g, const int lo[3], const int hi[3], fcc_method m, tri_soup *out, march_stats *st)

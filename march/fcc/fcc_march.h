@@ -27,4 +27,15 @@ int fcc_march_box(const grid_t *g, const int lo[3], const int hi[3], fcc_method 
  * element-welding path (march/fcc/fcc_weld.h) places each distinct vertex once instead. */
 int fcc_march_box_centres(const grid_t *g, const int lo[3], const int hi[3], fcc_method m, tri_soup *out, march_stats *st);
 
+/* Corner ids instead of keys: each triangle corner as the linear index of its element's centre
+ * h (half units) in a box of the half-unit grid, (h_x - o[0]) * sx + (h_y - o[1]) * sy +
+ * (h_z - o[2]) (the caller sets o, sx, sy so that every centre of the cells lands inside).
+ * Appends 3 ids per triangle to c (n triangles, cap allocated). */
+typedef struct fcc_lin {
+    uint32_t *c;
+    size_t n, cap;
+    int64_t o[3], sx, sy;
+} fcc_lin;
+int fcc_march_box_lin(const grid_t *g, const int lo[3], const int hi[3], fcc_method m, fcc_lin *out, march_stats *st);
+
 #endif

@@ -18,9 +18,14 @@ static int mesh_rd(const grid_t *g, const int lo[3], const int hi[3], march_scra
     return fcc_march_box_mesh(g, lo, hi, FCC_METHOD_RD, sc, out, st);
 }
 
+static int canon_rd(const grid_t *g, const int lo[3], const int hi[3], march_scratch *sc, mesh *out, march_stats *st)
+{
+    return fcc_march_box_canonical(g, lo, hi, FCC_METHOD_RD, sc, out, st);
+}
+
 const extractor EXTRACTOR_RD = {"rd", LATTICE_FCC, 1,
                                 "fcc rhombic dodecahedra, case (e) by the rhombus closest to R(1,1,1) (paper 3.3)",
-                                march_rd, mesh_rd};
+                                march_rd, mesh_rd, canon_rd};
 const extractor EXTRACTOR_RD_E2 = {"rd-e2", LATTICE_FCC, 1,
                                    "fcc rhombic dodecahedra with the (e2) patches of Fig. 13 (needs sqrt2 r' < r)",
-                                   march_rd_e2, NULL};
+                                   march_rd_e2, NULL, NULL};

@@ -30,122 +30,252 @@ static int grow(void **p, size_t *cap, size_t need, size_t elem, int zero)
     return 0;
 }
 
-static inline int32_t half_of(int32_t k, int *ok)
+/* The sorting path: march keys, place every corner, weld by key (any key form; canonical). */
+static int by_sort(const grid_t *g, const int lo[3], const int hi[3], fcc_method m, march_scratch *sc, mesh *out,
+                   march_stats *st)
 {
-    /* k / H exactly, or *ok = 0 */
-    int32_t q = k >= 0 ? k / H : -((-k + H - 1) / H);
-    if (q * H != k)
-        *ok = 0;
-    return q;
+    soup_clear(&sc->soup);
+    if (fcc_march_box(g, lo, hi, m, &sc->soup, st))
+        return -1;
+    return mesh_from_soup(out, &sc->soup);
 }
 
-/* The sorting path: place every corner, weld by key (any key form). */
-static int by_sort(const grid_t *g, tri_soup *s, mesh *out)
+/* The half-unit box of the centres of cells anchored in [lo, hi) (vertices lie within one
+ * unit of an anchor): origin o, extent d, z rows of W words. 0, or -1 when its masks would
+ * pass 64 MiB (the caller sorts instead). */
+typedef struct half_box {
+    int64_t o[3], d[3], W, nwords;
+} half_box;
+
+static int half_box_of(const int lo[3], const int hi[3], half_box *b)
 {
-    fcc_place(g, s, 0);
-    return mesh_from_soup(out, s);
+    for (int a = 0; a < 3; a++) {
+        b->o[a] = 2 * (int64_t)lo[a] - 2;
+        b->d[a] = 2 * ((int64_t)hi[a] - lo[a]) + 5;
+    }
+    b->W = (b->d[2] + 63) >> 6;
+    b->nwords = b->d[0] * b->d[1] * b->W;
+    return b->nwords > (INT64_C(1) << 23) ? -1 : 0;
+}
+
+/* Passes 1-3 over the corner ids in sc->lin: out gets the vertices (centre order, placed)
+ * and the triangles (march order). */
+static int weld(const grid_t *g, const half_box *hb, march_scratch *sc, mesh *out)
+{
+    const size_t nt = sc->lin.n, nk = 3 * nt;
+    const size_t nsumm = (size_t)((hb->nwords + 63) >> 6);
+    if (grow((void **)&sc->mask, &sc->nwords, (size_t)hb->nwords, sizeof *sc->mask, 1) ||
+        grow((void **)&sc->summ, &sc->nsumm, nsumm, sizeof *sc->summ, 1) ||
+        grow((void **)&sc->base, &sc->nbase, (size_t)hb->nwords, sizeof *sc->base, 0))
+        return -1;
+    uint64_t *mask = sc->mask, *summ = sc->summ;
+    uint32_t *base = sc->base;
+    const uint32_t *c = sc->lin.c;
+    /* pass 1: one bit per used centre, one per touched word */
+    for (size_t i = 0; i < nk; i++) {
+        const uint32_t w = c[i] >> 6;
+        mask[w] |= UINT64_C(1) << (c[i] & 63);
+        summ[w >> 6] |= UINT64_C(1) << (w & 63);
+    }
+    /* pass 2: first ids of the touched words, in order */
+    uint32_t nv = 0;
+    for (size_t s = 0; s < nsumm; s++)
+        for (uint64_t bits = summ[s]; bits; bits &= bits - 1) {
+            const size_t w = s << 6 | (size_t)__builtin_ctzll(bits);
+            base[w] = nv;
+            nv += (uint32_t)popc64(mask[w]);
+        }
+    out->v = malloc(nv * sizeof *out->v);
+    out->t = malloc(nt * sizeof *out->t);
+    int r = 0;
+    if (!out->v || !out->t)
+        r = -1;
+    else {
+        /* each vertex placed once */
+        fcc_sampler sm;
+        fcc_sampler_init(&sm, g);
+        const int64_t W = hb->W, dy = hb->d[1];
+        uint32_t id = 0;
+        for (size_t s = 0; s < nsumm; s++)
+            for (uint64_t bits = summ[s]; bits; bits &= bits - 1) {
+                const int64_t w = (int64_t)(s << 6) | __builtin_ctzll(bits), row = w / W;
+                const int32_t x = (int32_t)(row / dy + hb->o[0]), y = (int32_t)(row % dy + hb->o[1]);
+                const int64_t z0 = (w % W) * 64 + hb->o[2];
+                for (uint64_t m = mask[w]; m; m &= m - 1) {
+                    const int32_t z = (int32_t)(z0 + __builtin_ctzll(m));
+                    out->v[id++] = fcc_place_one(&sm, vkey_make(x * H, y * H, z * H));
+                }
+            }
+        /* pass 3: corner ids */
+        uint32_t *t = &out->t[0][0];
+        for (size_t i = 0; i < nk; i++) {
+            const uint32_t w = c[i] >> 6, b = c[i] & 63;
+            t[i] = base[w] + (uint32_t)popc64(mask[w] & ((UINT64_C(1) << b) - 1));
+        }
+        out->nv = nv;
+        out->nt = (uint32_t)nt;
+    }
+    /* clear what was touched */
+    for (size_t s = 0; s < nsumm; s++) {
+        for (uint64_t bits = summ[s]; bits; bits &= bits - 1)
+            mask[s << 6 | (size_t)__builtin_ctzll(bits)] = 0;
+        summ[s] = 0;
+    }
+    if (r)
+        mesh_free(out);
+    return r;
+}
+
+/* The march into corner ids over hb, then the weld. */
+static int march_weld(const grid_t *g, const int lo[3], const int hi[3], fcc_method m, const half_box *hb,
+                      march_scratch *sc, mesh *out, march_stats *st)
+{
+    fcc_lin *l = &sc->lin;
+    l->n = 0;
+    for (int a = 0; a < 3; a++)
+        l->o[a] = hb->o[a];
+    l->sy = 64 * hb->W;
+    l->sx = l->sy * hb->d[1];
+    if (fcc_march_box_lin(g, lo, hi, m, l, st))
+        return -1;
+    if (!l->n)
+        return 0;
+    if (l->n > UINT32_MAX / 3)
+        return -1;
+    return weld(g, hb, sc, out);
 }
 
 int fcc_march_box_mesh(const grid_t *g, const int lo[3], const int hi[3], fcc_method m, march_scratch *sc, mesh *out,
                        march_stats *st)
 {
     memset(out, 0, sizeof *out);
-    tri_soup *s = &sc->soup;
-    soup_clear(s);
-    if (fcc_march_box_centres(g, lo, hi, m, s, st))
-        return -1;
-    if (!s->n)
+    half_box hb;
+    if (m == FCC_METHOD_RD_E2 || half_box_of(lo, hi, &hb))
+        return by_sort(g, lo, hi, m, sc, out, st);
+    return march_weld(g, lo, hi, m, &hb, sc, out, st);
+}
+
+/* ---- canonical form ---- */
+
+/* Re-sort the vertices by key when placement moved one past its neighbour (depth fusion),
+ * renumbering the triangle corners. 1: leave it to the general path. */
+static int sort_vertices(march_scratch *sc, mesh *m)
+{
+    uint32_t i = 1;
+    while (i < m->nv && vkey_cmp(&m->v[i - 1], &m->v[i]) < 0)
+        i++;
+    if (i >= m->nv)
         return 0;
-    size_t nk = 3 * s->n;
-    if (nk > UINT32_MAX)
+    if (grow((void **)&sc->perm, &sc->nperm, 2 * (size_t)m->nv, sizeof *sc->perm, 0))
         return -1;
-    /* the half-unit box of every centre: anchors in [lo, hi), vertices within one unit */
-    int64_t o[3], d[3];
-    for (int a = 0; a < 3; a++) {
-        o[a] = 2 * (int64_t)lo[a] - 2;
-        d[a] = 2 * ((int64_t)hi[a] - lo[a]) + 5;
+    uint32_t *perm = sc->perm, *rank = sc->perm + m->nv;
+    /* insertion sort of the ids: placement keeps each key within a lattice unit of its
+     * centre, so the order is nearly right; past a bound on the work, the general path */
+    for (uint32_t k = 0; k < m->nv; k++)
+        perm[k] = k;
+    size_t moves = 0, limit = 16 * (size_t)m->nv;
+    for (uint32_t k = 1; k < m->nv && moves <= limit; k++) {
+        uint32_t x = perm[k], j = k;
+        while (j > 0 && vkey_cmp(&m->v[perm[j - 1]], &m->v[x]) > 0) {
+            perm[j] = perm[j - 1];
+            j--;
+            moves++;
+        }
+        perm[j] = x;
     }
-    const int64_t W = (d[0] + 63) >> 6, nrows = d[1] * d[2], nwords = nrows * W;
-    if (nwords > (INT64_C(1) << 23) || m == FCC_METHOD_RD_E2) /* > 64 MiB of masks: sort instead */
-        return by_sort(g, s, out);
-    if (grow((void **)&sc->mask, &sc->nwords, (size_t)nwords, sizeof *sc->mask, 1) ||
-        grow((void **)&sc->row_used, &sc->nrows, (size_t)nrows, 1, 1) ||
-        grow((void **)&sc->base, &sc->nbase, (size_t)nwords, sizeof *sc->base, 0) ||
-        grow((void **)&sc->lin, &sc->nlin, nk, sizeof *sc->lin, 0))
+    if (moves > limit)
+        return 1;
+    vkey *v = malloc(m->nv * sizeof *v);
+    if (!v)
         return -1;
-    uint64_t *mask = sc->mask;
-    uint8_t *used = sc->row_used;
-    uint32_t *lin = sc->lin;
-    /* pass 1: one bit per used element */
-    int ok = 1;
-    for (size_t i = 0; i < nk && ok; i++) {
-        const vkey k = s->k[i];
-        int64_t x = half_of(k.x, &ok) - o[0], y = half_of(k.y, &ok) - o[1], z = half_of(k.z, &ok) - o[2];
-        if (x < 0 || y < 0 || z < 0 || x >= d[0] || y >= d[1] || z >= d[2])
-            ok = 0;
-        if (!ok)
-            break;
-        int64_t row = z * d[1] + y, w = row * W + (x >> 6);
-        mask[w] |= UINT64_C(1) << (x & 63);
-        used[row] = 1;
-        lin[i] = (uint32_t)(w << 6 | (x & 63));
+    for (uint32_t k = 0; k < m->nv; k++) {
+        v[k] = m->v[perm[k]];
+        rank[perm[k]] = k;
     }
-    int r = 0;
-    uint32_t nv = 0;
-    if (ok) {
-        /* pass 2: prefix counts over the touched rows, and each vertex placed once */
-        for (int64_t row = 0; row < nrows; row++) {
-            if (!used[row])
-                continue;
-            for (int64_t j = row * W; j < row * W + W; j++) {
-                sc->base[j] = nv;
-                nv += (uint32_t)popc64(mask[j]);
+    free(m->v);
+    m->v = v;
+    uint32_t *c = &m->t[0][0];
+    for (size_t k = 0; k < 3 * (size_t)m->nt; k++)
+        c[k] = rank[c[k]];
+    for (uint32_t k = 1; k < m->nv; k++)
+        if (vkey_cmp(&m->v[k - 1], &m->v[k]) >= 0)
+            return 1; /* equal keys: not element-unique after all (the general path decides) */
+    return 0;
+}
+
+static inline int tri_less(const uint32_t a[3], const uint32_t b[3])
+{
+    return a[1] != b[1] ? a[1] < b[1] : a[2] < b[2];
+}
+
+/* Rotate every triangle smallest id first and sort them: a counting sort by the first id,
+ * an insertion sort by the other two in each bucket. 1 if a triangle is degenerate (the
+ * general path decides then). */
+static int sort_triangles(march_scratch *sc, mesh *m)
+{
+    const uint32_t nv = m->nv, nt = m->nt;
+    if (grow((void **)&sc->perm, &sc->nperm, (size_t)nv + 1, sizeof *sc->perm, 0) ||
+        grow((void **)&sc->tri, &sc->ntri, nt, sizeof *sc->tri, 0))
+        return -1;
+    uint32_t *cnt = sc->perm;
+    memset(cnt, 0, ((size_t)nv + 1) * sizeof *cnt);
+    uint32_t(*t)[3] = m->t;
+    for (uint32_t i = 0; i < nt; i++) {
+        uint32_t a = t[i][0], b = t[i][1], c = t[i][2];
+        if (a == b || b == c || a == c)
+            return 1;
+        if (b < a && b < c) {
+            t[i][0] = b, t[i][1] = c, t[i][2] = a;
+        } else if (c < a && c < b) {
+            t[i][0] = c, t[i][1] = a, t[i][2] = b;
+        }
+        cnt[t[i][0] + 1]++;
+    }
+    for (uint32_t v = 0; v < nv; v++)
+        cnt[v + 1] += cnt[v];
+    uint32_t(*o)[3] = sc->tri;
+    for (uint32_t i = 0; i < nt; i++)
+        memcpy(o[cnt[t[i][0]]++], t[i], sizeof o[0]);
+    /* cnt[v] is now the end of bucket v: sort each bucket by (b, c) */
+    uint32_t start = 0;
+    for (uint32_t v = 0; v < nv; v++) {
+        const uint32_t end = cnt[v];
+        for (uint32_t k = start + 1; k < end; k++) {
+            uint32_t x[3];
+            memcpy(x, o[k], sizeof x);
+            uint32_t j = k;
+            while (j > start && tri_less(x, o[j - 1])) {
+                memcpy(o[j], o[j - 1], sizeof x);
+                j--;
             }
+            memcpy(o[j], x, sizeof x);
         }
-        out->v = malloc(nv * sizeof *out->v);
-        out->t = malloc(s->n * sizeof *out->t);
-        if (!out->v || !out->t)
-            r = -1;
+        start = end;
     }
-    if (ok && !r) {
-        fcc_sampler sm;
-        fcc_sampler_init(&sm, g);
-        uint32_t id = 0;
-        for (int64_t row = 0; row < nrows; row++) {
-            if (!used[row])
-                continue;
-            int32_t y = (int32_t)(row % d[1] + o[1]), z = (int32_t)(row / d[1] + o[2]);
-            for (int64_t j = 0; j < W; j++)
-                for (uint64_t bits = mask[row * W + j]; bits; bits &= bits - 1) {
-                    int32_t x = (int32_t)(j * 64 + __builtin_ctzll(bits) + o[0]);
-                    out->v[id++] = fcc_place_one(&sm, vkey_make(x * H, y * H, z * H));
-                }
-        }
-        /* pass 3: corner ids */
-        uint32_t *t = &out->t[0][0];
-        for (size_t i = 0; i < nk; i++) {
-            uint32_t w = lin[i] >> 6, b = lin[i] & 63;
-            t[i] = sc->base[w] + (uint32_t)popc64(mask[w] & ((UINT64_C(1) << b) - 1));
-        }
-        out->nv = nv;
-        out->nt = (uint32_t)s->n;
-    }
-    /* clear what was touched (pass 1 may have stopped early: clear by corners then) */
-    if (ok) {
-        for (int64_t row = 0; row < nrows; row++)
-            if (used[row]) {
-                memset(mask + row * W, 0, (size_t)W * sizeof *mask);
-                used[row] = 0;
-            }
-    } else {
-        memset(mask, 0, (size_t)nwords * sizeof *mask);
-        memset(used, 0, (size_t)nrows);
-    }
-    if (r) {
+    memcpy(t, o, nt * sizeof *t);
+    return 0;
+}
+
+int fcc_march_box_canonical(const grid_t *g, const int lo[3], const int hi[3], fcc_method m, march_scratch *sc,
+                            mesh *out, march_stats *st)
+{
+    memset(out, 0, sizeof *out);
+    half_box hb;
+    if (m == FCC_METHOD_RD_E2 || half_box_of(lo, hi, &hb))
+        return by_sort(g, lo, hi, m, sc, out, st);
+    if (march_weld(g, lo, hi, m, &hb, sc, out, st))
+        return -1;
+    if (!out->nt)
+        return 0;
+    /* every vertex of the weld is used by a corner; ids are unique per element */
+    int r = sort_vertices(sc, out);
+    if (!r)
+        r = sort_triangles(sc, out);
+    if (r < 0) {
         mesh_free(out);
         return -1;
     }
-    if (!ok)
-        return by_sort(g, s, out);
+    if (r > 0) /* not the case the fast path covers: the general canonicaliser */
+        return mesh_canonicalize(out);
     return 0;
 }

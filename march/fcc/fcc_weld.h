@@ -3,33 +3,48 @@
  * Every vertex of delaunay, tetra and rd lies on one lattice element (an fcc edge, an odd
  * point's split diagonal, a unit cube) whose centre is a point of the half-unit grid, and
  * fcc_place keeps keys unique per element (march/fcc/fcc_place.h). So a vertex is named by its
- * element's centre c (in half units): the march emits centre keys, pass 1 sets one bit per
- * used centre in x-row bit masks over the box's half-unit grid, pass 2 gives each row word a
- * prefix count (vertex ids in element order: z, then y, then x of the centre) and places each
- * vertex once, and pass 3 turns each triangle corner into base[word] + popcount of the bits
- * below it. Only touched rows are scanned and cleared, so the cost follows the surface.
+ * element's centre c (in half units). The march emits each triangle corner as the linear index
+ * of its centre in the box's half-unit grid (x slowest, z fastest, z rows padded to whole
+ * 64-bit words): pass 1 sets one bit per used centre in those words and one bit per touched
+ * word in a summary; pass 2 walks the summary in order, gives each touched word its first
+ * vertex id and places each vertex once; pass 3 turns each corner into base[word] + popcount
+ * of the bits below it. Only touched words are visited and cleared, so the cost follows the
+ * surface. Vertex ids come out in centre order (x, then y, then z): the canonical order of
+ * mesh.h whenever placement leaves the centres (or keeps their order).
+ *
+ * Canonical block meshes (what the mesher stores and the protocol sends) then need only the
+ * triangle order: each triangle rotated smallest id first, a counting sort by that id and an
+ * insertion sort by the other two inside each (short) bucket; vertices are re-sorted only
+ * when placement moved one past a neighbour in key order.
  * Keys off the half-unit grid (rd-e2's quarter points) take the sorting path instead.
  */
 #ifndef FCCMESH_MARCH_FCC_FCC_WELD_H
 #define FCCMESH_MARCH_FCC_FCC_WELD_H
 #include "march/fcc/fcc_march.h"
 
-/* Scratch of one thread, reused between calls (bit masks stay cleared between calls). */
+/* Scratch of one thread, reused between calls (mask and summary stay cleared between calls). */
 typedef struct march_scratch {
     tri_soup soup;
-    uint64_t *mask;   /* row bit masks, all zero between calls */
+    fcc_lin lin;
+    uint64_t *mask;   /* centre bits, all zero between calls */
     size_t nwords;
-    uint32_t *base;   /* vertex id of each mask word's first bit */
+    uint64_t *summ;   /* one bit per mask word touched, all zero between calls */
+    size_t nsumm;
+    uint32_t *base;   /* vertex id of each touched mask word's first bit */
     size_t nbase;
-    uint8_t *row_used; /* all zero between calls */
-    size_t nrows;
-    uint32_t *lin;    /* per corner: word << 6 | bit */
-    size_t nlin;
+    uint32_t *perm;   /* canonical pass: vertex order, bucket counts */
+    size_t nperm;
+    uint32_t (*tri)[3];
+    size_t ntri;
 } march_scratch;
 
 /* Indexed mesh of the fcc cells anchored in [lo, hi): unique vertex keys (placed), vertex ids
- * in element order, triangles in march order. out is overwritten. 0, or -1 on OOM. */
+ * in centre order, triangles in march order. out is overwritten. 0, or -1 on OOM. */
 int fcc_march_box_mesh(const grid_t *g, const int lo[3], const int hi[3], fcc_method m, march_scratch *sc, mesh *out,
                        march_stats *st);
+/* The same cells as a canonical mesh (mesh.h): equal, bit for bit, to mesh_from_soup of
+ * fcc_march_box's soup. */
+int fcc_march_box_canonical(const grid_t *g, const int lo[3], const int hi[3], fcc_method m, march_scratch *sc,
+                            mesh *out, march_stats *st);
 
 #endif
