@@ -95,6 +95,7 @@ grid_t *grid_clone(const grid_t *g)
         }
         memcpy(d->v, s->v, sizeof d->v);
         memcpy(d->w, s->w, sizeof d->w);
+        memcpy(d->occ, s->occ, sizeof d->occ);
         d->n_occupied = s->n_occupied;
         d->in_volume = s->in_volume;
         d->settled = s->settled;
@@ -195,16 +196,29 @@ void grid_block_recount(const grid_t *g, grid_block *b)
 {
     uint32_t n = 0;
     const uint8_t mw = g->min_weight;
-    if (g->kind == LATTICE_FCC) {
-        for (int z = 0; z < GRID_B; z++)
-            for (int y = 0; y < GRID_B; y++)
-                for (int x = (y + z + b->b[0] * GRID_B + b->b[1] * GRID_B + b->b[2] * GRID_B) & 1; x < GRID_B; x += 2)
-                    n += (uint32_t)grid_block_occ(b, (z * GRID_B + y) * GRID_B + x, mw);
-    } else {
-        for (int i = 0; i < GRID_B_VOL; i++)
-            n += (uint32_t)grid_block_occ(b, i, mw);
-    }
+    const int fcc = g->kind == LATTICE_FCC;
+    for (int z = 0; z < GRID_B; z++)
+        for (int y = 0; y < GRID_B; y++) {
+            unsigned bits = 0;
+            /* on fcc only lattice points count (the others are never occupied) */
+            const int x0 = fcc ? (y + z + b->b[0] * GRID_B + b->b[1] * GRID_B + b->b[2] * GRID_B) & 1 : 0;
+            for (int x = x0; x < GRID_B; x += 1 + fcc)
+                bits |= (unsigned)grid_block_occ(b, (z * GRID_B + y) * GRID_B + x, mw) << x;
+            b->occ[z * GRID_B + y] = (uint16_t)bits;
+            n += (uint32_t)__builtin_popcount(bits);
+        }
     b->n_occupied = n;
+}
+
+int grid_check_bits(const grid_t *g)
+{
+    for (size_t i = 0; i < g->n; i++) {
+        grid_block c = *g->blocks[i];
+        grid_block_recount(g, &c);
+        if (c.n_occupied != g->blocks[i]->n_occupied || memcmp(c.occ, g->blocks[i]->occ, sizeof c.occ))
+            return 0;
+    }
+    return 1;
 }
 
 void grid_set_min_weight(grid_t *g, uint8_t w)
@@ -343,6 +357,7 @@ static int write_value(grid_t *g, int x, int y, int z, int v, flip_list *flips)
     if (was == now)
         return 0;
     b->n_occupied += now ? 1u : (uint32_t)-1;
+    grid_block_flip_bit(b, i);
     if (flips && flip_list_push(flips, x, y, z))
         return -2;
     return 1;
@@ -397,6 +412,36 @@ void grid_gather(const grid_t *g, const int lo[3], const int dim[3], uint8_t *oc
                             dst[i] = (uint8_t)grid_occ_rule(src[i], wt[i], mw, unk);
                     }
             }
+}
+
+void grid_gather_rows(const grid_t *g, const int lo[3], const int dim[3], uint64_t *rows)
+{
+    const int hi[3] = {lo[0] + dim[0], lo[1] + dim[1], lo[2] + dim[2]};
+    const int bx0 = grid_floor_div(lo[0]), bx1 = grid_floor_div(hi[0] - 1);
+    memset(rows, 0, (size_t)dim[1] * (size_t)dim[2] * sizeof *rows);
+    for (int bz = grid_floor_div(lo[2]); bz <= grid_floor_div(hi[2] - 1); bz++)
+        for (int by = grid_floor_div(lo[1]); by <= grid_floor_div(hi[1] - 1); by++) {
+            const int z0 = bz * GRID_B > lo[2] ? bz * GRID_B : lo[2], z1 = (bz + 1) * GRID_B < hi[2] ? (bz + 1) * GRID_B : hi[2];
+            const int y0 = by * GRID_B > lo[1] ? by * GRID_B : lo[1], y1 = (by + 1) * GRID_B < hi[1] ? (by + 1) * GRID_B : hi[1];
+            for (int bx = bx0; bx <= bx1; bx++) {
+                const grid_block *b = grid_find_block(g, bx, by, bz);
+                if (!b || !b->n_occupied)
+                    continue;
+                /* the block's x range [bx*B, bx*B+B) against [lo[0], hi[0]): shift into place */
+                const int sh = bx * GRID_B - lo[0]; /* -GRID_B < sh < 64 */
+                uint64_t keep = ~UINT64_C(0);
+                if (dim[0] < 64)
+                    keep = (UINT64_C(1) << dim[0]) - 1;
+                for (int z = z0; z < z1; z++) {
+                    const uint16_t *src = b->occ + (z & (GRID_B - 1)) * GRID_B;
+                    uint64_t *dst = rows + (size_t)(z - lo[2]) * (size_t)dim[1];
+                    for (int y = y0; y < y1; y++) {
+                        const uint64_t w = src[y & (GRID_B - 1)];
+                        dst[y - lo[1]] |= (sh >= 0 ? w << sh : w >> -sh) & keep;
+                    }
+                }
+            }
+        }
 }
 
 int grid_occupied_bounds(const grid_t *g, int lo[3], int hi[3])

@@ -50,6 +50,8 @@ typedef struct grid_block {
     uint8_t in_volume;     /* 1: inside the working volume (hidden unknown points count as occupied) */
     uint8_t settled;       /* integrator hint: every lattice point fully weighted free space */
     uint8_t occluded;      /* integrator hint: no lattice point is left never seen (w = 0, v = 0) */
+    uint16_t occ[GRID_B * GRID_B]; /* occupancy (grid_occ_rule) as bits: bit x of occ[z*GRID_B+y];
+                                      kept by every write (grid_block_recount after direct ones) */
     int8_t v[GRID_B_VOL];  /* value, index ((z*GRID_B)+y)*GRID_B+x (local coords) */
     uint8_t w[GRID_B_VOL]; /* evidence weight, same index */
 } grid_block;
@@ -118,9 +120,19 @@ grid_block *grid_block_at_mut(grid_t *g, size_t i);
 /* Recount n_occupied of a block of g after writing its v[] / w[] directly. */
 void grid_block_recount(const grid_t *g, grid_block *b);
 
-/* Occupancy of the box [lo, lo+dim) into occ (x fastest): 1 occupied, 0 not. Reads block by
- * block; the workhorse of the extractors. */
+/* Occupancy of the box [lo, lo+dim) into occ (x fastest): 1 occupied, 0 not, evaluated from
+ * the values and weights (the reference for the bits below). */
 void grid_gather(const grid_t *g, const int lo[3], const int dim[3], uint8_t *occ);
+/* The same box as bit rows (dim[0] <= 64): bit x - lo[0] of rows[(z - lo[2]) * dim[1] + y -
+ * lo[1]], read from the blocks' occupancy bits; the workhorse of the fcc extractors. */
+void grid_gather_rows(const grid_t *g, const int lo[3], const int dim[3], uint64_t *rows);
+/* Flip the occupancy bit of local index i of b (after a write that flipped it). */
+static inline void grid_block_flip_bit(grid_block *b, int i)
+{
+    b->occ[i >> GRID_B_LOG2] ^= (uint16_t)(1u << (i & (GRID_B - 1)));
+}
+/* Whether every block's occupancy bits and count agree with its values (tests). */
+int grid_check_bits(const grid_t *g);
 
 /* Bounding box of the blocks holding occupied positions, in positions: [lo, hi). Returns 0 if
  * there are none. */

@@ -6,6 +6,8 @@
 #include "base/clock.h"
 #include "grid/block_set.h"
 #include "grid/task_pool.h"
+#include "base/block_hash.h"
+#include <pthread.h>
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
@@ -27,6 +29,8 @@ struct mesher {
     int nwsc;
     struct job { mesh m; march_stats st; int err; } *jobs; /* per dirty block, by index */
     size_t jobs_cap;
+    struct pend { block_id key; uint32_t set; } *pend; /* mesher_note_flips' table (key: id + 1) */
+    size_t pend_cap, npend;
     mesher_stats st;
 };
 
@@ -62,6 +66,7 @@ void mesher_free(mesher *m)
         march_scratch_free(m->wsc[i]);
     free(m->wsc);
     free(m->jobs);
+    free(m->pend);
     free(m);
 }
 
@@ -101,29 +106,116 @@ static int mark(mesher *m, block_id id) { return block_set_add(&m->dirty, id) < 
 /* Block coordinate of position a: floor(a / GRID_B) (an arithmetic shift: two's complement) */
 static inline int32_t block_of(int32_t a) { return (int32_t)((int64_t)a >> GRID_B_LOG2); }
 
+/* NEIGH[cx | cy << 2 | cz << 4]: the 27-bit set of neighbour offsets (bit (dz+1)*9 +
+ * (dy+1)*3 + dx+1) a flip reaches when its axis codes are c (bit 0: within reach of the
+ * block's low face, bit 1: of its high face). */
+static uint32_t NEIGH[64];
+static void neigh_init(void)
+{
+    for (int c = 0; c < 64; c++) {
+        uint32_t s = 0;
+        for (int dz = -1; dz <= 1; dz++)
+            for (int dy = -1; dy <= 1; dy++)
+                for (int dx = -1; dx <= 1; dx++) {
+                    const int d[3] = {dx, dy, dz};
+                    int ok = 1;
+                    for (int a = 0; a < 3; a++) {
+                        int code = c >> (2 * a) & 3;
+                        if ((d[a] < 0 && !(code & 1)) || (d[a] > 0 && !(code & 2)))
+                            ok = 0;
+                    }
+                    if (ok)
+                        s |= 1u << ((dz + 1) * 9 + (dy + 1) * 3 + dx + 1);
+                }
+        NEIGH[c] = s;
+    }
+}
+
+/* pending: block id -> the neighbour offsets its flips reach, for one mesher_note_flips */
+static int pend_add(mesher *m, block_id id, uint32_t set)
+{
+    if (2 * (m->npend + 1) > m->pend_cap) {
+        size_t nc = m->pend_cap ? 2 * m->pend_cap : 256;
+        struct pend *ns = calloc(nc, sizeof *ns);
+        if (!ns)
+            return -1;
+        for (size_t i = 0; i < m->pend_cap; i++)
+            if (m->pend[i].key) {
+                size_t j = block_hash(m->pend[i].key - 1) & (nc - 1);
+                while (ns[j].key)
+                    j = (j + 1) & (nc - 1);
+                ns[j] = m->pend[i];
+            }
+        free(m->pend);
+        m->pend = ns;
+        m->pend_cap = nc;
+    }
+    size_t j = block_hash(id) & (m->pend_cap - 1);
+    while (m->pend[j].key && m->pend[j].key != id + 1)
+        j = (j + 1) & (m->pend_cap - 1);
+    if (!m->pend[j].key) {
+        m->pend[j].key = id + 1;
+        m->npend++;
+    }
+    m->pend[j].set |= set;
+    return 0;
+}
+
 int mesher_note_flips(mesher *m, const flip_list *f)
 {
+    static pthread_once_t once = PTHREAD_ONCE_INIT;
+    pthread_once(&once, neigh_init);
     const int32_t r = m->ex->reach;
-    /* Flips come in runs inside one block (rows of an update): a flip whose block range is
-     * the last one's costs six shifts and a compare. */
-    int32_t last[6] = {0}, have = 0;
-    for (size_t i = 0; i < f->n; i++) {
-        const ipt3 p = f->p[i];
-        const int32_t lo[3] = {block_of(p.x - r), block_of(p.y - r), block_of(p.z - r)};
-        const int32_t hi[3] = {block_of(p.x + r), block_of(p.y + r), block_of(p.z + r)};
-        if (have && lo[0] == last[0] && lo[1] == last[1] && lo[2] == last[2] && hi[0] == last[3] &&
-            hi[1] == last[4] && hi[2] == last[5])
-            continue;
-        memcpy(last, lo, sizeof lo);
-        memcpy(last + 3, hi, sizeof hi);
-        have = 1;
-        for (int32_t z = lo[2]; z <= hi[2]; z++)
-            for (int32_t y = lo[1]; y <= hi[1]; y++)
-                for (int32_t x = lo[0]; x <= hi[0]; x++)
-                    if (mark(m, block_id_pack(x, y, z)))
-                        return -1;
+    if (r >= GRID_B) /* beyond the adjacent blocks: every block of the range, flip by flip */
+        for (size_t i = 0; i < f->n; i++)
+            for (int32_t z = block_of(f->p[i].z - r); z <= block_of(f->p[i].z + r); z++)
+                for (int32_t y = block_of(f->p[i].y - r); y <= block_of(f->p[i].y + r); y++)
+                    for (int32_t x = block_of(f->p[i].x - r); x <= block_of(f->p[i].x + r); x++)
+                        if (mark(m, block_id_pack(x, y, z)))
+                            return -1;
+    if (r >= GRID_B)
+        return 0;
+    /* Flips come in runs inside one block (rows of an update): per flip, its block and a
+     * table lookup; per run, one probe of the pending table. */
+    int err = 0, have = 0;
+    int32_t cur[3] = {0, 0, 0};
+    uint32_t set = 0;
+    for (size_t i = 0; i < f->n && !err; i++) {
+        const int32_t p[3] = {f->p[i].x, f->p[i].y, f->p[i].z};
+        const int32_t b[3] = {block_of(p[0]), block_of(p[1]), block_of(p[2])};
+        unsigned code = 0;
+        for (int a = 0; a < 3; a++) {
+            const int32_t l = p[a] & (GRID_B - 1);
+            code |= ((unsigned)(l < r) | (unsigned)(l >= GRID_B - r) << 1) << (2 * a);
+        }
+        if (!have || b[0] != cur[0] || b[1] != cur[1] || b[2] != cur[2]) {
+            if (have)
+                err = pend_add(m, block_id_pack(cur[0], cur[1], cur[2]), set);
+            memcpy(cur, b, sizeof cur);
+            set = 0;
+            have = 1;
+        }
+        set |= NEIGH[code];
     }
-    return 0;
+    if (have && !err)
+        err = pend_add(m, block_id_pack(cur[0], cur[1], cur[2]), set);
+    /* every pending block's reached neighbours are dirty; the table is emptied */
+    for (size_t j = 0; j < m->pend_cap && m->npend; j++) {
+        if (!m->pend[j].key)
+            continue;
+        if (!err) {
+            int bb[3];
+            block_id_unpack(m->pend[j].key - 1, bb);
+            for (uint32_t s = m->pend[j].set; s && !err; s &= s - 1) {
+                int k = __builtin_ctz(s);
+                err = mark(m, block_id_pack(bb[0] + k % 3 - 1, bb[1] + k / 3 % 3 - 1, bb[2] + k / 9 - 1));
+            }
+        }
+        m->pend[j].key = 0;
+        m->pend[j].set = 0;
+        m->npend--;
+    }
+    return err ? -1 : 0;
 }
 
 int mesher_mark_all(mesher *m)

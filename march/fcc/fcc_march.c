@@ -34,22 +34,6 @@ static int tile_uniform(const grid_t *g, const int o[3], const int d[3])
     return 1;
 }
 
-static inline uint64_t pack_row(const uint8_t *r, int n)
-{
-    uint64_t bits = 0;
-    int i = 0;
-#if defined(__BYTE_ORDER__) && __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__
-    for (; i + 8 <= n; i += 8) {
-        uint64_t w;
-        memcpy(&w, r + i, 8);
-        bits |= ((w * UINT64_C(0x0102040810204080)) >> 56) << i; /* byte j (0/1) -> bit j */
-    }
-#endif
-    for (; i < n; i++)
-        bits |= (uint64_t)r[i] << i;
-    return bits;
-}
-
 static int reserve(tri_soup *s, size_t more)
 {
     if (s->n + more <= s->cap)
@@ -124,15 +108,11 @@ static int march_core(const grid_t *g, const int lo[3], const int hi[3], fcc_met
         if (hi[a] <= lo[a])
             return 0;
     /* scratch for the largest tile of this box (a 16^3 block needs 18^3 bytes, not a full tile) */
-    int mx = hi[0] - lo[0] < TX ? hi[0] - lo[0] : TX, my = hi[1] - lo[1] < TY ? hi[1] - lo[1] : TY,
+    int my = hi[1] - lo[1] < TY ? hi[1] - lo[1] : TY,
         mz = hi[2] - lo[2] < TZ ? hi[2] - lo[2] : TZ;
-    uint8_t *occ = malloc((size_t)(mx + 2) * (my + 2) * (mz + 2));
     uint64_t *rows = malloc(sizeof *rows * (size_t)(my + 2) * (mz + 2));
-    if (!occ || !rows) {
-        free(occ);
-        free(rows);
+    if (!rows)
         return -1;
-    }
     uint64_t mixed_cells = 0;
     int r = 0;
     for (int z0 = lo[2]; z0 < hi[2] && !r; z0 += TZ)
@@ -143,10 +123,7 @@ static int march_core(const grid_t *g, const int lo[3], const int hi[3], fcc_met
                 int o[3] = {x0 - 1, y0 - 1, z0 - 1}, d[3] = {n[0] + 2, n[1] + 2, n[2] + 2};
                 if (tile_uniform(g, o, d))
                     continue;
-                grid_gather(g, o, d, occ);
-                for (int z = 0; z < d[2]; z++)
-                    for (int y = 0; y < d[1]; y++)
-                        rows[z * d[1] + y] = pack_row(occ + ((size_t)z * d[1] + y) * d[0], d[0]);
+                grid_gather_rows(g, o, d, rows);
                 const uint64_t cmask = ((UINT64_C(1) << n[0]) - 1) << 1;
                 for (int z = 1; z <= n[2] && !r; z++)
                     for (int y = 1; y <= n[1]; y++) {
@@ -201,7 +178,6 @@ static int march_core(const grid_t *g, const int lo[3], const int hi[3], fcc_met
                         }
                     }
             }
-    free(occ);
     free(rows);
     if (st)
         st->cells += mixed_cells;

@@ -3,8 +3,8 @@
  * Passes, per tile of at most 62 x 62 x 30 cells (bounded memory whatever the box):
  *   1. skip: a tile whose padded box lies in blocks that are all empty or all full has no
  *      mixed cell;
- *   2. gather: grid_gather() of the padded box [tile_lo - 1, tile_hi + 1) (reach 1);
- *   3. pack: each x row (at most 64 positions) into one 64-bit word;
+ *   2. gather: grid_gather_rows() of the padded box [tile_lo - 1, tile_hi + 1) (reach 1), each
+ *   3. x row (at most 64 positions) one 64-bit word, straight from the blocks' occupancy bits;
  *   4. classify: for a whole row at once, the six corners of the octahedra / rd (odd
  *      centres) and the four corners of the tetrahedra are shifted words; AND / OR give the
  *      mixed cells (non-lattice positions read 0, so even centres never look mixed);

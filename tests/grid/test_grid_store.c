@@ -70,12 +70,81 @@ static void test_gather_matches_get(void **st)
     grid_free(g);
 }
 
+/* The occupancy bits (what the extractors gather) against the values, through every kind of
+ * write: set, add, a working volume, a min-weight change, a clone; bit rows equal the byte
+ * gather for boxes at any offset. */
+static void check_rows(const grid_t *g, int x0, int y0, int z0)
+{
+    int lo[3] = {x0, y0, z0}, dim[3] = {64, 21, 19};
+    for (int w = 1; w <= 64; w += 21) {
+        dim[0] = w;
+        uint8_t *occ = malloc((size_t)w * dim[1] * dim[2]);
+        uint64_t *rows = malloc(sizeof *rows * (size_t)dim[1] * dim[2]);
+        grid_gather(g, lo, dim, occ);
+        grid_gather_rows(g, lo, dim, rows);
+        for (int r = 0; r < dim[1] * dim[2]; r++)
+            for (int x = 0; x < w; x++)
+                assert_int_equal((int)(rows[r] >> x & 1), occ[(size_t)r * w + x]);
+        for (int r = 0; r < dim[1] * dim[2]; r++)
+            if (w < 64)
+                assert_true(rows[r] >> w == 0);
+        free(occ);
+        free(rows);
+    }
+}
+
+static void test_occupancy_bits(void **st)
+{
+    (void)st;
+    for (int k = 0; k < 2; k++) {
+        grid_t *g = grid_new(k ? LATTICE_FCC : LATTICE_CUBIC, NULL);
+        srand(11 + k);
+        for (int i = 0; i < 6000; i++) {
+            int x = rand() % 60 - 30, y = rand() % 60 - 30, z = rand() % 60 - 30;
+            if (rand() & 1)
+                grid_set(g, x, y, z, (int8_t)(rand() % 9 - 4), NULL);
+            else
+                grid_add(g, x, y, z, rand() % 9 - 4, NULL);
+        }
+        assert_true(grid_check_bits(g));
+        int blo[3] = {-3, -2, -2}, bhi[3] = {2, 1, 2};
+        assert_int_equal(grid_set_volume(g, blo, bhi, NULL), 0);
+        assert_true(grid_check_bits(g));
+        for (size_t i = 0; i < grid_block_count(g); i++) { /* direct writes, then the recount */
+            grid_block *b = grid_block_at_mut(g, i);
+            for (int q = 0; q < GRID_B_VOL; q += 1 + rand() % 5) {
+                if (k && ((q & 15) + (q >> 4 & 15) + (q >> 8)) & 1)
+                    continue; /* fcc: only lattice points are ever written */
+                b->v[q] = (int8_t)(rand() % 255 - 127);
+                b->w[q] = (uint8_t)(rand() % 4);
+            }
+            grid_block_recount(g, b);
+        }
+        assert_true(grid_check_bits(g));
+        grid_set_min_weight(g, 2);
+        assert_true(grid_check_bits(g));
+        check_rows(g, -37, -20, -17);
+        check_rows(g, 5, 3, -40);
+        check_rows(g, -64, 0, 0);
+        grid_t *c = grid_clone(g);
+        assert_true(grid_check_bits(c));
+        check_rows(c, -21, -9, -1);
+        grid_free(c);
+        /* a wrong bit is seen */
+        grid_block *b = grid_block_at_mut(g, 0);
+        b->occ[5] ^= 4;
+        assert_false(grid_check_bits(g));
+        grid_free(g);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_block_id_roundtrip),
         cmocka_unit_test(test_flips_and_parity),
         cmocka_unit_test(test_gather_matches_get),
+        cmocka_unit_test(test_occupancy_bits),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -118,6 +118,9 @@ static void integrate_view_into(scan *s, integrator *it, grid_t *g, flip_list *f
     char err[256];
     if (integrate_frame(it, g, &f, flips, NULL, err, sizeof err))
         fail_msg("%s", err);
+    /* the occupancy bits the extractors read agree with the values after every frame */
+    if (!grid_check_bits(g))
+        fail_msg("occupancy bits disagree with the values after a frame");
 }
 
 static void integrate_view(scan *s, flip_list *flips) { integrate_view_into(s, s->it, s->g, flips); }
