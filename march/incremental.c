@@ -180,22 +180,20 @@ int mesher_note_flips(mesher *m, const flip_list *f)
     int err = 0, have = 0;
     int32_t cur[3] = {0, 0, 0};
     uint32_t set = 0;
+    uint8_t code[GRID_B]; /* local coordinate -> axis code */
+    for (int l = 0; l < GRID_B; l++)
+        code[l] = (uint8_t)((l < r) | (l >= GRID_B - r) << 1);
     for (size_t i = 0; i < f->n && !err; i++) {
-        const int32_t p[3] = {f->p[i].x, f->p[i].y, f->p[i].z};
-        const int32_t b[3] = {block_of(p[0]), block_of(p[1]), block_of(p[2])};
-        unsigned code = 0;
-        for (int a = 0; a < 3; a++) {
-            const int32_t l = p[a] & (GRID_B - 1);
-            code |= ((unsigned)(l < r) | (unsigned)(l >= GRID_B - r) << 1) << (2 * a);
-        }
-        if (!have || b[0] != cur[0] || b[1] != cur[1] || b[2] != cur[2]) {
+        const ipt3 p = f->p[i];
+        const int32_t bx = block_of(p.x), by = block_of(p.y), bz = block_of(p.z);
+        if (!have || bx != cur[0] || by != cur[1] || bz != cur[2]) {
             if (have)
                 err = pend_add(m, block_id_pack(cur[0], cur[1], cur[2]), set);
-            memcpy(cur, b, sizeof cur);
+            cur[0] = bx, cur[1] = by, cur[2] = bz;
             set = 0;
             have = 1;
         }
-        set |= NEIGH[code];
+        set |= NEIGH[code[p.x & (GRID_B - 1)] | code[p.y & (GRID_B - 1)] << 2 | code[p.z & (GRID_B - 1)] << 4];
     }
     if (have && !err)
         err = pend_add(m, block_id_pack(cur[0], cur[1], cur[2]), set);

@@ -14,6 +14,7 @@ void march_scratch_free(march_scratch *sc)
     free(sc->mask);
     free(sc->summ);
     free(sc->base);
+    free(sc->idmap);
     free(sc->perm);
     free(sc->tri);
     free(sc);

@@ -64,15 +64,47 @@ static int reserve_lin(fcc_lin *l, size_t more)
     return 0;
 }
 
-/* corner ids (x, y, z in lattice units; offsets in half units) */
-static inline void emit_lin(fcc_lin *l, const fcc_case *c, int x, int y, int z)
+/* corner ids (x, y, z in lattice units): the anchor's id plus the case's cached offsets */
+static inline void emit_lin(fcc_lin *l, const fcc_case *c, const int32_t *off, int x, int y, int z)
 {
     const int64_t base = (2 * (int64_t)x - l->o[0]) * l->sx + (2 * (int64_t)y - l->o[1]) * l->sy + (2 * (int64_t)z - l->o[2]);
     uint32_t *d = l->c + 3 * l->n;
+    uint64_t *mask = l->mask, *summ = l->summ;
+    for (int k = 0; k < 3 * c->n; k++) {
+        const uint32_t id = (uint32_t)(base + off[k]);
+        d[k] = id;
+        mask[id >> 6] |= UINT64_C(1) << (id & 63);
+        summ[id >> 12] |= UINT64_C(1) << (id >> 6 & 63);
+    }
+    l->n += c->n;
+}
+
+static void case_offsets(const fcc_lin *l, const fcc_case *c, int32_t *off)
+{
     for (int t = 0; t < c->n; t++)
         for (int k = 0; k < 3; k++)
-            *d++ = (uint32_t)(base + c->v[t][k][0] * l->sx + c->v[t][k][1] * l->sy + c->v[t][k][2]);
-    l->n += c->n;
+            off[3 * t + k] = (int32_t)(c->v[t][k][0] * l->sx + c->v[t][k][1] * l->sy + c->v[t][k][2]);
+}
+
+/* The offsets of every case in use, recomputed only when the strides or tables change. */
+static void lin_cache(fcc_lin *l, const fcc_case *const six[64], const fcc_case (*tet)[16])
+{
+    struct fcc_lin_cache *k = &l->cache;
+    if (k->valid && k->sx == l->sx && k->sy == l->sy && k->tet == (const void *)tet &&
+        !memcmp(k->six, six, sizeof k->six))
+        return;
+    for (int i = 0; i < 64; i++) {
+        k->six[i] = six[i];
+        case_offsets(l, six[i], k->six_off[i]);
+    }
+    if (tet)
+        for (int p = 0; p < 2; p++)
+            for (int i = 0; i < 16; i++)
+                case_offsets(l, &tet[p][i], k->tet_off[p][i]);
+    k->tet = tet;
+    k->sx = l->sx;
+    k->sy = l->sy;
+    k->valid = 1;
 }
 
 static inline void emit(tri_soup *s, const fcc_case *c, int x, int y, int z)
@@ -107,6 +139,8 @@ static int march_core(const grid_t *g, const int lo[3], const int hi[3], fcc_met
     for (int a = 0; a < 3; a++)
         if (hi[a] <= lo[a])
             return 0;
+    if (lin)
+        lin_cache(lin, six, tet);
     /* scratch for the largest tile of this box (a 16^3 block needs 18^3 bytes, not a full tile) */
     int my = hi[1] - lo[1] < TY ? hi[1] - lo[1] : TY,
         mz = hi[2] - lo[2] < TZ ? hi[2] - lo[2] : TZ;
@@ -148,7 +182,7 @@ static int march_core(const grid_t *g, const int lo[3], const int hi[3], fcc_met
                                            (unsigned)((C >> i) & 1) << 2 | (unsigned)((B >> i) & 1) << 3 |
                                            (unsigned)((E >> i) & 1) << 4 | (unsigned)((D >> i) & 1) << 5;
                             if (lin)
-                                emit_lin(lin, six[idx], o[0] + i, o[1] + y, o[2] + z);
+                                emit_lin(lin, six[idx], lin->cache.six_off[idx], o[0] + i, o[1] + y, o[2] + z);
                             else
                                 emit(out, six[idx], o[0] + i, o[1] + y, o[2] + z);
                         }
@@ -172,7 +206,7 @@ static int march_core(const grid_t *g, const int lo[3], const int hi[3], fcc_met
                             unsigned idx = (unsigned)((c0 >> i) & 1) | (unsigned)((c1 >> i) & 1) << 1 |
                                            (unsigned)((c2 >> i) & 1) << 2 | (unsigned)((c3 >> i) & 1) << 3;
                             if (lin)
-                                emit_lin(lin, &tet[(x + yy + zz) & 1][idx], x, yy, zz);
+                                emit_lin(lin, &tet[(x + yy + zz) & 1][idx], lin->cache.tet_off[(x + yy + zz) & 1][idx], x, yy, zz);
                             else
                                 emit(out, &tet[(x + yy + zz) & 1][idx], x, yy, zz);
                         }

@@ -35,6 +35,14 @@ typedef struct fcc_lin {
     uint32_t *c;
     size_t n, cap;
     int64_t o[3], sx, sy;
+    uint64_t *mask, *summ; /* if set: bit id of mask and bit id >> 6 of summ set per corner */
+    /* cache of the corner offsets of every case for (sx, sy) and the tables in use */
+    struct fcc_lin_cache {
+        int valid;
+        int64_t sx, sy;
+        const void *six[64], *tet;
+        int32_t six_off[64][24], tet_off[2][16][6];
+    } cache;
 } fcc_lin;
 int fcc_march_box_lin(const grid_t *g, const int lo[3], const int hi[3], fcc_method m, fcc_lin *out, march_stats *st);
 

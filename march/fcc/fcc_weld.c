@@ -58,25 +58,31 @@ static int half_box_of(const int lo[3], const int hi[3], half_box *b)
     return b->nwords > (INT64_C(1) << 23) ? -1 : 0;
 }
 
-/* Passes 1-3 over the corner ids in sc->lin: out gets the vertices (centre order, placed)
- * and the triangles (march order). */
-static int weld(const grid_t *g, const half_box *hb, march_scratch *sc, mesh *out)
+/* Dense corner-id -> vertex-id maps up to this many entries (a 16^3 block needs 87616) */
+#define IDMAP_MAX (1u << 20)
+
+/* Masks and summary for hb, cleared (they stay so between calls). */
+static int weld_scratch(const half_box *hb, march_scratch *sc)
 {
-    const size_t nt = sc->lin.n, nk = 3 * nt;
     const size_t nsumm = (size_t)((hb->nwords + 63) >> 6);
     if (grow((void **)&sc->mask, &sc->nwords, (size_t)hb->nwords, sizeof *sc->mask, 1) ||
         grow((void **)&sc->summ, &sc->nsumm, nsumm, sizeof *sc->summ, 1) ||
         grow((void **)&sc->base, &sc->nbase, (size_t)hb->nwords, sizeof *sc->base, 0))
         return -1;
+    if ((size_t)hb->nwords * 64 <= IDMAP_MAX && grow((void **)&sc->idmap, &sc->nidmap, (size_t)hb->nwords * 64, sizeof *sc->idmap, 0))
+        return -1;
+    return 0;
+}
+
+/* Passes 2-3 (the march did pass 1: the bits of every corner): out gets the vertices (centre
+ * order, placed) and the triangles (march order); the touched bits are cleared. */
+static int weld(const grid_t *g, const half_box *hb, march_scratch *sc, mesh *out)
+{
+    const size_t nt = sc->lin.n, nk = 3 * nt;
+    const size_t nsumm = (size_t)((hb->nwords + 63) >> 6);
     uint64_t *mask = sc->mask, *summ = sc->summ;
-    uint32_t *base = sc->base;
+    uint32_t *base = sc->base, *idmap = (size_t)hb->nwords * 64 <= IDMAP_MAX ? sc->idmap : NULL;
     const uint32_t *c = sc->lin.c;
-    /* pass 1: one bit per used centre, one per touched word */
-    for (size_t i = 0; i < nk; i++) {
-        const uint32_t w = c[i] >> 6;
-        mask[w] |= UINT64_C(1) << (c[i] & 63);
-        summ[w >> 6] |= UINT64_C(1) << (w & 63);
-    }
     /* pass 2: first ids of the touched words, in order */
     uint32_t nv = 0;
     for (size_t s = 0; s < nsumm; s++)
@@ -91,7 +97,7 @@ static int weld(const grid_t *g, const half_box *hb, march_scratch *sc, mesh *ou
     if (!out->v || !out->t)
         r = -1;
     else {
-        /* each vertex placed once */
+        /* each vertex placed once (and its id noted in the dense map) */
         fcc_sampler sm;
         fcc_sampler_init(&sm, g);
         const int64_t W = hb->W, dy = hb->d[1];
@@ -102,16 +108,22 @@ static int weld(const grid_t *g, const half_box *hb, march_scratch *sc, mesh *ou
                 const int32_t x = (int32_t)(row / dy + hb->o[0]), y = (int32_t)(row % dy + hb->o[1]);
                 const int64_t z0 = (w % W) * 64 + hb->o[2];
                 for (uint64_t m = mask[w]; m; m &= m - 1) {
-                    const int32_t z = (int32_t)(z0 + __builtin_ctzll(m));
-                    out->v[id++] = fcc_place_one(&sm, vkey_make(x * H, y * H, z * H));
+                    const int b = __builtin_ctzll(m);
+                    if (idmap)
+                        idmap[w << 6 | b] = id;
+                    out->v[id++] = fcc_place_one(&sm, vkey_make(x * H, y * H, (int32_t)(z0 + b) * H));
                 }
             }
         /* pass 3: corner ids */
         uint32_t *t = &out->t[0][0];
-        for (size_t i = 0; i < nk; i++) {
-            const uint32_t w = c[i] >> 6, b = c[i] & 63;
-            t[i] = base[w] + (uint32_t)popc64(mask[w] & ((UINT64_C(1) << b) - 1));
-        }
+        if (idmap)
+            for (size_t i = 0; i < nk; i++)
+                t[i] = idmap[c[i]];
+        else
+            for (size_t i = 0; i < nk; i++) {
+                const uint32_t w = c[i] >> 6, b = c[i] & 63;
+                t[i] = base[w] + (uint32_t)popc64(mask[w] & ((UINT64_C(1) << b) - 1));
+            }
         out->nv = nv;
         out->nt = (uint32_t)nt;
     }
@@ -126,23 +138,31 @@ static int weld(const grid_t *g, const half_box *hb, march_scratch *sc, mesh *ou
     return r;
 }
 
-/* The march into corner ids over hb, then the weld. */
+/* The march into corner ids over hb (setting their bits), then the weld. */
 static int march_weld(const grid_t *g, const int lo[3], const int hi[3], fcc_method m, const half_box *hb,
                       march_scratch *sc, mesh *out, march_stats *st)
 {
     fcc_lin *l = &sc->lin;
+    if (weld_scratch(hb, sc))
+        return -1;
     l->n = 0;
     for (int a = 0; a < 3; a++)
         l->o[a] = hb->o[a];
     l->sy = 64 * hb->W;
     l->sx = l->sy * hb->d[1];
-    if (fcc_march_box_lin(g, lo, hi, m, l, st))
-        return -1;
-    if (!l->n)
-        return 0;
-    if (l->n > UINT32_MAX / 3)
-        return -1;
-    return weld(g, hb, sc, out);
+    l->mask = sc->mask;
+    l->summ = sc->summ;
+    int r = fcc_march_box_lin(g, lo, hi, m, l, st);
+    if (!r && l->n > UINT32_MAX / 3)
+        r = -1;
+    if (!r && l->n)
+        return weld(g, hb, sc, out);
+    /* nothing to weld (or a failure): clear the bits the march set */
+    for (size_t i = 0; i < 3 * l->n; i++) {
+        sc->mask[l->c[i] >> 6] = 0;
+        sc->summ[l->c[i] >> 12] = 0;
+    }
+    return r;
 }
 
 int fcc_march_box_mesh(const grid_t *g, const int lo[3], const int hi[3], fcc_method m, march_scratch *sc, mesh *out,

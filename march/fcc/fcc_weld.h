@@ -5,10 +5,10 @@
  * fcc_place keeps keys unique per element (march/fcc/fcc_place.h). So a vertex is named by its
  * element's centre c (in half units). The march emits each triangle corner as the linear index
  * of its centre in the box's half-unit grid (x slowest, z fastest, z rows padded to whole
- * 64-bit words): pass 1 sets one bit per used centre in those words and one bit per touched
- * word in a summary; pass 2 walks the summary in order, gives each touched word its first
- * vertex id and places each vertex once; pass 3 turns each corner into base[word] + popcount
- * of the bits below it. Only touched words are visited and cleared, so the cost follows the
+ * 64-bit words) and (pass 1) sets one bit per used centre in those words and one bit per
+ * touched word in a summary; pass 2 walks the summary in order, gives each touched word its
+ * first vertex id and places each vertex once; pass 3 turns each corner into its vertex id
+ * (a dense map for block-sized boxes, else base[word] + popcount of the bits below it). Only touched words are visited and cleared, so the cost follows the
  * surface. Vertex ids come out in centre order (x, then y, then z): the canonical order of
  * mesh.h whenever placement leaves the centres (or keeps their order).
  *
@@ -32,6 +32,8 @@ typedef struct march_scratch {
     size_t nsumm;
     uint32_t *base;   /* vertex id of each touched mask word's first bit */
     size_t nbase;
+    uint32_t *idmap;  /* small boxes: corner id -> vertex id (no popcounts) */
+    size_t nidmap;
     uint32_t *perm;   /* canonical pass: vertex order, bucket counts */
     size_t nperm;
     uint32_t (*tri)[3];
