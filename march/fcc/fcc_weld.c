@@ -165,14 +165,165 @@ static int march_weld(const grid_t *g, const int lo[3], const int hi[3], fcc_met
     return r;
 }
 
+/* ---- large boxes: slab by slab along x ---- */
+
+#define SLAB 16 /* cells per slab along x */
+
+static int grow_out(mesh *out, size_t nv, size_t *vcap, size_t nt, size_t *tcap)
+{
+    if (nv > *vcap) {
+        size_t c = *vcap ? *vcap : 4096;
+        while (c < nv)
+            c *= 2;
+        vkey *v = realloc(out->v, c * sizeof *v);
+        if (!v)
+            return -1;
+        out->v = v;
+        *vcap = c;
+    }
+    if (nt > *tcap) {
+        size_t c = *tcap ? *tcap : 4096;
+        while (c < nt)
+            c *= 2;
+        uint32_t(*t)[3] = realloc(out->t, c * sizeof *t);
+        if (!t)
+            return -1;
+        out->t = t;
+        *tcap = c;
+    }
+    return 0;
+}
+
+typedef struct carry { size_t corner; uint32_t lin; } carry;
+
+/* A box too large for one half-unit mask in cache is welded in slabs of SLAB cells along x
+ * (the slowest axis of the vertex order), each with the mask of its own half-unit planes
+ * plus the 5 planes after them: a slab owns its first 2 * SLAB planes; corners on the
+ * planes after that belong to the next slab and are carried to it (their bits set in its
+ * mask, their ids written when it is welded). Ids stay in centre order across slabs, and the
+ * scratch stays the size of one slab whatever the box. */
+static int march_slabs(const grid_t *g, const int lo[3], const int hi[3], fcc_method m, march_scratch *sc, mesh *out,
+                       march_stats *st)
+{
+    half_box hb;
+    int first_hi[3] = {lo[0] + SLAB, hi[1], hi[2]};
+    if (half_box_of(lo, first_hi, &hb) || weld_scratch(&hb, sc))
+        return -2; /* the caller sorts instead */
+    fcc_lin *l = &sc->lin;
+    size_t vcap = 0, tcap = 0, nv = 0, nt = 0, ncarry = 0, carry_cap = 0, nnext = 0;
+    carry *cin = NULL, *cnext = NULL;
+    int r = 0;
+    fcc_sampler sm;
+    fcc_sampler_init(&sm, g);
+    uint64_t *mask = sc->mask, *summ = sc->summ;
+    uint32_t *base = sc->base;
+    for (int x0 = lo[0]; x0 < hi[0] && !r; x0 += SLAB) {
+        const int x1 = hi[0] - x0 > SLAB ? x0 + SLAB : hi[0], last = x1 == hi[0];
+        const int slo[3] = {x0, lo[1], lo[2]}, shi[3] = {x1, hi[1], hi[2]};
+        half_box_of(slo, shi, &hb); /* no larger than the first slab's */
+        l->n = 0;
+        for (int a = 0; a < 3; a++)
+            l->o[a] = hb.o[a];
+        l->sy = 64 * hb.W;
+        l->sx = l->sy * hb.d[1];
+        l->mask = mask;
+        l->summ = summ;
+        for (size_t i = 0; i < ncarry; i++) { /* the previous slab's corners on these planes */
+            mask[cin[i].lin >> 6] |= UINT64_C(1) << (cin[i].lin & 63);
+            summ[cin[i].lin >> 12] |= UINT64_C(1) << (cin[i].lin >> 6 & 63);
+        }
+        if (fcc_march_box_lin(g, slo, shi, m, l, st)) {
+            r = -1;
+            l->n = 0;
+        }
+        const size_t nsumm = (size_t)((hb.nwords + 63) >> 6);
+        const uint64_t limit = last ? (uint64_t)hb.nwords * 64 : (uint64_t)(2 * (x1 - x0)) * (uint64_t)l->sx;
+        /* ids of the owned planes' centres, in order, each vertex placed once */
+        uint32_t nown = 0;
+        for (size_t s2 = 0; s2 < nsumm && !r; s2++)
+            for (uint64_t bits = summ[s2]; bits; bits &= bits - 1) {
+                const size_t w = s2 << 6 | (size_t)__builtin_ctzll(bits);
+                if ((uint64_t)w * 64 >= limit)
+                    break;
+                base[w] = (uint32_t)(nv + nown);
+                nown += (uint32_t)popc64(mask[w]);
+            }
+        if (!r && (nv + nown > UINT32_MAX || grow_out(out, nv + nown, &vcap, nt + l->n, &tcap)))
+            r = -1;
+        for (size_t s2 = 0; s2 < nsumm && !r; s2++)
+            for (uint64_t bits = summ[s2]; bits; bits &= bits - 1) {
+                const int64_t w = (int64_t)(s2 << 6) | __builtin_ctzll(bits), row = w / hb.W;
+                if ((uint64_t)w * 64 >= limit)
+                    break;
+                const int32_t x = (int32_t)(row / hb.d[1] + hb.o[0]), y = (int32_t)(row % hb.d[1] + hb.o[1]);
+                const int64_t z0 = (w % hb.W) * 64 + hb.o[2];
+                for (uint64_t mm = mask[w]; mm; mm &= mm - 1)
+                    out->v[nv++] = fcc_place_one(&sm, vkey_make(x * H, y * H, (int32_t)(z0 + __builtin_ctzll(mm)) * H));
+            }
+        /* corners: owned ones resolved, the rest carried to the next slab */
+        uint32_t *t = &out->t[0][0];
+#define ID_OF(c) (base[(c) >> 6] + (uint32_t)popc64(mask[(c) >> 6] & ((UINT64_C(1) << ((c) & 63)) - 1)))
+        for (size_t i = 0; i < ncarry && !r; i++)
+            t[cin[i].corner] = ID_OF(cin[i].lin);
+        nnext = 0;
+        for (size_t i = 0; i < 3 * l->n && !r; i++) {
+            const uint32_t c = l->c[i];
+            if (c < limit) {
+                t[3 * nt + i] = ID_OF(c);
+                continue;
+            }
+            if (nnext == carry_cap) {
+                size_t nc2 = carry_cap ? 2 * carry_cap : 1024;
+                carry *a = realloc(cnext, nc2 * sizeof *a), *b = realloc(cin, nc2 * sizeof *b);
+                if (a)
+                    cnext = a;
+                if (b)
+                    cin = b;
+                if (!a || !b) {
+                    r = -1;
+                    break;
+                }
+                carry_cap = nc2;
+            }
+            cnext[nnext++] = (carry){3 * nt + i, (uint32_t)(c - limit)};
+        }
+#undef ID_OF
+        nt += l->n;
+        for (size_t s2 = 0; s2 < nsumm; s2++) { /* clear the slab's bits */
+            for (uint64_t bits = summ[s2]; bits; bits &= bits - 1)
+                mask[s2 << 6 | (size_t)__builtin_ctzll(bits)] = 0;
+            summ[s2] = 0;
+        }
+        carry *tmp = cin;
+        cin = cnext;
+        cnext = tmp;
+        ncarry = nnext;
+    }
+    free(cin);
+    free(cnext);
+    if (r || !nt) {
+        mesh_free(out);
+        return r;
+    }
+    out->nv = (uint32_t)nv;
+    out->nt = (uint32_t)nt;
+    return 0;
+}
+
 int fcc_march_box_mesh(const grid_t *g, const int lo[3], const int hi[3], fcc_method m, march_scratch *sc, mesh *out,
                        march_stats *st)
 {
     memset(out, 0, sizeof *out);
     half_box hb;
-    if (m == FCC_METHOD_RD_E2 || half_box_of(lo, hi, &hb))
+    if (m == FCC_METHOD_RD_E2)
         return by_sort(g, lo, hi, m, sc, out, st);
-    return march_weld(g, lo, hi, m, &hb, sc, out, st);
+    if (hi[0] - lo[0] > 2 * SLAB) {
+        int r = march_slabs(g, lo, hi, m, sc, out, st);
+        if (r != -2)
+            return r;
+    } else if (!half_box_of(lo, hi, &hb))
+        return march_weld(g, lo, hi, m, &hb, sc, out, st);
+    return by_sort(g, lo, hi, m, sc, out, st);
 }
 
 /* ---- canonical form ---- */

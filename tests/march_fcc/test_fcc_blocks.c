@@ -27,6 +27,14 @@ static void check_grid(const grid_t *g, uint64_t *seed)
         assert_true(a.nt > 0);
         assert_true(mesh_equal(&a, &b));
         assert_int_equal(sa.cells, sb.cells);
+        /* the welded mesh of the whole box (slab by slab when it is wide) is the same mesh */
+        mesh w;
+        march_stats sw = {0};
+        assert_int_equal(march_welded(g, ex, &w, &sw), 0);
+        assert_int_equal(mesh_canonicalize(&w), 0);
+        assert_true(mesh_equal(&a, &w));
+        assert_int_equal(sa.cells, sw.cells);
+        mesh_free(&w);
         /* random partition: 1..3 cuts per axis */
         int cut[3][5], nc[3];
         for (int ax = 0; ax < 3; ax++) {
