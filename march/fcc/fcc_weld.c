@@ -261,7 +261,7 @@ static int march_slabs(const grid_t *g, const int lo[3], const int hi[3], fcc_me
                     out->v[nv++] = fcc_place_one(&sm, vkey_make(x * H, y * H, (int32_t)(z0 + __builtin_ctzll(mm)) * H));
             }
         /* corners: owned ones resolved, the rest carried to the next slab */
-        uint32_t *t = &out->t[0][0];
+        uint32_t *t = out->t ? &out->t[0][0] : NULL; /* NULL while no slab had a triangle */
 #define ID_OF(c) (base[(c) >> 6] + (uint32_t)popc64(mask[(c) >> 6] & ((UINT64_C(1) << ((c) & 63)) - 1)))
         for (size_t i = 0; i < ncarry && !r; i++)
             t[cin[i].corner] = ID_OF(cin[i].lin);
