@@ -16,6 +16,7 @@ void march_scratch_free(march_scratch *sc)
     free(sc->base);
     free(sc->idmap);
     free(sc->perm);
+    free(sc->cnt);
     free(sc->tri);
     free(sc);
 }

@@ -54,6 +54,14 @@ static double crossing(sampler *s, const int a[3], const int b[3], int *flip)
     return (double)vin / (double)(vin - vout);
 }
 
+/* llround (half away from zero), exact for |x| < 2^52, without the libm call */
+static inline int64_t round_away(double x)
+{
+    int64_t i = (int64_t)x; /* toward zero */
+    double f = x - (double)i;  /* exact */
+    return f >= 0.5 ? i + 1 : f <= -0.5 ? i - 1 : i;
+}
+
 static inline int32_t clampi(int64_t x, int64_t lo, int64_t hi) { return (int32_t)(x < lo ? lo : x > hi ? hi : x); }
 
 static vkey place_edge(sampler *s, const int a[3], const int b[3], vkey k)
@@ -67,7 +75,7 @@ static vkey place_edge(sampler *s, const int a[3], const int b[3], vkey k)
     for (int i = 0; i < 3; i++)
         len = abs(to[i] - from[i]) > len ? abs(to[i] - from[i]) : len;
     int n = FCC_PLACE_STEPS * len; /* steps along the edge */
-    int64_t j = (int64_t)llround(t * n);
+    int64_t j = round_away(t * n);
     j = clampi(j, n / 20, n - n / 20);
     vkey r;
     int32_t *o = &r.x;
@@ -119,7 +127,7 @@ static vkey place_cube(sampler *s, vkey k)
     vkey r;
     int32_t *o = &r.x;
     for (int a = 0; a < 3; a++) {
-        int64_t q = llround(sum[a] / n * FCC_PLACE_STEPS);
+        int64_t q = round_away(sum[a] / n * FCC_PLACE_STEPS);
         o[a] = clampi(q * Q, (int64_t)m[a] * VKEY_DEN + Q, (int64_t)(m[a] + 1) * VKEY_DEN - Q);
     }
     return r;
@@ -168,6 +176,36 @@ vkey fcc_place_key(const grid_t *g, vkey k)
 }
 
 vkey fcc_place_one(fcc_sampler *s, vkey k) { return s->identity ? k : place(s, k); }
+
+vkey fcc_place_half(fcc_sampler *s, int32_t hx, int32_t hy, int32_t hz)
+{
+    const vkey k = vkey_make(hx * (VKEY_DEN / 2), hy * (VKEY_DEN / 2), hz * (VKEY_DEN / 2));
+    if (s->identity)
+        return k;
+    /* place()'s cases read off the parities of the half-unit coordinates: two odd - an nn
+     * edge's midpoint, none - a lattice point (odd: a split diagonal's centre), three - a
+     * unit cube's centre */
+    const int odd[3] = {hx & 1, hy & 1, hz & 1}, nodd = odd[0] + odd[1] + odd[2];
+    const int p[3] = {(int)(hx >> 1), (int)(hy >> 1), (int)(hz >> 1)}; /* floor (two's complement) */
+    if (nodd == 2) {
+        int a[3] = {p[0], p[1], p[2]}, b[3] = {p[0] + odd[0], p[1] + odd[1], p[2] + odd[2]};
+        if ((a[0] + a[1] + a[2]) & 1) { /* the other diagonal */
+            const int ax0 = odd[0] ? 0 : 1;
+            a[ax0]++;
+            b[ax0]--;
+        }
+        return place_edge(s, a, b, k);
+    }
+    if (nodd == 0) {
+        if (!((p[0] + p[1] + p[2]) & 1))
+            return k;
+        const int a[3] = {p[0], p[1], p[2] - 1}, b[3] = {p[0], p[1], p[2] + 1};
+        return place_edge(s, a, b, k);
+    }
+    if (nodd == 3)
+        return place_cube(s, k);
+    return k;
+}
 
 void fcc_place(const grid_t *g, tri_soup *s, size_t from)
 {

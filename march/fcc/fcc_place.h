@@ -37,6 +37,8 @@ typedef struct fcc_sampler {
 void fcc_sampler_init(fcc_sampler *s, const grid_t *g);
 /* The placed key of one centre key. */
 vkey fcc_place_one(fcc_sampler *s, vkey k);
+/* The same for the centre at half-unit coordinates h (key h * VKEY_DEN / 2), without divisions. */
+vkey fcc_place_half(fcc_sampler *s, int32_t hx, int32_t hy, int32_t hz);
 
 /* Place the vertices of triangles [from, s->n) of s. */
 void fcc_place(const grid_t *g, tri_soup *s, size_t from);

@@ -111,7 +111,7 @@ static int weld(const grid_t *g, const half_box *hb, march_scratch *sc, mesh *ou
                     const int b = __builtin_ctzll(m);
                     if (idmap)
                         idmap[w << 6 | b] = id;
-                    out->v[id++] = fcc_place_one(&sm, vkey_make(x * H, y * H, (int32_t)(z0 + b) * H));
+                    out->v[id++] = fcc_place_half(&sm, x, y, (int32_t)(z0 + b));
                 }
             }
         /* pass 3: corner ids */
@@ -258,7 +258,7 @@ static int march_slabs(const grid_t *g, const int lo[3], const int hi[3], fcc_me
                 const int32_t x = (int32_t)(row / hb.d[1] + hb.o[0]), y = (int32_t)(row % hb.d[1] + hb.o[1]);
                 const int64_t z0 = (w % hb.W) * 64 + hb.o[2];
                 for (uint64_t mm = mask[w]; mm; mm &= mm - 1)
-                    out->v[nv++] = fcc_place_one(&sm, vkey_make(x * H, y * H, (int32_t)(z0 + __builtin_ctzll(mm)) * H));
+                    out->v[nv++] = fcc_place_half(&sm, x, y, (int32_t)(z0 + __builtin_ctzll(mm)));
             }
         /* corners: owned ones resolved, the rest carried to the next slab */
         uint32_t *t = out->t ? &out->t[0][0] : NULL; /* NULL while no slab had a triangle */
@@ -340,22 +340,39 @@ static int sort_vertices(march_scratch *sc, mesh *m)
     if (grow((void **)&sc->perm, &sc->nperm, 2 * (size_t)m->nv, sizeof *sc->perm, 0))
         return -1;
     uint32_t *perm = sc->perm, *rank = sc->perm + m->nv;
-    /* insertion sort of the ids: placement keeps each key within a lattice unit of its
-     * centre, so the order is nearly right; past a bound on the work, the general path */
+    /* a counting sort by x (placed keys are multiples of VKEY_DEN / FCC_PLACE_STEPS, and a
+     * block spans a few hundred of them), then an insertion sort by (y, z) among equal x */
+    const int32_t step = VKEY_DEN / FCC_PLACE_STEPS;
+    int32_t xmin = m->v[0].x, xmax = m->v[0].x;
+    int aligned = 1;
+    for (uint32_t k = 0; k < m->nv; k++) {
+        const int32_t x = m->v[k].x;
+        xmin = x < xmin ? x : xmin;
+        xmax = x > xmax ? x : xmax;
+        aligned &= (x % step) == 0;
+    }
+    const int64_t nb = ((int64_t)xmax - xmin) / step + 1;
+    if (!aligned || nb > 8192)
+        return 1; /* not the case the fast path covers */
+    if (grow((void **)&sc->cnt, &sc->ncnt, (size_t)nb + 1, sizeof *sc->cnt, 0))
+        return -1;
+    uint32_t *cnt = sc->cnt;
+    memset(cnt, 0, ((size_t)nb + 1) * sizeof *cnt);
     for (uint32_t k = 0; k < m->nv; k++)
-        perm[k] = k;
-    size_t moves = 0, limit = 16 * (size_t)m->nv;
-    for (uint32_t k = 1; k < m->nv && moves <= limit; k++) {
-        uint32_t x = perm[k], j = k;
+        cnt[(m->v[k].x - xmin) / step + 1]++;
+    for (int64_t b = 0; b < nb; b++)
+        cnt[b + 1] += cnt[b];
+    for (uint32_t k = 0; k < m->nv; k++)
+        perm[cnt[(m->v[k].x - xmin) / step]++] = k;
+    for (uint32_t k = 1; k < m->nv; k++) { /* equal x runs are short */
+        const uint32_t x = perm[k];
+        uint32_t j = k;
         while (j > 0 && vkey_cmp(&m->v[perm[j - 1]], &m->v[x]) > 0) {
             perm[j] = perm[j - 1];
             j--;
-            moves++;
         }
         perm[j] = x;
     }
-    if (moves > limit)
-        return 1;
     vkey *v = malloc(m->nv * sizeof *v);
     if (!v)
         return -1;

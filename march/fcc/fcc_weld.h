@@ -36,6 +36,8 @@ typedef struct march_scratch {
     size_t nidmap;
     uint32_t *perm;   /* canonical pass: vertex order, bucket counts */
     size_t nperm;
+    uint32_t *cnt;    /* canonical pass: counts by x */
+    size_t ncnt;
     uint32_t (*tri)[3];
     size_t ntri;
 } march_scratch;
