@@ -3,7 +3,10 @@
  * the torus, changing about 1 % of the blocks of the 256^3 grid (the same change on every grid). Per grid and method: full re-march time, mean
  * incremental time per frame, their ratio, and the wire bytes (meshopt block records) of the
  * mean delta and of the whole mesh. us_per_block: the incremental time over the blocks
- * re-marched (note flips, gather, march, weld, canonicalise, compare, store). */
+ * re-marched (note flips, gather, march, weld, canonicalise, compare, store). full_ms is
+ * march_full (block by block, one canonical mesh: the reference the tests use);
+ * full_welded_ms is the fastest full extraction (march_welded, one welded mesh in no
+ * canonical order) and speedup_vs_welded the incremental time against it. */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -71,6 +74,18 @@ static int run(const extractor *ex, int n, int frames, double rb)
         if (r == 0)
             mesh_free(&full);
     }
+    /* the fastest whole-grid alternative: one welded march of the whole box (no canonical
+     * order), best of 2 */
+    double best_welded = 1e30;
+    for (int r = 0; r < 2; r++) {
+        mesh w;
+        double t0 = fcc_now_s();
+        march_welded(g, ex, &w, NULL);
+        double dt = fcc_now_s() - t0;
+        if (dt < best_welded)
+            best_welded = dt;
+        mesh_free(&w);
+    }
     size_t full_bytes = mesh_wire_bytes(mesher_store(m));
     flip_list f = {0};
     /* the ball rides along the torus tube's surface: it changes occupancy every frame */
@@ -103,11 +118,12 @@ static int run(const extractor *ex, int n, int frames, double rb)
            "\"incremental_ms\":%.4f,\"speedup\":%.1f,\"delta_bytes\":%.0f,\"full_mesh_bytes\":%zu,"
            "\"triangles\":%u,\"grid_blocks\":%zu,\"flips_per_frame\":%.0f,\"blocks_marched_per_frame\":%.1f,"
            "\"blocks_changed_per_frame\":%.1f,\"changed_fraction\":%.4f,\"ball_radius\":%.1f,"
-           "\"held_bytes_per_triangle\":%.1f,\"us_per_block\":%.2f}\n",
+           "\"held_bytes_per_triangle\":%.1f,\"us_per_block\":%.2f,\"full_welded_ms\":%.3f,"
+           "\"speedup_vs_welded\":%.1f}\n",
            ex->name, n, frames, full_ms, inc_ms, full_ms / inc_ms, dbytes / frames, full_bytes, full.nt, nblocks,
            flips / frames, blocks / frames, changed / frames,
            changed / frames / ((double)n * n * n / GRID_B_VOL), rb, (double)mesh_store_bytes(st) / (double)(mesh_store_triangles(st) ? mesh_store_triangles(st) : 1),
-           blocks > 0 ? 1e3 * inc_ms * frames / blocks : 0.0);
+           blocks > 0 ? 1e3 * inc_ms * frames / blocks : 0.0, 1e3 * best_welded, 1e3 * best_welded / inc_ms);
     fflush(stdout);
     mesh_free(&full);
     mesh_delta_free(&d);
