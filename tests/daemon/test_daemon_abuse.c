@@ -255,14 +255,16 @@ static void test_client_that_never_reads(void **st)
     for (int t = 0; t < 400; t++) {
         tclient_pump(&reader, 25);
         long rss = daemon_rss_kb(&d);
-        if (t == 40) {
+        /* the baseline: one second in, once the reader has a mesh (on a loaded machine the
+         * first march can take longer; growth is measured from a running stream) */
+        if (rss_first < 0 && t >= 40 && tclient_stat(&reader, "triangles") > 0) {
             rss_first = rss;
             tri_first = tclient_stat(&reader, "triangles");
         }
         int64_t tri = tclient_stat(&reader, "triangles");
         if (tri > tri_max)
             tri_max = tri;
-        if (rss > rss_max)
+        if (rss_first >= 0 && rss > rss_max)
             rss_max = rss;
         int64_t p = tclient_stat(&reader, "pending_max"), b = tclient_stat(&reader, "block_ids"),
                 sb = tclient_stat(&reader, "session_bytes");
