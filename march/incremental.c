@@ -183,13 +183,20 @@ int mesher_note_flips(mesher *m, const flip_list *f)
     uint8_t code[GRID_B]; /* local coordinate -> axis code */
     for (int l = 0; l < GRID_B; l++)
         code[l] = (uint8_t)((l < r) | (l >= GRID_B - r) << 1);
+    /* the interior of the current block, where a flip reaches no neighbour: [c*B + r, c*B + B - r) */
+    const uint32_t iw = 2 * r < GRID_B ? (uint32_t)(GRID_B - 2 * r) : 0;
+    int32_t in0[3] = {0, 0, 0};
     for (size_t i = 0; i < f->n && !err; i++) {
         const ipt3 p = f->p[i];
+        if (have && (uint32_t)(p.x - in0[0]) < iw && (uint32_t)(p.y - in0[1]) < iw && (uint32_t)(p.z - in0[2]) < iw)
+            continue; /* the current block is in the set already */
         const int32_t bx = block_of(p.x), by = block_of(p.y), bz = block_of(p.z);
         if (!have || bx != cur[0] || by != cur[1] || bz != cur[2]) {
             if (have)
                 err = pend_add(m, block_id_pack(cur[0], cur[1], cur[2]), set);
             cur[0] = bx, cur[1] = by, cur[2] = bz;
+            for (int a = 0; a < 3; a++)
+                in0[a] = cur[a] * GRID_B + r;
             set = 0;
             have = 1;
         }
