@@ -643,6 +643,44 @@ static void incremental_equals_full(void **st)
     }
 }
 
+/* A still scene seen again and again, noise-free, at min weight 3: weights climb past the
+ * threshold while values settle, so points become observed (their vertices leave the edge
+ * midpoints) with few flips around; incremental == full after every frame. */
+static void repeated_views_incremental(void **st)
+{
+    (void)st;
+    static const char *methods[] = {"delaunay", "rd"};
+    for (int mi = 0; mi < 2; mi++) {
+        scan s;
+        scan_open(&s, "torus", 0.3, 0.12, 40 + (uint64_t)mi, 3);
+        const extractor *ex = extractor_find(methods[mi]);
+        mesher *ms = mesher_new(s.g, ex, 1);
+        assert_non_null(ms);
+        assert_int_equal(mesher_mark_all(ms), 0);
+        flip_list fl = {0};
+        for (int k = 0; k < (sanitized() ? 6 : 10); k++) {
+            view(&s, k / 4, 8, 1.6, 0); /* each view four times */
+            flip_list_clear(&fl);
+            integrate_view(&s, &fl);
+            assert_int_equal(mesher_note_flips(ms, &fl) < 0, 0);
+            mesh_delta d;
+            memset(&d, 0, sizeof d);
+            assert_int_equal(mesher_march(ms, &d), 0);
+            mesh_delta_free(&d);
+            mesh inc, full;
+            assert_int_equal(mesh_store_union(mesher_store(ms), &inc), 0);
+            assert_int_equal(march_full(s.g, ex, &full, NULL), 0);
+            if (!mesh_equal(&inc, &full))
+                fail_msg("%s: incremental != full after frame %d (%u vs %u triangles)", methods[mi], k, inc.nt, full.nt);
+            mesh_free(&inc);
+            mesh_free(&full);
+        }
+        flip_list_free(&fl);
+        mesher_free(ms);
+        scan_close(&s);
+    }
+}
+
 static uint64_t fnv(uint64_t h, const void *p, size_t n)
 {
     const unsigned char *c = p;
@@ -713,7 +751,7 @@ int main(void)
         cmocka_unit_test(unseen_space), cmocka_unit_test(ball_every_side),
         cmocka_unit_test(torus_every_side),         cmocka_unit_test(genus2_every_side),
         cmocka_unit_test(noisy_scan_is_clean),      cmocka_unit_test(state_round_trips),
-        cmocka_unit_test(incremental_equals_full),  cmocka_unit_test(threads_are_bit_identical),  cmocka_unit_test(integrate_matches_reference),
+        cmocka_unit_test(incremental_equals_full),  cmocka_unit_test(repeated_views_incremental),  cmocka_unit_test(threads_are_bit_identical),  cmocka_unit_test(integrate_matches_reference),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
