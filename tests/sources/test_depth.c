@@ -597,50 +597,65 @@ static void state_round_trips(void **st)
     scan_close(&s);
 }
 
+/* Integrate the view just rendered, note its flips and re-march (the daemon's per-frame
+ * path). */
+static void frame_into_mesher(scan *s, mesher *ms, flip_list *fl)
+{
+    flip_list_clear(fl);
+    integrate_view(s, fl);
+    assert_int_equal(mesher_note_flips(ms, fl) < 0, 0);
+    mesh_delta d;
+    memset(&d, 0, sizeof d);
+    assert_int_equal(mesher_march(ms, &d), 0);
+    mesh_delta_free(&d);
+}
+
+/* Frames of view k / repeat of `views` (noise as given) into a mesher; every `every` frames
+ * and at the end the incremental mesh must be the full re-march, and (welded) the
+ * element-welded whole-grid mesh too. */
+static void incremental_run(const char *method, uint64_t seed, uint8_t min_weight, int frames, int views, int repeat,
+                            double noise, int every, int welded)
+{
+    scan s;
+    scan_open(&s, "torus", 0.3, 0.12, seed, min_weight);
+    const extractor *ex = extractor_find(method);
+    mesher *ms = mesher_new(s.g, ex, 1);
+    assert_non_null(ms);
+    assert_int_equal(mesher_mark_all(ms), 0);
+    flip_list fl = {0};
+    for (int k = 0; k < frames; k++) {
+        view(&s, k / repeat, views, 1.6, noise);
+        frame_into_mesher(&s, ms, &fl);
+        if (k % every != every - 1 && k != frames - 1)
+            continue;
+        mesh inc, full;
+        assert_int_equal(mesh_store_union(mesher_store(ms), &inc), 0);
+        assert_int_equal(march_full(s.g, ex, &full, NULL), 0);
+        if (!mesh_equal(&inc, &full))
+            fail_msg("%s: incremental != full after frame %d (%u vs %u triangles)", method, k, inc.nt, full.nt);
+        if (welded) { /* the element-welded whole-grid mesh (no sort) is the same mesh */
+            mesh wel;
+            assert_int_equal(march_welded(s.g, ex, &wel, NULL), 0);
+            assert_int_equal(mesh_canonicalize(&wel), 0);
+            if (!mesh_equal(&wel, &full))
+                fail_msg("%s: welded != full after frame %d (%u vs %u triangles)", method, k, wel.nt, full.nt);
+            mesh_free(&wel);
+        }
+        mesh_free(&inc);
+        mesh_free(&full);
+    }
+    flip_list_free(&fl);
+    mesher_free(ms);
+    scan_close(&s);
+}
+
 static void incremental_equals_full(void **st)
 {
     (void)st;
     static const char *methods[] = {"delaunay", "tetra", "rd", "rd-e2"};
-    for (int mi = 0; mi < 4; mi++) {
-        scan s;
-        scan_open(&s, "torus", 0.3, 0.12, 10 + (uint64_t)mi, 2);
-        const extractor *ex = extractor_find(methods[mi]);
-        mesher *ms = mesher_new(s.g, ex, 1);
-        assert_non_null(ms);
-        assert_int_equal(mesher_mark_all(ms), 0);
-        flip_list fl = {0};
-        int views = sanitized() ? 8 : 16;
-        for (int k = 0; k < views; k++) {
-            view(&s, k, views, 1.6, 0.004);
-            flip_list_clear(&fl);
-            integrate_view(&s, &fl);
-            assert_int_equal(mesher_note_flips(ms, &fl) < 0, 0);
-            mesh_delta d;
-            memset(&d, 0, sizeof d);
-            assert_int_equal(mesher_march(ms, &d), 0);
-            mesh_delta_free(&d);
-            if (k % 4 == 3 || k == views - 1) {
-                mesh inc, full;
-                assert_int_equal(mesh_store_union(mesher_store(ms), &inc), 0);
-                assert_int_equal(march_full(s.g, ex, &full, NULL), 0);
-                if (!mesh_equal(&inc, &full))
-                    fail_msg("%s: incremental != full after view %d (%u vs %u triangles)", methods[mi], k, inc.nt,
-                             full.nt);
-                /* the element-welded whole-grid mesh (no sort) is the same mesh */
-                mesh wel;
-                assert_int_equal(march_welded(s.g, ex, &wel, NULL), 0);
-                assert_int_equal(mesh_canonicalize(&wel), 0);
-                if (!mesh_equal(&wel, &full))
-                    fail_msg("%s: welded != full after view %d (%u vs %u triangles)", methods[mi], k, wel.nt, full.nt);
-                mesh_free(&wel);
-                mesh_free(&inc);
-                mesh_free(&full);
-            }
-        }
-        flip_list_free(&fl);
-        mesher_free(ms);
-        scan_close(&s);
-    }
+    int views = sanitized() ? 8 : 16;
+    for (int mi = 0; mi < 4; mi++)
+        incremental_run(methods[mi], 10 + (uint64_t)mi, 2, views, views, 1, 0.004, 4, 1);
 }
 
 /* A still scene seen again and again, noise-free, at min weight 3: weights climb past the
@@ -649,36 +664,8 @@ static void incremental_equals_full(void **st)
 static void repeated_views_incremental(void **st)
 {
     (void)st;
-    static const char *methods[] = {"delaunay", "rd"};
-    for (int mi = 0; mi < 2; mi++) {
-        scan s;
-        scan_open(&s, "torus", 0.3, 0.12, 40 + (uint64_t)mi, 3);
-        const extractor *ex = extractor_find(methods[mi]);
-        mesher *ms = mesher_new(s.g, ex, 1);
-        assert_non_null(ms);
-        assert_int_equal(mesher_mark_all(ms), 0);
-        flip_list fl = {0};
-        for (int k = 0; k < (sanitized() ? 6 : 10); k++) {
-            view(&s, k / 4, 8, 1.6, 0); /* each view four times */
-            flip_list_clear(&fl);
-            integrate_view(&s, &fl);
-            assert_int_equal(mesher_note_flips(ms, &fl) < 0, 0);
-            mesh_delta d;
-            memset(&d, 0, sizeof d);
-            assert_int_equal(mesher_march(ms, &d), 0);
-            mesh_delta_free(&d);
-            mesh inc, full;
-            assert_int_equal(mesh_store_union(mesher_store(ms), &inc), 0);
-            assert_int_equal(march_full(s.g, ex, &full, NULL), 0);
-            if (!mesh_equal(&inc, &full))
-                fail_msg("%s: incremental != full after frame %d (%u vs %u triangles)", methods[mi], k, inc.nt, full.nt);
-            mesh_free(&inc);
-            mesh_free(&full);
-        }
-        flip_list_free(&fl);
-        mesher_free(ms);
-        scan_close(&s);
-    }
+    incremental_run("delaunay", 40, 3, sanitized() ? 6 : 10, 8, 4, 0, 1, 0);
+    incremental_run("rd", 41, 3, sanitized() ? 6 : 10, 8, 4, 0, 1, 0);
 }
 
 static uint64_t fnv(uint64_t h, const void *p, size_t n)
