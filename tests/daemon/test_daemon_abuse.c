@@ -694,14 +694,18 @@ static void test_checkpoint_survives_sigkill(void **st)
     snprintf(state, sizeof state, "%s/state.fccm", dir);
     snprintf(ply, sizeof ply, "%s/state.ply", dir);
     daemon_proc d;
-    const char *args[] = {"--source", TORUS, "--log-level", "warn", "--state", state, "--checkpoint-interval", "0.3",
-                          "--stats-interval", "0.2", NULL};
+    /* a paced source: with fps=0 the 27 slices outrun the worker and the queue drops some, a
+     * different some in each life, and the lives' meshes then differ for that reason alone */
+    const char *args[] = {"--source", "sim:scene=torus,mode=slices,fps=60", "--log-level", "warn", "--state", state,
+                          "--checkpoint-interval", "0.3", "--stats-interval", "0.2", NULL};
     assert_int_equal(daemon_start(&d, dir, args), 0);
     tclient c;
     quiet_client(&c, d.addr);
     mesh before = {0};
     assert_int_equal(tclient_mesh(&c, &before), 0);
     assert_true(before.nt > 0);
+    request_stats(&c);
+    assert_int_equal(tclient_stat(&c, "frames_dropped"), 0); /* every slice is in the mesh */
     uint64_t epoch1 = c.epoch;
     /* wait for a checkpoint of the finished grid (every frame in it), then two more intervals */
     int64_t n = 0, frames = -1, in_ckpt = -2;
