@@ -437,6 +437,33 @@ static unsigned build_cell(ct_builder *b, int mode, unsigned occ, unsigned sb, u
 
 static cuberille_table T_SHARP, T_DMC;
 static ct_entry *E_SHARP, *E_DMC, *E_CTX, *E_UB;
+static uint8_t *TCM;
+
+/* corners among a pool triangle's vertices (a vertex at a corner has every coordinate 0 or
+ * VKEY_DEN); an entry's cmask is the union over its triangles */
+static uint8_t tri_corners(const ct_tri *t)
+{
+    unsigned m = 0;
+    for (int j = 0; j < 3; j++) {
+        int c = 0, ok = 1;
+        for (int a = 0; a < 3; a++) {
+            ok &= t->v[j][a] == 0 || t->v[j][a] == VKEY_DEN;
+            c |= (t->v[j][a] == VKEY_DEN) << a;
+        }
+        if (ok)
+            m |= 1u << c;
+    }
+    return (uint8_t)m;
+}
+static void set_cmask(ct_entry *e, size_t n)
+{
+    for (size_t i = 0; i < n; i++) {
+        unsigned m = 0;
+        for (uint32_t t = e[i].first; t < e[i].first + e[i].n; t++)
+            m |= TCM[t];
+        e[i].cmask = (uint8_t)m;
+    }
+}
 
 /* faces with 3 object corners whose right-angle corner is a boundary point: their diagonal is
  * blocked (rule B) unless one of its arms is thin (ct_thin_faces) */
@@ -550,8 +577,16 @@ static void build_all(void)
     }
     if (bs.fail || bd.fail)
         goto fail;
-    T_SHARP = (cuberille_table){E_SHARP, bs.t, bs.n, E_CTX, NCTX, E_UB, nub, {{0}}};
-    T_DMC = (cuberille_table){E_DMC, bd.t, bd.n, NULL, 0, NULL, 0, {{0}}};
+    TCM = malloc(bs.n ? bs.n : 1);
+    if (!TCM)
+        goto fail;
+    for (uint32_t t = 0; t < bs.n; t++)
+        TCM[t] = tri_corners(&bs.t[t]);
+    set_cmask(E_SHARP, 65536);
+    set_cmask(E_CTX, NCTX);
+    set_cmask(E_UB, nub);
+    T_SHARP = (cuberille_table){E_SHARP, bs.t, bs.n, E_CTX, NCTX, E_UB, nub, TCM, {{0}}};
+    T_DMC = (cuberille_table){E_DMC, bd.t, bd.n, NULL, 0, NULL, 0, NULL, {{0}}};
     for (int f = 0; f < 6; f++)
         for (int k = 0; k < 4; k++)
             T_SHARP.fc[f][k] = T_DMC.fc[f][k] = (uint8_t)face_corner[f][k];
@@ -561,9 +596,11 @@ fail:
     free(E_DMC);
     free(E_CTX);
     free(E_UB);
+    free(TCM);
     free(bs.t);
     free(bd.t);
     E_SHARP = E_DMC = E_CTX = E_UB = NULL;
+    TCM = NULL;
 }
 
 const cuberille_table *cuberille_table_sharp(void)

@@ -39,6 +39,7 @@ typedef struct ct_entry {
                       * in S (diagonal blocked by rule B unless an arm is thin, ct_thin_faces) */
     uint8_t diag;    /* regular main entries: faces holding just two object corners, on a
                       * diagonal, whose bridge the cuberille may claim (ct_claim_faces) */
+    uint8_t cmask;   /* sharp: the corners that are vertices of its triangles */
     uint32_t ub;     /* main entries with elig | diag: 1 + index in `ub` of 2^|elig | diag| - 1
                       * variants, the construction with the diagonals of the thin faces in U
                       * unblocked and the bridges of the claimed faces in U taken, U != 0, at
@@ -56,6 +57,7 @@ typedef struct cuberille_table {
     uint32_t nctx;
     const ct_entry *ub;  /* sharp: thin-arm variants (ct_entry.ub) */
     uint32_t nub;
+    const uint8_t *tcm;  /* sharp: per pool triangle, the corners among its vertices */
     uint8_t fc[6][4];    /* corners of face f, counter-clockwise seen from outside */
 } cuberille_table;
 

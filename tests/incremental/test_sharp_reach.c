@@ -1,4 +1,4 @@
-/* Exhaustive single flips around a block corner for `sharp` (reach 5, docs/sharp-boundary.md):
+/* Exhaustive single flips around a block corner for `sharp` (reach 6, docs/sharp-boundary.md):
  * in random contexts of boxes, cavities and noise (dense enough for the concave-corner masks,
  * the patterns that read 4-5 points away), every point of the 12^3 region around the corner
  * (0,0,0) of eight blocks - which holds corner, edge and face positions of the block
@@ -8,12 +8,20 @@
  * some axis (what a dirty reach cut to 2, in march/incremental.c or in the extractor's
  * declared reach, would leave stale) and requires some of them, so it is not vacuous.
  *
- * A last context is built to need the full reach 5 (kind 6, the chain of docs/sharp-boundary.md
+ * A context is built to need the reach 5 of S (kind 6, the chain of docs/sharp-boundary.md
  * "Dependency reach"): the boundary bit at the origin comes from pass 2's mask A, whose long arm
  * (2,0,0) is a pass-1 point only through the arm end (4,0,0); the cuberille anchored at
  * (-1,0,0), in the block below x = 0, changes when (4,0,0) flips. A dirty reach of 4 marks
  * blocks from floor((4 - 4) / 16) = 0 up and leaves that block stale; the test requires such a
- * flip (a block changed farther than 4 away) and checks every block within 5 after it. */
+ * flip (a block changed farther than 4 away).
+ *
+ * Kind 7 needs the reach 6 of the vertex split ("Split lattice points"): the same chain one
+ * point further in +x (S(1,0,0) depends on O(5,0,0)) with holes at (-1,1,-1) and (0,1,1), so
+ * that the lattice point (0,1,0) is split and the copy of it that the cuberilles anchored at
+ * x = -1 emit moves with the entry of the cuberille anchored at (0,0,0), whose corner (1,0,0)
+ * is that S bit. A dirty reach of 5 marks blocks from floor((5 - 5) / 16) = 0 up and leaves the
+ * block below x = 0 stale; the test requires a flip that changed a block farther than 5 away,
+ * and checks every block within 6 after every flip. */
 #include <stdarg.h>
 #include <stddef.h>
 #include <setjmp.h>
@@ -34,7 +42,7 @@ static uint32_t rnd(void)
 }
 static int rnd_in(int lo, int hi) { return lo + (int)(rnd() % (uint32_t)(hi - lo + 1)); }
 
-enum { CTX_LO = -11, CTX_HI = 11, REG_LO = -6, REG_HI = 5, TRUE_REACH = 5, CUT_REACH = 2, NEAR_REACH = 4 };
+enum { CTX_LO = -11, CTX_HI = 11, REG_LO = -6, REG_HI = 5, TRUE_REACH = 6, CUT_REACH = 2, NEAR_REACH = 4, SPLIT_REACH = 5 };
 
 static void set_box(grid_t *g, const int lo[3], const int hi[3], int8_t v)
 {
@@ -44,7 +52,7 @@ static void set_box(grid_t *g, const int lo[3], const int hi[3], int8_t v)
                 assert_true(grid_set(g, x, y, z, v, NULL) >= 0);
 }
 
-/* Contexts (the test uses kind 5 and kind 6, described above; the others were measured while choosing it and give fewer
+/* Contexts (the test uses kinds 5, 6 and 7, described above; the others were measured while choosing it and give fewer
  * flips that change a block beyond distance 2: 0 - 20 in 3456):
  * kind 0: boxes of object, then box cavities, then sparse noise; 1: a solid with many small
  * cavities; 2: dense random fill; 3: cells of 2-3 points; 4: denser random fill; 5: a solid
@@ -101,6 +109,17 @@ static void context(grid_t *g, int kind)
             {0, 1, 1},  /* the cuberille anchored at (-1,0,0) is mixed */
         };
         for (int i = 0; i < 4; i++)
+            assert_true(grid_set(g, pts[i][0], pts[i][1], pts[i][2], -GRID_LOGODDS_ONE, NULL) >= 0);
+        nbox = ncav = noise = 0;
+    } else if (kind == 7) { /* kind 6 shifted by +1 in x, and a split lattice point at (0,1,0) */
+        const int lo[3] = {CTX_LO, CTX_LO, CTX_LO}, hi[3] = {CTX_HI, CTX_HI, CTX_HI};
+        set_box(g, lo, hi, GRID_LOGODDS_ONE);
+        const int oct_lo[3] = {2, 1, 1}, oct_hi[3] = {7, 6, 6}, ledge_lo[3] = {4, 1, 0}, ledge_hi[3] = {7, 6, 1};
+        set_box(g, oct_lo, oct_hi, -GRID_LOGODDS_ONE);
+        set_box(g, ledge_lo, ledge_hi, -GRID_LOGODDS_ONE);
+        static const int pts[6][3] = {{2, 1, 0}, {3, 0, 2}, {1, -1, 2}, {1, 1, 1}, /* kind 6's, shifted */
+                                      {-1, 1, -1}, {0, 1, 1}};                     /* the split at (0,1,0) */
+        for (int i = 0; i < 6; i++)
             assert_true(grid_set(g, pts[i][0], pts[i][1], pts[i][2], -GRID_LOGODDS_ONE, NULL) >= 0);
         nbox = ncav = noise = 0;
     } else if (kind == 4) {
@@ -173,8 +192,8 @@ static void test_sharp_single_flips(void **unused)
     int contexts = sanitized() ? 0 : 3; /* sanitized: the chain context only (time) */
     uint64_t deep = 0, deeper = 0, flips = 0, changed = 0;
     rng_state = 0x5eed13bULL;
-    for (int c = 0; c <= contexts; c++) {
-        const int kind = c < contexts ? 5 : 6; /* the random contexts, then the long-arm chain */
+    for (int c = 0; c <= contexts + 1; c++) {
+        const int kind = c < contexts ? 5 : c == contexts ? 6 : 7; /* the random contexts, then the two chains */
         grid_t *g = grid_new(LATTICE_CUBIC, NULL);
         assert_non_null(g);
         context(g, kind);
@@ -185,7 +204,7 @@ static void test_sharp_single_flips(void **unused)
         assert_int_equal(mesher_mark_all(m), 0);
         assert_int_equal(mesher_march(m, &d), 0);
         check_blocks(g, ex, m, NULL, 0, 0, 0); /* every anchor of the 8 blocks is within 16 of the origin */
-        uint64_t deep_c = 0, deeper_c = 0;
+        uint64_t deep_c = 0, deeper_c = 0, split_c = 0;
         for (int z = REG_LO; z <= REG_HI; z++)
             for (int y = REG_LO; y <= REG_HI; y++)
                 for (int x = REG_LO; x <= REG_HI; x++) {
@@ -196,25 +215,30 @@ static void test_sharp_single_flips(void **unused)
                         assert_int_equal(mesher_note_flips(m, &fl), 0);
                         assert_int_equal(mesher_march(m, &d), 0);
                         const int p[3] = {x, y, z};
-                        int is_deep = 0, is_deeper = 0;
+                        int is_deep = 0, is_deeper = 0, is_split = 0;
                         for (size_t i = 0; i < d.n; i++) {
                             assert_true(block_within(d.u[i].id, p, TRUE_REACH));
                             is_deep |= !block_within(d.u[i].id, p, CUT_REACH);
                             is_deeper |= !block_within(d.u[i].id, p, NEAR_REACH);
+                            is_split |= !block_within(d.u[i].id, p, SPLIT_REACH);
                         }
                         changed += d.n > 0;
                         deep_c += (uint64_t)is_deep;
                         deeper_c += (uint64_t)is_deeper;
+                        split_c += (uint64_t)is_split;
                         flips++;
                         check_blocks(g, ex, m, &d, x, y, z);
                     }
                 }
-        printf("context %d (kind %d): %llu flips changed a block beyond distance %d of the flip, %llu beyond %d\n", c,
-               kind, (unsigned long long)deep_c, CUT_REACH, (unsigned long long)deeper_c, NEAR_REACH);
+        printf("context %d (kind %d): %llu flips changed a block beyond distance %d of the flip, %llu beyond %d, %llu beyond %d\n",
+               c, kind, (unsigned long long)deep_c, CUT_REACH, (unsigned long long)deeper_c, NEAR_REACH,
+               (unsigned long long)split_c, SPLIT_REACH);
         deep += deep_c;
         deeper += deeper_c;
         if (kind == 6)
-            assert_true(deeper_c >= 1); /* the chain needs the full reach */
+            assert_true(deeper_c >= 1); /* the chain needs reach 5 */
+        if (kind == 7)
+            assert_true(split_c >= 1); /* the split needs reach 6 */
         mesh_delta_free(&d);
         flip_list_free(&fl);
         mesher_free(m);

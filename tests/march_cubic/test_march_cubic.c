@@ -1003,13 +1003,215 @@ static int cmp_tri9(const void *x, const void *y)
 
 /* the extractor's output (bit rows, word-op emptiness byte) equals a cell-by-cell march from
  * the byte reference S and the emptiness byte by its definition, P7/P8 contexts included */
+/* ---- the vertex split (docs/sharp-boundary.md, "Split lattice points") from its text, on a
+ * whole soup: union-find over the triangles at a lattice point p, joined in pairs at each edge
+ * p-q (an edge in more than two: sorted by angle round it, right-handed about its direction
+ * from the lexicographically smaller end, ties backwards first and then by the third vertex;
+ * brackets matched: a forward triangle with the next backward one in increasing angle). Each
+ * class is a disc; with two or more, every disc gets a copy of p moved by 8 key units (max
+ * norm, truncated) towards the sum of its link vertices (if that is 0: along the sum of its
+ * triangles' normals), later discs one step further in x while they meet an earlier copy. ---- */
+typedef struct vinc { vkey p; uint32_t t; } vinc;
+static int cmp_vinc(const void *x, const void *y)
+{
+    const vinc *a = x, *b = y;
+    int c = vkey_cmp(&a->p, &b->p);
+    return c ? c : (a->t > b->t) - (a->t < b->t);
+}
+static int is_lattice(vkey k) { return k.x % VKEY_DEN == 0 && k.y % VKEY_DEN == 0 && k.z % VKEY_DEN == 0; }
+static uint32_t uf(uint32_t *par, uint32_t x)
+{
+    while (par[x] != x)
+        x = par[x] = par[par[x]];
+    return x;
+}
+typedef struct rmember { int i, fwd; int64_t x, y; vkey third; } rmember;
+static int cmp_rmember(const void *pa, const void *pb)
+{
+    const rmember *a = pa, *b = pb;
+    int ha = a->y < 0 || (a->y == 0 && a->x < 0), hb = b->y < 0 || (b->y == 0 && b->x < 0);
+    if (ha != hb)
+        return ha - hb;
+    int64_t c = a->x * b->y - a->y * b->x;
+    if (c)
+        return c > 0 ? -1 : 1;
+    if (a->fwd != b->fwd)
+        return a->fwd - b->fwd;
+    return vkey_cmp(&a->third, &b->third);
+}
+static int64_t gcd_ll(int64_t a, int64_t b)
+{
+    if (a < 0)
+        a = -a;
+    if (b < 0)
+        b = -b;
+    return b ? gcd_ll(b, a % b) : a;
+}
+
+/* out = the triangles of all with inner[t] set, lattice points split; returns the points split */
+static uint64_t split_by_definition(const tri_soup *all, const uint8_t *inner, tri_soup *out)
+{
+    size_t nv = 0;
+    vinc *vi = malloc((3 * all->n + 1) * sizeof *vi);
+    int32_t(*off)[3][3] = calloc(all->n + 1, sizeof *off);
+    assert_true(vi && off);
+    for (size_t t = 0; t < all->n; t++)
+        for (int j = 0; j < 3; j++)
+            if (is_lattice(all->k[3 * t + j]))
+                vi[nv++] = (vinc){all->k[3 * t + j], (uint32_t)t};
+    qsort(vi, nv, sizeof *vi, cmp_vinc);
+    uint64_t nsplit = 0;
+    for (size_t g0 = 0; g0 < nv;) {
+        size_t g1 = g0;
+        int any_inner = 0;
+        while (g1 < nv && vkey_eq(vi[g1].p, vi[g0].p))
+            any_inner |= inner[vi[g1++].t];
+        const int n = (int)(g1 - g0);
+        const vkey p = vi[g0].p;
+        if (!any_inner || n > 64) {
+            g0 = g1;
+            continue;
+        }
+        vkey A[64], B[64]; /* triangle i = (p, A[i], B[i]) */
+        uint32_t par[64];
+        for (int i = 0; i < n; i++) {
+            const vkey *v = all->k + 3 * vi[g0 + i].t;
+            int j = 0;
+            while (!vkey_eq(v[j], p))
+                j++;
+            A[i] = v[(j + 1) % 3];
+            B[i] = v[(j + 2) % 3];
+            par[i] = (uint32_t)i;
+        }
+        int ok = 1;
+        for (int i = 0; i < 2 * n && ok; i++) {
+            const vkey q = i < n ? A[i] : B[i - n]; /* the edge p-q, each distinct q once */
+            int first = 1;
+            for (int h = 0; h < i; h++)
+                first &= !vkey_eq(h < n ? A[h] : B[h - n], q);
+            if (!first)
+                continue;
+            rmember m[64];
+            int nm = 0, nf = 0;
+            const int p_low = vkey_cmp(&p, &q) < 0;
+            const vkey lo_end = p_low ? p : q, hi_end = p_low ? q : p;
+            int64_t d[3] = {hi_end.x - lo_end.x, hi_end.y - lo_end.y, hi_end.z - lo_end.z};
+            int64_t gd = gcd_ll(gcd_ll(d[0], d[1]), d[2]);
+            for (int a = 0; a < 3; a++)
+                d[a] /= gd;
+            int k = 0;
+            for (int a = 1; a < 3; a++)
+                if (llabs(d[a]) < llabs(d[k]))
+                    k = a;
+            const int64_t uk[3] = {k == 0, k == 1, k == 2};
+            const int64_t e[3] = {d[1] * uk[2] - d[2] * uk[1], d[2] * uk[0] - d[0] * uk[2], d[0] * uk[1] - d[1] * uk[0]};
+            const int64_t f[3] = {d[1] * e[2] - d[2] * e[1], d[2] * e[0] - d[0] * e[2], d[0] * e[1] - d[1] * e[0]};
+            for (int h = 0; h < n; h++) {
+                const int pq = vkey_eq(A[h], q), qp = vkey_eq(B[h], q);
+                if (!pq && !qp)
+                    continue;
+                rmember x = {h, pq ? p_low : !p_low, 0, 0, pq ? B[h] : A[h]};
+                const int64_t r[3] = {x.third.x - lo_end.x, x.third.y - lo_end.y, x.third.z - lo_end.z};
+                x.x = r[0] * e[0] + r[1] * e[1] + r[2] * e[2];
+                x.y = r[0] * f[0] + r[1] * f[1] + r[2] * f[2];
+                nf += x.fwd;
+                m[nm++] = x;
+            }
+            if (2 * nf != nm) {
+                ok = 0;
+                break;
+            }
+            qsort(m, (size_t)nm, sizeof *m, cmp_rmember);
+            int done[64] = {0}, left = nm;
+            while (left) { /* match an adjacent (among the unmatched) forward-then-backward pair */
+                int hit = 0;
+                for (int s = 0; s < nm && !hit; s++) {
+                    if (done[s] || !m[s].fwd)
+                        continue;
+                    int t2 = (s + 1) % nm;
+                    while (done[t2])
+                        t2 = (t2 + 1) % nm;
+                    if (!m[t2].fwd) {
+                        done[s] = done[t2] = 1;
+                        par[uf(par, (uint32_t)m[s].i)] = uf(par, (uint32_t)m[t2].i);
+                        left -= 2;
+                        hit = 1;
+                    }
+                }
+                assert_true(hit);
+            }
+        }
+        int comp[64], nc = 0;
+        for (int i = 0; i < n; i++)
+            comp[i] = -1;
+        for (int i = 0; i < n && ok; i++) {
+            uint32_t r = uf(par, (uint32_t)i);
+            if (comp[r] < 0)
+                comp[r] = nc++;
+        }
+        if (ok && nc >= 2) {
+            nsplit++;
+            int32_t dl[64][3];
+            for (int c = 0; c < nc; c++) {
+                int64_t sum[3] = {0, 0, 0}, mx = 0;
+                int64_t nrm[3] = {0, 0, 0};
+                for (int i = 0; i < n; i++)
+                    if (comp[uf(par, (uint32_t)i)] == c) {
+                        const int64_t u[3] = {A[i].x - p.x, A[i].y - p.y, A[i].z - p.z};
+                        const int64_t w[3] = {B[i].x - p.x, B[i].y - p.y, B[i].z - p.z};
+                        for (int a = 0; a < 3; a++) {
+                            sum[a] += u[a] + w[a];
+                            nrm[a] += u[(a + 1) % 3] * w[(a + 2) % 3] - u[(a + 2) % 3] * w[(a + 1) % 3];
+                        }
+                    }
+                if (!sum[0] && !sum[1] && !sum[2])
+                    memcpy(sum, nrm, sizeof sum);
+                for (int a = 0; a < 3; a++)
+                    if (llabs(sum[a]) > mx)
+                        mx = llabs(sum[a]);
+                for (int a = 0; a < 3; a++)
+                    dl[c][a] = mx ? (int32_t)(sum[a] * 8 / mx) : 0;
+                for (int again = 1; again;) {
+                    again = 0;
+                    for (int h = 0; h < c; h++)
+                        if (dl[h][0] == dl[c][0] && dl[h][1] == dl[c][1] && dl[h][2] == dl[c][2]) {
+                            dl[c][0]++;
+                            again = 1;
+                        }
+                }
+            }
+            for (int i = 0; i < n; i++) {
+                const uint32_t t = vi[g0 + i].t;
+                for (int j = 0; j < 3; j++)
+                    if (vkey_eq(all->k[3 * t + j], p))
+                        memcpy(off[t][j], dl[comp[uf(par, (uint32_t)i)]], sizeof off[t][j]);
+            }
+        }
+        g0 = g1;
+    }
+    for (size_t t = 0; t < all->n; t++)
+        if (inner[t]) {
+            vkey v[3];
+            for (int j = 0; j < 3; j++) {
+                v[j] = all->k[3 * t + j];
+                v[j].x += off[t][j][0];
+                v[j].y += off[t][j][1];
+                v[j].z += off[t][j][2];
+            }
+            assert_int_equal(soup_push(out, v[0], v[1], v[2]), 0);
+        }
+    free(vi);
+    free(off);
+    return nsplit;
+}
+
 static void test_march_equals_definition(void **unused)
 {
     (void)unused;
     const cuberille_table *tb = cuberille_table_sharp();
     assert_non_null(tb);
     int reps = sanitized() ? 4 : 24;
-    uint64_t compound = 0, thin_cells = 0, claim_cells = 0;
+    uint64_t compound = 0, thin_cells = 0, claim_cells = 0, splits = 0;
     for (int r = 0; r < reps; r++) {
         grid_t *g = grid_new(LATTICE_CUBIC, NULL);
         int fill = 5 + (int)(rnd() % 46), w = 12;
@@ -1028,10 +1230,15 @@ static void test_march_equals_definition(void **unused)
         assert_true(occ && f);
         grid_gather(g, plo, dim, occ);
         sharp_boundary_compute(occ, dim, f);
-        tri_soup a = {0}, b = {0};
-        for (int z = lo[2]; z < hi[2]; z++)
-            for (int y = lo[1]; y < hi[1]; y++)
-                for (int x = lo[0]; x < hi[0]; x++) {
+        tri_soup a = {0}, b = {0}, all = {0};
+        uint8_t *inner = NULL;
+        size_t ninner = 0;
+        /* the cells of the box and one layer round it: the split of a corner reads all 8
+         * cells at it */
+        for (int z = lo[2] - 1; z <= hi[2]; z++)
+            for (int y = lo[1] - 1; y <= hi[1]; y++)
+                for (int x = lo[0] - 1; x <= hi[0]; x++) {
+                    const int in_box = x >= lo[0] && y >= lo[1] && z >= lo[2] && x < hi[0] && y < hi[1] && z < hi[2];
                     unsigned o = 0, sb = 0, eb = 0;
                     for (int k = 0; k < 8; k++) {
                         size_t i = ((size_t)(z - plo[2] + (k >> 2 & 1)) * dim[1] + (y - plo[1] + (k >> 1 & 1))) * dim[0] +
@@ -1053,11 +1260,24 @@ static void test_march_equals_definition(void **unused)
                     const dense dd = {occ, {plo[0], plo[1], plo[2]}, {dim[0], dim[1], dim[2]}};
                     unsigned th = thin_by_definition(dense_occ, &dd, x, y, z, o, sb);
                     unsigned cl = claim_by_definition(dense_occ, &dd, x, y, z, o);
-                    compound += tb->e[o | sb << 8].ctx != 0 && !th;
-                    thin_cells += th != 0;
-                    claim_cells += cl != 0;
-                    emit_entry_thin(tb, o | sb << 8, eb, th | cl, x, y, z, &a);
+                    if (in_box) {
+                        compound += tb->e[o | sb << 8].ctx != 0 && !th;
+                        thin_cells += th != 0;
+                        claim_cells += cl != 0;
+                    }
+                    const size_t before = all.n;
+                    emit_entry_thin(tb, o | sb << 8, eb, th | cl, x, y, z, &all);
+                    if (all.n > ninner) {
+                        ninner = 2 * all.n + 64;
+                        inner = realloc(inner, ninner);
+                        assert_non_null(inner);
+                    }
+                    for (size_t t = before; t < all.n; t++)
+                        inner[t] = (uint8_t)in_box;
                 }
+        splits += split_by_definition(&all, inner, &a);
+        soup_free(&all);
+        free(inner);
         assert_int_equal(EXTRACTOR_SHARP.march_box(g, lo, hi, &b, NULL), 0);
         assert_int_equal(a.n, b.n);
         if (a.n) {
@@ -1074,6 +1294,8 @@ static void test_march_equals_definition(void **unused)
     assert_true(compound > 0);
     assert_true(thin_cells > 0);
     assert_true(claim_cells > 0);
+    printf("equals definition: %llu lattice points split\n", (unsigned long long)splits);
+    assert_true(splits > 0);
 }
 
 static int edge_cubes_fn(int x, int y, int z)
