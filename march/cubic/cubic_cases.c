@@ -438,6 +438,7 @@ static unsigned build_cell(ct_builder *b, int mode, unsigned occ, unsigned sb, u
 static cuberille_table T_SHARP, T_DMC;
 static ct_entry *E_SHARP, *E_DMC, *E_CTX, *E_UB;
 static uint8_t *TCM;
+static uint8_t (*TV)[3];
 
 /* corners among a pool triangle's vertices (a vertex at a corner has every coordinate 0 or
  * VKEY_DEN); an entry's cmask is the union over its triangles */
@@ -455,14 +456,40 @@ static uint8_t tri_corners(const ct_tri *t)
     }
     return (uint8_t)m;
 }
-static void set_cmask(ct_entry *e, size_t n)
+/* cmask and the vertex codes TV of every entry's triangles; 0 if an entry has more than 4
+ * distinct centres */
+static int set_cmask(ct_entry *e, size_t n, const ct_tri *pool)
 {
     for (size_t i = 0; i < n; i++) {
         unsigned m = 0;
-        for (uint32_t t = e[i].first; t < e[i].first + e[i].n; t++)
+        int nc = 0;
+        const int16_t *cen[4];
+        for (uint32_t t = e[i].first; t < e[i].first + e[i].n; t++) {
             m |= TCM[t];
+            for (int j = 0; j < 3; j++) {
+                const int16_t *v = pool[t].v[j];
+                int c = 0, corner = 1;
+                for (int a = 0; a < 3; a++) {
+                    corner &= v[a] == 0 || v[a] == VKEY_DEN;
+                    c |= (v[a] == VKEY_DEN) << a;
+                }
+                if (!corner) {
+                    c = 0;
+                    while (c < nc && memcmp(cen[c], v, 3 * sizeof *v))
+                        c++;
+                    if (c == nc) {
+                        if (nc == 4)
+                            return 0;
+                        cen[nc++] = v;
+                    }
+                    c += 8;
+                }
+                TV[t][j] = (uint8_t)c;
+            }
+        }
         e[i].cmask = (uint8_t)m;
     }
+    return 1;
 }
 
 /* faces with 3 object corners whose right-angle corner is a boundary point: their diagonal is
@@ -578,15 +605,15 @@ static void build_all(void)
     if (bs.fail || bd.fail)
         goto fail;
     TCM = malloc(bs.n ? bs.n : 1);
-    if (!TCM)
+    TV = malloc((bs.n ? bs.n : 1) * sizeof *TV);
+    if (!TCM || !TV)
         goto fail;
     for (uint32_t t = 0; t < bs.n; t++)
         TCM[t] = tri_corners(&bs.t[t]);
-    set_cmask(E_SHARP, 65536);
-    set_cmask(E_CTX, NCTX);
-    set_cmask(E_UB, nub);
-    T_SHARP = (cuberille_table){E_SHARP, bs.t, bs.n, E_CTX, NCTX, E_UB, nub, TCM, {{0}}};
-    T_DMC = (cuberille_table){E_DMC, bd.t, bd.n, NULL, 0, NULL, 0, NULL, {{0}}};
+    if (!set_cmask(E_SHARP, 65536, bs.t) || !set_cmask(E_CTX, NCTX, bs.t) || !set_cmask(E_UB, nub, bs.t))
+        goto fail;
+    T_SHARP = (cuberille_table){E_SHARP, bs.t, bs.n, E_CTX, NCTX, E_UB, nub, TCM, (const uint8_t(*)[3])TV, {{0}}};
+    T_DMC = (cuberille_table){E_DMC, bd.t, bd.n, NULL, 0, NULL, 0, NULL, NULL, {{0}}};
     for (int f = 0; f < 6; f++)
         for (int k = 0; k < 4; k++)
             T_SHARP.fc[f][k] = T_DMC.fc[f][k] = (uint8_t)face_corner[f][k];
@@ -597,10 +624,12 @@ fail:
     free(E_CTX);
     free(E_UB);
     free(TCM);
+    free(TV);
     free(bs.t);
     free(bd.t);
     E_SHARP = E_DMC = E_CTX = E_UB = NULL;
     TCM = NULL;
+    TV = NULL;
 }
 
 const cuberille_table *cuberille_table_sharp(void)

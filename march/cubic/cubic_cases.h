@@ -58,6 +58,8 @@ typedef struct cuberille_table {
     const ct_entry *ub;  /* sharp: thin-arm variants (ct_entry.ub) */
     uint32_t nub;
     const uint8_t *tcm;  /* sharp: per pool triangle, the corners among its vertices */
+    const uint8_t (*tv)[3]; /* sharp: per pool triangle, its vertices: corner 0..7, or 8 + the
+                             * index of the centre among its entry's distinct centres (< 4) */
     uint8_t fc[6][4];    /* corners of face f, counter-clockwise seen from outside */
 } cuberille_table;
 

@@ -18,6 +18,7 @@
  * anchor - 1 .. anchor + 1 (the split of its corners), hence on O at anchor - 5 .. anchor + 6:
  * reach 6. The output of a cell does not depend on the box it is marched in.
  */
+#include <string.h>
 #include "march/cubic/cubic_bits.h"
 #include "march/cubic/cubic_march.h"
 #include "march/cubic/cubic_cases.h"
@@ -32,7 +33,8 @@ enum {
     SHARP_TYZ = 64,
     SHARP_ROWS = (SHARP_TYZ + PAD_LO + PAD_HI) * (SHARP_TYZ + PAD_LO + PAD_HI),
     EXT_ROWS = (SHARP_TYZ + 2) * (SHARP_TYZ + 2), /* anchor rows of a tile and one around it */
-    SHARP_WORDS = 3 * SHARP_ROWS + EXT_ROWS + EXT_ROWS * 64
+    VTX_ROWS = (SHARP_TYZ + 1) * (SHARP_TYZ + 1),  /* lattice-point rows of a tile's cuberilles */
+    SHARP_WORDS = 3 * SHARP_ROWS + EXT_ROWS + 2 * VTX_ROWS + EXT_ROWS * 64
 };
 
 /* The emptiness byte (cubic_cases.h) of the cuberille at bit i of anchor row `row`: bit
@@ -122,7 +124,8 @@ static int sharp_tile(const grid_t *g, const int lo[3], const int hi[3], tri_sou
         dim[a] = hi[a] - lo[a] + PAD_LO + PAD_HI;
     }
     uint64_t *o = scratch, *s1 = o + SHARP_ROWS, *s = s1 + SHARP_ROWS, *emask = s + SHARP_ROWS;
-    const ct_entry **ent = (const ct_entry **)(void *)(emask + EXT_ROWS);
+    uint64_t *vdone = emask + EXT_ROWS, *vsplit = vdone + VTX_ROWS; /* lattice points examined, split */
+    const ct_entry **ent = (const ct_entry **)(void *)(vsplit + VTX_ROWS);
     if (cubic_gather_bits(g, plo, dim, o) != CB_MIXED)
         return 0; /* all background or all object: no cuberille has a patch */
     sharp_boundary_rows(o, dim, s1, s);
@@ -141,6 +144,8 @@ static int sharp_tile(const grid_t *g, const int lo[3], const int hi[3], tri_sou
             }
         }
     int16_t off[8][CS_MAXT][3]; /* per corner, the offsets of its copies (cs_split) */
+    const int vy = hi[1] - lo[1] + 1;
+    memset(vdone, 0, (size_t)vy * (size_t)(hi[2] - lo[2] + 1) * sizeof *vdone);
     for (int z = lo[2]; z < hi[2]; z++)
         for (int y = lo[1]; y < hi[1]; y++) {
             const long row = (long)(z - plo[2]) * ny + (y - plo[1]), er = (long)(z - lo[2] + 1) * ey + (y - lo[1] + 1);
@@ -164,6 +169,10 @@ static int sharp_tile(const grid_t *g, const int lo[3], const int hi[3], tri_sou
                 unsigned split = 0;
                 for (unsigned cm = e->cmask; cm; cm &= cm - 1) {
                     const int k = __builtin_ctz(cm);
+                    const long vr = (long)(z - lo[2] + (k >> 2 & 1)) * vy + (y - lo[1] + (k >> 1 & 1));
+                    const uint64_t vb = 1ull << (i + (k & 1));
+                    if ((vdone[vr] & vb) && !(vsplit[vr] & vb))
+                        continue; /* one disc, decided by an earlier cuberille */
                     const ct_entry *cells[8];
                     for (int ci = 0; ci < 8; ci++) {
                         const int dx = (k & 1) + (ci & 1) - 1, dy = (k >> 1 & 1) + (ci >> 1 & 1) - 1,
@@ -171,7 +180,11 @@ static int sharp_tile(const grid_t *g, const int lo[3], const int hi[3], tri_sou
                         const long r2 = er + (long)dz * ey + dy;
                         cells[ci] = emask[r2] >> (i + dx) & 1 ? ent[r2 * 64 + i + dx] : NULL;
                     }
-                    if (cs_split(tb, cells, 7 - k, off[k]))
+                    if (!(vdone[vr] & vb)) {
+                        vdone[vr] |= vb;
+                        vsplit[vr] = (vsplit[vr] & ~vb) | (cs_one_disc(tb, cells) ? 0 : vb);
+                    }
+                    if ((vsplit[vr] & vb) && cs_split(tb, cells, 7 - k, off[k]))
                         split |= 1u << k;
                 }
                 if (split ? emit_split(out, tb, e, x, y, z, split, off) : cubic_emit(out, tb, e, x, y, z))

@@ -8,10 +8,12 @@
  * lattice edge sort alike) and each triangle using the edge forwards is paired with the next
  * one using it backwards in the direction of its normal, across the background wedge between
  * them. The orbits of the successor are p's discs; each gets a copy of p moved by CS_DELTA
- * (max norm) towards the sum of its link vertices.
+ * (max norm) along CS_TILT * (the sum of its link vertices) + (the sum of its triangles'
+ * normals u x w).
  */
 #include "march/cubic/cubic_split.h"
 #include <stdlib.h>
+#include <string.h>
 #include "mesh/mesh.h"
 
 typedef struct lt {
@@ -200,6 +202,48 @@ static int pair_at(const lt *L, int n, int t)
     return -1;
 }
 
+/* link vertices as small codes: the lattice point p + d, d in {-1,0,1}^3, is 13 + d.x + 3 d.y +
+ * 9 d.z; centre c (< 4) of cuberille ci is 27 + 4 ci + c */
+int cs_one_disc(const cuberille_table *tb, const ct_entry *const cells[8])
+{
+    uint8_t succ[64];
+    memset(succ, 0xff, sizeof succ);
+    int n = 0, first = -1;
+    for (int ci = 0; ci < 8; ci++) {
+        const ct_entry *e = cells[ci];
+        const int k = 7 - ci;
+        if (!e || !(e->cmask >> k & 1))
+            continue;
+        for (uint32_t t = e->first; t < e->first + e->n; t++) {
+            if (!(tb->tcm[t] >> k & 1))
+                continue;
+            const uint8_t *tv = tb->tv[t];
+            const int j0 = tv[0] == k ? 0 : tv[1] == k ? 1 : 2;
+            int c[2];
+            for (int h = 0; h < 2; h++) {
+                const int v = tv[(j0 + 1 + h) % 3];
+                c[h] = v < 8 ? 13 + ((v & 1) - (k & 1)) + 3 * ((v >> 1 & 1) - (k >> 1 & 1)) + 9 * ((v >> 2 & 1) - (k >> 2 & 1))
+                             : 27 + 4 * ci + (v - 8);
+            }
+            if (succ[c[0]] != 0xff)
+                return 0;
+            succ[c[0]] = (uint8_t)c[1];
+            first = c[0];
+            n++;
+        }
+    }
+    if (first < 0)
+        return 1;
+    int len = 0, c = first;
+    do {
+        c = succ[c];
+        if (c == 0xff)
+            return 0;
+        len++;
+    } while (c != first && len <= n);
+    return len == n;
+}
+
 int cs_split(const cuberille_table *tb, const ct_entry *const cells[8], int me, int16_t (*off)[3])
 {
     lt L[CS_MAXT];
@@ -245,9 +289,8 @@ int cs_split(const cuberille_table *tb, const ct_entry *const cells[8], int me, 
                 nr[1] += (int64_t)u[2] * w[0] - (int64_t)u[0] * w[2];
                 nr[2] += (int64_t)u[0] * w[1] - (int64_t)u[1] * w[0];
             }
-        if (!s[0] && !s[1] && !s[2]) /* a flat disc: along its normal, into the background */
-            for (int a = 0; a < 3; a++)
-                s[a] = nr[a];
+        for (int a = 0; a < 3; a++) /* towards the link's sum, tilted by the normals' */
+            s[a] = s[a] * CS_TILT + nr[a];
         for (int a = 0; a < 3; a++)
             if ((s[a] < 0 ? -s[a] : s[a]) > mx)
                 mx = s[a] < 0 ? -s[a] : s[a];

@@ -544,6 +544,47 @@ static void test_random_volumes(void **unused)
 }
 
 /* a flip at p changes only cells anchored within reach of p */
+/* a one-point-thick plate z = 0 over [0,10)^2, framed on two sides by a thick L (x < 3 or
+ * y < 3, z in [0,4)): the plate's two sheets are coincident, the edges between them in 4
+ * triangles, until the split (docs/sharp-boundary.md, "Split lattice points") separates them
+ * along their normals */
+static int framed_plate_fn(int x, int y, int z)
+{
+    if (x < 0 || x >= 10 || y < 0 || y >= 10 || z < 0)
+        return 0;
+    return (x < 3 || y < 3) ? z < 4 : z == 0;
+}
+
+static void test_split_plate(void **unused)
+{
+    (void)unused;
+    grid_t *g = grid_from(framed_plate_fn, -6, 16);
+    mesh ms;
+    assert_int_equal(march_full(g, &EXTRACTOR_SHARP, &ms, NULL), 0);
+    check_closed(&ms, 2, 1);
+    assert_true(signed_volume(&ms) > 0);
+    /* the copies: off the lattice by at most 9 key units, and the two sheets of the plate's
+     * inner points apart in z (one above, one below the plane z = 0) */
+    int above = 0, below = 0;
+    for (uint32_t i = 0; i < ms.nv; i++) {
+        const vkey k = ms.v[i];
+        if (is_integral(k))
+            continue;
+        const int dx = k.x - VKEY_DEN * (int)lround((double)k.x / VKEY_DEN), dy = k.y - VKEY_DEN * (int)lround((double)k.y / VKEY_DEN),
+                  dz = k.z - VKEY_DEN * (int)lround((double)k.z / VKEY_DEN);
+        if (abs(dx) > 9 || abs(dy) > 9 || abs(dz) > 9)
+            continue; /* a centre vertex */
+        if (k.x > 4 * VKEY_DEN && k.y > 4 * VKEY_DEN && abs(k.z) <= 9) {
+            above += dz > 0;
+            below += dz < 0;
+        }
+    }
+    printf("framed plate: %u triangles, inner plate points split %d above, %d below\n", ms.nt, above, below);
+    assert_true(above > 0 && above == below);
+    mesh_free(&ms);
+    grid_free(g);
+}
+
 static void test_reach(void **unused)
 {
     (void)unused;
@@ -1009,8 +1050,8 @@ static int cmp_tri9(const void *x, const void *y)
  * from the lexicographically smaller end, ties backwards first and then by the third vertex;
  * brackets matched: a forward triangle with the next backward one in increasing angle). Each
  * class is a disc; with two or more, every disc gets a copy of p moved by 8 key units (max
- * norm, truncated) towards the sum of its link vertices (if that is 0: along the sum of its
- * triangles' normals), later discs one step further in x while they meet an earlier copy. ---- */
+ * norm, truncated) along 3360 x (the sum of its link vertices) + (the sum of its triangles'
+ * normals), later discs one step further in x while they meet an earlier copy. ---- */
 typedef struct vinc { vkey p; uint32_t t; } vinc;
 static int cmp_vinc(const void *x, const void *y)
 {
@@ -1164,8 +1205,8 @@ static uint64_t split_by_definition(const tri_soup *all, const uint8_t *inner, t
                             nrm[a] += u[(a + 1) % 3] * w[(a + 2) % 3] - u[(a + 2) % 3] * w[(a + 1) % 3];
                         }
                     }
-                if (!sum[0] && !sum[1] && !sum[2])
-                    memcpy(sum, nrm, sizeof sum);
+                for (int a = 0; a < 3; a++)
+                    sum[a] = sum[a] * 4 * VKEY_DEN + nrm[a];
                 for (int a = 0; a < 3; a++)
                     if (llabs(sum[a]) > mx)
                         mx = llabs(sum[a]);
@@ -1362,6 +1403,7 @@ int main(void)
         cmocka_unit_test(test_lshape_staircase_corner),
         cmocka_unit_test(test_balls_tori),
         cmocka_unit_test(test_random_volumes),
+        cmocka_unit_test(test_split_plate),
         cmocka_unit_test(test_reach),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
