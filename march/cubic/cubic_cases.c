@@ -553,8 +553,10 @@ static void build_all(void)
                 E_SHARP[idx].flags = ct_is_tetra(occ) ? CT_P7 : CT_P8;
                 continue;
             }
-            if (ct_build_p9(&bs, occ, &E_SHARP[idx]))
+            if (ct_build_p9(&bs, occ, &E_SHARP[idx])) {
+                E_SHARP[idx].diag = (uint8_t)diagonal_faces(occ); /* for its variants with a thin face */
                 continue;
+            }
         }
         unsigned unused;
         E_SHARP[idx].diag = (uint8_t)diagonal_faces(occ);
@@ -588,11 +590,17 @@ static void build_all(void)
         for (unsigned j = 1; j < nv; j++) {
             unsigned u = ct_pdep(j, vm), unused;
             ct_entry *e = &E_UB[nub++];
+            if ((E_SHARP[idx].flags & CT_P9) && !(u & el)) {
+                *e = E_SHARP[idx]; /* P9 claiming a bridge, no thin face: P9's own patch */
+                e->ub = 0;
+                e->diag = e->elig = 0;
+                continue;
+            }
             e->first = bs.n;
             e->flags = (uint8_t)build_cell(&bs, MODE_SHARP, occ, sb, u & el, u & dg, &unused);
             e->n = (uint16_t)(bs.n - e->first);
             e->dface = (uint8_t)unused;
-            if (E_SHARP[idx].flags & (CT_P7 | CT_P8 | CT_P9))
+            if (E_SHARP[idx].flags & (CT_P7 | CT_P8))
                 e->dface = (uint8_t)diagonal_faces(occ); /* a compound configuration with a thin arm */
         }
     }

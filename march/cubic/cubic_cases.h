@@ -81,6 +81,29 @@ static inline unsigned ct_pext(unsigned v, unsigned mask)
     return r;
 }
 
+/* the diagonal-face rule's claim (ct_claim_faces) of face g by the cuberille anchored at
+ * anchor + c, |c| <= 1 on one axis, with every point read by occ_at */
+static inline int ct_claims_at(const int c[3], int g, int (*occ_at)(const void *ctx, int dx, int dy, int dz),
+                               const void *ctx)
+{
+    const int ga = g >> 1, gs = g & 1;
+    int on = 0, onm = 0, own = 0, across = 0;
+    for (int k = 0; k < 8; k++) {
+        int d[3] = {c[0] + (k & 1), c[1] + (k >> 1 & 1), c[2] + (k >> 2 & 1)};
+        const int b = occ_at(ctx, d[0], d[1], d[2]) != 0;
+        if ((k >> ga & 1) == gs) {
+            on += b;
+            onm |= b << k;
+            d[ga] += gs ? 1 : -1;
+            across += occ_at(ctx, d[0], d[1], d[2]) != 0;
+        } else
+            own += b;
+    }
+    if (on != 2 || __builtin_popcount((unsigned)(__builtin_ctz((unsigned)onm) ^ (31 - __builtin_clz((unsigned)onm)))) != 2)
+        return 0;
+    return own > across || (own == across && own > 0 && gs == 0);
+}
+
 /* The thin-arm rule (docs/sharp-boundary.md): a face f in elig has object corners p1, rc, p3
  * (rc the right angle, in S) and background w = p1 + p3 - rc. Its diagonal p1-p3 is unblocked
  * when an arm is one point thin across the face: when p3 + (rc - p1) or p1 + (rc - p3), the
@@ -102,8 +125,21 @@ static inline unsigned ct_thin_faces(const cuberille_table *tb, unsigned elig, u
             q1[a] = r + d3 - d1;
             q2[a] = r + d1 - d3;
         }
-        if (!occ_at(ctx, q1[0], q1[1], q1[2]) || !occ_at(ctx, q2[0], q2[1], q2[2]))
+        if (!occ_at(ctx, q1[0], q1[1], q1[2]) || !occ_at(ctx, q2[0], q2[1], q2[2])) {
             u |= 1u << f;
+            continue;
+        }
+        /* the bridge rule: unblocked when a cuberille sharing f claims the diagonal face g
+         * through the edge p-w (p = p1 or p3, w the missing corner) */
+        const int w = tb->fc[f][k], a = f >> 1;
+        for (int h = 0; h < 2 && !(u >> f & 1); h++) {
+            const int pp = h ? p3 : p1, b = __builtin_ctz((unsigned)(pp ^ w)), cx = 3 - a - b;
+            const int g = 2 * cx + (pp >> cx & 1);
+            int c0[3] = {0, 0, 0}, c1[3] = {0, 0, 0};
+            c1[a] = (f & 1) ? 1 : -1;
+            if (ct_claims_at(c0, g, occ_at, ctx) || ct_claims_at(c1, g, occ_at, ctx))
+                u |= 1u << f;
+        }
     }
     return u;
 }

@@ -106,6 +106,10 @@ static void emit_entry(const cuberille_table *tb, unsigned idx, unsigned eb, int
 /* The thin-arm faces of the cuberille anchored at (x,y,z) from the rule's text: a face with
  * exactly 3 object corners whose right-angle corner rc (diagonal to the missing one) is in S,
  * and p3 + (rc - p1) or p1 + (rc - p3) (p1, p3 its other corners) background. */
+static unsigned claim_by_definition(int (*O)(const void *, int, int, int), const void *ctx, int x, int y, int z,
+                                    unsigned o);
+/* ... or (the bridge rule) when one of the two cuberilles sharing the face claims the diagonal
+ * face through the edge from the missing corner to one of the face's two acute corners */
 static unsigned thin_by_definition(int (*O)(const void *, int, int, int), const void *ctx, int x, int y, int z,
                                    unsigned o, unsigned sb)
 {
@@ -132,6 +136,19 @@ static unsigned thin_by_definition(int (*O)(const void *, int, int, int), const 
             for (int d = 0; d < 3; d++)
                 q[d] = (p[i] >> d & 1) + (rc >> d & 1) - (p[1 - i] >> d & 1);
             if (!O(ctx, x + q[0], y + q[1], z + q[2]))
+                u |= 1u << f;
+        }
+        const int nb[3] = {x + (a == 0) * (f & 1 ? 1 : -1), y + (a == 1) * (f & 1 ? 1 : -1), z + (a == 2) * (f & 1 ? 1 : -1)};
+        unsigned onb = 0;
+        for (int k = 0; k < 8; k++)
+            onb |= (unsigned)(O(ctx, nb[0] + (k & 1), nb[1] + (k >> 1 & 1), nb[2] + (k >> 2 & 1)) != 0) << k;
+        const unsigned claims = claim_by_definition(O, ctx, x, y, z, o) | claim_by_definition(O, ctx, nb[0], nb[1], nb[2], onb);
+        for (int i = 0; i < 2; i++) {
+            int b = 0;
+            while (((p[i] ^ miss) >> b & 1) == 0)
+                b++;
+            const int cax = 3 - a - b, g = 2 * cax + (p[i] >> cax & 1);
+            if (claims >> g & 1)
                 u |= 1u << f;
         }
     }
@@ -958,10 +975,10 @@ static void test_p7_p8_p9_objects(void **unused)
 
 /* unmapped, recomputed point by point. A cuberille counts when some face f holds just two
  * diagonal object corners p, q, the neighbour across f is not empty, and
- * - it is P7/P8/P9 (S = O) with a thin face (the regular construction, which never uses a
+ * - it is P7/P8 (S = O) with a thin face (the regular construction, which never uses a
  *   diagonal), or
- * - it is regular and claims f (claim_by_definition), yet none of its triangles has both p
- *   and q as vertices (the bridge is not in its surface). */
+ * - it is regular, or P9 with a thin face, and claims f (claim_by_definition), yet none of its
+ *   triangles has both p and q as vertices (the bridge is not in its surface). */
 static uint64_t unmapped_by_definition(const grid_t *g, const int lo[3], const int hi[3])
 {
     const cuberille_table *tb = cuberille_table_sharp();
@@ -990,18 +1007,20 @@ static uint64_t unmapped_by_definition(const grid_t *g, const int lo[3], const i
                 }
                 if (!o || o == 255)
                     continue;
-                const int comp = sb == o && (o == 0x96u || o == 0x69u || is_p8(o) || is_p9(o));
+                /* P7/P8 with a thin face: the regular construction, every diagonal path kept
+                 * unused; P9 with a thin face: the regular construction with its claims */
+                const int p78 = sb == o && (o == 0x96u || o == 0x69u || is_p8(o)), comp = p78 || (sb == o && is_p9(o));
                 const unsigned th = thin_by_definition(dense_occ, &dd, x, y, z, o, sb);
                 if (comp && !th)
                     continue;
-                const unsigned cl = comp ? 0 : claim_by_definition(dense_occ, &dd, x, y, z, o);
+                const unsigned cl = p78 ? 0 : claim_by_definition(dense_occ, &dd, x, y, z, o);
                 const ct_entry *e = ct_lookup2(tb, o | sb << 8, 0, th | cl);
                 int bad = 0;
                 for (int fc = 0; fc < 6 && !bad; fc++) {
                     unsigned on = o & face_mask(fc);
                     if (__builtin_popcount(on) != 2 || __builtin_popcount((unsigned)(__builtin_ctz(on) ^ (31 - __builtin_clz(on)))) != 2)
                         continue;
-                    if (!comp && !(cl >> fc & 1))
+                    if (!p78 && !(cl >> fc & 1))
                         continue;
                     int a = fc / 2, sd = fc & 1, any = 0;
                     for (int j = 0; j < 4; j++) {
@@ -1014,7 +1033,7 @@ static uint64_t unmapped_by_definition(const grid_t *g, const int lo[3], const i
                     if (!any)
                         continue;
                     int used = 0, cp = __builtin_ctz(on), cq = 31 - __builtin_clz(on);
-                    for (uint32_t t = e->first; !comp && t < e->first + e->n && !used; t++) {
+                    for (uint32_t t = e->first; !p78 && t < e->first + e->n && !used; t++) {
                         int hp = 0, hq = 0;
                         for (int k = 0; k < 3; k++) {
                             const int16_t *v = tb->t[t].v[k];

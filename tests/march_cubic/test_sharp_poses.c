@@ -144,16 +144,11 @@ static void test_random_poses(void **unused)
            "triangles on those sharp %llu dmc %llu\n",
            n, dmc_ok, sharp_manifold, sharp_ok, (unsigned long long)tri_s, (unsigned long long)tri_d);
     assert_true(dmc_ok >= n * 3 / 4); /* the property must not hold vacuously */
-    /* The full property (bad == 0) does not hold yet: 3 poses keep `unmapped` > 0 (a claimed
-     * diagonal bridge no curve takes; docs/sharp-boundary.md). Measured: 24 of 100 manifold
-     * before the thin-arm rule (2 with unmapped 0), 65 after (17), 66 with the diagonal-face
-     * rule (64), 73 with thin components spanned (70), 100 with split lattice points (97).
-     * This is a ratchet: it may only go up. */
-    (void)bad;
-    if (n == 100) {
-        assert_int_equal(sharp_manifold, 100);
-        assert_true(sharp_ok >= 97);
-    }
+    /* Measured: 24 of 100 manifold before the thin-arm rule (2 with unmapped 0), 65 after (17),
+     * 66 with the diagonal-face rule (64), 73 with thin components spanned (70), 100 with split
+     * lattice points (97), 100 (99) with the bridge rule, 100 (100) with P9's claims. The full
+     * property: every pose where dmc is a closed manifold. */
+    assert_int_equal(bad, 0);
 }
 
 int main(void)
