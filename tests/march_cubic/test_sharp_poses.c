@@ -1,7 +1,8 @@
 /* Issue 13's property: rotated and offset boxes, L-shapes and staircases at random poses.
  * Wherever dmc's mesh of the voxels is a closed manifold, sharp's is one too, with the same
  * Euler characteristic and one component, `unmapped` is 0, and sharp needs no more triangles
- * than dmc. FCCMESH_SHARP_POSES_VERBOSE=1 prints every pose and its counts. */
+ * than dmc. FCCMESH_SHARP_POSES_VERBOSE=1 prints every pose and its counts;
+ * FCCMESH_SHARP_POSES_N=k runs k poses (the first 100 are the asserted ones) and only reports. */
 #include <stdarg.h>
 #include <stddef.h>
 #include <setjmp.h>
@@ -99,17 +100,23 @@ static int closed_manifold(const mesh_topology *t) { return t->manifold && t->or
 static void test_random_poses(void **unused)
 {
     (void)unused;
-    const int n = env_on("FCCMESH_SANITIZED") ? 20 : 100, verbose = env_on("FCCMESH_SHARP_POSES_VERBOSE");
+    const char *more = getenv("FCCMESH_SHARP_POSES_N"); /* a longer run, to measure (not asserted) */
+    const int n = more ? atoi(more) : env_on("FCCMESH_SANITIZED") ? 20 : 100,
+              verbose = env_on("FCCMESH_SHARP_POSES_VERBOSE");
     int dmc_ok = 0, sharp_ok = 0, sharp_manifold = 0, bad = 0;
     uint64_t tri_s = 0, tri_d = 0;
     for (int i = 0; i < n; i++) {
         pose s;
         s.kind = i % NKIND;
+        /* the draws in a fixed order (an argument list or a sum leaves it to the compiler:
+         * clang and gcc drew different poses); this is the order gcc used for the figures */
         for (int a = 0; a < 3; a++) {
             s.h[a] = 3.5 + 4.5 * urand();
-            s.c[a] = 0.5 * (int)(rnd() % 16) + urand();
+            const int half = (int)(rnd() % 16);
+            s.c[a] = 0.5 * half + urand();
         }
-        rotation(2 * M_PI * urand(), 2 * M_PI * urand(), 2 * M_PI * urand(), s.rot);
+        const double az = 2 * M_PI * urand(), ay = 2 * M_PI * urand(), ax = 2 * M_PI * urand();
+        rotation(ax, ay, az, s.rot);
         grid_t *g = digitise(&s);
         mesh ms, md;
         march_stats st = {0};
@@ -148,7 +155,8 @@ static void test_random_poses(void **unused)
      * 66 with the diagonal-face rule (64), 73 with thin components spanned (70), 100 with split
      * lattice points (97), 100 (99) with the bridge rule, 100 (100) with P9's claims. The full
      * property: every pose where dmc is a closed manifold. */
-    assert_int_equal(bad, 0);
+    if (!more)
+        assert_int_equal(bad, 0);
 }
 
 int main(void)
