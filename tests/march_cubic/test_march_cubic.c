@@ -17,6 +17,7 @@
 #include "march/extractor.h"
 #include "mesh/mesh_topology.h"
 #include "march/cubic/cubic_sharp_boundary.h"
+#include "march/cubic/cubic_split.h"
 #include "sim/shape.h"
 
 extern const extractor EXTRACTOR_SHARP, EXTRACTOR_DMC;
@@ -1108,9 +1109,13 @@ static int64_t gcd_ll(int64_t a, int64_t b)
     return b ? gcd_ll(b, a % b) : a;
 }
 
-/* out = the triangles of all with inner[t] set, lattice points split; returns the points split */
-static uint64_t split_by_definition(const tri_soup *all, const uint8_t *inner, tri_soup *out)
+/* out = the triangles of all with inner[t] set, lattice points split; returns the points split.
+ * disc_p / disc_one (room for 3 all->n) get each lattice point with an inner triangle and
+ * whether its triangles are one disc (every edge at it in two, one class). */
+static uint64_t split_by_definition(const tri_soup *all, const uint8_t *inner, tri_soup *out, vkey *disc_p,
+                                    uint8_t *disc_one, size_t *ndisc)
 {
+    *ndisc = 0;
     size_t nv = 0;
     vinc *vi = malloc((3 * all->n + 1) * sizeof *vi);
     int32_t(*off)[3][3] = calloc(all->n + 1, sizeof *off);
@@ -1209,6 +1214,12 @@ static uint64_t split_by_definition(const tri_soup *all, const uint8_t *inner, t
             if (comp[r] < 0)
                 comp[r] = nc++;
         }
+        int distinct = 1;
+        for (int i = 0; i < n; i++)
+            for (int h = 0; h < i; h++)
+                distinct &= !vkey_eq(A[h], A[i]);
+        disc_p[*ndisc] = p;
+        disc_one[(*ndisc)++] = (uint8_t)(ok && nc == 1 && distinct);
         if (ok && nc >= 2) {
             nsplit++;
             int32_t dl[64][3];
@@ -1271,7 +1282,7 @@ static void test_march_equals_definition(void **unused)
     const cuberille_table *tb = cuberille_table_sharp();
     assert_non_null(tb);
     int reps = sanitized() ? 4 : 24;
-    uint64_t compound = 0, thin_cells = 0, claim_cells = 0, splits = 0;
+    uint64_t compound = 0, thin_cells = 0, claim_cells = 0, splits = 0, discs_one = 0, discs_not = 0;
     for (int r = 0; r < reps; r++) {
         grid_t *g = grid_new(LATTICE_CUBIC, NULL);
         int fill = 5 + (int)(rnd() % 46), w = 12;
@@ -1293,6 +1304,9 @@ static void test_march_equals_definition(void **unused)
         tri_soup a = {0}, b = {0}, all = {0};
         uint8_t *inner = NULL;
         size_t ninner = 0;
+        const int E[3] = {hi[0] - lo[0] + 2, hi[1] - lo[1] + 2, hi[2] - lo[2] + 2};
+        const ct_entry **ents = calloc((size_t)E[0] * E[1] * E[2], sizeof *ents);
+        assert_non_null(ents);
         /* the cells of the box and one layer round it: the split of a corner reads all 8
          * cells at it */
         for (int z = lo[2] - 1; z <= hi[2]; z++)
@@ -1326,6 +1340,8 @@ static void test_march_equals_definition(void **unused)
                         claim_cells += cl != 0;
                     }
                     const size_t before = all.n;
+                    ents[((size_t)(z - lo[2] + 1) * E[1] + (y - lo[1] + 1)) * E[0] + (x - lo[0] + 1)] =
+                        ct_lookup2(tb, o | sb << 8, eb, th | cl);
                     emit_entry_thin(tb, o | sb << 8, eb, th | cl, x, y, z, &all);
                     if (all.n > ninner) {
                         ninner = 2 * all.n + 64;
@@ -1335,7 +1351,26 @@ static void test_march_equals_definition(void **unused)
                     for (size_t t = before; t < all.n; t++)
                         inner[t] = (uint8_t)in_box;
                 }
-        splits += split_by_definition(&all, inner, &a);
+        vkey *disc_p = malloc((3 * all.n + 1) * sizeof *disc_p);
+        uint8_t *disc_one = malloc(3 * all.n + 1);
+        size_t ndisc = 0;
+        assert_true(disc_p && disc_one);
+        splits += split_by_definition(&all, inner, &a, disc_p, disc_one, &ndisc);
+        /* the extractor's quick test (cs_one_disc) answers exactly "one disc" */
+        for (size_t i = 0; i < ndisc; i++) {
+            const ct_entry *cells[8];
+            for (int ci = 0; ci < 8; ci++) {
+                const int q[3] = {disc_p[i].x / VKEY_DEN - 1 + (ci & 1), disc_p[i].y / VKEY_DEN - 1 + (ci >> 1 & 1),
+                                  disc_p[i].z / VKEY_DEN - 1 + (ci >> 2 & 1)};
+                cells[ci] = ents[((size_t)(q[2] - lo[2] + 1) * E[1] + (q[1] - lo[1] + 1)) * E[0] + (q[0] - lo[0] + 1)];
+            }
+            assert_int_equal(cs_one_disc(tb, cells), disc_one[i]);
+            discs_one += disc_one[i];
+            discs_not += !disc_one[i];
+        }
+        free(disc_p);
+        free(disc_one);
+        free(ents);
         soup_free(&all);
         free(inner);
         assert_int_equal(EXTRACTOR_SHARP.march_box(g, lo, hi, &b, NULL), 0);
@@ -1354,8 +1389,10 @@ static void test_march_equals_definition(void **unused)
     assert_true(compound > 0);
     assert_true(thin_cells > 0);
     assert_true(claim_cells > 0);
-    printf("equals definition: %llu lattice points split\n", (unsigned long long)splits);
+    printf("equals definition: %llu lattice points split; quick test: %llu one disc, %llu not\n",
+           (unsigned long long)splits, (unsigned long long)discs_one, (unsigned long long)discs_not);
     assert_true(splits > 0);
+    assert_true(discs_one > 0 && discs_not >= splits); /* a split point is never one disc */
 }
 
 static int edge_cubes_fn(int x, int y, int z)
