@@ -437,6 +437,60 @@ static unsigned build_cell(ct_builder *b, int mode, unsigned occ, unsigned sb, u
 
 static cuberille_table T_SHARP, T_DMC;
 static ct_entry *E_SHARP, *E_DMC, *E_CTX, *E_UB;
+static uint8_t *TCM;
+static uint8_t (*TV)[3];
+
+/* corners among a pool triangle's vertices (a vertex at a corner has every coordinate 0 or
+ * VKEY_DEN); an entry's cmask is the union over its triangles */
+static uint8_t tri_corners(const ct_tri *t)
+{
+    unsigned m = 0;
+    for (int j = 0; j < 3; j++) {
+        int c = 0, ok = 1;
+        for (int a = 0; a < 3; a++) {
+            ok &= t->v[j][a] == 0 || t->v[j][a] == VKEY_DEN;
+            c |= (t->v[j][a] == VKEY_DEN) << a;
+        }
+        if (ok)
+            m |= 1u << c;
+    }
+    return (uint8_t)m;
+}
+/* cmask and the vertex codes TV of every entry's triangles; 0 if an entry has more than 4
+ * distinct centres */
+static int set_cmask(ct_entry *e, size_t n, const ct_tri *pool)
+{
+    for (size_t i = 0; i < n; i++) {
+        unsigned m = 0;
+        int nc = 0;
+        const int16_t *cen[4];
+        for (uint32_t t = e[i].first; t < e[i].first + e[i].n; t++) {
+            m |= TCM[t];
+            for (int j = 0; j < 3; j++) {
+                const int16_t *v = pool[t].v[j];
+                int c = 0, corner = 1;
+                for (int a = 0; a < 3; a++) {
+                    corner &= v[a] == 0 || v[a] == VKEY_DEN;
+                    c |= (v[a] == VKEY_DEN) << a;
+                }
+                if (!corner) {
+                    c = 0;
+                    while (c < nc && memcmp(cen[c], v, 3 * sizeof *v))
+                        c++;
+                    if (c == nc) {
+                        if (nc == 4)
+                            return 0;
+                        cen[nc++] = v;
+                    }
+                    c += 8;
+                }
+                TV[t][j] = (uint8_t)c;
+            }
+        }
+        e[i].cmask = (uint8_t)m;
+    }
+    return 1;
+}
 
 /* faces with 3 object corners whose right-angle corner is a boundary point: their diagonal is
  * blocked (rule B) unless one of its arms is thin (ct_thin_faces) */
@@ -499,8 +553,10 @@ static void build_all(void)
                 E_SHARP[idx].flags = ct_is_tetra(occ) ? CT_P7 : CT_P8;
                 continue;
             }
-            if (ct_build_p9(&bs, occ, &E_SHARP[idx]))
+            if (ct_build_p9(&bs, occ, &E_SHARP[idx])) {
+                E_SHARP[idx].diag = (uint8_t)diagonal_faces(occ); /* for its variants with a thin face */
                 continue;
+            }
         }
         unsigned unused;
         E_SHARP[idx].diag = (uint8_t)diagonal_faces(occ);
@@ -534,11 +590,17 @@ static void build_all(void)
         for (unsigned j = 1; j < nv; j++) {
             unsigned u = ct_pdep(j, vm), unused;
             ct_entry *e = &E_UB[nub++];
+            if ((E_SHARP[idx].flags & CT_P9) && !(u & el)) {
+                *e = E_SHARP[idx]; /* P9 claiming a bridge, no thin face: P9's own patch */
+                e->ub = 0;
+                e->diag = e->elig = 0;
+                continue;
+            }
             e->first = bs.n;
             e->flags = (uint8_t)build_cell(&bs, MODE_SHARP, occ, sb, u & el, u & dg, &unused);
             e->n = (uint16_t)(bs.n - e->first);
             e->dface = (uint8_t)unused;
-            if (E_SHARP[idx].flags & (CT_P7 | CT_P8 | CT_P9))
+            if (E_SHARP[idx].flags & (CT_P7 | CT_P8))
                 e->dface = (uint8_t)diagonal_faces(occ); /* a compound configuration with a thin arm */
         }
     }
@@ -550,8 +612,16 @@ static void build_all(void)
     }
     if (bs.fail || bd.fail)
         goto fail;
-    T_SHARP = (cuberille_table){E_SHARP, bs.t, bs.n, E_CTX, NCTX, E_UB, nub, {{0}}};
-    T_DMC = (cuberille_table){E_DMC, bd.t, bd.n, NULL, 0, NULL, 0, {{0}}};
+    TCM = malloc(bs.n ? bs.n : 1);
+    TV = malloc((bs.n ? bs.n : 1) * sizeof *TV);
+    if (!TCM || !TV)
+        goto fail;
+    for (uint32_t t = 0; t < bs.n; t++)
+        TCM[t] = tri_corners(&bs.t[t]);
+    if (!set_cmask(E_SHARP, 65536, bs.t) || !set_cmask(E_CTX, NCTX, bs.t) || !set_cmask(E_UB, nub, bs.t))
+        goto fail;
+    T_SHARP = (cuberille_table){E_SHARP, bs.t, bs.n, E_CTX, NCTX, E_UB, nub, TCM, (const uint8_t(*)[3])TV, {{0}}};
+    T_DMC = (cuberille_table){E_DMC, bd.t, bd.n, NULL, 0, NULL, 0, NULL, NULL, {{0}}};
     for (int f = 0; f < 6; f++)
         for (int k = 0; k < 4; k++)
             T_SHARP.fc[f][k] = T_DMC.fc[f][k] = (uint8_t)face_corner[f][k];
@@ -561,9 +631,13 @@ fail:
     free(E_DMC);
     free(E_CTX);
     free(E_UB);
+    free(TCM);
+    free(TV);
     free(bs.t);
     free(bd.t);
     E_SHARP = E_DMC = E_CTX = E_UB = NULL;
+    TCM = NULL;
+    TV = NULL;
 }
 
 const cuberille_table *cuberille_table_sharp(void)
