@@ -208,6 +208,9 @@ static void test_sharp_single_flips(void **unused)
         for (int z = REG_LO; z <= REG_HI; z++)
             for (int y = REG_LO; y <= REG_HI; y++)
                 for (int x = REG_LO; x <= REG_HI; x++) {
+                    /* sanitized (about 20x slower): the chains' axis and a quarter of the rest */
+                    if (sanitized() && !(y == 0 && z == 0) && ((x + 2 * y + 3 * z) & 3))
+                        continue;
                     for (int back = 0; back < 2; back++) {
                         int8_t v = (int8_t)(grid_occupied(g, x, y, z) ? -GRID_LOGODDS_ONE : GRID_LOGODDS_ONE);
                         flip_list_clear(&fl);
