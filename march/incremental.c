@@ -175,35 +175,50 @@ int mesher_note_flips(mesher *m, const flip_list *f)
                             return -1;
     if (r >= GRID_B)
         return 0;
-    /* Flips come in runs inside one block (rows of an update): per flip, its block and a
-     * table lookup; per run, one probe of the pending table. */
-    int err = 0, have = 0;
-    int32_t cur[3] = {0, 0, 0};
-    uint32_t set = 0;
+    int err = 0;
     uint8_t code[GRID_B]; /* local coordinate -> axis code */
     for (int l = 0; l < GRID_B; l++)
         code[l] = (uint8_t)((l < r) | (l >= GRID_B - r) << 1);
-    /* the interior of the current block, where a flip reaches no neighbour: [c*B + r, c*B + B - r) */
-    const uint32_t iw = 2 * r < GRID_B ? (uint32_t)(GRID_B - 2 * r) : 0;
-    int32_t in0[3] = {0, 0, 0};
-    for (size_t i = 0; i < f->n && !err; i++) {
+    /* the last few blocks' sets, so rows that cross the same blocks probe the pending table
+     * only when a block leaves this small cache */
+    enum { MRU = 4 };
+    struct { int32_t b[3]; uint32_t set; } mru[MRU];
+    int nmru = 0, next = 0;
+    /* A run of flips in one x row of one block (what a raster-order update gives) reaches the
+     * union of its flips' neighbour sets: with y and z fixed, the union of their x codes, and
+     * the lowest and highest x of the run carry it. */
+    for (size_t i = 0; i < f->n && !err;) {
         const ipt3 p = f->p[i];
-        if (have && (uint32_t)(p.x - in0[0]) < iw && (uint32_t)(p.y - in0[1]) < iw && (uint32_t)(p.z - in0[2]) < iw)
-            continue; /* the current block is in the set already */
-        const int32_t bx = block_of(p.x), by = block_of(p.y), bz = block_of(p.z);
-        if (!have || bx != cur[0] || by != cur[1] || bz != cur[2]) {
-            if (have)
-                err = pend_add(m, block_id_pack(cur[0], cur[1], cur[2]), set);
-            cur[0] = bx, cur[1] = by, cur[2] = bz;
-            for (int a = 0; a < 3; a++)
-                in0[a] = cur[a] * GRID_B + r;
-            set = 0;
-            have = 1;
+        const int32_t bx = block_of(p.x);
+        int32_t lo = p.x, hi = p.x;
+        size_t j = i + 1;
+        while (j < f->n && f->p[j].y == p.y && f->p[j].z == p.z && block_of(f->p[j].x) == bx) {
+            lo = f->p[j].x < lo ? f->p[j].x : lo;
+            hi = f->p[j].x > hi ? f->p[j].x : hi;
+            j++;
         }
-        set |= NEIGH[code[p.x & (GRID_B - 1)] | code[p.y & (GRID_B - 1)] << 2 | code[p.z & (GRID_B - 1)] << 4];
+        i = j;
+        const int32_t by = block_of(p.y), bz = block_of(p.z);
+        const uint32_t set = NEIGH[(code[lo & (GRID_B - 1)] | code[hi & (GRID_B - 1)]) | code[p.y & (GRID_B - 1)] << 2 |
+                                   code[p.z & (GRID_B - 1)] << 4];
+        int k = 0;
+        while (k < nmru && (mru[k].b[0] != bx || mru[k].b[1] != by || mru[k].b[2] != bz))
+            k++;
+        if (k == nmru) {
+            if (nmru < MRU)
+                nmru++;
+            else { /* the oldest slot leaves the cache for the pending table */
+                k = next;
+                next = (next + 1) % MRU;
+                err = pend_add(m, block_id_pack(mru[k].b[0], mru[k].b[1], mru[k].b[2]), mru[k].set);
+            }
+            mru[k].b[0] = bx, mru[k].b[1] = by, mru[k].b[2] = bz;
+            mru[k].set = 0;
+        }
+        mru[k].set |= set;
     }
-    if (have && !err)
-        err = pend_add(m, block_id_pack(cur[0], cur[1], cur[2]), set);
+    for (int k = 0; k < nmru && !err; k++)
+        err = pend_add(m, block_id_pack(mru[k].b[0], mru[k].b[1], mru[k].b[2]), mru[k].set);
     /* every pending block's reached neighbours are dirty; the table is emptied */
     for (size_t j = 0; j < m->pend_cap && m->npend; j++) {
         if (!m->pend[j].key)
