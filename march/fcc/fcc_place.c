@@ -133,39 +133,41 @@ static vkey place_cube(sampler *s, vkey k)
     return r;
 }
 
-static int fmod840(int32_t x) { return (int)(((x % VKEY_DEN) + VKEY_DEN) % VKEY_DEN); }
-
-static vkey place(sampler *s, vkey k)
+/* The placed key of the centre at half-unit coordinates h (key k = h * VKEY_DEN / 2): the
+ * element's kind from the parities of h - two odd: an nn edge's midpoint; none: a lattice
+ * point (odd: a split diagonal's centre); three: a unit cube's centre. */
+static vkey place_half(sampler *s, int32_t hx, int32_t hy, int32_t hz, vkey k)
 {
-    int r[3] = {fmod840(k.x), fmod840(k.y), fmod840(k.z)};
-    int half = 0, zero = 0;
-    for (int i = 0; i < 3; i++) {
-        half += r[i] == VKEY_DEN / 2;
-        zero += r[i] == 0;
-    }
-    int p[3] = {floor840(k.x), floor840(k.y), floor840(k.z)};
-    if (half == 2 && zero == 1) { /* nn edge midpoint: the pair of even ends */
-        int ax[2], na = 0;
-        for (int i = 0; i < 3; i++)
-            if (r[i])
-                ax[na++] = i;
-        int a[3] = {p[0], p[1], p[2]}, b[3] = {p[0], p[1], p[2]};
-        b[ax[0]]++, b[ax[1]]++;
+    const int odd[3] = {hx & 1, hy & 1, hz & 1}, nodd = odd[0] + odd[1] + odd[2];
+    const int p[3] = {(int)(hx >> 1), (int)(hy >> 1), (int)(hz >> 1)}; /* floor (two's complement) */
+    if (nodd == 2) { /* the pair of even ends */
+        int a[3] = {p[0], p[1], p[2]}, b[3] = {p[0] + odd[0], p[1] + odd[1], p[2] + odd[2]};
         if ((a[0] + a[1] + a[2]) & 1) { /* the other diagonal */
-            a[ax[0]]++;
-            b[ax[0]]--;
+            const int ax0 = odd[0] ? 0 : 1;
+            a[ax0]++;
+            b[ax0]--;
         }
         return place_edge(s, a, b, k);
     }
-    if (zero == 3) { /* an odd point: the split octahedron's diagonal c -+ e_z (tetra) */
+    if (nodd == 0) { /* the split octahedron's diagonal c -+ e_z (tetra) */
         if (!((p[0] + p[1] + p[2]) & 1))
             return k;
-        int a[3] = {p[0], p[1], p[2] - 1}, b[3] = {p[0], p[1], p[2] + 1};
+        const int a[3] = {p[0], p[1], p[2] - 1}, b[3] = {p[0], p[1], p[2] + 1};
         return place_edge(s, a, b, k);
     }
-    if (half == 3)
+    if (nodd == 3)
         return place_cube(s, k);
     return k;
+}
+
+/* Any key: those on the half-unit grid by their centre, the others (rd-e2's quarter points)
+ * stay where they are. */
+static vkey place(sampler *s, vkey k)
+{
+    const int32_t H = VKEY_DEN / 2;
+    if (k.x % H || k.y % H || k.z % H)
+        return k;
+    return place_half(s, k.x / H, k.y / H, k.z / H, k);
 }
 
 vkey fcc_place_key(const grid_t *g, vkey k)
@@ -180,31 +182,7 @@ vkey fcc_place_one(fcc_sampler *s, vkey k) { return s->identity ? k : place(s, k
 vkey fcc_place_half(fcc_sampler *s, int32_t hx, int32_t hy, int32_t hz)
 {
     const vkey k = vkey_make(hx * (VKEY_DEN / 2), hy * (VKEY_DEN / 2), hz * (VKEY_DEN / 2));
-    if (s->identity)
-        return k;
-    /* place()'s cases read off the parities of the half-unit coordinates: two odd - an nn
-     * edge's midpoint, none - a lattice point (odd: a split diagonal's centre), three - a
-     * unit cube's centre */
-    const int odd[3] = {hx & 1, hy & 1, hz & 1}, nodd = odd[0] + odd[1] + odd[2];
-    const int p[3] = {(int)(hx >> 1), (int)(hy >> 1), (int)(hz >> 1)}; /* floor (two's complement) */
-    if (nodd == 2) {
-        int a[3] = {p[0], p[1], p[2]}, b[3] = {p[0] + odd[0], p[1] + odd[1], p[2] + odd[2]};
-        if ((a[0] + a[1] + a[2]) & 1) { /* the other diagonal */
-            const int ax0 = odd[0] ? 0 : 1;
-            a[ax0]++;
-            b[ax0]--;
-        }
-        return place_edge(s, a, b, k);
-    }
-    if (nodd == 0) {
-        if (!((p[0] + p[1] + p[2]) & 1))
-            return k;
-        const int a[3] = {p[0], p[1], p[2] - 1}, b[3] = {p[0], p[1], p[2] + 1};
-        return place_edge(s, a, b, k);
-    }
-    if (nodd == 3)
-        return place_cube(s, k);
-    return k;
+    return s->identity ? k : place_half(s, hx, hy, hz, k);
 }
 
 void fcc_place(const grid_t *g, tri_soup *s, size_t from)
