@@ -74,6 +74,73 @@ static int weld_scratch(const half_box *hb, march_scratch *sc)
     return 0;
 }
 
+/* The march's corner-id frame for hb: origin, strides, the bits to set. */
+static void lin_frame(fcc_lin *l, const half_box *hb, march_scratch *sc)
+{
+    l->n = 0;
+    for (int a = 0; a < 3; a++)
+        l->o[a] = hb->o[a];
+    l->sy = 64 * hb->W;
+    l->sx = l->sy * hb->d[1];
+    l->mask = sc->mask;
+    l->summ = sc->summ;
+}
+
+/* Pass 2 over the touched words below word `end`, in order: each word's first vertex id
+ * (from first on); returns the number of vertices. */
+static uint32_t word_ids(const uint64_t *mask, const uint64_t *summ, size_t nsumm, uint64_t end, uint32_t first,
+                         uint32_t *base)
+{
+    uint32_t n = 0;
+    for (size_t s = 0; s < nsumm; s++)
+        for (uint64_t bits = summ[s]; bits; bits &= bits - 1) {
+            const size_t w = s << 6 | (size_t)__builtin_ctzll(bits);
+            if (w >= end)
+                return n;
+            base[w] = first + n;
+            n += (uint32_t)popc64(mask[w]);
+        }
+    return n;
+}
+
+/* Each vertex of the touched words below `end` placed once, in id order, into v (and its id
+ * noted in idmap, if given, from first on). */
+static void place_words(fcc_sampler *sm, const half_box *hb, const uint64_t *mask, const uint64_t *summ, size_t nsumm,
+                        uint64_t end, vkey *v, uint32_t *idmap, uint32_t first)
+{
+    uint32_t id = first;
+    for (size_t s = 0; s < nsumm; s++)
+        for (uint64_t bits = summ[s]; bits; bits &= bits - 1) {
+            const int64_t w = (int64_t)(s << 6) | __builtin_ctzll(bits), row = w / hb->W;
+            if ((uint64_t)w >= end)
+                return;
+            const int32_t x = (int32_t)(row / hb->d[1] + hb->o[0]), y = (int32_t)(row % hb->d[1] + hb->o[1]);
+            const int64_t z0 = (w % hb->W) * 64 + hb->o[2];
+            for (uint64_t m = mask[w]; m; m &= m - 1) {
+                const int b = __builtin_ctzll(m);
+                if (idmap)
+                    idmap[w << 6 | b] = id;
+                v[id++ - first] = fcc_place_half(sm, x, y, (int32_t)(z0 + b));
+            }
+        }
+}
+
+/* The vertex id of corner c: its word's first id and the bits below it. */
+static inline uint32_t corner_id(const uint32_t *base, const uint64_t *mask, uint32_t c)
+{
+    return base[c >> 6] + (uint32_t)popc64(mask[c >> 6] & ((UINT64_C(1) << (c & 63)) - 1));
+}
+
+/* Clear every touched word and the summary. */
+static void clear_bits(uint64_t *mask, uint64_t *summ, size_t nsumm)
+{
+    for (size_t s = 0; s < nsumm; s++) {
+        for (uint64_t bits = summ[s]; bits; bits &= bits - 1)
+            mask[s << 6 | (size_t)__builtin_ctzll(bits)] = 0;
+        summ[s] = 0;
+    }
+}
+
 /* Passes 2-3 (the march did pass 1: the bits of every corner): out gets the vertices (centre
  * order, placed) and the triangles (march order); the touched bits are cleared. */
 static int weld(const grid_t *g, const half_box *hb, march_scratch *sc, mesh *out)
@@ -84,55 +151,28 @@ static int weld(const grid_t *g, const half_box *hb, march_scratch *sc, mesh *ou
     uint32_t *base = sc->base, *idmap = (size_t)hb->nwords * 64 <= IDMAP_MAX ? sc->idmap : NULL;
     const uint32_t *c = sc->lin.c;
     /* pass 2: first ids of the touched words, in order */
-    uint32_t nv = 0;
-    for (size_t s = 0; s < nsumm; s++)
-        for (uint64_t bits = summ[s]; bits; bits &= bits - 1) {
-            const size_t w = s << 6 | (size_t)__builtin_ctzll(bits);
-            base[w] = nv;
-            nv += (uint32_t)popc64(mask[w]);
-        }
+    const uint32_t nv = word_ids(mask, summ, nsumm, (uint64_t)hb->nwords, 0, base);
     out->v = malloc(nv * sizeof *out->v);
     out->t = malloc(nt * sizeof *out->t);
     int r = 0;
     if (!out->v || !out->t)
         r = -1;
     else {
-        /* each vertex placed once (and its id noted in the dense map) */
         fcc_sampler sm;
         fcc_sampler_init(&sm, g);
-        const int64_t W = hb->W, dy = hb->d[1];
-        uint32_t id = 0;
-        for (size_t s = 0; s < nsumm; s++)
-            for (uint64_t bits = summ[s]; bits; bits &= bits - 1) {
-                const int64_t w = (int64_t)(s << 6) | __builtin_ctzll(bits), row = w / W;
-                const int32_t x = (int32_t)(row / dy + hb->o[0]), y = (int32_t)(row % dy + hb->o[1]);
-                const int64_t z0 = (w % W) * 64 + hb->o[2];
-                for (uint64_t m = mask[w]; m; m &= m - 1) {
-                    const int b = __builtin_ctzll(m);
-                    if (idmap)
-                        idmap[w << 6 | b] = id;
-                    out->v[id++] = fcc_place_half(&sm, x, y, (int32_t)(z0 + b));
-                }
-            }
+        place_words(&sm, hb, mask, summ, nsumm, (uint64_t)hb->nwords, out->v, idmap, 0);
         /* pass 3: corner ids */
         uint32_t *t = &out->t[0][0];
         if (idmap)
             for (size_t i = 0; i < nk; i++)
                 t[i] = idmap[c[i]];
         else
-            for (size_t i = 0; i < nk; i++) {
-                const uint32_t w = c[i] >> 6, b = c[i] & 63;
-                t[i] = base[w] + (uint32_t)popc64(mask[w] & ((UINT64_C(1) << b) - 1));
-            }
+            for (size_t i = 0; i < nk; i++)
+                t[i] = corner_id(base, mask, c[i]);
         out->nv = nv;
         out->nt = (uint32_t)nt;
     }
-    /* clear what was touched */
-    for (size_t s = 0; s < nsumm; s++) {
-        for (uint64_t bits = summ[s]; bits; bits &= bits - 1)
-            mask[s << 6 | (size_t)__builtin_ctzll(bits)] = 0;
-        summ[s] = 0;
-    }
+    clear_bits(mask, summ, nsumm);
     if (r)
         mesh_free(out);
     return r;
@@ -145,13 +185,7 @@ static int march_weld(const grid_t *g, const int lo[3], const int hi[3], fcc_met
     fcc_lin *l = &sc->lin;
     if (weld_scratch(hb, sc))
         return -1;
-    l->n = 0;
-    for (int a = 0; a < 3; a++)
-        l->o[a] = hb->o[a];
-    l->sy = 64 * hb->W;
-    l->sx = l->sy * hb->d[1];
-    l->mask = sc->mask;
-    l->summ = sc->summ;
+    lin_frame(l, hb, sc);
     int r = fcc_march_box_lin(g, lo, hi, m, l, st);
     if (!r && l->n > UINT32_MAX / 3)
         r = -1;
@@ -221,13 +255,7 @@ static int march_slabs(const grid_t *g, const int lo[3], const int hi[3], fcc_me
         const int x1 = hi[0] - x0 > SLAB ? x0 + SLAB : hi[0], last = x1 == hi[0];
         const int slo[3] = {x0, lo[1], lo[2]}, shi[3] = {x1, hi[1], hi[2]};
         half_box_of(slo, shi, &hb); /* no larger than the first slab's */
-        l->n = 0;
-        for (int a = 0; a < 3; a++)
-            l->o[a] = hb.o[a];
-        l->sy = 64 * hb.W;
-        l->sx = l->sy * hb.d[1];
-        l->mask = mask;
-        l->summ = summ;
+        lin_frame(l, &hb, sc);
         for (size_t i = 0; i < ncarry; i++) { /* the previous slab's corners on these planes */
             mask[cin[i].lin >> 6] |= UINT64_C(1) << (cin[i].lin & 63);
             summ[cin[i].lin >> 12] |= UINT64_C(1) << (cin[i].lin >> 6 & 63);
@@ -239,37 +267,22 @@ static int march_slabs(const grid_t *g, const int lo[3], const int hi[3], fcc_me
         const size_t nsumm = (size_t)((hb.nwords + 63) >> 6);
         const uint64_t limit = last ? (uint64_t)hb.nwords * 64 : (uint64_t)(2 * (x1 - x0)) * (uint64_t)l->sx;
         /* ids of the owned planes' centres, in order, each vertex placed once */
-        uint32_t nown = 0;
-        for (size_t s2 = 0; s2 < nsumm && !r; s2++)
-            for (uint64_t bits = summ[s2]; bits; bits &= bits - 1) {
-                const size_t w = s2 << 6 | (size_t)__builtin_ctzll(bits);
-                if ((uint64_t)w * 64 >= limit)
-                    break;
-                base[w] = (uint32_t)(nv + nown);
-                nown += (uint32_t)popc64(mask[w]);
-            }
+        const uint32_t nown = r ? 0 : word_ids(mask, summ, nsumm, limit >> 6, (uint32_t)nv, base);
         if (!r && (nv + nown > UINT32_MAX || grow_out(out, nv + nown, &vcap, nt + l->n, &tcap)))
             r = -1;
-        for (size_t s2 = 0; s2 < nsumm && !r; s2++)
-            for (uint64_t bits = summ[s2]; bits; bits &= bits - 1) {
-                const int64_t w = (int64_t)(s2 << 6) | __builtin_ctzll(bits), row = w / hb.W;
-                if ((uint64_t)w * 64 >= limit)
-                    break;
-                const int32_t x = (int32_t)(row / hb.d[1] + hb.o[0]), y = (int32_t)(row % hb.d[1] + hb.o[1]);
-                const int64_t z0 = (w % hb.W) * 64 + hb.o[2];
-                for (uint64_t mm = mask[w]; mm; mm &= mm - 1)
-                    out->v[nv++] = fcc_place_half(&sm, x, y, (int32_t)(z0 + __builtin_ctzll(mm)));
-            }
+        if (!r) {
+            place_words(&sm, &hb, mask, summ, nsumm, limit >> 6, out->v + nv, NULL, (uint32_t)nv);
+            nv += nown;
+        }
         /* corners: owned ones resolved, the rest carried to the next slab */
         uint32_t *t = out->t ? &out->t[0][0] : NULL; /* NULL while no slab had a triangle */
-#define ID_OF(c) (base[(c) >> 6] + (uint32_t)popc64(mask[(c) >> 6] & ((UINT64_C(1) << ((c) & 63)) - 1)))
         for (size_t i = 0; i < ncarry && !r; i++)
-            t[cin[i].corner] = ID_OF(cin[i].lin);
+            t[cin[i].corner] = corner_id(base, mask, cin[i].lin);
         nnext = 0;
         for (size_t i = 0; i < 3 * l->n && !r; i++) {
             const uint32_t c = l->c[i];
             if (c < limit) {
-                t[3 * nt + i] = ID_OF(c);
+                t[3 * nt + i] = corner_id(base, mask, c);
                 continue;
             }
             if (nnext == carry_cap) {
@@ -287,13 +300,8 @@ static int march_slabs(const grid_t *g, const int lo[3], const int hi[3], fcc_me
             }
             cnext[nnext++] = (carry){3 * nt + i, (uint32_t)(c - limit)};
         }
-#undef ID_OF
         nt += l->n;
-        for (size_t s2 = 0; s2 < nsumm; s2++) { /* clear the slab's bits */
-            for (uint64_t bits = summ[s2]; bits; bits &= bits - 1)
-                mask[s2 << 6 | (size_t)__builtin_ctzll(bits)] = 0;
-            summ[s2] = 0;
-        }
+        clear_bits(mask, summ, nsumm); /* the slab's bits */
         carry *tmp = cin;
         cin = cnext;
         cnext = tmp;
