@@ -6,7 +6,6 @@
 #include "base/clock.h"
 #include "grid/block_set.h"
 #include "grid/task_pool.h"
-#include "base/block_hash.h"
 #include <pthread.h>
 #include <stdlib.h>
 #include <string.h>
@@ -29,8 +28,6 @@ struct mesher {
     int nwsc;
     struct job { mesh m; march_stats st; int err; } *jobs; /* per dirty block, by index */
     size_t jobs_cap;
-    struct pend { block_id key; uint32_t set; } *pend; /* mesher_note_flips' table (key: id + 1) */
-    size_t pend_cap, npend;
     mesher_stats st;
 };
 
@@ -66,7 +63,6 @@ void mesher_free(mesher *m)
         march_scratch_free(m->wsc[i]);
     free(m->wsc);
     free(m->jobs);
-    free(m->pend);
     free(m);
 }
 
@@ -131,33 +127,14 @@ static void neigh_init(void)
     }
 }
 
-/* pending: block id -> the neighbour offsets its flips reach, for one mesher_note_flips */
-static int pend_add(mesher *m, block_id id, uint32_t set)
+/* Mark block b's neighbours in the 27-bit offset set (bit (dz+1)*9 + (dy+1)*3 + dx+1) dirty. */
+static int mark_set(mesher *m, const int32_t b[3], uint32_t set)
 {
-    if (2 * (m->npend + 1) > m->pend_cap) {
-        size_t nc = m->pend_cap ? 2 * m->pend_cap : 256;
-        struct pend *ns = calloc(nc, sizeof *ns);
-        if (!ns)
+    for (; set; set &= set - 1) {
+        const int k = __builtin_ctz(set);
+        if (mark(m, block_id_pack(b[0] + k % 3 - 1, b[1] + k / 3 % 3 - 1, b[2] + k / 9 - 1)))
             return -1;
-        for (size_t i = 0; i < m->pend_cap; i++)
-            if (m->pend[i].key) {
-                size_t j = block_hash(m->pend[i].key - 1) & (nc - 1);
-                while (ns[j].key)
-                    j = (j + 1) & (nc - 1);
-                ns[j] = m->pend[i];
-            }
-        free(m->pend);
-        m->pend = ns;
-        m->pend_cap = nc;
     }
-    size_t j = block_hash(id) & (m->pend_cap - 1);
-    while (m->pend[j].key && m->pend[j].key != id + 1)
-        j = (j + 1) & (m->pend_cap - 1);
-    if (!m->pend[j].key) {
-        m->pend[j].key = id + 1;
-        m->npend++;
-    }
-    m->pend[j].set |= set;
     return 0;
 }
 
@@ -179,8 +156,8 @@ int mesher_note_flips(mesher *m, const flip_list *f)
     uint8_t code[GRID_B]; /* local coordinate -> axis code */
     for (int l = 0; l < GRID_B; l++)
         code[l] = (uint8_t)((l < r) | (l >= GRID_B - r) << 1);
-    /* the last few blocks' sets, so rows that cross the same blocks probe the pending table
-     * only when a block leaves this small cache */
+    /* the last few blocks' sets, so rows that cross the same blocks mark their neighbours
+     * only when a block leaves this small cache (the dirty set drops repeats) */
     enum { MRU = 4 };
     struct { int32_t b[3]; uint32_t set; } mru[MRU];
     int nmru = 0, next = 0;
@@ -207,10 +184,10 @@ int mesher_note_flips(mesher *m, const flip_list *f)
         if (k == nmru) {
             if (nmru < MRU)
                 nmru++;
-            else { /* the oldest slot leaves the cache for the pending table */
+            else { /* the oldest slot leaves the cache: its neighbours are marked */
                 k = next;
                 next = (next + 1) % MRU;
-                err = pend_add(m, block_id_pack(mru[k].b[0], mru[k].b[1], mru[k].b[2]), mru[k].set);
+                err = mark_set(m, mru[k].b, mru[k].set);
             }
             mru[k].b[0] = bx, mru[k].b[1] = by, mru[k].b[2] = bz;
             mru[k].set = 0;
@@ -218,23 +195,7 @@ int mesher_note_flips(mesher *m, const flip_list *f)
         mru[k].set |= set;
     }
     for (int k = 0; k < nmru && !err; k++)
-        err = pend_add(m, block_id_pack(mru[k].b[0], mru[k].b[1], mru[k].b[2]), mru[k].set);
-    /* every pending block's reached neighbours are dirty; the table is emptied */
-    for (size_t j = 0; j < m->pend_cap && m->npend; j++) {
-        if (!m->pend[j].key)
-            continue;
-        if (!err) {
-            int bb[3];
-            block_id_unpack(m->pend[j].key - 1, bb);
-            for (uint32_t s = m->pend[j].set; s && !err; s &= s - 1) {
-                int k = __builtin_ctz(s);
-                err = mark(m, block_id_pack(bb[0] + k % 3 - 1, bb[1] + k / 3 % 3 - 1, bb[2] + k / 9 - 1));
-            }
-        }
-        m->pend[j].key = 0;
-        m->pend[j].set = 0;
-        m->npend--;
-    }
+        err = mark_set(m, mru[k].b, mru[k].set);
     return err ? -1 : 0;
 }
 
