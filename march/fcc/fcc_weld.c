@@ -270,7 +270,7 @@ static int march_slabs(const grid_t *g, const int lo[3], const int hi[3], fcc_me
         const uint32_t nown = r ? 0 : word_ids(mask, summ, nsumm, limit >> 6, (uint32_t)nv, base);
         if (!r && (nv + nown > UINT32_MAX || grow_out(out, nv + nown, &vcap, nt + l->n, &tcap)))
             r = -1;
-        if (!r) {
+        if (!r && nown) { /* (no vertex array yet while no slab had one) */
             place_words(&sm, &hb, mask, summ, nsumm, limit >> 6, out->v + nv, NULL, (uint32_t)nv);
             nv += nown;
         }
