@@ -6,7 +6,8 @@
  * line per --hold-steps value with the thread's CPU time per frame for integration, march
  * and encoding, the bytes per frame and per final triangle over the whole stream (the flush
  * at the end included), the blocks re-marched, sent, held and re-marched for nothing per
- * frame, and identical (the mesh after the final flush equals the first value's bit for bit).
+ * frame, the final snapshot's bytes per triangle in the --coding (default meshopt) and its
+ * encoding rate, and identical (the mesh after the final flush equals the first value's bit for bit).
  * Frames are rendered first, not timed. */
 #include <stdio.h>
 #include <stdlib.h>
@@ -27,15 +28,18 @@ static double cpu_s(void)
 
 typedef struct fusion_out {
     double integ, march, enc;  /* CPU seconds, total */
-    uint64_t bytes, sent, deltas, tris;
+    double snap_enc;           /* CPU seconds to encode the final snapshot */
+    uint64_t bytes, sent, deltas, tris, snap;
     mesh final;
 } fusion_out;
+
+static proto_coding coding = PROTO_CODING_MESHOPT; /* --coding */
 
 static int encode(const mesh_delta *d, proto_buf *b, fusion_out *o)
 {
     for (size_t k = 0; k < d->n; k++) {
         b->n = 0;
-        if (proto_block_encode(b, d->u[k].id, d->u[k].revision, &d->u[k].m, PROTO_CODING_MESHOPT))
+        if (proto_block_encode(b, d->u[k].id, d->u[k].revision, &d->u[k].m, coding))
             return -1;
         o->bytes += b->n;
     }
@@ -99,16 +103,33 @@ static int run(const extractor *ex, const source *src, double s, bench_frame *fr
     o->march += t1 - t0;
     o->enc += cpu_s() - t1;
     o->tris = mesh_store_triangles(mesher_store(m));
+    /* the snapshot a fresh client would get: every final block once, record headers included */
+    uint64_t snap = 0;
+    double ts = cpu_s();
+    for (size_t i = 0; !rc && i < mesh_store_ids(mesher_store(m)); i++) {
+        block_id id;
+        uint64_t rev;
+        const mesh *bm = mesh_store_at(mesher_store(m), i, &id, &rev);
+        if (!bm || !bm->nt)
+            continue;
+        b.n = 0;
+        rc = proto_block_encode(&b, id, rev, bm, coding);
+        snap += b.n;
+    }
+    o->snap = snap;
+    o->snap_enc = cpu_s() - ts;
     if (!rc)
         rc = mesh_store_union(mesher_store(m), &o->final);
     const mesher_stats *st = mesher_get_stats(m);
     printf("{\"bench\":\"fusion\",\"method\":\"%s\",\"frames\":%d,\"hold_steps\":%d,\"integrate_cpu_ms\":%.2f,"
            "\"march_cpu_ms\":%.2f,\"encode_cpu_ms\":%.2f,\"total_cpu_ms\":%.2f,\"bytes_per_frame\":%.0f,"
-           "\"stream_bytes_per_triangle\":%.1f,\"triangles\":%llu,\"deltas\":%llu,\"blocks_marched_per_frame\":%.1f,"
+           "\"stream_bytes_per_triangle\":%.1f,\"coding\":\"%s\",\"snapshot_bytes_per_triangle\":%.3f,\"snapshot_encode_mtri_s\":%.2f,\"triangles\":%llu,\"deltas\":%llu,\"blocks_marched_per_frame\":%.1f,"
            "\"blocks_sent_per_frame\":%.1f,\"blocks_held_per_frame\":%.1f,\"blocks_unchanged_per_frame\":%.1f,\"blocks_resized_per_frame\":%.1f",
            ex->name, n, hold, 1e3 * o->integ / n, 1e3 * o->march / n, 1e3 * o->enc / n,
            1e3 * (o->integ + o->march + o->enc) / n, (double)o->bytes / n,
-           o->tris ? (double)o->bytes / (double)o->tris : -1.0, (unsigned long long)o->tris,
+           o->tris ? (double)o->bytes / (double)o->tris : -1.0, proto_coding_name((int)coding),
+           o->tris ? (double)o->snap / (double)o->tris : -1.0,
+           o->snap_enc > 0 ? (double)o->tris / o->snap_enc * 1e-6 : -1.0, (unsigned long long)o->tris,
            (unsigned long long)o->deltas, (double)st->blocks_marched / n, (double)o->sent / n,
            (double)st->blocks_held / n, (double)(st->blocks_marched - st->blocks_changed - st->blocks_held) / n,
            (double)st->blocks_resized / n);
@@ -139,11 +160,16 @@ int bench_fusion(int argc, char **argv)
             s = atof(v);
         else if (!strcmp(a, "--method"))
             method = v;
-        else if (!strcmp(a, "--holds"))
+        else if (!strcmp(a, "--coding")) {
+            if (proto_coding_parse(v, &coding)) {
+                fprintf(stderr, "fusion: unknown coding %s\n", v);
+                return 2;
+            }
+        } else if (!strcmp(a, "--holds"))
             snprintf(holds, sizeof holds, "%s", v);
         else {
             fprintf(stderr, "usage: fccmesh-bench fusion [--frames N] [--width W] [--height H] [--spacing S] "
-                            "[--method M] [--holds 0,1,2,4]\n");
+                            "[--method M] [--holds 0,1,2,4] [--coding none|meshopt|zstd]\n");
             return 2;
         }
     }

@@ -119,7 +119,9 @@ static void on_hello(session *s, const proto_hello *h)
             return;
         }
     }
-    if (h->codings & (1u << PROTO_CODING_MESHOPT))
+    if (h->codings & (1u << PROTO_CODING_DELTA))
+        s->coding = PROTO_CODING_DELTA;
+    else if (h->codings & (1u << PROTO_CODING_MESHOPT))
         s->coding = PROTO_CODING_MESHOPT;
     else if (h->codings & (1u << PROTO_CODING_ZSTD))
         s->coding = PROTO_CODING_ZSTD;

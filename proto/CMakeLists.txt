@@ -13,7 +13,7 @@ set(FCC_PROTO_SRCS
   ${CMAKE_CURRENT_SOURCE_DIR}/broker.c
   CACHE INTERNAL "codec sources (also compiled into the fuzz harness)")
 add_library(fcc_proto STATIC ${FCC_PROTO_SRCS})
-target_link_libraries(fcc_proto PUBLIC fcc_base fcc_mesh ${FCCMESH_MESHOPT_LIB} PkgConfig::ZSTD ${MATH_LIB})
+target_link_libraries(fcc_proto PUBLIC fcc_base fcc_mesh ${FCCMESH_MESHOPT_LIB} PkgConfig::ZSTD ${MATH_LIB} Threads::Threads)
 
 # issue 16: MQTT through libmosquitto (Debian libmosquitto-dev), AUTO/ON/OFF like the other
 # optional backends. Without it, fccmeshd --publish and mqtt:// client addresses answer
@@ -55,7 +55,7 @@ add_library(fccmesh_shared SHARED ${FCCMESH_LIB_SRCS})
 add_library(fccmesh_static STATIC ${FCCMESH_LIB_SRCS})
 foreach(t fccmesh_shared fccmesh_static)
   set_target_properties(${t} PROPERTIES OUTPUT_NAME fccmesh)
-  target_link_libraries(${t} PRIVATE ${FCCMESH_MESHOPT_LIB} PkgConfig::ZSTD ${MATH_LIB})
+  target_link_libraries(${t} PRIVATE ${FCCMESH_MESHOPT_LIB} PkgConfig::ZSTD ${MATH_LIB} Threads::Threads)
   if(_mosq)
     target_link_libraries(${t} PRIVATE PkgConfig::MOSQUITTO Threads::Threads)
     target_compile_definitions(${t} PRIVATE FCCMESH_HAVE_MOSQUITTO=1)

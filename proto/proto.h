@@ -111,7 +111,8 @@ typedef enum proto_coding {
     PROTO_CODING_RAW = 0,      /* block-local integers, fixed width, delta-coded indices */
     PROTO_CODING_MESHOPT = 1,  /* meshoptimizer vertex + index codecs */
     PROTO_CODING_ZSTD = 2,     /* the raw body, zstd-compressed */
-    PROTO_CODING_COUNT = 3
+    PROTO_CODING_DELTA = 3,    /* delta-coded vertices and index steps as varints, zstd-compressed */
+    PROTO_CODING_COUNT = 4
 } proto_coding;
 const char *proto_coding_name(int c);               /* "none", "meshopt", "zstd" */
 int proto_coding_parse(const char *name, proto_coding *out); /* 0 or -PROTO_E_VALUE */

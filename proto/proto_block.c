@@ -11,20 +11,12 @@
 #include <meshoptimizer.h>
 #include <stdlib.h>
 #include <string.h>
+#include <pthread.h>
 #include <zstd.h>
 #include "proto/proto_internal.h"
 
-#define ZSTD_LEVEL 3
-
-static uint32_t gcd_u32(uint32_t a, uint32_t b)
-{
-    while (b) {
-        uint32_t t = a % b;
-        a = b;
-        b = t;
-    }
-    return a;
-}
+#define ZSTD_LEVEL 3        /* coding zstd */
+#define DELTA_ZSTD_LEVEL 1  /* coding delta: its steps compress as well at 1 as at 3 (2 % apart), faster */
 
 static int64_t floor_div64(int64_t a, int64_t b) { return a >= 0 ? a / b : -((-a + b - 1) / b); }
 
@@ -61,6 +53,8 @@ typedef struct layout {
     uint16_t den;
     uint8_t cw;        /* coordinate width */
     uint8_t iw;        /* index-step width */
+    uint8_t qshift;    /* q = (odd part) << qshift */
+    uint32_t qinv;     /* inverse of q's odd part mod 2^32 */
 } layout;
 
 /* Largest of a - a_prev, b - a, c - a over a canonical triangle list. */
@@ -77,44 +71,72 @@ static uint32_t max_index_step(const uint32_t (*t)[3], uint32_t nt)
     return mx;
 }
 
+/* gcd(n, x for every x added) for n dividing VKEY_DEN = 2^3 * 3 * 5 * 7, with no division by a
+ * variable: the power of two from the OR of the values, the odd primes by divisibility tests
+ * with constant divisors (multiplications). */
+typedef struct divs { uint32_t any; uint8_t not3, not5, not7; } divs;
+
+static inline void divs_add(divs *d, int32_t x)
+{
+    d->any |= (uint32_t)x;
+    d->not3 |= x % 3 != 0;
+    d->not5 |= x % 5 != 0;
+    d->not7 |= x % 7 != 0;
+}
+
+static uint32_t divs_gcd(const divs *d, uint32_t n)
+{
+    uint32_t g = 1;
+    for (uint32_t two = 1; two < 8 && n % (2 * two) == 0 && (d->any & (2 * two - 1)) == 0; two *= 2)
+        g = 2 * two;
+    if (n % 3 == 0 && !d->not3)
+        g *= 3;
+    if (n % 5 == 0 && !d->not5)
+        g *= 5;
+    if (n % 7 == 0 && !d->not7)
+        g *= 7;
+    return g;
+}
+
 static int plan(const mesh *m, layout *L)
 {
-    int32_t lo[3] = {m->v[0].x, m->v[0].y, m->v[0].z};
-    for (uint32_t i = 1; i < m->nv; i++) {
-        const int32_t k[3] = {m->v[i].x, m->v[i].y, m->v[i].z};
-        for (int a = 0; a < 3; a++)
-            if (k[a] < lo[a])
-                lo[a] = k[a];
-    }
-    for (int a = 0; a < 3; a++)
-        L->origin[a] = (int32_t)floor_div64(lo[a], VKEY_DEN);
-    uint32_t g = VKEY_DEN;
-    int64_t hi = 0;
-    for (uint32_t i = 0; i < m->nv && g > 1; i++) {
-        const int32_t k[3] = {m->v[i].x, m->v[i].y, m->v[i].z};
-        for (int a = 0; a < 3; a++)
-            g = gcd_u32(g, (uint32_t)(k[a] - (int64_t)L->origin[a] * VKEY_DEN));
-    }
+    int32_t lo[3] = {m->v[0].x, m->v[0].y, m->v[0].z}, hi[3] = {lo[0], lo[1], lo[2]};
+    divs d = {0, 0, 0, 0};
     for (uint32_t i = 0; i < m->nv; i++) {
         const int32_t k[3] = {m->v[i].x, m->v[i].y, m->v[i].z};
         for (int a = 0; a < 3; a++) {
-            int64_t l = (k[a] - (int64_t)L->origin[a] * VKEY_DEN) / g;
-            if (l > hi)
-                hi = l;
+            lo[a] = k[a] < lo[a] ? k[a] : lo[a];
+            hi[a] = k[a] > hi[a] ? k[a] : hi[a];
+            divs_add(&d, k[a]); /* gcd(840, k - o*840) = gcd(840, k) */
         }
     }
-    if (hi > 65535)
+    uint32_t g = divs_gcd(&d, VKEY_DEN);
+    int64_t top = 0;
+    for (int a = 0; a < 3; a++) {
+        L->origin[a] = (int32_t)floor_div64(lo[a], VKEY_DEN);
+        int64_t l = (hi[a] - (int64_t)L->origin[a] * VKEY_DEN) / g;
+        top = l > top ? l : top;
+    }
+    if (top > 65535)
         return -PROTO_E_VALUE;   /* vertex spread too large for 16-bit local coordinates */
     L->q = g;
     L->den = (uint16_t)(VKEY_DEN / g);
-    L->cw = hi < 256 ? 1 : 2;
+    L->cw = top < 256 ? 1 : 2;
     L->iw = max_index_step((const uint32_t(*)[3])m->t, m->nt) < 256 ? 1 : 2;
+    /* exact division by q: shift out its power of two, multiply by the inverse of its odd part */
+    L->qshift = (uint8_t)__builtin_ctz(g);
+    uint32_t u = g >> L->qshift, inv = u;          /* u * inv == 1 mod 2^3 for odd u */
+    for (int i = 0; i < 4; i++)
+        inv *= 2 - u * inv;                        /* Newton: doubles the correct bits */
+    L->qinv = inv;
     return 0;
 }
 
+/* (key - origin * 840) / q, exact: q divides it and the quotient is < 2^16 */
 static inline uint32_t local_of(const layout *L, int32_t k, int a)
 {
-    return (uint32_t)((k - (int64_t)L->origin[a] * VKEY_DEN) / L->q);
+    uint32_t x = (uint32_t)k - (uint32_t)L->origin[a] * VKEY_DEN;
+    return (x >> L->qshift) * L->qinv;
 }
 
 static size_t raw_size(uint32_t nv, uint32_t nt, unsigned cw, unsigned iw)
@@ -202,6 +224,104 @@ out:
     return r;
 }
 
+static uint8_t *put_varint(uint8_t *p, uint32_t v)
+{
+    while (v >= 128) {
+        *p++ = (uint8_t)(v | 128);
+        v >>= 7;
+    }
+    *p++ = (uint8_t)v;
+    return p;
+}
+
+static uint32_t zigzag(int32_t d) { return ((uint32_t)d << 1) ^ (uint32_t)(d >> 31); }
+
+/* One compression and one decompression context per thread, kept between records (making a
+ * context per record costs more than compressing a block's few kilobytes); freed at thread exit. */
+typedef struct zctx { ZSTD_CCtx *c; ZSTD_DCtx *d; } zctx;
+static pthread_key_t zkey;
+static pthread_once_t zonce = PTHREAD_ONCE_INIT;
+
+static void zctx_free(void *p)
+{
+    zctx *z = p;
+    ZSTD_freeCCtx(z->c);
+    ZSTD_freeDCtx(z->d);
+    free(z);
+}
+
+static void zkey_make(void) { (void)pthread_key_create(&zkey, zctx_free); }
+
+static zctx *zctx_get(void)
+{
+    pthread_once(&zonce, zkey_make);
+    zctx *z = pthread_getspecific(zkey);
+    if (!z && (z = calloc(1, sizeof *z)) && pthread_setspecific(zkey, z)) {
+        free(z);
+        z = NULL;
+    }
+    return z;
+}
+
+static ZSTD_CCtx *zctx_c(void)
+{
+    zctx *z = zctx_get();
+    if (z && !z->c)
+        z->c = ZSTD_createCCtx();
+    return z ? z->c : NULL;
+}
+
+static ZSTD_DCtx *zctx_d(void)
+{
+    zctx *z = zctx_get();
+    if (z && !z->d)
+        z->d = ZSTD_createDCtx();
+    return z ? z->d : NULL;
+}
+
+/* raw body bytes (rs of them) -> one zstd frame appended to b */
+static int zstd_append(proto_buf *b, const uint8_t *raw, size_t rs, int level)
+{
+    ZSTD_CCtx *c = zctx_c();
+    size_t bound = ZSTD_compressBound(rs);
+    if (!c || proto_buf_reserve(b, bound))
+        return -PROTO_E_NOMEM;
+    size_t z = ZSTD_compressCCtx(c, b->p + b->n, bound, raw, rs, level);
+    if (ZSTD_isError(z))
+        return -PROTO_E_CODEC;
+    b->n += z;
+    return 0;
+}
+
+/* The delta body before compression: each vertex's zigzag coordinate steps from the previous
+ * vertex, then raw's index steps, all as shortest LEB128 varints. At most 9 bytes a vertex
+ * (steps < 2^17 after zigzag) and 9 a triangle (steps < 2^17). */
+static size_t delta_bound(uint32_t nv, uint32_t nt) { return (size_t)nv * 9 + (size_t)nt * 9; }
+
+static size_t write_delta(uint8_t *out, const mesh *m, const layout *L)
+{
+    uint8_t *p = out;
+    uint32_t px = 0, py = 0, pz = 0;
+    for (uint32_t i = 0; i < m->nv; i++) {
+        uint32_t x = local_of(L, m->v[i].x, 0), y = local_of(L, m->v[i].y, 1), z = local_of(L, m->v[i].z, 2);
+        p = put_varint(p, zigzag((int32_t)(x - px)));
+        p = put_varint(p, zigzag((int32_t)(y - py)));
+        p = put_varint(p, zigzag((int32_t)(z - pz)));
+        px = x;
+        py = y;
+        pz = z;
+    }
+    uint32_t prev = 0;
+    for (uint32_t i = 0; i < m->nt; i++) {
+        uint32_t a = m->t[i][0];
+        p = put_varint(p, a - prev);
+        p = put_varint(p, m->t[i][1] - a);
+        p = put_varint(p, m->t[i][2] - a);
+        prev = a;
+    }
+    return (size_t)(p - out);
+}
+
 int proto_block_encode(proto_buf *b, block_id id, uint64_t revision, const mesh *m, proto_coding coding)
 {
     if (id >> 63)
@@ -243,21 +363,22 @@ int proto_block_encode(proto_buf *b, block_id id, uint64_t revision, const mesh 
             return r;
         }
     } else {
-        uint8_t *raw = malloc(rs);
-        size_t bound = ZSTD_compressBound(rs);
-        if (!raw || proto_buf_reserve(b, bound)) {
-            free(raw);
+        int delta = coding == PROTO_CODING_DELTA;
+        uint8_t *raw = malloc(delta ? delta_bound(m->nv, m->nt) : rs);
+        if (!raw) {
             b->n = start;
             return -PROTO_E_NOMEM;
         }
-        write_raw(raw, m, &L);
-        size_t z = ZSTD_compress(b->p + b->n, bound, raw, rs, ZSTD_LEVEL);
+        if (delta)
+            rs = write_delta(raw, m, &L);
+        else
+            write_raw(raw, m, &L);
+        r = zstd_append(b, raw, rs, delta ? DELTA_ZSTD_LEVEL : ZSTD_LEVEL);
         free(raw);
-        if (ZSTD_isError(z)) {
+        if (r) {
             b->n = start;
-            return -PROTO_E_CODEC;
+            return r;
         }
-        b->n += z;
     }
     size_t body = b->n - start - PROTO_BLOCK_HEADER_SIZE;
     write_header(b->p + start, id, revision, m->nv, m->nt, &L, (uint8_t)coding, (uint32_t)body);
@@ -365,7 +486,8 @@ static int check_triangles(uint32_t nv, uint32_t (*t)[3], uint32_t nt, uint8_t *
 static int finish(const rec_head *h, const uint32_t *loc, uint32_t (*t)[3], mesh *m, uint8_t *used)
 {
     uint32_t q = VKEY_DEN / h->den;
-    uint32_t g = h->den, mx = 0, mn[3] = {UINT32_MAX, UINT32_MAX, UINT32_MAX};
+    uint32_t mx = 0, mn[3] = {UINT32_MAX, UINT32_MAX, UINT32_MAX};
+    divs d = {0, 0, 0, 0};
     vkey *v = malloc((size_t)h->nv * sizeof *v);
     if (!v)
         return -PROTO_E_NOMEM;
@@ -378,8 +500,7 @@ static int finish(const rec_head *h, const uint32_t *loc, uint32_t (*t)[3], mesh
         int64_t k[3];
         for (int a = 0; a < 3; a++) {
             uint32_t x = l[a];
-            if (g > 1)
-                g = gcd_u32(g, x);
+            divs_add(&d, (int32_t)x);
             mx = x > mx ? x : mx;
             mn[a] = x < mn[a] ? x : mn[a];
             k[a] = base[a] + (int64_t)x * q;
@@ -390,7 +511,7 @@ static int finish(const rec_head *h, const uint32_t *loc, uint32_t (*t)[3], mesh
             unsorted |= vkey_cmp(&v[i - 1], &v[i]) >= 0;
     }
     int r = 0;
-    if (g != 1)
+    if (divs_gcd(&d, h->den) != 1)
         r = -PROTO_E_CANON;                  /* den is not the smallest */
     else if ((h->cw == 2) != (mx >= 256))
         r = -PROTO_E_CANON;                  /* width is not the smallest */
@@ -473,20 +594,86 @@ static int read_meshopt(const rec_head *h, const uint8_t *p, uint32_t *loc, uint
     return 0;
 }
 
+/* One shortest LEB128 varint of at most 3 bytes from [*p, end) into *v; 0, or -1 when it runs
+ * past end, is longer than 3 bytes or is not the shortest form. */
+static inline int get_varint(const uint8_t **p, const uint8_t *end, uint32_t *v)
+{
+    const uint8_t *q = *p;
+    uint32_t x = 0;
+    for (int i = 0; i < 3; i++) {
+        if (q == end)
+            return -1;
+        uint8_t c = *q++;
+        x |= (uint32_t)(c & 127) << (7 * i);
+        if (!(c & 128)) {
+            if (i && !c)
+                return -1;   /* a zero last byte after the first: not the shortest form */
+            *v = x;
+            *p = q;
+            return 0;
+        }
+    }
+    return -1;
+}
+
+/* Delta content -> local coords and triangles; the content must end with the last triangle. */
+static int read_delta(const rec_head *h, const uint8_t *p, size_t n, uint32_t *loc, uint32_t (*t)[3])
+{
+    const uint8_t *end = p + n;
+    uint32_t prev[3] = {0, 0, 0};
+    for (size_t i = 0; i < (size_t)h->nv * 3; i++) {
+        uint32_t z;
+        if (get_varint(&p, end, &z))
+            return -PROTO_E_CODEC;
+        int64_t x = (int64_t)prev[i % 3] + ((int32_t)(z >> 1) ^ -(int32_t)(z & 1));
+        if (x < 0 || x > 65535)
+            return -PROTO_E_VALUE;
+        loc[i] = prev[i % 3] = (uint32_t)x;
+    }
+    uint32_t a = 0;
+    for (uint32_t i = 0; i < h->nt; i++) {
+        uint32_t da, db, dc;
+        if (get_varint(&p, end, &da) || get_varint(&p, end, &db) || get_varint(&p, end, &dc))
+            return -PROTO_E_CODEC;
+        if (!db || !dc || db == dc)
+            return -PROTO_E_INDEX;
+        if (da >= h->nv - a || db >= h->nv - a - da || dc >= h->nv - a - da)
+            return -PROTO_E_INDEX;
+        a += da;
+        t[i][0] = a;
+        t[i][1] = a + db;
+        t[i][2] = a + dc;
+    }
+    return p == end ? 0 : -PROTO_E_CODEC;
+}
+
+/* zstd (raw content) and delta bodies: one zstd frame filling the body, whose declared content
+ * size is the raw size (zstd) or within the delta bounds (delta), decoded in this thread's
+ * context. */
 static int read_zstd(const rec_head *h, const uint8_t *p, uint32_t *loc, uint32_t (*t)[3])
 {
+    int delta = h->coding == PROTO_CODING_DELTA;
     size_t rs = raw_size(h->nv, h->nt, h->cw, h->iw);
     unsigned long long cs = ZSTD_getFrameContentSize(p, h->body_len);
-    if (cs != rs)
+    if (cs == ZSTD_CONTENTSIZE_UNKNOWN || cs == ZSTD_CONTENTSIZE_ERROR)
+        return -PROTO_E_CODEC;
+    if (delta ? (cs < 3 * ((size_t)h->nv + h->nt) || cs > delta_bound(h->nv, h->nt)) : cs != rs)
         return -PROTO_E_CODEC;
     size_t fl = ZSTD_findFrameCompressedSize(p, h->body_len);
     if (ZSTD_isError(fl) || fl != h->body_len)
         return -PROTO_E_CODEC;
-    uint8_t *raw = malloc(rs);
-    if (!raw)
+    ZSTD_DCtx *dc = zctx_d();
+    uint8_t *raw = malloc((size_t)cs);
+    if (!raw || !dc) {
+        free(raw);
         return -PROTO_E_NOMEM;
-    size_t got = ZSTD_decompress(raw, rs, p, h->body_len);
-    int r = (ZSTD_isError(got) || got != rs) ? -PROTO_E_CODEC : read_raw(h, raw, loc, t);
+    }
+    size_t got = ZSTD_decompressDCtx(dc, raw, (size_t)cs, p, h->body_len);
+    int r;
+    if (ZSTD_isError(got) || got != cs)
+        r = -PROTO_E_CODEC;
+    else
+        r = delta ? read_delta(h, raw, got, loc, t) : read_raw(h, raw, loc, t);
     free(raw);
     return r;
 }

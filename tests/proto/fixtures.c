@@ -5,6 +5,7 @@
 #include <stdlib.h>
 #include <math.h>
 #include <string.h>
+#include <zstd.h>
 #include "base/le.h"
 #include "tests/proto/proto_samples.h"
 #include "tools/mesh_export.h"
@@ -182,6 +183,34 @@ static void e_codec_body(proto_buf *b) { b->p[BODY0 + 4] ^= 0xFF; }      /* mesh
 static void e_zstd_body(proto_buf *b) { b->p[BODY0] ^= 0xFF; }           /* zstd: frame magic */
 static void e_seq(proto_buf *b) { le_put32(b->p + 12, 5); }
 
+/* delta: the first record's content with extra bytes after its last triangle, recompressed (a
+ * well-formed zstd frame whose content is longer than its mesh: E_CODEC after decompression) */
+static void e_delta_trailing(proto_buf *b)
+{
+    uint32_t bl = le_get32(b->p + REC0 + 40);
+    unsigned long long cs = ZSTD_getFrameContentSize(b->p + BODY0, bl);
+    size_t n = (size_t)cs + 2, cap = ZSTD_compressBound(n);
+    uint8_t *c = malloc(n), *z = malloc(cap);
+    if (!c || !z || ZSTD_isError(ZSTD_decompress(c, (size_t)cs, b->p + BODY0, bl)))
+        goto out;
+    c[cs] = 1;
+    c[cs + 1] = 1;
+    size_t zl = ZSTD_compress(z, cap, c, n, 1);
+    if (ZSTD_isError(zl) || proto_buf_reserve(b, zl))
+        goto out;
+    memmove(b->p + BODY0 + zl, b->p + BODY0 + bl, b->n - BODY0 - bl);
+    memcpy(b->p + BODY0, z, zl);
+    b->n = b->n - bl + zl;
+    le_put32(b->p + REC0 + 40, (uint32_t)zl);
+    proto_header h;
+    (void)proto_header_parse(b->p, &h);
+    h.length = (uint32_t)(b->n - PROTO_HEADER_SIZE);
+    proto_header_write(b->p, &h);
+out:
+    free(c);
+    free(z);
+}
+
 static int bad_coded(fixture_set *s, const char *name, int err, proto_coding c, edit_fn edit)
 {
     fixture *f = add(s, name, err);
@@ -235,7 +264,7 @@ static int hello_undefined_codings(fixture_set *s)
     if (!f || sample_message(PROTO_HELLO, 0, &m))
         return -1;
     m.h.seq = 0;
-    m.u.hello.codings |= 0xfffffff8u;
+    m.u.hello.codings |= 0xfffffff0u;
     return put(f, &m, PROTO_CODING_RAW, 1);
 }
 
@@ -379,6 +408,10 @@ int fixtures_build(fixture_set *s)
         r = bad_coded(s, "bad_meshopt_body", PROTO_E_CODEC, PROTO_CODING_MESHOPT, e_codec_body);
     if (!r)
         r = bad_coded(s, "bad_zstd_body", PROTO_E_CODEC, PROTO_CODING_ZSTD, e_zstd_body);
+    if (!r)
+        r = bad_coded(s, "bad_delta_body", PROTO_E_CODEC, PROTO_CODING_DELTA, e_zstd_body);
+    if (!r)
+        r = bad_coded(s, "bad_delta_trailing", PROTO_E_CODEC, PROTO_CODING_DELTA, e_delta_trailing);
     if (!r)
         r = bad_totals(s);
     if (!r)

@@ -7,6 +7,7 @@
 #include <cmocka.h>
 #include <stdlib.h>
 #include <string.h>
+#include <zstd.h>
 #include "proto/proto.h"
 #include "base/le.h"
 #include "tests/proto/proto_samples.h"
@@ -583,7 +584,7 @@ static void test_malformed_blocks(void **st)
 static void test_malformed_codecs(void **st)
 {
     (void)st;
-    for (int c = PROTO_CODING_MESHOPT; c <= PROTO_CODING_ZSTD; c++) {
+    for (int c = PROTO_CODING_MESHOPT; c <= PROTO_CODING_DELTA; c++) {
         mesh_delta d = {0};
         proto_buf b = {0};
         size_t at = one_block_delta(&b, 1, (proto_coding)c, &d);
@@ -599,7 +600,7 @@ static void test_malformed_codecs(void **st)
             x.p[body + rnd() % bl] ^= (uint8_t)(1 + rnd() % 255);
             int r = decode_err(x.p, x.n);
             assert_true(r == 0 || r == -PROTO_E_CODEC || r == -PROTO_E_CANON || r == -PROTO_E_INDEX ||
-                        r == -PROTO_E_LENGTH);
+                        r == -PROTO_E_LENGTH || (c == PROTO_CODING_DELTA && r == -PROTO_E_VALUE));
             bad += r != 0;
             proto_buf_free(&x);
         }
@@ -636,6 +637,146 @@ static void test_malformed_codecs(void **st)
     proto_header_write(b.p, &h);
     assert_int_equal(decode_err(b.p, b.n), -PROTO_E_LIMIT);
     proto_buf_free(&b);
+}
+
+/* ---- the delta coding, against docs/protocol.md §5.3 written out again here ---- */
+
+static size_t spec_varint(uint8_t *p, uint32_t v)
+{
+    size_t n = 0;
+    do {
+        p[n] = (uint8_t)(v & 127);
+        v >>= 7;
+        if (v)
+            p[n] |= 128;
+        n++;
+    } while (v);
+    return n;
+}
+
+/* The delta content of a mesh as the document defines it, from the mesh's raw record (whose
+ * body is the local coordinates and index steps at fixed widths). */
+static size_t spec_delta_content(const uint8_t *rec, uint8_t *out)
+{
+    uint32_t nv = le_get32(rec + 16), nt = le_get32(rec + 20);
+    unsigned cw = rec[39] & 15, iw = rec[39] >> 4;
+    const uint8_t *p = rec + PROTO_BLOCK_HEADER_SIZE;
+    size_t n = 0;
+    int32_t prev[3] = {0, 0, 0};
+    for (uint32_t i = 0; i < nv; i++)
+        for (int a = 0; a < 3; a++, p += cw) {
+            int32_t x = cw == 1 ? p[0] : le_get16(p), d = x - prev[a];
+            n += spec_varint(out + n, d >= 0 ? 2u * (uint32_t)d : 2u * (uint32_t)(-d) - 1);
+            prev[a] = x;
+        }
+    for (uint32_t i = 0; i < 3 * nt; i++, p += iw)
+        n += spec_varint(out + n, iw == 1 ? p[0] : le_get16(p));
+    return n;
+}
+
+/* A delta record of the same header with content c (n bytes) in place of its body. */
+static void delta_record(const uint8_t *rec, const uint8_t *c, size_t n, proto_buf *out)
+{
+    size_t cap = ZSTD_compressBound(n);
+    out->n = 0;
+    assert_int_equal(proto_buf_reserve(out, PROTO_BLOCK_HEADER_SIZE + cap), 0);
+    memcpy(out->p, rec, PROTO_BLOCK_HEADER_SIZE);
+    size_t z = ZSTD_compress(out->p + PROTO_BLOCK_HEADER_SIZE, cap, c, n, 1);
+    assert_false(ZSTD_isError(z));
+    le_put32(out->p + 40, (uint32_t)z);
+    out->n = PROTO_BLOCK_HEADER_SIZE + z;
+}
+
+static int block_err(const proto_buf *b)
+{
+    block_id id;
+    uint64_t rev;
+    mesh m;
+    size_t used;
+    int r = proto_block_decode(b->p, b->n, &id, &rev, &m, &used);
+    if (!r)
+        mesh_free(&m);
+    return r;
+}
+
+static void test_delta_coding(void **st)
+{
+    (void)st;
+    int checked = 0, wide = 0;
+    for (int s = 0; s < SAMPLE_SPEC_COUNT; s++) {
+        mesh_delta d = {0};
+        assert_int_equal(sample_blocks(&SAMPLE_SPECS[s], 3, &d), 0);
+        for (size_t i = 0; i < d.n; i++) {
+            proto_buf raw = {0}, del = {0}, x = {0};
+            assert_int_equal(proto_block_encode(&raw, d.u[i].id, 1, &d.u[i].m, PROTO_CODING_RAW), 0);
+            assert_int_equal(proto_block_encode(&del, d.u[i].id, 1, &d.u[i].m, PROTO_CODING_DELTA), 0);
+            /* same header but the coding and body length */
+            assert_memory_equal(raw.p, del.p, 38);
+            assert_int_equal(del.p[38], PROTO_CODING_DELTA);
+            assert_int_equal(del.p[39], raw.p[39]);
+            wide += (raw.p[39] & 15) == 2;
+            uint32_t nv = le_get32(raw.p + 16), nt = le_get32(raw.p + 20);
+            size_t bound = 9 * ((size_t)nv + nt) + 4;
+            uint8_t *want = malloc(bound), *got = malloc(bound);
+            size_t wn = spec_delta_content(raw.p, want);
+            size_t gn = ZSTD_decompress(got, bound, del.p + PROTO_BLOCK_HEADER_SIZE, del.n - PROTO_BLOCK_HEADER_SIZE);
+            assert_false(ZSTD_isError(gn));
+            assert_int_equal(gn, wn);
+            assert_memory_equal(got, want, wn);
+            assert_int_equal(ZSTD_getFrameContentSize(del.p + PROTO_BLOCK_HEADER_SIZE, del.n - PROTO_BLOCK_HEADER_SIZE), wn);
+            /* the spec's content, compressed by the test, decodes to the mesh */
+            delta_record(raw.p, want, wn, &x);
+            x.p[38] = PROTO_CODING_DELTA;
+            assert_int_equal(block_err(&x), 0);
+            /* a byte more after the last triangle; a byte fewer */
+            want[wn] = 0;
+            delta_record(raw.p, want, wn + 1, &x);
+            x.p[38] = PROTO_CODING_DELTA;
+            assert_int_equal(block_err(&x), -PROTO_E_CODEC);
+            delta_record(raw.p, want, wn - 1, &x);
+            x.p[38] = PROTO_CODING_DELTA;
+            assert_int_equal(block_err(&x), -PROTO_E_CODEC);
+            /* the first varint in a longer form than its shortest (value + continuation + 0) */
+            if (want[0] < 128) {
+                memmove(want + 2, want + 1, wn - 1);
+                want[0] |= 128;
+                want[1] = 0;
+                delta_record(raw.p, want, wn + 1, &x);
+                x.p[38] = PROTO_CODING_DELTA;
+                assert_int_equal(block_err(&x), -PROTO_E_CODEC);
+                memmove(want + 1, want + 2, wn - 1);
+                want[0] &= 127;
+            }
+            /* the first vertex's x one below 0: zigzag of its step + 1 step down */
+            uint32_t z0 = want[0] & 127;
+            if (want[0] < 128 && z0 % 2 == 0) {
+                uint8_t keep = want[0];
+                want[0] = (uint8_t)(z0 + 1);   /* step -(z0/2 + 1): x0 = -1 */
+                if (want[0] < 128) {
+                    delta_record(raw.p, want, wn, &x);
+                    x.p[38] = PROTO_CODING_DELTA;
+                    assert_int_equal(block_err(&x), -PROTO_E_VALUE);
+                }
+                want[0] = keep;
+            }
+            /* a declared content size over the bound of 9 bytes a vertex and a triangle */
+            uint8_t *big = calloc(bound + 16, 1);
+            memcpy(big, want, wn);
+            delta_record(raw.p, big, 9 * ((size_t)nv + nt) + 1, &x);
+            x.p[38] = PROTO_CODING_DELTA;
+            assert_int_equal(block_err(&x), -PROTO_E_CODEC);
+            free(big);
+            free(want);
+            free(got);
+            proto_buf_free(&raw);
+            proto_buf_free(&del);
+            proto_buf_free(&x);
+            checked++;
+        }
+        mesh_delta_free(&d);
+    }
+    assert_true(checked > 4);
+    assert_true(wide > 0); /* 2-byte coordinates were among them */
 }
 
 /* The encoder refuses what the decoder would refuse. */
@@ -695,6 +836,7 @@ int main(void)
         cmocka_unit_test(test_malformed_blocks),
         cmocka_unit_test(test_malformed_codecs),
         cmocka_unit_test(test_encoder_refusals),
+        cmocka_unit_test(test_delta_coding),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

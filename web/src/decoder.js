@@ -45,8 +45,8 @@ export const TYPE_NAMES = [null, 'HELLO', 'WELCOME', 'SUBSCRIBE', 'SNAPSHOT', 'D
 export const typeVersion = (t) => (t >= TYPE.HELLO && t <= TYPE.BYE ? 1 : t === TYPE.POSE ? 2 : 0);
 export const FLAG_BEGIN = 1;
 export const FLAG_END = 2;
-export const CODING = { RAW: 0, MESHOPT: 1, ZSTD: 2 };
-export const CODING_NAMES = ['none', 'meshopt', 'zstd'];
+export const CODING = { RAW: 0, MESHOPT: 1, ZSTD: 2, DELTA: 3 };
+export const CODING_NAMES = ['none', 'meshopt', 'zstd', 'delta'];
 export const LATTICE_NAMES = ['fcc', 'cubic'];
 
 export const ERR = {
@@ -162,7 +162,7 @@ function parseRecordHead(u8, off, end) {
     return h;
   }
   if (h.nv < 3) fail(ERR.E_INDEX, 'fewer than 3 vertices');
-  if (h.coding >= 3) fail(ERR.E_CODEC, `coding ${h.coding}`);
+  if (h.coding >= 4) fail(ERR.E_CODEC, `coding ${h.coding}`);
   if (h.den === 0 || VKEY_DEN % h.den) fail(ERR.E_VALUE, `den ${h.den}`);
   if ((h.cw !== 1 && h.cw !== 2) || (h.iw !== 1 && h.iw !== 2)) fail(ERR.E_VALUE, `widths cw ${h.cw} iw ${h.iw}`);
   if (h.coding === CODING.RAW && h.bodyLen !== rawSize(h.nv, h.nt, h.cw, h.iw)) fail(ERR.E_LENGTH, 'raw body size');
@@ -255,17 +255,57 @@ function zstdFrameLength(u8, info) {
   return o > u8.length ? -1 : o;
 }
 
+// One shortest LEB128 varint of at most 3 bytes at u8[r.o..end): its value (r.o moves past it).
+function getVarint(u8, r, end) {
+  let x = 0;
+  for (let i = 0; i < 3; i++) {
+    if (r.o === end) fail(ERR.E_CODEC, 'delta content ends early');
+    const c = u8[r.o++];
+    x |= (c & 127) << (7 * i);
+    if (!(c & 128)) {
+      if (i && !c) fail(ERR.E_CODEC, 'delta varint not in its shortest form');
+      return x;
+    }
+  }
+  fail(ERR.E_CODEC, 'delta varint longer than 3 bytes');
+}
+
+// Delta content -> local coordinates and triangles; the content ends with the last triangle.
+function readDelta(h, u8, loc, t) {
+  const r = { o: 0 }, end = u8.length, prev = [0, 0, 0];
+  for (let i = 0; i < h.nv * 3; i++) {
+    const z = getVarint(u8, r, end);
+    const x = prev[i % 3] + ((z & 1) ? -((z + 1) / 2) : z / 2);
+    if (x < 0 || x > 65535) fail(ERR.E_VALUE, 'delta coordinate out of range');
+    loc[i] = prev[i % 3] = x;
+  }
+  let a = 0;
+  for (let i = 0; i < h.nt; i++) {
+    const da = getVarint(u8, r, end), db = getVarint(u8, r, end), dc = getVarint(u8, r, end);
+    if (!db || !dc || db === dc) fail(ERR.E_INDEX, 'degenerate triangle');
+    if (da >= h.nv - a || db >= h.nv - a - da || dc >= h.nv - a - da) fail(ERR.E_INDEX, 'index out of range');
+    a += da;
+    t[3 * i] = a; t[3 * i + 1] = a + db; t[3 * i + 2] = a + dc;
+  }
+  if (r.o !== end) fail(ERR.E_CODEC, 'delta content longer than its mesh');
+}
+
+// zstd bodies (raw content) and delta bodies (varint content within its bounds).
 function readZstd(h, u8, o, loc, t) {
   const body = u8.subarray(o, o + h.bodyLen);
+  const delta = h.coding === CODING.DELTA;
   const rs = rawSize(h.nv, h.nt, h.cw, h.iw);
   const info = zstdFrameInfo(body);
-  if (!info || info.contentSize !== rs) fail(ERR.E_CODEC, 'zstd content size');
+  if (!info || info.contentSize < 0) fail(ERR.E_CODEC, 'zstd content size');
+  const cs = info.contentSize;
+  if (delta ? (cs < 3 * (h.nv + h.nt) || cs > 9 * (h.nv + h.nt)) : cs !== rs) fail(ERR.E_CODEC, 'zstd content size');
   const fl = zstdFrameLength(body, info);
   if (fl !== h.bodyLen) fail(ERR.E_CODEC, 'zstd frame does not fill the body');
   let raw;
-  try { raw = zstdDecompress(body, new Uint8Array(rs)); } catch (e) { fail(ERR.E_CODEC, 'zstd frame does not decode'); }
-  if (raw.length !== rs) fail(ERR.E_CODEC, 'zstd content size');
-  readRaw(h, raw, 0, loc, t);
+  try { raw = zstdDecompress(body, new Uint8Array(cs)); } catch (e) { fail(ERR.E_CODEC, 'zstd frame does not decode'); }
+  if (raw.length !== cs) fail(ERR.E_CODEC, 'zstd content size');
+  if (delta) readDelta(h, raw, loc, t);
+  else readRaw(h, raw, 0, loc, t);
 }
 
 function keyCmp(k, i, j) {
@@ -399,7 +439,7 @@ export function decodePayload(h, payload) {
       msg.R = []; for (let i = 0; i < 9; i++) msg.R.push(r.f64());
       msg.t = []; for (let i = 0; i < 3; i++) msg.t.push(r.f64());
       if (r.bad) fail(ERR.E_LENGTH);
-      if (z || msg.version < 1 || msg.version > VERSION_MAX || msg.lattice > 1 || msg.coding >= 3 ||
+      if (z || msg.version < 1 || msg.version > VERSION_MAX || msg.lattice > 1 || msg.coding >= 4 ||
           msg.blockLog2 < 1 || msg.blockLog2 > 12 || msg.vkeyDen !== VKEY_DEN ||
           !(msg.s > 0) || !finiteAll([msg.s]) || !finiteAll(msg.R) || !finiteAll(msg.t)) fail(ERR.E_VALUE, 'WELCOME field');
       msg.method = getStr(r, LIMITS.MAX_NAME);

@@ -85,7 +85,7 @@ export class Session {
     this.inSeq = 0;
     ws.onopen = () => {
       this.counters.connects++;
-      let codings = 1 << CODING.RAW | 1 << CODING.ZSTD;
+      let codings = 1 << CODING.RAW | 1 << CODING.ZSTD | 1 << CODING.DELTA;
       if (meshoptAvailable()) codings |= 1 << CODING.MESHOPT;
       this._send((s) => encodeHello(s, { codings, token: this.o.token || '', name: 'fccmesh-viewer' }));
       this._setState('hello_sent');

@@ -145,7 +145,7 @@ test('world coordinates match the C client bit for bit', () => {
 });
 
 test('block store: snapshot then delta applies per-block replace by revision, removals drop blocks', () => {
-  for (const coding of ['none', 'meshopt', 'zstd']) {
+  for (const coding of ['none', 'meshopt', 'zstd', 'delta']) {
     const snap = runStream(new Uint8Array(readFileSync(join(dir, `snapshot_s3_${coding}.bin`))), 1 << 30).msgs;
     const delta = runStream(new Uint8Array(readFileSync(join(dir, `delta_s3_${coding}.bin`))), 1 << 30).msgs;
     const store = new BlockStore();
