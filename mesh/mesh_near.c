@@ -1,24 +1,20 @@
 /* mesh_near: same connectivity, every vertex within a distance (docs/depth-fusion.md,
- * "Holding small moves"). Both meshes are canonical, so their vertices are sorted by x key:
- * the candidates for a vertex of b lie in a window of a's vertices found by bisection. Each
- * vertex of b is paired with the nearest unused vertex of a within tol on every axis (ties:
- * the lower index); the pairing must be a bijection, and b's triangles, renamed through it
+ * "Holding small moves"). Both meshes are canonical, so their vertices are sorted by x key.
+ * Each vertex of b is paired with the nearest unused vertex of a within tol on every axis
+ * (ties: the lower index; the candidates are found through buckets of (y, z) cells, each
+ * searched in an x window, so a block whose vertices share nearly one x is not a quadratic
+ * scan); the pairing must be a bijection, and b's triangles, renamed through it
  * and put in canonical order again, must be a's triangles exactly. */
 #include "mesh/mesh.h"
 #include <stdlib.h>
 #include <string.h>
 
-static size_t lower_x(const mesh *a, int32_t x)
+static int32_t floor_div(int64_t a, int64_t b) { return (int32_t)(a >= 0 ? a / b : -((-a + b - 1) / b)); }
+
+static uint32_t slot_of(int32_t cy, int32_t cz, uint32_t cap)
 {
-    size_t lo = 0, hi = a->nv;
-    while (lo < hi) {
-        size_t mid = lo + (hi - lo) / 2;
-        if (a->v[mid].x < x)
-            lo = mid + 1;
-        else
-            hi = mid;
-    }
-    return lo;
+    uint32_t h = (uint32_t)cy * 0x9E3779B1u ^ (uint32_t)cz * 0x85EBCA77u;
+    return (h ^ h >> 15) & (cap - 1);
 }
 
 static int cmp_tri(const void *p, const void *q)
@@ -43,25 +39,58 @@ int mesh_near(const mesh *a, const mesh *b, int32_t tol)
         return 0;
     if (!a->nv)
         return a->nt == 0 ? 1 : 0;
-    uint32_t *map = malloc((size_t)b->nv * sizeof *map);
+    /* a's vertices bucketed by their (y, z) cell of tol + 1 key units (a hash of it: buckets
+     * may share cells, which only adds candidates), each bucket in index order, so by x: the
+     * candidates within tol of a key lie in the 3 x 3 neighbouring buckets, in an x window of
+     * each found by bisection */
+    uint32_t n = a->nv, cap = 16;
+    while (cap < n)
+        cap *= 2;
+    uint32_t *map = malloc((size_t)b->nv * sizeof *map), *item = malloc((size_t)n * sizeof *item);
+    uint32_t *start = calloc((size_t)cap + 1, sizeof *start), *slot = malloc((size_t)n * sizeof *slot);
     unsigned char *used = calloc(a->nv, 1);
     uint32_t(*t)[3] = malloc((size_t)(b->nt ? b->nt : 1) * sizeof *t);
     int r = 1;
-    if (!map || !used || !t) {
+    if (!map || !item || !start || !slot || !used || !t) {
         r = -1;
         goto out;
     }
+    const int64_t cell = (int64_t)tol + 1;
+    for (uint32_t j = 0; j < n; j++) {
+        slot[j] = slot_of(floor_div(a->v[j].y, cell), floor_div(a->v[j].z, cell), cap);
+        start[slot[j] + 1]++;
+    }
+    for (uint32_t i = 0; i < cap; i++)
+        start[i + 1] += start[i];
+    for (uint32_t j = 0; j < n; j++)
+        item[start[slot[j]]++] = j;           /* start[s] ends as the end of bucket s */
+    for (uint32_t i = cap; i > 0; i--)
+        start[i] = start[i - 1];
+    start[0] = 0;
     for (uint32_t i = 0; i < b->nv && r == 1; i++) {
         vkey k = b->v[i];
         int64_t best = (int64_t)tol + 1;
-        uint32_t bj = 0;
-        for (size_t j = lower_x(a, k.x - tol); j < a->nv && a->v[j].x <= (int64_t)k.x + tol; j++) {
-            if (used[j])
-                continue;
-            int64_t d = dist_max(a->v[j], k);
-            if (d < best)
-                best = d, bj = (uint32_t)j;
-        }
+        uint32_t bj = UINT32_MAX;
+        int32_t cy = floor_div(k.y, cell), cz = floor_div(k.z, cell);
+        for (int dz = -1; dz <= 1; dz++)
+            for (int dy = -1; dy <= 1; dy++) {
+                uint32_t sl = slot_of(cy + dy, cz + dz, cap), lo = start[sl], hi = start[sl + 1];
+                while (lo < hi) { /* first item with x >= k.x - tol */
+                    uint32_t mid = lo + (hi - lo) / 2;
+                    if ((int64_t)a->v[item[mid]].x < (int64_t)k.x - tol)
+                        lo = mid + 1;
+                    else
+                        hi = mid;
+                }
+                for (uint32_t q = lo; q < start[sl + 1] && a->v[item[q]].x <= (int64_t)k.x + tol; q++) {
+                    uint32_t j = item[q];
+                    if (used[j])
+                        continue;
+                    int64_t d = dist_max(a->v[j], k);
+                    if (d < best || (d == best && j < bj))   /* nearest; ties: the lower index */
+                        best = d, bj = j;
+                }
+            }
         if (best > tol)
             r = 0;
         else
@@ -83,6 +112,9 @@ int mesh_near(const mesh *a, const mesh *b, int32_t tol)
             r = 0;
     }
 out:
+    free(item);
+    free(start);
+    free(slot);
     free(map);
     free(used);
     free(t);
