@@ -18,6 +18,16 @@
 #define ZSTD_LEVEL 3        /* coding zstd */
 #define DELTA_ZSTD_LEVEL 1  /* coding delta: its steps compress as well at 1 as at 3 (2 % apart), faster */
 
+static uint32_t gcd_u32(uint32_t a, uint32_t b)
+{
+    while (b) {
+        uint32_t t = a % b;
+        a = b;
+        b = t;
+    }
+    return a;
+}
+
 static int64_t floor_div64(int64_t a, int64_t b) { return a >= 0 ? a / b : -((-a + b - 1) / b); }
 
 /* The mesh is canonical (sorted unique vertices, all used; triangles rotated smallest-first,
@@ -439,6 +449,27 @@ static int parse_head(const uint8_t *p, size_t len, rec_head *h)
 
 static uint32_t get_w(const uint8_t *p, unsigned w) { return w == 1 ? p[0] : le_get16(p); }
 
+/* What the raw and delta readers learn of the triangles as they rebuild them from index
+ * steps (a step form cannot express an index out of range, a repeated index or a triangle
+ * not smallest-first, so those checks are done by then): the used marks, the largest step,
+ * and whether the order is not lexicographic (reported by finish in its place among the
+ * checks). done == 0: the reader gave no such account (meshopt); check_triangles runs. */
+typedef struct tri_seen { uint8_t *used; uint32_t max_step; int order_bad, done; } tri_seen;
+
+static inline void tri_see(tri_seen *ts, uint32_t a, uint32_t da, uint32_t db, uint32_t dc, uint32_t *pb, uint32_t *pc)
+{
+    uint32_t mx = ts->max_step;
+    mx = da > mx ? da : mx;
+    mx = db > mx ? db : mx;
+    mx = dc > mx ? dc : mx;
+    ts->max_step = mx;
+    /* same first index as the previous triangle: (b, c) must not go down */
+    ts->order_bad |= !da && (*pb > db || (*pb == db && *pc > dc));
+    *pb = db;
+    *pc = dc;
+    ts->used[a] = ts->used[a + db] = ts->used[a + dc] = 1;
+}
+
 /* The triangle checks of check_canonical (vertices already checked sorted), fused with the
  * smallest-index-width check and, for codecs that may rotate a triangle (rotate != 0), with
  * turning each back to smallest-index-first (a rotation keeps the orientation). */
@@ -483,11 +514,11 @@ static int check_triangles(uint32_t nv, uint32_t (*t)[3], uint32_t nt, uint8_t *
 /* Local coordinates (3 per vertex) and triangles -> checked canonical mesh with global keys.
  * used: nv bytes of scratch. The checks are those of check_canonical and the smallest-form
  * rules, in the same order of precedence, done in as few passes as possible. */
-static int finish(const rec_head *h, const uint32_t *loc, uint32_t (*t)[3], mesh *m, uint8_t *used)
+static int finish(const rec_head *h, const uint32_t *loc, uint32_t (*t)[3], mesh *m, const tri_seen *ts)
 {
+    uint8_t *used = ts->used;
     uint32_t q = VKEY_DEN / h->den;
-    uint32_t mx = 0, mn[3] = {UINT32_MAX, UINT32_MAX, UINT32_MAX};
-    divs d = {0, 0, 0, 0};
+    uint32_t mx = 0, mn[3] = {UINT32_MAX, UINT32_MAX, UINT32_MAX}, mxa[3] = {0, 0, 0};
     vkey *v = malloc((size_t)h->nv * sizeof *v);
     if (!v)
         return -PROTO_E_NOMEM;
@@ -495,23 +526,28 @@ static int finish(const rec_head *h, const uint32_t *loc, uint32_t (*t)[3], mesh
     int64_t base[3];
     for (int a = 0; a < 3; a++)
         base[a] = (int64_t)h->origin[a] * VKEY_DEN;
+    /* gcd(den, every local coordinate): Euclid until it reaches 1, which takes a few values */
+    uint32_t g = h->den;
+    for (size_t i = 0; i < (size_t)h->nv * 3 && g > 1; i++)
+        g = gcd_u32(g, loc[i]);
     for (uint32_t i = 0; i < h->nv; i++) {
         const uint32_t *l = loc + 3 * (size_t)i;
-        int64_t k[3];
         for (int a = 0; a < 3; a++) {
-            uint32_t x = l[a];
-            divs_add(&d, (int32_t)x);
-            mx = x > mx ? x : mx;
-            mn[a] = x < mn[a] ? x : mn[a];
-            k[a] = base[a] + (int64_t)x * q;
-            overflow |= k[a] < INT32_MIN || k[a] > INT32_MAX;
+            mn[a] = l[a] < mn[a] ? l[a] : mn[a];
+            mxa[a] = l[a] > mxa[a] ? l[a] : mxa[a];
         }
-        v[i] = vkey_make((int32_t)k[0], (int32_t)k[1], (int32_t)k[2]);
+        /* wrapped when out of int32: reported below from the extremes */
+        v[i] = vkey_make((int32_t)(uint32_t)(base[0] + (int64_t)l[0] * q), (int32_t)(uint32_t)(base[1] + (int64_t)l[1] * q),
+                         (int32_t)(uint32_t)(base[2] + (int64_t)l[2] * q));
         if (i)
             unsorted |= vkey_cmp(&v[i - 1], &v[i]) >= 0;
     }
+    for (int a = 0; a < 3; a++) {
+        mx = mxa[a] > mx ? mxa[a] : mx;
+        overflow |= base[a] + (int64_t)mn[a] * q < INT32_MIN || base[a] + (int64_t)mxa[a] * q > INT32_MAX;
+    }
     int r = 0;
-    if (divs_gcd(&d, h->den) != 1)
+    if (g != 1)
         r = -PROTO_E_CANON;                  /* den is not the smallest */
     else if ((h->cw == 2) != (mx >= 256))
         r = -PROTO_E_CANON;                  /* width is not the smallest */
@@ -523,8 +559,12 @@ static int finish(const rec_head *h, const uint32_t *loc, uint32_t (*t)[3], mesh
     if (!r && unsorted)
         r = -PROTO_E_CANON;                  /* vertices not sorted unique */
     uint32_t step = 0;
-    if (!r)
+    if (!r && !ts->done)
         r = check_triangles(h->nv, t, h->nt, used, h->coding == PROTO_CODING_MESHOPT, &step);
+    else if (!r) {
+        step = ts->max_step;
+        r = ts->order_bad || memchr(used, 0, h->nv) ? -PROTO_E_CANON : 0;
+    }
     if (!r && (h->iw == 2) != (step >= 256))
         r = -PROTO_E_CANON;                  /* index width is not the smallest */
     if (r) {
@@ -539,12 +579,13 @@ static int finish(const rec_head *h, const uint32_t *loc, uint32_t (*t)[3], mesh
 }
 
 /* Raw body -> local coords and triangles (indices range-checked as they are rebuilt). */
-static int read_raw(const rec_head *h, const uint8_t *p, uint32_t *loc, uint32_t (*t)[3])
+static int read_raw(const rec_head *h, const uint8_t *p, uint32_t *loc, uint32_t (*t)[3], tri_seen *ts)
 {
     for (size_t i = 0; i < (size_t)h->nv * 3; i++, p += h->cw)
         loc[i] = get_w(p, h->cw);
     unsigned iw = h->iw;
-    uint32_t prev = 0;
+    uint32_t prev = 0, pb = 0, pc = 0;
+    memset(ts->used, 0, h->nv);
     for (uint32_t i = 0; i < h->nt; i++, p += 3 * iw) {
         uint32_t a = prev + get_w(p, iw), db = get_w(p + iw, iw), dc = get_w(p + 2 * iw, iw);
         if (!db || !dc || db == dc)
@@ -554,8 +595,10 @@ static int read_raw(const rec_head *h, const uint8_t *p, uint32_t *loc, uint32_t
         t[i][0] = a;
         t[i][1] = a + db;
         t[i][2] = a + dc;
+        tri_see(ts, a, a - prev, db, dc, &pb, &pc);
         prev = a;
     }
+    ts->done = 1;
     return 0;
 }
 
@@ -616,41 +659,74 @@ static inline int get_varint(const uint8_t **p, const uint8_t *end, uint32_t *v)
     return -1;
 }
 
+/* get_varint with the common case unrolled: 3 bytes left, so no bound check per byte */
+static inline int get_varint_fast(const uint8_t **pp, const uint8_t *end, uint32_t *v)
+{
+    const uint8_t *p = *pp;
+    if (end - p < 3)
+        return get_varint(pp, end, v);
+    uint32_t c0 = p[0];
+    if (c0 < 128) {
+        *v = c0;
+        *pp = p + 1;
+        return 0;
+    }
+    uint32_t c1 = p[1];
+    if (c1 < 128) {
+        *v = (c0 & 127) | c1 << 7;
+        *pp = p + 2;
+        return c1 ? 0 : -1;
+    }
+    uint32_t c2 = p[2];
+    *v = (c0 & 127) | (c1 & 127) << 7 | c2 << 14;
+    *pp = p + 3;
+    return c2 && c2 < 128 ? 0 : -1;
+}
+
+static inline int32_t unzigzag(uint32_t z) { return (int32_t)(z >> 1) ^ -(int32_t)(z & 1); }
+
 /* Delta content -> local coords and triangles; the content must end with the last triangle. */
-static int read_delta(const rec_head *h, const uint8_t *p, size_t n, uint32_t *loc, uint32_t (*t)[3])
+static int read_delta(const rec_head *h, const uint8_t *p, size_t n, uint32_t *loc, uint32_t (*t)[3], tri_seen *ts)
 {
     const uint8_t *end = p + n;
-    uint32_t prev[3] = {0, 0, 0};
-    for (size_t i = 0; i < (size_t)h->nv * 3; i++) {
-        uint32_t z;
-        if (get_varint(&p, end, &z))
+    int64_t x = 0, y = 0, z = 0;
+    for (uint32_t i = 0; i < h->nv; i++, loc += 3) {
+        uint32_t u, v, w;
+        if (get_varint_fast(&p, end, &u) || get_varint_fast(&p, end, &v) || get_varint_fast(&p, end, &w))
             return -PROTO_E_CODEC;
-        int64_t x = (int64_t)prev[i % 3] + ((int32_t)(z >> 1) ^ -(int32_t)(z & 1));
-        if (x < 0 || x > 65535)
+        x += unzigzag(u);
+        y += unzigzag(v);
+        z += unzigzag(w);
+        if ((uint64_t)x > 65535 || (uint64_t)y > 65535 || (uint64_t)z > 65535)
             return -PROTO_E_VALUE;
-        loc[i] = prev[i % 3] = (uint32_t)x;
+        loc[0] = (uint32_t)x;
+        loc[1] = (uint32_t)y;
+        loc[2] = (uint32_t)z;
     }
-    uint32_t a = 0;
+    uint32_t a = 0, nv = h->nv, pb = 0, pc = 0;
+    memset(ts->used, 0, nv);
     for (uint32_t i = 0; i < h->nt; i++) {
         uint32_t da, db, dc;
-        if (get_varint(&p, end, &da) || get_varint(&p, end, &db) || get_varint(&p, end, &dc))
+        if (get_varint_fast(&p, end, &da) || get_varint_fast(&p, end, &db) || get_varint_fast(&p, end, &dc))
             return -PROTO_E_CODEC;
         if (!db || !dc || db == dc)
             return -PROTO_E_INDEX;
-        if (da >= h->nv - a || db >= h->nv - a - da || dc >= h->nv - a - da)
+        if (da >= nv - a || db >= nv - a - da || dc >= nv - a - da)
             return -PROTO_E_INDEX;
         a += da;
         t[i][0] = a;
         t[i][1] = a + db;
         t[i][2] = a + dc;
+        tri_see(ts, a, da, db, dc, &pb, &pc);
     }
+    ts->done = 1;
     return p == end ? 0 : -PROTO_E_CODEC;
 }
 
 /* zstd (raw content) and delta bodies: one zstd frame filling the body, whose declared content
  * size is the raw size (zstd) or within the delta bounds (delta), decoded in this thread's
  * context. */
-static int read_zstd(const rec_head *h, const uint8_t *p, uint32_t *loc, uint32_t (*t)[3])
+static int read_zstd(const rec_head *h, const uint8_t *p, uint32_t *loc, uint32_t (*t)[3], tri_seen *ts)
 {
     int delta = h->coding == PROTO_CODING_DELTA;
     size_t rs = raw_size(h->nv, h->nt, h->cw, h->iw);
@@ -673,7 +749,7 @@ static int read_zstd(const rec_head *h, const uint8_t *p, uint32_t *loc, uint32_
     if (ZSTD_isError(got) || got != cs)
         r = -PROTO_E_CODEC;
     else
-        r = delta ? read_delta(h, raw, got, loc, t) : read_raw(h, raw, loc, t);
+        r = delta ? read_delta(h, raw, got, loc, t, ts) : read_raw(h, raw, loc, t, ts);
     free(raw);
     return r;
 }
@@ -713,17 +789,18 @@ int proto_block_decode(const uint8_t *p, size_t len, block_id *id, uint64_t *rev
         free(t);
         return -PROTO_E_NOMEM;
     }
-    uint8_t *verts = scratch, *marks = scratch + nver + nloc;
+    uint8_t *verts = scratch;
+    tri_seen ts = {scratch + nver + nloc, 0, 0, 0};
     uint32_t *loc = (uint32_t *)(void *)(scratch + nver);
     const uint8_t *body = p + PROTO_BLOCK_HEADER_SIZE;
     if (h.coding == PROTO_CODING_RAW)
-        r = read_raw(&h, body, loc, t);
+        r = read_raw(&h, body, loc, t, &ts);
     else if (h.coding == PROTO_CODING_MESHOPT)
         r = read_meshopt(&h, body, loc, t, verts);
     else
-        r = read_zstd(&h, body, loc, t);
+        r = read_zstd(&h, body, loc, t, &ts);
     if (!r)
-        r = finish(&h, loc, t, m, marks);
+        r = finish(&h, loc, t, m, &ts);
     free(scratch);
     if (r)
         free(t);
