@@ -79,8 +79,12 @@ static vkey place_edge(sampler *s, const int a[3], const int b[3], vkey k)
     j = clampi(j, n / 20, n - n / 20);
     vkey r;
     int32_t *o = &r.x;
-    for (int i = 0; i < 3; i++)
-        o[i] = (int32_t)((int64_t)from[i] * VKEY_DEN + j * Q * (to[i] - from[i]) / len);
+    /* every component of to - from is 0 or +-len (len 1 or 2): the step per axis, exact,
+     * without a division */
+    for (int i = 0; i < 3; i++) {
+        int d = to[i] - from[i];
+        o[i] = (int32_t)((int64_t)from[i] * VKEY_DEN + j * Q * (len == 2 ? d / 2 : d));
+    }
     return r;
 }
 
