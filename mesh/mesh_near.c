@@ -4,26 +4,20 @@
  * (ties: the lower index; the candidates are found through buckets of (y, z) cells, each
  * searched in an x window, so a block whose vertices share nearly one x is not a quadratic
  * scan); the pairing must be a bijection, and b's triangles, renamed through it
- * and put in canonical order again, must be a's triangles exactly. */
+ * must be a's triangles exactly (as a multiset: each found in the run of a's triangles that
+ * share its first index). Before that search: the identity pairing (no reordering: the
+ * usual case of a small move), and a necessary condition on the sorted x keys. */
 #include "mesh/mesh.h"
 #include <stdlib.h>
 #include <string.h>
 
-static int32_t floor_div(int64_t a, int64_t b) { return (int32_t)(a >= 0 ? a / b : -((-a + b - 1) / b)); }
+/* the cell of a key: keys in order, by a shift (cells of 2^shift >= tol + 1 key units) */
+static inline uint32_t cell_of(int32_t k, int shift) { return ((uint32_t)k ^ 0x80000000u) >> shift; }
 
-static uint32_t slot_of(int32_t cy, int32_t cz, uint32_t cap)
+static uint32_t slot_of(uint32_t cy, uint32_t cz, uint32_t cap)
 {
-    uint32_t h = (uint32_t)cy * 0x9E3779B1u ^ (uint32_t)cz * 0x85EBCA77u;
+    uint32_t h = cy * 0x9E3779B1u ^ cz * 0x85EBCA77u;
     return (h ^ h >> 15) & (cap - 1);
-}
-
-static int cmp_tri(const void *p, const void *q)
-{
-    const uint32_t *a = p, *b = q;
-    for (int i = 0; i < 3; i++)
-        if (a[i] != b[i])
-            return a[i] < b[i] ? -1 : 1;
-    return 0;
 }
 
 static int64_t dist_max(vkey a, vkey b)
@@ -39,8 +33,20 @@ int mesh_near(const mesh *a, const mesh *b, int32_t tol)
         return 0;
     if (!a->nv)
         return a->nt == 0 ? 1 : 0;
-    /* a's vertices bucketed by their (y, z) cell of tol + 1 key units (a hash of it: buckets
-     * may share cells, which only adds candidates), each bucket in index order, so by x: the
+    /* the identity pairing first: nothing reordered, every vertex within tol of its namesake
+     * and the triangle lists equal as they stand (no search) */
+    uint32_t i0 = 0;
+    while (i0 < b->nv && dist_max(a->v[i0], b->v[i0]) <= tol)
+        i0++;
+    if (i0 == b->nv && !memcmp(a->t, b->t, (size_t)a->nt * sizeof *a->t))
+        return 1;
+    /* necessary, and exact: a pairing within tol exists only if the i-th smallest x keys of
+     * the two meshes are within tol for every i (the canonical order sorts by x first) */
+    for (uint32_t i = i0; i < b->nv; i++)
+        if (llabs((long long)a->v[i].x - b->v[i].x) > tol)
+            return 0;
+    /* a's vertices bucketed by their (y, z) cell of 2^shift >= tol + 1 key units (a hash of it:
+     * buckets may share cells, which only adds candidates), each bucket in index order, so by x: the
      * candidates within tol of a key lie in the 3 x 3 neighbouring buckets, in an x window of
      * each found by bisection */
     uint32_t n = a->nv, cap = 16;
@@ -49,15 +55,18 @@ int mesh_near(const mesh *a, const mesh *b, int32_t tol)
     uint32_t *map = malloc((size_t)b->nv * sizeof *map), *item = malloc((size_t)n * sizeof *item);
     uint32_t *start = calloc((size_t)cap + 1, sizeof *start), *slot = malloc((size_t)n * sizeof *slot);
     unsigned char *used = calloc(a->nv, 1);
-    uint32_t(*t)[3] = malloc((size_t)(b->nt ? b->nt : 1) * sizeof *t);
+    uint32_t *lead = calloc((size_t)a->nv + 1, sizeof *lead);
+    unsigned char *matched = calloc(a->nt ? a->nt : 1, 1);
     int r = 1;
-    if (!map || !item || !start || !slot || !used || !t) {
+    if (!map || !item || !start || !slot || !used || !lead || !matched) {
         r = -1;
         goto out;
     }
-    const int64_t cell = (int64_t)tol + 1;
+    int shift = 0;
+    while (shift < 31 && ((int64_t)1 << shift) < (int64_t)tol + 1)
+        shift++;
     for (uint32_t j = 0; j < n; j++) {
-        slot[j] = slot_of(floor_div(a->v[j].y, cell), floor_div(a->v[j].z, cell), cap);
+        slot[j] = slot_of(cell_of(a->v[j].y, shift), cell_of(a->v[j].z, shift), cap);
         start[slot[j] + 1]++;
     }
     for (uint32_t i = 0; i < cap; i++)
@@ -71,10 +80,10 @@ int mesh_near(const mesh *a, const mesh *b, int32_t tol)
         vkey k = b->v[i];
         int64_t best = (int64_t)tol + 1;
         uint32_t bj = UINT32_MAX;
-        int32_t cy = floor_div(k.y, cell), cz = floor_div(k.z, cell);
+        uint32_t cy = cell_of(k.y, shift), cz = cell_of(k.z, shift);
         for (int dz = -1; dz <= 1; dz++)
             for (int dy = -1; dy <= 1; dy++) {
-                uint32_t sl = slot_of(cy + dy, cz + dz, cap), lo = start[sl], hi = start[sl + 1];
+                uint32_t sl = slot_of(cy + (uint32_t)dy, cz + (uint32_t)dz, cap), lo = start[sl], hi = start[sl + 1];
                 while (lo < hi) { /* first item with x >= k.x - tol */
                     uint32_t mid = lo + (hi - lo) / 2;
                     if ((int64_t)a->v[item[mid]].x < (int64_t)k.x - tol)
@@ -96,20 +105,31 @@ int mesh_near(const mesh *a, const mesh *b, int32_t tol)
         else
             map[i] = bj, used[bj] = 1;
     }
+    /* b's triangles renamed through the pairing must be a's as a multiset: a's are sorted by
+     * first index, so each renamed triangle (rotated smallest-first) is looked for, unmatched,
+     * in the short run of a's triangles that start at its first index */
+    if (r == 1) {
+        for (uint32_t i = 0; i < a->nt; i++)
+            lead[a->t[i][0] + 1]++;
+        for (uint32_t i = 0; i < a->nv; i++)
+            lead[i + 1] += lead[i];
+    }
     for (uint32_t i = 0; i < b->nt && r == 1; i++) {
-        uint32_t x = map[b->t[i][0]], y = map[b->t[i][1]], z = map[b->t[i][2]];
+        uint32_t x = map[b->t[i][0]], y = map[b->t[i][1]], z = map[b->t[i][2]], f[3];
         /* rotate (orientation kept) so the smallest index comes first */
         if (y < x && y < z)
-            t[i][0] = y, t[i][1] = z, t[i][2] = x;
+            f[0] = y, f[1] = z, f[2] = x;
         else if (z < x && z < y)
-            t[i][0] = z, t[i][1] = x, t[i][2] = y;
+            f[0] = z, f[1] = x, f[2] = y;
         else
-            t[i][0] = x, t[i][1] = y, t[i][2] = z;
-    }
-    if (r == 1) {
-        qsort(t, b->nt, sizeof *t, cmp_tri);
-        if (memcmp(t, a->t, (size_t)a->nt * sizeof *t))
+            f[0] = x, f[1] = y, f[2] = z;
+        uint32_t q = lead[f[0]], e = lead[f[0] + 1];
+        while (q < e && (matched[q] || a->t[q][1] != f[1] || a->t[q][2] != f[2]))
+            q++;
+        if (q == e)
             r = 0;
+        else
+            matched[q] = 1;
     }
 out:
     free(item);
@@ -117,6 +137,7 @@ out:
     free(slot);
     free(map);
     free(used);
-    free(t);
+    free(lead);
+    free(matched);
     return r;
 }
