@@ -221,6 +221,10 @@ static void near_rules(void **st)
     mesh c = {x, 4, y, 2};
     assert_int_equal(mesh_near(&a, &c, 10), 1);
     assert_int_equal(mesh_near(&a, &c, 9), 0);
+    /* the same pairing, the second triangle (O,Y,X) instead of (O,Y,Z): differs in its last index */
+    uint32_t y2[2][3] = {{0, 3, 1}, {1, 3, 0}};
+    mesh c2 = {x, 4, y2, 2};
+    assert_int_equal(mesh_near(&a, &c2, 10), 0);
     /* the same vertices, one triangle turned over */
     uint32_t z[2][3] = {{0, 1, 2}, {0, 3, 2}};
     mesh e = {v, 4, z, 2};
