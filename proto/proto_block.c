@@ -16,7 +16,7 @@
 #include "proto/proto_internal.h"
 
 #define ZSTD_LEVEL 3        /* coding zstd */
-#define DELTA_ZSTD_LEVEL 1  /* coding delta: its steps compress as well at 1 as at 3 (2 % apart), faster */
+#define DELTA_ZSTD_LEVEL 1  /* coding delta: level 3 saves 2 % of the bytes for more time; --fast levels cost 28-38 % more bytes for 15-25 % less encoding time */
 
 static uint32_t gcd_u32(uint32_t a, uint32_t b)
 {
