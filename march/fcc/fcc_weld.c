@@ -109,13 +109,26 @@ static void place_words(fcc_sampler *sm, const half_box *hb, const uint64_t *mas
                         uint64_t end, vkey *v, uint32_t *idmap, uint32_t first)
 {
     uint32_t id = first;
+    /* words come in increasing order: the row's (x, y) is carried from the previous word's
+     * (a division only when a jump passes a whole x plane), and blocks have one word a row */
+    const uint32_t W = (uint32_t)hb->W, d1 = (uint32_t)hb->d[1];
+    uint32_t prow = 0, px = 0, py = 0;
     for (size_t s = 0; s < nsumm; s++)
         for (uint64_t bits = summ[s]; bits; bits &= bits - 1) {
-            const int64_t w = (int64_t)(s << 6) | __builtin_ctzll(bits), row = w / hb->W;
-            if ((uint64_t)w >= end)
+            const uint32_t w = (uint32_t)(s << 6) | (uint32_t)__builtin_ctzll(bits); /* nwords <= 2^23 */
+            if (w >= end)
                 return;
-            const int32_t x = (int32_t)(row / hb->d[1] + hb->o[0]), y = (int32_t)(row % hb->d[1] + hb->o[1]);
-            const int64_t z0 = (w % hb->W) * 64 + hb->o[2];
+            const uint32_t row = W == 1 ? w : w / W, zw = w - row * W;
+            py += row - prow;
+            prow = row;
+            if (py >= d1) {
+                if (py < 2 * d1)
+                    py -= d1, px++;
+                else
+                    px += py / d1, py %= d1;
+            }
+            const int32_t x = (int32_t)(px + hb->o[0]), y = (int32_t)(py + hb->o[1]);
+            const int64_t z0 = (int64_t)zw * 64 + hb->o[2];
             for (uint64_t m = mask[w]; m; m &= m - 1) {
                 const int b = __builtin_ctzll(m);
                 if (idmap)
