@@ -17,6 +17,7 @@
 #define FCCMESH_DAEMON_DAEMON_H
 #include <pthread.h>
 #include <stdatomic.h>
+#include <stdlib.h>
 #include <stdint.h>
 #include "base/version.h"
 #include "daemon/config.h"
@@ -26,6 +27,7 @@
 #include "grid/integrate.h"
 #include "drivers/record.h"
 #include "march/incremental.h"
+#include "proto/proto.h"
 
 #define FCCMESHD_VERSION FCCMESH_VERSION
 
@@ -77,6 +79,9 @@ typedef struct fccmeshd {
     int worker_started;
     atomic_int stopping;          /* set by the network thread on a signal */
     publisher *pub;
+    /* live sessions per coding (network thread writes, worker reads): the worker encodes the
+     * records of each delta in parallel for the codings in use (publisher_post_coded) */
+    atomic_int coding_users[PROTO_CODING_COUNT];
     server *srv;
     daemon_counters c;
     /* --checkpoint-interval: the worker hands a copy of the grid to the checkpoint thread */

@@ -58,6 +58,12 @@ void feed_free(feed *f)
 
 int feed_apply(feed *f, mesh_delta *d, uint64_t t_in_ns, pub_delta *pd)
 {
+    proto_buf *none[PROTO_CODING_COUNT] = {0};
+    return feed_apply_coded(f, d, t_in_ns, pd, none);
+}
+
+int feed_apply_coded(feed *f, mesh_delta *d, uint64_t t_in_ns, pub_delta *pd, proto_buf *const pre[PROTO_CODING_COUNT])
+{
     feed_end_delta(f);
     if (d->n > f->idcap) {
         block_id *ni = realloc(f->ids, d->n * sizeof *ni);
@@ -80,6 +86,10 @@ int feed_apply(feed *f, mesh_delta *d, uint64_t t_in_ns, pub_delta *pd)
             f->ids[k++] = u->id;
             if (!mesh_store_find(f->store, u->id, NULL))
                 record_cache_drop(f->cache, u->id);
+            else
+                for (int c = 0; c < PROTO_CODING_COUNT; c++)
+                    if (pre[c] && pre[c][i].n) /* out of memory adopting: encoded again on demand */
+                        (void)record_cache_adopt(f->cache, u->id, u->revision, (proto_coding)c, &pre[c][i]);
         }
     }
     *pd = (pub_delta){.epoch = f->epoch, .base_seq = f->seq, .seq = d->seq, .ids = f->ids, .n = k,

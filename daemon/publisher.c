@@ -10,7 +10,20 @@
 typedef struct inbox_item {
     mesh_delta d;
     uint64_t t_in_ns;
+    proto_buf *pre[PROTO_CODING_COUNT];   /* records the worker encoded, NULL or d.n each */
 } inbox_item;
+
+static void pre_free(proto_buf **pre, size_t n)
+{
+    for (int c = 0; c < PROTO_CODING_COUNT; c++) {
+        if (!pre[c])
+            continue;
+        for (size_t i = 0; i < n; i++)
+            proto_buf_free(&pre[c][i]);
+        free(pre[c]);
+        pre[c] = NULL;
+    }
+}
 
 struct publisher {
     pthread_mutex_t mu;
@@ -50,8 +63,11 @@ void publisher_free(publisher *p)
 {
     if (!p)
         return;
-    for (int i = 0; i < p->len; i++)
-        mesh_delta_free(&p->box[(p->head + i) % p->cap].d);
+    for (int i = 0; i < p->len; i++) {
+        inbox_item *it = &p->box[(p->head + i) % p->cap];
+        pre_free(it->pre, it->d.n);
+        mesh_delta_free(&it->d);
+    }
     free(p->box);
     close(p->efd);
     feed_free(p->feed);
@@ -64,17 +80,28 @@ int publisher_wake_fd(const publisher *p) { return p->efd; }
 
 int publisher_post(publisher *p, mesh_delta *d, uint64_t t_in_ns)
 {
+    proto_buf *none[PROTO_CODING_COUNT] = {0};
+    return publisher_post_coded(p, d, t_in_ns, none);
+}
+
+int publisher_post_coded(publisher *p, mesh_delta *d, uint64_t t_in_ns, proto_buf *pre[PROTO_CODING_COUNT])
+{
     pthread_mutex_lock(&p->mu);
     while (p->len == p->cap && !p->shut)
         pthread_cond_wait(&p->room, &p->mu);
     if (p->shut) {
         pthread_mutex_unlock(&p->mu);
+        pre_free(pre, d->n);
         mesh_delta_free(d);
         return -1;
     }
     inbox_item *it = &p->box[(p->head + p->len) % p->cap];
     it->d = *d;
     it->t_in_ns = t_in_ns;
+    for (int c = 0; c < PROTO_CODING_COUNT; c++) {
+        it->pre[c] = pre[c];
+        pre[c] = NULL;
+    }
     memset(d, 0, sizeof *d);
     p->len++;
     pthread_mutex_unlock(&p->mu);
@@ -116,7 +143,10 @@ int publisher_drain(publisher *p, pub_fanout_fn fan, void *ud)
     inbox_item it;
     while (take(p, &it)) {
         pub_delta pd;
-        if (feed_apply(p->feed, &it.d, it.t_in_ns, &pd) < 0)
+        size_t n = it.d.n;
+        int rc = feed_apply_coded(p->feed, &it.d, it.t_in_ns, &pd, it.pre);
+        pre_free(it.pre, n);
+        if (rc < 0)
             return -1;
         fan(&pd, ud);
         if (p->obs) /* issue 16: the broker publisher */

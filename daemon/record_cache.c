@@ -125,6 +125,29 @@ const uint8_t *record_cache_get(record_cache *c, block_id id, uint64_t revision,
     return b->p;
 }
 
+int record_cache_adopt(record_cache *c, block_id id, uint64_t revision, proto_coding coding, proto_buf *rec)
+{
+    if ((int)coding < 0 || coding >= PROTO_CODING_COUNT)
+        return -1;
+    rc_entry *e = insert(c, id);
+    if (!e)
+        return -1;
+    if (e->revision != revision) {
+        for (int i = 0; i < PROTO_CODING_COUNT; i++) {
+            c->bytes -= e->rec[i].n;
+            e->rec[i].n = 0;
+        }
+        e->revision = revision;
+    }
+    proto_buf old = e->rec[coding];
+    c->bytes -= old.n;
+    e->rec[coding] = *rec;
+    c->bytes += rec->n;
+    proto_buf_free(&old);
+    memset(rec, 0, sizeof *rec);
+    return 0;
+}
+
 void record_cache_drop(record_cache *c, block_id id)
 {
     rc_entry *e = find(c, id);

@@ -18,6 +18,10 @@ void record_cache_free(record_cache *c);
  * the next call that may encode. */
 const uint8_t *record_cache_get(record_cache *c, block_id id, uint64_t revision, const mesh *m, proto_coding coding,
                                 size_t *len, int *err);
+/* Take rec (a record of block id at revision coded with coding, as record_cache_get would
+ * encode it) into the cache; rec is left empty (its old buffer, if any, is swapped out and
+ * freed). -1 out of memory (rec untouched). */
+int record_cache_adopt(record_cache *c, block_id id, uint64_t revision, proto_coding coding, proto_buf *rec);
 /* Drop a block's entry (after removal). */
 void record_cache_drop(record_cache *c, block_id id);
 size_t record_cache_bytes(const record_cache *c);

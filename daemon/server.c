@@ -57,6 +57,7 @@ server *server_new(fccmeshd *d, char *err, size_t errlen)
     s->env.on_pose = srv_on_pose;
     s->env.auth_throttled = srv_auth_throttled;
     s->env.auth_failed = srv_auth_failed;
+    s->env.coding_users = d->coding_users;
     s->env.ud = s;
     return s;
 }

@@ -31,6 +31,8 @@ void session_free(session *s)
         return;
     if (s->fd >= 0)
         close(s->fd);
+    if (s->coding_counted)
+        atomic_fetch_sub(&s->env->coding_users[s->coding], 1);
     proto_decoder_free(s->dec);
     proto_buf_free(&s->out);
     for (size_t i = s->ref_head; i < s->nrefs; i++)
@@ -127,6 +129,10 @@ static void on_hello(session *s, const proto_hello *h)
         s->coding = PROTO_CODING_ZSTD;
     else
         s->coding = PROTO_CODING_RAW;
+    if (s->env->coding_users && !s->coding_counted) {
+        atomic_fetch_add(&s->env->coding_users[s->coding], 1);
+        s->coding_counted = 1;
+    }
     proto_msg m;
     memset(&m, 0, sizeof m);
     m.h.type = PROTO_WELCOME;

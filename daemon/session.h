@@ -27,6 +27,7 @@
  */
 #ifndef FCCMESH_DAEMON_SESSION_H
 #define FCCMESH_DAEMON_SESSION_H
+#include <stdatomic.h>
 #include <stddef.h>
 #include <stdint.h>
 #include "daemon/config.h"
@@ -54,6 +55,8 @@ typedef struct session_env {
     int (*on_pose)(void *ud, const proto_pose *p, char *why, size_t whylen);
     /* Fill a STATS message (daemon-wide counters). */
     void (*fill_stats)(void *ud, proto_stats *st);
+    /* sessions per coding, counted from WELCOME to session_free (NULL: not counted) */
+    atomic_int *coding_users;
     void *ud;
 } session_env;
 

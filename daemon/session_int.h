@@ -28,6 +28,7 @@ struct session {
     size_t ref_bytes;         /* unsent bytes in refs */
     uint32_t hseq;            /* next header sequence we send */
     proto_coding coding;
+    int coding_counted;        /* counted in env->coding_users[coding] */
     int version;              /* negotiated protocol version (1 or 2) */
     /* region of interest, lattice coordinates; region_on == 0: everything */
     int region_on;

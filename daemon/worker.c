@@ -1,6 +1,7 @@
 /* The integrate+march worker: pops frames (up to 8 already waiting are integrated together,
  * so a burst costs one march), integrates them into the grid, notes the flipped points in
- * the mesher, re-marches the dirty blocks and posts the delta to the publisher. The delta is
+ * the mesher, re-marches the dirty blocks, encodes their records in the codings sessions use
+ * (in parallel on the pool) and posts the delta to the publisher. The delta is
  * stamped with the arrival time of the oldest frame in it (for latency measurement). Blocks
  * whose re-march only moved vertices a little are held back (--hold-steps); once no frame
  * has come for WORKER_FLUSH_MS they are re-marched and posted exactly (the flush delta is
@@ -16,11 +17,47 @@
 #include "daemon/daemon.h"
 #include "base/clock.h"
 #include "daemon/publisher.h"
+#include "grid/task_pool.h"
 
 #define WORKER_BATCH 8
 
 /* The worker has had no frame this long: the held blocks are re-marched and sent exactly. */
 #define WORKER_FLUSH_MS 100
+
+/* The records of a delta's updates in the codings sessions use, encoded on the worker's
+ * pool (each block once per coding, as the feed's record cache would on the network thread,
+ * which then only adopts them): the network thread, which also runs the sessions' sends,
+ * no longer encodes on the critical path, and both cores share the work. */
+typedef struct pre_job {
+    const mesh_delta *d;
+    proto_buf *buf[PROTO_CODING_COUNT];
+    int codings[PROTO_CODING_COUNT], nc;
+} pre_job;
+
+static void pre_one(void *arg, size_t k, int worker)
+{
+    (void)worker;
+    pre_job *j = arg;
+    size_t i = k % j->d->n;
+    int c = j->codings[k / j->d->n];
+    const block_update *u = &j->d->u[i];
+    proto_buf *b = &j->buf[c][i];
+    if (proto_block_encode(b, u->id, u->revision, u->m.nt ? &u->m : NULL, (proto_coding)c) < 0)
+        b->n = 0; /* encoded again, and the error reported, where a session asks for it */
+}
+
+static void pre_encode(fccmeshd *d, const mesh_delta *delta, proto_buf *pre[PROTO_CODING_COUNT])
+{
+    pre_job j = {.d = delta};
+    for (int c = 0; c < PROTO_CODING_COUNT; c++) {
+        pre[c] = NULL;
+        if (atomic_load(&d->coding_users[c]) > 0 && (pre[c] = calloc(delta->n, sizeof *pre[c])))
+            j.codings[j.nc++] = c;
+        j.buf[c] = pre[c];
+    }
+    if (j.nc)
+        task_pool_run(d->pool, (size_t)j.nc * delta->n, pre_one, &j);
+}
 
 static void march_and_post(fccmeshd *d, uint64_t t_in, int flush)
 {
@@ -42,7 +79,9 @@ static void march_and_post(fccmeshd *d, uint64_t t_in, int flush)
         return;
     }
     atomic_fetch_add(&d->c.deltas, 1);
-    publisher_post(d->pub, &delta, t_in);
+    proto_buf *pre[PROTO_CODING_COUNT];
+    pre_encode(d, &delta, pre);
+    publisher_post_coded(d->pub, &delta, t_in, pre);
 }
 
 void checkpoint_maybe(fccmeshd *d)
