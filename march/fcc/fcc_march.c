@@ -127,8 +127,18 @@ static int march_core(const grid_t *g, const int lo[3], const int hi[3], fcc_met
     const fcc_case *six[64];
     const fcc_case(*tet)[16] = NULL;
     uint8_t choice[64] = {0};
-    if (m == FCC_METHOD_RD)
-        fcc_rd_choices(grid_xf(g), choice);
+    if (m == FCC_METHOD_RD) {
+        /* the choices depend on the rotation only: kept per thread for the last one seen
+         * (a grid's rotation is fixed, and per block they cost 1-2 % of a re-march) */
+        static _Thread_local struct { int valid; double R[9]; uint8_t choice[64]; } rdc;
+        const lattice_xf *xf = grid_xf(g);
+        if (!rdc.valid || memcmp(rdc.R, xf->R, sizeof rdc.R)) {
+            fcc_rd_choices(xf, rdc.choice);
+            memcpy(rdc.R, xf->R, sizeof rdc.R);
+            rdc.valid = 1;
+        }
+        memcpy(choice, rdc.choice, sizeof choice);
+    }
     for (int i = 0; i < 64; i++)
         six[i] = m == FCC_METHOD_DELAUNAY ? &t->octa[i]
                  : m == FCC_METHOD_TETRA  ? &t->split[i]
