@@ -1,6 +1,6 @@
 /* The session rules of docs/protocol.md §10 that a second implementation must know, checked on
  * the real daemon: a server without a token takes any token; the version is checked before the
- * token; undefined codings bits are ignored and the server picks meshopt, zstd, raw in that
+ * token; undefined codings bits are ignored and the server picks delta, meshopt, zstd, raw in that
  * order; the snapshot comes without SUBSCRIBE, its parts consecutive with one epoch and seq;
  * server-only message types from a client are E_STATE; a passive client of a still scene on a
  * server without periodic STATS is cut at the idle limit, one that PINGs is not.
