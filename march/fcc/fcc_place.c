@@ -16,12 +16,11 @@ void fcc_sampler_init(fcc_sampler *s, const grid_t *g)
         s->c[i].valid = 0;
 }
 
-/* class (1 occupied, 0 not) and, if observed, the value; *obs = 0 for unknown */
-static int sample(sampler *s, int x, int y, int z, int *v, int *obs)
+/* The block of block coordinates (bx, by, bz), NULL if missing, through a direct-mapped
+ * cache of lookups (missing blocks too): placement reads the few blocks around a vertex over
+ * and over. */
+static inline const grid_block *block_at(sampler *s, int bx, int by, int bz)
 {
-    int bx = grid_floor_div(x), by = grid_floor_div(y), bz = grid_floor_div(z);
-    /* a direct-mapped cache of block lookups (missing blocks too): placement reads the few
-     * blocks around a vertex over and over */
     unsigned slot = ((unsigned)bx ^ (unsigned)by * 3u ^ (unsigned)bz * 5u) & (FCC_SAMPLER_WAYS - 1);
     struct fcc_sampler_way *c = &s->c[slot];
     if (!c->valid || c->bx != bx || c->by != by || c->bz != bz) {
@@ -29,22 +28,39 @@ static int sample(sampler *s, int x, int y, int z, int *v, int *obs)
         c->bx = bx, c->by = by, c->bz = bz;
         c->valid = 1;
     }
-    const grid_block *b = c->b;
+    return c->b;
+}
+
+/* class (1 occupied, 0 not: the block's occupancy bit, as the march reads it) and, if
+ * observed, the value; *obs = 0 for unknown. b is the block holding (x, y, z), or NULL. */
+static inline int sample_in(const sampler *s, const grid_block *b, int x, int y, int z, int *v, int *obs)
+{
     if (!b) {
         *obs = 0;
         return 0;
     }
-    int i = (((z & (GRID_B - 1)) * GRID_B) + (y & (GRID_B - 1))) * GRID_B + (x & (GRID_B - 1));
+    const int ly = y & (GRID_B - 1), lz = z & (GRID_B - 1), lx = x & (GRID_B - 1);
+    const int i = ((lz * GRID_B) + ly) * GRID_B + lx;
     *obs = b->w[i] >= s->mw;
     *v = b->v[i];
-    return grid_occ_rule(*v, b->w[i], s->mw, b->in_volume);
+    return (b->occ[lz * GRID_B + ly] >> lx) & 1;
 }
 
-/* Fraction from a (occupied) to b (not) where the surface crosses, or -1 if the classes agree. */
+static int sample(sampler *s, int x, int y, int z, int *v, int *obs)
+{
+    return sample_in(s, block_at(s, grid_floor_div(x), grid_floor_div(y), grid_floor_div(z)), x, y, z, v, obs);
+}
+
+/* Fraction from a (occupied) to b (not) where the surface crosses, or -1 if the classes agree.
+ * The two ends of an edge are mostly in one block: looked up once then. */
 static double crossing(sampler *s, const int a[3], const int b[3], int *flip)
 {
     int va = 0, vb = 0, oa, ob;
-    int ca = sample(s, a[0], a[1], a[2], &va, &oa), cb = sample(s, b[0], b[1], b[2], &vb, &ob);
+    const int ax = grid_floor_div(a[0]), ay = grid_floor_div(a[1]), az = grid_floor_div(a[2]);
+    const int bx = grid_floor_div(b[0]), by = grid_floor_div(b[1]), bz = grid_floor_div(b[2]);
+    const grid_block *ka = block_at(s, ax, ay, az);
+    const grid_block *kb = ax == bx && ay == by && az == bz ? ka : block_at(s, bx, by, bz);
+    int ca = sample_in(s, ka, a[0], a[1], a[2], &va, &oa), cb = sample_in(s, kb, b[0], b[1], b[2], &vb, &ob);
     if (ca == cb)
         return -1;
     *flip = !ca; /* b is the occupied end */
