@@ -80,27 +80,24 @@ static inline int64_t round_away(double x)
 
 static inline int32_t clampi(int64_t x, int64_t lo, int64_t hi) { return (int32_t)(x < lo ? lo : x > hi ? hi : x); }
 
-static vkey place_edge(sampler *s, const int a[3], const int b[3], vkey k)
+/* The crossing on the edge a-b, whose every component of b - a is 0 or +-len (len 1: a
+ * nearest-neighbour edge; 2: the split octahedron's diagonal), in 1/FCC_PLACE_STEPS-unit
+ * steps from the occupied end, clamped 1/20 of the edge away from either end. Inlined with
+ * len a constant. */
+static inline vkey place_edge(sampler *s, const int a[3], const int b[3], vkey k, const int len)
 {
     int flip = 0;
     double t = crossing(s, a, b, &flip);
     if (t < 0)
         return k; /* not a crossed edge: leave (cannot happen for a march vertex) */
     const int *from = flip ? b : a, *to = flip ? a : b;
-    int len = 0; /* edge length in steps along its longest axis difference */
-    for (int i = 0; i < 3; i++)
-        len = abs(to[i] - from[i]) > len ? abs(to[i] - from[i]) : len;
-    int n = FCC_PLACE_STEPS * len; /* steps along the edge */
+    const int n = FCC_PLACE_STEPS * len; /* steps along the edge */
     int64_t j = round_away(t * n);
     j = clampi(j, n / 20, n - n / 20);
     vkey r;
     int32_t *o = &r.x;
-    /* every component of to - from is 0 or +-len (len 1 or 2): the step per axis, exact,
-     * without a division */
-    for (int i = 0; i < 3; i++) {
-        int d = to[i] - from[i];
-        o[i] = (int32_t)((int64_t)from[i] * VKEY_DEN + j * Q * (len == 2 ? d / 2 : d));
-    }
+    for (int i = 0; i < 3; i++) /* the step per axis: (to - from) / len, exact */
+        o[i] = (int32_t)((int64_t)from[i] * VKEY_DEN + j * Q * ((to[i] - from[i]) / len));
     return r;
 }
 
@@ -167,13 +164,13 @@ static vkey place_half(sampler *s, int32_t hx, int32_t hy, int32_t hz, vkey k)
             a[ax0]++;
             b[ax0]--;
         }
-        return place_edge(s, a, b, k);
+        return place_edge(s, a, b, k, 1);
     }
     if (nodd == 0) { /* the split octahedron's diagonal c -+ e_z (tetra) */
         if (!((p[0] + p[1] + p[2]) & 1))
             return k;
         const int a[3] = {p[0], p[1], p[2] - 1}, b[3] = {p[0], p[1], p[2] + 1};
-        return place_edge(s, a, b, k);
+        return place_edge(s, a, b, k, 2);
     }
     if (nodd == 3)
         return place_cube(s, k);
