@@ -432,13 +432,17 @@ void grid_gather_rows(const grid_t *g, const int lo[3], const int dim[3], uint64
                 uint64_t keep = ~UINT64_C(0);
                 if (dim[0] < 64)
                     keep = (UINT64_C(1) << dim[0]) - 1;
+                /* one shift direction per block, rows of the block in order */
+                const int ny = y1 - y0, ly0 = y0 & (GRID_B - 1);
                 for (int z = z0; z < z1; z++) {
-                    const uint16_t *src = b->occ + (z & (GRID_B - 1)) * GRID_B;
-                    uint64_t *dst = rows + (size_t)(z - lo[2]) * (size_t)dim[1];
-                    for (int y = y0; y < y1; y++) {
-                        const uint64_t w = src[y & (GRID_B - 1)];
-                        dst[y - lo[1]] |= (sh >= 0 ? w << sh : w >> -sh) & keep;
-                    }
+                    const uint16_t *src = b->occ + (z & (GRID_B - 1)) * GRID_B + ly0;
+                    uint64_t *dst = rows + (size_t)(z - lo[2]) * (size_t)dim[1] + (y0 - lo[1]);
+                    if (sh >= 0)
+                        for (int y = 0; y < ny; y++)
+                            dst[y] |= ((uint64_t)src[y] << sh) & keep;
+                    else
+                        for (int y = 0; y < ny; y++)
+                            dst[y] |= ((uint64_t)src[y] >> -sh) & keep;
                 }
             }
         }
