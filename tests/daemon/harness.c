@@ -178,6 +178,16 @@ static pid_t spawn(const char *const *argv, const char *out_path, const char *er
         struct rlimit rl = {g_child_limits[i].value, g_child_limits[i].value};
         setrlimit(g_child_limits[i].resource, &rl);
     }
+    /* under ASan the daemon's RSS bounds assume a small quarantine of freed blocks
+     * (scripts/test sets 8 MiB): give the daemon that when the runner did not say */
+    if (harness_sanitized()) {
+        const char *ao = getenv("ASAN_OPTIONS");
+        if (!ao || !strstr(ao, "quarantine_size_mb")) {
+            char opts[512];
+            snprintf(opts, sizeof opts, "%s%squarantine_size_mb=8", ao ? ao : "", ao && *ao ? ":" : "");
+            setenv("ASAN_OPTIONS", opts, 1);
+        }
+    }
     execv(argv[0], (char *const *)argv);
     _exit(127);
 }
