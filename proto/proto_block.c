@@ -454,20 +454,44 @@ static uint32_t get_w(const uint8_t *p, unsigned w) { return w == 1 ? p[0] : le_
  * not smallest-first, so those checks are done by then): the used marks, the largest step,
  * and whether the order is not lexicographic (reported by finish in its place among the
  * checks). done == 0: the reader gave no such account (meshopt); check_triangles runs. */
-typedef struct tri_seen { uint8_t *used; uint32_t max_step; int order_bad, done; } tri_seen;
+typedef struct tri_seen {
+    uint8_t *used;
+    uint32_t max_step;
+    int order_bad, done;
+    uint32_t a, db, dc; /* the previous triangle's first index and steps */
+} tri_seen;
 
-static inline void tri_see(tri_seen *ts, uint32_t a, uint32_t da, uint32_t db, uint32_t dc, uint32_t *pb, uint32_t *pc)
+static inline void tri_seen_start(tri_seen *ts, uint32_t nv)
 {
+    memset(ts->used, 0, nv);
+    ts->a = ts->db = ts->dc = 0;
+}
+
+/* Triangle i from its steps (da from the previous triangle's first index, db and dc from its
+ * own): range-checked (E_INDEX), written to t and accounted for in ts. */
+static inline int tri_step(tri_seen *ts, uint32_t nv, uint32_t (*t)[3], uint32_t i, uint32_t da, uint32_t db,
+                           uint32_t dc)
+{
+    if (!db || !dc || db == dc)
+        return -PROTO_E_INDEX;
+    if (da >= nv - ts->a || db >= nv - ts->a - da || dc >= nv - ts->a - da)
+        return -PROTO_E_INDEX;
+    const uint32_t a = ts->a + da;
+    t[i][0] = a;
+    t[i][1] = a + db;
+    t[i][2] = a + dc;
     uint32_t mx = ts->max_step;
     mx = da > mx ? da : mx;
     mx = db > mx ? db : mx;
     mx = dc > mx ? dc : mx;
     ts->max_step = mx;
     /* same first index as the previous triangle: (b, c) must not go down */
-    ts->order_bad |= !da && (*pb > db || (*pb == db && *pc > dc));
-    *pb = db;
-    *pc = dc;
+    ts->order_bad |= !da && (ts->db > db || (ts->db == db && ts->dc > dc));
+    ts->a = a;
+    ts->db = db;
+    ts->dc = dc;
     ts->used[a] = ts->used[a + db] = ts->used[a + dc] = 1;
+    return 0;
 }
 
 /* The triangle checks of check_canonical (vertices already checked sorted), fused with the
@@ -584,19 +608,11 @@ static int read_raw(const rec_head *h, const uint8_t *p, uint32_t *loc, uint32_t
     for (size_t i = 0; i < (size_t)h->nv * 3; i++, p += h->cw)
         loc[i] = get_w(p, h->cw);
     unsigned iw = h->iw;
-    uint32_t prev = 0, pb = 0, pc = 0;
-    memset(ts->used, 0, h->nv);
+    tri_seen_start(ts, h->nv);
     for (uint32_t i = 0; i < h->nt; i++, p += 3 * iw) {
-        uint32_t a = prev + get_w(p, iw), db = get_w(p + iw, iw), dc = get_w(p + 2 * iw, iw);
-        if (!db || !dc || db == dc)
-            return -PROTO_E_INDEX;
-        if (a >= h->nv || db >= h->nv - a || dc >= h->nv - a)
-            return -PROTO_E_INDEX;
-        t[i][0] = a;
-        t[i][1] = a + db;
-        t[i][2] = a + dc;
-        tri_see(ts, a, a - prev, db, dc, &pb, &pc);
-        prev = a;
+        int r = tri_step(ts, h->nv, t, i, get_w(p, iw), get_w(p + iw, iw), get_w(p + 2 * iw, iw));
+        if (r)
+            return r;
     }
     ts->done = 1;
     return 0;
@@ -703,21 +719,14 @@ static int read_delta(const rec_head *h, const uint8_t *p, size_t n, uint32_t *l
         loc[1] = (uint32_t)y;
         loc[2] = (uint32_t)z;
     }
-    uint32_t a = 0, nv = h->nv, pb = 0, pc = 0;
-    memset(ts->used, 0, nv);
+    tri_seen_start(ts, h->nv);
     for (uint32_t i = 0; i < h->nt; i++) {
         uint32_t da, db, dc;
         if (get_varint_fast(&p, end, &da) || get_varint_fast(&p, end, &db) || get_varint_fast(&p, end, &dc))
             return -PROTO_E_CODEC;
-        if (!db || !dc || db == dc)
-            return -PROTO_E_INDEX;
-        if (da >= nv - a || db >= nv - a - da || dc >= nv - a - da)
-            return -PROTO_E_INDEX;
-        a += da;
-        t[i][0] = a;
-        t[i][1] = a + db;
-        t[i][2] = a + dc;
-        tri_see(ts, a, da, db, dc, &pb, &pc);
+        int r = tri_step(ts, h->nv, t, i, da, db, dc);
+        if (r)
+            return r;
     }
     ts->done = 1;
     return p == end ? 0 : -PROTO_E_CODEC;
@@ -790,7 +799,7 @@ int proto_block_decode(const uint8_t *p, size_t len, block_id *id, uint64_t *rev
         return -PROTO_E_NOMEM;
     }
     uint8_t *verts = scratch;
-    tri_seen ts = {scratch + nver + nloc, 0, 0, 0};
+    tri_seen ts = {.used = scratch + nver + nloc};
     uint32_t *loc = (uint32_t *)(void *)(scratch + nver);
     const uint8_t *body = p + PROTO_BLOCK_HEADER_SIZE;
     if (h.coding == PROTO_CODING_RAW)
