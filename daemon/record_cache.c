@@ -91,6 +91,21 @@ static rc_entry *insert(record_cache *c, block_id id)
     return &c->e[j];
 }
 
+/* Block id's entry, made if missing, holding revision: an entry of another revision is
+ * emptied first (its buffers kept for reuse). NULL out of memory. */
+static rc_entry *entry_at(record_cache *c, block_id id, uint64_t revision)
+{
+    rc_entry *e = insert(c, id);
+    if (e && e->revision != revision) {
+        for (int i = 0; i < PROTO_CODING_COUNT; i++) {
+            c->bytes -= e->rec[i].n;
+            e->rec[i].n = 0;
+        }
+        e->revision = revision;
+    }
+    return e;
+}
+
 const uint8_t *record_cache_get(record_cache *c, block_id id, uint64_t revision, const mesh *m, proto_coding coding,
                                 size_t *len, int *err)
 {
@@ -99,17 +114,10 @@ const uint8_t *record_cache_get(record_cache *c, block_id id, uint64_t revision,
         *err = -PROTO_E_CODEC;
         return NULL;
     }
-    rc_entry *e = insert(c, id);
+    rc_entry *e = entry_at(c, id, revision);
     if (!e) {
         *err = -PROTO_E_NOMEM;
         return NULL;
-    }
-    if (e->revision != revision) {
-        for (int i = 0; i < PROTO_CODING_COUNT; i++) {
-            c->bytes -= e->rec[i].n;
-            e->rec[i].n = 0;
-        }
-        e->revision = revision;
     }
     proto_buf *b = &e->rec[coding];
     if (!b->n) {
@@ -129,16 +137,9 @@ int record_cache_adopt(record_cache *c, block_id id, uint64_t revision, proto_co
 {
     if ((int)coding < 0 || coding >= PROTO_CODING_COUNT)
         return -1;
-    rc_entry *e = insert(c, id);
+    rc_entry *e = entry_at(c, id, revision);
     if (!e)
         return -1;
-    if (e->revision != revision) {
-        for (int i = 0; i < PROTO_CODING_COUNT; i++) {
-            c->bytes -= e->rec[i].n;
-            e->rec[i].n = 0;
-        }
-        e->revision = revision;
-    }
     proto_buf old = e->rec[coding];
     c->bytes -= old.n;
     e->rec[coding] = *rec;
