@@ -80,7 +80,7 @@ typedef struct fccmeshd {
     atomic_int stopping;          /* set by the network thread on a signal */
     publisher *pub;
     /* live sessions per coding (network thread writes, worker reads): the worker encodes the
-     * records of each delta in parallel for the codings in use (publisher_post_coded) */
+     * records of each delta in parallel for the codings in use (publisher_post's pre) */
     atomic_int coding_users[PROTO_CODING_COUNT];
     server *srv;
     daemon_counters c;

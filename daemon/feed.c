@@ -56,13 +56,7 @@ void feed_free(feed *f)
     free(f);
 }
 
-int feed_apply(feed *f, mesh_delta *d, uint64_t t_in_ns, pub_delta *pd)
-{
-    proto_buf *none[PROTO_CODING_COUNT] = {0};
-    return feed_apply_coded(f, d, t_in_ns, pd, none);
-}
-
-int feed_apply_coded(feed *f, mesh_delta *d, uint64_t t_in_ns, pub_delta *pd, proto_buf *const pre[PROTO_CODING_COUNT])
+int feed_apply(feed *f, mesh_delta *d, uint64_t t_in_ns, pub_delta *pd, proto_buf *const pre[PROTO_CODING_COUNT])
 {
     feed_end_delta(f);
     if (d->n > f->idcap) {

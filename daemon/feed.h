@@ -42,12 +42,10 @@ feed *feed_new(uint64_t epoch, uint64_t start_seq);
 void feed_free(feed *f);
 
 /* Writer (the publisher). Apply d to the store (d is freed) and describe it in *pd, valid
- * until feed_end_delta. 0, or -1 on OOM. */
-int feed_apply(feed *f, mesh_delta *d, uint64_t t_in_ns, pub_delta *pd);
-/* feed_apply, taking also records the worker encoded: pre[c] (NULL, or d->n buffers aligned
- * with d->u) holds the updates' records in coding c; the feed's record cache adopts those of
- * the blocks it stores and frees the rest. */
-int feed_apply_coded(feed *f, mesh_delta *d, uint64_t t_in_ns, pub_delta *pd, proto_buf *const pre[PROTO_CODING_COUNT]);
+ * until feed_end_delta. 0, or -1 on OOM. pre[c] (NULL, or d->n buffers aligned with d->u):
+ * the updates' records the worker encoded in coding c; the record cache adopts those of the
+ * blocks the store keeps (the caller frees what is left). */
+int feed_apply(feed *f, mesh_delta *d, uint64_t t_in_ns, pub_delta *pd, proto_buf *const pre[PROTO_CODING_COUNT]);
 void feed_end_delta(feed *f);          /* the delta's frames are released (queued copies stay) */
 
 /* Readers. */

@@ -78,13 +78,7 @@ void publisher_free(publisher *p)
 
 int publisher_wake_fd(const publisher *p) { return p->efd; }
 
-int publisher_post(publisher *p, mesh_delta *d, uint64_t t_in_ns)
-{
-    proto_buf *none[PROTO_CODING_COUNT] = {0};
-    return publisher_post_coded(p, d, t_in_ns, none);
-}
-
-int publisher_post_coded(publisher *p, mesh_delta *d, uint64_t t_in_ns, proto_buf *pre[PROTO_CODING_COUNT])
+int publisher_post(publisher *p, mesh_delta *d, uint64_t t_in_ns, proto_buf *pre[PROTO_CODING_COUNT])
 {
     pthread_mutex_lock(&p->mu);
     while (p->len == p->cap && !p->shut)
@@ -144,7 +138,7 @@ int publisher_drain(publisher *p, pub_fanout_fn fan, void *ud)
     while (take(p, &it)) {
         pub_delta pd;
         size_t n = it.d.n;
-        int rc = feed_apply_coded(p->feed, &it.d, it.t_in_ns, &pd, it.pre);
+        int rc = feed_apply(p->feed, &it.d, it.t_in_ns, &pd, it.pre);
         pre_free(it.pre, n);
         if (rc < 0)
             return -1;

@@ -20,10 +20,9 @@ void publisher_free(publisher *p);
 int publisher_wake_fd(const publisher *p);       /* readable when deltas wait */
 
 /* Worker thread. 0, or -1 when the publisher is shut (the delta is freed either way). */
-int publisher_post(publisher *p, mesh_delta *d, uint64_t t_in_ns);
-/* publisher_post with the updates' records already encoded: pre[c] NULL or d->n buffers
- * (aligned with d->u) in coding c, owned by the publisher from here (freed either way). */
-int publisher_post_coded(publisher *p, mesh_delta *d, uint64_t t_in_ns, proto_buf *pre[PROTO_CODING_COUNT]);
+/* pre: the updates' records the worker already encoded, pre[c] NULL or d->n buffers (aligned
+ * with d->u) in coding c, owned by the publisher from here (freed either way). */
+int publisher_post(publisher *p, mesh_delta *d, uint64_t t_in_ns, proto_buf *pre[PROTO_CODING_COUNT]);
 void publisher_shut(publisher *p);               /* wakes a waiting worker; posts then fail */
 
 /* Network thread. */

@@ -42,7 +42,9 @@ static void pre_one(void *arg, size_t k, int worker)
     int c = j->codings[k / j->d->n];
     const block_update *u = &j->d->u[i];
     proto_buf *b = &j->buf[c][i];
-    if (proto_block_encode(b, u->id, u->revision, u->m.nt ? &u->m : NULL, (proto_coding)c) < 0)
+    if (!u->m.nt)
+        return; /* a removal: the feed drops the block's records, it adopts none */
+    if (proto_block_encode(b, u->id, u->revision, &u->m, (proto_coding)c) < 0)
         b->n = 0; /* encoded again, and the error reported, where a session asks for it */
 }
 
@@ -81,7 +83,7 @@ static void march_and_post(fccmeshd *d, uint64_t t_in, int flush)
     atomic_fetch_add(&d->c.deltas, 1);
     proto_buf *pre[PROTO_CODING_COUNT];
     pre_encode(d, &delta, pre);
-    publisher_post_coded(d->pub, &delta, t_in, pre);
+    publisher_post(d->pub, &delta, t_in, pre);
 }
 
 void checkpoint_maybe(fccmeshd *d)
