@@ -426,7 +426,7 @@ static void update_block(const integrator *it, const grid_t *g, const depth_view
     do {                                                                                                      \
         val[lx] = 1;                                                                                          \
         b->n_occupied++;                                                                                      \
-        b->occ[lz * GRID_B + ly] ^= (uint16_t)(1u << lx);                                                     \
+        grid_block_flip_bit(b, row + lx);                                                                     \
         st->flips++;                                                                                          \
         const int l_[3] = {lx, ly, lz};                                                                       \
         for (int a_ = 0; a_ < 3; a_++) {                                                                      \
@@ -477,7 +477,7 @@ static void update_block(const integrator *it, const grid_t *g, const depth_view
                                 wt[lx] = (uint8_t)nw;
                                 if (was != now) {
                                     b->n_occupied += now ? 1u : (uint32_t)-1;
-                                    b->occ[lz * GRID_B + ly] ^= (uint16_t)(1u << lx);
+                                    grid_block_flip_bit(b, row + lx);
                                     st->flips++;
                                 }
                                 if (was != now || (nv != ov && nw >= mw)) {

@@ -143,15 +143,15 @@ int mesher_note_flips(mesher *m, const flip_list *f)
     static pthread_once_t once = PTHREAD_ONCE_INIT;
     pthread_once(&once, neigh_init);
     const int32_t r = m->ex->reach;
-    if (r >= GRID_B) /* beyond the adjacent blocks: every block of the range, flip by flip */
+    if (r >= GRID_B) { /* beyond the adjacent blocks: every block of the range, flip by flip */
         for (size_t i = 0; i < f->n; i++)
             for (int32_t z = block_of(f->p[i].z - r); z <= block_of(f->p[i].z + r); z++)
                 for (int32_t y = block_of(f->p[i].y - r); y <= block_of(f->p[i].y + r); y++)
                     for (int32_t x = block_of(f->p[i].x - r); x <= block_of(f->p[i].x + r); x++)
                         if (mark(m, block_id_pack(x, y, z)))
                             return -1;
-    if (r >= GRID_B)
         return 0;
+    }
     int err = 0;
     uint8_t code[GRID_B]; /* local coordinate -> axis code */
     for (int l = 0; l < GRID_B; l++)

@@ -216,31 +216,6 @@ static int march_weld(const grid_t *g, const int lo[3], const int hi[3], fcc_met
 
 #define SLAB 16 /* cells per slab along x */
 
-static int grow_out(mesh *out, size_t nv, size_t *vcap, size_t nt, size_t *tcap)
-{
-    if (nv > *vcap) {
-        size_t c = *vcap ? *vcap : 4096;
-        while (c < nv)
-            c *= 2;
-        vkey *v = realloc(out->v, c * sizeof *v);
-        if (!v)
-            return -1;
-        out->v = v;
-        *vcap = c;
-    }
-    if (nt > *tcap) {
-        size_t c = *tcap ? *tcap : 4096;
-        while (c < nt)
-            c *= 2;
-        uint32_t(*t)[3] = realloc(out->t, c * sizeof *t);
-        if (!t)
-            return -1;
-        out->t = t;
-        *tcap = c;
-    }
-    return 0;
-}
-
 typedef struct carry { size_t corner; uint32_t lin; } carry;
 
 /* A box too large for one half-unit mask in cache is welded in slabs of SLAB cells along x
@@ -281,7 +256,8 @@ static int march_slabs(const grid_t *g, const int lo[3], const int hi[3], fcc_me
         const uint64_t limit = last ? (uint64_t)hb.nwords * 64 : (uint64_t)(2 * (x1 - x0)) * (uint64_t)l->sx;
         /* ids of the owned planes' centres, in order, each vertex placed once */
         const uint32_t nown = r ? 0 : word_ids(mask, summ, nsumm, limit >> 6, (uint32_t)nv, base);
-        if (!r && (nv + nown > UINT32_MAX || grow_out(out, nv + nown, &vcap, nt + l->n, &tcap)))
+        if (!r && (nv + nown > UINT32_MAX || grow((void **)&out->v, &vcap, nv + nown, sizeof *out->v, 0) ||
+                   grow((void **)&out->t, &tcap, nt + l->n, sizeof *out->t, 0)))
             r = -1;
         if (!r && nown) { /* (no vertex array yet while no slab had one) */
             place_words(&sm, &hb, mask, summ, nsumm, limit >> 6, out->v + nv, NULL, (uint32_t)nv);
