@@ -51,6 +51,17 @@ static int sample(sampler *s, int x, int y, int z, int *v, int *obs)
     return sample_in(s, block_at(s, grid_floor_div(x), grid_floor_div(y), grid_floor_div(z)), x, y, z, v, obs);
 }
 
+/* Where the surface crosses between two ends of other classes (ca: the first end's; v, o:
+ * value and observed flag of each), as the fraction from the occupied end: 1/2 unless both
+ * were observed, else from their values. */
+static inline double fraction(int ca, int va, int oa, int vb, int ob)
+{
+    if (!oa || !ob)
+        return 0.5;
+    int vin = ca ? va : vb, vout = ca ? vb : va; /* vin > 0 >= vout */
+    return (double)vin / (double)(vin - vout);
+}
+
 /* Fraction from a (occupied) to b (not) where the surface crosses, or -1 if the classes agree.
  * The two ends of an edge are mostly in one block: looked up once then. */
 static double crossing(sampler *s, const int a[3], const int b[3], int *flip)
@@ -64,10 +75,7 @@ static double crossing(sampler *s, const int a[3], const int b[3], int *flip)
     if (ca == cb)
         return -1;
     *flip = !ca; /* b is the occupied end */
-    if (!oa || !ob)
-        return 0.5;
-    int vin = ca ? va : vb, vout = ca ? vb : va; /* vin > 0 >= vout */
-    return (double)vin / (double)(vin - vout);
+    return fraction(ca, va, oa, vb, ob);
 }
 
 /* llround (half away from zero), exact for |x| < 2^52, without the libm call */
@@ -114,7 +122,7 @@ static vkey place_cube(sampler *s, vkey k)
             nc++;
         }
     }
-    /* each corner sampled once; the pairs' crossings as crossing() computes them */
+    /* each corner sampled once; each pair's crossing by fraction(), as for an edge */
     int cl[4], ob[4], va[4];
     for (int i = 0; i < 4; i++) {
         va[i] = 0;
@@ -127,13 +135,7 @@ static vkey place_cube(sampler *s, vkey k)
             if (cl[i] == cl[j])
                 continue;
             int flip = !cl[i]; /* c[j] is the occupied end */
-            double t;
-            if (!ob[i] || !ob[j])
-                t = 0.5;
-            else {
-                int vin = cl[i] ? va[i] : va[j], vout = cl[i] ? va[j] : va[i];
-                t = (double)vin / (double)(vin - vout);
-            }
+            double t = fraction(cl[i], va[i], ob[i], va[j], ob[j]);
             const int *from = flip ? c[j] : c[i], *to = flip ? c[i] : c[j];
             for (int a = 0; a < 3; a++)
                 sum[a] += from[a] + t * (to[a] - from[a]);
