@@ -176,14 +176,19 @@ function readRaw(h, u8, o, loc, t) {
   const cw = h.cw;
   for (let i = 0; i < h.nv * 3; i++, o += cw) loc[i] = getW(u8, o, cw);
   const iw = h.iw;
-  let prev = 0;
-  for (let i = 0; i < h.nt; i++, o += 3 * iw) {
-    const a = prev + getW(u8, o, iw), db = getW(u8, o + iw, iw), dc = getW(u8, o + 2 * iw, iw);
-    if (!db || !dc || db === dc) fail(ERR.E_INDEX, 'degenerate triangle');
-    if (a >= h.nv || db >= h.nv - a || dc >= h.nv - a) fail(ERR.E_INDEX, 'index out of range');
-    t[3 * i] = a; t[3 * i + 1] = a + db; t[3 * i + 2] = a + dc;
-    prev = a;
-  }
+  let a = 0;
+  for (let i = 0; i < h.nt; i++, o += 3 * iw)
+    a = triStep(h.nv, t, i, a, getW(u8, o, iw), getW(u8, o + iw, iw), getW(u8, o + 2 * iw, iw));
+}
+
+// Triangle i from its index steps (da from the previous first index a, db and dc from its
+// own), range-checked; returns its first index.
+function triStep(nv, t, i, a, da, db, dc) {
+  if (!db || !dc || db === dc) fail(ERR.E_INDEX, 'degenerate triangle');
+  if (da >= nv - a || db >= nv - a - da || dc >= nv - a - da) fail(ERR.E_INDEX, 'index out of range');
+  a += da;
+  t[3 * i] = a; t[3 * i + 1] = a + db; t[3 * i + 2] = a + dc;
+  return a;
 }
 
 function readMeshopt(h, u8, o, loc, t) {
@@ -282,10 +287,7 @@ function readDelta(h, u8, loc, t) {
   let a = 0;
   for (let i = 0; i < h.nt; i++) {
     const da = getVarint(u8, r, end), db = getVarint(u8, r, end), dc = getVarint(u8, r, end);
-    if (!db || !dc || db === dc) fail(ERR.E_INDEX, 'degenerate triangle');
-    if (da >= h.nv - a || db >= h.nv - a - da || dc >= h.nv - a - da) fail(ERR.E_INDEX, 'index out of range');
-    a += da;
-    t[3 * i] = a; t[3 * i + 1] = a + db; t[3 * i + 2] = a + dc;
+    a = triStep(h.nv, t, i, a, da, db, dc);
   }
   if (r.o !== end) fail(ERR.E_CODEC, 'delta content longer than its mesh');
 }
