@@ -53,6 +53,11 @@ int march_box_mesh(const extractor *ex, const grid_t *g, const int lo[3], const 
 int march_box_canonical(const extractor *ex, const grid_t *g, const int lo[3], const int hi[3], march_scratch *sc,
                         mesh *out, march_stats *st);
 
+/* The vertex order of the last march_box_canonical on sc: rank[i] = the canonical index of
+ * the i-th vertex in the method's own order (the order of the lattice elements the vertices
+ * lie on, which a small move of every vertex keeps), *n of them; NULL when the method's order
+ * was already canonical or is not known. Valid until the next march on sc. */
+const uint32_t *march_scratch_rank(const march_scratch *sc, uint32_t *n);
 const extractor *extractor_find(const char *name);      /* NULL if unknown */
 size_t extractor_count(void);
 const extractor *extractor_at(size_t i);

@@ -26,7 +26,9 @@ struct mesher {
     task_pool *pool;        /* not owned; NULL: one thread */
     march_scratch **wsc;    /* per pool worker */
     int nwsc;
-    struct job { mesh m; march_stats st; int err; } *jobs; /* per dirty block, by index */
+    /* per dirty block, by index: its fresh mesh, the verdict against the published one, the
+     * weld order of the fresh mesh's vertices (march_scratch_rank; NULL: its own) */
+    struct job { mesh m; march_stats st; int err, verdict; uint32_t *rank; } *jobs;
     size_t jobs_cap;
     mesher_stats st;
 };
@@ -82,6 +84,33 @@ int mesher_set_pool(mesher *m, task_pool *pool)
     return 0;
 }
 
+enum { FRESH_CHANGED, FRESH_EQUAL, FRESH_NEAR };
+
+/* Held mesh a (published, its weld order ra) against fresh b (order rb) when both have one:
+ * the pairing of the vertices on the same lattice elements, b's canonical i -> its weld id
+ * w (rb's inverse) -> a's canonical ra[w]. 1 near, 0 not through this pairing, -1 OOM. */
+static int near_by_order(const mesh *a, const uint32_t *ra, const mesh *b, const uint32_t *rb, int32_t tol)
+{
+    const uint32_t n = b->nv;
+    uint32_t *pair = malloc((n ? n : 1) * sizeof *pair);
+    if (!pair)
+        return -1;
+    for (uint32_t w = 0; w < n; w++) {
+        const uint32_t i = rb ? rb[w] : w;
+        if (i >= n) { /* not a permutation: no pairing from it */
+            free(pair);
+            return 0;
+        }
+        pair[i] = ra ? ra[w] : w;
+    }
+    int r = mesh_near_paired(a, b, tol, pair);
+    free(pair);
+    return r;
+}
+
+/* Re-march block i and compare it with the published mesh (the store is only read while
+ * the pool runs): equal, near (held back: the same triangles, every vertex within hold_tol,
+ * paired through the lattice elements first, then by mesh_near's search), or changed. */
 static void march_one(void *arg, size_t i, int worker)
 {
     mesher *m = arg;
@@ -91,10 +120,34 @@ static void march_one(void *arg, size_t i, int worker)
     int lo[3] = {b[0] * GRID_B, b[1] * GRID_B, b[2] * GRID_B};
     int hi[3] = {lo[0] + GRID_B, lo[1] + GRID_B, lo[2] + GRID_B};
     memset(&j->st, 0, sizeof j->st);
+    j->rank = NULL;
+    j->verdict = FRESH_CHANGED;
     march_scratch *sc = m->pool ? m->wsc[worker] : m->sc;
     j->err = march_box_canonical(m->ex, m->g, lo, hi, sc, &j->m, &j->st);
-    if (j->err)
+    if (j->err) {
         memset(&j->m, 0, sizeof j->m);
+        return;
+    }
+    const mesh *held = mesh_store_find(m->store, m->order[i], NULL);
+    mesh empty = {0};
+    if (mesh_equal(held ? held : &empty, &j->m)) {
+        j->verdict = FRESH_EQUAL;
+        return;
+    }
+    if (m->hold_tol <= 0)
+        return;
+    uint32_t nr;
+    const uint32_t *rank = march_scratch_rank(sc, &nr);
+    if (rank && nr == j->m.nv && (j->rank = malloc(nr * sizeof *j->rank)))
+        memcpy(j->rank, rank, nr * sizeof *rank);
+    if (m->flushing || !held || held->nv != j->m.nv || held->nt != j->m.nt)
+        return;
+    const uint32_t *hr = mesh_store_aux(m->store, m->order[i]);
+    int r = hr || j->rank ? near_by_order(held, hr, &j->m, j->rank, m->hold_tol) : 0;
+    if (r == 0)
+        r = mesh_near(held, &j->m, m->hold_tol);
+    if (r == 1)
+        j->verdict = FRESH_NEAR;
 }
 
 static int mark(mesher *m, block_id id) { return block_set_add(&m->dirty, id) < 0 ? -1 : 0; }
@@ -257,24 +310,28 @@ int mesher_march(mesher *m, mesh_delta *out)
         if (err || j->err) {
             err = -1;
             mesh_free(&j->m);
+            free(j->rank);
+            j->rank = NULL;
             continue;
         }
         m->st.cells.cells += j->st.cells;
         m->st.cells.unmapped += j->st.unmapped;
         m->st.cells.nonmanifold += j->st.nonmanifold;
         mesh fresh = j->m;
+        uint32_t *rank = j->rank;
+        j->rank = NULL;
         const mesh *held = mesh_store_find(m->store, m->order[i], NULL);
-        mesh empty = {0};
-        if (mesh_equal(held ? held : &empty, &fresh)) {
+        if (j->verdict == FRESH_EQUAL) {
             mesh_free(&fresh);
+            free(rank);
             block_set_remove(&m->held, m->order[i]);
             done = i + 1;
             continue;
         }
         /* a small move of the same triangles is held back (until it grows, or the flush) */
-        if (m->hold_tol > 0 && !m->flushing && held && mesh_near(held, &fresh, m->hold_tol) == 1 &&
-            block_set_add(&m->held, m->order[i]) >= 0) {
+        if (j->verdict == FRESH_NEAR && block_set_add(&m->held, m->order[i]) >= 0) {
             mesh_free(&fresh);
+            free(rank);
             m->st.blocks_held++;
             done = i + 1;
             continue;
@@ -294,8 +351,9 @@ int mesher_march(mesher *m, mesh_delta *out)
             err = -1;
             continue;
         }
-        if (mesh_store_put(m->store, m->order[i], rev, &fresh) < 0) {
+        if (mesh_store_put_aux(m->store, m->order[i], rev, &fresh, rank) <= 0) { /* rev is new: 0 cannot be */
             mesh_free(&fresh);
+            free(rank);
             out->n--; /* the store did not take it: neither does the delta */
             mesh_free(&out->u[out->n].m);
             err = -1;

@@ -18,6 +18,7 @@ void march_scratch_free(march_scratch *sc)
     free(sc->perm);
     free(sc->cnt);
     free(sc->tri);
+    free(sc->rank);
     free(sc);
 }
 
@@ -36,6 +37,7 @@ int march_box_mesh(const extractor *ex, const grid_t *g, const int lo[3], const 
 int march_box_canonical(const extractor *ex, const grid_t *g, const int lo[3], const int hi[3], march_scratch *sc,
                         mesh *out, march_stats *st)
 {
+    sc->rank_n = 0;
     if (ex->march_canonical)
         return ex->march_canonical(g, lo, hi, sc, out, st);
     if (!ex->march_mesh)
@@ -43,6 +45,12 @@ int march_box_canonical(const extractor *ex, const grid_t *g, const int lo[3], c
     if (ex->march_mesh(g, lo, hi, sc, out, st))
         return -1;
     return mesh_canonicalize(out);
+}
+
+const uint32_t *march_scratch_rank(const march_scratch *sc, uint32_t *n)
+{
+    *n = sc->rank_n;
+    return sc->rank_n ? sc->rank : NULL;
 }
 
 static int cmp_u64(const void *a, const void *b)

@@ -43,6 +43,7 @@ typedef struct entry {
     block_id id;
     uint64_t revision;
     mesh m;
+    void *aux;         /* mesh_store_put_aux's, freed with the mesh */
 } entry;
 
 struct mesh_store {
@@ -67,8 +68,10 @@ mesh_store *mesh_store_new(void)
 
 void mesh_store_clear(mesh_store *s)
 {
-    for (size_t i = 0; i < s->n; i++)
+    for (size_t i = 0; i < s->n; i++) {
         mesh_free(&s->e[i].m);
+        free(s->e[i].aux);
+    }
     free(s->e);
     free(s->slots);
     free(s->order);
@@ -140,6 +143,17 @@ static entry *insert(mesh_store *s, block_id id)
 
 int mesh_store_put(mesh_store *s, block_id id, uint64_t revision, mesh *m)
 {
+    return mesh_store_put_aux(s, id, revision, m, NULL);
+}
+
+void *mesh_store_aux(const mesh_store *s, block_id id)
+{
+    const entry *e = lookup(s, id);
+    return e ? e->aux : NULL;
+}
+
+int mesh_store_put_aux(mesh_store *s, block_id id, uint64_t revision, mesh *m, void *aux)
+{
     entry *e = lookup(s, id);
     if (e && revision <= e->revision)
         return 0;
@@ -152,7 +166,9 @@ int mesh_store_put(mesh_store *s, block_id id, uint64_t revision, mesh *m)
         s->triangles -= e->m.nt;
     }
     mesh_free(&e->m);
+    free(e->aux);
     e->m = *m;
+    e->aux = aux;
     memset(m, 0, sizeof *m);
     e->revision = revision;
     if (e->m.nt) {

@@ -42,6 +42,11 @@ void mesh_store_clear(mesh_store *s);
 int mesh_store_apply(mesh_store *s, const mesh_delta *d);
 /* Apply one update, taking ownership of m when it returns 1 (changed); else m is untouched. */
 int mesh_store_put(mesh_store *s, block_id id, uint64_t revision, mesh *m);
+/* mesh_store_put, and aux (an allocation of the caller's, or NULL) travels with the block's
+ * mesh: taken when it returns 1, freed with free() when the mesh is replaced or the store
+ * cleared. The mesher keeps each published block's vertex order there. */
+int mesh_store_put_aux(mesh_store *s, block_id id, uint64_t revision, mesh *m, void *aux);
+void *mesh_store_aux(const mesh_store *s, block_id id);   /* NULL: none, or no such block */
 /* Lookup: NULL if the block has no mesh. */
 const mesh *mesh_store_find(const mesh_store *s, block_id id, uint64_t *revision);
 size_t mesh_store_count(const mesh_store *s);            /* non-empty blocks */

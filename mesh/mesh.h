@@ -73,6 +73,10 @@ bool mesh_equal(const mesh *a, const mesh *b);
 /* Whether canonical b is canonical a with its vertices moved by at most tol key units on
  * every axis and the same triangles (mesh_near.c): 1 yes, 0 no, -1 out of memory. */
 int mesh_near(const mesh *a, const mesh *b, int32_t tol);
+/* The same rules through a given pairing: pair[i] is the vertex of a paired with b's i-th;
+ * 1 if it is a bijection, every pair within tol and the renamed triangles a's; 0 if not (a
+ * pairing mesh_near would search for may still exist), -1 out of memory. */
+int mesh_near_paired(const mesh *a, const mesh *b, int32_t tol, const uint32_t *pair);
 /* Append the mesh's triangles as keys to a soup. */
 int mesh_to_soup(const mesh *m, tri_soup *s);
 /* Bytes held by a mesh. */

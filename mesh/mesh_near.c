@@ -6,7 +6,10 @@
  * scan); the pairing must be a bijection, and b's triangles, renamed through it
  * must be a's triangles exactly (as a multiset: each found in the run of a's triangles that
  * share its first index). Before that search: the identity pairing (no reordering: the
- * usual case of a small move), and a necessary condition on the sorted x keys. */
+ * usual case of a small move), and a necessary condition on the sorted x keys.
+ * mesh_near_paired checks a pairing the caller has (the mesher's: through the order of the
+ * lattice elements the vertices lie on, which a small move keeps though it may reorder the
+ * keys) with the same rules, without the search. */
 #include "mesh/mesh.h"
 #include <stdlib.h>
 #include <string.h>
@@ -25,6 +28,64 @@ static int64_t dist_max(vkey a, vkey b)
     int64_t dx = llabs((long long)a.x - b.x), dy = llabs((long long)a.y - b.y), dz = llabs((long long)a.z - b.z);
     int64_t m = dx > dy ? dx : dy;
     return m > dz ? m : dz;
+}
+
+/* b's triangles renamed through map (b's vertex -> a's) are a's as a multiset: a's are
+ * sorted by first index, so each renamed triangle (rotated smallest-first) is looked for,
+ * unmatched, in the short run of a's triangles that start at its first index. 1, 0, -1 OOM. */
+static int same_triangles(const mesh *a, const mesh *b, const uint32_t *map)
+{
+    uint32_t *lead = calloc((size_t)a->nv + 1, sizeof *lead);
+    unsigned char *matched = calloc(a->nt ? a->nt : 1, 1);
+    int r = 1;
+    if (!lead || !matched) {
+        free(lead);
+        free(matched);
+        return -1;
+    }
+    for (uint32_t i = 0; i < a->nt; i++)
+        lead[a->t[i][0] + 1]++;
+    for (uint32_t i = 0; i < a->nv; i++)
+        lead[i + 1] += lead[i];
+    for (uint32_t i = 0; i < b->nt && r == 1; i++) {
+        uint32_t x = map[b->t[i][0]], y = map[b->t[i][1]], z = map[b->t[i][2]], f[3];
+        /* rotate (orientation kept) so the smallest index comes first */
+        if (y < x && y < z)
+            f[0] = y, f[1] = z, f[2] = x;
+        else if (z < x && z < y)
+            f[0] = z, f[1] = x, f[2] = y;
+        else
+            f[0] = x, f[1] = y, f[2] = z;
+        uint32_t q = lead[f[0]], e = lead[f[0] + 1];
+        while (q < e && (matched[q] || a->t[q][1] != f[1] || a->t[q][2] != f[2]))
+            q++;
+        if (q == e)
+            r = 0;
+        else
+            matched[q] = 1;
+    }
+    free(lead);
+    free(matched);
+    return r;
+}
+
+int mesh_near_paired(const mesh *a, const mesh *b, int32_t tol, const uint32_t *pair)
+{
+    if (a->nv != b->nv || a->nt != b->nt)
+        return 0;
+    unsigned char *used = calloc(a->nv ? a->nv : 1, 1);
+    if (!used)
+        return -1;
+    int r = 1;
+    for (uint32_t i = 0; i < b->nv && r == 1; i++) {
+        const uint32_t j = pair[i];
+        if (j >= a->nv || used[j] || dist_max(a->v[j], b->v[i]) > tol)
+            r = 0; /* not a bijection, or a vertex moved too far */
+        else
+            used[j] = 1;
+    }
+    free(used);
+    return r == 1 ? same_triangles(a, b, pair) : r;
 }
 
 int mesh_near(const mesh *a, const mesh *b, int32_t tol)
@@ -55,10 +116,8 @@ int mesh_near(const mesh *a, const mesh *b, int32_t tol)
     uint32_t *map = malloc((size_t)b->nv * sizeof *map), *item = malloc((size_t)n * sizeof *item);
     uint32_t *start = calloc((size_t)cap + 1, sizeof *start), *slot = malloc((size_t)n * sizeof *slot);
     unsigned char *used = calloc(a->nv, 1);
-    uint32_t *lead = calloc((size_t)a->nv + 1, sizeof *lead);
-    unsigned char *matched = calloc(a->nt ? a->nt : 1, 1);
     int r = 1;
-    if (!map || !item || !start || !slot || !used || !lead || !matched) {
+    if (!map || !item || !start || !slot || !used) {
         r = -1;
         goto out;
     }
@@ -105,39 +164,13 @@ int mesh_near(const mesh *a, const mesh *b, int32_t tol)
         else
             map[i] = bj, used[bj] = 1;
     }
-    /* b's triangles renamed through the pairing must be a's as a multiset: a's are sorted by
-     * first index, so each renamed triangle (rotated smallest-first) is looked for, unmatched,
-     * in the short run of a's triangles that start at its first index */
-    if (r == 1) {
-        for (uint32_t i = 0; i < a->nt; i++)
-            lead[a->t[i][0] + 1]++;
-        for (uint32_t i = 0; i < a->nv; i++)
-            lead[i + 1] += lead[i];
-    }
-    for (uint32_t i = 0; i < b->nt && r == 1; i++) {
-        uint32_t x = map[b->t[i][0]], y = map[b->t[i][1]], z = map[b->t[i][2]], f[3];
-        /* rotate (orientation kept) so the smallest index comes first */
-        if (y < x && y < z)
-            f[0] = y, f[1] = z, f[2] = x;
-        else if (z < x && z < y)
-            f[0] = z, f[1] = x, f[2] = y;
-        else
-            f[0] = x, f[1] = y, f[2] = z;
-        uint32_t q = lead[f[0]], e = lead[f[0] + 1];
-        while (q < e && (matched[q] || a->t[q][1] != f[1] || a->t[q][2] != f[2]))
-            q++;
-        if (q == e)
-            r = 0;
-        else
-            matched[q] = 1;
-    }
+    if (r == 1)
+        r = same_triangles(a, b, map);
 out:
     free(item);
     free(start);
     free(slot);
     free(map);
     free(used);
-    free(lead);
-    free(matched);
     return r;
 }

@@ -334,9 +334,10 @@ static int sort_vertices(march_scratch *sc, mesh *m)
         i++;
     if (i >= m->nv)
         return 0;
-    if (grow((void **)&sc->perm, &sc->nperm, 2 * (size_t)m->nv, sizeof *sc->perm, 0))
+    if (grow((void **)&sc->perm, &sc->nperm, m->nv, sizeof *sc->perm, 0) ||
+        grow((void **)&sc->rank, &sc->nrank, m->nv, sizeof *sc->rank, 0))
         return -1;
-    uint32_t *perm = sc->perm, *rank = sc->perm + m->nv;
+    uint32_t *perm = sc->perm, *rank = sc->rank;
     /* a counting sort by x (placed keys are multiples of VKEY_DEN / FCC_PLACE_STEPS, and a
      * block spans a few hundred of them), then an insertion sort by (y, z) among equal x */
     const int32_t step = VKEY_DEN / FCC_PLACE_STEPS;
@@ -385,6 +386,7 @@ static int sort_vertices(march_scratch *sc, mesh *m)
     for (uint32_t k = 1; k < m->nv; k++)
         if (vkey_cmp(&m->v[k - 1], &m->v[k]) >= 0)
             return 1; /* equal keys: not element-unique after all (the general path decides) */
+    sc->rank_n = m->nv;
     return 0;
 }
 
@@ -444,6 +446,7 @@ int fcc_march_box_canonical(const grid_t *g, const int lo[3], const int hi[3], f
                             mesh *out, march_stats *st)
 {
     memset(out, 0, sizeof *out);
+    sc->rank_n = 0;
     half_box hb;
     if (m == FCC_METHOD_RD_E2 || half_box_of(lo, hi, &hb))
         return by_sort(g, lo, hi, m, sc, out, st);
@@ -459,7 +462,9 @@ int fcc_march_box_canonical(const grid_t *g, const int lo[3], const int hi[3], f
         mesh_free(out);
         return -1;
     }
-    if (r > 0) /* not the case the fast path covers: the general canonicaliser */
+    if (r > 0) { /* not the case the fast path covers: the general canonicaliser */
+        sc->rank_n = 0;
         return mesh_canonicalize(out);
+    }
     return 0;
 }

@@ -40,6 +40,9 @@ typedef struct march_scratch {
     size_t ncnt;
     uint32_t (*tri)[3];
     size_t ntri;
+    uint32_t *rank;   /* the last canonical march's vertex order: rank[weld id] = canonical id */
+    size_t nrank;
+    uint32_t rank_n;  /* vertices rank holds (0: the weld's order was kept, or is not known) */
 } march_scratch;
 
 /* Indexed mesh of the fcc cells anchored in [lo, hi): unique vertex keys (placed), vertex ids
