@@ -225,6 +225,19 @@ static void near_rules(void **st)
     uint32_t y2[2][3] = {{0, 3, 1}, {1, 3, 0}};
     mesh c2 = {x, 4, y2, 2};
     assert_int_equal(mesh_near(&a, &c2, 10), 0);
+    /* the same through a given pairing (the mesher's, through the lattice elements): c's
+     * X O Z Y are a's 3 0 1 2; a pairing that is not one-to-one, out of range, or pairs the
+     * wrong vertices is refused however large the bound */
+    const uint32_t good[4] = {3, 0, 1, 2}, twice[4] = {3, 0, 0, 2}, outside[4] = {4, 0, 1, 2}, wrong[4] = {0, 3, 1, 2};
+    assert_int_equal(mesh_near_paired(&a, &c, 10, good), 1);
+    assert_int_equal(mesh_near_paired(&a, &c, 9, good), 0);
+    assert_int_equal(mesh_near_paired(&a, &c2, 10, good), 0);
+    assert_int_equal(mesh_near_paired(&a, &c, 1 << 20, twice), 0);
+    assert_int_equal(mesh_near_paired(&a, &c, 1 << 20, outside), 0);
+    assert_int_equal(mesh_near_paired(&a, &c, 1 << 20, wrong), 0);
+    const uint32_t id[4] = {0, 1, 2, 3};
+    assert_int_equal(mesh_near_paired(&a, &b, 42, id), 1);
+    assert_int_equal(mesh_near_paired(&a, &b, 41, id), 0);
     /* the same vertices, one triangle turned over */
     uint32_t z[2][3] = {{0, 1, 2}, {0, 3, 2}};
     mesh e = {v, 4, z, 2};
