@@ -8,13 +8,18 @@
  * one thread of the bench process); each records (seq, CLOCK_MONOTONIC apply time) and these
  * are matched with the daemon's per-delta frame arrival times (FCCMESHD_LATENCY_LOG). Then a
  * fresh client takes a snapshot: its wire bytes over the mesh's triangles is
- * bytes_per_triangle (the coding negotiated: meshopt), beside the fixed layouts it is
+ * bytes_per_triangle (the coding negotiated: delta when offered), beside the fixed layouts it is
  * compared with (voxblox: 18 B/triangle, nvblox: float32 xyz + int32 idx).
  *   fccmesh-bench e2e [--frames N] [--clients 1,8,32] [--width W --height H]
  *                     [--source replay|live] [--client-mode fork|single]
- *                     [--coding all|raw|meshopt|zstd] [--client-nice N] [--hold-steps N]
+ *                     [--coding all|raw|meshopt|zstd|delta] [--client-nice N] [--hold-steps N]
+ *                     [--start-delay S]
  * stream_bytes_per_triangle is client 0's bytes over the whole stream per final triangle;
  * --hold-steps is passed to the daemon (default: the daemon's own default).
+ * --start-delay (replay only, default 1.5 s): the replay's first frame comes that long after
+ * the daemon starts (replay:...,delay=S), so every client is connected and has its (empty)
+ * snapshot before the stream begins, as a scanner's viewers would be; 0: frames from the start,
+ * and a client still connecting counts its snapshot of the first deltas as their latency.
  */
 #include <errno.h>
 #include <poll.h>
@@ -57,9 +62,10 @@ static int cmp_d(const void *a, const void *b)
 }
 
 static int client_nice;        /* --client-nice: the client processes' niceness */
-static uint32_t client_codings = FCCMESH_CODINGS_ALL; /* --coding: the codings the clients offer (all by default; the daemon picks meshopt) */
+static uint32_t client_codings = FCCMESH_CODINGS_ALL; /* --coding: the codings the clients offer (all by default; the daemon picks delta) */
 static const char *coding_name = "all";
 static int hold_steps = -1;    /* --hold-steps for the daemon; -1: its default */
+static double start_delay = 1.5; /* --start-delay: seconds before the replay's first frame */
 
 /* Render the sim once into rec (frames stamped with the sensor clock, i/30 s). */
 static int record_sim(const char *rec, int frames, int w, int h, double *seconds)
@@ -151,17 +157,17 @@ static int client_proc(const char *addr, const char *out, uint64_t deadline)
     getrusage(RUSAGE_SELF, &ru);
     uint64_t cpu_us = (uint64_t)(ru.ru_utime.tv_sec + ru.ru_stime.tv_sec) * 1000000u +
                       (uint64_t)(ru.ru_utime.tv_usec + ru.ru_stime.tv_usec);
-    uint64_t hdr[3] = {k.bytes_in, c.n, cpu_us};
+    uint64_t hdr[4] = {k.bytes_in, c.n, cpu_us, (uint64_t)ru.ru_minflt};
     int ok = fwrite(hdr, sizeof hdr, 1, f) == 1 && (c.n == 0 || fwrite(c.a, sizeof *c.a, c.n, f) == c.n);
     ok = fclose(f) == 0 && ok;
     free(c.a);
     return ok ? 0 : 1;
 }
 
-static int read_client(const char *path, cl *c, uint64_t *bytes_in, uint64_t *cpu_us)
+static int read_client(const char *path, cl *c, uint64_t *bytes_in, uint64_t *cpu_us, uint64_t *faults)
 {
     FILE *f = fopen(path, "rb");
-    uint64_t hdr[3];
+    uint64_t hdr[4];
     if (!f || fread(hdr, sizeof hdr, 1, f) != 1 || hdr[1] > (1u << 24)) {
         if (f)
             fclose(f);
@@ -173,6 +179,7 @@ static int read_client(const char *path, cl *c, uint64_t *bytes_in, uint64_t *cp
     fclose(f);
     *bytes_in = hdr[0];
     *cpu_us = hdr[2];
+    *faults = hdr[3];
     return ok ? 0 : -1;
 }
 
@@ -193,7 +200,7 @@ static pid_t spawn_daemon(const e2e_run *r, const char *daemon_bin)
 {
     char src[512];
     if (r->rec)
-        snprintf(src, sizeof src, "replay:%s,rate=1", r->rec);
+        snprintf(src, sizeof src, "replay:%s,rate=1,delay=%g", r->rec, start_delay);
     else
         snprintf(src, sizeof src, "sim:scene=moving,mode=depth,fps=30,frames=%d,width=%d,height=%d", r->frames, r->w,
                  r->h);
@@ -278,20 +285,22 @@ static double snapshot_bytes_per_triangle(const e2e_run *r, uint64_t *tris)
 }
 
 /* Forked clients: wait for each and read its samples; client 0's stream bytes in *bytes0. */
-static void collect_clients(e2e_run *r, uint64_t *bytes0, uint64_t *cpu_us)
+static void collect_clients(e2e_run *r, uint64_t *bytes0, uint64_t *cpu_us, uint64_t *faults)
 {
     for (int i = 0; i < r->nclients; i++) {
         int cs;
         char out[300];
         snprintf(out, sizeof out, "%s/client-%d.bin", r->dir, i);
-        uint64_t b = 0, cu = 0;
-        if (waitpid(r->kids[i], &cs, 0) < 0 || !WIFEXITED(cs) || WEXITSTATUS(cs) || read_client(out, &r->c[i], &b, &cu)) {
+        uint64_t b = 0, cu = 0, fl = 0;
+        if (waitpid(r->kids[i], &cs, 0) < 0 || !WIFEXITED(cs) || WEXITSTATUS(cs) ||
+            read_client(out, &r->c[i], &b, &cu, &fl)) {
             fprintf(stderr, "bench e2e: client process %d failed\n", i);
             r->failed = 1;
         }
         if (i == 0)
             *bytes0 = b;
         *cpu_us += cu;
+        *faults += fl;
         unlink(out);
     }
 }
@@ -306,13 +315,14 @@ static e2e_latency match_latency(e2e_run *r)
     double *ms = malloc(cap * sizeof *ms), *steady = malloc(cap * sizeof *steady);
     FILE *lf = fopen(r->lat, "r");
     unsigned long long seq, tin, tpub;
-    uint64_t *tin_of = calloc(1u << 20, sizeof *tin_of);
+    uint64_t *tin_of = calloc(1u << 20, sizeof *tin_of), *tpub_of = calloc(1u << 20, sizeof *tpub_of);
     while (lf && fscanf(lf, "%llu %llu %llu", &seq, &tin, &tpub) == 3)
         if (seq < (1u << 20))
-            tin_of[seq] = tin;
+            tin_of[seq] = tin, tpub_of[seq] = tpub;
     if (lf)
         fclose(lf);
-    /* FCCMESH_BENCH_E2E_DUMP=FILE: every sample as "clients client seq ms bytes_in" (appended) */
+    /* FCCMESH_BENCH_E2E_DUMP=FILE: every sample as "clients client seq ms bytes_in pub_ms"
+     * (appended; pub_ms: frame in to the daemon's publishing of the delta) */
     const char *dump = getenv("FCCMESH_BENCH_E2E_DUMP");
     FILE *df = dump && *dump ? fopen(dump, "a") : NULL;
     for (int i = 0; i < r->nclients; i++) {
@@ -322,8 +332,9 @@ static e2e_latency match_latency(e2e_run *r)
             if (a.seq >= (1u << 20) || !tin_of[a.seq])
                 continue;
             if (df)
-                fprintf(df, "%d %d %llu %.3f %llu\n", r->nclients, i, (unsigned long long)a.seq,
-                        (double)(a.t - tin_of[a.seq]) / 1e6, (unsigned long long)a.bytes_in);
+                fprintf(df, "%d %d %llu %.3f %llu %.3f\n", r->nclients, i, (unsigned long long)a.seq,
+                        (double)(a.t - tin_of[a.seq]) / 1e6, (unsigned long long)a.bytes_in,
+                        (double)(tpub_of[a.seq] - tin_of[a.seq]) / 1e6);
             if (nlat == cap) {
                 cap *= 2;
                 ms = realloc(ms, cap * sizeof *ms);
@@ -348,6 +359,7 @@ static e2e_latency match_latency(e2e_run *r)
     free(ms);
     free(steady);
     free(tin_of);
+    free(tpub_of);
     return L;
 }
 
@@ -363,7 +375,7 @@ static int run_one(const char *daemon_bin, int nclients, int frames, int w, int 
     pid_t pid = spawn_daemon(&r, daemon_bin);
     r.c = calloc((size_t)nclients, sizeof *r.c);
     r.kids = calloc((size_t)nclients, sizeof *r.kids);
-    r.end = fcc_now_ns() + (uint64_t)(frames / 30.0 * 1e9) + 3000000000ull;
+    r.end = fcc_now_ns() + (uint64_t)((frames / 30.0 + (rec ? start_delay : 0)) * 1e9) + 3000000000ull;
     run_clients(&r);
     uint64_t tris;
     double bpt = snapshot_bytes_per_triangle(&r, &tris);
@@ -380,9 +392,9 @@ static int run_one(const char *daemon_bin, int nclients, int frames, int w, int 
     wait4(pid, &st, 0, &dru);
     double daemon_cpu = (double)(dru.ru_utime.tv_sec + dru.ru_stime.tv_sec) +
                         (double)(dru.ru_utime.tv_usec + dru.ru_stime.tv_usec) / 1e6;
-    uint64_t client_cpu_us = 0;
+    uint64_t client_cpu_us = 0, client_faults = 0;
     if (forked)
-        collect_clients(&r, &bytes0, &client_cpu_us);
+        collect_clients(&r, &bytes0, &client_cpu_us, &client_faults);
     e2e_latency L = match_latency(&r);
     if (!r.failed)
         printf("{\"bench\":\"e2e\",\"clients\":%d,\"source\":\"%s\",\"client_mode\":\"%s\",\"coding\":\"%s\",\"frames\":%d,\"width\":%d,"
@@ -390,14 +402,15 @@ static int run_one(const char *daemon_bin, int nclients, int frames, int w, int 
                "\"bytes_per_triangle\":%.3f,\"triangles\":%llu,"
                "\"voxblox_bytes_per_triangle\":18,\"nvblox_bytes_per_triangle_min\":%.1f,"
                "\"stream_bytes_client0\":%llu,\"stream_bytes_per_triangle\":%.1f,\"hold_steps\":%d,\"daemon_cpu_ms_per_frame\":%.2f,"
-               "\"client_cpu_ms_per_frame\":%.3f,\"client_nice\":%d,\"daemon_exit\":%d}\n",
+               "\"client_cpu_ms_per_frame\":%.3f,\"daemon_faults_per_frame\":%.1f,\"client_faults_per_frame\":%.1f,\"client_nice\":%d,\"start_delay_s\":%g,\"daemon_exit\":%d}\n",
                nclients, rec ? "replay" : "live", forked ? "fork" : "single", coding_name, frames, w, h, L.n, L.p50,
                L.p99, L.max, L.p99_after_1s, bpt, (unsigned long long)tris,
                /* nvblox: float32 xyz per vertex + int32 index per corner; a closed mesh has ~V = T/2 */
                (12.0 * 0.5 + 12.0), (unsigned long long)bytes0, tris ? (double)bytes0 / (double)tris : -1.0, hold_steps,
                daemon_cpu * 1e3 / frames,
-               forked ? (double)client_cpu_us / 1e3 / nclients / frames : -1.0, forked ? client_nice : 0,
-               WIFEXITED(st) ? WEXITSTATUS(st) : -1);
+               forked ? (double)client_cpu_us / 1e3 / nclients / frames : -1.0, (double)dru.ru_minflt / frames,
+               forked ? (double)client_faults / nclients / frames : -1.0, forked ? client_nice : 0,
+               rec ? start_delay : 0.0, WIFEXITED(st) ? WEXITSTATUS(st) : -1);
     fflush(stdout);
     free(r.kids);
     free(r.c);
@@ -425,14 +438,18 @@ int bench_e2e(int argc, char **argv)
         else if (!strcmp(argv[i], "--height"))
             h = atoi(argv[i + 1]);
         else if (!strcmp(argv[i], "--coding") && (!strcmp(argv[i + 1], "all") || !strcmp(argv[i + 1], "raw") ||
-                                                   !strcmp(argv[i + 1], "meshopt") || !strcmp(argv[i + 1], "zstd"))) {
+                                                   !strcmp(argv[i + 1], "meshopt") || !strcmp(argv[i + 1], "zstd") ||
+                                                   !strcmp(argv[i + 1], "delta"))) {
             coding_name = argv[i + 1];
             client_codings = !strcmp(coding_name, "raw")       ? 1u << PROTO_CODING_RAW
                              : !strcmp(coding_name, "meshopt") ? 1u << PROTO_CODING_MESHOPT
                              : !strcmp(coding_name, "zstd")    ? 1u << PROTO_CODING_ZSTD
+                             : !strcmp(coding_name, "delta")   ? 1u << PROTO_CODING_DELTA
                                                                : FCCMESH_CODINGS_ALL;
         } else if (!strcmp(argv[i], "--hold-steps"))
             hold_steps = atoi(argv[i + 1]);
+        else if (!strcmp(argv[i], "--start-delay"))
+            start_delay = atof(argv[i + 1]);
         else if (!strcmp(argv[i], "--client-nice"))
             client_nice = atoi(argv[i + 1]);
         else if (!strcmp(argv[i], "--source") && (!strcmp(argv[i + 1], "live") || !strcmp(argv[i + 1], "replay")))
@@ -444,6 +461,10 @@ int bench_e2e(int argc, char **argv)
             fprintf(stderr, "bench e2e: bad option %s %s\n", argv[i], argv[i + 1]);
             return 2;
         }
+    }
+    if (!(start_delay >= 0 && start_delay <= 60)) {
+        fprintf(stderr, "bench e2e: --start-delay must be 0..60 seconds\n");
+        return 2;
     }
     if (frames <= 0 || w <= 0 || h <= 0) {
         fprintf(stderr, "bench e2e: --frames, --width and --height must be positive\n");

@@ -13,6 +13,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
+#include <sys/resource.h>
 #include "bench/benchlib.h"
 #include "drivers/source.h"
 #include "grid/integrate.h"
@@ -78,7 +79,14 @@ static int run(const extractor *ex, const source *src, double s, bench_frame *fr
     memset(o, 0, sizeof *o);
     char err[256];
     int rc = 0;
+    /* FCCMESH_BENCH_FUSION_DUMP=FILE: per frame "hold frame integrate_ms march_ms encode_ms
+     * blocks_marched blocks_sent minor_faults" (appended) */
+    const char *dump = getenv("FCCMESH_BENCH_FUSION_DUMP");
+    FILE *df = dump && *dump ? fopen(dump, "a") : NULL;
     for (int i = 0; i < n && !rc; i++) {
+        uint64_t marched0 = mesher_get_stats(m)->blocks_marched;
+        struct rusage ru0, ru1;
+        getrusage(RUSAGE_SELF, &ru0);
         flip_list_clear(&fl);
         double t0 = cpu_s();
         if (integrate_frame(it, g, &fr[i].f, &fl, NULL, err, sizeof err)) {
@@ -91,10 +99,18 @@ static int run(const extractor *ex, const source *src, double s, bench_frame *fr
         rc = mesher_march(m, &d);
         double t2 = cpu_s();
         rc = rc ? rc : encode(&d, &b, o);
+        double t3 = cpu_s();
         o->integ += t1 - t0;
         o->march += t2 - t1;
-        o->enc += cpu_s() - t2;
+        o->enc += t3 - t2;
+        getrusage(RUSAGE_SELF, &ru1);
+        if (df)
+            fprintf(df, "%d %d %.3f %.3f %.3f %llu %zu %ld\n", hold, i, 1e3 * (t1 - t0), 1e3 * (t2 - t1), 1e3 * (t3 - t2),
+                    (unsigned long long)(mesher_get_stats(m)->blocks_marched - marched0), d.n,
+                    ru1.ru_minflt - ru0.ru_minflt);
     }
+    if (df)
+        fclose(df);
     double t0 = cpu_s(); /* the stream has ended: the daemon's idle flush */
     if (!rc)
         rc = mesher_flush(m, &d);

@@ -1,6 +1,8 @@
 /* The `replay` backend: plays a recording back.
- *   replay:FILE[,rate=X]   rate 1 (default) = the recorded pace, 2 = twice as fast,
- *                          0 = as fast as possible
+ *   replay:FILE[,rate=X][,delay=S]
+ *                          rate 1 (default) = the recorded pace, 2 = twice as fast,
+ *                          0 = as fast as possible; delay: the first frame comes S seconds
+ *                          after the source starts (clients can attach first; default 0)
  * Frames keep their recorded metadata (timestamps, sequence numbers, poses). A bad or
  * truncated record ends the stream with SOURCE_ERR and a message naming it; the frames
  * before it have been delivered. */
@@ -14,12 +16,13 @@
 
 typedef struct replay_state {
     record_reader *rd;
-    double rate;
+    double rate, delay;
     pacer pace;
     frame pending;       /* read, not yet delivered (its data lives in the reader) */
     int have_pending, armed_pending;
-    int started_clock;
+    int started_clock, delivered;
     uint64_t t0_rec, t0_mono, last_due;
+    uint64_t t_first;    /* monotonic time the first frame is due at the earliest */
 } replay_state;
 
 static int replay_open(source *s, const char *arg)
@@ -28,12 +31,13 @@ static int replay_open(source *s, const char *arg)
     if (source_args_parse(&a, arg, s->err, sizeof s->err))
         return -1;
     if (!a.positional[0]) {
-        snprintf(s->err, sizeof s->err, "expected replay:FILE[,rate=X]");
+        snprintf(s->err, sizeof s->err, "expected replay:FILE[,rate=X][,delay=S]");
         return -1;
     }
-    double rate;
+    double rate, delay;
     if (source_args_double(&a, "rate", 1.0, 0, 1e6, &rate, s->err, sizeof s->err) ||
-        source_args_check_unused(&a, "rate", s->err, sizeof s->err))
+        source_args_double(&a, "delay", 0.0, 0, 3600, &delay, s->err, sizeof s->err) ||
+        source_args_check_unused(&a, "rate, delay", s->err, sizeof s->err))
         return -1;
     replay_state *st = calloc(1, sizeof *st);
     if (!st) {
@@ -43,6 +47,7 @@ static int replay_open(source *s, const char *arg)
     st->pace.fd = -1;
     s->apidata = st;
     st->rate = rate;
+    st->delay = delay;
     st->rd = record_reader_open(a.positional, s->err, sizeof s->err);
     if (!st->rd)
         return -1;
@@ -51,7 +56,7 @@ static int replay_open(source *s, const char *arg)
     s->has_volume = h.has_volume;
     memcpy(s->volume, h.volume, sizeof s->volume);
     s->no_return_free = h.no_return_free;
-    if (pacer_init(&st->pace, rate > 0)) {
+    if (pacer_init(&st->pace, rate > 0 || delay > 0)) {
         snprintf(s->err, sizeof s->err, "cannot create the pacing fd");
         return -1;
     }
@@ -61,7 +66,8 @@ static int replay_open(source *s, const char *arg)
 static int replay_start(source *s)
 {
     replay_state *st = s->apidata;
-    return pacer_arm(&st->pace, fcc_now_ns()); /* readable: the first frame is due */
+    st->t_first = fcc_now_ns() + (uint64_t)(st->delay * 1e9);
+    return pacer_arm(&st->pace, st->t_first); /* readable when the first frame is due */
 }
 
 static int replay_next(source *s, frame *f, int timeout_ms)
@@ -76,13 +82,13 @@ static int replay_next(source *s, frame *f, int timeout_ms)
         st->have_pending = 1;
         st->armed_pending = 0;
     }
-    if (st->rate > 0) {
+    if (st->rate > 0 || !st->delivered) { /* rate 0: only the first frame waits (delay) */
         if (!st->armed_pending) {
-            uint64_t ts = st->pending.timestamp_ns, due;
+            uint64_t ts = st->pending.timestamp_ns, due, now = fcc_now_ns();
             if (!st->started_clock) {
                 st->started_clock = 1;
                 st->t0_rec = ts;
-                st->t0_mono = fcc_now_ns();
+                st->t0_mono = now > st->t_first ? now : st->t_first;
             }
             due = st->t0_mono + (ts > st->t0_rec ? (uint64_t)((double)(ts - st->t0_rec) / st->rate) : 0);
             if (due < st->last_due) /* timestamps going backwards: no waiting */
@@ -102,6 +108,7 @@ static int replay_next(source *s, frame *f, int timeout_ms)
     }
     *f = st->pending;
     st->have_pending = 0;
+    st->delivered = 1;
     return 1;
 }
 
@@ -121,7 +128,7 @@ static void replay_close(source *s)
 
 const source_ops SOURCE_REPLAY = {
     .scheme = "replay",
-    .summary = "plays a recording made with --record (replay:FILE[,rate=X], rate 0 = as fast as possible)",
+    .summary = "plays a recording made with --record (replay:FILE[,rate=X][,delay=S], rate 0 = as fast as possible, delay: seconds before the first frame)",
     .open = replay_open,
     .start = replay_start,
     .next = replay_next,

@@ -22,7 +22,7 @@ static void usage(FILE *f)
             "usage: %s --list-sources\n"
             "       %s --source URI [--frames N] [--record FILE] [--stats] [--timeout MS]\n"
             "  --list-sources   the compiled-in source kinds and the devices each sees\n"
-            "  --source URI     sim:KEY=VAL,...  replay:FILE[,rate=X]  v4l2:/dev/videoN ...\n"
+            "  --source URI     sim:KEY=VAL,...  replay:FILE[,rate=X][,delay=S]  v4l2:/dev/videoN ...\n"
             "  --frames N       stop after N frames (default: until the stream ends)\n"
             "  --record FILE    write every frame, losslessly, to FILE (see docs/recording.md)\n"
             "  --stats          add frame format, size and the measured rate to the JSON\n"

@@ -9,6 +9,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 #include <unistd.h>
 #include "drivers/record.h"
 #include "drivers/source.h"
@@ -308,11 +309,43 @@ static void recorded_rate(void **st)
     source_close(s);
 }
 
+/* delay=S: no frame before S seconds after the start (a lower bound: a slow machine only
+ * makes it later), then the stream as recorded (rate=0: at once); bad values refused. */
+static void replay_delay(void **st)
+{
+    (void)st;
+    const char *dir = getenv("FCCMESH_SOURCE_DIR");
+    char uri[600], err[256];
+    snprintf(uri, sizeof uri, "replay:%s/tests/data/depth_ramp.fccrec,rate=0,delay=1", dir ? dir : ".");
+    struct timespec t0, t1;
+    clock_gettime(CLOCK_MONOTONIC, &t0);
+    source *s = source_open(uri, err, sizeof err);
+    if (!s)
+        fail_msg("%s", err);
+    frame f;
+    assert_int_equal(source_next(s, &f, 0), 0);
+    assert_int_equal(source_next(s, &f, 10000), 1);
+    clock_gettime(CLOCK_MONOTONIC, &t1);
+    assert_true((double)(t1.tv_sec - t0.tv_sec) + 1e-9 * (double)(t1.tv_nsec - t0.tv_nsec) >= 1.0);
+    assert_int_equal(f.sequence, 0);
+    assert_int_equal(source_next(s, &f, 0), 1); /* rate=0: the rest as fast as read */
+    assert_int_equal(f.sequence, 1);
+    source_close(s);
+    const char *bad[] = {"delay=-1", "delay=x", "delay=1e9", "pace=1"};
+    for (size_t i = 0; i < sizeof bad / sizeof *bad; i++) {
+        snprintf(uri, sizeof uri, "replay:%s/tests/data/depth_ramp.fccrec,%s", dir ? dir : ".", bad[i]);
+        err[0] = 0;
+        assert_null(source_open(uri, err, sizeof err));
+        if (!strstr(err, i < 3 ? "delay" : "rate, delay"))
+            fail_msg("%s: %s", bad[i], err);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(round_trip),         cmocka_unit_test(shipped_file),  cmocka_unit_test(damaged_files),
-        cmocka_unit_test(malformed_recorded), cmocka_unit_test(recorded_rate),
+        cmocka_unit_test(malformed_recorded), cmocka_unit_test(recorded_rate),  cmocka_unit_test(replay_delay),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }
