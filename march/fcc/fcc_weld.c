@@ -380,13 +380,16 @@ static int sort_vertices(march_scratch *sc, mesh *m)
     }
     free(m->v);
     m->v = v;
-    uint32_t *c = &m->t[0][0];
-    for (size_t k = 0; k < 3 * (size_t)m->nt; k++)
-        c[k] = rank[c[k]];
     for (uint32_t k = 1; k < m->nv; k++)
-        if (vkey_cmp(&m->v[k - 1], &m->v[k]) >= 0)
-            return 1; /* equal keys: not element-unique after all (the general path decides) */
-    sc->rank_n = m->nv;
+        if (vkey_cmp(&m->v[k - 1], &m->v[k]) >= 0) {
+            /* equal keys: not element-unique after all (the general path decides, on the
+             * corners renumbered here; sort_triangles renumbers them otherwise) */
+            uint32_t *c = &m->t[0][0];
+            for (size_t j = 0; j < 3 * (size_t)m->nt; j++)
+                c[j] = rank[c[j]];
+            return 1;
+        }
+    sc->rank_n = m->nv; /* the corners still name the weld's ids: sort_triangles maps them */
     return 0;
 }
 
@@ -396,11 +399,13 @@ static inline int tri_less(const uint32_t a[3], const uint32_t b[3])
 }
 
 /* Rotate every triangle smallest id first and sort them: a counting sort by the first id,
- * an insertion sort by the other two in each bucket. 1 if a triangle is degenerate (the
- * general path decides then). */
+ * an insertion sort by the other two in each bucket; the corners are first renamed through
+ * sort_vertices' rank when it re-sorted the vertices. 1 if a triangle is degenerate (the
+ * general path decides then, on renamed corners). */
 static int sort_triangles(march_scratch *sc, mesh *m)
 {
     const uint32_t nv = m->nv, nt = m->nt;
+    const uint32_t *rank = sc->rank_n ? sc->rank : NULL;
     if (grow((void **)&sc->perm, &sc->nperm, (size_t)nv + 1, sizeof *sc->perm, 0) ||
         grow((void **)&sc->tri, &sc->ntri, nt, sizeof *sc->tri, 0))
         return -1;
@@ -409,8 +414,15 @@ static int sort_triangles(march_scratch *sc, mesh *m)
     uint32_t(*t)[3] = m->t;
     for (uint32_t i = 0; i < nt; i++) {
         uint32_t a = t[i][0], b = t[i][1], c = t[i][2];
-        if (a == b || b == c || a == c)
+        if (rank)
+            a = rank[a], b = rank[b], c = rank[c];
+        if (a == b || b == c || a == c) {
+            if (rank) /* the general path gets every corner renamed */
+                for (uint32_t j = i; j < nt; j++)
+                    for (int k = 0; k < 3; k++)
+                        t[j][k] = rank[t[j][k]];
             return 1;
+        }
         /* smallest first, orientation kept: selects, not branches (the rotation is a coin toss) */
         const int bmin = b < a && b < c, cmin = c < a && c < b;
         const uint32_t r0 = bmin ? b : cmin ? c : a, r1 = bmin ? c : cmin ? a : b, r2 = bmin ? a : cmin ? b : c;
