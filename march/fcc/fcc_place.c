@@ -64,7 +64,7 @@ static inline double fraction(int ca, int va, int oa, int vb, int ob)
 
 /* Fraction from a (occupied) to b (not) where the surface crosses, or -1 if the classes agree.
  * The two ends of an edge are mostly in one block: looked up once then. */
-static double crossing(sampler *s, const int a[3], const int b[3], int *flip)
+static inline __attribute__((always_inline)) double crossing(sampler *s, const int a[3], const int b[3], int *flip)
 {
     int va = 0, vb = 0, oa, ob;
     const int ax = grid_floor_div(a[0]), ay = grid_floor_div(a[1]), az = grid_floor_div(a[2]);
@@ -92,7 +92,8 @@ static inline int32_t clampi(int64_t x, int64_t lo, int64_t hi) { return (int32_
  * nearest-neighbour edge; 2: the split octahedron's diagonal), in 1/FCC_PLACE_STEPS-unit
  * steps from the occupied end, clamped 1/20 of the edge away from either end. Inlined with
  * len a constant. */
-static inline vkey place_edge(sampler *s, const int a[3], const int b[3], vkey k, const int len)
+static inline __attribute__((always_inline)) vkey place_edge(sampler *s, const int a[3], const int b[3], vkey k,
+                                                             const int len)
 {
     int flip = 0;
     double t = crossing(s, a, b, &flip);
