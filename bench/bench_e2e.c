@@ -200,7 +200,8 @@ static pid_t spawn_daemon(const e2e_run *r, const char *daemon_bin)
 {
     char src[512];
     if (r->rec)
-        snprintf(src, sizeof src, "replay:%s,rate=1,delay=%g", r->rec, start_delay);
+        snprintf(src, sizeof src, start_delay > 0 ? "replay:%s,rate=1,delay=%g" : "replay:%s,rate=1", r->rec,
+                 start_delay);
     else
         snprintf(src, sizeof src, "sim:scene=moving,mode=depth,fps=30,frames=%d,width=%d,height=%d", r->frames, r->w,
                  r->h);
