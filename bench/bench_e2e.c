@@ -317,6 +317,10 @@ static e2e_latency match_latency(e2e_run *r)
     FILE *lf = fopen(r->lat, "r");
     unsigned long long seq, tin, tpub;
     uint64_t *tin_of = calloc(1u << 20, sizeof *tin_of), *tpub_of = calloc(1u << 20, sizeof *tpub_of);
+    if (!tin_of || !tpub_of || !ms || !steady) {
+        fprintf(stderr, "bench e2e: out of memory matching the samples\n");
+        exit(1);
+    }
     while (lf && fscanf(lf, "%llu %llu %llu", &seq, &tin, &tpub) == 3)
         if (seq < (1u << 20))
             tin_of[seq] = tin, tpub_of[seq] = tpub;
@@ -449,8 +453,12 @@ int bench_e2e(int argc, char **argv)
                                                                : FCCMESH_CODINGS_ALL;
         } else if (!strcmp(argv[i], "--hold-steps"))
             hold_steps = atoi(argv[i + 1]);
-        else if (!strcmp(argv[i], "--start-delay"))
-            start_delay = atof(argv[i + 1]);
+        else if (!strcmp(argv[i], "--start-delay")) {
+            char *end;
+            start_delay = strtod(argv[i + 1], &end);
+            if (end == argv[i + 1] || *end)
+                start_delay = -1; /* refused below */
+        }
         else if (!strcmp(argv[i], "--client-nice"))
             client_nice = atoi(argv[i + 1]);
         else if (!strcmp(argv[i], "--source") && (!strcmp(argv[i + 1], "live") || !strcmp(argv[i + 1], "replay")))

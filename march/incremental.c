@@ -84,15 +84,16 @@ int mesher_set_pool(mesher *m, task_pool *pool)
     return 0;
 }
 
-enum { FRESH_CHANGED, FRESH_EQUAL, FRESH_NEAR };
+enum { FRESH_CHANGED, FRESH_EQUAL, FRESH_NEAR, FRESH_NEAR_PAIRED };
 
-/* Held mesh a (published, its weld order ra) against fresh b (order rb) when both have one:
- * the pairing of the vertices on the same lattice elements, b's canonical i -> its weld id
- * w (rb's inverse) -> a's canonical ra[w]. 1 near, 0 not through this pairing, -1 OOM. */
+/* Held mesh a (published, its weld order ra) against fresh b (order rb; either NULL: its own
+ * order was canonical): the pairing of the vertices on the same lattice elements, b's
+ * canonical i -> its weld id w (rb's inverse) -> a's canonical ra[w]. 1 near, 0 not through
+ * this pairing (mesh_near_paired refuses anything that is not a bijection), -1 OOM. */
 static int near_by_order(const mesh *a, const uint32_t *ra, const mesh *b, const uint32_t *rb, int32_t tol)
 {
     const uint32_t n = b->nv;
-    uint32_t *pair = malloc((n ? n : 1) * sizeof *pair);
+    uint32_t *pair = calloc(n ? n : 1, sizeof *pair);
     if (!pair)
         return -1;
     for (uint32_t w = 0; w < n; w++) {
@@ -144,9 +145,11 @@ static void march_one(void *arg, size_t i, int worker)
         return;
     const uint32_t *hr = mesh_store_aux(m->store, m->order[i]);
     int r = hr || j->rank ? near_by_order(held, hr, &j->m, j->rank, m->hold_tol) : 0;
-    if (r == 0)
-        r = mesh_near(held, &j->m, m->hold_tol);
-    if (r == 1)
+    if (r == 1) {
+        j->verdict = FRESH_NEAR_PAIRED;
+        return;
+    }
+    if (mesh_near(held, &j->m, m->hold_tol) == 1)
         j->verdict = FRESH_NEAR;
 }
 
@@ -329,10 +332,12 @@ int mesher_march(mesher *m, mesh_delta *out)
             continue;
         }
         /* a small move of the same triangles is held back (until it grows, or the flush) */
-        if (j->verdict == FRESH_NEAR && block_set_add(&m->held, m->order[i]) >= 0) {
+        if ((j->verdict == FRESH_NEAR || j->verdict == FRESH_NEAR_PAIRED) &&
+            block_set_add(&m->held, m->order[i]) >= 0) {
             mesh_free(&fresh);
             free(rank);
             m->st.blocks_held++;
+            m->st.blocks_held_paired += j->verdict == FRESH_NEAR_PAIRED;
             done = i + 1;
             continue;
         }
@@ -342,12 +347,14 @@ int mesher_march(mesher *m, mesh_delta *out)
         mesh copy;
         if (mesh_copy(&copy, &fresh)) {
             mesh_free(&fresh);
+            free(rank);
             err = -1;
             continue;
         }
         if (mesh_delta_push(out, m->order[i], rev, &copy)) {
             mesh_free(&copy);
             mesh_free(&fresh);
+            free(rank);
             err = -1;
             continue;
         }

@@ -17,6 +17,7 @@
 #include <string.h>
 #include "grid/block_set.h"
 #include "grid/integrate.h"
+#include "grid/task_pool.h"
 #include "march/extractor.h"
 #include "march/incremental.h"
 #include "sim/depth_camera.h"
@@ -130,6 +131,9 @@ static void hold_and_flush(const char *method, uint64_t seed)
     assert_non_null(exact);
     assert_non_null(hold);
     mesher_set_hold(hold, TOL);
+    task_pool *pool = task_pool_new(2); /* the holding mesher compares on the pool, as the daemon's */
+    assert_non_null(pool);
+    assert_int_equal(mesher_set_pool(hold, pool), 0);
     assert_int_equal(mesher_mark_all(exact), 0);
     assert_int_equal(mesher_mark_all(hold), 0);
     flip_list fl = {0};
@@ -165,6 +169,10 @@ static void hold_and_flush(const char *method, uint64_t seed)
     const mesher_stats *st = mesher_get_stats(hold);
     if (st->blocks_held == 0 || max_differ == 0)
         fail_msg("%s: nothing was held back (%llu)", method, (unsigned long long)st->blocks_held);
+    /* the pairing through lattice elements carries the holds (the search is the fallback) */
+    if (2 * st->blocks_held_paired < st->blocks_held)
+        fail_msg("%s: %llu of %llu holds through the element pairing", method,
+                 (unsigned long long)st->blocks_held_paired, (unsigned long long)st->blocks_held);
     if (resent == 0)
         fail_msg("%s: no held block was sent again", method);
     mesh full, inc;
@@ -194,6 +202,7 @@ static void hold_and_flush(const char *method, uint64_t seed)
     flip_list_free(&fl);
     mesher_free(exact);
     mesher_free(hold);
+    task_pool_free(pool);
     scan_close(&s);
 }
 
