@@ -182,21 +182,10 @@ static uint32_t rotated_triangles(const uint32_t *cid, size_t ntri, tri3 *t)
         uint32_t a = cid[3 * i], b = cid[3 * i + 1], c = cid[3 * i + 2];
         if (a == b || b == c || a == c)
             continue;
-        /* rotate so the smallest index leads; orientation kept */
-        if (b < a && b < c) {
-            uint32_t x = a;
-            a = b;
-            b = c;
-            c = x;
-        } else if (c < a && c < b) {
-            uint32_t x = c;
-            c = b;
-            b = a;
-            a = x;
-        }
         t[nt][0] = a;
         t[nt][1] = b;
         t[nt][2] = c;
+        tri_rotate_min(t[nt]);
         nt++;
     }
     return nt;

@@ -37,6 +37,17 @@ static inline int vkey_cmp(const vkey *a, const vkey *b)
     return 0;
 }
 static inline bool vkey_eq(vkey a, vkey b) { return a.x == b.x && a.y == b.y && a.z == b.z; }
+
+/* Triangle t (three distinct indices) rotated so that its smallest index leads, orientation
+ * kept: the canonical form's rotation. Selects, not branches (which rotation is a coin toss). */
+static inline void tri_rotate_min(uint32_t t[3])
+{
+    const uint32_t a = t[0], b = t[1], c = t[2];
+    const int bmin = b < a && b < c, cmin = c < a && c < b;
+    t[0] = bmin ? b : cmin ? c : a;
+    t[1] = bmin ? c : cmin ? a : b;
+    t[2] = bmin ? a : cmin ? b : c;
+}
 /* lattice coordinates of a key */
 void vkey_to_lattice(vkey k, double p[3]);
 

@@ -48,14 +48,8 @@ static int same_triangles(const mesh *a, const mesh *b, const uint32_t *map)
     for (uint32_t i = 0; i < a->nv; i++)
         lead[i + 1] += lead[i];
     for (uint32_t i = 0; i < b->nt && r == 1; i++) {
-        uint32_t x = map[b->t[i][0]], y = map[b->t[i][1]], z = map[b->t[i][2]], f[3];
-        /* rotate (orientation kept) so the smallest index comes first */
-        if (y < x && y < z)
-            f[0] = y, f[1] = z, f[2] = x;
-        else if (z < x && z < y)
-            f[0] = z, f[1] = x, f[2] = y;
-        else
-            f[0] = x, f[1] = y, f[2] = z;
+        uint32_t f[3] = {map[b->t[i][0]], map[b->t[i][1]], map[b->t[i][2]]};
+        tri_rotate_min(f);
         uint32_t q = lead[f[0]], e = lead[f[0] + 1];
         while (q < e && (matched[q] || a->t[q][1] != f[1] || a->t[q][2] != f[2]))
             q++;

@@ -505,14 +505,8 @@ static int check_triangles(uint32_t nv, uint32_t (*t)[3], uint32_t nt, uint8_t *
     for (uint32_t i = 0; i < nt; i++) {
         uint32_t a = t[i][0], b = t[i][1], c = t[i][2];
         if (rotate) {
-            uint32_t bmin = b < a && b < c, cmin = c < a && c < b;
-            uint32_t ra = bmin ? b : cmin ? c : a, rb = bmin ? c : cmin ? a : b, rc = bmin ? a : cmin ? b : c;
-            a = ra;
-            b = rb;
-            c = rc;
-            t[i][0] = a;
-            t[i][1] = b;
-            t[i][2] = c;
+            tri_rotate_min(t[i]);
+            a = t[i][0], b = t[i][1], c = t[i][2];
         }
         if (a >= nv || b >= nv || c >= nv || a == b || b == c || a == c)
             return -PROTO_E_INDEX;

@@ -423,11 +423,9 @@ static int sort_triangles(march_scratch *sc, mesh *m)
                         t[j][k] = rank[t[j][k]];
             return 1;
         }
-        /* smallest first, orientation kept: selects, not branches (the rotation is a coin toss) */
-        const int bmin = b < a && b < c, cmin = c < a && c < b;
-        const uint32_t r0 = bmin ? b : cmin ? c : a, r1 = bmin ? c : cmin ? a : b, r2 = bmin ? a : cmin ? b : c;
-        t[i][0] = r0, t[i][1] = r1, t[i][2] = r2;
-        cnt[r0 + 1]++;
+        t[i][0] = a, t[i][1] = b, t[i][2] = c;
+        tri_rotate_min(t[i]);
+        cnt[t[i][0] + 1]++;
     }
     for (uint32_t v = 0; v < nv; v++)
         cnt[v + 1] += cnt[v];
