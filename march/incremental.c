@@ -212,11 +212,12 @@ int mesher_note_flips(mesher *m, const flip_list *f)
     uint8_t code[GRID_B]; /* local coordinate -> axis code */
     for (int l = 0; l < GRID_B; l++)
         code[l] = (uint8_t)((l < r) | (l >= GRID_B - r) << 1);
-    /* the last few blocks' sets, so rows that cross the same blocks mark their neighbours
-     * only when a block leaves this small cache (the dirty set drops repeats) */
-    enum { MRU = 4 };
-    struct { int32_t b[3]; uint32_t set; } mru[MRU];
-    int nmru = 0, next = 0;
+    /* the sets of the blocks seen so far, direct-mapped by the low two bits of each block
+     * coordinate (so the 3x3x3 blocks a small change spans have a slot each): a block's
+     * neighbours are marked when another block takes its slot, or at the end (the dirty
+     * set drops repeats) */
+    struct { int32_t b[3]; uint32_t set; } slot[64];
+    uint64_t used = 0;
     /* A run of flips in one x row of one block (what a raster-order update gives) reaches the
      * union of its flips' neighbour sets: with y and z fixed, the union of their x codes, and
      * the lowest and highest x of the run carry it. */
@@ -234,24 +235,20 @@ int mesher_note_flips(mesher *m, const flip_list *f)
         const int32_t by = block_of(p.y), bz = block_of(p.z);
         const uint32_t set = NEIGH[(code[lo & (GRID_B - 1)] | code[hi & (GRID_B - 1)]) | code[p.y & (GRID_B - 1)] << 2 |
                                    code[p.z & (GRID_B - 1)] << 4];
-        int k = 0;
-        while (k < nmru && (mru[k].b[0] != bx || mru[k].b[1] != by || mru[k].b[2] != bz))
-            k++;
-        if (k == nmru) {
-            if (nmru < MRU)
-                nmru++;
-            else { /* the oldest slot leaves the cache: its neighbours are marked */
-                k = next;
-                next = (next + 1) % MRU;
-                err = mark_set(m, mru[k].b, mru[k].set);
-            }
-            mru[k].b[0] = bx, mru[k].b[1] = by, mru[k].b[2] = bz;
-            mru[k].set = 0;
+        const unsigned k = (unsigned)(bx & 3) | (unsigned)(by & 3) << 2 | (unsigned)(bz & 3) << 4;
+        if (!(used >> k & 1) || slot[k].b[0] != bx || slot[k].b[1] != by || slot[k].b[2] != bz) {
+            if (used >> k & 1) /* another block leaves the slot: its neighbours are marked */
+                err = mark_set(m, slot[k].b, slot[k].set);
+            used |= UINT64_C(1) << k;
+            slot[k].b[0] = bx, slot[k].b[1] = by, slot[k].b[2] = bz;
+            slot[k].set = 0;
         }
-        mru[k].set |= set;
+        slot[k].set |= set;
     }
-    for (int k = 0; k < nmru && !err; k++)
-        err = mark_set(m, mru[k].b, mru[k].set);
+    for (; used && !err; used &= used - 1) {
+        const int k = __builtin_ctzll(used);
+        err = mark_set(m, slot[k].b, slot[k].set);
+    }
     return err ? -1 : 0;
 }
 

@@ -129,12 +129,19 @@ static void place_words(fcc_sampler *sm, const half_box *hb, const uint64_t *mas
             }
             const int32_t x = (int32_t)(px + hb->o[0]), y = (int32_t)(py + hb->o[1]);
             const int64_t z0 = (int64_t)zw * 64 + hb->o[2];
-            for (uint64_t m = mask[w]; m; m &= m - 1) {
-                const int b = __builtin_ctzll(m);
-                if (idmap)
-                    idmap[w << 6 | b] = id;
-                v[id++ - first] = fcc_place_half(sm, x, y, (int32_t)(z0 + b));
+            if (idmap) {
+                const uint32_t id0 = id;
+                for (uint64_t m = mask[w]; m; m &= m - 1)
+                    idmap[w << 6 | (uint32_t)__builtin_ctzll(m)] = id++;
+                id = id0;
             }
+            if (sm->identity) { /* the keys are the centres (no distances in the grid) */
+                const int32_t kx = x * (VKEY_DEN / 2), ky = y * (VKEY_DEN / 2);
+                for (uint64_t m = mask[w]; m; m &= m - 1)
+                    v[id++ - first] = vkey_make(kx, ky, (int32_t)(z0 + __builtin_ctzll(m)) * (VKEY_DEN / 2));
+            } else
+                for (uint64_t m = mask[w]; m; m &= m - 1)
+                    v[id++ - first] = fcc_place_half(sm, x, y, (int32_t)(z0 + __builtin_ctzll(m)));
         }
 }
 
@@ -154,41 +161,67 @@ static void clear_bits(uint64_t *mask, uint64_t *summ, size_t nsumm)
     }
 }
 
-/* Passes 2-3 (the march did pass 1: the bits of every corner): out gets the vertices (centre
- * order, placed) and the triangles (march order); the touched bits are cleared. */
+/* Pass 2 (the march did pass 1: the bits of every corner): out gets the vertices (centre
+ * order, placed); the bits stay set for pass 3 (weld_end clears them). */
+static int weld_vertices(const grid_t *g, const half_box *hb, march_scratch *sc, mesh *out)
+{
+    const size_t nsumm = (size_t)((hb->nwords + 63) >> 6);
+    uint32_t *idmap = (size_t)hb->nwords * 64 <= IDMAP_MAX ? sc->idmap : NULL;
+    const uint32_t nv = word_ids(sc->mask, sc->summ, nsumm, (uint64_t)hb->nwords, 0, sc->base);
+    out->v = malloc(nv * sizeof *out->v);
+    if (!out->v)
+        return -1;
+    fcc_sampler sm;
+    fcc_sampler_init(&sm, g);
+    place_words(&sm, hb, sc->mask, sc->summ, nsumm, (uint64_t)hb->nwords, out->v, idmap, 0);
+    out->nv = nv;
+    return 0;
+}
+
+/* Pass 3: every corner of the march as its vertex id, in march order, into t. */
+static void weld_corners(const half_box *hb, const march_scratch *sc, uint32_t *t)
+{
+    const size_t nk = 3 * sc->lin.n;
+    const uint32_t *c = sc->lin.c, *idmap = (size_t)hb->nwords * 64 <= IDMAP_MAX ? sc->idmap : NULL;
+    if (idmap)
+        for (size_t i = 0; i < nk; i++)
+            t[i] = idmap[c[i]];
+    else
+        for (size_t i = 0; i < nk; i++)
+            t[i] = corner_id(sc->base, sc->mask, c[i]);
+}
+
+/* The touched bits cleared (after pass 3). */
+static void weld_end(const half_box *hb, march_scratch *sc)
+{
+    clear_bits(sc->mask, sc->summ, (size_t)((hb->nwords + 63) >> 6));
+}
+
+/* Passes 2-3: out gets the vertices (centre order, placed) and the triangles (march order);
+ * the touched bits are cleared. */
 static int weld(const grid_t *g, const half_box *hb, march_scratch *sc, mesh *out)
 {
-    const size_t nt = sc->lin.n, nk = 3 * nt;
-    const size_t nsumm = (size_t)((hb->nwords + 63) >> 6);
-    uint64_t *mask = sc->mask, *summ = sc->summ;
-    uint32_t *base = sc->base, *idmap = (size_t)hb->nwords * 64 <= IDMAP_MAX ? sc->idmap : NULL;
-    const uint32_t *c = sc->lin.c;
-    /* pass 2: first ids of the touched words, in order */
-    const uint32_t nv = word_ids(mask, summ, nsumm, (uint64_t)hb->nwords, 0, base);
-    out->v = malloc(nv * sizeof *out->v);
-    out->t = malloc(nt * sizeof *out->t);
-    int r = 0;
-    if (!out->v || !out->t)
+    int r = weld_vertices(g, hb, sc, out);
+    if (!r && !(out->t = malloc(sc->lin.n * sizeof *out->t)))
         r = -1;
-    else {
-        fcc_sampler sm;
-        fcc_sampler_init(&sm, g);
-        place_words(&sm, hb, mask, summ, nsumm, (uint64_t)hb->nwords, out->v, idmap, 0);
-        /* pass 3: corner ids */
-        uint32_t *t = &out->t[0][0];
-        if (idmap)
-            for (size_t i = 0; i < nk; i++)
-                t[i] = idmap[c[i]];
-        else
-            for (size_t i = 0; i < nk; i++)
-                t[i] = corner_id(base, mask, c[i]);
-        out->nv = nv;
-        out->nt = (uint32_t)nt;
+    if (!r) {
+        weld_corners(hb, sc, &out->t[0][0]);
+        out->nt = (uint32_t)sc->lin.n;
     }
-    clear_bits(mask, summ, nsumm);
+    weld_end(hb, sc);
     if (r)
         mesh_free(out);
     return r;
+}
+
+/* Nothing to weld (or a failure): clear the bits the march set. */
+static void unmark_corners(march_scratch *sc)
+{
+    const fcc_lin *l = &sc->lin;
+    for (size_t i = 0; i < 3 * l->n; i++) {
+        sc->mask[l->c[i] >> 6] = 0;
+        sc->summ[l->c[i] >> 12] = 0;
+    }
 }
 
 /* The march into corner ids over hb (setting their bits), then the weld. */
@@ -204,11 +237,7 @@ static int march_weld(const grid_t *g, const int lo[3], const int hi[3], fcc_met
         r = -1;
     if (!r && l->n)
         return weld(g, hb, sc, out);
-    /* nothing to weld (or a failure): clear the bits the march set */
-    for (size_t i = 0; i < 3 * l->n; i++) {
-        sc->mask[l->c[i] >> 6] = 0;
-        sc->summ[l->c[i] >> 12] = 0;
-    }
+    unmark_corners(sc);
     return r;
 }
 
@@ -325,8 +354,9 @@ int fcc_march_box_mesh(const grid_t *g, const int lo[3], const int hi[3], fcc_me
 
 /* ---- canonical form ---- */
 
-/* Re-sort the vertices by key when placement moved one past its neighbour (depth fusion),
- * renumbering the triangle corners. 1: leave it to the general path. */
+/* Re-sort the vertices by key when placement moved one past its neighbour (depth fusion):
+ * rank[weld id] = canonical id, sc->rank_n = nv. 0 when the vertices are in key order (as
+ * they are, or re-sorted); 1: leave it to the general path; -1 out of memory. */
 static int sort_vertices(march_scratch *sc, mesh *m)
 {
     uint32_t i = 1;
@@ -380,16 +410,10 @@ static int sort_vertices(march_scratch *sc, mesh *m)
     }
     free(m->v);
     m->v = v;
+    sc->rank_n = m->nv;
     for (uint32_t k = 1; k < m->nv; k++)
-        if (vkey_cmp(&m->v[k - 1], &m->v[k]) >= 0) {
-            /* equal keys: not element-unique after all (the general path decides, on the
-             * corners renumbered here; sort_triangles renumbers them otherwise) */
-            uint32_t *c = &m->t[0][0];
-            for (size_t j = 0; j < 3 * (size_t)m->nt; j++)
-                c[j] = rank[c[j]];
-            return 1;
-        }
-    sc->rank_n = m->nv; /* the corners still name the weld's ids: sort_triangles maps them */
+        if (vkey_cmp(&m->v[k - 1], &m->v[k]) >= 0)
+            return 1; /* equal keys: not element-unique after all (the general path decides) */
     return 0;
 }
 
@@ -398,40 +422,49 @@ static inline int tri_less(const uint32_t a[3], const uint32_t b[3])
     return a[1] != b[1] ? a[1] < b[1] : a[2] < b[2];
 }
 
-/* Rotate every triangle smallest id first and sort them: a counting sort by the first id,
- * an insertion sort by the other two in each bucket; the corners are first renamed through
- * sort_vertices' rank when it re-sorted the vertices. 1 if a triangle is degenerate (the
- * general path decides then, on renamed corners). */
-static int sort_triangles(march_scratch *sc, mesh *m)
+/* Pass 3 of the canonical path, one pass over the corners: each as its vertex id (through
+ * the dense map, then rank when the vertices were re-sorted), the triangle rotated smallest
+ * id first, into the scratch, counted by that id. Returns nonzero if a triangle is
+ * degenerate. */
+static inline __attribute__((always_inline)) uint32_t
+canon_corners(const uint32_t *c, size_t nt, const uint32_t *idmap, const uint32_t *rank, uint32_t (*s)[3],
+              uint32_t *cnt)
 {
-    const uint32_t nv = m->nv, nt = m->nt;
+    uint32_t bad = 0;
+    for (size_t i = 0; i < nt; i++) {
+        uint32_t a = idmap[c[3 * i]], b = idmap[c[3 * i + 1]], d = idmap[c[3 * i + 2]];
+        if (rank)
+            a = rank[a], b = rank[b], d = rank[d];
+        bad |= (uint32_t)(a == b) | (uint32_t)(b == d) | (uint32_t)(a == d);
+        const int bmin = b < a && b < d, dmin = d < a && d < b;
+        const uint32_t t0 = bmin ? b : dmin ? d : a, t1 = bmin ? d : dmin ? a : b, t2 = bmin ? a : dmin ? b : d;
+        s[i][0] = t0, s[i][1] = t1, s[i][2] = t2;
+        cnt[t0 + 1]++;
+    }
+    return bad;
+}
+
+/* The triangles in canonical order into m->t, straight from the march's corners: pass 3
+ * (canon_corners), a counting sort by first id (scattering into m->t) and an insertion sort
+ * by the other two inside each bucket (a vertex is the smallest of about two triangles).
+ * 1 if a triangle is degenerate (the general path decides then). */
+static int canon_triangles(march_scratch *sc, const uint32_t *idmap, mesh *m)
+{
+    const uint32_t nv = m->nv, nt = (uint32_t)sc->lin.n;
     const uint32_t *rank = sc->rank_n ? sc->rank : NULL;
     if (grow((void **)&sc->perm, &sc->nperm, (size_t)nv + 1, sizeof *sc->perm, 0) ||
         grow((void **)&sc->tri, &sc->ntri, nt, sizeof *sc->tri, 0))
         return -1;
     uint32_t *cnt = sc->perm;
     memset(cnt, 0, ((size_t)nv + 1) * sizeof *cnt);
-    uint32_t(*t)[3] = m->t;
-    for (uint32_t i = 0; i < nt; i++) {
-        uint32_t a = t[i][0], b = t[i][1], c = t[i][2];
-        if (rank)
-            a = rank[a], b = rank[b], c = rank[c];
-        if (a == b || b == c || a == c) {
-            if (rank) /* the general path gets every corner renamed */
-                for (uint32_t j = i; j < nt; j++)
-                    for (int k = 0; k < 3; k++)
-                        t[j][k] = rank[t[j][k]];
-            return 1;
-        }
-        t[i][0] = a, t[i][1] = b, t[i][2] = c;
-        tri_rotate_min(t[i]);
-        cnt[t[i][0] + 1]++;
-    }
+    uint32_t(*s)[3] = sc->tri;
+    if (rank ? canon_corners(sc->lin.c, nt, idmap, rank, s, cnt) : canon_corners(sc->lin.c, nt, idmap, NULL, s, cnt))
+        return 1;
     for (uint32_t v = 0; v < nv; v++)
         cnt[v + 1] += cnt[v];
-    uint32_t(*o)[3] = sc->tri;
+    uint32_t(*o)[3] = m->t;
     for (uint32_t i = 0; i < nt; i++)
-        memcpy(o[cnt[t[i][0]]++], t[i], sizeof o[0]);
+        memcpy(o[cnt[s[i][0]]++], s[i], sizeof o[0]);
     /* cnt[v] is now the end of bucket v: sort each bucket by (b, c) */
     uint32_t start = 0;
     for (uint32_t v = 0; v < nv; v++) {
@@ -448,7 +481,7 @@ static int sort_triangles(march_scratch *sc, mesh *m)
         }
         start = end;
     }
-    memcpy(t, o, nt * sizeof *t);
+    m->nt = nt;
     return 0;
 }
 
@@ -460,21 +493,36 @@ int fcc_march_box_canonical(const grid_t *g, const int lo[3], const int hi[3], f
     half_box hb;
     if (m == FCC_METHOD_RD_E2 || half_box_of(lo, hi, &hb))
         return by_sort(g, lo, hi, m, sc, out, st);
-    if (march_weld(g, lo, hi, m, &hb, sc, out, st))
+    if ((size_t)hb.nwords * 64 > IDMAP_MAX) { /* no dense map: welded, then the general canonicaliser */
+        if (march_weld(g, lo, hi, m, &hb, sc, out, st))
+            return -1;
+        return out->nt ? mesh_canonicalize(out) : 0;
+    }
+    fcc_lin *l = &sc->lin;
+    if (weld_scratch(&hb, sc))
         return -1;
-    if (!out->nt)
-        return 0;
+    lin_frame(l, &hb, sc);
+    int r = fcc_march_box_lin(g, lo, hi, m, l, st);
+    if (!r && l->n > UINT32_MAX / 3)
+        r = -1;
+    if (r || !l->n) {
+        unmark_corners(sc);
+        return r;
+    }
     /* every vertex of the weld is used by a corner; ids are unique per element */
-    int r = sort_vertices(sc, out);
+    r = weld_vertices(g, &hb, sc, out);
+    if (!r && !(out->t = malloc(l->n * sizeof *out->t)))
+        r = -1;
     if (!r)
-        r = sort_triangles(sc, out);
-    if (r < 0) {
+        r = sort_vertices(sc, out);
+    if (!r)
+        r = canon_triangles(sc, sc->idmap, out);
+    weld_end(&hb, sc);
+    if (r) {
         mesh_free(out);
-        return -1;
-    }
-    if (r > 0) { /* not the case the fast path covers: the general canonicaliser */
         sc->rank_n = 0;
-        return mesh_canonicalize(out);
     }
-    return 0;
+    /* not the case the fast path covers (placement gave two elements one key, or a triangle
+     * is degenerate; neither should happen): the reference path, its cells counted once */
+    return r > 0 ? by_sort(g, lo, hi, m, sc, out, NULL) : r;
 }
