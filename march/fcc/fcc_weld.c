@@ -445,41 +445,35 @@ canon_corners(const uint32_t *c, size_t nt, const uint32_t *idmap, const uint32_
 }
 
 /* The triangles in canonical order into m->t, straight from the march's corners: pass 3
- * (canon_corners), a counting sort by first id (scattering into m->t) and an insertion sort
- * by the other two inside each bucket (a vertex is the smallest of about two triangles).
- * 1 if a triangle is degenerate (the general path decides then). */
+ * (canon_corners), then a counting sort by first id whose scatter inserts each triangle in
+ * (b, c) order among those already in its bucket (a vertex is the smallest of about two
+ * triangles, so the insertion rarely moves one). 1 if a triangle is degenerate (the general
+ * path decides then). */
 static int canon_triangles(march_scratch *sc, const uint32_t *idmap, mesh *m)
 {
     const uint32_t nv = m->nv, nt = (uint32_t)sc->lin.n;
     const uint32_t *rank = sc->rank_n ? sc->rank : NULL;
     if (grow((void **)&sc->perm, &sc->nperm, (size_t)nv + 1, sizeof *sc->perm, 0) ||
+        grow((void **)&sc->cnt, &sc->ncnt, (size_t)nv + 1, sizeof *sc->cnt, 0) ||
         grow((void **)&sc->tri, &sc->ntri, nt, sizeof *sc->tri, 0))
         return -1;
-    uint32_t *cnt = sc->perm;
-    memset(cnt, 0, ((size_t)nv + 1) * sizeof *cnt);
+    uint32_t *fill = sc->perm, *first = sc->cnt;
+    memset(fill, 0, ((size_t)nv + 1) * sizeof *fill);
     uint32_t(*s)[3] = sc->tri;
-    if (rank ? canon_corners(sc->lin.c, nt, idmap, rank, s, cnt) : canon_corners(sc->lin.c, nt, idmap, NULL, s, cnt))
+    if (rank ? canon_corners(sc->lin.c, nt, idmap, rank, s, fill) : canon_corners(sc->lin.c, nt, idmap, NULL, s, fill))
         return 1;
     for (uint32_t v = 0; v < nv; v++)
-        cnt[v + 1] += cnt[v];
+        fill[v + 1] += fill[v];
+    memcpy(first, fill, (size_t)nv * sizeof *first); /* first[v]: where bucket v starts */
     uint32_t(*o)[3] = m->t;
-    for (uint32_t i = 0; i < nt; i++)
-        memcpy(o[cnt[s[i][0]]++], s[i], sizeof o[0]);
-    /* cnt[v] is now the end of bucket v: sort each bucket by (b, c) */
-    uint32_t start = 0;
-    for (uint32_t v = 0; v < nv; v++) {
-        const uint32_t end = cnt[v];
-        for (uint32_t k = start + 1; k < end; k++) {
-            uint32_t x[3];
-            memcpy(x, o[k], sizeof x);
-            uint32_t j = k;
-            while (j > start && tri_less(x, o[j - 1])) {
-                memcpy(o[j], o[j - 1], sizeof x);
-                j--;
-            }
-            memcpy(o[j], x, sizeof x);
+    for (uint32_t i = 0; i < nt; i++) {
+        const uint32_t a = s[i][0], lo = first[a];
+        uint32_t j = fill[a]++;
+        while (j > lo && tri_less(s[i], o[j - 1])) {
+            memcpy(o[j], o[j - 1], sizeof o[0]);
+            j--;
         }
-        start = end;
+        memcpy(o[j], s[i], sizeof o[0]);
     }
     m->nt = nt;
     return 0;
