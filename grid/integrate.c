@@ -480,7 +480,9 @@ static void update_block(const integrator *it, const grid_t *g, const depth_view
                                     grid_block_flip_bit(b, row + lx);
                                     st->flips++;
                                 }
-                                if (was != now || (nv != ov && nw >= mw)) {
+                                /* what placement reads changed: the occupancy, an observed
+                                 * value, or whether the point is observed at all */
+                                if (was != now || (nv != ov && nw >= mw) || (ow < mw && nw >= mw)) {
                                     int l[3] = {lx, ly, lz};
                                     for (int a = 0; a < 3; a++) {
                                         clo[a] = l[a] < clo[a] ? l[a] : clo[a];

@@ -658,14 +658,80 @@ static void incremental_equals_full(void **st)
         incremental_run(methods[mi], 10 + (uint64_t)mi, 2, views, views, 1, 0.004, 4, 1);
 }
 
-/* A still scene seen again and again, noise-free, at min weight 3: weights climb past the
- * threshold while values settle, so points become observed (their vertices leave the edge
- * midpoints) with few flips around; incremental == full after every frame. */
+/* A still scene seen again and again (noise-free, or nearly), at min weight 3: weights climb
+ * past the threshold while values settle, so points become observed (their vertices leave the
+ * edge midpoints) with few flips around; incremental == full after every frame. */
 static void repeated_views_incremental(void **st)
 {
     (void)st;
     incremental_run("delaunay", 40, 3, sanitized() ? 6 : 10, 8, 4, 0, 1, 0);
     incremental_run("rd", 41, 3, sanitized() ? 6 : 10, 8, 4, 0, 1, 0);
+    /* a point reaching the min weight with its value unchanged moves vertices too (this run
+     * went wrong at frame 8 while such points were not reported) */
+    incremental_run("rd", 80, 3, 12, 4, 3, 0.002, 1, 0);
+}
+
+/* What placement and the extractors read of a point: its occupancy, and its value once it is
+ * observed (weight >= the min weight; placement treats others as unknown). */
+static int point_state(const grid_t *g, int x, int y, int z)
+{
+    const int occ = grid_occupied(g, x, y, z);
+    const int obs = grid_get_weight(g, x, y, z) >= grid_min_weight(g);
+    return occ | obs << 1 | (obs ? (grid_get(g, x, y, z) + 128) << 2 : 0);
+}
+
+/* Every point whose state changed in a frame is reported: it lies within the bounding box of
+ * the flip list's entries in its block (the flips and the corners of the block's box of
+ * changed points, which is what the mesher dirties from). The oracle compares a copy of the
+ * grid from before the frame point by point; a still, noise-free scene at min weight 3 makes
+ * points observed with their values already settled. */
+static void frame_reports_every_change(void **st)
+{
+    (void)st;
+    scan s;
+    scan_open(&s, "torus", 0.3, 0.12, 43, 3);
+    flip_list fl = {0};
+    const int frames = sanitized() ? 6 : 12;
+    uint64_t changed = 0, crossed_same = 0;
+    for (int k = 0; k < frames; k++) {
+        view(&s, k / 4, 8, 1.6, 0);
+        grid_t *before = grid_clone(s.g);
+        assert_non_null(before);
+        flip_list_clear(&fl);
+        integrate_view(&s, &fl);
+        for (size_t i = 0; i < grid_block_count(s.g); i++) {
+            const grid_block *b = grid_block_at(s.g, i);
+            int lo[3] = {INT32_MAX, INT32_MAX, INT32_MAX}, hi[3] = {INT32_MIN, INT32_MIN, INT32_MIN};
+            for (size_t j = 0; j < fl.n; j++) {
+                const int p[3] = {fl.p[j].x, fl.p[j].y, fl.p[j].z};
+                if (grid_floor_div(p[0]) != b->b[0] || grid_floor_div(p[1]) != b->b[1] || grid_floor_div(p[2]) != b->b[2])
+                    continue;
+                for (int a = 0; a < 3; a++) {
+                    lo[a] = p[a] < lo[a] ? p[a] : lo[a];
+                    hi[a] = p[a] > hi[a] ? p[a] : hi[a];
+                }
+            }
+            for (int z = b->b[2] * GRID_B; z < (b->b[2] + 1) * GRID_B; z++)
+                for (int y = b->b[1] * GRID_B; y < (b->b[1] + 1) * GRID_B; y++)
+                    for (int x = b->b[0] * GRID_B; x < (b->b[0] + 1) * GRID_B; x++) {
+                        if (!lattice_is_point(LATTICE_FCC, x, y, z) ||
+                            point_state(before, x, y, z) == point_state(s.g, x, y, z))
+                            continue;
+                        changed++;
+                        crossed_same += grid_get(before, x, y, z) == grid_get(s.g, x, y, z);
+                        if (x < lo[0] || y < lo[1] || z < lo[2] || x > hi[0] || y > hi[1] || z > hi[2])
+                            fail_msg("frame %d: point (%d,%d,%d) changed (weight %u -> %u, value %d -> %d) "
+                                     "outside what the frame reported",
+                                     k, x, y, z, grid_get_weight(before, x, y, z), grid_get_weight(s.g, x, y, z),
+                                     grid_get(before, x, y, z), grid_get(s.g, x, y, z));
+                    }
+        }
+        grid_free(before);
+    }
+    assert_true(changed > 0);
+    assert_true(crossed_same > 0); /* the case that needs the weight test: observed, same value */
+    flip_list_free(&fl);
+    scan_close(&s);
 }
 
 static uint64_t fnv(uint64_t h, const void *p, size_t n)
@@ -738,7 +804,8 @@ int main(void)
         cmocka_unit_test(unseen_space), cmocka_unit_test(ball_every_side),
         cmocka_unit_test(torus_every_side),         cmocka_unit_test(genus2_every_side),
         cmocka_unit_test(noisy_scan_is_clean),      cmocka_unit_test(state_round_trips),
-        cmocka_unit_test(incremental_equals_full),  cmocka_unit_test(repeated_views_incremental),  cmocka_unit_test(threads_are_bit_identical),  cmocka_unit_test(integrate_matches_reference),
+        cmocka_unit_test(incremental_equals_full),  cmocka_unit_test(repeated_views_incremental),
+        cmocka_unit_test(frame_reports_every_change),  cmocka_unit_test(threads_are_bit_identical),  cmocka_unit_test(integrate_matches_reference),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
