@@ -61,6 +61,9 @@ static int half_box_of(const int lo[3], const int hi[3], half_box *b)
 /* Dense corner-id -> vertex-id maps up to this many entries (a 16^3 block needs 87616) */
 #define IDMAP_MAX (1u << 20)
 
+/* Whether hb is small enough for the dense corner-id -> vertex-id map. */
+static inline int has_idmap(const half_box *hb) { return (size_t)hb->nwords * 64 <= IDMAP_MAX; }
+
 /* Masks and summary for hb, cleared (they stay so between calls). */
 static int weld_scratch(const half_box *hb, march_scratch *sc)
 {
@@ -69,7 +72,7 @@ static int weld_scratch(const half_box *hb, march_scratch *sc)
         grow((void **)&sc->summ, &sc->nsumm, nsumm, sizeof *sc->summ, 1) ||
         grow((void **)&sc->base, &sc->nbase, (size_t)hb->nwords, sizeof *sc->base, 0))
         return -1;
-    if ((size_t)hb->nwords * 64 <= IDMAP_MAX && grow((void **)&sc->idmap, &sc->nidmap, (size_t)hb->nwords * 64, sizeof *sc->idmap, 0))
+    if (has_idmap(hb) && grow((void **)&sc->idmap, &sc->nidmap, (size_t)hb->nwords * 64, sizeof *sc->idmap, 0))
         return -1;
     return 0;
 }
@@ -166,7 +169,7 @@ static void clear_bits(uint64_t *mask, uint64_t *summ, size_t nsumm)
 static int weld_vertices(const grid_t *g, const half_box *hb, march_scratch *sc, mesh *out)
 {
     const size_t nsumm = (size_t)((hb->nwords + 63) >> 6);
-    uint32_t *idmap = (size_t)hb->nwords * 64 <= IDMAP_MAX ? sc->idmap : NULL;
+    uint32_t *idmap = has_idmap(hb) ? sc->idmap : NULL;
     const uint32_t nv = word_ids(sc->mask, sc->summ, nsumm, (uint64_t)hb->nwords, 0, sc->base);
     out->v = malloc(nv * sizeof *out->v);
     if (!out->v)
@@ -182,7 +185,7 @@ static int weld_vertices(const grid_t *g, const half_box *hb, march_scratch *sc,
 static void weld_corners(const half_box *hb, const march_scratch *sc, uint32_t *t)
 {
     const size_t nk = 3 * sc->lin.n;
-    const uint32_t *c = sc->lin.c, *idmap = (size_t)hb->nwords * 64 <= IDMAP_MAX ? sc->idmap : NULL;
+    const uint32_t *c = sc->lin.c, *idmap = has_idmap(hb) ? sc->idmap : NULL;
     if (idmap)
         for (size_t i = 0; i < nk; i++)
             t[i] = idmap[c[i]];
@@ -224,9 +227,10 @@ static void unmark_corners(march_scratch *sc)
     }
 }
 
-/* The march into corner ids over hb (setting their bits), then the weld. */
-static int march_weld(const grid_t *g, const int lo[3], const int hi[3], fcc_method m, const half_box *hb,
-                      march_scratch *sc, mesh *out, march_stats *st)
+/* Pass 1, the march into corner ids over hb (setting their bits): 1 with corners to weld
+ * (sc->lin), 0 with none, -1 out of memory (no bit left set unless 1). */
+static int march_corners(const grid_t *g, const int lo[3], const int hi[3], fcc_method m, const half_box *hb,
+                         march_scratch *sc, march_stats *st)
 {
     fcc_lin *l = &sc->lin;
     if (weld_scratch(hb, sc))
@@ -236,9 +240,17 @@ static int march_weld(const grid_t *g, const int lo[3], const int hi[3], fcc_met
     if (!r && l->n > UINT32_MAX / 3)
         r = -1;
     if (!r && l->n)
-        return weld(g, hb, sc, out);
+        return 1;
     unmark_corners(sc);
     return r;
+}
+
+/* The march into corner ids over hb, then the weld. */
+static int march_weld(const grid_t *g, const int lo[3], const int hi[3], fcc_method m, const half_box *hb,
+                      march_scratch *sc, mesh *out, march_stats *st)
+{
+    const int r = march_corners(g, lo, hi, m, hb, sc, st);
+    return r > 0 ? weld(g, hb, sc, out) : r;
 }
 
 /* ---- large boxes: slab by slab along x ---- */
@@ -449,8 +461,9 @@ canon_corners(const uint32_t *c, size_t nt, const uint32_t *idmap, const uint32_
  * (b, c) order among those already in its bucket (a vertex is the smallest of about two
  * triangles, so the insertion rarely moves one). 1 if a triangle is degenerate (the general
  * path decides then). */
-static int canon_triangles(march_scratch *sc, const uint32_t *idmap, mesh *m)
+static int canon_triangles(march_scratch *sc, mesh *m)
 {
+    const uint32_t *idmap = sc->idmap;
     const uint32_t nv = m->nv, nt = (uint32_t)sc->lin.n;
     const uint32_t *rank = sc->rank_n ? sc->rank : NULL;
     if (grow((void **)&sc->perm, &sc->nperm, (size_t)nv + 1, sizeof *sc->perm, 0) ||
@@ -487,30 +500,22 @@ int fcc_march_box_canonical(const grid_t *g, const int lo[3], const int hi[3], f
     half_box hb;
     if (m == FCC_METHOD_RD_E2 || half_box_of(lo, hi, &hb))
         return by_sort(g, lo, hi, m, sc, out, st);
-    if ((size_t)hb.nwords * 64 > IDMAP_MAX) { /* no dense map: welded, then the general canonicaliser */
+    if (!has_idmap(&hb)) { /* no dense map: welded, then the general canonicaliser */
         if (march_weld(g, lo, hi, m, &hb, sc, out, st))
             return -1;
         return out->nt ? mesh_canonicalize(out) : 0;
     }
-    fcc_lin *l = &sc->lin;
-    if (weld_scratch(&hb, sc))
-        return -1;
-    lin_frame(l, &hb, sc);
-    int r = fcc_march_box_lin(g, lo, hi, m, l, st);
-    if (!r && l->n > UINT32_MAX / 3)
-        r = -1;
-    if (r || !l->n) {
-        unmark_corners(sc);
+    int r = march_corners(g, lo, hi, m, &hb, sc, st);
+    if (r <= 0)
         return r;
-    }
     /* every vertex of the weld is used by a corner; ids are unique per element */
     r = weld_vertices(g, &hb, sc, out);
-    if (!r && !(out->t = malloc(l->n * sizeof *out->t)))
+    if (!r && !(out->t = malloc(sc->lin.n * sizeof *out->t)))
         r = -1;
     if (!r)
         r = sort_vertices(sc, out);
     if (!r)
-        r = canon_triangles(sc, sc->idmap, out);
+        r = canon_triangles(sc, out);
     weld_end(&hb, sc);
     if (r) {
         mesh_free(out);
