@@ -529,36 +529,55 @@ static int check_triangles(uint32_t nv, uint32_t (*t)[3], uint32_t nt, uint8_t *
     return 0;
 }
 
+/* What a reader learnt of the vertices while it made their keys (the delta reader does):
+ * the extremes of the local coordinates, gcd(den, all of them), whether they are not strictly
+ * increasing; v: the keys (wrapped when out of int32). done == 0: finish makes them. */
+typedef struct vert_seen {
+    vkey *v;
+    uint32_t mn[3], mx[3], g;
+    int unsorted, done;
+} vert_seen;
+
 /* Local coordinates (3 per vertex) and triangles -> checked canonical mesh with global keys.
  * used: nv bytes of scratch. The checks are those of check_canonical and the smallest-form
- * rules, in the same order of precedence, done in as few passes as possible. */
-static int finish(const rec_head *h, const uint32_t *loc, uint32_t (*t)[3], mesh *m, const tri_seen *ts)
+ * rules, in the same order of precedence, done in as few passes as possible. With vs->done
+ * the keys and their account come from the reader (loc unused); finish owns vs->v either way. */
+static int finish(const rec_head *h, const uint32_t *loc, vert_seen *vs, uint32_t (*t)[3], mesh *m, const tri_seen *ts)
 {
     uint8_t *used = ts->used;
     uint32_t q = VKEY_DEN / h->den;
     uint32_t mx = 0, mn[3] = {UINT32_MAX, UINT32_MAX, UINT32_MAX}, mxa[3] = {0, 0, 0};
-    vkey *v = malloc((size_t)h->nv * sizeof *v);
+    vkey *v = vs->v ? vs->v : malloc((size_t)h->nv * sizeof *v);
+    vs->v = NULL;
     if (!v)
         return -PROTO_E_NOMEM;
     int overflow = 0, unsorted = 0;
     int64_t base[3];
     for (int a = 0; a < 3; a++)
         base[a] = (int64_t)h->origin[a] * VKEY_DEN;
-    /* gcd(den, every local coordinate): Euclid until it reaches 1, which takes a few values */
     uint32_t g = h->den;
-    for (size_t i = 0; i < (size_t)h->nv * 3 && g > 1; i++)
-        g = gcd_u32(g, loc[i]);
-    for (uint32_t i = 0; i < h->nv; i++) {
-        const uint32_t *l = loc + 3 * (size_t)i;
-        for (int a = 0; a < 3; a++) {
-            mn[a] = l[a] < mn[a] ? l[a] : mn[a];
-            mxa[a] = l[a] > mxa[a] ? l[a] : mxa[a];
+    if (vs->done) {
+        for (int a = 0; a < 3; a++)
+            mn[a] = vs->mn[a], mxa[a] = vs->mx[a];
+        g = vs->g;
+        unsorted = vs->unsorted;
+    } else {
+        /* gcd(den, every local coordinate): Euclid until it reaches 1, which takes a few values */
+        for (size_t i = 0; i < (size_t)h->nv * 3 && g > 1; i++)
+            g = gcd_u32(g, loc[i]);
+        for (uint32_t i = 0; i < h->nv; i++) {
+            const uint32_t *l = loc + 3 * (size_t)i;
+            for (int a = 0; a < 3; a++) {
+                mn[a] = l[a] < mn[a] ? l[a] : mn[a];
+                mxa[a] = l[a] > mxa[a] ? l[a] : mxa[a];
+            }
+            /* wrapped when out of int32: reported below from the extremes */
+            v[i] = vkey_make((int32_t)(uint32_t)(base[0] + (int64_t)l[0] * q),
+                             (int32_t)(uint32_t)(base[1] + (int64_t)l[1] * q),
+                             (int32_t)(uint32_t)(base[2] + (int64_t)l[2] * q));
+            if (i)
+                unsorted |= vkey_cmp(&v[i - 1], &v[i]) >= 0;
         }
-        /* wrapped when out of int32: reported below from the extremes */
-        v[i] = vkey_make((int32_t)(uint32_t)(base[0] + (int64_t)l[0] * q), (int32_t)(uint32_t)(base[1] + (int64_t)l[1] * q),
-                         (int32_t)(uint32_t)(base[2] + (int64_t)l[2] * q));
-        if (i)
-            unsorted |= vkey_cmp(&v[i - 1], &v[i]) >= 0;
     }
     for (int a = 0; a < 3; a++) {
         mx = mxa[a] > mx ? mxa[a] : mx;
@@ -695,24 +714,48 @@ static inline int get_varint_fast(const uint8_t **pp, const uint8_t *end, uint32
 
 static inline int32_t unzigzag(uint32_t z) { return (int32_t)(z >> 1) ^ -(int32_t)(z & 1); }
 
-/* Delta content -> local coords and triangles; the content must end with the last triangle. */
-static int read_delta(const rec_head *h, const uint8_t *p, size_t n, uint32_t *loc, uint32_t (*t)[3], tri_seen *ts)
+/* Delta content -> keys (with finish's account of them, in vs) and triangles; the content
+ * must end with the last triangle. The keys are made as the coordinates are read, so finish
+ * makes no second pass over them: a key is the local coordinate times VKEY_DEN / den plus the
+ * origin's, so keys increase exactly when the local coordinates do (lexicographically), which
+ * is what the steps' signs tell. */
+static int read_delta(const rec_head *h, const uint8_t *p, size_t n, vert_seen *vs, uint32_t (*t)[3], tri_seen *ts)
 {
     const uint8_t *end = p + n;
     int64_t x = 0, y = 0, z = 0;
-    for (uint32_t i = 0; i < h->nv; i++, loc += 3) {
-        uint32_t u, v, w;
-        if (get_varint_fast(&p, end, &u) || get_varint_fast(&p, end, &v) || get_varint_fast(&p, end, &w))
+    const int64_t q = VKEY_DEN / h->den, bx = (int64_t)h->origin[0] * VKEY_DEN, by = (int64_t)h->origin[1] * VKEY_DEN,
+                  bz = (int64_t)h->origin[2] * VKEY_DEN;
+    uint32_t g = h->den, mny = UINT32_MAX, mnz = UINT32_MAX, mxy = 0, mxz = 0, mnx = UINT32_MAX, mxx = 0;
+    int unsorted = 0;
+    vkey *v = vs->v;
+    for (uint32_t i = 0; i < h->nv; i++) {
+        uint32_t a, b, c;
+        if (get_varint_fast(&p, end, &a) || get_varint_fast(&p, end, &b) || get_varint_fast(&p, end, &c))
             return -PROTO_E_CODEC;
-        x += unzigzag(u);
-        y += unzigzag(v);
-        z += unzigzag(w);
+        const int32_t dx = unzigzag(a), dy = unzigzag(b), dz = unzigzag(c);
+        x += dx;
+        y += dy;
+        z += dz;
         if ((uint64_t)x > 65535 || (uint64_t)y > 65535 || (uint64_t)z > 65535)
             return -PROTO_E_VALUE;
-        loc[0] = (uint32_t)x;
-        loc[1] = (uint32_t)y;
-        loc[2] = (uint32_t)z;
+        /* not after the previous vertex (the first has none) */
+        unsorted |= i && (dx < 0 || (!dx && (dy < 0 || (!dy && dz <= 0))));
+        const uint32_t ux = (uint32_t)x, uy = (uint32_t)y, uz = (uint32_t)z;
+        mnx = ux < mnx ? ux : mnx;
+        mxx = ux > mxx ? ux : mxx;
+        mny = uy < mny ? uy : mny;
+        mxy = uy > mxy ? uy : mxy;
+        mnz = uz < mnz ? uz : mnz;
+        mxz = uz > mxz ? uz : mxz;
+        if (g > 1) /* gcd(den, every local coordinate): 1 after a few values */
+            g = gcd_u32(gcd_u32(gcd_u32(g, ux), uy), uz);
+        v[i] = vkey_make((int32_t)(uint32_t)(bx + x * q), (int32_t)(uint32_t)(by + y * q), (int32_t)(uint32_t)(bz + z * q));
     }
+    vs->mn[0] = mnx, vs->mn[1] = mny, vs->mn[2] = mnz;
+    vs->mx[0] = mxx, vs->mx[1] = mxy, vs->mx[2] = mxz;
+    vs->g = g;
+    vs->unsorted = unsorted;
+    vs->done = 1;
     tri_seen_start(ts, h->nv);
     for (uint32_t i = 0; i < h->nt; i++) {
         uint32_t da, db, dc;
@@ -729,7 +772,7 @@ static int read_delta(const rec_head *h, const uint8_t *p, size_t n, uint32_t *l
 /* zstd (raw content) and delta bodies: one zstd frame filling the body, whose declared content
  * size is the raw size (zstd) or within the delta bounds (delta), decoded in this thread's
  * context. */
-static int read_zstd(const rec_head *h, const uint8_t *p, uint32_t *loc, uint32_t (*t)[3], tri_seen *ts)
+static int read_zstd(const rec_head *h, const uint8_t *p, uint32_t *loc, vert_seen *vs, uint32_t (*t)[3], tri_seen *ts)
 {
     int delta = h->coding == PROTO_CODING_DELTA;
     size_t rs = raw_size(h->nv, h->nt, h->cw, h->iw);
@@ -752,7 +795,7 @@ static int read_zstd(const rec_head *h, const uint8_t *p, uint32_t *loc, uint32_
     if (ZSTD_isError(got) || got != cs)
         r = -PROTO_E_CODEC;
     else
-        r = delta ? read_delta(h, raw, got, loc, t, ts) : read_raw(h, raw, loc, t, ts);
+        r = delta ? read_delta(h, raw, got, vs, t, ts) : read_raw(h, raw, loc, t, ts);
     free(raw);
     return r;
 }
@@ -783,13 +826,18 @@ int proto_block_decode(const uint8_t *p, size_t len, block_id *id, uint64_t *rev
     *used = PROTO_BLOCK_HEADER_SIZE + (size_t)h.body_len;
     if (!h.nt)
         return 0;
-    /* one scratch allocation: meshopt's vertex stream, local coordinates, the used marks */
-    size_t nloc = (size_t)h.nv * 3 * sizeof(uint32_t), nver = h.coding == PROTO_CODING_MESHOPT ? (size_t)h.nv * 8 : 0;
+    /* one scratch allocation: meshopt's vertex stream, local coordinates (not for delta, whose
+     * reader makes the keys), the used marks */
+    const int delta = h.coding == PROTO_CODING_DELTA;
+    size_t nloc = delta ? 0 : (size_t)h.nv * 3 * sizeof(uint32_t),
+           nver = h.coding == PROTO_CODING_MESHOPT ? (size_t)h.nv * 8 : 0;
     uint8_t *scratch = malloc(nloc + h.nv + nver);
     uint32_t(*t)[3] = malloc((size_t)h.nt * sizeof *t);
-    if (!scratch || !t) {
+    vert_seen vs = {.v = delta ? malloc((size_t)h.nv * sizeof *vs.v) : NULL};
+    if (!scratch || !t || (delta && !vs.v)) {
         free(scratch);
         free(t);
+        free(vs.v);
         return -PROTO_E_NOMEM;
     }
     uint8_t *verts = scratch;
@@ -801,9 +849,10 @@ int proto_block_decode(const uint8_t *p, size_t len, block_id *id, uint64_t *rev
     else if (h.coding == PROTO_CODING_MESHOPT)
         r = read_meshopt(&h, body, loc, t, verts);
     else
-        r = read_zstd(&h, body, loc, t, &ts);
+        r = read_zstd(&h, body, loc, &vs, t, &ts);
     if (!r)
-        r = finish(&h, loc, t, m, &ts);
+        r = finish(&h, loc, &vs, t, m, &ts);
+    free(vs.v); /* (finish took it unless it did not run) */
     free(scratch);
     if (r)
         free(t);

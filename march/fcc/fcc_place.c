@@ -16,6 +16,10 @@ void fcc_sampler_init(fcc_sampler *s, const grid_t *g)
         s->c[i].valid = 0;
 }
 
+/* floor(a / GRID_B): an arithmetic shift (two's complement, as gcc and clang define >> on
+ * negative values) */
+static inline int bdiv(int a) { return (int)((int64_t)a >> GRID_B_LOG2); }
+
 /* The block of block coordinates (bx, by, bz), NULL if missing, through a direct-mapped
  * cache of lookups (missing blocks too): placement reads the few blocks around a vertex over
  * and over. */
@@ -48,7 +52,7 @@ static inline int sample_in(const sampler *s, const grid_block *b, int x, int y,
 
 static int sample(sampler *s, int x, int y, int z, int *v, int *obs)
 {
-    return sample_in(s, block_at(s, grid_floor_div(x), grid_floor_div(y), grid_floor_div(z)), x, y, z, v, obs);
+    return sample_in(s, block_at(s, bdiv(x), bdiv(y), bdiv(z)), x, y, z, v, obs);
 }
 
 /* Where the surface crosses between two ends of other classes (ca: the first end's; v, o:
@@ -67,8 +71,8 @@ static inline double fraction(int ca, int va, int oa, int vb, int ob)
 static inline __attribute__((always_inline)) double crossing(sampler *s, const int a[3], const int b[3], int *flip)
 {
     int va = 0, vb = 0, oa, ob;
-    const int ax = grid_floor_div(a[0]), ay = grid_floor_div(a[1]), az = grid_floor_div(a[2]);
-    const int bx = grid_floor_div(b[0]), by = grid_floor_div(b[1]), bz = grid_floor_div(b[2]);
+    const int ax = bdiv(a[0]), ay = bdiv(a[1]), az = bdiv(a[2]);
+    const int bx = bdiv(b[0]), by = bdiv(b[1]), bz = bdiv(b[2]);
     const grid_block *ka = block_at(s, ax, ay, az);
     const grid_block *kb = ax == bx && ay == by && az == bz ? ka : block_at(s, bx, by, bz);
     int ca = sample_in(s, ka, a[0], a[1], a[2], &va, &oa), cb = sample_in(s, kb, b[0], b[1], b[2], &vb, &ob);
@@ -108,6 +112,39 @@ static inline __attribute__((always_inline)) vkey place_edge(sampler *s, const i
     for (int i = 0; i < 3; i++) /* the step per axis: (to - from) / len, exact */
         o[i] = (int32_t)((int64_t)from[i] * VKEY_DEN + j * Q * ((to[i] - from[i]) / len));
     return r;
+}
+
+/* The key of the vertex on the crossed nearest-neighbour edge a-b (len 1) from its ends'
+ * classes, values and observed flags: place_edge's. */
+static inline __attribute__((always_inline)) vkey nn_key(int ca, int va, int oa, int vb, int ob, int ax, int ay,
+                                                         int az, int bx, int by, int bz)
+{
+    const int n = FCC_PLACE_STEPS;
+    int64_t j = n / 2;
+    if (oa && ob) {
+        const int vin = ca ? va : vb, vout = ca ? vb : va; /* vin > 0 >= vout */
+        j = clampi(round_away((double)vin / (double)(vin - vout) * n), n / 20, n - n / 20);
+    }
+    /* from the occupied end f towards the other: f * VKEY_DEN + j * Q * (to - f) per axis */
+    const int fx = ca ? ax : bx, fy = ca ? ay : by, fz = ca ? az : bz;
+    const int32_t jq = (int32_t)j * Q;
+    return vkey_make(fx * VKEY_DEN + jq * ((ax + bx - fx) - fx), fy * VKEY_DEN + jq * ((ay + by - fy) - fy),
+                     fz * VKEY_DEN + jq * ((az + bz - fz) - fz));
+}
+
+/* place_edge for a nearest-neighbour edge a-b, the ends as scalars, both read from one block
+ * when they share it. */
+static inline __attribute__((always_inline)) vkey place_nn(sampler *s, int ax, int ay, int az, int bx, int by,
+                                                           int bz, vkey k)
+{
+    const int kax = bdiv(ax), kay = bdiv(ay), kaz = bdiv(az);
+    const grid_block *ka = block_at(s, kax, kay, kaz);
+    const grid_block *kb = kax == bdiv(bx) && kay == bdiv(by) && kaz == bdiv(bz) ? ka : block_at(s, bdiv(bx), bdiv(by), bdiv(bz));
+    int va = 0, vb = 0, oa, ob;
+    const int ca = sample_in(s, ka, ax, ay, az, &va, &oa), cb = sample_in(s, kb, bx, by, bz, &vb, &ob);
+    if (ca == cb)
+        return k; /* not a crossed edge: leave (cannot happen for a march vertex) */
+    return nn_key(ca, va, oa, vb, ob, ax, ay, az, bx, by, bz);
 }
 
 static inline int floor840(int32_t x) { return x >= 0 ? x / VKEY_DEN : -((-x + VKEY_DEN - 1) / VKEY_DEN); }
@@ -167,7 +204,7 @@ static vkey place_half(sampler *s, int32_t hx, int32_t hy, int32_t hz, vkey k)
             a[ax0]++;
             b[ax0]--;
         }
-        return place_edge(s, a, b, k, 1);
+        return place_nn(s, a[0], a[1], a[2], b[0], b[1], b[2], k);
     }
     if (nodd == 0) { /* the split octahedron's diagonal c -+ e_z (tetra) */
         if (!((p[0] + p[1] + p[2]) & 1))

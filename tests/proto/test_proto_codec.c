@@ -779,6 +779,84 @@ static void test_delta_coding(void **st)
     assert_true(wide > 0); /* 2-byte coordinates were among them */
 }
 
+/* The delta reader checks the vertices as it reads them (not in finish's pass over local
+ * coordinates, which the raw reader uses): a raw record whose vertex coordinates are made
+ * non-canonical is refused with the same error through either coding, and meshes whose
+ * smallest denominator is set by one axis alone round-trip through delta coding. */
+static void test_delta_vertex_checks(void **st)
+{
+    (void)st;
+    int cases = 0;
+    for (int s = 0; s < SAMPLE_SPEC_COUNT; s++) {
+        mesh_delta d = {0};
+        assert_int_equal(sample_blocks(&SAMPLE_SPECS[s], 2, &d), 0);
+        for (size_t i = 0; i < d.n; i++) {
+            proto_buf raw = {0}, x = {0};
+            assert_int_equal(proto_block_encode(&raw, d.u[i].id, 1, &d.u[i].m, PROTO_CODING_RAW), 0);
+            const uint32_t nv = le_get32(raw.p + 16), nt = le_get32(raw.p + 20);
+            const unsigned cw = raw.p[39] & 15;
+            uint8_t *vb = raw.p + PROTO_BLOCK_HEADER_SIZE, *keep = malloc(3 * cw * (size_t)nv);
+            uint8_t *c = malloc(9 * ((size_t)nv + nt) + 4);
+            memcpy(keep, vb, 3 * cw * (size_t)nv);
+            for (int k = 0; k < 3 && nv >= 2; k++) {
+                const size_t vs = 3 * cw; /* one vertex's bytes */
+                if (k == 0) /* vertex 1 a copy of vertex 0 */
+                    memcpy(vb + vs, vb, vs);
+                else if (k == 1) /* the last two vertices swapped */
+                    memcpy(vb + (nv - 1) * vs, keep + (nv - 2) * vs, vs), memcpy(vb + (nv - 2) * vs, keep + (nv - 1) * vs, vs);
+                else { /* a vertex with the x and y of the one before and a lower z */
+                    uint32_t j = 1;
+                    while (j < nv && memcmp(vb + j * vs, vb + (j - 1) * vs, 2 * cw))
+                        j++;
+                    if (j == nv)
+                        continue;
+                    uint8_t t[8];
+                    memcpy(t, vb + j * vs + 2 * cw, cw);
+                    memcpy(vb + j * vs + 2 * cw, vb + (j - 1) * vs + 2 * cw, cw);
+                    memcpy(vb + (j - 1) * vs + 2 * cw, t, cw);
+                }
+                const int want = block_err(&raw);
+                assert_int_not_equal(want, 0);
+                const size_t n = spec_delta_content(raw.p, c);
+                delta_record(raw.p, c, n, &x);
+                x.p[38] = PROTO_CODING_DELTA;
+                assert_int_equal(block_err(&x), want);
+                memcpy(vb, keep, 3 * cw * (size_t)nv);
+                cases++;
+            }
+            free(c);
+            free(keep);
+            proto_buf_free(&raw);
+            proto_buf_free(&x);
+        }
+        mesh_delta_free(&d);
+    }
+    assert_true(cases > 10);
+    /* one axis alone at half units: denominator 2, which only that axis's coordinates set */
+    for (int a = 0; a < 3; a++) {
+        vkey v[3] = {{0, 0, 0}, {0, 0, 0}, {0, 0, 0}};
+        int32_t *v1 = &v[1].x, *v2 = &v[2].x;
+        v1[a] = 420;                 /* the half unit on axis a */
+        v2[(a + 1) % 3] = 840;       /* a whole unit on another */
+        if (vkey_cmp(&v[1], &v[2]) > 0) {
+            vkey t = v[1];
+            v[1] = v[2], v[2] = t;
+        }
+        uint32_t t[1][3] = {{0, 1, 2}};
+        mesh m = {v, 3, t, 1}, out;
+        proto_buf b = {0};
+        assert_int_equal(proto_block_encode(&b, 7, 1, &m, PROTO_CODING_DELTA), 0);
+        assert_int_equal(le_get16(b.p + 36), 2);
+        block_id id;
+        uint64_t rev;
+        size_t used;
+        assert_int_equal(proto_block_decode(b.p, b.n, &id, &rev, &out, &used), 0);
+        assert_true(mesh_equal(&m, &out));
+        mesh_free(&out);
+        proto_buf_free(&b);
+    }
+}
+
 /* The encoder refuses what the decoder would refuse. */
 static void test_encoder_refusals(void **st)
 {
@@ -837,6 +915,7 @@ int main(void)
         cmocka_unit_test(test_malformed_codecs),
         cmocka_unit_test(test_encoder_refusals),
         cmocka_unit_test(test_delta_coding),
+        cmocka_unit_test(test_delta_vertex_checks),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
