@@ -1,4 +1,4 @@
-/* fccmesh-bench codec [--method M] [--n N] [--reps R]
+/* fccmesh-bench codec [--method M] [--n N] [--reps R] [--input digitised|depth] [--codings none,meshopt,zstd,delta]
  * Block meshes of a torus digitised on an N^3 grid (sim/shape.h) and marched block by block
  * (march/incremental.h, every block dirty), i.e. exactly what the daemon publishes. Per block
  * coding (none / meshopt / zstd): bytes per triangle on the wire (one DELTA holding every
@@ -18,6 +18,20 @@
 
 static double now(void) { return fcc_now_s(); }
 
+/* name is one of the comma-separated items of list */
+static int list_has(const char *list, const char *name)
+{
+    const size_t n = strlen(name);
+    for (const char *p = list; *p;) {
+        const char *e = strchr(p, ',');
+        const size_t k = e ? (size_t)(e - p) : strlen(p);
+        if (k == n && !strncmp(p, name, n))
+            return 1;
+        p += k + (e != NULL);
+    }
+    return 0;
+}
+
 static int encode_all(const mesh_delta *d, proto_coding c, proto_buf *out)
 {
     proto_mark mk;
@@ -30,7 +44,7 @@ static int encode_all(const mesh_delta *d, proto_coding c, proto_buf *out)
 
 int bench_codec(int argc, char **argv)
 {
-    const char *method = "rd", *input = "digitised";
+    const char *method = "rd", *input = "digitised", *codings = NULL;
     int n = 128, reps = 5;
     for (int i = 1; i < argc; i++) {
         if (!strcmp(argv[i], "--method") && i + 1 < argc)
@@ -41,10 +55,27 @@ int bench_codec(int argc, char **argv)
             reps = atoi(argv[++i]);
         else if (!strcmp(argv[i], "--input") && i + 1 < argc)
             input = argv[++i];
+        else if (!strcmp(argv[i], "--codings") && i + 1 < argc)
+            codings = argv[++i];
         else {
             fprintf(stderr, "usage: fccmesh-bench codec [--method M] [--n N] [--reps R] [--input digitised|depth]\n"
+                            "                          [--codings none,meshopt,zstd,delta] (default: all)\n"
                             "  depth: a torus fused from 60 simulated 320x240 views on a sphere at 1 cm\n");
             return 2;
+        }
+    }
+    if (codings) { /* every item names a coding */
+        for (const char *p = codings; *p;) {
+            const char *e = strchr(p, ',');
+            const size_t k = e ? (size_t)(e - p) : strlen(p);
+            int known = 0;
+            for (int c = 0; c < PROTO_CODING_COUNT; c++)
+                known |= strlen(proto_coding_name(c)) == k && !strncmp(p, proto_coding_name(c), k);
+            if (!known) {
+                fprintf(stderr, "fccmesh-bench codec: unknown coding '%.*s' in --codings\n", (int)k, p);
+                return 2;
+            }
+            p += k + (e != NULL);
         }
     }
     const extractor *ex = extractor_find(method);
@@ -87,6 +118,8 @@ int bench_codec(int argc, char **argv)
     double nvblox = nt ? (12.0 * (double)nv + 12.0 * (double)nt) / (double)nt : 0;
     proto_buf buf = {0};
     for (int c = 0; c < PROTO_CODING_COUNT; c++) {
+        if (codings && !list_has(codings, proto_coding_name(c)))
+            continue;
         double best_enc = 1e30, best_dec = 1e30;
         int ok = 1;
         for (int r = 0; r < reps && ok; r++) {

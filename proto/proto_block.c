@@ -759,7 +759,12 @@ static int read_delta(const rec_head *h, const uint8_t *p, size_t n, vert_seen *
     tri_seen_start(ts, h->nv);
     for (uint32_t i = 0; i < h->nt; i++) {
         uint32_t da, db, dc;
-        if (get_varint_fast(&p, end, &da) || get_varint_fast(&p, end, &db) || get_varint_fast(&p, end, &dc))
+        /* the common triangle: three one-byte steps (no continuation bit in any), read at once */
+        const uint32_t w3 = end - p >= 4 ? le_get32(p) : 0x80u;
+        if (!(w3 & 0x808080u)) {
+            da = w3 & 127, db = w3 >> 8 & 127, dc = w3 >> 16 & 127;
+            p += 3;
+        } else if (get_varint_fast(&p, end, &da) || get_varint_fast(&p, end, &db) || get_varint_fast(&p, end, &dc))
             return -PROTO_E_CODEC;
         int r = tri_step(ts, h->nv, t, i, da, db, dc);
         if (r)
