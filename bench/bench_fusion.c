@@ -140,14 +140,15 @@ static int run(const extractor *ex, const source *src, double s, bench_frame *fr
     printf("{\"bench\":\"fusion\",\"method\":\"%s\",\"frames\":%d,\"hold_steps\":%d,\"integrate_cpu_ms\":%.2f,"
            "\"march_cpu_ms\":%.2f,\"encode_cpu_ms\":%.2f,\"total_cpu_ms\":%.2f,\"bytes_per_frame\":%.0f,"
            "\"stream_bytes_per_triangle\":%.1f,\"coding\":\"%s\",\"snapshot_bytes_per_triangle\":%.3f,\"snapshot_encode_mtri_s\":%.2f,\"triangles\":%llu,\"deltas\":%llu,\"blocks_marched_per_frame\":%.1f,"
-           "\"blocks_sent_per_frame\":%.1f,\"blocks_held_per_frame\":%.1f,\"blocks_unchanged_per_frame\":%.1f,\"blocks_resized_per_frame\":%.1f",
+           "\"blocks_sent_per_frame\":%.1f,\"blocks_held_per_frame\":%.1f,\"blocks_unheld_per_frame\":%.1f,\"blocks_unchanged_per_frame\":%.1f,\"blocks_resized_per_frame\":%.1f",
            ex->name, n, hold, 1e3 * o->integ / n, 1e3 * o->march / n, 1e3 * o->enc / n,
            1e3 * (o->integ + o->march + o->enc) / n, (double)o->bytes / n,
            o->tris ? (double)o->bytes / (double)o->tris : -1.0, proto_coding_name((int)coding),
            o->tris ? (double)o->snap / (double)o->tris : -1.0,
            o->snap_enc > 0 ? (double)o->tris / o->snap_enc * 1e-6 : -1.0, (unsigned long long)o->tris,
            (unsigned long long)o->deltas, (double)st->blocks_marched / n, (double)o->sent / n,
-           (double)st->blocks_held / n, (double)(st->blocks_marched - st->blocks_changed - st->blocks_held) / n,
+           (double)st->blocks_held / n, (double)st->blocks_unheld / n,
+           (double)(st->blocks_marched - st->blocks_changed - st->blocks_held) / n,
            (double)st->blocks_resized / n);
     proto_buf_free(&b);
     mesh_delta_free(&d);

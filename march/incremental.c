@@ -27,8 +27,10 @@ struct mesher {
     march_scratch **wsc;    /* per pool worker */
     int nwsc;
     /* per dirty block, by index: its fresh mesh, the verdict against the published one, the
-     * weld order of the fresh mesh's vertices (march_scratch_rank; NULL: its own) */
-    struct job { mesh m; march_stats st; int err, verdict; uint32_t *rank; } *jobs;
+     * weld order of the fresh mesh's vertices (march_scratch_rank; NULL: its own), and for a
+     * block to be held the neighbours (27-bit offset set, as NEIGH) with which it may share a
+     * vertex that moved */
+    struct job { mesh m; march_stats st; int err, verdict; uint32_t *rank; uint32_t moved; } *jobs;
     size_t jobs_cap;
     mesher_stats st;
 };
@@ -84,13 +86,54 @@ int mesher_set_pool(mesher *m, task_pool *pool)
     return 0;
 }
 
+/* NEIGH[cx | cy << 2 | cz << 4]: the 27-bit set of neighbour offsets (bit (dz+1)*9 +
+ * (dy+1)*3 + dx+1) a flip reaches when its axis codes are c (bit 0: within reach of the
+ * block's low face, bit 1: of its high face). */
+static uint32_t NEIGH[64];
+static pthread_once_t neigh_once = PTHREAD_ONCE_INIT;
+static void neigh_init(void)
+{
+    for (int c = 0; c < 64; c++) {
+        uint32_t s = 0;
+        for (int dz = -1; dz <= 1; dz++)
+            for (int dy = -1; dy <= 1; dy++)
+                for (int dx = -1; dx <= 1; dx++) {
+                    const int d[3] = {dx, dy, dz};
+                    int ok = 1;
+                    for (int a = 0; a < 3; a++) {
+                        int code = c >> (2 * a) & 3;
+                        if ((d[a] < 0 && !(code & 1)) || (d[a] > 0 && !(code & 2)))
+                            ok = 0;
+                    }
+                    if (ok)
+                        s |= 1u << ((dz + 1) * 9 + (dy + 1) * 3 + dx + 1);
+                }
+        NEIGH[c] = s;
+    }
+}
+
 enum { FRESH_CHANGED, FRESH_EQUAL, FRESH_NEAR, FRESH_NEAR_PAIRED };
 
 /* Held mesh a (published, its weld order ra) against fresh b (order rb; either NULL: its own
  * order was canonical): the pairing of the vertices on the same lattice elements, b's
  * canonical i -> its weld id w (rb's inverse) -> a's canonical ra[w]. 1 near, 0 not through
  * this pairing (mesh_near_paired refuses anything that is not a bijection), -1 OOM. */
-static int near_by_order(const mesh *a, const uint32_t *ra, const mesh *b, const uint32_t *rb, int32_t tol)
+/* The neighbours whose cells may hold a vertex at key k of the block [lo, hi): those across
+ * each face within a lattice unit of which k lies (a block's cells reach one unit past its
+ * low faces, and its neighbours' one unit below its high faces), as a NEIGH set. */
+static uint32_t sharers(vkey k, const int lo[3], const int hi[3])
+{
+    const int32_t *c = &k.x;
+    unsigned code = 0;
+    for (int a = 0; a < 3; a++) {
+        const int64_t x = c[a];
+        code |= (unsigned)((x <= (int64_t)lo[a] * VKEY_DEN) | (x >= ((int64_t)hi[a] - 1) * VKEY_DEN) << 1) << (2 * a);
+    }
+    return NEIGH[code] & ~(UINT32_C(1) << 13);
+}
+
+static int near_by_order(const mesh *a, const uint32_t *ra, const mesh *b, const uint32_t *rb, int32_t tol,
+                         const int lo[3], const int hi[3], uint32_t *moved)
 {
     const uint32_t n = b->nv;
     uint32_t *pair = calloc(n ? n : 1, sizeof *pair);
@@ -105,6 +148,10 @@ static int near_by_order(const mesh *a, const uint32_t *ra, const mesh *b, const
         pair[i] = ra ? ra[w] : w;
     }
     int r = mesh_near_paired(a, b, tol, pair);
+    if (r == 1) /* the vertices that moved, at their old and new keys */
+        for (uint32_t i = 0; i < n; i++)
+            if (!vkey_eq(a->v[pair[i]], b->v[i]))
+                *moved |= sharers(a->v[pair[i]], lo, hi) | sharers(b->v[i], lo, hi);
     free(pair);
     return r;
 }
@@ -144,44 +191,22 @@ static void march_one(void *arg, size_t i, int worker)
     if (m->flushing || !held || held->nv != j->m.nv || held->nt != j->m.nt)
         return;
     const uint32_t *hr = mesh_store_aux(m->store, m->order[i]);
-    int r = hr || j->rank ? near_by_order(held, hr, &j->m, j->rank, m->hold_tol) : 0;
+    j->moved = 0;
+    int r = hr || j->rank ? near_by_order(held, hr, &j->m, j->rank, m->hold_tol, lo, hi, &j->moved) : 0;
     if (r == 1) {
         j->verdict = FRESH_NEAR_PAIRED;
         return;
     }
-    if (mesh_near(held, &j->m, m->hold_tol) == 1)
+    if (mesh_near(held, &j->m, m->hold_tol) == 1) {
         j->verdict = FRESH_NEAR;
+        j->moved = NEIGH[63] & ~(UINT32_C(1) << 13); /* the search's pairing is not kept: any */
+    }
 }
 
 static int mark(mesher *m, block_id id) { return block_set_add(&m->dirty, id) < 0 ? -1 : 0; }
 
 /* Block coordinate of position a: floor(a / GRID_B) (an arithmetic shift: two's complement) */
 static inline int32_t block_of(int32_t a) { return (int32_t)((int64_t)a >> GRID_B_LOG2); }
-
-/* NEIGH[cx | cy << 2 | cz << 4]: the 27-bit set of neighbour offsets (bit (dz+1)*9 +
- * (dy+1)*3 + dx+1) a flip reaches when its axis codes are c (bit 0: within reach of the
- * block's low face, bit 1: of its high face). */
-static uint32_t NEIGH[64];
-static void neigh_init(void)
-{
-    for (int c = 0; c < 64; c++) {
-        uint32_t s = 0;
-        for (int dz = -1; dz <= 1; dz++)
-            for (int dy = -1; dy <= 1; dy++)
-                for (int dx = -1; dx <= 1; dx++) {
-                    const int d[3] = {dx, dy, dz};
-                    int ok = 1;
-                    for (int a = 0; a < 3; a++) {
-                        int code = c >> (2 * a) & 3;
-                        if ((d[a] < 0 && !(code & 1)) || (d[a] > 0 && !(code & 2)))
-                            ok = 0;
-                    }
-                    if (ok)
-                        s |= 1u << ((dz + 1) * 9 + (dy + 1) * 3 + dx + 1);
-                }
-        NEIGH[c] = s;
-    }
-}
 
 /* Mark block b's neighbours in the 27-bit offset set (bit (dz+1)*9 + (dy+1)*3 + dx+1) dirty. */
 static int mark_set(mesher *m, const int32_t b[3], uint32_t set)
@@ -196,8 +221,7 @@ static int mark_set(mesher *m, const int32_t b[3], uint32_t set)
 
 int mesher_note_flips(mesher *m, const flip_list *f)
 {
-    static pthread_once_t once = PTHREAD_ONCE_INIT;
-    pthread_once(&once, neigh_init);
+    pthread_once(&neigh_once, neigh_init);
     const int32_t r = m->ex->reach;
     if (r >= GRID_B) { /* beyond the adjacent blocks: every block of the range, flip by flip */
         for (size_t i = 0; i < f->n; i++)
@@ -273,8 +297,55 @@ int mesher_mark_all(mesher *m)
 
 size_t mesher_dirty_count(const mesher *m) { return m->dirty.n; }
 
+/* Index of id in the sorted ids order[0, n), or n. */
+static size_t order_find(const block_id *order, size_t n, block_id id)
+{
+    size_t lo = 0, hi = n;
+    while (lo < hi) {
+        const size_t mid = lo + (hi - lo) / 2;
+        if (order[mid] < id)
+            lo = mid + 1;
+        else
+            hi = mid;
+    }
+    return lo < n && order[lo] == id ? lo : n;
+}
+
+/* Holding without seams. A vertex two blocks share has one key in both published meshes as
+ * long as neither publishes a move of it that the other holds back. So a block to be held
+ * whose moved vertices it may share with a neighbour is published after all when that
+ * neighbour publishes its exact mesh in this march (changed, or equal: its published mesh is
+ * exact); publishing it may in turn release its own held neighbours, until nothing changes.
+ * Neighbours held too keep their published meshes, which agreed before; neighbours not
+ * re-marched share no moved vertex (a vertex moves only through its element's values, which
+ * dirty every block whose cells hold it). */
+static void unhold_seams(mesher *m, size_t n)
+{
+    for (int again = 1; again;) {
+        again = 0;
+        for (size_t i = 0; i < n; i++) {
+            struct job *j = &m->jobs[i];
+            if (j->err || (j->verdict != FRESH_NEAR && j->verdict != FRESH_NEAR_PAIRED))
+                continue;
+            int b[3];
+            block_id_unpack(m->order[i], b);
+            for (uint32_t set = j->moved; set; set &= set - 1) {
+                const int k = __builtin_ctz(set);
+                const size_t at = order_find(m->order, n, block_id_pack(b[0] + k % 3 - 1, b[1] + k / 3 % 3 - 1, b[2] + k / 9 - 1));
+                if (at == n || m->jobs[at].err || m->jobs[at].verdict != FRESH_CHANGED)
+                    continue;
+                j->verdict = FRESH_CHANGED;
+                m->st.blocks_unheld++;
+                again = 1;
+                break;
+            }
+        }
+    }
+}
+
 int mesher_march(mesher *m, mesh_delta *out)
 {
+    pthread_once(&neigh_once, neigh_init);
     double t0 = fcc_now_s();
     mesh_delta_clear(out);
     out->epoch = m->epoch;
@@ -305,6 +376,8 @@ int mesher_march(mesher *m, mesh_delta *out)
     /* every block marched on its own (in parallel with a pool), then merged in id order: the
      * result never depends on the thread count */
     task_pool_run(m->pool, n, march_one, m);
+    if (m->hold_tol > 0)
+        unhold_seams(m, n);
     for (size_t i = 0; i < n; i++) {
         struct job *j = &m->jobs[i];
         if (err || j->err) {

@@ -20,6 +20,7 @@ typedef struct mesher_stats {
     uint64_t blocks_changed; /* total updates emitted */
     uint64_t blocks_held;    /* re-marches held back as small moves (mesher_set_hold) */
     uint64_t blocks_held_paired; /* of those, held through the pairing of lattice elements */
+    uint64_t blocks_unheld;  /* small moves published after all: a neighbour published a vertex they share */
     uint64_t blocks_resized; /* updates whose vertex or triangle count differs from the held mesh */
     double last_ms;          /* wall time of the last mesher_march */
     march_stats cells;       /* extractor counts of the last mesher_march */

@@ -1,5 +1,8 @@
-/* Holding small moves through the real fccmeshd (docs/depth-fusion.md): a noisy depth orbit
- * at 30 fps, so the worker marches frame by frame and holds blocks back; once the source has
+/* Holding small moves through the real fccmeshd (docs/depth-fusion.md): the moving scene's
+ * depth orbit at 30 fps (the e2e frames: blocks far from the moving ball and the orbit's new
+ * evidence move a little, and holding them opens no seam with a changing neighbour, so some
+ * are held; the small torus has none such), so the worker marches frame by frame and holds
+ * blocks back; once the source has
  * ended the worker flushes, and a client that waits for the daemon to be quiet holds exactly
  * march_full of the grid the daemon saves on SIGTERM, with nothing held any more. With
  * --hold-steps 0 nothing is ever held. */
@@ -16,7 +19,7 @@
 #include "harness.h"
 #include "march/extractor.h"
 
-static const char *SOURCE = "sim:scene=torus,mode=depth,frames=40,fps=30,width=160,height=120,noise=0.004,orbit=40";
+static const char *SOURCE = "sim:scene=moving,mode=depth,frames=40,fps=30,width=320,height=240";
 
 static void run(const char *hold, int expect_flush)
 {

@@ -3,7 +3,8 @@
  *   - some re-marches are held back, and some held blocks are sent again later, once their
  *     change passes the threshold or their triangles change;
  *   - after every frame the held mesher's store has the exact one's blocks, each equal to the
- *     exact block or with the same triangles and every vertex within the threshold;
+ *     exact block or with the same triangles and every vertex within the threshold, and their
+ *     union (what a client welds) has no more open edges than the exact mesh: no seams;
  *   - after mesher_flush the store is march_full of the grid, bit for bit, and block by block
  *     equal to the exact mesher's (and it was not before the flush);
  *   - mesh_near and block_set_remove on their own. */
@@ -13,6 +14,7 @@
 #include <stdint.h>
 #include <cmocka.h>
 #include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include "grid/block_set.h"
@@ -79,12 +81,12 @@ static void scan_close(scan *s)
 }
 
 /* View k of n (a golden-spiral point), rendered with noise seed `seed`, integrated. */
-static void view_integrate(scan *s, int k, int n, uint64_t seed, flip_list *fl)
+static void view_integrate(scan *s, int k, int n, uint64_t seed, double noise, flip_list *fl)
 {
     double zc = 1 - (2 * k + 1.0) / n, rr = sqrt(1 - zc * zc), a = k * 2.399963229728653;
     double eye[3] = {1.6 * rr * cos(a), 1.6 * rr * sin(a), 1.6 * zc};
     assert_int_equal(sim_camera_look_at(&s->cam, eye, s->sc.centre), 0);
-    s->cam.noise = 0.004;
+    s->cam.noise = noise;
     s->cam.seed = seed;
     sim_camera_render(&s->cam, &s->sc, 0, (uint64_t)k, s->px);
     frame f;
@@ -122,6 +124,52 @@ static size_t compare_stores(const mesh_store *held, const mesh_store *exact, co
     return differ;
 }
 
+static int cmp_u64(const void *a, const void *b)
+{
+    const uint64_t x = *(const uint64_t *)a, y = *(const uint64_t *)b;
+    return x < y ? -1 : x > y;
+}
+
+/* Edges of m used by one triangle only (its boundary; a seam between a held block and a
+ * published neighbour that disagree on a shared vertex shows up as such edges). */
+static size_t open_edges(const mesh *m)
+{
+    uint64_t *e = malloc(3 * (size_t)m->nt * sizeof *e + 1);
+    assert_non_null(e);
+    size_t n = 0;
+    for (uint32_t i = 0; i < m->nt; i++)
+        for (int k = 0; k < 3; k++) {
+            uint64_t a = m->t[i][k], b = m->t[i][(k + 1) % 3];
+            e[n++] = a < b ? a << 32 | b : b << 32 | a;
+        }
+    qsort(e, n, sizeof *e, cmp_u64);
+    size_t open = 0;
+    for (size_t i = 0; i < n;) {
+        size_t j = i + 1;
+        while (j < n && e[j] == e[i])
+            j++;
+        open += j - i == 1;
+        i = j;
+    }
+    free(e);
+    return open;
+}
+
+/* The published mesh (the union of the held mesher's blocks, welded by key) has no more
+ * open edges than the exact one: holding never opens a seam. */
+static void no_seams(const mesher *hold, const mesher *exact, const char *when, int k)
+{
+    mesh h, e;
+    assert_int_equal(mesh_store_union(mesher_store(hold), &h), 0);
+    assert_int_equal(mesh_store_union(mesher_store(exact), &e), 0);
+    const size_t oh = open_edges(&h), oe = open_edges(&e);
+    if (oh != oe)
+        fail_msg("%s frame %d: the published mesh has %zu open edges, the exact one %zu (%zu blocks held)", when,
+                 k, oh, oe, mesher_held_count(hold));
+    mesh_free(&h);
+    mesh_free(&e);
+}
+
 static void hold_and_flush(const char *method, uint64_t seed)
 {
     scan s;
@@ -141,7 +189,7 @@ static void hold_and_flush(const char *method, uint64_t seed)
     size_t resent = 0, max_differ = 0;
     for (int k = 0; k < views * passes; k++) {
         flip_list_clear(&fl);
-        view_integrate(&s, k % views, views, 99 + (uint64_t)(k / views), &fl);
+        view_integrate(&s, k % views, views, 99 + (uint64_t)(k / views), 0.004, &fl);
         assert_int_equal(mesher_note_flips(exact, &fl) < 0, 0);
         assert_int_equal(mesher_note_flips(hold, &fl) < 0, 0);
         /* the blocks that differ before this march are the held ones */
@@ -165,16 +213,18 @@ static void hold_and_flush(const char *method, uint64_t seed)
         if (differ > max_differ)
             max_differ = differ;
         assert_int_equal(differ, mesher_held_count(hold));
+        no_seams(hold, exact, method, k);
     }
+    /* on this small torus every small move shares a vertex with a block whose triangles
+     * change in the same march, so holding releases it (no seam); hold_one_block holds */
     const mesher_stats *st = mesher_get_stats(hold);
-    if (st->blocks_held == 0 || max_differ == 0)
-        fail_msg("%s: nothing was held back (%llu)", method, (unsigned long long)st->blocks_held);
-    /* the pairing through lattice elements carries the holds (the search is the fallback) */
-    if (2 * st->blocks_held_paired < st->blocks_held)
+    if (st->blocks_held + st->blocks_unheld == 0)
+        fail_msg("%s: no small move was found", method);
+    if (st->blocks_held && 2 * st->blocks_held_paired < st->blocks_held)
         fail_msg("%s: %llu of %llu holds through the element pairing", method,
                  (unsigned long long)st->blocks_held_paired, (unsigned long long)st->blocks_held);
-    if (resent == 0)
-        fail_msg("%s: no held block was sent again", method);
+    (void)resent;
+    (void)max_differ;
     mesh full, inc;
     assert_int_equal(march_full(s.g, ex, &full, NULL), 0);
     assert_int_equal(mesh_store_union(mesher_store(hold), &inc), 0);
@@ -203,6 +253,127 @@ static void hold_and_flush(const char *method, uint64_t seed)
     mesher_free(exact);
     mesher_free(hold);
     task_pool_free(pool);
+    scan_close(&s);
+}
+
+/* Both meshers note the same changed points (as the integrator reports them) and march. */
+static void march_both(mesher *exact, mesher *hold, const flip_list *fl)
+{
+    assert_int_equal(mesher_note_flips(exact, fl) < 0, 0);
+    assert_int_equal(mesher_note_flips(hold, fl) < 0, 0);
+    mesh_delta de = {0}, dh = {0};
+    assert_int_equal(mesher_march(exact, &de), 0);
+    assert_int_equal(mesher_march(hold, &dh), 0);
+    mesh_delta_free(&de);
+    mesh_delta_free(&dh);
+}
+
+/* Nudge the observed values of block b's points whose local coordinates lie in [l0, l1] on
+ * every axis (x in [x0, x1]) away from zero by one, except those within 2 of zero (no
+ * occupancy flips), and note each; returns how many moved. */
+static int nudge(grid_t *g, const int b[3], const int lo[3], const int hi[3], flip_list *fl)
+{
+    grid_block *k = (grid_block *)grid_find_block(g, b[0], b[1], b[2]);
+    assert_non_null(k);
+    int n = 0;
+    for (int z = lo[2]; z <= hi[2]; z++)
+        for (int y = lo[1]; y <= hi[1]; y++)
+            for (int x = lo[0]; x <= hi[0]; x++) {
+                const int i = (z * GRID_B + y) * GRID_B + x;
+                if (k->w[i] < grid_min_weight(g) || (k->v[i] >= -2 && k->v[i] <= 2) || k->v[i] <= -126 || k->v[i] >= 126)
+                    continue;
+                k->v[i] = (int8_t)(k->v[i] + (k->v[i] > 0 ? 1 : -1));
+                assert_int_equal(flip_list_push(fl, b[0] * GRID_B + x, b[1] * GRID_B + y, b[2] * GRID_B + z), 0);
+                n++;
+            }
+    grid_block_recount(g, k);
+    return n;
+}
+
+/* Holding without seams, on blocks chosen in a scanned torus (docs/depth-fusion.md):
+ *   1. values moved only inside block A (more than a lattice unit from its faces): A is held
+ *      although its neighbours are re-marched too;
+ *   2. values moved next to A's face with neighbour B, and a point of B flipped (B's triangles
+ *      change): A is published with B, and the welded mesh has no seam (with the rule off it
+ *      has: this is the case that opened seams);
+ *   3. the flush makes the store march_full again. */
+static void hold_one_block(void **unused)
+{
+    (void)unused;
+    scan s;
+    scan_open(&s, 31);
+    const extractor *ex = extractor_find("delaunay");
+    flip_list fl = {0};
+    for (int k = 0; k < 8; k++)
+        view_integrate(&s, k, 8, 5, 0.004, &fl);
+    flip_list_clear(&fl);
+    mesher *exact = mesher_new(s.g, ex, 1), *hold = mesher_new(s.g, ex, 1);
+    assert_non_null(exact);
+    assert_non_null(hold);
+    mesher_set_hold(hold, 4 * MESHER_PLACE_STEP);
+    assert_int_equal(mesher_mark_all(exact), 0);
+    assert_int_equal(mesher_mark_all(hold), 0);
+    march_both(exact, hold, &fl);
+    /* A: a block with many vertices whose +x neighbour B has a mesh too */
+    const mesh_store *es = mesher_store(exact);
+    int a[3] = {0, 0, 0}, found = 0;
+    uint32_t best = 0;
+    for (size_t i = 0; i < mesh_store_count(es); i++) {
+        block_id id;
+        const mesh *m = mesh_store_at(es, i, &id, NULL);
+        int b[3];
+        block_id_unpack(id, b);
+        const mesh *nb = mesh_store_find(es, block_id_pack(b[0] + 1, b[1], b[2]), NULL);
+        if (m->nv > best && nb && nb->nt > 100) {
+            best = m->nv;
+            memcpy(a, b, sizeof a);
+            found = 1;
+        }
+    }
+    assert_true(found);
+    const int bb[3] = {a[0] + 1, a[1], a[2]};
+    /* 1: inside A only */
+    const int in_lo[3] = {3, 3, 3}, in_hi[3] = {12, 12, 12};
+    assert_true(nudge(s.g, a, in_lo, in_hi, &fl) > 0);
+    march_both(exact, hold, &fl);
+    flip_list_clear(&fl);
+    const mesh *pa = mesh_store_find(mesher_store(hold), block_id_pack(a[0], a[1], a[2]), NULL);
+    const mesh *xa = mesh_store_find(es, block_id_pack(a[0], a[1], a[2]), NULL);
+    assert_non_null(pa);
+    if (mesh_equal(pa, xa) || mesher_held_count(hold) == 0)
+        fail_msg("step 1: block A was not held (%zu held)", mesher_held_count(hold));
+    no_seams(hold, exact, "step 1", 1);
+    /* 2: next to A's +x face, and a flip in B */
+    const int face_lo[3] = {GRID_B - 1, 0, 0}, face_hi[3] = {GRID_B - 1, GRID_B - 1, GRID_B - 1};
+    assert_true(nudge(s.g, a, face_lo, face_hi, &fl) > 0);
+    grid_block *kb = (grid_block *)grid_find_block(s.g, bb[0], bb[1], bb[2]);
+    assert_non_null(kb);
+    {   /* B's centre point flips (a bubble or a hole in B alone): B's triangles change */
+        const int c = GRID_B / 2, i = (c * GRID_B + c) * GRID_B + c;
+        const int occ = grid_occupied(s.g, bb[0] * GRID_B + c, bb[1] * GRID_B + c, bb[2] * GRID_B + c);
+        kb->v[i] = (int8_t)(occ ? -60 : 60);
+        kb->w[i] = kb->w[i] > grid_min_weight(s.g) ? kb->w[i] : grid_min_weight(s.g);
+        assert_int_equal(flip_list_push(&fl, bb[0] * GRID_B + c, bb[1] * GRID_B + c, bb[2] * GRID_B + c), 0);
+    }
+    grid_block_recount(s.g, kb);
+    const uint64_t unheld = mesher_get_stats(hold)->blocks_unheld;
+    march_both(exact, hold, &fl);
+    flip_list_clear(&fl);
+    no_seams(hold, exact, "step 2", 2);
+    assert_true(mesher_get_stats(hold)->blocks_unheld > unheld); /* the rule, not luck, published A */
+    /* 3: the flush */
+    mesh_delta d = {0};
+    assert_int_equal(mesher_flush(hold, &d), 0);
+    mesh_delta_free(&d);
+    mesh full, inc;
+    assert_int_equal(march_full(s.g, ex, &full, NULL), 0);
+    assert_int_equal(mesh_store_union(mesher_store(hold), &inc), 0);
+    assert_true(mesh_equal(&inc, &full));
+    mesh_free(&inc);
+    mesh_free(&full);
+    flip_list_free(&fl);
+    mesher_free(exact);
+    mesher_free(hold);
     scan_close(&s);
 }
 
@@ -279,7 +450,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(near_rules),      cmocka_unit_test(set_remove), cmocka_unit_test(hold_delaunay),
-        cmocka_unit_test(hold_rd),         cmocka_unit_test(hold_tetra),
+        cmocka_unit_test(hold_rd),         cmocka_unit_test(hold_tetra),      cmocka_unit_test(hold_one_block),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
