@@ -20,13 +20,15 @@
 #include "march/extractor.h"
 
 static const char *SOURCE = "sim:scene=moving,mode=depth,frames=40,fps=30,width=320,height=240";
+/* under the sanitizers (where the flush is not required) a lighter stream of the same scene */
+static const char *SOURCE_SANITIZED = "sim:scene=moving,mode=depth,frames=20,fps=30,width=160,height=120";
 
 static void run(const char *hold, int expect_flush)
 {
     char dir[256], st[300];
     assert_int_equal(harness_tmpdir(dir, sizeof dir), 0);
     snprintf(st, sizeof st, "%s/state.fccm", dir);
-    const char *args[] = {"--source", SOURCE, "--state", st, "--hold-steps", hold, "--queue-frames", "4096",
+    const char *args[] = {"--source", harness_sanitized() ? SOURCE_SANITIZED : SOURCE, "--state", st, "--hold-steps", hold, "--queue-frames", "4096",
                           "--log-level", "warn", NULL};
     daemon_proc d;
     assert_int_equal(daemon_start(&d, dir, args), 0);

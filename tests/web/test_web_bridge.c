@@ -442,6 +442,11 @@ static void test_browser_close_gives_daemon_eof(void **state)
     fx *f = *state;
     int d;
     int s = ws_open(f, &d);
+    /* the bridge counts the connection just after it opened the upstream one, which this
+     * test's daemon side may accept first: wait for the count */
+    double t1 = fcc_now_s();
+    while (web_bridge_connections(f->b) != 1 && fcc_now_s() - t1 < 5)
+        usleep(1000);
     assert_int_equal(web_bridge_connections(f->b), 1);
     close(s);
     struct pollfd pf = {d, POLLIN, 0};
