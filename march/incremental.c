@@ -114,10 +114,6 @@ static void neigh_init(void)
 
 enum { FRESH_CHANGED, FRESH_EQUAL, FRESH_NEAR, FRESH_NEAR_PAIRED };
 
-/* Held mesh a (published, its weld order ra) against fresh b (order rb; either NULL: its own
- * order was canonical): the pairing of the vertices on the same lattice elements, b's
- * canonical i -> its weld id w (rb's inverse) -> a's canonical ra[w]. 1 near, 0 not through
- * this pairing (mesh_near_paired refuses anything that is not a bijection), -1 OOM. */
 /* The neighbours whose cells may hold a vertex at key k of the block [lo, hi): those across
  * each face within a lattice unit of which k lies (a block's cells reach one unit past its
  * low faces, and its neighbours' one unit below its high faces), as a NEIGH set. */
@@ -132,6 +128,11 @@ static uint32_t sharers(vkey k, const int lo[3], const int hi[3])
     return NEIGH[code] & ~(UINT32_C(1) << 13);
 }
 
+/* Held mesh a (published, its weld order ra) against fresh b (order rb; either NULL: its own
+ * order was canonical): the pairing of the vertices on the same lattice elements, b's
+ * canonical i -> its weld id w (rb's inverse) -> a's canonical ra[w]. 1 near, 0 not through
+ * this pairing (mesh_near_paired refuses anything that is not a bijection), -1 OOM. On 1
+ * *moved gains the sharers of every vertex that moved, at its old key and its new one. */
 static int near_by_order(const mesh *a, const uint32_t *ra, const mesh *b, const uint32_t *rb, int32_t tol,
                          const int lo[3], const int hi[3], uint32_t *moved)
 {
@@ -297,6 +298,33 @@ int mesher_mark_all(mesher *m)
 
 size_t mesher_dirty_count(const mesher *m) { return m->dirty.n; }
 
+/* Held blocks next to a dirty one are re-marched with it, transitively: when the neighbour
+ * publishes its exact mesh, a held block that still holds the older copy of a vertex they
+ * share must be published too, and unhold_seams can judge it only once it is re-marched. */
+static int dirty_held_neighbours(mesher *m)
+{
+    if (m->hold_tol <= 0 || !m->held.n)
+        return 0;
+    for (int again = 1; again;) {
+        again = 0;
+        for (size_t s = 0; s < m->held.cap; s++) {
+            if (!m->held.slot[s] || block_set_has(&m->dirty, m->held.slot[s] - 1))
+                continue;
+            const block_id id = m->held.slot[s] - 1;
+            int b[3];
+            block_id_unpack(id, b);
+            for (int k = 0; k < 27; k++)
+                if (k != 13 && block_set_has(&m->dirty, block_id_pack(b[0] + k % 3 - 1, b[1] + k / 3 % 3 - 1, b[2] + k / 9 - 1))) {
+                    if (block_set_add(&m->dirty, id) < 0)
+                        return -1;
+                    again = 1;
+                    break;
+                }
+        }
+    }
+    return 0;
+}
+
 /* Index of id in the sorted ids order[0, n), or n. */
 static size_t order_find(const block_id *order, size_t n, block_id id)
 {
@@ -351,6 +379,8 @@ int mesher_march(mesher *m, mesh_delta *out)
     out->epoch = m->epoch;
     out->seq = m->seq;
     memset(&m->st.cells, 0, sizeof m->st.cells);
+    if (dirty_held_neighbours(m))
+        return -1; /* nothing marched yet: every block stays dirty */
     size_t n = m->dirty.n;
     if (n > m->order_cap) {
         block_id *o = realloc(m->order, n * sizeof *o);

@@ -290,13 +290,28 @@ static int nudge(grid_t *g, const int b[3], const int lo[3], const int hi[3], fl
     return n;
 }
 
+/* Block b's centre point flips (a bubble or a hole in b alone: b's triangles change), noted. */
+static void flip_centre(grid_t *g, const int b[3], flip_list *fl)
+{
+    grid_block *k = (grid_block *)grid_find_block(g, b[0], b[1], b[2]);
+    assert_non_null(k);
+    const int c = GRID_B / 2, i = (c * GRID_B + c) * GRID_B + c;
+    const int occ = grid_occupied(g, b[0] * GRID_B + c, b[1] * GRID_B + c, b[2] * GRID_B + c);
+    k->v[i] = (int8_t)(occ ? -60 : 60);
+    k->w[i] = k->w[i] > grid_min_weight(g) ? k->w[i] : grid_min_weight(g);
+    assert_int_equal(flip_list_push(fl, b[0] * GRID_B + c, b[1] * GRID_B + c, b[2] * GRID_B + c), 0);
+    grid_block_recount(g, k);
+}
+
 /* Holding without seams, on blocks chosen in a scanned torus (docs/depth-fusion.md):
  *   1. values moved only inside block A (more than a lattice unit from its faces): A is held
  *      although its neighbours are re-marched too;
- *   2. values moved next to A's face with neighbour B, and a point of B flipped (B's triangles
- *      change): A is published with B, and the welded mesh has no seam (with the rule off it
- *      has: this is the case that opened seams);
- *   3. the flush makes the store march_full again. */
+ *   2. values moved next to A's face with neighbour B: both may hold the shared vertices;
+ *   3. then a point of B flips (B's triangles change) while nothing in A's cells does: A is
+ *      re-marched and published with B;
+ *   4. A's face values move while B's triangles change, in one march: A is published with B;
+ *   after each the welded mesh has no seam (with either rule off it has);
+ *   5. the flush makes the store march_full again. */
 static void hold_one_block(void **unused)
 {
     (void)unused;
@@ -343,25 +358,28 @@ static void hold_one_block(void **unused)
     if (mesh_equal(pa, xa) || mesher_held_count(hold) == 0)
         fail_msg("step 1: block A was not held (%zu held)", mesher_held_count(hold));
     no_seams(hold, exact, "step 1", 1);
-    /* 2: next to A's +x face, and a flip in B */
+    /* 2: values next to A's +x face: A and B both move a vertex they share, both may be held */
     const int face_lo[3] = {GRID_B - 1, 0, 0}, face_hi[3] = {GRID_B - 1, GRID_B - 1, GRID_B - 1};
     assert_true(nudge(s.g, a, face_lo, face_hi, &fl) > 0);
-    grid_block *kb = (grid_block *)grid_find_block(s.g, bb[0], bb[1], bb[2]);
-    assert_non_null(kb);
-    {   /* B's centre point flips (a bubble or a hole in B alone): B's triangles change */
-        const int c = GRID_B / 2, i = (c * GRID_B + c) * GRID_B + c;
-        const int occ = grid_occupied(s.g, bb[0] * GRID_B + c, bb[1] * GRID_B + c, bb[2] * GRID_B + c);
-        kb->v[i] = (int8_t)(occ ? -60 : 60);
-        kb->w[i] = kb->w[i] > grid_min_weight(s.g) ? kb->w[i] : grid_min_weight(s.g);
-        assert_int_equal(flip_list_push(&fl, bb[0] * GRID_B + c, bb[1] * GRID_B + c, bb[2] * GRID_B + c), 0);
-    }
-    grid_block_recount(s.g, kb);
-    const uint64_t unheld = mesher_get_stats(hold)->blocks_unheld;
     march_both(exact, hold, &fl);
     flip_list_clear(&fl);
     no_seams(hold, exact, "step 2", 2);
+    /* 3: then B's triangles change and A's cells do not: A, held with B's old copy of the
+     * shared vertices, is published with B (re-marched because a held neighbour of a dirty
+     * block is) */
+    flip_centre(s.g, bb, &fl);
+    march_both(exact, hold, &fl);
+    flip_list_clear(&fl);
+    no_seams(hold, exact, "step 3", 3);
+    /* 4: both at once: A's face moves while B's triangles change, in one march */
+    assert_true(nudge(s.g, a, face_lo, face_hi, &fl) > 0);
+    flip_centre(s.g, bb, &fl);
+    const uint64_t unheld = mesher_get_stats(hold)->blocks_unheld;
+    march_both(exact, hold, &fl);
+    flip_list_clear(&fl);
+    no_seams(hold, exact, "step 4", 4);
     assert_true(mesher_get_stats(hold)->blocks_unheld > unheld); /* the rule, not luck, published A */
-    /* 3: the flush */
+    /* 5: the flush */
     mesh_delta d = {0};
     assert_int_equal(mesher_flush(hold, &d), 0);
     mesh_delta_free(&d);
