@@ -18,18 +18,25 @@
 
 static double now(void) { return fcc_now_s(); }
 
-/* name is one of the comma-separated items of list */
-static int list_has(const char *list, const char *name)
+/* The codings a comma-separated list names, as bits 1 << coding; -1 (reported) when an item
+ * names none. */
+static int codings_mask(const char *list)
 {
-    const size_t n = strlen(name);
+    int mask = 0;
     for (const char *p = list; *p;) {
         const char *e = strchr(p, ',');
         const size_t k = e ? (size_t)(e - p) : strlen(p);
-        if (k == n && !strncmp(p, name, n))
-            return 1;
+        int c = 0;
+        while (c < PROTO_CODING_COUNT && (strlen(proto_coding_name(c)) != k || strncmp(p, proto_coding_name(c), k)))
+            c++;
+        if (c == PROTO_CODING_COUNT) {
+            fprintf(stderr, "fccmesh-bench codec: unknown coding '%.*s' in --codings\n", (int)k, p);
+            return -1;
+        }
+        mask |= 1 << c;
         p += k + (e != NULL);
     }
-    return 0;
+    return mask;
 }
 
 static int encode_all(const mesh_delta *d, proto_coding c, proto_buf *out)
@@ -64,20 +71,9 @@ int bench_codec(int argc, char **argv)
             return 2;
         }
     }
-    if (codings) { /* every item names a coding */
-        for (const char *p = codings; *p;) {
-            const char *e = strchr(p, ',');
-            const size_t k = e ? (size_t)(e - p) : strlen(p);
-            int known = 0;
-            for (int c = 0; c < PROTO_CODING_COUNT; c++)
-                known |= strlen(proto_coding_name(c)) == k && !strncmp(p, proto_coding_name(c), k);
-            if (!known) {
-                fprintf(stderr, "fccmesh-bench codec: unknown coding '%.*s' in --codings\n", (int)k, p);
-                return 2;
-            }
-            p += k + (e != NULL);
-        }
-    }
+    const int want = codings ? codings_mask(codings) : (1 << PROTO_CODING_COUNT) - 1;
+    if (want < 0)
+        return 2;
     const extractor *ex = extractor_find(method);
     if (!ex || n < 16 || reps < 1) {
         fprintf(stderr, "fccmesh-bench codec: unknown method '%s' or bad --n/--reps\n", method);
@@ -118,7 +114,7 @@ int bench_codec(int argc, char **argv)
     double nvblox = nt ? (12.0 * (double)nv + 12.0 * (double)nt) / (double)nt : 0;
     proto_buf buf = {0};
     for (int c = 0; c < PROTO_CODING_COUNT; c++) {
-        if (codings && !list_has(codings, proto_coding_name(c)))
+        if (!(want >> c & 1))
             continue;
         double best_enc = 1e30, best_dec = 1e30;
         int ok = 1;

@@ -112,6 +112,12 @@ static void neigh_init(void)
     }
 }
 
+/* The block at offset k of a NEIGH set (bit (dz+1)*9 + (dy+1)*3 + dx+1) from block (bx, by, bz). */
+static inline block_id neighbour_id(int bx, int by, int bz, int k)
+{
+    return block_id_pack(bx + k % 3 - 1, by + k / 3 % 3 - 1, bz + k / 9 - 1);
+}
+
 enum { FRESH_CHANGED, FRESH_EQUAL, FRESH_NEAR, FRESH_NEAR_PAIRED };
 
 /* The neighbours whose cells may hold a vertex at key k of the block [lo, hi): those across
@@ -214,7 +220,7 @@ static int mark_set(mesher *m, const int32_t b[3], uint32_t set)
 {
     for (; set; set &= set - 1) {
         const int k = __builtin_ctz(set);
-        if (mark(m, block_id_pack(b[0] + k % 3 - 1, b[1] + k / 3 % 3 - 1, b[2] + k / 9 - 1)))
+        if (mark(m, neighbour_id(b[0], b[1], b[2], k)))
             return -1;
     }
     return 0;
@@ -314,7 +320,7 @@ static int dirty_held_neighbours(mesher *m)
             int b[3];
             block_id_unpack(id, b);
             for (int k = 0; k < 27; k++)
-                if (k != 13 && block_set_has(&m->dirty, block_id_pack(b[0] + k % 3 - 1, b[1] + k / 3 % 3 - 1, b[2] + k / 9 - 1))) {
+                if (k != 13 && block_set_has(&m->dirty, neighbour_id(b[0], b[1], b[2], k))) {
                     if (block_set_add(&m->dirty, id) < 0)
                         return -1;
                     again = 1;
@@ -342,11 +348,12 @@ static size_t order_find(const block_id *order, size_t n, block_id id)
 /* Holding without seams. A vertex two blocks share has one key in both published meshes as
  * long as neither publishes a move of it that the other holds back. So a block to be held
  * whose moved vertices it may share with a neighbour is published after all when that
- * neighbour publishes its exact mesh in this march (changed, or equal: its published mesh is
- * exact); publishing it may in turn release its own held neighbours, until nothing changes.
- * Neighbours held too keep their published meshes, which agreed before; neighbours not
- * re-marched share no moved vertex (a vertex moves only through its element's values, which
- * dirty every block whose cells hold it). */
+ * neighbour publishes a changed mesh in this march; publishing it may in turn release its
+ * own held neighbours, until nothing changes. Neighbours held too keep their published
+ * meshes, which agreed before; a neighbour whose fresh mesh equals its published one, or
+ * that was not re-marched, shares no moved vertex (a vertex moves only through its element's
+ * values, which dirty every block whose cells hold it; an equal neighbour's copy agreed with
+ * ours before, so it did not move). */
 static void unhold_seams(mesher *m, size_t n)
 {
     for (int again = 1; again;) {
@@ -359,7 +366,7 @@ static void unhold_seams(mesher *m, size_t n)
             block_id_unpack(m->order[i], b);
             for (uint32_t set = j->moved; set; set &= set - 1) {
                 const int k = __builtin_ctz(set);
-                const size_t at = order_find(m->order, n, block_id_pack(b[0] + k % 3 - 1, b[1] + k / 3 % 3 - 1, b[2] + k / 9 - 1));
+                const size_t at = order_find(m->order, n, neighbour_id(b[0], b[1], b[2], k));
                 if (at == n || m->jobs[at].err || m->jobs[at].verdict != FRESH_CHANGED)
                     continue;
                 j->verdict = FRESH_CHANGED;

@@ -66,22 +66,6 @@ static inline double fraction(int ca, int va, int oa, int vb, int ob)
     return (double)vin / (double)(vin - vout);
 }
 
-/* Fraction from a (occupied) to b (not) where the surface crosses, or -1 if the classes agree.
- * The two ends of an edge are mostly in one block: looked up once then. */
-static inline __attribute__((always_inline)) double crossing(sampler *s, const int a[3], const int b[3], int *flip)
-{
-    int va = 0, vb = 0, oa, ob;
-    const int ax = bdiv(a[0]), ay = bdiv(a[1]), az = bdiv(a[2]);
-    const int bx = bdiv(b[0]), by = bdiv(b[1]), bz = bdiv(b[2]);
-    const grid_block *ka = block_at(s, ax, ay, az);
-    const grid_block *kb = ax == bx && ay == by && az == bz ? ka : block_at(s, bx, by, bz);
-    int ca = sample_in(s, ka, a[0], a[1], a[2], &va, &oa), cb = sample_in(s, kb, b[0], b[1], b[2], &vb, &ob);
-    if (ca == cb)
-        return -1;
-    *flip = !ca; /* b is the occupied end */
-    return fraction(ca, va, oa, vb, ob);
-}
-
 /* llround (half away from zero), exact for |x| < 2^52, without the libm call */
 static inline int64_t round_away(double x)
 {
@@ -94,48 +78,11 @@ static inline int32_t clampi(int64_t x, int64_t lo, int64_t hi) { return (int32_
 
 /* The crossing on the edge a-b, whose every component of b - a is 0 or +-len (len 1: a
  * nearest-neighbour edge; 2: the split octahedron's diagonal), in 1/FCC_PLACE_STEPS-unit
- * steps from the occupied end, clamped 1/20 of the edge away from either end. Inlined with
- * len a constant. */
-static inline __attribute__((always_inline)) vkey place_edge(sampler *s, const int a[3], const int b[3], vkey k,
-                                                             const int len)
-{
-    int flip = 0;
-    double t = crossing(s, a, b, &flip);
-    if (t < 0)
-        return k; /* not a crossed edge: leave (cannot happen for a march vertex) */
-    const int *from = flip ? b : a, *to = flip ? a : b;
-    const int n = FCC_PLACE_STEPS * len; /* steps along the edge */
-    int64_t j = round_away(t * n);
-    j = clampi(j, n / 20, n - n / 20);
-    vkey r;
-    int32_t *o = &r.x;
-    for (int i = 0; i < 3; i++) /* the step per axis: (to - from) / len, exact */
-        o[i] = (int32_t)((int64_t)from[i] * VKEY_DEN + j * Q * ((to[i] - from[i]) / len));
-    return r;
-}
-
-/* The key of the vertex on the crossed nearest-neighbour edge a-b (len 1) from its ends'
- * classes, values and observed flags: place_edge's. */
-static inline __attribute__((always_inline)) vkey nn_key(int ca, int va, int oa, int vb, int ob, int ax, int ay,
-                                                         int az, int bx, int by, int bz)
-{
-    const int n = FCC_PLACE_STEPS;
-    int64_t j = n / 2;
-    if (oa && ob) {
-        const int vin = ca ? va : vb, vout = ca ? vb : va; /* vin > 0 >= vout */
-        j = clampi(round_away((double)vin / (double)(vin - vout) * n), n / 20, n - n / 20);
-    }
-    /* from the occupied end f towards the other: f * VKEY_DEN + j * Q * (to - f) per axis */
-    const int fx = ca ? ax : bx, fy = ca ? ay : by, fz = ca ? az : bz;
-    const int32_t jq = (int32_t)j * Q;
-    return vkey_make(fx * VKEY_DEN + jq * ((ax + bx - fx) - fx), fy * VKEY_DEN + jq * ((ay + by - fy) - fy),
-                     fz * VKEY_DEN + jq * ((az + bz - fz) - fz));
-}
-
-/* place_edge for a nearest-neighbour edge a-b, the ends as scalars, both read from one block
- * when they share it. */
-static inline __attribute__((always_inline)) vkey place_nn(sampler *s, int ax, int ay, int az, int bx, int by,
-                                                           int bz, vkey k)
+ * steps from the occupied end, clamped 1/20 of the edge away from either end. The ends come
+ * as scalars and are read from one block when they share it (mostly). Inlined with len a
+ * constant. */
+static inline __attribute__((always_inline)) vkey place_edge(sampler *s, int ax, int ay, int az, int bx, int by,
+                                                             int bz, vkey k, const int len)
 {
     const int kax = bdiv(ax), kay = bdiv(ay), kaz = bdiv(az);
     const grid_block *ka = block_at(s, kax, kay, kaz);
@@ -144,7 +91,15 @@ static inline __attribute__((always_inline)) vkey place_nn(sampler *s, int ax, i
     const int ca = sample_in(s, ka, ax, ay, az, &va, &oa), cb = sample_in(s, kb, bx, by, bz, &vb, &ob);
     if (ca == cb)
         return k; /* not a crossed edge: leave (cannot happen for a march vertex) */
-    return nn_key(ca, va, oa, vb, ob, ax, ay, az, bx, by, bz);
+    const int n = FCC_PLACE_STEPS * len; /* steps along the edge */
+    const int64_t j = clampi(round_away(fraction(ca, va, oa, vb, ob) * n), n / 20, n - n / 20);
+    /* from the occupied end f towards the other end e: f * VKEY_DEN + j * Q * (e - f) / len
+     * per axis (the step per axis is exact) */
+    const int fx = ca ? ax : bx, fy = ca ? ay : by, fz = ca ? az : bz;
+    const int ex = ca ? bx : ax, ey = ca ? by : ay, ez = ca ? bz : az;
+    return vkey_make((int32_t)((int64_t)fx * VKEY_DEN + j * Q * ((ex - fx) / len)),
+                     (int32_t)((int64_t)fy * VKEY_DEN + j * Q * ((ey - fy) / len)),
+                     (int32_t)((int64_t)fz * VKEY_DEN + j * Q * ((ez - fz) / len)));
 }
 
 static inline int floor840(int32_t x) { return x >= 0 ? x / VKEY_DEN : -((-x + VKEY_DEN - 1) / VKEY_DEN); }
@@ -204,13 +159,12 @@ static vkey place_half(sampler *s, int32_t hx, int32_t hy, int32_t hz, vkey k)
             a[ax0]++;
             b[ax0]--;
         }
-        return place_nn(s, a[0], a[1], a[2], b[0], b[1], b[2], k);
+        return place_edge(s, a[0], a[1], a[2], b[0], b[1], b[2], k, 1);
     }
     if (nodd == 0) { /* the split octahedron's diagonal c -+ e_z (tetra) */
         if (!((p[0] + p[1] + p[2]) & 1))
             return k;
-        const int a[3] = {p[0], p[1], p[2] - 1}, b[3] = {p[0], p[1], p[2] + 1};
-        return place_edge(s, a, b, k, 2);
+        return place_edge(s, p[0], p[1], p[2] - 1, p[0], p[1], p[2] + 1, k, 2); /* c -+ e_z */
     }
     if (nodd == 3)
         return place_cube(s, k);

@@ -448,10 +448,9 @@ canon_corners(const uint32_t *c, size_t nt, const uint32_t *idmap, const uint32_
         if (rank)
             a = rank[a], b = rank[b], d = rank[d];
         bad |= (uint32_t)(a == b) | (uint32_t)(b == d) | (uint32_t)(a == d);
-        const int bmin = b < a && b < d, dmin = d < a && d < b;
-        const uint32_t t0 = bmin ? b : dmin ? d : a, t1 = bmin ? d : dmin ? a : b, t2 = bmin ? a : dmin ? b : d;
-        s[i][0] = t0, s[i][1] = t1, s[i][2] = t2;
-        cnt[t0 + 1]++;
+        s[i][0] = a, s[i][1] = b, s[i][2] = d;
+        tri_rotate_min(s[i]);
+        cnt[s[i][0] + 1]++;
     }
     return bad;
 }

@@ -268,9 +268,9 @@ static void march_both(mesher *exact, mesher *hold, const flip_list *fl)
     mesh_delta_free(&dh);
 }
 
-/* Nudge the observed values of block b's points whose local coordinates lie in [l0, l1] on
- * every axis (x in [x0, x1]) away from zero by one, except those within 2 of zero (no
- * occupancy flips), and note each; returns how many moved. */
+/* Nudge the observed values of block b's points whose local coordinates lie in [lo, hi] on
+ * every axis away from zero by one, except those within 2 of zero (no occupancy flips) and
+ * the saturated ones, and note each; returns how many moved. */
 static int nudge(grid_t *g, const int b[3], const int lo[3], const int hi[3], flip_list *fl)
 {
     grid_block *k = (grid_block *)grid_find_block(g, b[0], b[1], b[2]);
