@@ -451,8 +451,8 @@ int mesher_march(mesher *m, mesh_delta *out)
         block_set_remove(&m->held, m->order[i]);
         if (!held || held->nv != fresh.nv || held->nt != fresh.nt)
             m->st.blocks_resized++;
-        mesh copy;
-        if (mesh_copy(&copy, &fresh)) {
+        mesh copy; /* the delta's: the store's arrays, shared (neither changes them) */
+        if (mesh_share(&copy, &fresh)) {
             mesh_free(&fresh);
             free(rank);
             err = -1;

@@ -1,5 +1,6 @@
 #include "mesh/mesh.h"
 #include "mesh/radix_sort.h"
+#include <stdatomic.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -378,10 +379,35 @@ int mesh_copy(mesh *out, const mesh *in)
     return 0;
 }
 
+struct mesh_share {
+    atomic_uint holders;
+};
+
+int mesh_share(mesh *out, mesh *in)
+{
+    memset(out, 0, sizeof *out);
+    if (!in->v && !in->t) /* an empty mesh: nothing to share */
+        return 0;
+    if (!in->share) {
+        struct mesh_share *sh = malloc(sizeof *sh);
+        if (!sh)
+            return -1;
+        atomic_init(&sh->holders, 1);
+        in->share = sh;
+    }
+    atomic_fetch_add_explicit(&in->share->holders, 1, memory_order_relaxed);
+    *out = *in;
+    return 0;
+}
+
 void mesh_free(mesh *m)
 {
-    free(m->v);
-    free(m->t);
+    /* the last holder frees (acq_rel: every holder's reads come before the free) */
+    if (!m->share || atomic_fetch_sub_explicit(&m->share->holders, 1, memory_order_acq_rel) == 1) {
+        free(m->v);
+        free(m->t);
+        free(m->share);
+    }
     memset(m, 0, sizeof *m);
 }
 

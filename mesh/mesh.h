@@ -61,11 +61,16 @@ int soup_push(tri_soup *s, vkey a, vkey b, vkey c); /* 0, or -1 on OOM */
 void soup_clear(tri_soup *s);
 void soup_free(tri_soup *s);
 
+struct mesh_share;
 typedef struct mesh {
     vkey *v;
     uint32_t nv;
     uint32_t (*t)[3];
     uint32_t nt;
+    /* NULL: v and t are this mesh's own. Else (mesh_share) they are shared, read-only, by
+     * every mesh made from this one, and freed with the last of them (on any thread). A
+     * mesh is moved by copying the struct and zeroing the source, as before. */
+    struct mesh_share *share;
 } mesh;
 
 /* Canonical mesh from a soup (welds equal keys; degenerate triangles, i.e. with a repeated
@@ -79,6 +84,10 @@ int mesh_canonicalize(mesh *m);
 /* Canonical union of n meshes (welded by key). */
 int mesh_merge(mesh *out, const mesh *const *parts, size_t n);
 int mesh_copy(mesh *out, const mesh *in);
+/* out = in without copying the arrays: both hold them, read-only, until each is freed
+ * (mesh_free drops a holder; the last frees the arrays). Neither may be changed in place
+ * afterwards. 0, or -1 out of memory (out is then empty, in unchanged). */
+int mesh_share(mesh *out, mesh *in);
 void mesh_free(mesh *m);
 bool mesh_equal(const mesh *a, const mesh *b);
 /* Whether canonical b is canonical a with its vertices moved by at most tol key units on

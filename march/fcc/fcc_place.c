@@ -148,7 +148,7 @@ static vkey place_cube(sampler *s, vkey k)
 /* The placed key of the centre at half-unit coordinates h (key k = h * VKEY_DEN / 2): the
  * element's kind from the parities of h - two odd: an nn edge's midpoint; none: a lattice
  * point (odd: a split diagonal's centre); three: a unit cube's centre. */
-static vkey place_half(sampler *s, int32_t hx, int32_t hy, int32_t hz, vkey k)
+static inline __attribute__((always_inline)) vkey place_half(sampler *s, int32_t hx, int32_t hy, int32_t hz, vkey k)
 {
     const int odd[3] = {hx & 1, hy & 1, hz & 1}, nodd = odd[0] + odd[1] + odd[2];
     const int p[3] = {(int)(hx >> 1), (int)(hy >> 1), (int)(hz >> 1)}; /* floor (two's complement) */
@@ -188,12 +188,13 @@ vkey fcc_place_key(const grid_t *g, vkey k)
     return place(&s, k);
 }
 
-vkey fcc_place_one(fcc_sampler *s, vkey k) { return s->identity ? k : place(s, k); }
-
-vkey fcc_place_half(fcc_sampler *s, int32_t hx, int32_t hy, int32_t hz)
+void fcc_place_column(fcc_sampler *s, int32_t hx, int32_t hy, int32_t hz0, uint64_t m, vkey *out)
 {
-    const vkey k = vkey_make(hx * (VKEY_DEN / 2), hy * (VKEY_DEN / 2), hz * (VKEY_DEN / 2));
-    return s->identity ? k : place_half(s, hx, hy, hz, k);
+    for (; m; m &= m - 1) {
+        const int32_t hz = hz0 + __builtin_ctzll(m);
+        const vkey k = vkey_make(hx * (VKEY_DEN / 2), hy * (VKEY_DEN / 2), hz * (VKEY_DEN / 2));
+        *out++ = s->identity ? k : place_half(s, hx, hy, hz, k);
+    }
 }
 
 void fcc_place(const grid_t *g, tri_soup *s, size_t from)

@@ -35,10 +35,10 @@ typedef struct fcc_sampler {
     struct fcc_sampler_way { const grid_block *b; int bx, by, bz, valid; } c[FCC_SAMPLER_WAYS];
 } fcc_sampler;
 void fcc_sampler_init(fcc_sampler *s, const grid_t *g);
-/* The placed key of one centre key. */
-vkey fcc_place_one(fcc_sampler *s, vkey k);
-/* The same for the centre at half-unit coordinates h (key h * VKEY_DEN / 2), without divisions. */
-vkey fcc_place_half(fcc_sampler *s, int32_t hx, int32_t hy, int32_t hz);
+/* The placed keys of the centres at half-unit coordinates (hx, hy, hz0 + i) (centre key
+ * h * VKEY_DEN / 2) for every set bit i of m, in increasing i, into out (popcount(m) keys):
+ * one call a column word of the weld's masks. */
+void fcc_place_column(fcc_sampler *s, int32_t hx, int32_t hy, int32_t hz0, uint64_t m, vkey *out);
 
 /* Place the vertices of triangles [from, s->n) of s. */
 void fcc_place(const grid_t *g, tri_soup *s, size_t from);

@@ -142,9 +142,10 @@ static void place_words(fcc_sampler *sm, const half_box *hb, const uint64_t *mas
                 const int32_t kx = x * (VKEY_DEN / 2), ky = y * (VKEY_DEN / 2);
                 for (uint64_t m = mask[w]; m; m &= m - 1)
                     v[id++ - first] = vkey_make(kx, ky, (int32_t)(z0 + __builtin_ctzll(m)) * (VKEY_DEN / 2));
-            } else
-                for (uint64_t m = mask[w]; m; m &= m - 1)
-                    v[id++ - first] = fcc_place_half(sm, x, y, (int32_t)(z0 + __builtin_ctzll(m)));
+            } else {
+                fcc_place_column(sm, x, y, (int32_t)z0, mask[w], v + (id - first));
+                id += (uint32_t)popc64(mask[w]);
+            }
         }
 }
 

@@ -412,7 +412,7 @@ static void test_malformed_payloads(void **state)
     /* one good block: a triangle */
     vkey v[3] = {{0, 0, 0}, {0, 420, 0}, {420, 0, 0}};
     uint32_t t[1][3] = {{0, 1, 2}};
-    mesh tri = {v, 3, t, 1};
+    mesh tri = {.v = v, .nv = 3, .t = t, .nt = 1};
     proto_buf rec = {0}, good = {0}, other = {0};
     assert_int_equal(proto_block_encode(&rec, 1, 5, &tri, PROTO_CODING_RAW), 0);
     assert_int_equal(broker_block_payload(&good, 7, 1, rec.p, rec.n), 0);

@@ -106,6 +106,9 @@ static void h_step(harness *h)
         const mesh *held = mesh_store_find(h->client, u->id, NULL);
         mesh empty = {0};
         assert_false(mesh_equal(held ? held : &empty, &u->m)); /* a real change */
+        /* the delta holds the mesher's own arrays, not a copy (mesh_share) */
+        const mesh *mine = mesh_store_find(mesher_store(h->m), u->id, NULL);
+        assert_ptr_equal(mine ? mine->v : NULL, u->m.v);
     }
     int changed = mesh_store_apply(h->client, &h->d);
     assert_int_equal(changed, (int)h->d.n);

@@ -8,6 +8,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <cmocka.h>
+#include <pthread.h>
 #include "mesh/mesh.h"
 #include "mesh/mesh_topology.h"
 
@@ -189,6 +190,92 @@ static void topo_of(const tri_soup *s, mesh_topology *t)
     mesh_free(&m);
 }
 
+/* A tetrahedron's canonical mesh, 4 vertices and 4 triangles, offset by o key units. */
+static void small_mesh(mesh *m, int32_t o)
+{
+    tri_soup s = {0};
+    tetra_at(&s, o, 0, 0, 1);
+    assert_int_equal(mesh_from_soup(m, &s), 0);
+    soup_free(&s);
+    assert_int_equal(m->nt, 4);
+}
+
+/* Sharing: every holder reads the arrays until it is freed, whatever the order; the last
+ * frees them (ASan: a use after free or a leak fails this); an empty mesh shares nothing;
+ * a mesh copied from a shared one is its own. */
+static void test_share_holders(void **unused)
+{
+    (void)unused;
+    mesh ref, a, b, c, d;
+    small_mesh(&ref, 0);
+    for (int order = 0; order < 6; order++) {
+        small_mesh(&a, 0);
+        assert_int_equal(mesh_share(&b, &a), 0);
+        assert_int_equal(mesh_share(&c, &b), 0); /* from a holder that is itself shared */
+        assert_ptr_equal(a.v, b.v);
+        assert_ptr_equal(b.t, c.t);
+        assert_non_null(a.share);
+        mesh *h[3] = {&a, &b, &c};
+        const int perm[6][3] = {{0, 1, 2}, {0, 2, 1}, {1, 0, 2}, {1, 2, 0}, {2, 0, 1}, {2, 1, 0}};
+        for (int k = 0; k < 3; k++) {
+            for (int j = k; j < 3; j++) /* every holder still alive reads the same mesh */
+                assert_true(mesh_equal(h[perm[order][j]], &ref));
+            mesh_free(h[perm[order][k]]);
+            assert_null(h[perm[order][k]]->v);
+        }
+    }
+    /* a copy of a shared mesh owns its arrays: freeing it leaves the holders alone */
+    small_mesh(&a, 0);
+    assert_int_equal(mesh_share(&b, &a), 0);
+    assert_int_equal(mesh_copy(&d, &b), 0);
+    assert_null(d.share);
+    assert_ptr_not_equal(d.v, a.v);
+    mesh_free(&d);
+    mesh_free(&a);
+    assert_true(mesh_equal(&b, &ref));
+    mesh_free(&b);
+    mesh empty = {0};
+    assert_int_equal(mesh_share(&a, &empty), 0);
+    assert_null(a.v);
+    assert_null(empty.share);
+    mesh_free(&a);
+    mesh_free(&ref);
+}
+
+#define SHARE_ROUNDS 2000
+static mesh share_m[SHARE_ROUNDS][2];
+static volatile uint64_t share_sum[2];
+static void *free_one_side(void *p)
+{
+    const int side = (int)(intptr_t)p;
+    for (int i = 0; i < SHARE_ROUNDS; i++) {
+        uint64_t sum = 0; /* read before freeing: the other side may free at the same time */
+        for (uint32_t k = 0; k < share_m[i][side].nv; k++)
+            sum += (uint64_t)(uint32_t)share_m[i][side].v[k].x;
+        share_sum[side] += sum;
+        mesh_free(&share_m[i][side]);
+    }
+    return NULL;
+}
+
+/* Two threads dropping the two holders of each mesh at once (as the worker and the network
+ * thread do): each mesh freed exactly once (ASan: no double free, no leak). */
+static void test_share_threads(void **unused)
+{
+    (void)unused;
+    for (int i = 0; i < SHARE_ROUNDS; i++) {
+        small_mesh(&share_m[i][0], i);
+        assert_int_equal(mesh_share(&share_m[i][1], &share_m[i][0]), 0);
+    }
+    pthread_t t;
+    assert_int_equal(pthread_create(&t, NULL, free_one_side, (void *)(intptr_t)1), 0);
+    free_one_side((void *)(intptr_t)0);
+    assert_int_equal(pthread_join(t, NULL), 0);
+    assert_true(share_sum[0] == share_sum[1]); /* both sides read the same keys */
+    for (int i = 0; i < SHARE_ROUNDS; i++)
+        assert_null(share_m[i][0].v);
+}
+
 static void test_topology_pinches(void **unused)
 {
     (void)unused;
@@ -230,6 +317,8 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_topology_pinches),
+        cmocka_unit_test(test_share_holders),
+        cmocka_unit_test(test_share_threads),
         cmocka_unit_test(test_narrow),
         cmocka_unit_test(test_block_sized),
         cmocka_unit_test(test_common_step),

@@ -843,7 +843,7 @@ static void test_delta_vertex_checks(void **st)
             v[1] = v[2], v[2] = t;
         }
         uint32_t t[1][3] = {{0, 1, 2}};
-        mesh m = {v, 3, t, 1}, out;
+        mesh m = {.v = v, .nv = 3, .t = t, .nt = 1}, out;
         proto_buf b = {0};
         assert_int_equal(proto_block_encode(&b, 7, 1, &m, PROTO_CODING_DELTA), 0);
         assert_int_equal(le_get16(b.p + 36), 2);
@@ -864,7 +864,7 @@ static void test_encoder_refusals(void **st)
     proto_buf b = {0};
     vkey v[3] = {{0, 0, 0}, {0, 840, 0}, {840, 0, 0}};
     uint32_t t[1][3] = {{0, 2, 1}};
-    mesh m = {v, 3, t, 1};
+    mesh m = {.v = v, .nv = 3, .t = t, .nt = 1};
     assert_int_equal(proto_block_encode(&b, 1, 1, &m, PROTO_CODING_RAW), 0);
     /* the same keys written with denominator 2 and doubled local coordinates: not canonical */
     assert_int_equal(le_get16(b.p + 36), 1);

@@ -405,10 +405,10 @@ static void near_rules(void **st)
     /* canonical: O Z Y X sorted by key; triangles (O,X,Y) and (O,Y,Z) */
     vkey v[4] = {{0, 0, 0}, {0, 0, 840}, {0, 840, 0}, {5, 0, 420}};
     uint32_t t[2][3] = {{0, 2, 1}, {0, 3, 2}};
-    mesh a = {v, 4, t, 2};
+    mesh a = {.v = v, .nv = 4, .t = t, .nt = 2};
     vkey w[4];
     memcpy(w, v, sizeof w);
-    mesh b = {w, 4, t, 2};
+    mesh b = {.v = w, .nv = 4, .t = t, .nt = 2};
     assert_int_equal(mesh_near(&a, &b, 0), 1);
     w[2].y += 42;
     assert_int_equal(mesh_near(&a, &b, 42), 1);
@@ -416,12 +416,12 @@ static void near_rules(void **st)
     /* X moves to x = -5 and comes first in sorted order: X O Z Y, the same triangles renamed */
     vkey x[4] = {{-5, 0, 420}, {0, 0, 0}, {0, 0, 840}, {0, 840, 0}};
     uint32_t y[2][3] = {{0, 3, 1}, {1, 3, 2}};
-    mesh c = {x, 4, y, 2};
+    mesh c = {.v = x, .nv = 4, .t = y, .nt = 2};
     assert_int_equal(mesh_near(&a, &c, 10), 1);
     assert_int_equal(mesh_near(&a, &c, 9), 0);
     /* the same pairing, the second triangle (O,Y,X) instead of (O,Y,Z): differs in its last index */
     uint32_t y2[2][3] = {{0, 3, 1}, {1, 3, 0}};
-    mesh c2 = {x, 4, y2, 2};
+    mesh c2 = {.v = x, .nv = 4, .t = y2, .nt = 2};
     assert_int_equal(mesh_near(&a, &c2, 10), 0);
     /* the same through a given pairing (the mesher's, through the lattice elements): c's
      * X O Z Y are a's 3 0 1 2; a pairing that is not one-to-one, out of range, or pairs the
@@ -438,7 +438,7 @@ static void near_rules(void **st)
     assert_int_equal(mesh_near_paired(&a, &b, 41, id), 0);
     /* the same vertices, one triangle turned over */
     uint32_t z[2][3] = {{0, 1, 2}, {0, 3, 2}};
-    mesh e = {v, 4, z, 2};
+    mesh e = {.v = v, .nv = 4, .t = z, .nt = 2};
     assert_int_equal(mesh_near(&a, &e, 1000), 0);
     mesh empty = {0};
     assert_int_equal(mesh_near(&empty, &empty, 0), 1);
