@@ -47,6 +47,7 @@ typedef struct daemon_counters {
     atomic_uint_fast64_t frames_settled;   /* frames whose delta (if any) was posted */
     atomic_uint_fast64_t worker_seq;       /* mesher seq after the last march */
     atomic_uint_fast64_t blocks_held;      /* blocks held back (small moves) after the last march */
+    atomic_uint_fast64_t blocks_unheld;    /* small moves published anyway (a publishing neighbour shares a moved vertex), total */
     atomic_uint_fast64_t flushes;          /* idle flushes of the held blocks */
     atomic_int sources_running;
 } daemon_counters;

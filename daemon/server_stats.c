@@ -52,6 +52,7 @@ void srv_fill_stats(void *ud, proto_stats *st)
     stat_u(st, "frames_settled", atomic_load(&d->c.frames_settled));
     stat_u(st, "worker_seq", atomic_load(&d->c.worker_seq));
     stat_u(st, "blocks_held", atomic_load(&d->c.blocks_held));
+    stat_u(st, "blocks_unheld", atomic_load(&d->c.blocks_unheld));
     stat_u(st, "flushes", atomic_load(&d->c.flushes));
     stat_u(st, "deltas", atomic_load(&d->c.deltas));
     stat_u(st, "clients", (uint64_t)s->nsess);

@@ -76,6 +76,7 @@ static void march_and_post(fccmeshd *d, uint64_t t_in, int flush)
     atomic_fetch_add(&d->c.dirty_blocks, dirty);
     atomic_store(&d->c.worker_seq, mesher_seq(d->mesher));
     atomic_store(&d->c.blocks_held, mesher_held_count(d->mesher));
+    atomic_store(&d->c.blocks_unheld, mesher_get_stats(d->mesher)->blocks_unheld);
     if (delta.n == 0) {
         mesh_delta_free(&delta);
         return;

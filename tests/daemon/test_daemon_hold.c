@@ -43,6 +43,12 @@ static void run(const char *hold, int expect_flush)
         fail_msg("no flush: nothing was held back");
     if (!expect_flush)
         assert_int_equal(flushes, 0);
+    /* released holds are re-marches too; with nothing held none is released */
+    const int64_t unheld = tclient_stat(&c, "blocks_unheld");
+    assert_true(unheld >= 0 && unheld <= tclient_stat(&c, "dirty_blocks"));
+    if (!expect_flush)
+        assert_int_equal(unheld, 0);
+    print_message("hold %s: %lld flushes, %lld holds released\n", hold, (long long)flushes, (long long)unheld);
     mesh got = {0};
     assert_int_equal(tclient_mesh(&c, &got), 0);
     assert_true(got.nt > 100);
