@@ -139,3 +139,15 @@ size_t block_set_take_sorted(block_set *s, block_id *out, size_t max)
 }
 
 size_t block_set_bytes(const block_set *s) { return s->cap * sizeof *s->slot; }
+
+int block_set_next(const block_set *s, size_t *pos, block_id *id)
+{
+    for (size_t i = *pos; i < s->cap; i++)
+        if (s->slot[i]) {
+            *id = s->slot[i] - 1;
+            *pos = i + 1;
+            return 1;
+        }
+    *pos = s->cap;
+    return 0;
+}

@@ -18,6 +18,9 @@ int block_set_has(const block_set *s, block_id id);
 int block_set_remove(block_set *s, block_id id);     /* 1 removed, 0 absent */
 void block_set_clear(block_set *s);
 void block_set_free(block_set *s);
+/* Walk the ids in slot order without removing them: start with *pos = 0; 1 and the next id
+ * while there is one, then 0. The set must not change during the walk. */
+int block_set_next(const block_set *s, size_t *pos, block_id *id);
 /* Remove and return up to max ids, smallest first, into out (sorted ascending). */
 size_t block_set_take_sorted(block_set *s, block_id *out, size_t max);
 size_t block_set_bytes(const block_set *s);

@@ -313,10 +313,10 @@ static int dirty_held_neighbours(mesher *m)
         return 0;
     for (int again = 1; again;) {
         again = 0;
-        for (size_t s = 0; s < m->held.cap; s++) {
-            if (!m->held.slot[s] || block_set_has(&m->dirty, m->held.slot[s] - 1))
+        block_id id;
+        for (size_t pos = 0; block_set_next(&m->held, &pos, &id);) {
+            if (block_set_has(&m->dirty, id))
                 continue;
-            const block_id id = m->held.slot[s] - 1;
             int b[3];
             block_id_unpack(id, b);
             for (int k = 0; k < 27; k++)

@@ -4,8 +4,10 @@
 #include <setjmp.h>
 #include <stdint.h>
 #include <stdlib.h>
+#include <string.h>
 #include <cmocka.h>
 #include "grid/grid.h"
+#include "grid/block_set.h"
 
 static void test_block_id_roundtrip(void **st)
 {
@@ -138,10 +140,63 @@ static void test_occupancy_bits(void **st)
     }
 }
 
+
+/* block_set against a plain array: adds, removes, the walk (every id once, nothing removed),
+ * then take_sorted (ascending, the set emptied). */
+static void test_block_set_walk(void **unused)
+{
+    (void)unused;
+    enum { N = 3000 };
+    static uint8_t in[N];
+    memset(in, 0, sizeof in);
+    block_set s = {0};
+    uint64_t r = 12345;
+    for (int i = 0; i < 4 * N; i++) {
+        r = r * 6364136223846793005u + 1442695040888963407u;
+        const unsigned k = (unsigned)(r >> 33) % N;
+        const block_id id = (block_id)k * 7919u + 3u;
+        if ((r >> 20) & 3) {
+            assert_int_equal(block_set_add(&s, id), !in[k]);
+            in[k] = 1;
+        } else {
+            assert_int_equal(block_set_remove(&s, id), in[k]);
+            in[k] = 0;
+        }
+    }
+    size_t want = 0;
+    for (int k = 0; k < N; k++)
+        want += in[k];
+    assert_int_equal(s.n, want);
+    static uint8_t seen[N];
+    memset(seen, 0, sizeof seen);
+    size_t pos = 0, got = 0;
+    block_id id;
+    while (block_set_next(&s, &pos, &id)) {
+        assert_int_equal((id - 3u) % 7919u, 0);
+        const unsigned k = (unsigned)((id - 3u) / 7919u);
+        assert_true(k < N && in[k] && !seen[k]);
+        seen[k] = 1;
+        got++;
+    }
+    assert_int_equal(got, want);
+    assert_int_equal(block_set_next(&s, &pos, &id), 0); /* stays at the end */
+    assert_int_equal(s.n, want);                        /* the walk removed nothing */
+    block_id *out = malloc(want * sizeof *out);
+    assert_int_equal(block_set_take_sorted(&s, out, want), want);
+    for (size_t i = 1; i < want; i++)
+        assert_true(out[i - 1] < out[i]);
+    assert_int_equal(s.n, 0);
+    pos = 0;
+    assert_int_equal(block_set_next(&s, &pos, &id), 0);
+    free(out);
+    block_set_free(&s);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_block_id_roundtrip),
+        cmocka_unit_test(test_block_set_walk),
         cmocka_unit_test(test_flips_and_parity),
         cmocka_unit_test(test_gather_matches_get),
         cmocka_unit_test(test_occupancy_bits),
