@@ -427,7 +427,8 @@ int mesher_march(mesher *m, mesh_delta *out)
         m->st.cells.cells += j->st.cells;
         m->st.cells.unmapped += j->st.unmapped;
         m->st.cells.nonmanifold += j->st.nonmanifold;
-        mesh fresh = j->m;
+        mesh fresh = j->m; /* moved: the job keeps nothing */
+        memset(&j->m, 0, sizeof j->m);
         uint32_t *rank = j->rank;
         j->rank = NULL;
         const mesh *held = mesh_store_find(m->store, m->order[i], NULL);

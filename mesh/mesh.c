@@ -308,6 +308,14 @@ int mesh_canonicalize(mesh *m)
         mesh_free(m);
         return 0;
     }
+    if (m->share) { /* its arrays are others' too: work on an own copy */
+        mesh own;
+        const int r = mesh_copy(&own, m);
+        mesh_free(m);
+        if (r)
+            return -1;
+        *m = own;
+    }
     size_t n = m->nv > m->nt ? m->nv : m->nt;
     radix_pair *p = malloc(n * sizeof *p), *tmp = malloc(n * sizeof *tmp);
     uint32_t *vid = malloc(m->nv * sizeof *vid);
@@ -317,6 +325,7 @@ int mesh_canonicalize(mesh *m)
         free(tmp);
         free(vid);
         free(v);
+        mesh_free(m); /* as the header says: freed on -1 */
         return -1;
     }
     radix_pair *sorted = sort_keys(m->v, m->nv, p, tmp, v);
@@ -385,6 +394,8 @@ struct mesh_share {
 
 int mesh_share(mesh *out, mesh *in)
 {
+    if (out == in)
+        return -1;
     memset(out, 0, sizeof *out);
     if (!in->v && !in->t) /* an empty mesh: nothing to share */
         return 0;

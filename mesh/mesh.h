@@ -86,7 +86,8 @@ int mesh_merge(mesh *out, const mesh *const *parts, size_t n);
 int mesh_copy(mesh *out, const mesh *in);
 /* out = in without copying the arrays: both hold them, read-only, until each is freed
  * (mesh_free drops a holder; the last frees the arrays). Neither may be changed in place
- * afterwards. 0, or -1 out of memory (out is then empty, in unchanged). */
+ * afterwards (mesh_canonicalize first copies a shared mesh). 0, -1 out of memory
+ * (out is then empty, in unchanged), or -1 for out == in (nothing changes). */
 int mesh_share(mesh *out, mesh *in);
 void mesh_free(mesh *m);
 bool mesh_equal(const mesh *a, const mesh *b);

@@ -234,6 +234,17 @@ static void test_share_holders(void **unused)
     mesh_free(&a);
     assert_true(mesh_equal(&b, &ref));
     mesh_free(&b);
+    /* canonicalising one holder leaves the other's arrays alone */
+    small_mesh(&a, 0);
+    assert_int_equal(mesh_share(&b, &a), 0);
+    assert_int_equal(mesh_canonicalize(&a), 0);
+    assert_null(a.share);
+    assert_true(mesh_equal(&a, &ref));
+    mesh_free(&a);
+    assert_true(mesh_equal(&b, &ref));
+    assert_int_equal(mesh_share(&b, &b), -1); /* itself: refused, unchanged */
+    assert_true(mesh_equal(&b, &ref));
+    mesh_free(&b);
     mesh empty = {0};
     assert_int_equal(mesh_share(&a, &empty), 0);
     assert_null(a.v);
