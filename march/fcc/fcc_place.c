@@ -79,27 +79,25 @@ static inline int32_t clampi(int64_t x, int64_t lo, int64_t hi) { return (int32_
 /* The crossing on the edge a-b, whose every component of b - a is 0 or +-len (len 1: a
  * nearest-neighbour edge; 2: the split octahedron's diagonal), in 1/FCC_PLACE_STEPS-unit
  * steps from the occupied end, clamped 1/20 of the edge away from either end. The ends come
- * as scalars and are read from one block when they share it (mostly). Inlined with len a
- * constant. */
+ * as scalars and are read from one block when they share it (mostly); k is the key of the
+ * edge's midpoint (its centre, which the march emitted). Inlined with len a constant. */
 static inline __attribute__((always_inline)) vkey place_edge(sampler *s, int ax, int ay, int az, int bx, int by,
                                                              int bz, vkey k, const int len)
 {
-    const int kax = bdiv(ax), kay = bdiv(ay), kaz = bdiv(az);
-    const grid_block *ka = block_at(s, kax, kay, kaz);
-    const grid_block *kb = kax == bdiv(bx) && kay == bdiv(by) && kaz == bdiv(bz) ? ka : block_at(s, bdiv(bx), bdiv(by), bdiv(bz));
+    const grid_block *ka = block_at(s, bdiv(ax), bdiv(ay), bdiv(az));
+    /* the same block when the coordinates agree above the block bits (two's complement) */
+    const grid_block *kb = (unsigned)((ax ^ bx) | (ay ^ by) | (az ^ bz)) < GRID_B ? ka : block_at(s, bdiv(bx), bdiv(by), bdiv(bz));
     int va = 0, vb = 0, oa, ob;
     const int ca = sample_in(s, ka, ax, ay, az, &va, &oa), cb = sample_in(s, kb, bx, by, bz, &vb, &ob);
     if (ca == cb)
         return k; /* not a crossed edge: leave (cannot happen for a march vertex) */
     const int n = FCC_PLACE_STEPS * len; /* steps along the edge */
-    const int64_t j = clampi(round_away(fraction(ca, va, oa, vb, ob) * n), n / 20, n - n / 20);
+    const int32_t j = clampi(round_away(fraction(ca, va, oa, vb, ob) * n), n / 20, n - n / 20);
     /* from the occupied end f towards the other end e: f * VKEY_DEN + j * Q * (e - f) / len
-     * per axis (the step per axis is exact) */
-    const int fx = ca ? ax : bx, fy = ca ? ay : by, fz = ca ? az : bz;
-    const int ex = ca ? bx : ax, ey = ca ? by : ay, ez = ca ? bz : az;
-    return vkey_make((int32_t)((int64_t)fx * VKEY_DEN + j * Q * ((ex - fx) / len)),
-                     (int32_t)((int64_t)fy * VKEY_DEN + j * Q * ((ey - fy) / len)),
-                     (int32_t)((int64_t)fz * VKEY_DEN + j * Q * ((ez - fz) / len)));
+     * per axis, i.e. from the midpoint k: k + (j - n / 2) * Q * (e - f) / len (the step per
+     * axis is exact; e - f = +-(b - a)) */
+    const int32_t st = (ca ? j - n / 2 : n / 2 - j) * Q;
+    return vkey_make(k.x + st * ((bx - ax) / len), k.y + st * ((by - ay) / len), k.z + st * ((bz - az) / len));
 }
 
 static inline int floor840(int32_t x) { return x >= 0 ? x / VKEY_DEN : -((-x + VKEY_DEN - 1) / VKEY_DEN); }
