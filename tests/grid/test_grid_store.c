@@ -140,7 +140,6 @@ static void test_occupancy_bits(void **st)
     }
 }
 
-
 /* block_set against a plain array: adds, removes, the walk (every id once, nothing removed),
  * then take_sorted (ascending, the set emptied). */
 static void test_block_set_walk(void **unused)
