@@ -250,22 +250,23 @@ int mesher_note_flips(mesher *m, const flip_list *f)
     struct { int32_t b[3]; uint32_t set; } slot[64];
     uint64_t used = 0;
     /* A run of flips in one x row of one block (what a raster-order update gives) reaches the
-     * union of its flips' neighbour sets: with y and z fixed, the union of their x codes, and
-     * the lowest and highest x of the run carry it. */
+     * union of its flips' neighbour sets: with y and z fixed, the union of their x codes. */
     for (size_t i = 0; i < f->n && !err;) {
         const ipt3 p = f->p[i];
         const int32_t bx = block_of(p.x);
-        int32_t lo = p.x, hi = p.x;
+        unsigned xc = code[p.x & (GRID_B - 1)];
+        uint64_t yz, qyz; /* y and z compared as one word */
+        memcpy(&yz, &f->p[i].y, sizeof yz);
         size_t j = i + 1;
-        while (j < f->n && f->p[j].y == p.y && f->p[j].z == p.z && block_of(f->p[j].x) == bx) {
-            lo = f->p[j].x < lo ? f->p[j].x : lo;
-            hi = f->p[j].x > hi ? f->p[j].x : hi;
-            j++;
+        for (; j < f->n; j++) {
+            memcpy(&qyz, &f->p[j].y, sizeof qyz);
+            if (qyz != yz || block_of(f->p[j].x) != bx)
+                break;
+            xc |= code[f->p[j].x & (GRID_B - 1)];
         }
         i = j;
         const int32_t by = block_of(p.y), bz = block_of(p.z);
-        const uint32_t set = NEIGH[(code[lo & (GRID_B - 1)] | code[hi & (GRID_B - 1)]) | code[p.y & (GRID_B - 1)] << 2 |
-                                   code[p.z & (GRID_B - 1)] << 4];
+        const uint32_t set = NEIGH[xc | code[p.y & (GRID_B - 1)] << 2 | code[p.z & (GRID_B - 1)] << 4];
         const unsigned k = (unsigned)(bx & 3) | (unsigned)(by & 3) << 2 | (unsigned)(bz & 3) << 4;
         if (!(used >> k & 1) || slot[k].b[0] != bx || slot[k].b[1] != by || slot[k].b[2] != bz) {
             if (used >> k & 1) /* another block leaves the slot: its neighbours are marked */
