@@ -166,7 +166,8 @@ static void clear_bits(uint64_t *mask, uint64_t *summ, size_t nsumm)
 }
 
 /* Pass 2 (the march did pass 1: the bits of every corner): out gets the vertices (centre
- * order, placed); the bits stay set for pass 3 (weld_end clears them). */
+ * order, placed); the bits stay set for pass 3 (weld_end clears them). Returns 1 instead of 0
+ * when the keys are the centres themselves (no placement), which centre order sorts. */
 static int weld_vertices(const grid_t *g, const half_box *hb, march_scratch *sc, mesh *out)
 {
     const size_t nsumm = (size_t)((hb->nwords + 63) >> 6);
@@ -179,7 +180,7 @@ static int weld_vertices(const grid_t *g, const half_box *hb, march_scratch *sc,
     fcc_sampler_init(&sm, g);
     place_words(&sm, hb, sc->mask, sc->summ, nsumm, (uint64_t)hb->nwords, out->v, idmap, 0);
     out->nv = nv;
-    return 0;
+    return sm.identity;
 }
 
 /* Pass 3: every corner of the march as its vertex id, in march order, into t. */
@@ -205,7 +206,7 @@ static void weld_end(const half_box *hb, march_scratch *sc)
  * the touched bits are cleared. */
 static int weld(const grid_t *g, const half_box *hb, march_scratch *sc, mesh *out)
 {
-    int r = weld_vertices(g, hb, sc, out);
+    int r = weld_vertices(g, hb, sc, out) < 0 ? -1 : 0;
     if (!r && !(out->t = malloc(sc->lin.n * sizeof *out->t)))
         r = -1;
     if (!r) {
@@ -510,10 +511,11 @@ int fcc_march_box_canonical(const grid_t *g, const int lo[3], const int hi[3], f
         return r;
     /* every vertex of the weld is used by a corner; ids are unique per element */
     r = weld_vertices(g, &hb, sc, out);
-    if (!r && !(out->t = malloc(sc->lin.n * sizeof *out->t)))
+    const int centres = r == 1; /* the keys are the centres: already in key order */
+    if (r >= 0 && !(out->t = malloc(sc->lin.n * sizeof *out->t)))
         r = -1;
-    if (!r)
-        r = sort_vertices(sc, out);
+    else if (r >= 0)
+        r = centres ? 0 : sort_vertices(sc, out);
     if (!r)
         r = canon_triangles(sc, out);
     weld_end(&hb, sc);
