@@ -113,7 +113,21 @@ size_t block_set_take_sorted(block_set *s, block_id *out, size_t max)
         free(all);
     }
     if (k == s->n) {
-        block_set_clear(s);
+        /* emptied: a table far larger than what it held (a mark-all once, a few dirty
+         * blocks a frame since) is swapped for a small empty one, so that neither this scan
+         * nor the clear costs the grid's size every time. It keeps room for the k ids taken
+         * (4k slots), so adding them back (a caller that could not use them) never allocates. */
+        size_t nc = 64;
+        while (nc < 4 * k)
+            nc *= 2;
+        uint64_t *small = nc * 4 <= s->cap ? calloc(nc, sizeof *small) : NULL;
+        if (small) {
+            free(s->slot);
+            s->slot = small;
+            s->cap = nc;
+            s->n = 0;
+        } else
+            block_set_clear(s);
         return k;
     }
     /* rebuild without the taken ids */

@@ -187,6 +187,21 @@ static void test_block_set_walk(void **unused)
     assert_int_equal(s.n, 0);
     pos = 0;
     assert_int_equal(block_set_next(&s, &pos, &id), 0);
+    /* a table grown for thousands that now holds a few: emptying it leaves a small one (so a
+     * frame's take costs its few ids, not the largest set ever held), with room to put the
+     * taken ids back without growing */
+    for (size_t i = 0; i < want; i++)
+        assert_int_equal(block_set_add(&s, out[i]), 1);
+    const size_t big = s.cap;
+    for (size_t i = 5; i < want; i++)
+        assert_int_equal(block_set_remove(&s, out[i]), 1);
+    block_id few[5];
+    assert_int_equal(block_set_take_sorted(&s, few, 5), 5);
+    assert_true(s.cap < big && s.cap <= 64);
+    const size_t small = s.cap;
+    for (int i = 0; i < 5; i++)
+        assert_int_equal(block_set_add(&s, few[i]), 1);
+    assert_int_equal(s.cap, small);
     free(out);
     block_set_free(&s);
 }
