@@ -109,7 +109,7 @@ int grid_set(grid_t *g, int x, int y, int z, int8_t v, flip_list *flips);
 int grid_add(grid_t *g, int x, int y, int z, int delta, flip_list *flips);
 
 /* Blocks: lookup, create, dense iteration (index order is creation order). */
-static inline int grid_floor_div(int a) { return a >= 0 ? a >> GRID_B_LOG2 : -((-a + GRID_B - 1) >> GRID_B_LOG2); }
+static inline int grid_floor_div(int a) { return (int)((int64_t)a >> GRID_B_LOG2); } /* arithmetic shift: floor, two's complement */
 block_id block_id_pack(int bx, int by, int bz);
 void block_id_unpack(block_id id, int b[3]);
 const grid_block *grid_find_block(const grid_t *g, int bx, int by, int bz);

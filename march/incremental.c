@@ -212,8 +212,6 @@ static void march_one(void *arg, size_t i, int worker)
 
 static int mark(mesher *m, block_id id) { return block_set_add(&m->dirty, id) < 0 ? -1 : 0; }
 
-/* Block coordinate of position a: floor(a / GRID_B) (an arithmetic shift: two's complement) */
-static inline int32_t block_of(int32_t a) { return (int32_t)((int64_t)a >> GRID_B_LOG2); }
 
 /* Mark block b's neighbours in the 27-bit offset set (bit (dz+1)*9 + (dy+1)*3 + dx+1) dirty. */
 static int mark_set(mesher *m, const int32_t b[3], uint32_t set)
@@ -232,9 +230,9 @@ int mesher_note_flips(mesher *m, const flip_list *f)
     const int32_t r = m->ex->reach;
     if (r >= GRID_B) { /* beyond the adjacent blocks: every block of the range, flip by flip */
         for (size_t i = 0; i < f->n; i++)
-            for (int32_t z = block_of(f->p[i].z - r); z <= block_of(f->p[i].z + r); z++)
-                for (int32_t y = block_of(f->p[i].y - r); y <= block_of(f->p[i].y + r); y++)
-                    for (int32_t x = block_of(f->p[i].x - r); x <= block_of(f->p[i].x + r); x++)
+            for (int32_t z = grid_floor_div(f->p[i].z - r); z <= grid_floor_div(f->p[i].z + r); z++)
+                for (int32_t y = grid_floor_div(f->p[i].y - r); y <= grid_floor_div(f->p[i].y + r); y++)
+                    for (int32_t x = grid_floor_div(f->p[i].x - r); x <= grid_floor_div(f->p[i].x + r); x++)
                         if (mark(m, block_id_pack(x, y, z)))
                             return -1;
         return 0;
@@ -253,19 +251,19 @@ int mesher_note_flips(mesher *m, const flip_list *f)
      * union of its flips' neighbour sets: with y and z fixed, the union of their x codes. */
     for (size_t i = 0; i < f->n && !err;) {
         const ipt3 p = f->p[i];
-        const int32_t bx = block_of(p.x);
+        const int32_t bx = grid_floor_div(p.x);
         unsigned xc = code[p.x & (GRID_B - 1)];
         uint64_t yz, qyz; /* y and z compared as one word */
         memcpy(&yz, &f->p[i].y, sizeof yz);
         size_t j = i + 1;
         for (; j < f->n; j++) {
             memcpy(&qyz, &f->p[j].y, sizeof qyz);
-            if (qyz != yz || block_of(f->p[j].x) != bx)
+            if (qyz != yz || grid_floor_div(f->p[j].x) != bx)
                 break;
             xc |= code[f->p[j].x & (GRID_B - 1)];
         }
         i = j;
-        const int32_t by = block_of(p.y), bz = block_of(p.z);
+        const int32_t by = grid_floor_div(p.y), bz = grid_floor_div(p.z);
         const uint32_t set = NEIGH[xc | code[p.y & (GRID_B - 1)] << 2 | code[p.z & (GRID_B - 1)] << 4];
         const unsigned k = (unsigned)(bx & 3) | (unsigned)(by & 3) << 2 | (unsigned)(bz & 3) << 4;
         if (!(used >> k & 1) || slot[k].b[0] != bx || slot[k].b[1] != by || slot[k].b[2] != bz) {

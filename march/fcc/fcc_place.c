@@ -16,10 +16,6 @@ void fcc_sampler_init(fcc_sampler *s, const grid_t *g)
         s->c[i].valid = 0;
 }
 
-/* floor(a / GRID_B): an arithmetic shift (two's complement, as gcc and clang define >> on
- * negative values) */
-static inline int bdiv(int a) { return (int)((int64_t)a >> GRID_B_LOG2); }
-
 /* The block of block coordinates (bx, by, bz), NULL if missing, through a direct-mapped
  * cache of lookups (missing blocks too): placement reads the few blocks around a vertex over
  * and over. */
@@ -52,7 +48,7 @@ static inline int sample_in(const sampler *s, const grid_block *b, int x, int y,
 
 static int sample(sampler *s, int x, int y, int z, int *v, int *obs)
 {
-    return sample_in(s, block_at(s, bdiv(x), bdiv(y), bdiv(z)), x, y, z, v, obs);
+    return sample_in(s, block_at(s, grid_floor_div(x), grid_floor_div(y), grid_floor_div(z)), x, y, z, v, obs);
 }
 
 /* Where the surface crosses between two ends of other classes (ca: the first end's; v, o:
@@ -84,9 +80,9 @@ static inline int32_t clampi(int64_t x, int64_t lo, int64_t hi) { return (int32_
 static inline __attribute__((always_inline)) vkey place_edge(sampler *s, int ax, int ay, int az, int bx, int by,
                                                              int bz, vkey k, const int len)
 {
-    const grid_block *ka = block_at(s, bdiv(ax), bdiv(ay), bdiv(az));
+    const grid_block *ka = block_at(s, grid_floor_div(ax), grid_floor_div(ay), grid_floor_div(az));
     /* the same block when the coordinates agree above the block bits (two's complement) */
-    const grid_block *kb = (unsigned)((ax ^ bx) | (ay ^ by) | (az ^ bz)) < GRID_B ? ka : block_at(s, bdiv(bx), bdiv(by), bdiv(bz));
+    const grid_block *kb = (unsigned)((ax ^ bx) | (ay ^ by) | (az ^ bz)) < GRID_B ? ka : block_at(s, grid_floor_div(bx), grid_floor_div(by), grid_floor_div(bz));
     int va = 0, vb = 0, oa, ob;
     const int ca = sample_in(s, ka, ax, ay, az, &va, &oa), cb = sample_in(s, kb, bx, by, bz, &vb, &ob);
     if (ca == cb)
