@@ -48,6 +48,8 @@ static void run(const char *hold, int expect_flush)
     assert_true(unheld >= 0 && unheld <= tclient_stat(&c, "dirty_blocks"));
     if (!expect_flush)
         assert_int_equal(unheld, 0);
+    else if (!harness_sanitized() && unheld < 1) /* the moving scene releases dozens */
+        fail_msg("no hold released: the seam rule did not run or is not reported");
     print_message("hold %s: %lld flushes, %lld holds released\n", hold, (long long)flushes, (long long)unheld);
     mesh got = {0};
     assert_int_equal(tclient_mesh(&c, &got), 0);
