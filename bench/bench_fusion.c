@@ -14,6 +14,7 @@
 #include <string.h>
 #include <time.h>
 #include <sys/resource.h>
+#include "base/le.h"
 #include "bench/benchlib.h"
 #include "drivers/source.h"
 #include "grid/integrate.h"
@@ -29,6 +30,9 @@ static double cpu_s(void)
 
 typedef struct fusion_out {
     double integ, march, enc;  /* CPU seconds, total */
+    double dec;                /* CPU seconds a client spends decoding the stream into its store */
+    mesh_store *client;        /* that client's store */
+    int dec_failed;
     double snap_enc;           /* CPU seconds to encode the final snapshot */
     uint64_t bytes, sent, deltas, tris, snap;
     mesh final;
@@ -36,13 +40,42 @@ typedef struct fusion_out {
 
 static proto_coding coding = PROTO_CODING_MESHOPT; /* --coding */
 
+/* A client's decoding of one record into its store (diff records against what it holds). */
+static void client_apply(fusion_out *o, const proto_buf *b)
+{
+    uint64_t want = 0, have = 0;
+    const mesh *base = NULL;
+    if (!proto_block_base(b->p, b->n, &want) && want)
+        base = mesh_store_find(o->client, le_get64(b->p), &have);
+    block_id id;
+    uint64_t rev;
+    mesh m;
+    size_t used;
+    if (proto_block_decode_on(b->p, b->n, base, have, &id, &rev, &m, &used) ||
+        mesh_store_put(o->client, id, rev, &m) != 1) {
+        mesh_free(&m);
+        o->dec_failed = 1;
+    }
+}
+
+/* Every update coded (diff: against the mesh it replaces, as the daemon's live deltas), its
+ * bytes counted; the client's decoding timed apart (dec). */
 static int encode(const mesh_delta *d, proto_buf *b, fusion_out *o)
 {
     for (size_t k = 0; k < d->n; k++) {
+        const block_update *u = &d->u[k];
         b->n = 0;
-        if (proto_block_encode(b, d->u[k].id, d->u[k].revision, &d->u[k].m, coding))
+        double t0 = cpu_s();
+        if (coding == PROTO_CODING_DIFF ? proto_block_encode_diff(b, u->id, u->revision, &u->m, u->base_revision, &u->base)
+                                        : proto_block_encode(b, u->id, u->revision, &u->m, coding))
             return -1;
+        double t1 = cpu_s();
+        client_apply(o, b);
+        double t2 = cpu_s();
+        o->dec += t2 - t1;
+        o->enc -= t2 - t1; /* (the caller times the whole call as encoding) */
         o->bytes += b->n;
+        (void)t0;
     }
     o->sent += d->n;
     o->deltas += d->n ? 1 : 0;
@@ -77,6 +110,9 @@ static int run(const extractor *ex, const source *src, double s, bench_frame *fr
     mesh_delta d = {0};
     proto_buf b = {0};
     memset(o, 0, sizeof *o);
+    o->client = mesh_store_new();
+    if (!o->client)
+        return -1;
     char err[256];
     int rc = 0;
     /* FCCMESH_BENCH_FUSION_DUMP=FILE: per frame "hold frame integrate_ms march_ms encode_ms
@@ -136,13 +172,23 @@ static int run(const extractor *ex, const source *src, double s, bench_frame *fr
     o->snap_enc = cpu_s() - ts;
     if (!rc)
         rc = mesh_store_union(mesher_store(m), &o->final);
+    /* the client's store holds the mesher's mesh, block for block */
+    int client_same = !o->dec_failed && mesh_store_count(o->client) == mesh_store_count(mesher_store(m));
+    for (size_t i = 0; !rc && client_same && i < mesh_store_count(mesher_store(m)); i++) {
+        block_id id;
+        uint64_t rev, crev = 0;
+        const mesh *bm = mesh_store_at(mesher_store(m), i, &id, &rev);
+        const mesh *cm = mesh_store_find(o->client, id, &crev);
+        client_same = bm && cm && crev == rev && mesh_equal(bm, cm);
+    }
     const mesher_stats *st = mesher_get_stats(m);
     printf("{\"bench\":\"fusion\",\"method\":\"%s\",\"frames\":%d,\"hold_steps\":%d,\"integrate_cpu_ms\":%.2f,"
-           "\"march_cpu_ms\":%.2f,\"encode_cpu_ms\":%.2f,\"total_cpu_ms\":%.2f,\"bytes_per_frame\":%.0f,"
+           "\"march_cpu_ms\":%.2f,\"encode_cpu_ms\":%.2f,\"total_cpu_ms\":%.2f,\"client_decode_cpu_ms\":%.2f,\"client_same\":%s,\"bytes_per_frame\":%.0f,"
            "\"stream_bytes_per_triangle\":%.1f,\"coding\":\"%s\",\"snapshot_bytes_per_triangle\":%.3f,\"snapshot_encode_mtri_s\":%.2f,\"triangles\":%llu,\"deltas\":%llu,\"blocks_marched_per_frame\":%.1f,"
            "\"blocks_sent_per_frame\":%.1f,\"blocks_held_per_frame\":%.1f,\"blocks_unheld_per_frame\":%.1f,\"blocks_unchanged_per_frame\":%.1f,\"blocks_resized_per_frame\":%.1f",
            ex->name, n, hold, 1e3 * o->integ / n, 1e3 * o->march / n, 1e3 * o->enc / n,
-           1e3 * (o->integ + o->march + o->enc) / n, (double)o->bytes / n,
+           1e3 * (o->integ + o->march + o->enc) / n, 1e3 * o->dec / n, client_same ? "true" : "false",
+           (double)o->bytes / n,
            o->tris ? (double)o->bytes / (double)o->tris : -1.0, proto_coding_name((int)coding),
            o->tris ? (double)o->snap / (double)o->tris : -1.0,
            o->snap_enc > 0 ? (double)o->tris / o->snap_enc * 1e-6 : -1.0, (unsigned long long)o->tris,
@@ -152,6 +198,8 @@ static int run(const extractor *ex, const source *src, double s, bench_frame *fr
            (double)st->blocks_resized / n);
     proto_buf_free(&b);
     mesh_delta_free(&d);
+    mesh_store_free(o->client);
+    o->client = NULL;
     flip_list_free(&fl);
     mesher_free(m);
     integrator_free(it);
@@ -186,7 +234,7 @@ int bench_fusion(int argc, char **argv)
             snprintf(holds, sizeof holds, "%s", v);
         else {
             fprintf(stderr, "usage: fccmesh-bench fusion [--frames N] [--width W] [--height H] [--spacing S] "
-                            "[--method M] [--holds 0,1,2,4] [--coding none|meshopt|zstd]\n");
+                            "[--method M] [--holds 0,1,2,4] [--coding none|meshopt|zstd|delta|diff]\n");
             return 2;
         }
     }

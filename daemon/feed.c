@@ -13,6 +13,10 @@ struct feed {
     const pub_delta *cur;                  /* the delta being fanned out, or NULL */
     int frame_state[PROTO_CODING_COUNT];   /* 0 not built, 1 built, -1 cannot be one message */
     pub_frame *frame[PROTO_CODING_COUNT];
+    /* the current delta's diff records that name a base (aligned with ids; n == 0: none):
+     * they fit its live DELTA only, so the record cache never holds them */
+    proto_buf *diff;
+    size_t diffcap, ndiff;
 };
 
 pub_frame *pub_frame_ref(pub_frame *f)
@@ -53,6 +57,7 @@ void feed_free(feed *f)
     mesh_store_free(f->store);
     record_cache_free(f->cache);
     free(f->ids);
+    free(f->diff);
     free(f);
 }
 
@@ -68,6 +73,16 @@ int feed_apply(feed *f, mesh_delta *d, uint64_t t_in_ns, pub_delta *pd, proto_bu
         f->ids = ni;
         f->idcap = d->n;
     }
+    const proto_buf *dpre = pre[PROTO_CODING_DIFF];
+    if (dpre && d->n > f->diffcap) {
+        proto_buf *nd = realloc(f->diff, d->n * sizeof *nd);
+        if (nd) {
+            f->diff = nd;
+            f->diffcap = d->n;
+        } else {
+            dpre = NULL; /* the DELTA in diff then holds whole records */
+        }
+    }
     size_t k = 0;
     for (size_t i = 0; i < d->n; i++) {
         block_update *u = &d->u[i];
@@ -77,6 +92,14 @@ int feed_apply(feed *f, mesh_delta *d, uint64_t t_in_ns, pub_delta *pd, proto_bu
             return -1;
         }
         if (rc == 1) {
+            uint64_t base = 0;
+            if (dpre) { /* a diff naming a base: this DELTA's; a self-contained one: the cache's */
+                f->diff[k] = (proto_buf){0};
+                if (dpre[i].n && !proto_block_base(dpre[i].p, dpre[i].n, &base) && base) {
+                    f->diff[k] = dpre[i];
+                    memset(&pre[PROTO_CODING_DIFF][i], 0, sizeof dpre[i]);
+                }
+            }
             f->ids[k++] = u->id;
             if (!mesh_store_find(f->store, u->id, NULL))
                 record_cache_drop(f->cache, u->id);
@@ -86,6 +109,7 @@ int feed_apply(feed *f, mesh_delta *d, uint64_t t_in_ns, pub_delta *pd, proto_bu
                         (void)record_cache_adopt(f->cache, u->id, u->revision, (proto_coding)c, &pre[c][i]);
         }
     }
+    f->ndiff = dpre ? k : 0;
     *pd = (pub_delta){.epoch = f->epoch, .base_seq = f->seq, .seq = d->seq, .ids = f->ids, .n = k,
                       .t_in_ns = t_in_ns, .f = f};
     if (d->seq > f->seq)
@@ -102,6 +126,9 @@ void feed_end_delta(feed *f)
         pub_frame_unref(f->frame[c]);
         f->frame[c] = NULL;
     }
+    for (size_t i = 0; i < f->ndiff; i++)
+        proto_buf_free(&f->diff[i]);
+    f->ndiff = 0;
     f->cur = NULL;
 }
 
@@ -128,6 +155,10 @@ static pub_frame *build_delta(feed *f, const pub_delta *pd, proto_coding coding)
     for (size_t i = 0; rc >= 0 && i < pd->n; i++) {
         size_t rl;
         int err;
+        if (coding == PROTO_CODING_DIFF && i < f->ndiff && f->diff[i].n) { /* against the block at base_seq */
+            rc = proto_append_record(b, &mk, f->diff[i].p, f->diff[i].n);
+            continue;
+        }
         const uint8_t *rec = feed_record(f, pd->ids[i], coding, &rl, &err);
         rc = rec ? proto_append_record(b, &mk, rec, rl) : err;
     }

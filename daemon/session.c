@@ -121,7 +121,9 @@ static void on_hello(session *s, const proto_hello *h)
             return;
         }
     }
-    if (h->codings & (1u << PROTO_CODING_DELTA))
+    if (h->codings & (1u << PROTO_CODING_DIFF))
+        s->coding = PROTO_CODING_DIFF;
+    else if (h->codings & (1u << PROTO_CODING_DELTA))
         s->coding = PROTO_CODING_DELTA;
     else if (h->codings & (1u << PROTO_CODING_MESHOPT))
         s->coding = PROTO_CODING_MESHOPT;

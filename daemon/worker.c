@@ -44,7 +44,10 @@ static void pre_one(void *arg, size_t k, int worker)
     proto_buf *b = &j->buf[c][i];
     if (!u->m.nt)
         return; /* a removal: the feed drops the block's records, it adopts none */
-    if (proto_block_encode(b, u->id, u->revision, &u->m, (proto_coding)c) < 0)
+    /* diff: against the mesh it replaces, which every session a live delta goes to holds */
+    int r = c == PROTO_CODING_DIFF ? proto_block_encode_diff(b, u->id, u->revision, &u->m, u->base_revision, &u->base)
+                                   : proto_block_encode(b, u->id, u->revision, &u->m, (proto_coding)c);
+    if (r < 0)
         b->n = 0; /* encoded again, and the error reported, where a session asks for it */
 }
 

@@ -465,8 +465,10 @@ int mesher_march(mesher *m, mesh_delta *out)
             err = -1;
             continue;
         }
-        if (mesh_store_put_aux(m->store, m->order[i], rev, &fresh, rank) <= 0) { /* rev is new: 0 cannot be */
-            mesh_free(&fresh);
+        block_update *u = &out->u[out->n - 1];
+        /* the replaced mesh goes to the update as its base (diff records), not to free() */
+        if (mesh_store_swap(m->store, m->order[i], rev, &fresh, rank, &u->base, &u->base_revision) <= 0) {
+            mesh_free(&fresh); /* rev is new: 0 cannot be */
             free(rank);
             out->n--; /* the store did not take it: neither does the delta */
             mesh_free(&out->u[out->n].m);

@@ -5,8 +5,10 @@
 
 void mesh_delta_clear(mesh_delta *d)
 {
-    for (size_t i = 0; i < d->n; i++)
+    for (size_t i = 0; i < d->n; i++) {
         mesh_free(&d->u[i].m);
+        mesh_free(&d->u[i].base);
+    }
     d->n = 0;
 }
 
@@ -32,6 +34,8 @@ int mesh_delta_push(mesh_delta *d, block_id id, uint64_t revision, mesh *m)
     d->u[d->n].revision = revision;
     d->u[d->n].m = *m;
     memset(m, 0, sizeof *m);
+    memset(&d->u[d->n].base, 0, sizeof d->u[d->n].base);
+    d->u[d->n].base_revision = 0;
     d->n++;
     return 0;
 }
@@ -154,6 +158,16 @@ void *mesh_store_aux(const mesh_store *s, block_id id)
 
 int mesh_store_put_aux(mesh_store *s, block_id id, uint64_t revision, mesh *m, void *aux)
 {
+    mesh old;
+    uint64_t rev;
+    int r = mesh_store_swap(s, id, revision, m, aux, &old, &rev);
+    if (r == 1)
+        mesh_free(&old);
+    return r;
+}
+
+int mesh_store_swap(mesh_store *s, block_id id, uint64_t revision, mesh *m, void *aux, mesh *old, uint64_t *old_rev)
+{
     entry *e = lookup(s, id);
     if (e && revision <= e->revision)
         return 0;
@@ -165,7 +179,12 @@ int mesh_store_put_aux(mesh_store *s, block_id id, uint64_t revision, mesh *m, v
         s->live--;
         s->triangles -= e->m.nt;
     }
-    mesh_free(&e->m);
+    *old = e->m;
+    *old_rev = e->m.nt ? e->revision : 0;
+    if (!e->m.nt) {
+        mesh_free(&e->m);
+        memset(old, 0, sizeof *old);
+    }
     free(e->aux);
     e->m = *m;
     e->aux = aux;

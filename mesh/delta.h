@@ -20,6 +20,11 @@ typedef struct block_update {
     block_id id;
     uint64_t revision;
     mesh m;            /* m.nt == 0: the block is removed */
+    /* the mesh m replaces at its producer (the mesher: its store's, shared), at base_revision;
+     * empty when unknown or none. What diff records are coded against (proto.h); freed with
+     * the update. */
+    mesh base;
+    uint64_t base_revision;
 } block_update;
 
 typedef struct mesh_delta {
@@ -46,6 +51,9 @@ int mesh_store_put(mesh_store *s, block_id id, uint64_t revision, mesh *m);
  * mesh: taken when it returns 1, freed with free() when the mesh is replaced or the store
  * cleared. The mesher keeps each published block's vertex order there. */
 int mesh_store_put_aux(mesh_store *s, block_id id, uint64_t revision, mesh *m, void *aux);
+/* mesh_store_put_aux that hands the replaced mesh and its revision to *old (an empty mesh and 0
+ * if none) instead of freeing it; *old is untouched unless it returns 1. */
+int mesh_store_swap(mesh_store *s, block_id id, uint64_t revision, mesh *m, void *aux, mesh *old, uint64_t *old_rev);
 void *mesh_store_aux(const mesh_store *s, block_id id);   /* NULL: none, or no such block */
 /* Lookup: NULL if the block has no mesh. */
 const mesh *mesh_store_find(const mesh_store *s, block_id id, uint64_t *revision);

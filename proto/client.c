@@ -213,6 +213,17 @@ static int apply_blocks(fccmesh_client *c, proto_msg *m)
     return 0;
 }
 
+/* The bases of a DELTA's diff records: the held blocks, when the client is live at the
+ * DELTA's base (otherwise it will not apply it: a gap, or a snapshot to wait for). */
+static int held_base(void *user, uint64_t epoch, uint64_t base_seq, block_id id, const mesh **m, uint64_t *revision)
+{
+    fccmesh_client *c = user;
+    if (c->state != FCCMESH_LIVE || epoch != c->epoch || base_seq != c->seq)
+        return 1;
+    *m = mesh_store_find(c->store, id, revision);
+    return 0;
+}
+
 /* One message through the state machine. 0, or a negative error that ends the session. */
 static int handle(fccmesh_client *c, proto_msg *m)
 {
@@ -509,6 +520,7 @@ int fccmesh_attach(int fd, const fccmesh_options *opt, fccmesh_client **out)
         return -PROTO_E_NOMEM;
     }
     proto_decoder_check_seq(c->dec, 0);
+    proto_decoder_set_bases(c->dec, &(proto_base_src){held_base, c});
     c->state = FCCMESH_WAIT_SNAPSHOT;
     proto_msg h;
     memset(&h, 0, sizeof h);

@@ -49,8 +49,8 @@ enum fccmesh_error {
 const char *fccmesh_strerror(int err);      /* accepts err or -err */
 
 /* Block codings a client offers (options.codings is a mask of 1 << coding). */
-enum fccmesh_coding { FCCMESH_CODING_RAW = 0, FCCMESH_CODING_MESHOPT = 1, FCCMESH_CODING_ZSTD = 2, FCCMESH_CODING_DELTA = 3 };
-#define FCCMESH_CODINGS_ALL 15u
+enum fccmesh_coding { FCCMESH_CODING_RAW = 0, FCCMESH_CODING_MESHOPT = 1, FCCMESH_CODING_ZSTD = 2, FCCMESH_CODING_DELTA = 3, FCCMESH_CODING_DIFF = 4 };
+#define FCCMESH_CODINGS_ALL 31u
 
 typedef enum fccmesh_state {
     FCCMESH_WAIT_SNAPSHOT = 0,  /* WELCOME received (or RESYNC sent): waiting for SNAPSHOT BEGIN */

@@ -112,7 +112,8 @@ typedef enum proto_coding {
     PROTO_CODING_MESHOPT = 1,  /* meshoptimizer vertex + index codecs */
     PROTO_CODING_ZSTD = 2,     /* the raw body, zstd-compressed */
     PROTO_CODING_DELTA = 3,    /* delta-coded vertices and index steps as varints, zstd-compressed */
-    PROTO_CODING_COUNT = 4
+    PROTO_CODING_DIFF = 4,     /* edits of a base revision of the block (none: delta's content), zstd-compressed */
+    PROTO_CODING_COUNT = 5
 } proto_coding;
 const char *proto_coding_name(int c);               /* "none", "meshopt", "zstd" */
 int proto_coding_parse(const char *name, proto_coding *out); /* 0 or -PROTO_E_VALUE */
@@ -235,6 +236,17 @@ int proto_block_encode(proto_buf *b, block_id id, uint64_t revision, const mesh 
 /* Decode one record from p[0..len): fills id, revision, m (canonical, global keys; empty for a
  * removal) and *used (bytes of the record). */
 int proto_block_decode(const uint8_t *p, size_t len, block_id *id, uint64_t *revision, mesh *m, size_t *used);
+/* A diff record of m over base, the block's mesh at base_revision (< revision; base NULL or
+ * empty: none, a self-contained record). Records that need a base only fit a live DELTA to a
+ * receiver known to hold it (docs/protocol.md §5.3, diff). */
+int proto_block_encode_diff(proto_buf *b, block_id id, uint64_t revision, const mesh *m, uint64_t base_revision,
+                            const mesh *base);
+/* The base revision a record needs (diff records naming one; else 0). */
+int proto_block_base(const uint8_t *p, size_t len, uint64_t *base_revision);
+/* proto_block_decode, with the receiver's mesh of the block (base, NULL: none) at
+ * base_revision: a diff record naming another revision, or one when base is NULL, is E_STATE. */
+int proto_block_decode_on(const uint8_t *p, size_t len, const mesh *base, uint64_t base_revision, block_id *id,
+                          uint64_t *revision, mesh *m, size_t *used);
 
 /* Decode one whole frame (header + payload, exactly len bytes; e.g. a WebSocket message).
  * On success *out must be released with proto_msg_free. */
@@ -242,12 +254,24 @@ int proto_decode(const uint8_t *frame, size_t len, proto_msg *out);
 /* Decode a payload whose header was parsed already. */
 int proto_decode_payload(const proto_header *h, const uint8_t *payload, proto_msg *out);
 
+/* Where a DELTA's diff records find their bases (the receiver's blocks): 0 with *m, *revision
+ * the block's mesh (NULL: none) and revision; 1 when the receiver is not at (epoch, base_seq),
+ * so it will not apply the DELTA (a gap): such records are then left undecoded, as empty
+ * updates of revision 0, which a store ignores. */
+typedef int (*proto_base_fn)(void *user, uint64_t epoch, uint64_t base_seq, block_id id, const mesh **m,
+                             uint64_t *revision);
+typedef struct proto_base_src { proto_base_fn fn; void *user; } proto_base_src;
+/* proto_decode_payload with a base source (NULL: none; a diff record naming a base is E_STATE). */
+int proto_decode_payload_on(const proto_header *h, const uint8_t *payload, proto_msg *out, const proto_base_src *bases);
+
 /* Streaming decoder: takes bytes in any chunking, yields whole messages. Holds at most one
  * message; checks the header (magic byte by byte, version, type, flags, length limit, and the
  * sequence when enabled) before buffering the payload. Errors are sticky. */
 typedef struct proto_decoder proto_decoder;
 proto_decoder *proto_decoder_new(uint32_t max_length);   /* 0: PROTO_MAX_MESSAGE */
 void proto_decoder_free(proto_decoder *d);
+/* DELTAs' diff records decode against bases (the source is copied; NULL: none). */
+void proto_decoder_set_bases(proto_decoder *d, const proto_base_src *bases);
 /* Expect header sequences next, next+1, ... (off by default). */
 void proto_decoder_check_seq(proto_decoder *d, uint32_t next);
 /* Consume from *buf, *len (both advanced past what was used). 1: *out holds a message (free it),

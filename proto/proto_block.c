@@ -332,7 +332,175 @@ static size_t write_delta(uint8_t *out, const mesh *m, const layout *L)
     return (size_t)(p - out);
 }
 
-int proto_block_encode(proto_buf *b, block_id id, uint64_t revision, const mesh *m, proto_coding coding)
+
+/* ---- diff (coding 4): a block's mesh as edits of a base revision of it ---- */
+
+#define DIFF_NONE UINT32_MAX
+
+/* Content bound of a diff from a base of nvb vertices and ntb triangles: a run count and at
+ * most min(base, result) + 1 runs of three varints per list, 3 varints per added item. */
+static size_t diff_bound(uint32_t nvb, uint32_t ntb, uint32_t nv, uint32_t nt)
+{
+    size_t rv = (size_t)(nvb < nv ? nvb : nv) + 1, rt = (size_t)(ntb < nt ? ntb : nt) + 1;
+    return 3 + 9 * rv + 9 * (size_t)nv + 3 + 9 * rt + 9 * (size_t)nt;
+}
+
+/* A run's three counts, before the items it adds. */
+static uint8_t *put_run(uint8_t *p, uint32_t c, uint32_t s, uint32_t a)
+{
+    p = put_varint(p, c);
+    p = put_varint(p, s);
+    return put_varint(p, a);
+}
+
+/* The vertex script of m over base (both canonical), written after a reserved run count;
+ * map[i] = m's index of base vertex i, or DIFF_NONE (skipped). Returns the end; *copied the
+ * vertices kept. */
+static uint8_t *diff_vertices(uint8_t *out, const mesh *base, const mesh *m, const layout *L, uint32_t *map,
+                              uint32_t *copied)
+{
+    uint8_t *runs = out + 3, *p = runs; /* the run count goes in front, moved up once known */
+    uint32_t nr = 0, c = 0, sk = 0, i = 0, j = 0, j_add = 0, kept = 0;
+    uint32_t px = 0, py = 0, pz = 0;
+    const uint32_t nvb = base ? base->nv : 0;
+    for (;;) {
+        int cmp = i < nvb && j < m->nv ? vkey_cmp(&base->v[i], &m->v[j]) : i < nvb ? -1 : j < m->nv ? 1 : 2;
+        if (cmp == 0 || cmp == 2) {
+            uint32_t a = j - j_add;
+            if (sk || a || cmp == 2) { /* the run so far ends here */
+                p = put_run(p, c, sk, a);
+                for (uint32_t k = j_add; k < j; k++) {
+                    uint32_t x = local_of(L, m->v[k].x, 0), y = local_of(L, m->v[k].y, 1), z = local_of(L, m->v[k].z, 2);
+                    p = put_varint(p, zigzag((int32_t)(x - px)));
+                    p = put_varint(p, zigzag((int32_t)(y - py)));
+                    p = put_varint(p, zigzag((int32_t)(z - pz)));
+                    px = x, py = y, pz = z;
+                }
+                nr++;
+                c = sk = 0;
+            }
+            if (cmp == 2)
+                break;
+            map[i++] = j++;
+            c++;
+            kept++;
+            j_add = j;
+        } else if (cmp < 0) {
+            map[i++] = DIFF_NONE;
+            sk++;
+        } else {
+            j++;
+        }
+    }
+    uint8_t cnt[3], *e = put_varint(cnt, nr);
+    size_t k = (size_t)(e - cnt), body = (size_t)(p - runs);
+    memmove(out + k, runs, body);
+    memcpy(out, cnt, k);
+    *copied = kept;
+    return out + k + body;
+}
+
+/* -1, 0, 1: triangle x against y, lexicographically */
+static inline int tri_cmp(const uint32_t *x, const uint32_t *y)
+{
+    for (int k = 0; k < 3; k++)
+        if (x[k] != y[k])
+            return x[k] < y[k] ? -1 : 1;
+    return 0;
+}
+
+/* The triangle script (after the vertex script): base's triangles renumbered by map. */
+static uint8_t *diff_triangles(uint8_t *out, const mesh *base, const mesh *m, const uint32_t *map)
+{
+    uint8_t *runs = out + 3, *p = runs;
+    uint32_t nr = 0, c = 0, sk = 0, i = 0, j = 0, j_add = 0, prev_a = 0;
+    const uint32_t ntb = base ? base->nt : 0;
+    for (;;) {
+        uint32_t r[3] = {0, 0, 0};
+        int live = 0;
+        if (i < ntb) {
+            const uint32_t *bt = base->t[i];
+            r[0] = map[bt[0]], r[1] = map[bt[1]], r[2] = map[bt[2]];
+            live = r[0] != DIFF_NONE && r[1] != DIFF_NONE && r[2] != DIFF_NONE;
+        }
+        int cmp = i < ntb && j < m->nt ? (live ? tri_cmp(r, m->t[j]) : -1) : i < ntb ? -1 : j < m->nt ? 1 : 2;
+        if (cmp == 0 || cmp == 2) {
+            uint32_t a = j - j_add;
+            if (sk || a || cmp == 2) {
+                p = put_run(p, c, sk, a);
+                for (uint32_t k = j_add; k < j; k++) {
+                    uint32_t ta = m->t[k][0];
+                    p = put_varint(p, ta - prev_a);
+                    p = put_varint(p, m->t[k][1] - ta);
+                    p = put_varint(p, m->t[k][2] - ta);
+                    prev_a = ta;
+                }
+                nr++;
+                c = sk = 0;
+            }
+            if (cmp == 2)
+                break;
+            prev_a = m->t[j][0];
+            i++, j++, c++;
+            j_add = j;
+        } else if (cmp < 0) {
+            i++;
+            sk++;
+        } else {
+            j++;
+        }
+    }
+    uint8_t cnt[3], *e = put_varint(cnt, nr);
+    size_t k = (size_t)(e - cnt), body = (size_t)(p - runs);
+    memmove(out + k, runs, body);
+    memcpy(out, cnt, k);
+    return out + k + body;
+}
+
+/* Diff content of m over base (NULL: the empty mesh) into out (diff_bound bytes); its length,
+ * and in *copied the vertices kept. */
+static size_t write_diff(uint8_t *out, const mesh *base, const mesh *m, const layout *L, uint32_t *map,
+                         uint32_t *copied)
+{
+    uint8_t *p = diff_vertices(out, base, m, L, map, copied);
+    return (size_t)(diff_triangles(p, base, m, map) - out);
+}
+
+/* Below this share of the result's vertices kept, a diff names no base: the edits would cost
+ * about what the whole mesh does. */
+#define DIFF_MIN_KEPT_PERCENT 25
+
+/* Body of a diff record: u64 base revision, one zstd frame of write_diff's content. */
+static int encode_diff(proto_buf *b, const mesh *m, const layout *L, uint64_t base_rev, const mesh *base)
+{
+    if (!base || !base->nt)
+        base = NULL, base_rev = 0;
+    uint32_t nvb = base ? base->nv : 0, ntb = base ? base->nt : 0;
+    uint8_t *raw = malloc(diff_bound(nvb, ntb, m->nv, m->nt));
+    uint32_t *map = malloc(((size_t)nvb + 1) * sizeof *map);
+    int r = -PROTO_E_NOMEM;
+    if (!raw || !map)
+        goto out;
+    uint32_t copied;
+    size_t rs = write_diff(raw, base, m, L, map, &copied);
+    if (base && (uint64_t)copied * 100 < (uint64_t)m->nv * DIFF_MIN_KEPT_PERCENT) {
+        base = NULL, base_rev = 0; /* little kept: the whole mesh */
+        rs = write_diff(raw, NULL, m, L, map, &copied);
+    }
+    if (proto_buf_reserve(b, 8))
+        goto out;
+    le_put64(b->p + b->n, base_rev);
+    b->n += 8;
+    r = zstd_append(b, raw, rs, DELTA_ZSTD_LEVEL);
+out:
+    free(raw);
+    free(map);
+    return r;
+}
+
+/* The shared part of the encoders: base is used by the diff coding only (NULL: none). */
+static int block_encode(proto_buf *b, block_id id, uint64_t revision, const mesh *m, proto_coding coding,
+                        uint64_t base_rev, const mesh *base)
 {
     if (id >> 63)
         return -PROTO_E_VALUE;
@@ -372,6 +540,11 @@ int proto_block_encode(proto_buf *b, block_id id, uint64_t revision, const mesh 
             b->n = start;
             return r;
         }
+    } else if (coding == PROTO_CODING_DIFF) {
+        if ((r = encode_diff(b, m, &L, base_rev, base))) {
+            b->n = start;
+            return r;
+        }
     } else {
         int delta = coding == PROTO_CODING_DELTA;
         uint8_t *raw = malloc(delta ? delta_bound(m->nv, m->nt) : rs);
@@ -393,6 +566,19 @@ int proto_block_encode(proto_buf *b, block_id id, uint64_t revision, const mesh 
     size_t body = b->n - start - PROTO_BLOCK_HEADER_SIZE;
     write_header(b->p + start, id, revision, m->nv, m->nt, &L, (uint8_t)coding, (uint32_t)body);
     return 0;
+}
+
+int proto_block_encode(proto_buf *b, block_id id, uint64_t revision, const mesh *m, proto_coding coding)
+{
+    return block_encode(b, id, revision, m, coding, 0, NULL);
+}
+
+int proto_block_encode_diff(proto_buf *b, block_id id, uint64_t revision, const mesh *m, uint64_t base_revision,
+                            const mesh *base)
+{
+    if (base && base->nt && base_revision >= revision)
+        return -PROTO_E_VALUE;
+    return block_encode(b, id, revision, m, PROTO_CODING_DIFF, base_revision, base);
 }
 
 /* ---- decoding ---- */
@@ -805,6 +991,218 @@ static int read_zstd(const rec_head *h, const uint8_t *p, uint32_t *loc, vert_se
     return r;
 }
 
+
+/* Diff body -> the result mesh, over base (NULL: none held; base_rev names it). The script's
+ * rules and the result's canonical form and layout (docs/protocol.md §5.3, diff). */
+static int read_diff(const rec_head *h, const uint8_t *body, const mesh *base, mesh *out)
+{
+    if (h->body_len < 8)
+        return -PROTO_E_LENGTH;
+    uint64_t base_rev = le_get64(body);
+    static const mesh empty = {0};
+    if (!base_rev)
+        base = &empty;
+    else if (base_rev >= h->rev)
+        return -PROTO_E_VALUE;
+    else if (!base)
+        return -PROTO_E_STATE;
+    const uint8_t *zp = body + 8;
+    size_t zl = h->body_len - 8;
+    const uint32_t nvb = base->nv, ntb = base->nt, nv = h->nv, nt = h->nt;
+    unsigned long long cs = ZSTD_getFrameContentSize(zp, zl);
+    if (cs == ZSTD_CONTENTSIZE_UNKNOWN || cs == ZSTD_CONTENTSIZE_ERROR || cs > diff_bound(nvb, ntb, nv, nt))
+        return -PROTO_E_CODEC;
+    size_t fl = ZSTD_findFrameCompressedSize(zp, zl);
+    if (ZSTD_isError(fl) || fl != zl)
+        return -PROTO_E_CODEC;
+    ZSTD_DCtx *dc = zctx_d();
+    uint8_t *raw = malloc((size_t)cs + 1), *used = malloc(nv);
+    uint32_t *map = malloc(((size_t)nvb + 1) * sizeof *map);
+    vkey *v = malloc((size_t)nv * sizeof *v);
+    uint32_t(*t)[3] = malloc((size_t)nt * sizeof *t);
+    int r = -PROTO_E_NOMEM;
+    if (!dc || !raw || !used || !map || !v || !t)
+        goto out;
+    size_t got = ZSTD_decompressDCtx(dc, raw, (size_t)cs, zp, zl);
+    r = -PROTO_E_CODEC;
+    if (ZSTD_isError(got) || got != cs)
+        goto out;
+    const uint8_t *p = raw, *end = raw + got;
+    const int64_t q = VKEY_DEN / h->den;
+    const int64_t o[3] = {(int64_t)h->origin[0] * VKEY_DEN, (int64_t)h->origin[1] * VKEY_DEN,
+                          (int64_t)h->origin[2] * VKEY_DEN};
+    /* the vertex script */
+    uint32_t nr, i = 0, j = 0;
+    int64_t loc[3] = {0, 0, 0};
+    if (get_varint(&p, end, &nr) || !nr)
+        goto out;
+    for (uint32_t k = 0; k < nr; k++) {
+        uint32_t c, sk, a;
+        r = -PROTO_E_CODEC;
+        if (get_varint_fast(&p, end, &c) || get_varint_fast(&p, end, &sk) || get_varint_fast(&p, end, &a))
+            goto out;
+        r = -PROTO_E_CANON;
+        if ((k && !c) || (k + 1 < nr && !sk && !a) || c > nvb - i || sk > nvb - i - c || c > nv - j || a > nv - j - c)
+            goto out;
+        memcpy(v + j, base->v + i, (size_t)c * sizeof *v);
+        for (uint32_t e = 0; e < c; e++)
+            map[i + e] = j + e;
+        i += c, j += c;
+        for (uint32_t e = 0; e < sk; e++)
+            map[i + e] = DIFF_NONE;
+        for (uint32_t e = 0; e < a; e++) {
+            uint32_t z[3];
+            r = -PROTO_E_CODEC;
+            if (get_varint_fast(&p, end, &z[0]) || get_varint_fast(&p, end, &z[1]) || get_varint_fast(&p, end, &z[2]))
+                goto out;
+            int64_t key[3];
+            for (int ax = 0; ax < 3; ax++) {
+                loc[ax] += unzigzag(z[ax]);
+                key[ax] = o[ax] + loc[ax] * q;
+            }
+            r = -PROTO_E_VALUE;
+            for (int ax = 0; ax < 3; ax++)
+                if (loc[ax] < 0 || loc[ax] > 65535 || key[ax] < INT32_MIN || key[ax] > INT32_MAX)
+                    goto out;
+            v[j + e] = vkey_make((int32_t)key[0], (int32_t)key[1], (int32_t)key[2]);
+        }
+        /* a skipped vertex equal to an added one should have been copied */
+        r = -PROTO_E_CANON;
+        for (uint32_t x = 0, y = 0; x < sk && y < a;) {
+            int cmp = vkey_cmp(&base->v[i + x], &v[j + y]);
+            if (!cmp)
+                goto out;
+            cmp < 0 ? x++ : y++;
+        }
+        i += sk, j += a;
+    }
+    r = -PROTO_E_CANON;
+    if (i != nvb || j != nv)
+        goto out;
+    /* the result's vertices: strictly increasing, each on the header's layout (its local
+     * coordinate an exact multiple of q from the origin, below 2^16), the layout the smallest */
+    {
+        const uint32_t qq = (uint32_t)q, shift = (uint32_t)__builtin_ctz(qq), odd = qq >> shift;
+        uint32_t inv = odd;
+        for (int it = 0; it < 4; it++)
+            inv *= 2 - odd * inv;
+        const uint32_t lim = UINT32_MAX / odd; /* x * inv <= lim exactly when odd divides x */
+        uint32_t g = h->den, mn[3] = {UINT32_MAX, UINT32_MAX, UINT32_MAX}, mx[3] = {0, 0, 0};
+        for (uint32_t e = 0; e < nv; e++) {
+            const int32_t kk[3] = {v[e].x, v[e].y, v[e].z};
+            uint32_t l[3];
+            for (int ax = 0; ax < 3; ax++) {
+                int64_t x = (int64_t)kk[ax] - o[ax];
+                r = -PROTO_E_CANON;
+                if (x < 0 || x > (int64_t)65535 * q || ((uint32_t)x & ((1u << shift) - 1)) ||
+                    ((uint32_t)x >> shift) * inv > lim)
+                    goto out;
+                l[ax] = ((uint32_t)x >> shift) * inv;
+                mn[ax] = l[ax] < mn[ax] ? l[ax] : mn[ax];
+                mx[ax] = l[ax] > mx[ax] ? l[ax] : mx[ax];
+            }
+            if (g > 1)
+                g = gcd_u32(gcd_u32(gcd_u32(g, l[0]), l[1]), l[2]);
+            if (e && vkey_cmp(&v[e - 1], &v[e]) >= 0)
+                goto out; /* not sorted unique */
+        }
+        uint32_t top = mx[0] > mx[1] ? mx[0] : mx[1];
+        top = mx[2] > top ? mx[2] : top;
+        if (g != 1 || (h->cw == 2) != (top >= 256))
+            goto out;
+        for (int ax = 0; ax < 3; ax++)
+            if ((uint64_t)mn[ax] * (uint64_t)q >= VKEY_DEN)
+                goto out; /* origin is not floor(min key) */
+    }
+    /* the triangle script; each result triangle checked as it is made: in order after the
+     * previous, and its steps and vertices accounted for (copied ones are smallest-first, in
+     * range and without a repeated index since the renumbering keeps order) */
+    memset(used, 0, nv);
+    i = j = 0;
+    uint32_t pa = 0, pb = 0, pc = 0, mstep = 0;
+    int order_bad = 0;
+#define DIFF_TRI(A, B, C)                                                                                               \
+    do {                                                                                                                \
+        const uint32_t A_ = (A), B_ = (B), C_ = (C);                                                                    \
+        order_bad |= j && (pa > A_ || (pa == A_ && (pb > B_ || (pb == B_ && pc > C_))));                                \
+        const uint32_t s0 = A_ - pa, s1 = B_ - A_, s2 = C_ - A_;                                                        \
+        mstep = s0 > mstep ? s0 : mstep;                                                                                \
+        mstep = s1 > mstep ? s1 : mstep;                                                                                \
+        mstep = s2 > mstep ? s2 : mstep;                                                                                \
+        used[A_] = used[B_] = used[C_] = 1;                                                                             \
+        t[j][0] = A_, t[j][1] = B_, t[j][2] = C_;                                                                       \
+        pa = A_, pb = B_, pc = C_;                                                                                      \
+        j++;                                                                                                            \
+    } while (0)
+    r = -PROTO_E_CODEC;
+    if (get_varint(&p, end, &nr) || !nr)
+        goto out;
+    for (uint32_t k = 0; k < nr; k++) {
+        uint32_t c, sk, a;
+        r = -PROTO_E_CODEC;
+        if (get_varint_fast(&p, end, &c) || get_varint_fast(&p, end, &sk) || get_varint_fast(&p, end, &a))
+            goto out;
+        r = -PROTO_E_CANON;
+        if ((k && !c) || (k + 1 < nr && !sk && !a) || c > ntb - i || sk > ntb - i - c || c > nt - j || a > nt - j - c)
+            goto out;
+        for (uint32_t e = 0; e < c; e++, i++) {
+            const uint32_t *bt = base->t[i];
+            const uint32_t ra = map[bt[0]], rb = map[bt[1]], rc = map[bt[2]];
+            if (ra == DIFF_NONE || rb == DIFF_NONE || rc == DIFF_NONE)
+                goto out; /* a copied triangle on a skipped vertex */
+            DIFF_TRI(ra, rb, rc);
+        }
+        const uint32_t j_add = j;
+        for (uint32_t e = 0; e < a; e++) {
+            uint32_t da, db, dcc;
+            r = -PROTO_E_CODEC;
+            if (get_varint_fast(&p, end, &da) || get_varint_fast(&p, end, &db) || get_varint_fast(&p, end, &dcc))
+                goto out;
+            r = -PROTO_E_INDEX;
+            if (!db || !dcc || db == dcc || da >= nv - pa || db >= nv - pa - da || dcc >= nv - pa - da)
+                goto out;
+            DIFF_TRI(pa + da, pa + da + db, pa + da + dcc);
+        }
+        /* a skipped triangle equal (renumbered) to an added one should have been copied */
+        r = -PROTO_E_CANON;
+        for (uint32_t x = 0, y = 0; x < sk && y < a;) {
+            const uint32_t *bt = base->t[i + x];
+            uint32_t rt[3] = {map[bt[0]], map[bt[1]], map[bt[2]]};
+            if (rt[0] == DIFF_NONE || rt[1] == DIFF_NONE || rt[2] == DIFF_NONE) {
+                x++;
+                continue;
+            }
+            int cmp = tri_cmp(rt, t[j_add + y]);
+            if (!cmp)
+                goto out;
+            cmp < 0 ? x++ : y++;
+        }
+        i += sk;
+    }
+#undef DIFF_TRI
+    r = -PROTO_E_CANON;
+    if (i != ntb || j != nt)
+        goto out;
+    r = -PROTO_E_CODEC;
+    if (p != end)
+        goto out;
+    r = -PROTO_E_CANON;
+    if (order_bad || memchr(used, 0, nv) || (h->iw == 2) != (mstep >= 256))
+        goto out;
+    mesh res = {.v = v, .nv = nv, .t = t, .nt = nt};
+    *out = res;
+    v = NULL;
+    t = NULL;
+    r = 0;
+out:
+    free(raw);
+    free(used);
+    free(map);
+    free(v);
+    free(t);
+    return r;
+}
+
 /* Check a record's fixed part and return its total size (header + body), for the first pass
  * over a message. */
 int proto_block_peek(const uint8_t *p, size_t len, uint32_t *nv, uint32_t *nt, size_t *used)
@@ -819,7 +1217,28 @@ int proto_block_peek(const uint8_t *p, size_t len, uint32_t *nv, uint32_t *nt, s
     return 0;
 }
 
+int proto_block_base(const uint8_t *p, size_t len, uint64_t *base_revision)
+{
+    rec_head h;
+    int r = parse_head(p, len, &h);
+    if (r)
+        return r;
+    *base_revision = 0;
+    if (h.nt && h.coding == PROTO_CODING_DIFF) {
+        if (h.body_len < 8)
+            return -PROTO_E_LENGTH;
+        *base_revision = le_get64(p + PROTO_BLOCK_HEADER_SIZE);
+    }
+    return 0;
+}
+
 int proto_block_decode(const uint8_t *p, size_t len, block_id *id, uint64_t *revision, mesh *m, size_t *used)
+{
+    return proto_block_decode_on(p, len, NULL, 0, id, revision, m, used);
+}
+
+int proto_block_decode_on(const uint8_t *p, size_t len, const mesh *base, uint64_t base_revision, block_id *id,
+                          uint64_t *revision, mesh *m, size_t *used)
 {
     rec_head h;
     memset(m, 0, sizeof *m);
@@ -831,6 +1250,10 @@ int proto_block_decode(const uint8_t *p, size_t len, block_id *id, uint64_t *rev
     *used = PROTO_BLOCK_HEADER_SIZE + (size_t)h.body_len;
     if (!h.nt)
         return 0;
+    if (h.coding == PROTO_CODING_DIFF) {
+        uint64_t want = h.body_len >= 8 ? le_get64(p + PROTO_BLOCK_HEADER_SIZE) : 0;
+        return read_diff(&h, p + PROTO_BLOCK_HEADER_SIZE, base && want && base_revision == want ? base : NULL, m);
+    }
     /* one scratch allocation: meshopt's vertex stream, local coordinates (not for delta, whose
      * reader makes the keys), the used marks */
     const int delta = h.coding == PROTO_CODING_DELTA;

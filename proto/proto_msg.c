@@ -289,7 +289,7 @@ static int finite_all(const double *v, int n)
     return 1;
 }
 
-static int dec_blocks(const proto_header *h, rd *r, proto_msg *out)
+static int dec_blocks(const proto_header *h, rd *r, proto_msg *out, const proto_base_src *bases)
 {
     proto_blocks *x = &out->u.blocks;
     x->d.epoch = rd_u64(r);
@@ -345,7 +345,25 @@ static int dec_blocks(const proto_header *h, rd *r, proto_msg *out)
     for (uint32_t i = 0; i < n; i++) {
         block_update *u = &x->d.u[i];
         size_t used;
-        int e = proto_block_decode(r->p + off, r->n - off, &u->id, &u->revision, &u->m, &used);
+        uint64_t want = 0;
+        const mesh *base = NULL;
+        uint64_t have = 0;
+        int e = proto_block_base(r->p + off, r->n - off, &want);
+        if (!e && want && h->type == PROTO_DELTA && bases && bases->fn) {
+            int k = bases->fn(bases->user, x->d.epoch, x->base_seq, le_get64(r->p + off), &base, &have);
+            if (k == 1) { /* the receiver will not apply this DELTA: leave the record undecoded */
+                uint32_t nv, nt;
+                e = proto_block_peek(r->p + off, r->n - off, &nv, &nt, &used);
+                if (e)
+                    return e;
+                u->id = le_get64(r->p + off);
+                x->d.n = i + 1;
+                off += used;
+                continue;
+            }
+        }
+        if (!e)
+            e = proto_block_decode_on(r->p + off, r->n - off, base, have, &u->id, &u->revision, &u->m, &used);
         if (e)
             return e;
         x->d.n = i + 1;
@@ -354,7 +372,7 @@ static int dec_blocks(const proto_header *h, rd *r, proto_msg *out)
     return 0;
 }
 
-static int dec_payload(const proto_header *h, rd *r, proto_msg *out)
+static int dec_payload(const proto_header *h, rd *r, proto_msg *out, const proto_base_src *bases)
 {
     int e = 0;
     switch (h->type) {
@@ -420,7 +438,7 @@ static int dec_payload(const proto_header *h, rd *r, proto_msg *out)
     }
     case PROTO_SNAPSHOT:
     case PROTO_DELTA:
-        return dec_blocks(h, r, out);
+        return dec_blocks(h, r, out, bases);
     case PROTO_RESYNC:
         out->u.resync.epoch = rd_u64(r);
         out->u.resync.seq = rd_u64(r);
@@ -495,12 +513,17 @@ static int dec_payload(const proto_header *h, rd *r, proto_msg *out)
 
 int proto_decode_payload(const proto_header *h, const uint8_t *payload, proto_msg *out)
 {
+    return proto_decode_payload_on(h, payload, out, NULL);
+}
+
+int proto_decode_payload_on(const proto_header *h, const uint8_t *payload, proto_msg *out, const proto_base_src *bases)
+{
     memset(out, 0, sizeof *out);
     out->h = *h;
     if (h->length > PROTO_MAX_MESSAGE)
         return -PROTO_E_TOOBIG;
     rd r = {payload, h->length, 0};
-    int e = dec_payload(h, &r, out);
+    int e = dec_payload(h, &r, out, bases);
     if (e)
         proto_msg_free(out);
     return e;
@@ -530,8 +553,10 @@ void proto_msg_free(proto_msg *m)
 {
     if (m->h.type == PROTO_SNAPSHOT || m->h.type == PROTO_DELTA) {
         proto_blocks *x = &m->u.blocks;
-        for (size_t i = 0; i < x->d.n; i++)
+        for (size_t i = 0; i < x->d.n; i++) {
             mesh_free(&x->d.u[i].m);
+            mesh_free(&x->d.u[i].base);
+        }
         free(x->d.u);
         x->d.u = NULL;
         x->d.n = x->d.cap = 0;

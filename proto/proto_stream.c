@@ -15,6 +15,7 @@ struct proto_decoder {
     int err;              /* sticky error, 0 if none */
     int check_seq;
     uint32_t next_seq;
+    proto_base_src bases;
 };
 
 proto_decoder *proto_decoder_new(uint32_t max_length)
@@ -38,6 +39,11 @@ void proto_decoder_free(proto_decoder *d)
         return;
     free(d->buf);
     free(d);
+}
+
+void proto_decoder_set_bases(proto_decoder *d, const proto_base_src *bases)
+{
+    d->bases = bases ? *bases : (proto_base_src){NULL, NULL};
 }
 
 void proto_decoder_check_seq(proto_decoder *d, uint32_t next)
@@ -108,7 +114,7 @@ int proto_decoder_next(proto_decoder *d, const uint8_t **buf, size_t *len, proto
     *len = n;
     if (d->have < PROTO_HEADER_SIZE || d->have < PROTO_HEADER_SIZE + (size_t)d->h.length)
         return 0;
-    int e = proto_decode_payload(&d->h, d->buf + PROTO_HEADER_SIZE, out);
+    int e = proto_decode_payload_on(&d->h, d->buf + PROTO_HEADER_SIZE, out, &d->bases);
     if (e)
         return fail(d, e);
     d->done_len = d->have;

@@ -78,7 +78,7 @@ const char *proto_type_name(int type)
     return type >= PROTO_HELLO && type <= PROTO_TYPE_MAX ? TYPE_NAMES[type] : NULL;
 }
 
-static const char *const CODING_NAMES[] = {"none", "meshopt", "zstd", "delta"};
+static const char *const CODING_NAMES[] = {"none", "meshopt", "zstd", "delta", "diff"};
 
 const char *proto_coding_name(int c) { return c >= 0 && c < PROTO_CODING_COUNT ? CODING_NAMES[c] : "?"; }
 

@@ -18,10 +18,10 @@ import time
 
 import numpy as np
 
-__all__ = ["Client", "Error", "load_library", "CODING_RAW", "CODING_MESHOPT", "CODING_ZSTD", "CODING_DELTA", "CODINGS_ALL"]
+__all__ = ["Client", "Error", "load_library", "CODING_RAW", "CODING_MESHOPT", "CODING_ZSTD", "CODING_DELTA", "CODING_DIFF", "CODINGS_ALL"]
 
-CODING_RAW, CODING_MESHOPT, CODING_ZSTD, CODING_DELTA = 0, 1, 2, 3
-CODINGS_ALL = 15
+CODING_RAW, CODING_MESHOPT, CODING_ZSTD, CODING_DELTA, CODING_DIFF = 0, 1, 2, 3, 4
+CODINGS_ALL = 31
 STATE_NAMES = {0: "wait_snapshot", 1: "in_snapshot", 2: "live", 3: "closed"}
 _ERROR_NAMES = {1: "E_MAGIC", 2: "E_VERSION", 3: "E_TYPE", 4: "E_FLAGS", 5: "E_TOOBIG", 6: "E_TRUNCATED",
                 7: "E_LENGTH", 8: "E_LIMIT", 9: "E_INDEX", 10: "E_CANON", 11: "E_CODEC", 12: "E_VALUE",
@@ -154,11 +154,11 @@ def _codings(codings):
     if codings in (None, "all"):
         return CODINGS_ALL
     if isinstance(codings, str):
-        names = {"raw": CODING_RAW, "meshopt": CODING_MESHOPT, "zstd": CODING_ZSTD, "delta": CODING_DELTA}
+        names = {"raw": CODING_RAW, "meshopt": CODING_MESHOPT, "zstd": CODING_ZSTD, "delta": CODING_DELTA, "diff": CODING_DIFF}
         mask = 0
         for n in codings.split(","):
             if n not in names:
-                raise ValueError("unknown coding %r (raw, meshopt, zstd, delta, all)" % n)
+                raise ValueError("unknown coding %r (raw, meshopt, zstd, delta, diff, all)" % n)
             mask |= 1 << names[n]
         return mask
     return int(codings)
@@ -168,7 +168,7 @@ class Client:
     """One connection to an fccmeshd (or any server of the fccmesh protocol).
 
     address: "unix:PATH" or "tcp://HOST:PORT"; token: the server's --token, if it has one;
-    codings: "all", a comma list of raw/meshopt/zstd/delta, or a mask of 1 << coding (raw is always
+    codings: "all", a comma list of raw/meshopt/zstd/delta/diff, or a mask of 1 << coding (raw is always
     offered). Not thread-safe: call it from one thread (callbacks run inside poll/wait_*).
     """
 
@@ -297,7 +297,7 @@ class Client:
         i = _Info()
         self._lib.fccmesh_get_info(self._handle(), ctypes.byref(i))
         return {"version": i.version, "lattice": ("fcc", "cubic")[i.lattice] if i.lattice in (0, 1) else i.lattice,
-                "coding": ("raw", "meshopt", "zstd", "delta")[i.coding] if 0 <= i.coding < 4 else i.coding,
+                "coding": ("raw", "meshopt", "zstd", "delta", "diff")[i.coding] if 0 <= i.coding < 5 else i.coding,
                 "block_log2": i.block_log2, "epoch": i.epoch, "seq": i.seq, "s": i.s, "R": list(i.R), "t": list(i.t),
                 "method": i.method.decode(), "units": i.units.decode(), "name": i.name.decode()}
 

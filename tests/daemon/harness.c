@@ -348,6 +348,16 @@ int harness_connect(const char *addr)
 
 /* ---- client ---- */
 
+/* The bases of diff records: the client's blocks, when it is live at the DELTA's base. */
+static int tclient_base(void *u, uint64_t epoch, uint64_t base_seq, block_id id, const mesh **m, uint64_t *rev)
+{
+    const tclient *c = u;
+    if (!c->live || epoch != c->epoch || base_seq != c->seq)
+        return 1;
+    *m = mesh_store_find(c->store, id, rev);
+    return 0;
+}
+
 int tclient_open(tclient *c, const char *addr)
 {
     memset(c, 0, sizeof *c);
@@ -356,6 +366,7 @@ int tclient_open(tclient *c, const char *addr)
         return -1;
     c->dec = proto_decoder_new(0);
     proto_decoder_check_seq(c->dec, 0);
+    proto_decoder_set_bases(c->dec, &(proto_base_src){tclient_base, c}); /* (c must not move) */
     c->store = mesh_store_new();
     return c->dec && c->store ? 0 : -1;
 }

@@ -27,7 +27,7 @@
 #include "tools/mesh_export.h"
 
 #define SPACING 0.02
-#define ALL_CODINGS ((1u << PROTO_CODING_RAW) | (1u << PROTO_CODING_MESHOPT) | (1u << PROTO_CODING_ZSTD))
+#define ALL_CODINGS ((1u << PROTO_CODING_RAW) | (1u << PROTO_CODING_MESHOPT) | (1u << PROTO_CODING_ZSTD) | (1u << PROTO_CODING_DIFF))
 
 static const char *SOURCE = "sim:scene=torus,mode=slices,fps=0";
 
@@ -191,7 +191,7 @@ static void test_sixteen_clients(void **state)
     tclient c[N];
     /* all connect at once, before the stream is over, with mixed codings and transports */
     for (int i = 0; i < N; i++) {
-        uint32_t cod = i % 3 == 0 ? 1u : i % 3 == 1 ? 3u : 5u;
+        uint32_t cod = i % 4 == 0 ? 1u : i % 4 == 1 ? 3u : i % 4 == 2 ? 5u : 1u << PROTO_CODING_DIFF;
         assert_int_equal(tclient_open(&c[i], i % 2 ? tcpaddr : d.addr), 0);
         assert_int_equal(tclient_hello(&c[i], NULL, cod), 0);
     }

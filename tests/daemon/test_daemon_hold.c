@@ -15,6 +15,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include "base/clock.h"
 #include "grid/grid_file.h"
 #include "harness.h"
 #include "march/extractor.h"
@@ -32,11 +33,32 @@ static void run(const char *hold, int expect_flush)
                           "--log-level", "warn", NULL};
     daemon_proc d;
     assert_int_equal(daemon_start(&d, dir, args), 0);
-    tclient c;
+    /* beside the raw client, one in delta coding and one in diff (its live deltas edits of the
+     * blocks it holds): all three end with the same mesh, the diff one on far fewer bytes */
+    tclient c, cd, cf;
     assert_int_equal(tclient_open(&c, d.addr), 0);
     assert_int_equal(tclient_hello(&c, NULL, 1u), 0);
+    assert_int_equal(tclient_open(&cd, d.addr), 0);
+    assert_int_equal(tclient_hello(&cd, NULL, 1u << PROTO_CODING_DELTA), 0);
+    assert_int_equal(tclient_open(&cf, d.addr), 0);
+    assert_int_equal(tclient_hello(&cf, NULL, 1u << PROTO_CODING_DIFF), 0);
+    /* all three read as the stream goes (a client left unread falls behind and catches up on
+     * whole records, as it should), then each waits for the daemon to be quiet */
+    tclient *all[] = {&c, &cd, &cf};
+    for (uint64_t end = fcc_now_ms() + (harness_sanitized() ? 3000 : 2500); fcc_now_ms() < end;)
+        for (int k = 0; k < 3; k++)
+            assert_int_equal(tclient_pump(all[k], 5), 0);
     assert_int_equal(tclient_wait_quiet(&c, 60000), 0);
+    assert_int_equal(tclient_wait_quiet(&cd, 60000), 0);
+    assert_int_equal(tclient_wait_quiet(&cf, 60000), 0);
     assert_int_equal(c.gaps, 0);
+    assert_int_equal(cd.gaps + cf.gaps, 0);
+    assert_int_equal(cd.welcome.coding, PROTO_CODING_DELTA);
+    assert_int_equal(cf.welcome.coding, PROTO_CODING_DIFF);
+    print_message("hold %s: stream bytes raw %llu, delta %llu, diff %llu\n", hold, (unsigned long long)c.bytes,
+                  (unsigned long long)cd.bytes, (unsigned long long)cf.bytes);
+    if (!harness_sanitized() && cf.bytes * 10 > cd.bytes * 6)
+        fail_msg("the diff stream is not much smaller than the delta one: no edits of held blocks were sent");
     assert_int_equal(tclient_stat(&c, "blocks_held"), 0);
     int64_t flushes = tclient_stat(&c, "flushes");
     if (expect_flush && !harness_sanitized() && flushes < 1)
@@ -60,11 +82,19 @@ static void run(const char *hold, int expect_flush)
     grid_t *g = grid_file_load(st, NULL, err, sizeof err);
     if (!g)
         fail_msg("%s", err);
-    mesh want = {0};
+    mesh want = {0}, gd = {0}, gf = {0};
     assert_int_equal(march_full(g, extractor_find("delaunay"), &want, NULL), 0);
     if (!mesh_equal(&got, &want))
         fail_msg("hold %s: the client's mesh is not march_full of the saved grid (%u vs %u triangles)", hold, got.nt,
                  want.nt);
+    assert_int_equal(tclient_mesh(&cd, &gd), 0);
+    assert_int_equal(tclient_mesh(&cf, &gf), 0);
+    if (!mesh_equal(&gd, &want) || !mesh_equal(&gf, &want))
+        fail_msg("hold %s: the delta / diff client's mesh is not march_full of the saved grid", hold);
+    mesh_free(&gd);
+    mesh_free(&gf);
+    tclient_close(&cd);
+    tclient_close(&cf);
     mesh_free(&got);
     mesh_free(&want);
     grid_free(g);

@@ -111,7 +111,7 @@ static void test_codings_choice(void **st)
     (void)st;
     daemon_proc d;
     start(&d, NULL, NULL, NULL, NULL);
-    const uint32_t undefined = 0xfffffff0u;
+    const uint32_t undefined = 0xffffffe0u;
     assert_int_equal(welcome_coding(&d, 0), PROTO_CODING_RAW);            /* 0 on the wire: raw only */
     assert_int_equal(welcome_coding(&d, undefined), PROTO_CODING_RAW);    /* undefined bits ignored */
     assert_int_equal(welcome_coding(&d, undefined | 1u << PROTO_CODING_ZSTD), PROTO_CODING_ZSTD);
@@ -119,6 +119,8 @@ static void test_codings_choice(void **st)
     assert_int_equal(welcome_coding(&d, 7u), PROTO_CODING_MESHOPT);
     assert_int_equal(welcome_coding(&d, 15u), PROTO_CODING_DELTA);        /* delta first when offered */
     assert_int_equal(welcome_coding(&d, undefined | 1u << PROTO_CODING_DELTA | 1u << PROTO_CODING_RAW), PROTO_CODING_DELTA);
+    assert_int_equal(welcome_coding(&d, 31u), PROTO_CODING_DIFF);         /* diff before delta */
+    assert_int_equal(welcome_coding(&d, 1u << PROTO_CODING_DIFF), PROTO_CODING_DIFF);
     stop(&d);
 }
 

@@ -38,7 +38,7 @@
 #include "base/clock.h"
 #include "harness.h"
 
-#define ALL_CODINGS ((1u << PROTO_CODING_RAW) | (1u << PROTO_CODING_MESHOPT) | (1u << PROTO_CODING_ZSTD))
+#define ALL_CODINGS ((1u << PROTO_CODING_RAW) | (1u << PROTO_CODING_MESHOPT) | (1u << PROTO_CODING_ZSTD) | (1u << PROTO_CODING_DIFF))
 
 static void start_daemon(daemon_proc *d, const char *dir, const char *source, const char *k1, const char *v1,
                          const char *k2, const char *v2)

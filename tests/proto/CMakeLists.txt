@@ -4,6 +4,7 @@ add_library(fcc_proto_samples STATIC sample_blocks.c proto_samples.c)
 target_link_libraries(fcc_proto_samples PUBLIC fcc_proto fcc_mesh ${MATH_LIB})
 
 fccmesh_test(proto_codec SOURCES test_proto_codec.c LIBS fcc_proto_samples fcc_proto TIMEOUT 120)
+fccmesh_test(proto_diff SOURCES test_proto_diff.c LIBS fcc_proto_samples fcc_proto TIMEOUT 120)
 fccmesh_test(proto_client SOURCES test_proto_client.c LIBS fcc_proto_samples fcc_client Threads::Threads TIMEOUT 120)
 
 add_library(fcc_proto_fixtures STATIC fixtures.c)

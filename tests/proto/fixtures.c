@@ -264,7 +264,7 @@ static int hello_undefined_codings(fixture_set *s)
     if (!f || sample_message(PROTO_HELLO, 0, &m))
         return -1;
     m.h.seq = 0;
-    m.u.hello.codings |= 0xfffffff0u;
+    m.u.hello.codings |= 0xffffffe0u;
     return put(f, &m, PROTO_CODING_RAW, 1);
 }
 
@@ -286,10 +286,14 @@ static int world_transform(fixture_set *s)
     return put(f, &m, PROTO_CODING_RAW, 1);
 }
 
+/* The codings the fixtures cover: those a second implementation (the viewer's decoder) reads.
+ * diff (4) names a base the receiver holds; tests/proto/test_proto_diff.c covers it. */
+#define FIXTURE_CODINGS (PROTO_CODING_DELTA + 1)
+
 /* A stream of every type, then a good message and garbage: messages before the error count. */
 static int streams(fixture_set *s)
 {
-    for (int c = 0; c < PROTO_CODING_COUNT; c++) {
+    for (int c = 0; c < FIXTURE_CODINGS; c++) {
         char name[64];
         snprintf(name, sizeof name, "stream_%s", proto_coding_name(c));
         fixture *f = add(s, name, 0);
@@ -337,7 +341,7 @@ int fixtures_build(fixture_set *s)
     for (int type = PROTO_HELLO; type <= PROTO_TYPE_MAX && !r; type++) {
         char name[64];
         if (type == PROTO_SNAPSHOT || type == PROTO_DELTA) {
-            for (int c = 0; c < PROTO_CODING_COUNT && !r; c++)
+            for (int c = 0; c < FIXTURE_CODINGS && !r; c++)
                 for (int v = 0; v < SAMPLE_SPEC_COUNT && !r; v++) {
                     snprintf(name, sizeof name, "%s_s%d_%s", tn[type], v, proto_coding_name(c));
                     r = valid(s, name, type, v, (proto_coding)c);

@@ -1,8 +1,10 @@
 /* libFuzzer harness for the protocol decoder. Input: one mode byte, then a byte stream.
  * The stream goes through the streaming decoder in chunks chosen by the mode byte, through
- * the whole-frame decoder, and through the block-record decoder. Every message that decodes
- * must re-encode (raw coding), decode again to an equal message, and re-encode to the same
- * bytes; nothing may crash, leak or read out of bounds. Built with -DFCCMESH_FUZZ=ON (clang). */
+ * the whole-frame decoder, and through the block-record decoder, also against a base (a sample
+ * block at revision 1, for diff records; the streaming decoder's DELTAs find it for any id).
+ * Every message that decodes must re-encode (raw coding), decode again to an equal message, and
+ * re-encode to the same bytes; a record decoded against the base must come back from a diff
+ * over it; nothing may crash, leak or read out of bounds. Built with -DFCCMESH_FUZZ=ON (clang). */
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
@@ -24,6 +26,25 @@ static void check_reencode(const proto_msg *m)
     proto_buf_free(&b);
 }
 
+static mesh_delta bases;   /* sample blocks, made once */
+
+static const mesh *the_base(void)
+{
+    if (!bases.n && (sample_blocks(&SAMPLE_SPECS[1], 1, &bases) || !bases.n))
+        abort();
+    return &bases.u[0].m;
+}
+
+static int base_of(void *u, uint64_t epoch, uint64_t base_seq, block_id id, const mesh **m, uint64_t *rev)
+{
+    (void)u, (void)epoch, (void)id;
+    if (base_seq & 1)
+        return 1; /* odd bases: the receiver is elsewhere */
+    *m = the_base();
+    *rev = 1;
+    return 0;
+}
+
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {
@@ -37,6 +58,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     proto_decoder *d = proto_decoder_new(1u << 20);
     if (!d)
         return 0;
+    if (mode & 0x40)
+        proto_decoder_set_bases(d, &(proto_base_src){base_of, NULL});
     int r = 0;
     for (size_t pos = 0; pos < size && r >= 0;) {
         size_t n = chunk < size - pos ? chunk : size - pos;
@@ -70,6 +93,24 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         proto_buf a = {0};
         if (used > size || proto_block_encode(&a, id, rev, &bm, PROTO_CODING_RAW))
             abort();
+        mesh_free(&bm);
+        proto_buf_free(&a);
+    }
+    const mesh *base = the_base();
+    if (!proto_block_decode_on(data, size, base, 1, &id, &rev, &bm, &used)) {
+        proto_buf a = {0};
+        mesh back;
+        block_id id2;
+        uint64_t rev2;
+        size_t used2;
+        if (used > size)
+            abort();
+        if (rev > 1) { /* a diff over the base decodes back to the mesh */
+            if (proto_block_encode_diff(&a, id, rev, &bm, 1, base) ||
+                proto_block_decode_on(a.p, a.n, base, 1, &id2, &rev2, &back, &used2) || !mesh_equal(&back, &bm))
+                abort();
+            mesh_free(&back);
+        }
         mesh_free(&bm);
         proto_buf_free(&a);
     }

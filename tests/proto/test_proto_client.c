@@ -358,8 +358,8 @@ static void test_session_over_socketpair(void **st)
 static void test_codings_zero_is_raw(void **st)
 {
     (void)st;
-    const uint32_t asked[] = {0, 0xfffffff0u, FCCMESH_CODINGS_ALL, 1u << FCCMESH_CODING_ZSTD};
-    const uint32_t sent[] = {1, 1, 15, 5};
+    const uint32_t asked[] = {0, 0xffffffe0u, FCCMESH_CODINGS_ALL, 1u << FCCMESH_CODING_ZSTD};
+    const uint32_t sent[] = {1, 1, 31, 5};
     for (int i = 0; i < 4; i++) {
         int sv[2];
         assert_int_equal(socketpair(AF_UNIX, SOCK_STREAM, 0, sv), 0);

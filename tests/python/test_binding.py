@@ -76,7 +76,7 @@ class BindingTest(unittest.TestCase):
                 self.assertEqual(c.state, "live")
                 info = c.info
                 self.assertEqual(info["lattice"], "fcc")
-                self.assertEqual(info["coding"], "delta")   # all codings offered: the server's first choice
+                self.assertEqual(info["coding"], "diff")    # all codings offered: the server's first choice
                 st = c.stats()
                 self.assertEqual(st["triangles"], len(t))
                 self.assertEqual(st["blocks"], c.block_count)
