@@ -59,27 +59,34 @@ static void client_apply(fusion_out *o, const proto_buf *b)
 }
 
 /* Every update coded (diff: against the mesh it replaces, as the daemon's live deltas), its
- * bytes counted; the client's decoding timed apart (dec). */
+ * bytes counted; then the client decodes the delta's records into its store, timed apart
+ * (dec) and taken out of the caller's encoding time. */
 static int encode(const mesh_delta *d, proto_buf *b, fusion_out *o)
 {
-    for (size_t k = 0; k < d->n; k++) {
+    proto_buf *recs = calloc(d->n ? d->n : 1, sizeof *recs);
+    if (!recs)
+        return -1;
+    (void)b;
+    int rc = 0;
+    for (size_t k = 0; k < d->n && !rc; k++) {
         const block_update *u = &d->u[k];
-        b->n = 0;
-        double t0 = cpu_s();
-        if (coding == PROTO_CODING_DIFF ? proto_block_encode_diff(b, u->id, u->revision, &u->m, u->base_revision, &u->base)
-                                        : proto_block_encode(b, u->id, u->revision, &u->m, coding))
-            return -1;
-        double t1 = cpu_s();
-        client_apply(o, b);
-        double t2 = cpu_s();
-        o->dec += t2 - t1;
-        o->enc -= t2 - t1; /* (the caller times the whole call as encoding) */
-        o->bytes += b->n;
-        (void)t0;
+        rc = coding == PROTO_CODING_DIFF ? proto_block_encode_diff(&recs[k], u->id, u->revision, &u->m, u->base_revision,
+                                                                   &u->base)
+                                         : proto_block_encode(&recs[k], u->id, u->revision, &u->m, coding);
+        o->bytes += recs[k].n;
     }
+    double t1 = cpu_s();
+    for (size_t k = 0; k < d->n && !rc; k++)
+        client_apply(o, &recs[k]);
+    double t2 = cpu_s();
+    o->dec += t2 - t1;
+    o->enc -= t2 - t1; /* (the caller times the whole call as encoding) */
+    for (size_t k = 0; k < d->n; k++)
+        proto_buf_free(&recs[k]);
+    free(recs);
     o->sent += d->n;
     o->deltas += d->n ? 1 : 0;
-    return 0;
+    return rc ? -1 : 0;
 }
 
 static int run(const extractor *ex, const source *src, double s, bench_frame *fr, int n, int hold, fusion_out *o)

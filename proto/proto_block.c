@@ -108,31 +108,37 @@ static uint32_t divs_gcd(const divs *d, uint32_t n)
     return g;
 }
 
-static int plan(const mesh *m, layout *L)
+/* The smallest layout of n keys (origin, den, cw; iw left alone); n == 0: origin 0, den 1,
+ * cw 1 (the diff coding's layout when it adds no vertex). */
+static int plan_keys(const vkey *v, uint32_t n, layout *L)
 {
-    int32_t lo[3] = {m->v[0].x, m->v[0].y, m->v[0].z}, hi[3] = {lo[0], lo[1], lo[2]};
-    divs d = {0, 0, 0, 0};
-    for (uint32_t i = 0; i < m->nv; i++) {
-        const int32_t k[3] = {m->v[i].x, m->v[i].y, m->v[i].z};
-        for (int a = 0; a < 3; a++) {
-            lo[a] = k[a] < lo[a] ? k[a] : lo[a];
-            hi[a] = k[a] > hi[a] ? k[a] : hi[a];
-            divs_add(&d, k[a]); /* gcd(840, k - o*840) = gcd(840, k) */
-        }
-    }
-    uint32_t g = divs_gcd(&d, VKEY_DEN);
+    uint32_t g = VKEY_DEN;
     int64_t top = 0;
-    for (int a = 0; a < 3; a++) {
-        L->origin[a] = (int32_t)floor_div64(lo[a], VKEY_DEN);
-        int64_t l = (hi[a] - (int64_t)L->origin[a] * VKEY_DEN) / g;
-        top = l > top ? l : top;
+    if (n) {
+        int32_t lo[3] = {v[0].x, v[0].y, v[0].z}, hi[3] = {lo[0], lo[1], lo[2]};
+        divs d = {0, 0, 0, 0};
+        for (uint32_t i = 0; i < n; i++) {
+            const int32_t k[3] = {v[i].x, v[i].y, v[i].z};
+            for (int a = 0; a < 3; a++) {
+                lo[a] = k[a] < lo[a] ? k[a] : lo[a];
+                hi[a] = k[a] > hi[a] ? k[a] : hi[a];
+                divs_add(&d, k[a]); /* gcd(840, k - o*840) = gcd(840, k) */
+            }
+        }
+        g = divs_gcd(&d, VKEY_DEN);
+        for (int a = 0; a < 3; a++) {
+            L->origin[a] = (int32_t)floor_div64(lo[a], VKEY_DEN);
+            int64_t l = (hi[a] - (int64_t)L->origin[a] * VKEY_DEN) / g;
+            top = l > top ? l : top;
+        }
+    } else {
+        L->origin[0] = L->origin[1] = L->origin[2] = 0;
     }
     if (top > 65535)
         return -PROTO_E_VALUE;   /* vertex spread too large for 16-bit local coordinates */
     L->q = g;
     L->den = (uint16_t)(VKEY_DEN / g);
     L->cw = top < 256 ? 1 : 2;
-    L->iw = max_index_step((const uint32_t(*)[3])m->t, m->nt) < 256 ? 1 : 2;
     /* exact division by q: shift out its power of two, multiply by the inverse of its odd part */
     L->qshift = (uint8_t)__builtin_ctz(g);
     uint32_t u = g >> L->qshift, inv = u;          /* u * inv == 1 mod 2^3 for odd u */
@@ -140,6 +146,13 @@ static int plan(const mesh *m, layout *L)
         inv *= 2 - u * inv;                        /* Newton: doubles the correct bits */
     L->qinv = inv;
     return 0;
+}
+
+static int plan(const mesh *m, layout *L)
+{
+    int r = plan_keys(m->v, m->nv, L);
+    L->iw = max_index_step((const uint32_t(*)[3])m->t, m->nt) < 256 ? 1 : 2;
+    return r;
 }
 
 /* (key - origin * 840) / q, exact: q divides it and the quotient is < 2^16 */
@@ -409,9 +422,11 @@ static inline int tri_cmp(const uint32_t *x, const uint32_t *y)
     return 0;
 }
 
-/* The triangle script (after the vertex script): base's triangles renumbered by map. */
-static uint8_t *diff_triangles(uint8_t *out, const mesh *base, const mesh *m, const uint32_t *map)
+/* The triangle script (after the vertex script): base's triangles renumbered by map; *mstep
+ * the largest step of an added triangle (0 if none). */
+static uint8_t *diff_triangles(uint8_t *out, const mesh *base, const mesh *m, const uint32_t *map, uint32_t *mstep)
 {
+    uint32_t ms = 0;
     uint8_t *runs = out + 3, *p = runs;
     uint32_t nr = 0, c = 0, sk = 0, i = 0, j = 0, j_add = 0, prev_a = 0;
     const uint32_t ntb = base ? base->nt : 0;
@@ -429,10 +444,11 @@ static uint8_t *diff_triangles(uint8_t *out, const mesh *base, const mesh *m, co
             if (sk || a || cmp == 2) {
                 p = put_run(p, c, sk, a);
                 for (uint32_t k = j_add; k < j; k++) {
-                    uint32_t ta = m->t[k][0];
-                    p = put_varint(p, ta - prev_a);
-                    p = put_varint(p, m->t[k][1] - ta);
-                    p = put_varint(p, m->t[k][2] - ta);
+                    uint32_t ta = m->t[k][0], st[3] = {ta - prev_a, m->t[k][1] - ta, m->t[k][2] - ta};
+                    for (int q = 0; q < 3; q++) {
+                        p = put_varint(p, st[q]);
+                        ms = st[q] > ms ? st[q] : ms;
+                    }
                     prev_a = ta;
                 }
                 nr++;
@@ -454,47 +470,85 @@ static uint8_t *diff_triangles(uint8_t *out, const mesh *base, const mesh *m, co
     size_t k = (size_t)(e - cnt), body = (size_t)(p - runs);
     memmove(out + k, runs, body);
     memcpy(out, cnt, k);
+    *mstep = ms;
     return out + k + body;
 }
 
-/* Diff content of m over base (NULL: the empty mesh) into out (diff_bound bytes); its length,
- * and in *copied the vertices kept. */
-static size_t write_diff(uint8_t *out, const mesh *base, const mesh *m, const layout *L, uint32_t *map,
-                         uint32_t *copied)
+/* base vertex i's index in m (DIFF_NONE: not in m) by a merge of the sorted lists; the
+ * number kept. */
+static uint32_t diff_map(const mesh *base, const mesh *m, uint32_t *map)
 {
-    uint8_t *p = diff_vertices(out, base, m, L, map, copied);
-    return (size_t)(diff_triangles(p, base, m, map) - out);
+    uint32_t i = 0, j = 0, kept = 0;
+    const uint32_t nvb = base ? base->nv : 0;
+    while (i < nvb) {
+        int c = j < m->nv ? vkey_cmp(&base->v[i], &m->v[j]) : -1;
+        if (c < 0)
+            map[i++] = DIFF_NONE;
+        else if (c > 0)
+            j++;
+        else
+            map[i++] = j++, kept++;
+    }
+    return kept;
+}
+
+/* Diff content of m over base (NULL: the empty mesh) into out (diff_bound bytes), and its
+ * layout in L: that of the added vertices and triangles. Its length, or a negative proto_err. */
+static long write_diff(uint8_t *out, const mesh *base, const mesh *m, layout *L, uint32_t *map, uint8_t *mark,
+                       vkey *added)
+{
+    uint32_t na = 0, copied;
+    memset(mark, 0, m->nv);
+    for (uint32_t i = 0; base && i < base->nv; i++)
+        if (map[i] != DIFF_NONE)
+            mark[map[i]] = 1;
+    for (uint32_t j = 0; j < m->nv; j++)
+        if (!mark[j])
+            added[na++] = m->v[j];
+    int r = plan_keys(added, na, L);
+    if (r)
+        return r;
+    uint8_t *p = diff_vertices(out, base, m, L, map, &copied);
+    uint32_t ms;
+    p = diff_triangles(p, base, m, map, &ms);
+    L->iw = ms < 256 ? 1 : 2;
+    return (long)(p - out);
 }
 
 /* Below this share of the result's vertices kept, a diff names no base: the edits would cost
  * about what the whole mesh does. */
 #define DIFF_MIN_KEPT_PERCENT 25
 
-/* Body of a diff record: u64 base revision, one zstd frame of write_diff's content. */
-static int encode_diff(proto_buf *b, const mesh *m, const layout *L, uint64_t base_rev, const mesh *base)
+/* Body of a diff record: u64 base revision, one zstd frame of write_diff's content; L becomes
+ * the record's layout. */
+static int encode_diff(proto_buf *b, const mesh *m, layout *L, uint64_t base_rev, const mesh *base)
 {
     if (!base || !base->nt)
         base = NULL, base_rev = 0;
     uint32_t nvb = base ? base->nv : 0, ntb = base ? base->nt : 0;
-    uint8_t *raw = malloc(diff_bound(nvb, ntb, m->nv, m->nt));
+    uint8_t *raw = malloc(diff_bound(nvb, ntb, m->nv, m->nt)), *mark = malloc(m->nv);
     uint32_t *map = malloc(((size_t)nvb + 1) * sizeof *map);
+    vkey *added = malloc((size_t)m->nv * sizeof *added);
     int r = -PROTO_E_NOMEM;
-    if (!raw || !map)
+    if (!raw || !map || !mark || !added)
         goto out;
-    uint32_t copied;
-    size_t rs = write_diff(raw, base, m, L, map, &copied);
-    if (base && (uint64_t)copied * 100 < (uint64_t)m->nv * DIFF_MIN_KEPT_PERCENT) {
+    if (base && (uint64_t)diff_map(base, m, map) * 100 < (uint64_t)m->nv * DIFF_MIN_KEPT_PERCENT)
         base = NULL, base_rev = 0; /* little kept: the whole mesh */
-        rs = write_diff(raw, NULL, m, L, map, &copied);
+    long rs = write_diff(raw, base, m, L, map, mark, added);
+    if (rs < 0) {
+        r = (int)rs;
+        goto out;
     }
     if (proto_buf_reserve(b, 8))
         goto out;
     le_put64(b->p + b->n, base_rev);
     b->n += 8;
-    r = zstd_append(b, raw, rs, DELTA_ZSTD_LEVEL);
+    r = zstd_append(b, raw, (size_t)rs, DELTA_ZSTD_LEVEL);
 out:
     free(raw);
     free(map);
+    free(mark);
+    free(added);
     return r;
 }
 
@@ -523,8 +577,8 @@ static int block_encode(proto_buf *b, block_id id, uint64_t revision, const mesh
     free(used);
     if (r)
         return r;
-    layout L;
-    if ((r = plan(m, &L)))
+    layout L = {.q = 0};
+    if (coding != PROTO_CODING_DIFF && (r = plan(m, &L))) /* (diff: the layout of what it adds) */
         return r;
     b->n += PROTO_BLOCK_HEADER_SIZE;
     size_t rs = raw_size(m->nv, m->nt, L.cw, L.iw);
@@ -992,8 +1046,10 @@ static int read_zstd(const rec_head *h, const uint8_t *p, uint32_t *loc, vert_se
 }
 
 
-/* Diff body -> the result mesh, over base (NULL: none held; base_rev names it). The script's
- * rules and the result's canonical form and layout (docs/protocol.md §5.3, diff). */
+/* Diff body -> the result mesh, over base (NULL: none held; the body names the revision it
+ * needs). The script's rules, the layout of what it adds, and the result's canonical order where
+ * copied and added items meet (docs/protocol.md §5.3, diff); the base is canonical (a store's
+ * mesh), so inside a run of copies its order carries over. */
 static int read_diff(const rec_head *h, const uint8_t *body, const mesh *base, mesh *out)
 {
     if (h->body_len < 8)
@@ -1016,13 +1072,16 @@ static int read_diff(const rec_head *h, const uint8_t *body, const mesh *base, m
     if (ZSTD_isError(fl) || fl != zl)
         return -PROTO_E_CODEC;
     ZSTD_DCtx *dc = zctx_d();
-    uint8_t *raw = malloc((size_t)cs + 1), *used = malloc(nv);
-    uint32_t *map = malloc(((size_t)nvb + 1) * sizeof *map);
+    /* one scratch block: the content, the used marks, the base's renumbering */
+    size_t mo = ((size_t)cs + nv + 3) & ~(size_t)3;
+    uint8_t *scratch = malloc(mo + ((size_t)nvb + 1) * sizeof(uint32_t));
     vkey *v = malloc((size_t)nv * sizeof *v);
     uint32_t(*t)[3] = malloc((size_t)nt * sizeof *t);
     int r = -PROTO_E_NOMEM;
-    if (!dc || !raw || !used || !map || !v || !t)
+    if (!dc || !scratch || !v || !t)
         goto out;
+    uint8_t *raw = scratch, *used = scratch + cs;
+    uint32_t *map = (uint32_t *)(void *)(scratch + mo);
     size_t got = ZSTD_decompressDCtx(dc, raw, (size_t)cs, zp, zl);
     r = -PROTO_E_CODEC;
     if (ZSTD_isError(got) || got != cs)
@@ -1031,9 +1090,10 @@ static int read_diff(const rec_head *h, const uint8_t *body, const mesh *base, m
     const int64_t q = VKEY_DEN / h->den;
     const int64_t o[3] = {(int64_t)h->origin[0] * VKEY_DEN, (int64_t)h->origin[1] * VKEY_DEN,
                           (int64_t)h->origin[2] * VKEY_DEN};
-    /* the vertex script */
-    uint32_t nr, i = 0, j = 0;
+    /* the vertex script, with the account of the added vertices' local coordinates */
+    uint32_t nr, i = 0, j = 0, nadd = 0, g = h->den, mn[3] = {UINT32_MAX, UINT32_MAX, UINT32_MAX}, mx = 0;
     int64_t loc[3] = {0, 0, 0};
+    int unsorted = 0;
     if (get_varint(&p, end, &nr) || !nr)
         goto out;
     for (uint32_t k = 0; k < nr; k++) {
@@ -1044,10 +1104,13 @@ static int read_diff(const rec_head *h, const uint8_t *body, const mesh *base, m
         r = -PROTO_E_CANON;
         if ((k && !c) || (k + 1 < nr && !sk && !a) || c > nvb - i || sk > nvb - i - c || c > nv - j || a > nv - j - c)
             goto out;
-        memcpy(v + j, base->v + i, (size_t)c * sizeof *v);
-        for (uint32_t e = 0; e < c; e++)
-            map[i + e] = j + e;
-        i += c, j += c;
+        if (c) {
+            memcpy(v + j, base->v + i, (size_t)c * sizeof *v);
+            unsorted |= j && vkey_cmp(&v[j - 1], &v[j]) >= 0; /* where the copies join the result */
+            for (uint32_t e = 0; e < c; e++)
+                map[i + e] = j + e;
+            i += c, j += c;
+        }
         for (uint32_t e = 0; e < sk; e++)
             map[i + e] = DIFF_NONE;
         for (uint32_t e = 0; e < a; e++) {
@@ -1056,16 +1119,25 @@ static int read_diff(const rec_head *h, const uint8_t *body, const mesh *base, m
             if (get_varint_fast(&p, end, &z[0]) || get_varint_fast(&p, end, &z[1]) || get_varint_fast(&p, end, &z[2]))
                 goto out;
             int64_t key[3];
+            uint32_t l[3];
+            r = -PROTO_E_VALUE;
             for (int ax = 0; ax < 3; ax++) {
                 loc[ax] += unzigzag(z[ax]);
-                key[ax] = o[ax] + loc[ax] * q;
-            }
-            r = -PROTO_E_VALUE;
-            for (int ax = 0; ax < 3; ax++)
-                if (loc[ax] < 0 || loc[ax] > 65535 || key[ax] < INT32_MIN || key[ax] > INT32_MAX)
+                if (loc[ax] < 0 || loc[ax] > 65535)
                     goto out;
+                key[ax] = o[ax] + loc[ax] * q;
+                if (key[ax] < INT32_MIN || key[ax] > INT32_MAX)
+                    goto out;
+                l[ax] = (uint32_t)loc[ax];
+                mn[ax] = l[ax] < mn[ax] ? l[ax] : mn[ax];
+                mx = l[ax] > mx ? l[ax] : mx;
+            }
+            if (g > 1) /* gcd(den, every added local coordinate): 1 after a few values */
+                g = gcd_u32(gcd_u32(gcd_u32(g, l[0]), l[1]), l[2]);
             v[j + e] = vkey_make((int32_t)key[0], (int32_t)key[1], (int32_t)key[2]);
+            unsorted |= (j + e) && vkey_cmp(&v[j + e - 1], &v[j + e]) >= 0;
         }
+        nadd += a;
         /* a skipped vertex equal to an added one should have been copied */
         r = -PROTO_E_CANON;
         for (uint32_t x = 0, y = 0; x < sk && y < a;) {
@@ -1077,63 +1149,25 @@ static int read_diff(const rec_head *h, const uint8_t *body, const mesh *base, m
         i += sk, j += a;
     }
     r = -PROTO_E_CANON;
-    if (i != nvb || j != nv)
+    if (i != nvb || j != nv || unsorted)
         goto out;
-    /* the result's vertices: strictly increasing, each on the header's layout (its local
-     * coordinate an exact multiple of q from the origin, below 2^16), the layout the smallest */
-    {
-        const uint32_t qq = (uint32_t)q, shift = (uint32_t)__builtin_ctz(qq), odd = qq >> shift;
-        uint32_t inv = odd;
-        for (int it = 0; it < 4; it++)
-            inv *= 2 - odd * inv;
-        const uint32_t lim = UINT32_MAX / odd; /* x * inv <= lim exactly when odd divides x */
-        uint32_t g = h->den, mn[3] = {UINT32_MAX, UINT32_MAX, UINT32_MAX}, mx[3] = {0, 0, 0};
-        for (uint32_t e = 0; e < nv; e++) {
-            const int32_t kk[3] = {v[e].x, v[e].y, v[e].z};
-            uint32_t l[3];
-            for (int ax = 0; ax < 3; ax++) {
-                int64_t x = (int64_t)kk[ax] - o[ax];
-                r = -PROTO_E_CANON;
-                if (x < 0 || x > (int64_t)65535 * q || ((uint32_t)x & ((1u << shift) - 1)) ||
-                    ((uint32_t)x >> shift) * inv > lim)
-                    goto out;
-                l[ax] = ((uint32_t)x >> shift) * inv;
-                mn[ax] = l[ax] < mn[ax] ? l[ax] : mn[ax];
-                mx[ax] = l[ax] > mx[ax] ? l[ax] : mx[ax];
-            }
-            if (g > 1)
-                g = gcd_u32(gcd_u32(gcd_u32(g, l[0]), l[1]), l[2]);
-            if (e && vkey_cmp(&v[e - 1], &v[e]) >= 0)
-                goto out; /* not sorted unique */
-        }
-        uint32_t top = mx[0] > mx[1] ? mx[0] : mx[1];
-        top = mx[2] > top ? mx[2] : top;
-        if (g != 1 || (h->cw == 2) != (top >= 256))
+    /* the layout: the smallest the added vertices need (none: origin 0, den 1, cw 1) */
+    if (!nadd) {
+        if (h->origin[0] || h->origin[1] || h->origin[2] || h->den != 1 || h->cw != 1)
+            goto out;
+    } else {
+        if (g != 1 || (h->cw == 2) != (mx >= 256))
             goto out;
         for (int ax = 0; ax < 3; ax++)
             if ((uint64_t)mn[ax] * (uint64_t)q >= VKEY_DEN)
                 goto out; /* origin is not floor(min key) */
     }
-    /* the triangle script; each result triangle checked as it is made: in order after the
-     * previous, and its steps and vertices accounted for (copied ones are smallest-first, in
-     * range and without a repeated index since the renumbering keeps order) */
+    /* the triangle script; the order is checked where copies and added triangles join, the
+     * steps of added ones accounted for (iw), every result triangle marks its vertices used */
     memset(used, 0, nv);
     i = j = 0;
     uint32_t pa = 0, pb = 0, pc = 0, mstep = 0;
     int order_bad = 0;
-#define DIFF_TRI(A, B, C)                                                                                               \
-    do {                                                                                                                \
-        const uint32_t A_ = (A), B_ = (B), C_ = (C);                                                                    \
-        order_bad |= j && (pa > A_ || (pa == A_ && (pb > B_ || (pb == B_ && pc > C_))));                                \
-        const uint32_t s0 = A_ - pa, s1 = B_ - A_, s2 = C_ - A_;                                                        \
-        mstep = s0 > mstep ? s0 : mstep;                                                                                \
-        mstep = s1 > mstep ? s1 : mstep;                                                                                \
-        mstep = s2 > mstep ? s2 : mstep;                                                                                \
-        used[A_] = used[B_] = used[C_] = 1;                                                                             \
-        t[j][0] = A_, t[j][1] = B_, t[j][2] = C_;                                                                       \
-        pa = A_, pb = B_, pc = C_;                                                                                      \
-        j++;                                                                                                            \
-    } while (0)
     r = -PROTO_E_CODEC;
     if (get_varint(&p, end, &nr) || !nr)
         goto out;
@@ -1145,15 +1179,21 @@ static int read_diff(const rec_head *h, const uint8_t *body, const mesh *base, m
         r = -PROTO_E_CANON;
         if ((k && !c) || (k + 1 < nr && !sk && !a) || c > ntb - i || sk > ntb - i - c || c > nt - j || a > nt - j - c)
             goto out;
-        for (uint32_t e = 0; e < c; e++, i++) {
+        for (uint32_t e = 0; e < c; e++, i++, j++) {
             const uint32_t *bt = base->t[i];
             const uint32_t ra = map[bt[0]], rb = map[bt[1]], rc = map[bt[2]];
             if (ra == DIFF_NONE || rb == DIFF_NONE || rc == DIFF_NONE)
                 goto out; /* a copied triangle on a skipped vertex */
-            DIFF_TRI(ra, rb, rc);
+            t[j][0] = ra, t[j][1] = rb, t[j][2] = rc;
+            used[ra] = used[rb] = used[rc] = 1;
+        }
+        if (c) {
+            const uint32_t *f = t[j - c];
+            order_bad |= j > c && (pa > f[0] || (pa == f[0] && (pb > f[1] || (pb == f[1] && pc > f[2]))));
+            pa = t[j - 1][0], pb = t[j - 1][1], pc = t[j - 1][2];
         }
         const uint32_t j_add = j;
-        for (uint32_t e = 0; e < a; e++) {
+        for (uint32_t e = 0; e < a; e++, j++) {
             uint32_t da, db, dcc;
             r = -PROTO_E_CODEC;
             if (get_varint_fast(&p, end, &da) || get_varint_fast(&p, end, &db) || get_varint_fast(&p, end, &dcc))
@@ -1161,7 +1201,14 @@ static int read_diff(const rec_head *h, const uint8_t *body, const mesh *base, m
             r = -PROTO_E_INDEX;
             if (!db || !dcc || db == dcc || da >= nv - pa || db >= nv - pa - da || dcc >= nv - pa - da)
                 goto out;
-            DIFF_TRI(pa + da, pa + da + db, pa + da + dcc);
+            const uint32_t ta = pa + da, tb = ta + db, tc = ta + dcc;
+            order_bad |= j && !da && (pb > tb || (pb == tb && pc > tc));
+            mstep = da > mstep ? da : mstep;
+            mstep = db > mstep ? db : mstep;
+            mstep = dcc > mstep ? dcc : mstep;
+            t[j][0] = ta, t[j][1] = tb, t[j][2] = tc;
+            used[ta] = used[tb] = used[tc] = 1;
+            pa = ta, pb = tb, pc = tc;
         }
         /* a skipped triangle equal (renumbered) to an added one should have been copied */
         r = -PROTO_E_CANON;
@@ -1179,7 +1226,6 @@ static int read_diff(const rec_head *h, const uint8_t *body, const mesh *base, m
         }
         i += sk;
     }
-#undef DIFF_TRI
     r = -PROTO_E_CANON;
     if (i != ntb || j != nt)
         goto out;
@@ -1189,15 +1235,12 @@ static int read_diff(const rec_head *h, const uint8_t *body, const mesh *base, m
     r = -PROTO_E_CANON;
     if (order_bad || memchr(used, 0, nv) || (h->iw == 2) != (mstep >= 256))
         goto out;
-    mesh res = {.v = v, .nv = nv, .t = t, .nt = nt};
-    *out = res;
+    *out = (mesh){.v = v, .nv = nv, .t = t, .nt = nt};
     v = NULL;
     t = NULL;
     r = 0;
 out:
-    free(raw);
-    free(used);
-    free(map);
+    free(scratch);
     free(v);
     free(t);
     return r;

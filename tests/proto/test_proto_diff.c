@@ -201,9 +201,9 @@ static uint8_t *put_v(uint8_t *p, uint32_t v)
     return p;
 }
 
-/* A diff record of `result`'s header (its layout, from a self-contained encoding) over base
- * revision 5, whose content is the n numbers given. */
-static void hand_record(const mesh *result, const uint32_t *nums, size_t n, proto_buf *out)
+/* A diff record of `result` over base revision 5 whose content is the n numbers given; its
+ * layout: origin o (the added vertices' floor), den 1, both widths 1. */
+static void hand_record(const mesh *result, const int32_t o[3], const uint32_t *nums, size_t n, proto_buf *out)
 {
     proto_buf ref = {0};
     assert_int_equal(proto_block_encode(&ref, 77, 9, result, PROTO_CODING_DIFF), 0);
@@ -214,6 +214,10 @@ static void hand_record(const mesh *result, const uint32_t *nums, size_t n, prot
     memset(out, 0, sizeof *out);
     assert_int_equal(proto_buf_reserve(out, PROTO_BLOCK_HEADER_SIZE + 8 + zb), 0);
     memcpy(out->p, ref.p, PROTO_BLOCK_HEADER_SIZE);
+    for (int a = 0; a < 3; a++)
+        le_put32(out->p + 24 + 4 * a, (uint32_t)o[a]);
+    le_put16(out->p + 36, 1);
+    out->p[39] = 0x11;
     le_put64(out->p + PROTO_BLOCK_HEADER_SIZE, 5);
     size_t z = ZSTD_compress(out->p + PROTO_BLOCK_HEADER_SIZE + 8, zb, content, cl, 1);
     assert_false(ZSTD_isError(z));
@@ -263,53 +267,85 @@ static void test_hand_scripts(void **st)
     mesh_free(&out);
     proto_buf_free(&b);
     /* the result's triangles, renumbered: base (0,1,2) (0,2,3) (1,3,4) kept; (1,3,5) added
-     * after them; base (2,4,5) skipped (its vertex 5 is gone) */
-    const uint32_t good[] = {1, 5, 1, 1, zz(6), zz(0), zz(0), /* vertices: copy 5, skip 1, add (6,0,0) */
+     * after them; base (2,4,5) skipped (its vertex 5 is gone). The one added vertex is the
+     * layout's origin (6, 0, 0): local coordinates (0, 0, 0). */
+    const int32_t at6[3] = {6, 0, 0}, at0[3] = {0, 0, 0}, at4[3] = {4, 0, 0};
+    const uint32_t good[] = {1, 5, 1, 1, zz(0), zz(0), zz(0), /* vertices: copy 5, skip 1, add (6,0,0) */
                              1, 3, 1, 1, 0, 2, 4};            /* triangles: copy 3, skip 1, add (1,3,5) */
-    hand_record(&res, good, sizeof good / sizeof good[0], &b);
+    hand_record(&res, at6, good, sizeof good / sizeof good[0], &b);
     assert_int_equal(decode_on(&b, &base, 5, &out), 0);
     assert_true(mesh_equal(&out, &res));
     mesh_free(&out);
     proto_buf_free(&b);
-    struct bad { const char *what; uint32_t n[24]; size_t k; int err; } bads[] = {
-        {"no vertex runs", {0}, 1, -PROTO_E_CODEC},
-        {"a later run copies nothing", {2, 5, 0, 0, 0, 1, 1, zz(6), zz(0), zz(0), 1, 3, 1, 1, 0, 2, 4}, 17, -PROTO_E_CANON},
-        {"a run before the last changes nothing", {2, 3, 0, 0, 2, 1, 1, zz(6), zz(0), zz(0), 1, 3, 1, 1, 0, 2, 4}, 17, -PROTO_E_CANON},
-        {"runs do not use up the base", {1, 5, 0, 1, zz(6), zz(0), zz(0), 1, 3, 1, 1, 0, 2, 4}, 14, -PROTO_E_CANON},
-        {"copies past the base", {1, 7, 0, 0, 1, 3, 1, 1, 0, 2, 4}, 11, -PROTO_E_CANON},
-        /* the result is the good one's, by a script that is not the shortest */
-        {"a dropped vertex added again", {1, 4, 2, 2, zz(4), zz(0), zz(1), zz(2), zz(0), zz(-1),
-                                          1, 2, 2, 2, 1, 2, 3, 0, 2, 4}, 20, -PROTO_E_CANON},
-        {"a dropped triangle added again", {1, 5, 1, 1, zz(6), zz(0), zz(0), 1, 2, 2, 2, 1, 2, 3, 0, 2, 4}, 17,
+    /* and it is the encoder's own record */
+    proto_buf enc = {0};
+    hand_record(&res, at6, good, sizeof good / sizeof good[0], &b);
+    assert_int_equal(proto_block_encode_diff(&enc, 77, 9, &res, 5, &base), 0);
+    assert_int_equal(enc.n, b.n);
+    assert_memory_equal(enc.p, b.p, b.n);
+    proto_buf_free(&enc);
+    proto_buf_free(&b);
+    struct bad { const char *what; const int32_t *o; uint32_t n[24]; size_t k; int err; } bads[] = {
+        {"no vertex runs", at6, {0}, 1, -PROTO_E_CODEC},
+        {"a later run copies nothing", at6, {2, 5, 0, 0, 0, 1, 1, 0, 0, 0, 1, 3, 1, 1, 0, 2, 4}, 17, -PROTO_E_CANON},
+        {"a run before the last changes nothing", at6, {2, 3, 0, 0, 2, 1, 1, 0, 0, 0, 1, 3, 1, 1, 0, 2, 4}, 17,
          -PROTO_E_CANON},
-        {"a copied triangle on a skipped vertex", {1, 5, 1, 1, zz(6), zz(0), zz(0), 1, 4, 0, 0}, 11, -PROTO_E_CANON},
-        {"an added triangle out of range", {1, 5, 1, 1, zz(6), zz(0), zz(0), 1, 3, 1, 1, 0, 2, 9}, 14, -PROTO_E_INDEX},
-        {"an added triangle repeating an index", {1, 5, 1, 1, zz(6), zz(0), zz(0), 1, 3, 1, 1, 0, 2, 2}, 14, -PROTO_E_INDEX},
-        {"content left over", {1, 5, 1, 1, zz(6), zz(0), zz(0), 1, 3, 1, 1, 0, 2, 4, 0}, 15, -PROTO_E_CODEC},
-        {"content cut short", {1, 5, 1, 1, zz(6), zz(0), zz(0), 1, 3, 1, 1, 0, 2}, 13, -PROTO_E_CODEC},
-        {"an added vertex below the origin", {1, 5, 1, 1, zz(-1), zz(0), zz(0), 1, 3, 1, 1, 0, 2, 4}, 14, -PROTO_E_VALUE},
-        {"the result not the header's layout", {1, 5, 1, 1, zz(7), zz(0), zz(0), 1, 3, 1, 1, 0, 2, 4}, 14, 0},
+        {"runs do not use up the base", at6, {1, 5, 0, 1, 0, 0, 0, 1, 3, 1, 1, 0, 2, 4}, 14, -PROTO_E_CANON},
+        {"copies past the base", at0, {1, 7, 0, 0, 1, 3, 1, 1, 0, 2, 4}, 11, -PROTO_E_CANON},
+        /* the result is the good one's, by a script that is not the shortest */
+        {"a dropped vertex added again", at4, {1, 4, 2, 2, zz(0), zz(0), zz(1), zz(2), zz(0), zz(-1),
+                                               1, 2, 2, 2, 1, 2, 3, 0, 2, 4}, 20, -PROTO_E_CANON},
+        {"a dropped triangle added again", at6, {1, 5, 1, 1, 0, 0, 0, 1, 2, 2, 2, 1, 2, 3, 0, 2, 4}, 17, -PROTO_E_CANON},
+        {"a copied triangle on a skipped vertex", at6, {1, 5, 1, 1, 0, 0, 0, 1, 4, 0, 0}, 11, -PROTO_E_CANON},
+        {"an added triangle out of range", at6, {1, 5, 1, 1, 0, 0, 0, 1, 3, 1, 1, 0, 2, 9}, 14, -PROTO_E_INDEX},
+        {"an added triangle repeating an index", at6, {1, 5, 1, 1, 0, 0, 0, 1, 3, 1, 1, 0, 2, 2}, 14, -PROTO_E_INDEX},
+        {"content left over", at6, {1, 5, 1, 1, 0, 0, 0, 1, 3, 1, 1, 0, 2, 4, 0}, 15, -PROTO_E_CODEC},
+        {"content cut short", at6, {1, 5, 1, 1, 0, 0, 0, 1, 3, 1, 1, 0, 2}, 13, -PROTO_E_CODEC},
+        {"an added vertex below the origin", at6, {1, 5, 1, 1, zz(-1), 0, 0, 1, 3, 1, 1, 0, 2, 4}, 14, -PROTO_E_VALUE},
+        {"the origin below the added vertices' floor", at0, {1, 5, 1, 1, zz(6), 0, 0, 1, 3, 1, 1, 0, 2, 4}, 14,
+         -PROTO_E_CANON},
+        {"the added vertex one further: another mesh", at6, {1, 5, 1, 1, zz(1), 0, 0, 1, 3, 1, 1, 0, 2, 4}, 14,
+         -PROTO_E_CANON},
+        /* each of these is caught by one check only */
+        {"copies after an added vertex that is larger", (const int32_t[3]){9, 0, 0},
+         {2, 2, 0, 1, 0, 0, 0, 3, 1, 0, 2, 0, 0, 1, 0, 1, 2, 3, 1, 0}, 20, -PROTO_E_CANON},
+        {"copied triangles before an added one that is larger", at6,
+         {1, 5, 1, 1, 0, 0, 0, 2, 0, 0, 1, 1, 2, 4, 3, 1, 0}, 17, -PROTO_E_CANON},
+        {"a copied vertex no triangle uses", at0, {1, 6, 0, 0, 1, 3, 1, 1, 1, 1, 2}, 11, -PROTO_E_CANON},
+        {"an added vertex that needs 2-byte coordinates", at6, {1, 5, 1, 1, zz(300), 0, 0, 1, 3, 1, 1, 0, 2, 4}, 14,
+         -PROTO_E_CANON},
     };
     for (size_t i = 0; i < sizeof bads / sizeof bads[0]; i++) {
-        hand_record(&res, bads[i].n, bads[i].k, &b);
+        hand_record(&res, bads[i].o, bads[i].n, bads[i].k, &b);
         int r = decode_on(&b, &base, 5, &out);
-        if (bads[i].err == 0) {
-            /* (7,0,0) keeps the layout (origin 0, den 1, 1-byte widths): a valid other mesh */
-            assert_int_equal(r, 0);
-            assert_false(mesh_equal(&out, &res));
-            mesh_free(&out);
-        } else {
-            if (r != bads[i].err)
-                print_error("%s: got %d, want %d\n", bads[i].what, r, bads[i].err);
-            assert_int_equal(r, bads[i].err);
-        }
+        if (r != bads[i].err)
+            print_error("%s: got %d, want %d\n", bads[i].what, r, bads[i].err);
+        assert_int_equal(r, bads[i].err);
         proto_buf_free(&b);
     }
-    /* an added vertex that breaks the layout: at x = 300 the coordinates need 2 bytes */
-    const uint32_t wide[] = {1, 5, 1, 1, zz(300), zz(0), zz(0), 1, 3, 1, 1, 0, 2, 4};
-    hand_record(&res, wide, sizeof wide / sizeof wide[0], &b);
+    /* nothing added: the base without its last triangle (and so its vertex 5); the layout must
+     * then be origin 0, den 1, cw 1 */
+    mesh res2;
+    tri_soup s2 = {0};
+    for (uint32_t i = 0; i < 3; i++)
+        assert_int_equal(soup_push(&s2, base.v[base.t[i][0]], base.v[base.t[i][1]], base.v[base.t[i][2]]), 0);
+    assert_int_equal(mesh_from_soup(&res2, &s2), 0);
+    soup_free(&s2);
+    const uint32_t none_added[] = {1, 5, 1, 0, 1, 3, 1, 0};
+    hand_record(&res2, at0, none_added, 8, &b);
+    assert_int_equal(decode_on(&b, &base, 5, &out), 0);
+    assert_true(mesh_equal(&out, &res2));
+    mesh_free(&out);
+    proto_buf enc2 = {0};
+    assert_int_equal(proto_block_encode_diff(&enc2, 77, 9, &res2, 5, &base), 0);
+    assert_int_equal(enc2.n, b.n);
+    assert_memory_equal(enc2.p, b.p, b.n);
+    proto_buf_free(&enc2);
+    proto_buf_free(&b);
+    hand_record(&res2, at6, none_added, 8, &b);
     assert_int_equal(decode_on(&b, &base, 5, &out), -PROTO_E_CANON);
     proto_buf_free(&b);
+    mesh_free(&res2);
     mesh_free(&base);
     mesh_free(&res);
 }
