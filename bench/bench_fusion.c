@@ -8,6 +8,10 @@
  * at the end included), the blocks re-marched, sent, held and re-marched for nothing per
  * frame, the final snapshot's bytes per triangle in the --coding (default meshopt) and its
  * encoding rate, and identical (the mesh after the final flush equals the first value's bit for bit).
+ * A client decodes every record into its own store as it comes (--coding diff: records coded
+ * against the mesh each update replaces, as the daemon's live deltas are):
+ * client_decode_cpu_ms is its CPU time per frame, client_same whether its store ends equal to
+ * the mesher's, block for block (revisions included).
  * Frames are rendered first, not timed. */
 #include <stdio.h>
 #include <stdlib.h>
