@@ -515,6 +515,22 @@ static long write_diff(uint8_t *out, const mesh *base, const mesh *m, layout *L,
     return (long)(p - out);
 }
 
+/* Whether sorted keys v span at most 65535 key units on every axis (so that a raw record
+ * holds them whatever their layout; a block's mesh spans ~15 000). */
+static int diff_spread_ok(const vkey *v, uint32_t n)
+{
+    if (!n)
+        return 1;
+    int32_t lo[2] = {v[0].y, v[0].z}, hi[2] = {v[0].y, v[0].z};
+    for (uint32_t i = 1; i < n; i++) {
+        lo[0] = v[i].y < lo[0] ? v[i].y : lo[0];
+        hi[0] = v[i].y > hi[0] ? v[i].y : hi[0];
+        lo[1] = v[i].z < lo[1] ? v[i].z : lo[1];
+        hi[1] = v[i].z > hi[1] ? v[i].z : hi[1];
+    }
+    return (int64_t)v[n - 1].x - v[0].x <= 65535 && (int64_t)hi[0] - lo[0] <= 65535 && (int64_t)hi[1] - lo[1] <= 65535;
+}
+
 /* Below this share of the result's vertices kept, a diff names no base: the edits would cost
  * about what the whole mesh does. */
 #define DIFF_MIN_KEPT_PERCENT 25
@@ -532,8 +548,9 @@ static int encode_diff(proto_buf *b, const mesh *m, layout *L, uint64_t base_rev
     int r = -PROTO_E_NOMEM;
     if (!raw || !map || !mark || !added)
         goto out;
-    if (base && (uint64_t)diff_map(base, m, map) * 100 < (uint64_t)m->nv * DIFF_MIN_KEPT_PERCENT)
-        base = NULL, base_rev = 0; /* little kept: the whole mesh */
+    if (base && ((uint64_t)diff_map(base, m, map) * 100 < (uint64_t)m->nv * DIFF_MIN_KEPT_PERCENT ||
+                 !diff_spread_ok(m->v, m->nv)))
+        base = NULL, base_rev = 0; /* little kept (or a vast mesh): the whole mesh */
     long rs = write_diff(raw, base, m, L, map, mark, added);
     if (rs < 0) {
         r = (int)rs;
@@ -1151,6 +1168,11 @@ static int read_diff(const rec_head *h, const uint8_t *body, const mesh *base, m
     r = -PROTO_E_CANON;
     if (i != nvb || j != nv || unsorted)
         goto out;
+    /* the whole result must fit a raw record too: a spread of at most 65535 key units */
+    r = -PROTO_E_VALUE;
+    if (base_rev && !diff_spread_ok(v, nv))
+        goto out;
+    r = -PROTO_E_CANON;
     /* the layout: the smallest the added vertices need (none: origin 0, den 1, cw 1) */
     if (!nadd) {
         if (h->origin[0] || h->origin[1] || h->origin[2] || h->den != 1 || h->cw != 1)

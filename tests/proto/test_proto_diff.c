@@ -202,7 +202,9 @@ static uint8_t *put_v(uint8_t *p, uint32_t v)
 }
 
 /* A diff record of `result` over base revision 5 whose content is the n numbers given; its
- * layout: origin o (the added vertices' floor), den 1, both widths 1. */
+ * layout: origin o (the added vertices' floor), den hand_den, both widths 1. */
+static uint16_t hand_den = 1; /* the layout's den for the next hand_record */
+
 static void hand_record(const mesh *result, const int32_t o[3], const uint32_t *nums, size_t n, proto_buf *out)
 {
     proto_buf ref = {0};
@@ -216,7 +218,7 @@ static void hand_record(const mesh *result, const int32_t o[3], const uint32_t *
     memcpy(out->p, ref.p, PROTO_BLOCK_HEADER_SIZE);
     for (int a = 0; a < 3; a++)
         le_put32(out->p + 24 + 4 * a, (uint32_t)o[a]);
-    le_put16(out->p + 36, 1);
+    le_put16(out->p + 36, hand_den);
     out->p[39] = 0x11;
     le_put64(out->p + PROTO_BLOCK_HEADER_SIZE, 5);
     size_t z = ZSTD_compress(out->p + PROTO_BLOCK_HEADER_SIZE + 8, zb, content, cl, 1);
@@ -312,10 +314,14 @@ static void test_hand_scripts(void **st)
         {"copied triangles before an added one that is larger", at6,
          {1, 5, 1, 1, 0, 0, 0, 2, 0, 0, 1, 1, 2, 4, 3, 1, 0}, 17, -PROTO_E_CANON},
         {"a copied vertex no triangle uses", at0, {1, 6, 0, 0, 1, 3, 1, 1, 1, 1, 2}, 11, -PROTO_E_CANON},
-        {"an added vertex that needs 2-byte coordinates", at6, {1, 5, 1, 1, zz(300), 0, 0, 1, 3, 1, 1, 0, 2, 4}, 14,
+        {"an added vertex 106 units away: more than a raw record holds", (const int32_t[3]){106, 0, 0},
+         {1, 5, 1, 1, 0, 0, 0, 1, 3, 1, 1, 0, 2, 4}, 14, -PROTO_E_VALUE},
+        /* (at den 840: key 6 * 840 + 299, local 299, so 2-byte coordinates are needed) */
+        {"an added vertex that needs 2-byte coordinates", at6, {1, 5, 1, 1, zz(299), 0, 0, 1, 3, 1, 1, 0, 2, 4}, 14,
          -PROTO_E_CANON},
     };
     for (size_t i = 0; i < sizeof bads / sizeof bads[0]; i++) {
+        hand_den = strstr(bads[i].what, "2-byte") ? 840 : 1;
         hand_record(&res, bads[i].o, bads[i].n, bads[i].k, &b);
         int r = decode_on(&b, &base, 5, &out);
         if (r != bads[i].err)
@@ -323,6 +329,7 @@ static void test_hand_scripts(void **st)
         assert_int_equal(r, bads[i].err);
         proto_buf_free(&b);
     }
+    hand_den = 1;
     /* nothing added: the base without its last triangle (and so its vertex 5); the layout must
      * then be origin 0, den 1, cw 1 */
     mesh res2;
