@@ -8,11 +8,11 @@
  * one thread of the bench process); each records (seq, CLOCK_MONOTONIC apply time) and these
  * are matched with the daemon's per-delta frame arrival times (FCCMESHD_LATENCY_LOG). Then a
  * fresh client takes a snapshot: its wire bytes over the mesh's triangles is
- * bytes_per_triangle (the coding negotiated: delta when offered), beside the fixed layouts it is
+ * bytes_per_triangle (the coding negotiated: diff when offered, whose snapshot records are self-contained), beside the fixed layouts it is
  * compared with (voxblox: 18 B/triangle, nvblox: float32 xyz + int32 idx).
  *   fccmesh-bench e2e [--frames N] [--clients 1,8,32] [--width W --height H]
  *                     [--source replay|live] [--client-mode fork|single]
- *                     [--coding all|raw|meshopt|zstd|delta] [--client-nice N] [--hold-steps N]
+ *                     [--coding all|raw|meshopt|zstd|delta|diff] [--client-nice N] [--hold-steps N]
  *                     [--start-delay S]
  * stream_bytes_per_triangle is client 0's bytes over the whole stream per final triangle;
  * --hold-steps is passed to the daemon (default: the daemon's own default).
@@ -62,7 +62,7 @@ static int cmp_d(const void *a, const void *b)
 }
 
 static int client_nice;        /* --client-nice: the client processes' niceness */
-static uint32_t client_codings = FCCMESH_CODINGS_ALL; /* --coding: the codings the clients offer (all by default; the daemon picks delta) */
+static uint32_t client_codings = FCCMESH_CODINGS_ALL; /* --coding: the codings the clients offer (all by default; the daemon picks diff) */
 static const char *coding_name = "all";
 static int hold_steps = -1;    /* --hold-steps for the daemon; -1: its default */
 static double start_delay = 1.5; /* --start-delay: seconds before the replay's first frame */
@@ -444,12 +444,13 @@ int bench_e2e(int argc, char **argv)
             h = atoi(argv[i + 1]);
         else if (!strcmp(argv[i], "--coding") && (!strcmp(argv[i + 1], "all") || !strcmp(argv[i + 1], "raw") ||
                                                    !strcmp(argv[i + 1], "meshopt") || !strcmp(argv[i + 1], "zstd") ||
-                                                   !strcmp(argv[i + 1], "delta"))) {
+                                                   !strcmp(argv[i + 1], "delta") || !strcmp(argv[i + 1], "diff"))) {
             coding_name = argv[i + 1];
             client_codings = !strcmp(coding_name, "raw")       ? 1u << PROTO_CODING_RAW
                              : !strcmp(coding_name, "meshopt") ? 1u << PROTO_CODING_MESHOPT
                              : !strcmp(coding_name, "zstd")    ? 1u << PROTO_CODING_ZSTD
                              : !strcmp(coding_name, "delta")   ? 1u << PROTO_CODING_DELTA
+                             : !strcmp(coding_name, "diff")    ? 1u << PROTO_CODING_DIFF
                                                                : FCCMESH_CODINGS_ALL;
         } else if (!strcmp(argv[i], "--hold-steps"))
             hold_steps = atoi(argv[i + 1]);

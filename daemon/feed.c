@@ -73,43 +73,54 @@ int feed_apply(feed *f, mesh_delta *d, uint64_t t_in_ns, pub_delta *pd, proto_bu
         f->ids = ni;
         f->idcap = d->n;
     }
-    const proto_buf *dpre = pre[PROTO_CODING_DIFF];
+    proto_buf *dpre = pre[PROTO_CODING_DIFF];
+    int keep_diffs = dpre != NULL;
     if (dpre && d->n > f->diffcap) {
         proto_buf *nd = realloc(f->diff, d->n * sizeof *nd);
         if (nd) {
             f->diff = nd;
             f->diffcap = d->n;
         } else {
-            dpre = NULL; /* the DELTA in diff then holds whole records */
+            keep_diffs = 0; /* the DELTA in diff then holds self-contained records */
         }
     }
     size_t k = 0;
     for (size_t i = 0; i < d->n; i++) {
         block_update *u = &d->u[i];
+        uint64_t held = 0, base = 0;
+        const int has_diff = dpre && dpre[i].n;
+        if (has_diff && !mesh_store_find(f->store, u->id, &held))
+            held = 0;
         int rc = mesh_store_put(f->store, u->id, u->revision, &u->m);
         if (rc < 0) {
             mesh_delta_free(d);
-            return -1;
+            return -1; /* (the diff records kept so far go with the next feed_end_delta) */
         }
-        if (rc == 1) {
-            uint64_t base = 0;
-            if (dpre) { /* a diff naming a base: this DELTA's; a self-contained one: the cache's */
-                f->diff[k] = (proto_buf){0};
-                if (dpre[i].n && !proto_block_base(dpre[i].p, dpre[i].n, &base) && base) {
-                    f->diff[k] = dpre[i];
-                    memset(&pre[PROTO_CODING_DIFF][i], 0, sizeof dpre[i]);
-                }
-            }
-            f->ids[k++] = u->id;
-            if (!mesh_store_find(f->store, u->id, NULL))
-                record_cache_drop(f->cache, u->id);
+        if (rc != 1)
+            continue;
+        /* a diff naming a base goes only into this DELTA, and only if it names the revision
+         * the feed held (what every session at base_seq holds); never into the record cache,
+         * whose records snapshots and catch-up send to anyone */
+        proto_buf live = {0};
+        if (has_diff && (proto_block_base(dpre[i].p, dpre[i].n, &base) || base)) {
+            if (keep_diffs && base && base == held)
+                live = dpre[i];             /* moved */
             else
-                for (int c = 0; c < PROTO_CODING_COUNT; c++)
-                    if (pre[c] && pre[c][i].n) /* out of memory adopting: encoded again on demand */
-                        (void)record_cache_adopt(f->cache, u->id, u->revision, (proto_coding)c, &pre[c][i]);
+                proto_buf_free(&dpre[i]);   /* the frame takes the self-contained record */
+            memset(&dpre[i], 0, sizeof dpre[i]);
         }
+        if (keep_diffs)
+            f->diff[k] = live;
+        f->ids[k++] = u->id;
+        if (keep_diffs)
+            f->ndiff = k;
+        if (!mesh_store_find(f->store, u->id, NULL))
+            record_cache_drop(f->cache, u->id);
+        else
+            for (int c = 0; c < PROTO_CODING_COUNT; c++)
+                if (pre[c] && pre[c][i].n) /* out of memory adopting: encoded again on demand */
+                    (void)record_cache_adopt(f->cache, u->id, u->revision, (proto_coding)c, &pre[c][i]);
     }
-    f->ndiff = dpre ? k : 0;
     *pd = (pub_delta){.epoch = f->epoch, .base_seq = f->seq, .seq = d->seq, .ids = f->ids, .n = k,
                       .t_in_ns = t_in_ns, .f = f};
     if (d->seq > f->seq)

@@ -38,6 +38,7 @@ struct fccmesh_client {
     proto_stats stats;           /* the last STATS received */
     fccmesh_stat stat_view[PROTO_MAX_STATS];
     fccmesh_broker *broker;      /* issue 16: mqtt:// (client_mqtt.c); everything dispatches to it */
+    int base_gap;                /* the DELTA being decoded names a base revision we do not hold */
 };
 
 /* The public header restates the codec's numbers and layouts; they must agree. */
@@ -215,12 +216,17 @@ static int apply_blocks(fccmesh_client *c, proto_msg *m)
 
 /* The bases of a DELTA's diff records: the held blocks, when the client is live at the
  * DELTA's base (otherwise it will not apply it: a gap, or a snapshot to wait for). */
-static int held_base(void *user, uint64_t epoch, uint64_t base_seq, block_id id, const mesh **m, uint64_t *revision)
+static int held_base(void *user, uint64_t epoch, uint64_t base_seq, block_id id, uint64_t want, const mesh **m,
+                     uint64_t *revision)
 {
     fccmesh_client *c = user;
     if (c->state != FCCMESH_LIVE || epoch != c->epoch || base_seq != c->seq)
         return 1;
     *m = mesh_store_find(c->store, id, revision);
+    if (!*m || *revision != want) { /* not what the server thinks we hold: resync, as on a gap */
+        c->base_gap = 1;
+        return 1;
+    }
     return 0;
 }
 
@@ -275,7 +281,8 @@ static int handle(fccmesh_client *c, proto_msg *m)
             return -PROTO_E_STATE;
         if (c->state == FCCMESH_WAIT_SNAPSHOT)
             return 0;   /* after a gap: everything until the next snapshot is moot */
-        if (b->d.epoch != c->epoch || b->base_seq != c->seq) {
+        if (b->d.epoch != c->epoch || b->base_seq != c->seq || c->base_gap) {
+            c->base_gap = 0;
             c->n.resyncs++;
             if (cb->on_resync)
                 cb->on_resync(cb->user, c->epoch, c->seq);

@@ -115,7 +115,7 @@ typedef enum proto_coding {
     PROTO_CODING_DIFF = 4,     /* edits of a base revision of the block (none: delta's content), zstd-compressed */
     PROTO_CODING_COUNT = 5
 } proto_coding;
-const char *proto_coding_name(int c);               /* "none", "meshopt", "zstd" */
+const char *proto_coding_name(int c);               /* "none", "meshopt", "zstd", "delta", "diff" */
 int proto_coding_parse(const char *name, proto_coding *out); /* 0 or -PROTO_E_VALUE */
 
 typedef struct proto_header {
@@ -254,12 +254,14 @@ int proto_decode(const uint8_t *frame, size_t len, proto_msg *out);
 /* Decode a payload whose header was parsed already. */
 int proto_decode_payload(const proto_header *h, const uint8_t *payload, proto_msg *out);
 
-/* Where a DELTA's diff records find their bases (the receiver's blocks): 0 with *m, *revision
- * the block's mesh (NULL: none) and revision; 1 when the receiver is not at (epoch, base_seq),
- * so it will not apply the DELTA (a gap): such records are then left undecoded, as empty
- * updates of revision 0, which a store ignores. */
-typedef int (*proto_base_fn)(void *user, uint64_t epoch, uint64_t base_seq, block_id id, const mesh **m,
-                             uint64_t *revision);
+/* Where a DELTA's diff records find their bases (the receiver's blocks, canonical as every
+ * decoded mesh is): 0 with *m, *revision the block's mesh and revision when the receiver holds
+ * it at `want`; 1 when it will not apply the DELTA (it is not at (epoch, base_seq): a gap), or
+ * holds the block at another revision (it must resync: the callback notes that itself). Records
+ * answered 1 are left undecoded, as empty updates of revision 0, which a store ignores; the
+ * receiver must then not apply the DELTA. */
+typedef int (*proto_base_fn)(void *user, uint64_t epoch, uint64_t base_seq, block_id id, uint64_t want,
+                             const mesh **m, uint64_t *revision);
 typedef struct proto_base_src { proto_base_fn fn; void *user; } proto_base_src;
 /* proto_decode_payload with a base source (NULL: none; a diff record naming a base is E_STATE). */
 int proto_decode_payload_on(const proto_header *h, const uint8_t *payload, proto_msg *out, const proto_base_src *bases);

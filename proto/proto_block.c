@@ -515,20 +515,24 @@ static long write_diff(uint8_t *out, const mesh *base, const mesh *m, layout *L,
     return (long)(p - out);
 }
 
-/* Whether sorted keys v span at most 65535 key units on every axis (so that a raw record
- * holds them whatever their layout; a block's mesh spans ~15 000). */
+/* Whether sorted keys v fit a raw record whatever their denominator: on every axis the
+ * largest key at most 65535 key units above the lattice point at or below the smallest (a
+ * block's mesh spans about 15 000). */
 static int diff_spread_ok(const vkey *v, uint32_t n)
 {
     if (!n)
         return 1;
-    int32_t lo[2] = {v[0].y, v[0].z}, hi[2] = {v[0].y, v[0].z};
+    int32_t lo[3] = {v[0].x, v[0].y, v[0].z}, hi[3] = {v[n - 1].x, v[0].y, v[0].z};
     for (uint32_t i = 1; i < n; i++) {
-        lo[0] = v[i].y < lo[0] ? v[i].y : lo[0];
-        hi[0] = v[i].y > hi[0] ? v[i].y : hi[0];
-        lo[1] = v[i].z < lo[1] ? v[i].z : lo[1];
-        hi[1] = v[i].z > hi[1] ? v[i].z : hi[1];
+        lo[1] = v[i].y < lo[1] ? v[i].y : lo[1];
+        hi[1] = v[i].y > hi[1] ? v[i].y : hi[1];
+        lo[2] = v[i].z < lo[2] ? v[i].z : lo[2];
+        hi[2] = v[i].z > hi[2] ? v[i].z : hi[2];
     }
-    return (int64_t)v[n - 1].x - v[0].x <= 65535 && (int64_t)hi[0] - lo[0] <= 65535 && (int64_t)hi[1] - lo[1] <= 65535;
+    for (int a = 0; a < 3; a++)
+        if ((int64_t)hi[a] - floor_div64(lo[a], VKEY_DEN) * VKEY_DEN > 65535)
+            return 0;
+    return 1;
 }
 
 /* Below this share of the result's vertices kept, a diff names no base: the edits would cost
@@ -647,8 +651,8 @@ int proto_block_encode(proto_buf *b, block_id id, uint64_t revision, const mesh 
 int proto_block_encode_diff(proto_buf *b, block_id id, uint64_t revision, const mesh *m, uint64_t base_revision,
                             const mesh *base)
 {
-    if (base && base->nt && base_revision >= revision)
-        return -PROTO_E_VALUE;
+    if (base && base->nt && (base_revision >= revision || !base_revision))
+        return -PROTO_E_VALUE; /* a base is named by its revision, older than the record's */
     return block_encode(b, id, revision, m, PROTO_CODING_DIFF, base_revision, base);
 }
 
@@ -1108,7 +1112,7 @@ static int read_diff(const rec_head *h, const uint8_t *body, const mesh *base, m
     const int64_t o[3] = {(int64_t)h->origin[0] * VKEY_DEN, (int64_t)h->origin[1] * VKEY_DEN,
                           (int64_t)h->origin[2] * VKEY_DEN};
     /* the vertex script, with the account of the added vertices' local coordinates */
-    uint32_t nr, i = 0, j = 0, nadd = 0, g = h->den, mn[3] = {UINT32_MAX, UINT32_MAX, UINT32_MAX}, mx = 0;
+    uint32_t nr, i = 0, j = 0, nadd = 0, kept = 0, g = h->den, mn[3] = {UINT32_MAX, UINT32_MAX, UINT32_MAX}, mx = 0;
     int64_t loc[3] = {0, 0, 0};
     int unsorted = 0;
     if (get_varint(&p, end, &nr) || !nr)
@@ -1121,6 +1125,7 @@ static int read_diff(const rec_head *h, const uint8_t *body, const mesh *base, m
         r = -PROTO_E_CANON;
         if ((k && !c) || (k + 1 < nr && !sk && !a) || c > nvb - i || sk > nvb - i - c || c > nv - j || a > nv - j - c)
             goto out;
+        kept += c;
         if (c) {
             memcpy(v + j, base->v + i, (size_t)c * sizeof *v);
             unsorted |= j && vkey_cmp(&v[j - 1], &v[j]) >= 0; /* where the copies join the result */
@@ -1168,7 +1173,10 @@ static int read_diff(const rec_head *h, const uint8_t *body, const mesh *base, m
     r = -PROTO_E_CANON;
     if (i != nvb || j != nv || unsorted)
         goto out;
-    /* the whole result must fit a raw record too: a spread of at most 65535 key units */
+    /* a record naming a base keeps at least a quarter of the vertices, and its whole result
+     * fits a raw record too (else the encoder names none) */
+    if (base_rev && (uint64_t)kept * 100 < (uint64_t)nv * DIFF_MIN_KEPT_PERCENT)
+        goto out;
     r = -PROTO_E_VALUE;
     if (base_rev && !diff_spread_ok(v, nv))
         goto out;
@@ -1188,8 +1196,8 @@ static int read_diff(const rec_head *h, const uint8_t *body, const mesh *base, m
      * steps of added ones accounted for (iw), every result triangle marks its vertices used */
     memset(used, 0, nv);
     i = j = 0;
-    uint32_t pa = 0, pb = 0, pc = 0, mstep = 0;
-    int order_bad = 0;
+    uint32_t pa = 0, pb = 0, pc = 0, mstep = 0, prev_sk = 0;
+    int order_bad = 0, last_added = 0;
     r = -PROTO_E_CODEC;
     if (get_varint(&p, end, &nr) || !nr)
         goto out;
@@ -1201,6 +1209,7 @@ static int read_diff(const rec_head *h, const uint8_t *body, const mesh *base, m
         r = -PROTO_E_CANON;
         if ((k && !c) || (k + 1 < nr && !sk && !a) || c > ntb - i || sk > ntb - i - c || c > nt - j || a > nt - j - c)
             goto out;
+        const uint32_t i_copy = i;
         for (uint32_t e = 0; e < c; e++, i++, j++) {
             const uint32_t *bt = base->t[i];
             const uint32_t ra = map[bt[0]], rb = map[bt[1]], rc = map[bt[2]];
@@ -1210,9 +1219,22 @@ static int read_diff(const rec_head *h, const uint8_t *body, const mesh *base, m
             used[ra] = used[rb] = used[rc] = 1;
         }
         if (c) {
-            const uint32_t *f = t[j - c];
-            order_bad |= j > c && (pa > f[0] || (pa == f[0] && (pb > f[1] || (pb == f[1] && pc > f[2]))));
+            const uint32_t *f = t[j - c], prev[3] = {pa, pb, pc};
+            /* after an added triangle the copies go strictly up (an equal one would have been
+             * the copy: the shortest script copies first) */
+            if (j > c) {
+                int cmp = tri_cmp(prev, f);
+                order_bad |= last_added ? cmp >= 0 : cmp > 0;
+            }
+            /* a skipped triangle just before equal to the first copy: the copy should have
+             * been the earlier one */
+            if (prev_sk) {
+                const uint32_t *bt = base->t[i_copy - 1];
+                const uint32_t rt[3] = {map[bt[0]], map[bt[1]], map[bt[2]]};
+                order_bad |= rt[0] != DIFF_NONE && rt[1] != DIFF_NONE && rt[2] != DIFF_NONE && !tri_cmp(rt, f);
+            }
             pa = t[j - 1][0], pb = t[j - 1][1], pc = t[j - 1][2];
+            last_added = 0;
         }
         const uint32_t j_add = j;
         for (uint32_t e = 0; e < a; e++, j++) {
@@ -1231,6 +1253,7 @@ static int read_diff(const rec_head *h, const uint8_t *body, const mesh *base, m
             t[j][0] = ta, t[j][1] = tb, t[j][2] = tc;
             used[ta] = used[tb] = used[tc] = 1;
             pa = ta, pb = tb, pc = tc;
+            last_added = 1;
         }
         /* a skipped triangle equal (renumbered) to an added one should have been copied */
         r = -PROTO_E_CANON;
@@ -1247,6 +1270,7 @@ static int read_diff(const rec_head *h, const uint8_t *body, const mesh *base, m
             cmp < 0 ? x++ : y++;
         }
         i += sk;
+        prev_sk = sk;
     }
     r = -PROTO_E_CANON;
     if (i != ntb || j != nt)

@@ -350,7 +350,7 @@ static int dec_blocks(const proto_header *h, rd *r, proto_msg *out, const proto_
         uint64_t have = 0;
         int e = proto_block_base(r->p + off, r->n - off, &want);
         if (!e && want && h->type == PROTO_DELTA && bases && bases->fn) {
-            int k = bases->fn(bases->user, x->d.epoch, x->base_seq, le_get64(r->p + off), &base, &have);
+            int k = bases->fn(bases->user, x->d.epoch, x->base_seq, le_get64(r->p + off), want, &base, &have);
             if (k == 1) { /* the receiver will not apply this DELTA: leave the record undecoded */
                 uint32_t nv, nt;
                 e = proto_block_peek(r->p + off, r->n - off, &nv, &nt, &used);

@@ -349,12 +349,18 @@ int harness_connect(const char *addr)
 /* ---- client ---- */
 
 /* The bases of diff records: the client's blocks, when it is live at the DELTA's base. */
-static int tclient_base(void *u, uint64_t epoch, uint64_t base_seq, block_id id, const mesh **m, uint64_t *rev)
+static int tclient_base(void *u, uint64_t epoch, uint64_t base_seq, block_id id, uint64_t want, const mesh **m,
+                        uint64_t *rev)
 {
-    const tclient *c = u;
+    tclient *c = u;
     if (!c->live || epoch != c->epoch || base_seq != c->seq)
         return 1;
     *m = mesh_store_find(c->store, id, rev);
+    if (!*m || *rev != want) {
+        c->base_misses++; /* the server sent an edit of a revision we do not hold */
+        return 1;
+    }
+    c->base_hits++;
     return 0;
 }
 
@@ -454,7 +460,7 @@ static void handle(tclient *c, proto_msg *m)
         }
         break;
     case PROTO_DELTA:
-        if (!c->live || m->u.blocks.base_seq != c->seq || m->u.blocks.d.epoch != c->epoch) {
+        if (!c->live || m->u.blocks.base_seq != c->seq || m->u.blocks.d.epoch != c->epoch || c->base_misses) {
             c->gaps++;
             break;
         }

@@ -57,6 +57,8 @@ typedef struct tclient {
     uint64_t epoch, seq;
     int welcomed, in_snapshot, live;
     int gaps;               /* DELTA base != seq, or DELTA outside LIVE: must stay 0 */
+    uint64_t base_hits;     /* diff records decoded against a held block */
+    uint64_t base_misses;   /* diff records naming a revision not held (a gap): must stay 0 */
     int closed;             /* peer closed */
     int got_bye, error_code;
     uint64_t deltas, snapshots, bytes;

@@ -55,10 +55,13 @@ static void run(const char *hold, int expect_flush)
     assert_int_equal(cd.gaps + cf.gaps, 0);
     assert_int_equal(cd.welcome.coding, PROTO_CODING_DELTA);
     assert_int_equal(cf.welcome.coding, PROTO_CODING_DIFF);
-    print_message("hold %s: stream bytes raw %llu, delta %llu, diff %llu\n", hold, (unsigned long long)c.bytes,
-                  (unsigned long long)cd.bytes, (unsigned long long)cf.bytes);
-    if (!harness_sanitized() && cf.bytes * 10 > cd.bytes * 6)
-        fail_msg("the diff stream is not much smaller than the delta one: no edits of held blocks were sent");
+    print_message("hold %s: stream bytes raw %llu, delta %llu, diff %llu; %llu diff records decoded against held "
+                  "blocks\n", hold, (unsigned long long)c.bytes, (unsigned long long)cd.bytes,
+                  (unsigned long long)cf.bytes, (unsigned long long)cf.base_hits);
+    /* live deltas came as edits of what the client held, and every one named what it held */
+    if (cf.base_hits == 0)
+        fail_msg("no diff record named a base: the live deltas were not edits");
+    assert_int_equal(cf.base_misses, 0);
     assert_int_equal(tclient_stat(&c, "blocks_held"), 0);
     int64_t flushes = tclient_stat(&c, "flushes");
     if (expect_flush && !harness_sanitized() && flushes < 1)

@@ -8,6 +8,7 @@
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
+#include <zstd.h>
 #include "proto/proto.h"
 #include "tests/proto/proto_samples.h"
 
@@ -26,6 +27,20 @@ static void check_reencode(const proto_msg *m)
     proto_buf_free(&b);
 }
 
+/* Whether two zstd frames hold the same content. */
+static int same_content(const uint8_t *x, size_t xn, const uint8_t *y, size_t yn)
+{
+    unsigned long long cx = ZSTD_getFrameContentSize(x, xn), cy = ZSTD_getFrameContentSize(y, yn);
+    if (cx != cy || cx == ZSTD_CONTENTSIZE_UNKNOWN || cx == ZSTD_CONTENTSIZE_ERROR)
+        return 0;
+    uint8_t *bx = malloc((size_t)cx + 1), *by = malloc((size_t)cy + 1);
+    int same = bx && by && ZSTD_decompress(bx, (size_t)cx, x, xn) == cx && ZSTD_decompress(by, (size_t)cy, y, yn) == cy &&
+               !memcmp(bx, by, (size_t)cx);
+    free(bx);
+    free(by);
+    return same;
+}
+
 static mesh_delta bases;   /* sample blocks, made once */
 
 static const mesh *the_base(void)
@@ -35,9 +50,10 @@ static const mesh *the_base(void)
     return &bases.u[0].m;
 }
 
-static int base_of(void *u, uint64_t epoch, uint64_t base_seq, block_id id, const mesh **m, uint64_t *rev)
+static int base_of(void *u, uint64_t epoch, uint64_t base_seq, block_id id, uint64_t want, const mesh **m,
+                   uint64_t *rev)
 {
-    (void)u, (void)epoch, (void)id;
+    (void)u, (void)epoch, (void)id, (void)want;
     if (base_seq & 1)
         return 1; /* odd bases: the receiver is elsewhere */
     *m = the_base();
@@ -110,6 +126,16 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
                 proto_block_decode_on(a.p, a.n, base, 1, &id2, &rev2, &back, &used2) || !mesh_equal(&back, &bm))
                 abort();
             mesh_free(&back);
+            /* a decoded record naming the base is the encoder's: the same header and content */
+            uint64_t want = 0, want2 = 0;
+            if (used >= PROTO_BLOCK_HEADER_SIZE + 8 && data[38] == PROTO_CODING_DIFF &&
+                !proto_block_base(data, used, &want) && want == 1) {
+                if (proto_block_base(a.p, a.n, &want2) || want2 != 1 || memcmp(data + 16, a.p + 16, 24))
+                    abort();
+                if (!same_content(data + PROTO_BLOCK_HEADER_SIZE + 8, used - PROTO_BLOCK_HEADER_SIZE - 8,
+                                  a.p + PROTO_BLOCK_HEADER_SIZE + 8, a.n - PROTO_BLOCK_HEADER_SIZE - 8))
+                    abort();
+            }
         }
         mesh_free(&bm);
         proto_buf_free(&a);

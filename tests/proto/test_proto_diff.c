@@ -287,7 +287,7 @@ static void test_hand_scripts(void **st)
     assert_memory_equal(enc.p, b.p, b.n);
     proto_buf_free(&enc);
     proto_buf_free(&b);
-    struct bad { const char *what; const int32_t *o; uint32_t n[24]; size_t k; int err; } bads[] = {
+    struct bad { const char *what; const int32_t *o; uint32_t n[32]; size_t k; int err; } bads[] = {
         {"no vertex runs", at6, {0}, 1, -PROTO_E_CODEC},
         {"a later run copies nothing", at6, {2, 5, 0, 0, 0, 1, 1, 0, 0, 0, 1, 3, 1, 1, 0, 2, 4}, 17, -PROTO_E_CANON},
         {"a run before the last changes nothing", at6, {2, 3, 0, 0, 2, 1, 1, 0, 0, 0, 1, 3, 1, 1, 0, 2, 4}, 17,
@@ -357,15 +357,93 @@ static void test_hand_scripts(void **st)
     mesh_free(&res);
 }
 
+/* A mesh of hand_base's vertices (the first nv) and the given triangles, copied. */
+static void hand_mesh(uint32_t nv, const uint32_t (*t)[3], uint32_t nt, mesh *out)
+{
+    mesh b;
+    hand_base(&b);
+    mesh tmp = {.v = b.v, .nv = nv, .t = (uint32_t(*)[3])t, .nt = nt};
+    assert_int_equal(mesh_copy(out, &tmp), 0);
+    mesh_free(&b);
+}
+
+/* Only the shortest script is accepted, also where triangles repeat (a canonical mesh may hold
+ * one twice) and where a base is named for little kept. */
+static void test_hand_uniqueness(void **st)
+{
+    (void)st;
+    static const uint32_t t4[4][3] = {{0, 1, 2}, {0, 2, 3}, {1, 3, 4}, {2, 4, 5}};
+    static const uint32_t t5[5][3] = {{0, 1, 2}, {0, 2, 3}, {1, 3, 4}, {2, 4, 5}, {2, 4, 5}};
+    const int32_t at0[3] = {0, 0, 0}, at6[3] = {6, 0, 0};
+    mesh b4, b5, out;
+    hand_mesh(6, t4, 4, &b4);
+    hand_mesh(6, t5, 5, &b5);
+    proto_buf b = {0}, enc = {0};
+    /* base T once, result T twice: copy it, then add it; adding it first and copying it after
+     * is the same mesh by a longer script */
+    assert_int_equal(proto_block_encode_diff(&enc, 77, 9, &b5, 5, &b4), 0);
+    const uint32_t once_twice[] = {1, 6, 0, 0, 1, 4, 0, 1, 0, 2, 3};
+    hand_record(&b5, at0, once_twice, sizeof once_twice / sizeof once_twice[0], &b);
+    assert_int_equal(decode_on(&b, &b4, 5, &out), 0);
+    assert_true(mesh_equal(&out, &b5));
+    mesh_free(&out);
+    assert_int_equal(enc.n, b.n);
+    assert_memory_equal(enc.p, b.p, b.n);
+    proto_buf_free(&b);
+    proto_buf_free(&enc);
+    const uint32_t add_then_copy[] = {1, 6, 0, 0, 2, 3, 0, 1, 1, 2, 3, 1, 0, 0};
+    hand_record(&b5, at0, add_then_copy, sizeof add_then_copy / sizeof add_then_copy[0], &b);
+    assert_int_equal(decode_on(&b, &b4, 5, &out), -PROTO_E_CANON);
+    proto_buf_free(&b);
+    /* base T twice, result T once: copy the first, skip the second; skipping the first and
+     * copying the second is longer */
+    assert_int_equal(proto_block_encode_diff(&enc, 77, 9, &b4, 5, &b5), 0);
+    const uint32_t twice_once[] = {1, 6, 0, 0, 1, 4, 1, 0};
+    hand_record(&b4, at0, twice_once, sizeof twice_once / sizeof twice_once[0], &b);
+    assert_int_equal(decode_on(&b, &b5, 5, &out), 0);
+    assert_true(mesh_equal(&out, &b4));
+    mesh_free(&out);
+    assert_int_equal(enc.n, b.n);
+    assert_memory_equal(enc.p, b.p, b.n);
+    proto_buf_free(&b);
+    proto_buf_free(&enc);
+    const uint32_t skip_then_copy[] = {1, 6, 0, 0, 2, 3, 1, 0, 1, 0, 0};
+    hand_record(&b4, at0, skip_then_copy, sizeof skip_then_copy / sizeof skip_then_copy[0], &b);
+    assert_int_equal(decode_on(&b, &b5, 5, &out), -PROTO_E_CANON);
+    proto_buf_free(&b);
+    /* one vertex of five kept: the encoder names no base, and a record that does is refused */
+    vkey kv[5] = {b4.v[0], vkey_make(6 * VKEY_DEN, 0, 0), vkey_make(7 * VKEY_DEN, 0, 0), vkey_make(8 * VKEY_DEN, 0, 0),
+                  vkey_make(9 * VKEY_DEN, 0, 0)};
+    uint32_t kt[2][3] = {{0, 1, 2}, {0, 3, 4}};
+    mesh little = {.v = kv, .nv = 5, .t = kt, .nt = 2};
+    assert_int_equal(proto_block_encode_diff(&enc, 77, 9, &little, 5, &b4), 0);
+    uint64_t want = 1;
+    assert_int_equal(proto_block_base(enc.p, enc.n, &want), 0);
+    assert_int_equal(want, 0);
+    proto_buf_free(&enc);
+    const uint32_t little_kept[] = {1, 1, 5, 4, 0, 0, 0, zz(1), 0, 0, zz(1), 0, 0, zz(1), 0, 0,
+                                    1, 0, 4, 2, 0, 1, 2, 0, 3, 4};
+    hand_record(&little, at6, little_kept, sizeof little_kept / sizeof little_kept[0], &b);
+    assert_int_equal(decode_on(&b, &b4, 5, &out), -PROTO_E_CANON);
+    proto_buf_free(&b);
+    /* a base named with revision 0 cannot be */
+    assert_int_equal(proto_block_encode_diff(&enc, 77, 9, &b5, 0, &b4), -PROTO_E_VALUE);
+    proto_buf_free(&enc);
+    mesh_free(&b4);
+    mesh_free(&b5);
+}
+
 /* A DELTA of diff records through a base source: decoded against the bases it returns; when
  * the source says the receiver is not at the DELTA's base, the records are left as empty
  * updates of revision 0. */
-typedef struct bases { const mesh_delta *d; int calls, moot; uint64_t epoch, base_seq; } bases;
+typedef struct bases { const mesh_delta *d; int calls, moot; uint64_t epoch, base_seq, want; } bases;
 
-static int base_of(void *u, uint64_t epoch, uint64_t base_seq, block_id id, const mesh **m, uint64_t *rev)
+static int base_of(void *u, uint64_t epoch, uint64_t base_seq, block_id id, uint64_t want, const mesh **m,
+                   uint64_t *rev)
 {
     bases *b = u;
     b->calls++;
+    b->want = want;
     b->epoch = epoch;
     b->base_seq = base_seq;
     if (b->moot)
@@ -406,7 +484,7 @@ static void test_delta_message(void **st)
     proto_base_src src = {base_of, &bs};
     assert_int_equal(proto_decode_payload_on(&h, msg.p + PROTO_HEADER_SIZE, &out, &src), 0);
     assert_true(bs.calls > 0);
-    assert_true(bs.epoch == 1234 && bs.base_seq == 41);
+    assert_true(bs.epoch == 1234 && bs.base_seq == 41 && bs.want == 5);
     assert_int_equal(out.u.blocks.d.n, next.n);
     for (size_t i = 0; i < next.n; i++) {
         assert_true(out.u.blocks.d.u[i].id == next.u[i].id);
@@ -453,6 +531,7 @@ int main(void)
         cmocka_unit_test(test_roundtrip_edits),
         cmocka_unit_test(test_base_checks),
         cmocka_unit_test(test_hand_scripts),
+        cmocka_unit_test(test_hand_uniqueness),
         cmocka_unit_test(test_delta_message),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
