@@ -1239,9 +1239,16 @@ static int read_diff(const rec_head *h, const uint8_t *body, const mesh *base, m
         const uint32_t j_add = j;
         for (uint32_t e = 0; e < a; e++, j++) {
             uint32_t da, db, dcc;
+            /* the common triangle: three one-byte steps (no continuation bit), read at once */
+            const uint32_t w3 = end - p >= 4 ? le_get32(p) : 0x80u;
             r = -PROTO_E_CODEC;
-            if (get_varint_fast(&p, end, &da) || get_varint_fast(&p, end, &db) || get_varint_fast(&p, end, &dcc))
+            if (!(w3 & 0x808080u)) {
+                da = w3 & 127, db = w3 >> 8 & 127, dcc = w3 >> 16 & 127;
+                p += 3;
+            } else if (get_varint_fast(&p, end, &da) || get_varint_fast(&p, end, &db) ||
+                       get_varint_fast(&p, end, &dcc)) {
                 goto out;
+            }
             r = -PROTO_E_INDEX;
             if (!db || !dcc || db == dcc || da >= nv - pa || db >= nv - pa - da || dcc >= nv - pa - da)
                 goto out;
