@@ -418,33 +418,47 @@ void grid_gather_rows(const grid_t *g, const int lo[3], const int dim[3], uint64
 {
     const int hi[3] = {lo[0] + dim[0], lo[1] + dim[1], lo[2] + dim[2]};
     const int bx0 = grid_floor_div(lo[0]), bx1 = grid_floor_div(hi[0] - 1);
-    memset(rows, 0, (size_t)dim[1] * (size_t)dim[2] * sizeof *rows);
+    uint64_t keep = ~UINT64_C(0);
+    if (dim[0] < 64)
+        keep = (UINT64_C(1) << dim[0]) - 1;
+    /* every row is written once: by the first block of its block row that holds points (the
+     * others OR into it), or zeroed when none does; no clearing pass first */
     for (int bz = grid_floor_div(lo[2]); bz <= grid_floor_div(hi[2] - 1); bz++)
         for (int by = grid_floor_div(lo[1]); by <= grid_floor_div(hi[1] - 1); by++) {
             const int z0 = bz * GRID_B > lo[2] ? bz * GRID_B : lo[2], z1 = (bz + 1) * GRID_B < hi[2] ? (bz + 1) * GRID_B : hi[2];
             const int y0 = by * GRID_B > lo[1] ? by * GRID_B : lo[1], y1 = (by + 1) * GRID_B < hi[1] ? (by + 1) * GRID_B : hi[1];
+            const int ny = y1 - y0, ly0 = y0 & (GRID_B - 1);
+            int first = 1;
             for (int bx = bx0; bx <= bx1; bx++) {
                 const grid_block *b = grid_find_block(g, bx, by, bz);
                 if (!b || !b->n_occupied)
                     continue;
                 /* the block's x range [bx*B, bx*B+B) against [lo[0], hi[0]): shift into place */
                 const int sh = bx * GRID_B - lo[0]; /* -GRID_B < sh < 64 */
-                uint64_t keep = ~UINT64_C(0);
-                if (dim[0] < 64)
-                    keep = (UINT64_C(1) << dim[0]) - 1;
                 /* one shift direction per block, rows of the block in order */
-                const int ny = y1 - y0, ly0 = y0 & (GRID_B - 1);
                 for (int z = z0; z < z1; z++) {
                     const uint16_t *src = b->occ + (z & (GRID_B - 1)) * GRID_B + ly0;
                     uint64_t *dst = rows + (size_t)(z - lo[2]) * (size_t)dim[1] + (y0 - lo[1]);
-                    if (sh >= 0)
+                    if (first) {
+                        if (sh >= 0)
+                            for (int y = 0; y < ny; y++)
+                                dst[y] = ((uint64_t)src[y] << sh) & keep;
+                        else
+                            for (int y = 0; y < ny; y++)
+                                dst[y] = ((uint64_t)src[y] >> -sh) & keep;
+                    } else if (sh >= 0) {
                         for (int y = 0; y < ny; y++)
                             dst[y] |= ((uint64_t)src[y] << sh) & keep;
-                    else
+                    } else {
                         for (int y = 0; y < ny; y++)
                             dst[y] |= ((uint64_t)src[y] >> -sh) & keep;
+                    }
                 }
+                first = 0;
             }
+            if (first)
+                for (int z = z0; z < z1; z++)
+                    memset(rows + (size_t)(z - lo[2]) * (size_t)dim[1] + (y0 - lo[1]), 0, (size_t)ny * sizeof *rows);
         }
 }
 
