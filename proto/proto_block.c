@@ -366,6 +366,17 @@ static uint8_t *put_run(uint8_t *p, uint32_t c, uint32_t s, uint32_t a)
     return put_varint(p, a);
 }
 
+/* A script's runs were written from out + 3 to end: put their count nr in front (as a varint of
+ * at most 3 bytes, the runs moved up against it). The end of the script. */
+static uint8_t *put_run_count(uint8_t *out, uint8_t *end, uint32_t nr)
+{
+    uint8_t cnt[3], *e = put_varint(cnt, nr);
+    size_t k = (size_t)(e - cnt), body = (size_t)(end - (out + 3));
+    memmove(out + k, out + 3, body);
+    memcpy(out, cnt, k);
+    return out + k + body;
+}
+
 /* The vertex script of m over base (both canonical), written after a reserved run count;
  * map[i] = m's index of base vertex i, or DIFF_NONE (skipped). Returns the end; *copied the
  * vertices kept. */
@@ -405,12 +416,8 @@ static uint8_t *diff_vertices(uint8_t *out, const mesh *base, const mesh *m, con
             j++;
         }
     }
-    uint8_t cnt[3], *e = put_varint(cnt, nr);
-    size_t k = (size_t)(e - cnt), body = (size_t)(p - runs);
-    memmove(out + k, runs, body);
-    memcpy(out, cnt, k);
     *copied = kept;
-    return out + k + body;
+    return put_run_count(out, p, nr);
 }
 
 /* -1, 0, 1: triangle x against y, lexicographically */
@@ -466,12 +473,8 @@ static uint8_t *diff_triangles(uint8_t *out, const mesh *base, const mesh *m, co
             j++;
         }
     }
-    uint8_t cnt[3], *e = put_varint(cnt, nr);
-    size_t k = (size_t)(e - cnt), body = (size_t)(p - runs);
-    memmove(out + k, runs, body);
-    memcpy(out, cnt, k);
     *mstep = ms;
-    return out + k + body;
+    return put_run_count(out, p, nr);
 }
 
 /* base vertex i's index in m (DIFF_NONE: not in m) by a merge of the sorted lists; the
@@ -1067,6 +1070,19 @@ static int read_zstd(const rec_head *h, const uint8_t *p, uint32_t *loc, vert_se
 }
 
 
+/* Run k of nr of a script: its counts c, s, a, each run but the first copying, each but the last
+ * changing something, within the base items left (bl) and the result's (rl). 0, E_CODEC (a
+ * varint) or E_CANON. */
+static inline int get_run(const uint8_t **p, const uint8_t *end, uint32_t k, uint32_t nr, uint32_t bl, uint32_t rl,
+                          uint32_t *c, uint32_t *sk, uint32_t *a)
+{
+    if (get_varint_fast(p, end, c) || get_varint_fast(p, end, sk) || get_varint_fast(p, end, a))
+        return -PROTO_E_CODEC;
+    if ((k && !*c) || (k + 1 < nr && !*sk && !*a) || *c > bl || *sk > bl - *c || *c > rl || *a > rl - *c)
+        return -PROTO_E_CANON;
+    return 0;
+}
+
 /* Diff body -> the result mesh, over base (NULL: none held; the body names the revision it
  * needs). The script's rules, the layout of what it adds, and the result's canonical order where
  * copied and added items meet (docs/protocol.md §5.3, diff); the base is canonical (a store's
@@ -1119,12 +1135,9 @@ static int read_diff(const rec_head *h, const uint8_t *body, const mesh *base, m
         goto out;
     for (uint32_t k = 0; k < nr; k++) {
         uint32_t c, sk, a;
-        r = -PROTO_E_CODEC;
-        if (get_varint_fast(&p, end, &c) || get_varint_fast(&p, end, &sk) || get_varint_fast(&p, end, &a))
+        if ((r = get_run(&p, end, k, nr, nvb - i, nv - j, &c, &sk, &a)))
             goto out;
         r = -PROTO_E_CANON;
-        if ((k && !c) || (k + 1 < nr && !sk && !a) || c > nvb - i || sk > nvb - i - c || c > nv - j || a > nv - j - c)
-            goto out;
         kept += c;
         if (c) {
             memcpy(v + j, base->v + i, (size_t)c * sizeof *v);
@@ -1203,12 +1216,9 @@ static int read_diff(const rec_head *h, const uint8_t *body, const mesh *base, m
         goto out;
     for (uint32_t k = 0; k < nr; k++) {
         uint32_t c, sk, a;
-        r = -PROTO_E_CODEC;
-        if (get_varint_fast(&p, end, &c) || get_varint_fast(&p, end, &sk) || get_varint_fast(&p, end, &a))
+        if ((r = get_run(&p, end, k, nr, ntb - i, nt - j, &c, &sk, &a)))
             goto out;
-        r = -PROTO_E_CANON;
-        if ((k && !c) || (k + 1 < nr && !sk && !a) || c > ntb - i || sk > ntb - i - c || c > nt - j || a > nt - j - c)
-            goto out;
+        r = -PROTO_E_CANON; /* (the copies' error) */
         const uint32_t i_copy = i;
         for (uint32_t e = 0; e < c; e++, i++, j++) {
             const uint32_t *bt = base->t[i];
