@@ -354,6 +354,77 @@ static void test_session_over_socketpair(void **st)
     }
 }
 
+/* Diff coding: a live DELTA's records are edits of the blocks the client holds; one naming a
+ * revision the client does not hold makes it resync (not fail), and nothing of it is applied. */
+static void test_diff_deltas(void **st)
+{
+    (void)st;
+    int sv[2];
+    assert_int_equal(socketpair(AF_UNIX, SOCK_STREAM, 0, sv), 0);
+    server s = {sv[1], 0, proto_decoder_new(0)};
+    proto_msg m;
+    welcome(&m, PROTO_CODING_DIFF);
+    srv_send(&s, &m, PROTO_CODING_RAW);
+    seen sn = {0};
+    fccmesh_options o = options(&sn, NULL);
+    fccmesh_client *c;
+    assert_int_equal(fccmesh_attach(sv[0], &o, &c), 0);
+    srv_recv(&s, &m);
+    assert_int_equal(m.h.type, PROTO_HELLO);
+    assert_true(m.u.hello.codings & (1u << PROTO_CODING_DIFF));
+    mesh_delta d = {0};
+    assert_int_equal(sample_blocks(&SAMPLE_SPECS[1], 1, &d), 0);
+    assert_true(d.n >= 2);
+    srv_snapshot(&s, &d, 100, 1, PROTO_CODING_DIFF);
+    assert_int_equal(fccmesh_wait_live(c, 3000), 0);
+    /* block 0 without every fifth triangle, as an edit of revision 1 */
+    tri_soup soup = {0};
+    const mesh *b0 = &d.u[0].m;
+    for (uint32_t i = 0; i < b0->nt; i++)
+        if (i % 5)
+            assert_int_equal(soup_push(&soup, b0->v[b0->t[i][0]], b0->v[b0->t[i][1]], b0->v[b0->t[i][2]]), 0);
+    mesh edited;
+    assert_int_equal(mesh_from_soup(&edited, &soup), 0);
+    soup_free(&soup);
+    proto_buf r = {0}, b = {0};
+    assert_int_equal(proto_block_encode_diff(&r, d.u[0].id, 2, &edited, 1, b0), 0);
+    uint64_t want;
+    assert_int_equal(proto_block_base(r.p, r.n, &want), 0);
+    assert_int_equal(want, 1);
+    proto_mark mk;
+    assert_int_equal(proto_begin_delta(&b, &mk, s.seq++, 5, 100, 101), 0);
+    assert_int_equal(proto_append_record(&b, &mk, r.p, r.n), 0);
+    assert_int_equal(proto_finish(&b, &mk), 0);
+    srv_send_bytes(&s, b.p, b.n);
+    poll_until(c, &sn.deltas, 1);
+    mesh_free(&d.u[0].m);
+    d.u[0].m = edited;
+    d.u[0].revision = 2;
+    assert_store_is(fccmesh_store(c), &d);
+    /* block 1 edited from revision 7, which the client does not hold (it has 1) */
+    proto_buf_free(&r);
+    r = (proto_buf){0};
+    assert_int_equal(proto_block_encode_diff(&r, d.u[1].id, 9, &d.u[1].m, 7, &d.u[1].m), 0);
+    b.n = 0;
+    assert_int_equal(proto_begin_delta(&b, &mk, s.seq++, 5, 101, 102), 0);
+    assert_int_equal(proto_append_record(&b, &mk, r.p, r.n), 0);
+    assert_int_equal(proto_finish(&b, &mk), 0);
+    srv_send_bytes(&s, b.p, b.n);
+    poll_until(c, &sn.resyncs, 1);
+    srv_recv(&s, &m);
+    assert_int_equal(m.h.type, PROTO_RESYNC);
+    assert_true(m.u.resync.epoch == 5 && m.u.resync.seq == 101);
+    assert_int_equal(fccmesh_get_state(c), FCCMESH_WAIT_SNAPSHOT);
+    assert_int_equal(sn.deltas, 1);
+    assert_store_is(fccmesh_store(c), &d); /* nothing of that DELTA applied */
+    proto_buf_free(&r);
+    proto_buf_free(&b);
+    mesh_delta_free(&d);
+    fccmesh_close(c);
+    proto_decoder_free(s.dec);
+    close(sv[1]);
+}
+
 /* codings = 0 offers raw only, as on the wire; undefined bits are not sent. */
 static void test_codings_zero_is_raw(void **st)
 {
@@ -551,6 +622,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_session_over_socketpair),
+        cmocka_unit_test(test_diff_deltas),
         cmocka_unit_test(test_bad_token_and_bad_server),
         cmocka_unit_test(test_codings_zero_is_raw),
         cmocka_unit_test(test_tcp_and_unix),
