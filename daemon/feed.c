@@ -17,6 +17,7 @@ struct feed {
      * they fit its live DELTA only, so the record cache never holds them */
     proto_buf *diff;
     size_t diffcap, ndiff;
+    uint64_t diff_records;                 /* such records put into DELTA frames, total */
 };
 
 pub_frame *pub_frame_ref(pub_frame *f)
@@ -146,6 +147,7 @@ void feed_end_delta(feed *f)
 const mesh_store *feed_store(const feed *f) { return f->store; }
 uint64_t feed_epoch(const feed *f) { return f->epoch; }
 uint64_t feed_seq(const feed *f) { return f->seq; }
+uint64_t feed_diff_records(const feed *f) { return f->diff_records; }
 
 const uint8_t *feed_record(feed *f, block_id id, proto_coding coding, size_t *len, int *err)
 {
@@ -168,6 +170,7 @@ static pub_frame *build_delta(feed *f, const pub_delta *pd, proto_coding coding)
         int err;
         if (coding == PROTO_CODING_DIFF && i < f->ndiff && f->diff[i].n) { /* against the block at base_seq */
             rc = proto_append_record(b, &mk, f->diff[i].p, f->diff[i].n);
+            f->diff_records += rc >= 0;
             continue;
         }
         const uint8_t *rec = feed_record(f, pd->ids[i], coding, &rl, &err);

@@ -52,6 +52,9 @@ void feed_end_delta(feed *f);          /* the delta's frames are released (queue
 const mesh_store *feed_store(const feed *f);
 uint64_t feed_epoch(const feed *f);
 uint64_t feed_seq(const feed *f);      /* seq of the last applied delta */
+/* Diff records naming a base put into DELTA frames so far (once per block and delta, however
+ * many sessions queue the frame). */
+uint64_t feed_diff_records(const feed *f);
 /* The current record of block id (a removal if it has no mesh) coded with coding. NULL on
  * failure (err a negative proto_err). Valid until the next call that may encode. */
 const uint8_t *feed_record(feed *f, block_id id, proto_coding coding, size_t *len, int *err);

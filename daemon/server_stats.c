@@ -55,6 +55,7 @@ void srv_fill_stats(void *ud, proto_stats *st)
     stat_u(st, "blocks_unheld", atomic_load(&d->c.blocks_unheld));
     stat_u(st, "flushes", atomic_load(&d->c.flushes));
     stat_u(st, "deltas", atomic_load(&d->c.deltas));
+    stat_u(st, "diff_records", feed_diff_records(fd));
     stat_u(st, "clients", (uint64_t)s->nsess);
     stat_u(st, "clients_refused", s->refused);
     stat_u(st, "clients_cut", s->errors);

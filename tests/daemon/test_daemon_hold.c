@@ -62,6 +62,9 @@ static void run(const char *hold, int expect_flush)
     if (cf.base_hits == 0)
         fail_msg("no diff record named a base: the live deltas were not edits");
     assert_int_equal(cf.base_misses, 0);
+    /* and the daemon says so: its count of such records is at least what this client decoded
+     * (it counts each once per delta) */
+    assert_true(tclient_stat(&cf, "diff_records") >= (int64_t)cf.base_hits);
     assert_int_equal(tclient_stat(&c, "blocks_held"), 0);
     int64_t flushes = tclient_stat(&c, "flushes");
     if (expect_flush && !harness_sanitized() && flushes < 1)
