@@ -207,6 +207,18 @@ static void poll_until(fccmesh_client *c, int *counter, int want)
     assert_int_equal(*counter, want);
 }
 
+/* The client answers what it was just sent with its first RESYNC (epoch 5, at seq) and waits
+ * for a snapshot. */
+static void expect_resync(fccmesh_client *c, server *s, seen *sn, uint64_t seq)
+{
+    proto_msg m;
+    poll_until(c, &sn->resyncs, 1);
+    srv_recv(s, &m);
+    assert_int_equal(m.h.type, PROTO_RESYNC);
+    assert_true(m.u.resync.epoch == 5 && m.u.resync.seq == seq);
+    assert_int_equal(fccmesh_get_state(c), FCCMESH_WAIT_SNAPSHOT);
+}
+
 static void test_session_over_socketpair(void **st)
 {
     (void)st;
@@ -271,11 +283,7 @@ static void test_session_over_socketpair(void **st)
         assert_int_equal(proto_append_block(&b, &mk, d.u[0].id, 9, NULL, (proto_coding)coding), 0);
         assert_int_equal(proto_finish(&b, &mk), 0);
         srv_send_bytes(&s, b.p, b.n);
-        poll_until(c, &sn.resyncs, 1);
-        srv_recv(&s, &m);
-        assert_int_equal(m.h.type, PROTO_RESYNC);
-        assert_true(m.u.resync.epoch == 5 && m.u.resync.seq == 101);
-        assert_int_equal(fccmesh_get_state(c), FCCMESH_WAIT_SNAPSHOT);
+        expect_resync(c, &s, &sn, 101);
         b.n = 0;
         assert_int_equal(proto_begin_delta(&b, &mk, s.seq++, 5, 106, 107), 0);
         assert_int_equal(proto_append_block(&b, &mk, d.u[0].id, 10, NULL, (proto_coding)coding), 0);
@@ -410,11 +418,7 @@ static void test_diff_deltas(void **st)
     assert_int_equal(proto_append_record(&b, &mk, r.p, r.n), 0);
     assert_int_equal(proto_finish(&b, &mk), 0);
     srv_send_bytes(&s, b.p, b.n);
-    poll_until(c, &sn.resyncs, 1);
-    srv_recv(&s, &m);
-    assert_int_equal(m.h.type, PROTO_RESYNC);
-    assert_true(m.u.resync.epoch == 5 && m.u.resync.seq == 101);
-    assert_int_equal(fccmesh_get_state(c), FCCMESH_WAIT_SNAPSHOT);
+    expect_resync(c, &s, &sn, 101);
     assert_int_equal(sn.deltas, 1);
     assert_store_is(fccmesh_store(c), &d); /* nothing of that DELTA applied */
     proto_buf_free(&r);
