@@ -377,46 +377,38 @@ static uint8_t *put_run_count(uint8_t *out, uint8_t *end, uint32_t nr)
     return out + k + body;
 }
 
-/* The vertex script of m over base (both canonical), written after a reserved run count;
- * map[i] = m's index of base vertex i, or DIFF_NONE (skipped). Returns the end; *copied the
- * vertices kept. */
-static uint8_t *diff_vertices(uint8_t *out, const mesh *base, const mesh *m, const layout *L, uint32_t *map,
-                              uint32_t *copied)
+/* The vertex script of m over base, written after a reserved run count, from map (diff_map:
+ * each base vertex's index in m, or DIFF_NONE): the result vertices between two kept ones are
+ * the added ones. Returns the end. */
+static uint8_t *diff_vertices(uint8_t *out, const mesh *base, const mesh *m, const layout *L, const uint32_t *map)
 {
-    uint8_t *runs = out + 3, *p = runs; /* the run count goes in front, moved up once known */
-    uint32_t nr = 0, c = 0, sk = 0, i = 0, j = 0, j_add = 0, kept = 0;
+    uint8_t *p = out + 3; /* the run count goes in front, moved up once known */
+    uint32_t nr = 0, c = 0, sk = 0, j = 0; /* j: the result's next vertex not yet in the script */
     uint32_t px = 0, py = 0, pz = 0;
     const uint32_t nvb = base ? base->nv : 0;
-    for (;;) {
-        int cmp = i < nvb && j < m->nv ? vkey_cmp(&base->v[i], &m->v[j]) : i < nvb ? -1 : j < m->nv ? 1 : 2;
-        if (cmp == 0 || cmp == 2) {
-            uint32_t a = j - j_add;
-            if (sk || a || cmp == 2) { /* the run so far ends here */
-                p = put_run(p, c, sk, a);
-                for (uint32_t k = j_add; k < j; k++) {
-                    uint32_t x = local_of(L, m->v[k].x, 0), y = local_of(L, m->v[k].y, 1), z = local_of(L, m->v[k].z, 2);
-                    p = put_varint(p, zigzag((int32_t)(x - px)));
-                    p = put_varint(p, zigzag((int32_t)(y - py)));
-                    p = put_varint(p, zigzag((int32_t)(z - pz)));
-                    px = x, py = y, pz = z;
-                }
-                nr++;
-                c = sk = 0;
-            }
-            if (cmp == 2)
-                break;
-            map[i++] = j++;
-            c++;
-            kept++;
-            j_add = j;
-        } else if (cmp < 0) {
-            map[i++] = DIFF_NONE;
+    for (uint32_t i = 0;; i++) {
+        const uint32_t to = i < nvb ? map[i] : m->nv; /* the next kept vertex (or the end) */
+        if (to == DIFF_NONE) {
             sk++;
-        } else {
-            j++;
+            continue;
         }
+        if (sk || to > j || i == nvb) { /* the run so far ends here, adding j .. to - 1 */
+            p = put_run(p, c, sk, to - j);
+            for (; j < to; j++) {
+                uint32_t x = local_of(L, m->v[j].x, 0), y = local_of(L, m->v[j].y, 1), z = local_of(L, m->v[j].z, 2);
+                p = put_varint(p, zigzag((int32_t)(x - px)));
+                p = put_varint(p, zigzag((int32_t)(y - py)));
+                p = put_varint(p, zigzag((int32_t)(z - pz)));
+                px = x, py = y, pz = z;
+            }
+            nr++;
+            c = sk = 0;
+        }
+        if (i == nvb)
+            break;
+        c++;
+        j = to + 1;
     }
-    *copied = kept;
     return put_run_count(out, p, nr);
 }
 
@@ -495,23 +487,24 @@ static uint32_t diff_map(const mesh *base, const mesh *m, uint32_t *map)
     return kept;
 }
 
-/* Diff content of m over base (NULL: the empty mesh) into out (diff_bound bytes), and its
- * layout in L: that of the added vertices and triangles. Its length, or a negative proto_err. */
-static long write_diff(uint8_t *out, const mesh *base, const mesh *m, layout *L, uint32_t *map, uint8_t *mark,
-                       vkey *added)
+/* Diff content of m over base (NULL: the empty mesh) into out (diff_bound bytes), from map
+ * (diff_map), and its layout in L: that of the added vertices and triangles. Its length, or a
+ * negative proto_err. added: scratch for m->nv keys. */
+static long write_diff(uint8_t *out, const mesh *base, const mesh *m, layout *L, const uint32_t *map, vkey *added)
 {
-    uint32_t na = 0, copied;
-    memset(mark, 0, m->nv);
-    for (uint32_t i = 0; base && i < base->nv; i++)
-        if (map[i] != DIFF_NONE)
-            mark[map[i]] = 1;
-    for (uint32_t j = 0; j < m->nv; j++)
-        if (!mark[j])
-            added[na++] = m->v[j];
+    uint32_t na = 0, j = 0;
+    for (uint32_t i = 0; base && i < base->nv; i++) /* the result vertices between kept ones */
+        if (map[i] != DIFF_NONE) {
+            for (; j < map[i]; j++)
+                added[na++] = m->v[j];
+            j++;
+        }
+    for (; j < m->nv; j++)
+        added[na++] = m->v[j];
     int r = plan_keys(added, na, L);
     if (r)
         return r;
-    uint8_t *p = diff_vertices(out, base, m, L, map, &copied);
+    uint8_t *p = diff_vertices(out, base, m, L, map);
     uint32_t ms;
     p = diff_triangles(p, base, m, map, &ms);
     L->iw = ms < 256 ? 1 : 2;
@@ -549,16 +542,16 @@ static int encode_diff(proto_buf *b, const mesh *m, layout *L, uint64_t base_rev
     if (!base || !base->nt)
         base = NULL, base_rev = 0;
     uint32_t nvb = base ? base->nv : 0, ntb = base ? base->nt : 0;
-    uint8_t *raw = malloc(diff_bound(nvb, ntb, m->nv, m->nt)), *mark = malloc(m->nv);
+    uint8_t *raw = malloc(diff_bound(nvb, ntb, m->nv, m->nt));
     uint32_t *map = malloc(((size_t)nvb + 1) * sizeof *map);
     vkey *added = malloc((size_t)m->nv * sizeof *added);
     int r = -PROTO_E_NOMEM;
-    if (!raw || !map || !mark || !added)
+    if (!raw || !map || !added)
         goto out;
     if (base && ((uint64_t)diff_map(base, m, map) * 100 < (uint64_t)m->nv * DIFF_MIN_KEPT_PERCENT ||
                  !diff_spread_ok(m->v, m->nv)))
         base = NULL, base_rev = 0; /* little kept (or a vast mesh): the whole mesh */
-    long rs = write_diff(raw, base, m, L, map, mark, added);
+    long rs = write_diff(raw, base, m, L, map, added);
     if (rs < 0) {
         r = (int)rs;
         goto out;
@@ -571,7 +564,6 @@ static int encode_diff(proto_buf *b, const mesh *m, layout *L, uint64_t base_rev
 out:
     free(raw);
     free(map);
-    free(mark);
     free(added);
     return r;
 }
@@ -978,6 +970,26 @@ static inline int get_varint_fast(const uint8_t **pp, const uint8_t *end, uint32
 
 static inline int32_t unzigzag(uint32_t z) { return (int32_t)(z >> 1) ^ -(int32_t)(z & 1); }
 
+/* Three varints (get_varint_fast each): 0, or -1 as it does. */
+static inline int get_varints3(const uint8_t **p, const uint8_t *end, uint32_t *a, uint32_t *b, uint32_t *c)
+{
+    return get_varint_fast(p, end, a) || get_varint_fast(p, end, b) || get_varint_fast(p, end, c) ? -1 : 0;
+}
+
+/* A triangle's three index steps; the common case, three one-byte steps (no continuation bit
+ * in any), read at once. 0, or -1 as get_varint_fast. */
+static inline int get_tri_steps(const uint8_t **pp, const uint8_t *end, uint32_t *da, uint32_t *db, uint32_t *dc)
+{
+    const uint8_t *p = *pp;
+    const uint32_t w3 = end - p >= 4 ? le_get32(p) : 0x80u;
+    if (!(w3 & 0x808080u)) {
+        *da = w3 & 127, *db = w3 >> 8 & 127, *dc = w3 >> 16 & 127;
+        *pp = p + 3;
+        return 0;
+    }
+    return get_varints3(pp, end, da, db, dc);
+}
+
 /* Delta content -> keys (with finish's account of them, in vs) and triangles; the content
  * must end with the last triangle. The keys are made as the coordinates are read, so finish
  * makes no second pass over them: a key is the local coordinate times VKEY_DEN / den plus the
@@ -994,7 +1006,7 @@ static int read_delta(const rec_head *h, const uint8_t *p, size_t n, vert_seen *
     vkey *v = vs->v;
     for (uint32_t i = 0; i < h->nv; i++) {
         uint32_t a, b, c;
-        if (get_varint_fast(&p, end, &a) || get_varint_fast(&p, end, &b) || get_varint_fast(&p, end, &c))
+        if (get_varints3(&p, end, &a, &b, &c))
             return -PROTO_E_CODEC;
         const int32_t dx = unzigzag(a), dy = unzigzag(b), dz = unzigzag(c);
         x += dx;
@@ -1023,12 +1035,7 @@ static int read_delta(const rec_head *h, const uint8_t *p, size_t n, vert_seen *
     tri_seen_start(ts, h->nv);
     for (uint32_t i = 0; i < h->nt; i++) {
         uint32_t da, db, dc;
-        /* the common triangle: three one-byte steps (no continuation bit in any), read at once */
-        const uint32_t w3 = end - p >= 4 ? le_get32(p) : 0x80u;
-        if (!(w3 & 0x808080u)) {
-            da = w3 & 127, db = w3 >> 8 & 127, dc = w3 >> 16 & 127;
-            p += 3;
-        } else if (get_varint_fast(&p, end, &da) || get_varint_fast(&p, end, &db) || get_varint_fast(&p, end, &dc))
+        if (get_tri_steps(&p, end, &da, &db, &dc))
             return -PROTO_E_CODEC;
         int r = tri_step(ts, h->nv, t, i, da, db, dc);
         if (r)
@@ -1076,7 +1083,7 @@ static int read_zstd(const rec_head *h, const uint8_t *p, uint32_t *loc, vert_se
 static inline int get_run(const uint8_t **p, const uint8_t *end, uint32_t k, uint32_t nr, uint32_t bl, uint32_t rl,
                           uint32_t *c, uint32_t *sk, uint32_t *a)
 {
-    if (get_varint_fast(p, end, c) || get_varint_fast(p, end, sk) || get_varint_fast(p, end, a))
+    if (get_varints3(p, end, c, sk, a))
         return -PROTO_E_CODEC;
     if ((k && !*c) || (k + 1 < nr && !*sk && !*a) || *c > bl || *sk > bl - *c || *c > rl || *a > rl - *c)
         return -PROTO_E_CANON;
@@ -1151,7 +1158,7 @@ static int read_diff(const rec_head *h, const uint8_t *body, const mesh *base, m
         for (uint32_t e = 0; e < a; e++) {
             uint32_t z[3];
             r = -PROTO_E_CODEC;
-            if (get_varint_fast(&p, end, &z[0]) || get_varint_fast(&p, end, &z[1]) || get_varint_fast(&p, end, &z[2]))
+            if (get_varints3(&p, end, &z[0], &z[1], &z[2]))
                 goto out;
             int64_t key[3];
             uint32_t l[3];
@@ -1249,16 +1256,9 @@ static int read_diff(const rec_head *h, const uint8_t *body, const mesh *base, m
         const uint32_t j_add = j;
         for (uint32_t e = 0; e < a; e++, j++) {
             uint32_t da, db, dcc;
-            /* the common triangle: three one-byte steps (no continuation bit), read at once */
-            const uint32_t w3 = end - p >= 4 ? le_get32(p) : 0x80u;
             r = -PROTO_E_CODEC;
-            if (!(w3 & 0x808080u)) {
-                da = w3 & 127, db = w3 >> 8 & 127, dcc = w3 >> 16 & 127;
-                p += 3;
-            } else if (get_varint_fast(&p, end, &da) || get_varint_fast(&p, end, &db) ||
-                       get_varint_fast(&p, end, &dcc)) {
+            if (get_tri_steps(&p, end, &da, &db, &dcc))
                 goto out;
-            }
             r = -PROTO_E_INDEX;
             if (!db || !dcc || db == dcc || da >= nv - pa || db >= nv - pa - da || dcc >= nv - pa - da)
                 goto out;
