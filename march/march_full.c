@@ -18,6 +18,7 @@ void march_scratch_free(march_scratch *sc)
     free(sc->perm);
     free(sc->cnt);
     free(sc->tri);
+    free(sc->tri2);
     free(sc->rank);
     free(sc);
 }

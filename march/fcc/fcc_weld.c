@@ -431,18 +431,13 @@ static int sort_vertices(march_scratch *sc, mesh *m)
     return 0;
 }
 
-static inline int tri_less(const uint32_t a[3], const uint32_t b[3])
-{
-    return a[1] != b[1] ? a[1] < b[1] : a[2] < b[2];
-}
-
 /* Pass 3 of the canonical path, one pass over the corners: each as its vertex id (through
  * the dense map, then rank when the vertices were re-sorted), the triangle rotated smallest
- * id first, into the scratch, counted by that id. Returns nonzero if a triangle is
- * degenerate. */
+ * id first, into the scratch, counted by its first and by its second id. Returns nonzero if
+ * a triangle is degenerate. */
 static inline __attribute__((always_inline)) uint32_t
 canon_corners(const uint32_t *c, size_t nt, const uint32_t *idmap, const uint32_t *rank, uint32_t (*s)[3],
-              uint32_t *cnt)
+              uint32_t *cnt_a, uint32_t *cnt_b)
 {
     uint32_t bad = 0;
     for (size_t i = 0; i < nt; i++) {
@@ -452,16 +447,26 @@ canon_corners(const uint32_t *c, size_t nt, const uint32_t *idmap, const uint32_
         bad |= (uint32_t)(a == b) | (uint32_t)(b == d) | (uint32_t)(a == d);
         s[i][0] = a, s[i][1] = b, s[i][2] = d;
         tri_rotate_min(s[i]);
-        cnt[s[i][0] + 1]++;
+        cnt_a[s[i][0] + 1]++;
+        cnt_b[s[i][1] + 1]++;
     }
     return bad;
 }
 
-/* The triangles in canonical order into m->t, straight from the march's corners: pass 3
- * (canon_corners), then a counting sort by first id whose scatter inserts each triangle in
- * (b, c) order among those already in its bucket (a vertex is the smallest of about two
- * triangles, so the insertion rarely moves one). 1 if a triangle is degenerate (the general
- * path decides then). */
+/* The first two ids of a triangle as one word: equal words, equal (a, b). */
+static inline uint64_t tri_ab(const uint32_t t[3])
+{
+    uint64_t w;
+    memcpy(&w, t, sizeof w);
+    return w;
+}
+
+/* The triangles in canonical order (a, then b, then c) into m->t, straight from the march's
+ * corners: pass 3 (canon_corners), then two stable counting sorts, by b and then by a, with
+ * no compare on the way (which of two triangles comes first is a coin toss a branch would
+ * mispredict). In an oriented mesh a directed edge (a, b) lies in one triangle, so (a, b)
+ * orders them; triangles that do share one are put in c order by a final pass. 1 if a
+ * triangle is degenerate (the general path decides then). */
 static int canon_triangles(march_scratch *sc, mesh *m)
 {
     const uint32_t *idmap = sc->idmap;
@@ -469,26 +474,32 @@ static int canon_triangles(march_scratch *sc, mesh *m)
     const uint32_t *rank = sc->rank_n ? sc->rank : NULL;
     if (grow((void **)&sc->perm, &sc->nperm, (size_t)nv + 1, sizeof *sc->perm, 0) ||
         grow((void **)&sc->cnt, &sc->ncnt, (size_t)nv + 1, sizeof *sc->cnt, 0) ||
-        grow((void **)&sc->tri, &sc->ntri, nt, sizeof *sc->tri, 0))
+        grow((void **)&sc->tri, &sc->ntri, nt, sizeof *sc->tri, 0) ||
+        grow((void **)&sc->tri2, &sc->ntri2, nt, sizeof *sc->tri2, 0))
         return -1;
-    uint32_t *fill = sc->perm, *first = sc->cnt;
-    memset(fill, 0, ((size_t)nv + 1) * sizeof *fill);
-    uint32_t(*s)[3] = sc->tri;
-    if (rank ? canon_corners(sc->lin.c, nt, idmap, rank, s, fill) : canon_corners(sc->lin.c, nt, idmap, NULL, s, fill))
+    uint32_t *at_a = sc->perm, *at_b = sc->cnt;
+    memset(at_a, 0, ((size_t)nv + 1) * sizeof *at_a);
+    memset(at_b, 0, ((size_t)nv + 1) * sizeof *at_b);
+    uint32_t(*s)[3] = sc->tri, (*u)[3] = sc->tri2, (*o)[3] = m->t;
+    if (rank ? canon_corners(sc->lin.c, nt, idmap, rank, s, at_a, at_b)
+             : canon_corners(sc->lin.c, nt, idmap, NULL, s, at_a, at_b))
         return 1;
-    for (uint32_t v = 0; v < nv; v++)
-        fill[v + 1] += fill[v];
-    memcpy(first, fill, (size_t)nv * sizeof *first); /* first[v]: where bucket v starts */
-    uint32_t(*o)[3] = m->t;
-    for (uint32_t i = 0; i < nt; i++) {
-        const uint32_t a = s[i][0], lo = first[a];
-        uint32_t j = fill[a]++;
-        while (j > lo && tri_less(s[i], o[j - 1])) {
-            memcpy(o[j], o[j - 1], sizeof o[0]);
-            j--;
-        }
-        memcpy(o[j], s[i], sizeof o[0]);
+    for (uint32_t v = 0; v < nv; v++) {
+        at_a[v + 1] += at_a[v];
+        at_b[v + 1] += at_b[v];
     }
+    for (uint32_t i = 0; i < nt; i++)
+        memcpy(u[at_b[s[i][1]]++], s[i], sizeof s[0]);
+    for (uint32_t i = 0; i < nt; i++)
+        memcpy(o[at_a[u[i][0]]++], u[i], sizeof u[0]);
+    for (uint32_t i = 1; i < nt; i++) /* a shared (a, b): by c */
+        if (tri_ab(o[i]) == tri_ab(o[i - 1]) && o[i][2] < o[i - 1][2]) {
+            uint32_t t[3], j = i;
+            memcpy(t, o[i], sizeof t);
+            for (; j > 0 && tri_ab(o[j - 1]) == tri_ab(t) && t[2] < o[j - 1][2]; j--)
+                memcpy(o[j], o[j - 1], sizeof t);
+            memcpy(o[j], t, sizeof t);
+        }
     m->nt = nt;
     return 0;
 }

@@ -38,8 +38,10 @@ typedef struct march_scratch {
     size_t nperm;
     uint32_t *cnt;    /* canonical pass: counts by x */
     size_t ncnt;
-    uint32_t (*tri)[3];
+    uint32_t (*tri)[3];  /* canonical pass: rotated triangles, then sorted by second id */
     size_t ntri;
+    uint32_t (*tri2)[3];
+    size_t ntri2;
     uint32_t *rank;   /* the last canonical march's vertex order: rank[weld id] = canonical id */
     size_t nrank;
     uint32_t rank_n;  /* vertices rank holds (0: the weld's order was kept, or is not known) */

@@ -194,6 +194,30 @@ static void test_block_canonical_placed(void **state)
     }
 }
 
+/* The same on noise: every point's distance and weight random, so cells take every case and
+ * two triangles of a block often share a directed edge (a non-manifold edge), which only the
+ * third index orders. */
+static void test_block_canonical_noise(void **state)
+{
+    (void)state;
+    uint64_t s = 13;
+    for (int i = 0; i < (sanitized() ? 1 : 3); i++) {
+        grid_t *g = grid_new(LATTICE_FCC, NULL);
+        int blo[3] = {0, -1, 0}, bhi[3] = {2, 1, 1};
+        assert_int_equal(grid_set_volume(g, blo, bhi, NULL), 0);
+        for (size_t k = 0; k < grid_block_count(g); k++) {
+            grid_block *b = grid_block_at_mut(g, k);
+            for (int q = 0; q < GRID_B_VOL; q++) {
+                b->v[q] = (int8_t)(254 * rnd01(&s) - 127);
+                b->w[q] = rnd01(&s) < 0.2 ? 0 : (uint8_t)(1 + 20 * rnd01(&s));
+            }
+            grid_block_recount(g, b);
+        }
+        check_canonical_boxes(g, &s);
+        grid_free(g);
+    }
+}
+
 /* Non-fcc grids are refused. */
 static void test_cubic_refused(void **state)
 {
@@ -216,6 +240,7 @@ int main(void)
         cmocka_unit_test(test_cubic_refused),
         cmocka_unit_test(test_block_canonical),
         cmocka_unit_test(test_block_canonical_placed),
+        cmocka_unit_test(test_block_canonical_noise),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
