@@ -64,26 +64,44 @@ static int reserve_lin(fcc_lin *l, size_t more)
     return 0;
 }
 
-/* corner ids (x, y, z in lattice units): the anchor's id plus the case's cached offsets */
-static inline void emit_lin(fcc_lin *l, const fcc_case *c, const int32_t *off, int x, int y, int z)
+/* corner ids (x, y, z in lattice units): the anchor's id plus the case's cached offsets; the
+ * bits of its distinct corners set */
+static inline __attribute__((always_inline)) void emit_lin(fcc_lin *l, const fcc_case *c, const int32_t *off,
+                                                           int noff, const int32_t *uoff, int nu, int x, int y, int z)
 {
     const int64_t base = (2 * (int64_t)x - l->o[0]) * l->sx + (2 * (int64_t)y - l->o[1]) * l->sy + (2 * (int64_t)z - l->o[2]);
     uint32_t *d = l->c + 3 * l->n;
     uint64_t *mask = l->mask, *summ = l->summ;
-    for (int k = 0; k < 3 * c->n; k++) {
-        const uint32_t id = (uint32_t)(base + off[k]);
-        d[k] = id;
+    /* all noff slots (the room reserved per cell), not 3 * c->n: a fixed count has no loop
+     * exit to mispredict, and the slots past the case's are overwritten by the next cell */
+    for (int k = 0; k < noff; k++)
+        d[k] = (uint32_t)base + (uint32_t)off[k];
+    for (int k = 0; k < nu; k++) {
+        const uint32_t id = (uint32_t)(base + uoff[k]);
         mask[id >> 6] |= UINT64_C(1) << (id & 63);
         summ[id >> 12] |= UINT64_C(1) << (id >> 6 & 63);
     }
     l->n += c->n;
 }
 
-static void case_offsets(const fcc_lin *l, const fcc_case *c, int32_t *off)
+/* A case's corner offsets (the width - 3 * c->n slots after them zero), and its distinct ones
+ * (nu of them, in uoff). */
+static void case_offsets(const fcc_lin *l, const fcc_case *c, int width, int32_t *off, int32_t *uoff, uint8_t *nu)
 {
+    int n = 0;
+    for (int k = 3 * c->n; k < width; k++)
+        off[k] = 0;
     for (int t = 0; t < c->n; t++)
-        for (int k = 0; k < 3; k++)
-            off[3 * t + k] = (int32_t)(c->v[t][k][0] * l->sx + c->v[t][k][1] * l->sy + c->v[t][k][2]);
+        for (int k = 0; k < 3; k++) {
+            const int32_t o = (int32_t)(c->v[t][k][0] * l->sx + c->v[t][k][1] * l->sy + c->v[t][k][2]);
+            off[3 * t + k] = o;
+            int seen = 0;
+            for (int j = 0; j < n; j++)
+                seen |= uoff[j] == o;
+            if (!seen)
+                uoff[n++] = o;
+        }
+    *nu = (uint8_t)n;
 }
 
 /* The offsets of every case in use, recomputed only when the strides or tables change. */
@@ -95,12 +113,12 @@ static void lin_cache(fcc_lin *l, const fcc_case *const six[64], const fcc_case 
         return;
     for (int i = 0; i < 64; i++) {
         k->six[i] = six[i];
-        case_offsets(l, six[i], k->six_off[i]);
+        case_offsets(l, six[i], 3 * FCC_MAX_TRI, k->six_off[i], k->six_uoff[i], &k->six_nu[i]);
     }
     if (tet)
         for (int p = 0; p < 2; p++)
             for (int i = 0; i < 16; i++)
-                case_offsets(l, &tet[p][i], k->tet_off[p][i]);
+                case_offsets(l, &tet[p][i], 6, k->tet_off[p][i], k->tet_uoff[p][i], &k->tet_nu[p][i]);
     k->tet = tet;
     k->sx = l->sx;
     k->sy = l->sy;
@@ -192,7 +210,8 @@ static int march_core(const grid_t *g, const int lo[3], const int hi[3], fcc_met
                                            (unsigned)((C >> i) & 1) << 2 | (unsigned)((B >> i) & 1) << 3 |
                                            (unsigned)((E >> i) & 1) << 4 | (unsigned)((D >> i) & 1) << 5;
                             if (lin)
-                                emit_lin(lin, six[idx], lin->cache.six_off[idx], o[0] + i, o[1] + y, o[2] + z);
+                                emit_lin(lin, six[idx], lin->cache.six_off[idx], 3 * FCC_MAX_TRI, lin->cache.six_uoff[idx],
+                                         lin->cache.six_nu[idx], o[0] + i, o[1] + y, o[2] + z);
                             else
                                 emit(out, six[idx], o[0] + i, o[1] + y, o[2] + z);
                         }
@@ -216,7 +235,9 @@ static int march_core(const grid_t *g, const int lo[3], const int hi[3], fcc_met
                             unsigned idx = (unsigned)((c0 >> i) & 1) | (unsigned)((c1 >> i) & 1) << 1 |
                                            (unsigned)((c2 >> i) & 1) << 2 | (unsigned)((c3 >> i) & 1) << 3;
                             if (lin)
-                                emit_lin(lin, &tet[(x + yy + zz) & 1][idx], lin->cache.tet_off[(x + yy + zz) & 1][idx], x, yy, zz);
+                                emit_lin(lin, &tet[(x + yy + zz) & 1][idx], lin->cache.tet_off[(x + yy + zz) & 1][idx], 6,
+                                         lin->cache.tet_uoff[(x + yy + zz) & 1][idx], lin->cache.tet_nu[(x + yy + zz) & 1][idx],
+                                         x, yy, zz);
                             else
                                 emit(out, &tet[(x + yy + zz) & 1][idx], x, yy, zz);
                         }

@@ -42,6 +42,9 @@ typedef struct fcc_lin {
         int64_t sx, sy;
         const void *six[64], *tet;
         int32_t six_off[64][24], tet_off[2][16][6];
+        /* each case's distinct corners (the bits to set: a corner is in about two triangles) */
+        int32_t six_uoff[64][24], tet_uoff[2][16][6];
+        uint8_t six_nu[64], tet_nu[2][16];
     } cache;
 } fcc_lin;
 int fcc_march_box_lin(const grid_t *g, const int lo[3], const int hi[3], fcc_method m, fcc_lin *out, march_stats *st);
