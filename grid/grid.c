@@ -17,14 +17,8 @@ struct grid {
     size_t nslots;        /* power of two */
 };
 
-#define ID_BITS 21
+#define ID_BITS GRID_ID_BITS
 #define ID_MASK ((UINT64_C(1) << ID_BITS) - 1)
-
-block_id block_id_pack(int bx, int by, int bz)
-{
-    return ((uint64_t)(uint32_t)bx & ID_MASK) | (((uint64_t)(uint32_t)by & ID_MASK) << ID_BITS) |
-           (((uint64_t)(uint32_t)bz & ID_MASK) << (2 * ID_BITS));
-}
 
 static int sext21(uint64_t v)
 {
@@ -414,10 +408,13 @@ void grid_gather(const grid_t *g, const int lo[3], const int dim[3], uint8_t *oc
             }
 }
 
-void grid_gather_rows(const grid_t *g, const int lo[3], const int dim[3], uint64_t *rows)
+static inline __attribute__((always_inline)) void gather_rows(const grid_t *g, const int lo[3], const int dim[3],
+                                                              const grid_block *const *blk, uint64_t *rows)
 {
     const int hi[3] = {lo[0] + dim[0], lo[1] + dim[1], lo[2] + dim[2]};
     const int bx0 = grid_floor_div(lo[0]), bx1 = grid_floor_div(hi[0] - 1);
+    const int by0 = grid_floor_div(lo[1]), bz0 = grid_floor_div(lo[2]);
+    const int nbx = bx1 - bx0 + 1, nby = grid_floor_div(hi[1] - 1) - by0 + 1;
     uint64_t keep = ~UINT64_C(0);
     if (dim[0] < 64)
         keep = (UINT64_C(1) << dim[0]) - 1;
@@ -430,7 +427,7 @@ void grid_gather_rows(const grid_t *g, const int lo[3], const int dim[3], uint64
             const int ny = y1 - y0, ly0 = y0 & (GRID_B - 1);
             int first = 1;
             for (int bx = bx0; bx <= bx1; bx++) {
-                const grid_block *b = grid_find_block(g, bx, by, bz);
+                const grid_block *b = blk ? blk[((bz - bz0) * nby + by - by0) * nbx + bx - bx0] : grid_find_block(g, bx, by, bz);
                 if (!b || !b->n_occupied)
                     continue;
                 /* the block's x range [bx*B, bx*B+B) against [lo[0], hi[0]): shift into place */
@@ -460,6 +457,17 @@ void grid_gather_rows(const grid_t *g, const int lo[3], const int dim[3], uint64
                 for (int z = z0; z < z1; z++)
                     memset(rows + (size_t)(z - lo[2]) * (size_t)dim[1] + (y0 - lo[1]), 0, (size_t)ny * sizeof *rows);
         }
+}
+
+void grid_gather_rows(const grid_t *g, const int lo[3], const int dim[3], uint64_t *rows)
+{
+    gather_rows(g, lo, dim, NULL, rows);
+}
+
+void grid_gather_rows_found(const grid_t *g, const int lo[3], const int dim[3], const grid_block *const *blk,
+                            uint64_t *rows)
+{
+    gather_rows(g, lo, dim, blk, rows);
 }
 
 int grid_occupied_bounds(const grid_t *g, int lo[3], int hi[3])

@@ -110,7 +110,14 @@ int grid_add(grid_t *g, int x, int y, int z, int delta, flip_list *flips);
 
 /* Blocks: lookup, create, dense iteration (index order is creation order). */
 static inline int grid_floor_div(int a) { return (int)((int64_t)a >> GRID_B_LOG2); } /* arithmetic shift: floor, two's complement */
-block_id block_id_pack(int bx, int by, int bz);
+/* A block's id: its three coordinates, 21 bits each (inline: every block lookup packs one). */
+#define GRID_ID_BITS 21
+static inline block_id block_id_pack(int bx, int by, int bz)
+{
+    const uint64_t m = (UINT64_C(1) << GRID_ID_BITS) - 1;
+    return ((uint64_t)(uint32_t)bx & m) | (((uint64_t)(uint32_t)by & m) << GRID_ID_BITS) |
+           (((uint64_t)(uint32_t)bz & m) << (2 * GRID_ID_BITS));
+}
 void block_id_unpack(block_id id, int b[3]);
 const grid_block *grid_find_block(const grid_t *g, int bx, int by, int bz);
 grid_block *grid_get_block(grid_t *g, int bx, int by, int bz); /* creates; NULL on OOM */
@@ -126,6 +133,11 @@ void grid_gather(const grid_t *g, const int lo[3], const int dim[3], uint8_t *oc
 /* The same box as bit rows (dim[0] <= 64): bit x - lo[0] of rows[(z - lo[2]) * dim[1] + y -
  * lo[1]], read from the blocks' occupancy bits; the workhorse of the fcc extractors. */
 void grid_gather_rows(const grid_t *g, const int lo[3], const int dim[3], uint64_t *rows);
+/* The same with the box's blocks already found (by a caller that looked at them first):
+ * blk[((bz - bz0) * nby + by - by0) * nbx + bx - bx0] for the blocks the box spans, from
+ * (bx0, by0, bz0) = the blocks of lo, nbx * nby * nbz of them (NULL: none there). */
+void grid_gather_rows_found(const grid_t *g, const int lo[3], const int dim[3], const grid_block *const *blk,
+                            uint64_t *rows);
 /* Flip the occupancy bit of local index i of b (after a write that flipped it). */
 static inline void grid_block_flip_bit(grid_block *b, int i)
 {

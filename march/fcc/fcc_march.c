@@ -10,10 +10,11 @@
 #define TY 62
 #define TZ 30
 
-/* Tile whose padded box lies in blocks that are all empty or all full: no mixed cell. */
-static int tile_uniform(const grid_t *g, const int o[3], const int d[3])
+/* The blocks of a tile's padded box into blk (grid_gather_rows_found's order); 1 if they are
+ * all empty or all full: no mixed cell. */
+static int tile_uniform(const grid_t *g, const int o[3], const int d[3], const grid_block **blk)
 {
-    int b0[3], b1[3], seen_empty = 0, seen_full = 0;
+    int b0[3], b1[3], seen_empty = 0, seen_full = 0, mixed = 0;
     for (int a = 0; a < 3; a++) {
         b0[a] = grid_floor_div(o[a]);
         b1[a] = grid_floor_div(o[a] + d[a] - 1);
@@ -21,17 +22,15 @@ static int tile_uniform(const grid_t *g, const int o[3], const int d[3])
     for (int z = b0[2]; z <= b1[2]; z++)
         for (int y = b0[1]; y <= b1[1]; y++)
             for (int x = b0[0]; x <= b1[0]; x++) {
-                const grid_block *b = grid_find_block(g, x, y, z);
+                const grid_block *b = *blk++ = grid_find_block(g, x, y, z);
                 if (!b || !b->n_occupied)
                     seen_empty = 1;
                 else if (b->n_occupied == GRID_B_VOL / 2)
                     seen_full = 1;
                 else
-                    return 0;
-                if (seen_empty && seen_full)
-                    return 0;
+                    mixed = 1;
             }
-    return 1;
+    return !mixed && !(seen_empty && seen_full);
 }
 
 static int reserve(tri_soup *s, size_t more)
@@ -183,9 +182,11 @@ static int march_core(const grid_t *g, const int lo[3], const int hi[3], fcc_met
                 int n[3] = {hi[0] - x0 < TX ? hi[0] - x0 : TX, hi[1] - y0 < TY ? hi[1] - y0 : TY,
                             hi[2] - z0 < TZ ? hi[2] - z0 : TZ};
                 int o[3] = {x0 - 1, y0 - 1, z0 - 1}, d[3] = {n[0] + 2, n[1] + 2, n[2] + 2};
-                if (tile_uniform(g, o, d))
+                /* a tile's padded box spans at most 5 blocks along x and y (64 cells) and 3 along z */
+                const grid_block *blk[5 * 5 * 3];
+                if (tile_uniform(g, o, d, blk))
                     continue;
-                grid_gather_rows(g, o, d, rows);
+                grid_gather_rows_found(g, o, d, blk, rows);
                 const uint64_t cmask = ((UINT64_C(1) << n[0]) - 1) << 1;
                 for (int z = 1; z <= n[2] && !r; z++)
                     for (int y = 1; y <= n[1]; y++) {
