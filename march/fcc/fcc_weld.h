@@ -13,8 +13,9 @@
  * mesh.h whenever placement leaves the centres (or keeps their order).
  *
  * Canonical block meshes (what the mesher stores and the protocol sends) then need only the
- * triangle order: each triangle rotated smallest id first, a counting sort by that id and an
- * insertion sort by the other two inside each (short) bucket; vertices are re-sorted only
+ * triangle order: each triangle rotated smallest id first, then two stable counting sorts (by
+ * the second id, then by the first: no compares, whose outcome is a coin toss), and a last
+ * pass that puts triangles sharing a directed edge in third-id order; vertices are re-sorted only
  * when placement moved one past a neighbour in key order.
  * Keys off the half-unit grid (rd-e2's quarter points) take the sorting path instead.
  */
@@ -34,9 +35,9 @@ typedef struct march_scratch {
     size_t nbase;
     uint32_t *idmap;  /* small boxes: corner id -> vertex id (no popcounts) */
     size_t nidmap;
-    uint32_t *perm;   /* canonical pass: vertex order, bucket counts */
+    uint32_t *perm;   /* canonical pass: vertex order, counts by first id */
     size_t nperm;
-    uint32_t *cnt;    /* canonical pass: counts by x */
+    uint32_t *cnt;    /* canonical pass: counts by x, counts by second id */
     size_t ncnt;
     uint32_t (*tri)[3];  /* canonical pass: rotated triangles, then sorted by second id */
     size_t ntri;
