@@ -9,6 +9,9 @@
 #define TX 62 /* cells per tile along x: the padded row (64 positions) is one word */
 #define TY 62
 #define TZ 30
+/* the blocks a tile's padded box (n + 2 cells) can span per axis: march_core's blk[] */
+#define TILE_BLOCKS(n) (((n) + 1) / GRID_B + 2)
+_Static_assert(TILE_BLOCKS(TX) <= 5 && TILE_BLOCKS(TY) <= 5 && TILE_BLOCKS(TZ) <= 3, "blk[] too small for a tile");
 
 /* The blocks of a tile's padded box into blk (grid_gather_rows_found's order); 1 if they are
  * all empty or all full: no mixed cell. */
@@ -182,8 +185,7 @@ static int march_core(const grid_t *g, const int lo[3], const int hi[3], fcc_met
                 int n[3] = {hi[0] - x0 < TX ? hi[0] - x0 : TX, hi[1] - y0 < TY ? hi[1] - y0 : TY,
                             hi[2] - z0 < TZ ? hi[2] - z0 : TZ};
                 int o[3] = {x0 - 1, y0 - 1, z0 - 1}, d[3] = {n[0] + 2, n[1] + 2, n[2] + 2};
-                /* a tile's padded box spans at most 5 blocks along x and y (64 cells) and 3 along z */
-                const grid_block *blk[5 * 5 * 3];
+                const grid_block *blk[5 * 5 * 3]; /* TILE_BLOCKS of TX, TY, TZ at most */
                 if (tile_uniform(g, o, d, blk))
                     continue;
                 grid_gather_rows_found(g, o, d, blk, rows);
