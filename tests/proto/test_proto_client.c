@@ -72,6 +72,18 @@ static void welcome(proto_msg *m, proto_coding coding)
     m->u.welcome.seq = 100;
 }
 
+/* A fake server on one end of a socket pair (the client's is sv[0]) that has sent its
+ * WELCOME in `coding`; the WELCOME waits in the socket until the client reads it. */
+static server fake_server(int sv[2], proto_coding coding)
+{
+    assert_int_equal(socketpair(AF_UNIX, SOCK_STREAM, 0, sv), 0);
+    server s = {sv[1], 0, proto_decoder_new(0)};
+    proto_msg m;
+    welcome(&m, coding);
+    srv_send(&s, &m, PROTO_CODING_RAW);
+    return s;
+}
+
 /* Send d as a snapshot of `parts` messages (epoch 5, at seq). */
 static void srv_snapshot(server *s, const mesh_delta *d, uint64_t seq, int parts, proto_coding c)
 {
@@ -224,12 +236,9 @@ static void test_session_over_socketpair(void **st)
     (void)st;
     for (int coding = 0; coding < PROTO_CODING_COUNT; coding++) {
         int sv[2];
-        assert_int_equal(socketpair(AF_UNIX, SOCK_STREAM, 0, sv), 0);
-        server s = {sv[1], 0, proto_decoder_new(0)};
+        server s = fake_server(sv, (proto_coding)coding);
         proto_decoder_check_seq(s.dec, 0);
         proto_msg m;
-        welcome(&m, (proto_coding)coding);
-        srv_send(&s, &m, PROTO_CODING_RAW); /* waits in the socket until the client reads it */
         seen sn = {0};
         fccmesh_options o = options(&sn, "T0k3n");
         fccmesh_client *c;
@@ -368,11 +377,8 @@ static void test_diff_deltas(void **st)
 {
     (void)st;
     int sv[2];
-    assert_int_equal(socketpair(AF_UNIX, SOCK_STREAM, 0, sv), 0);
-    server s = {sv[1], 0, proto_decoder_new(0)};
+    server s = fake_server(sv, PROTO_CODING_DIFF);
     proto_msg m;
-    welcome(&m, PROTO_CODING_DIFF);
-    srv_send(&s, &m, PROTO_CODING_RAW);
     seen sn = {0};
     fccmesh_options o = options(&sn, NULL);
     fccmesh_client *c;
@@ -437,11 +443,8 @@ static void test_codings_zero_is_raw(void **st)
     const uint32_t sent[] = {1, 1, 31, 5};
     for (int i = 0; i < 4; i++) {
         int sv[2];
-        assert_int_equal(socketpair(AF_UNIX, SOCK_STREAM, 0, sv), 0);
-        server s = {sv[1], 0, proto_decoder_new(0)};
+        server s = fake_server(sv, PROTO_CODING_RAW);
         proto_msg m;
-        welcome(&m, PROTO_CODING_RAW);
-        srv_send(&s, &m, PROTO_CODING_RAW);
         fccmesh_options o = options(NULL, NULL);
         o.codings = asked[i];
         fccmesh_client *c;
