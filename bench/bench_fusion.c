@@ -127,11 +127,13 @@ static int run(const extractor *ex, const source *src, double s, bench_frame *fr
     char err[256];
     int rc = 0;
     /* FCCMESH_BENCH_FUSION_DUMP=FILE: per frame "hold frame integrate_ms march_ms encode_ms
-     * blocks_marched blocks_sent minor_faults" (appended) */
+     * blocks_marched blocks_sent minor_faults bytes client_decode_ms" (appended; encode_ms
+     * without the client's decoding) */
     const char *dump = getenv("FCCMESH_BENCH_FUSION_DUMP");
     FILE *df = dump && *dump ? fopen(dump, "a") : NULL;
     for (int i = 0; i < n && !rc; i++) {
-        uint64_t marched0 = mesher_get_stats(m)->blocks_marched;
+        uint64_t marched0 = mesher_get_stats(m)->blocks_marched, bytes0 = o->bytes;
+        double dec0 = o->dec;
         struct rusage ru0, ru1;
         getrusage(RUSAGE_SELF, &ru0);
         flip_list_clear(&fl);
@@ -152,9 +154,9 @@ static int run(const extractor *ex, const source *src, double s, bench_frame *fr
         o->enc += t3 - t2;
         getrusage(RUSAGE_SELF, &ru1);
         if (df)
-            fprintf(df, "%d %d %.3f %.3f %.3f %llu %zu %ld\n", hold, i, 1e3 * (t1 - t0), 1e3 * (t2 - t1), 1e3 * (t3 - t2),
-                    (unsigned long long)(mesher_get_stats(m)->blocks_marched - marched0), d.n,
-                    ru1.ru_minflt - ru0.ru_minflt);
+            fprintf(df, "%d %d %.3f %.3f %.3f %llu %zu %ld %llu %.3f\n", hold, i, 1e3 * (t1 - t0), 1e3 * (t2 - t1),
+                    1e3 * (t3 - t2 - (o->dec - dec0)), (unsigned long long)(mesher_get_stats(m)->blocks_marched - marched0),
+                    d.n, ru1.ru_minflt - ru0.ru_minflt, (unsigned long long)(o->bytes - bytes0), 1e3 * (o->dec - dec0));
     }
     if (df)
         fclose(df);
