@@ -20,6 +20,9 @@
  * the daemon starts (replay:...,delay=S), so every client is connected and has its (empty)
  * snapshot before the stream begins, as a scanner's viewers would be; 0: frames from the start,
  * and a client still connecting counts its snapshot of the first deltas as their latency.
+ * With forked clients, cpu_busy_first_s and cpu_busy are the share of the machine's cores the
+ * daemon and the clients kept busy in the stream's first second and over the whole stream
+ * (/proc CPU times; near 1: the latencies are queueing for CPU on this machine).
  */
 #include <errno.h>
 #include <poll.h>
@@ -192,6 +195,10 @@ typedef struct e2e_run {
     cl *c;                    /* the clients' (seq, apply time) samples */
     pid_t *kids;              /* forked client processes */
     uint64_t end;             /* the stream is over three seconds after this */
+    uint64_t t_start;         /* when the daemon was started */
+    pid_t daemon;
+    double busy[2];           /* forked: share of the machine's cores busy (daemon and clients)
+                               * in the stream's first second, and over the whole stream; -1 unknown */
     int failed;
 } e2e_run;
 
@@ -225,8 +232,39 @@ static pid_t spawn_daemon(const e2e_run *r, const char *daemon_bin)
     return pid;
 }
 
+/* CPU seconds (user + system) process pid has used so far, from /proc; -1 if unknown. */
+static double proc_cpu_s(pid_t pid)
+{
+    char path[64];
+    snprintf(path, sizeof path, "/proc/%d/stat", (int)pid);
+    FILE *f = fopen(path, "r");
+    if (!f)
+        return -1;
+    char buf[1024];
+    size_t n = fread(buf, 1, sizeof buf - 1, f);
+    fclose(f);
+    buf[n] = 0;
+    const char *p = strrchr(buf, ')'); /* (comm may hold spaces) */
+    unsigned long long ut, st;
+    if (!p || sscanf(p + 1, " %*c %*d %*d %*d %*d %*d %*u %*u %*u %*u %*u %llu %llu", &ut, &st) != 2)
+        return -1;
+    return (double)(ut + st) / (double)sysconf(_SC_CLK_TCK);
+}
+
+/* CPU seconds of the daemon and the forked clients together; -1 if any is unknown. */
+static double run_cpu_s(const e2e_run *r)
+{
+    double s = proc_cpu_s(r->daemon);
+    for (int i = 0; i < r->nclients && s >= 0; i++) {
+        double c = proc_cpu_s(r->kids[i]);
+        s = c < 0 ? -1 : s + c;
+    }
+    return s;
+}
+
 /* The clients: forked processes (which write their samples when the daemon says BYE), or all
- * polled here until the stream has been over for three seconds. */
+ * polled here until the stream has been over for three seconds. Forked, the CPU the daemon
+ * and the clients use is sampled at the stream's start, one second in and at its end (busy). */
 static void run_clients(e2e_run *r)
 {
     if (r->forked) {
@@ -241,8 +279,19 @@ static void run_clients(e2e_run *r)
                 _exit(client_proc(r->addr, out, r->end + 30000000000ull));
             }
         }
-        while (fcc_now_ns() < r->end)
-            usleep(50000);
+        const double cores = (double)sysconf(_SC_NPROCESSORS_ONLN), len = r->frames / 30.0;
+        const uint64_t t0 = r->t_start + (uint64_t)((r->rec ? start_delay : 0) * 1e9);
+        const uint64_t at[3] = {t0, t0 + 1000000000ull, t0 + (uint64_t)(len * 1e9)};
+        double cpu[3] = {-1, -1, -1};
+        for (int k = 0; fcc_now_ns() < r->end;) {
+            uint64_t now = fcc_now_ns();
+            if (k < 3 && now >= at[k])
+                cpu[k++] = run_cpu_s(r);
+            uint64_t next = k < 3 ? at[k] : r->end;
+            usleep(next > now && next - now < 50000000ull ? (useconds_t)((next - now) / 1000) : 50000);
+        }
+        r->busy[0] = cpu[0] >= 0 && cpu[1] >= 0 ? (cpu[1] - cpu[0]) / cores : -1;
+        r->busy[1] = cpu[0] >= 0 && cpu[2] >= 0 && len > 0 ? (cpu[2] - cpu[0]) / (cores * len) : -1;
         return;
     }
     fccmesh_options o;
@@ -377,7 +426,9 @@ static int run_one(const char *daemon_bin, int nclients, int frames, int w, int 
     snprintf(r.sock, sizeof r.sock, "%s/d.sock", r.dir);
     snprintf(r.lat, sizeof r.lat, "%s/latency.txt", r.dir);
     snprintf(r.addr, sizeof r.addr, "unix:%s", r.sock);
-    pid_t pid = spawn_daemon(&r, daemon_bin);
+    r.t_start = fcc_now_ns();
+    r.busy[0] = r.busy[1] = -1;
+    pid_t pid = r.daemon = spawn_daemon(&r, daemon_bin);
     r.c = calloc((size_t)nclients, sizeof *r.c);
     r.kids = calloc((size_t)nclients, sizeof *r.kids);
     r.end = fcc_now_ns() + (uint64_t)((frames / 30.0 + (rec ? start_delay : 0)) * 1e9) + 3000000000ull;
@@ -407,7 +458,7 @@ static int run_one(const char *daemon_bin, int nclients, int frames, int w, int 
                "\"bytes_per_triangle\":%.3f,\"triangles\":%llu,"
                "\"voxblox_bytes_per_triangle\":18,\"nvblox_bytes_per_triangle_min\":%.1f,"
                "\"stream_bytes_client0\":%llu,\"stream_bytes_per_triangle\":%.1f,\"hold_steps\":%d,\"daemon_cpu_ms_per_frame\":%.2f,"
-               "\"client_cpu_ms_per_frame\":%.3f,\"daemon_faults_per_frame\":%.1f,\"client_faults_per_frame\":%.1f,\"client_nice\":%d,\"start_delay_s\":%g,\"daemon_exit\":%d}\n",
+               "\"client_cpu_ms_per_frame\":%.3f,\"daemon_faults_per_frame\":%.1f,\"client_faults_per_frame\":%.1f,\"client_nice\":%d,\"start_delay_s\":%g,\"cpu_busy_first_s\":%.3f,\"cpu_busy\":%.3f,\"daemon_exit\":%d}\n",
                nclients, rec ? "replay" : "live", forked ? "fork" : "single", coding_name, frames, w, h, L.n, L.p50,
                L.p99, L.max, L.p99_after_1s, bpt, (unsigned long long)tris,
                /* nvblox: float32 xyz per vertex + int32 index per corner; a closed mesh has ~V = T/2 */
@@ -415,7 +466,7 @@ static int run_one(const char *daemon_bin, int nclients, int frames, int w, int 
                daemon_cpu * 1e3 / frames,
                forked ? (double)client_cpu_us / 1e3 / nclients / frames : -1.0, (double)dru.ru_minflt / frames,
                forked ? (double)client_faults / nclients / frames : -1.0, forked ? client_nice : 0,
-               rec ? start_delay : 0.0, WIFEXITED(st) ? WEXITSTATUS(st) : -1);
+               rec ? start_delay : 0.0, r.busy[0], r.busy[1], WIFEXITED(st) ? WEXITSTATUS(st) : -1);
     fflush(stdout);
     free(r.kids);
     free(r.c);
