@@ -1,7 +1,8 @@
 /* Capture threads: one per source. Each loops on source_next (100 ms timeout, so it notices
  * a stop promptly), optionally appends the frame to the --record file (first source only),
- * copies it into the frame queue (which drops its oldest frame when full and, with several
- * sources, hands frames to the worker in timestamp order) and counts it. A source that ends
+ * copies it into the frame queue (which drops its oldest frame when full, or for a source paced
+ * by no clock waits for room, and, with several sources, hands frames to the worker in
+ * timestamp order) and counts it. A source that ends
  * (EOF) or fails stops its thread, tells the queue (it holds no other source's frames any
  * longer) and logs its counters; the daemon keeps serving its mesh. */
 #include <stdio.h>
@@ -18,6 +19,7 @@ static void *capture_main(void *p)
     fccmeshd *d = cx->d;
     char err[256];
     const char *end = "stopped";
+    uint64_t drops = 0; /* queued frames (of any source) this one's pushes dropped */
     while (!atomic_load(&d->stopping)) {
         frame f;
         int r = source_next(cx->src, &f, 100);
@@ -44,13 +46,20 @@ static void *capture_main(void *p)
             g_rec = NULL;
         }
         atomic_fetch_add(&d->c.frames_in, 1);
-        if (frame_queue_push(d->frames, &f, cx->index, now) < 0 && !atomic_load(&d->stopping))
+        /* a source paced by no clock waits for the worker; a live one drops the oldest frame */
+        int q = cx->src->unpaced ? frame_queue_push_wait(d->frames, &f, cx->index, now, &d->stopping)
+                                 : frame_queue_push(d->frames, &f, cx->index, now);
+        if (q < 0 && !atomic_load(&d->stopping))
             dlog(LOG_WARN, "out of memory queueing a frame (dropped)");
+        if (q == 1 && !drops++) /* the first drop is logged; the end line counts them all */
+            dlog(LOG_WARN, "source %s: the worker falls behind, the frame queue drops its oldest frames "
+                           "(--queue-frames; STATS frames_dropped)", cx->src->name);
     }
     frame_queue_source_done(d->frames, cx->index);   /* it no longer holds the other sources' frames */
     char line[300];
     source_counters_line(cx->src, line, sizeof line);
-    dlog(LOG_INFO, "source %s %s (%s): %s", cx->src->name, end, d->cfg.source[cx->index], line);
+    dlog(drops ? LOG_WARN : LOG_INFO, "source %s %s (%s): %s; %llu dropped by the full frame queue", cx->src->name,
+         end, d->cfg.source[cx->index], line, (unsigned long long)drops);
     atomic_fetch_sub(&d->c.sources_running, 1);
     return NULL;
 }

@@ -18,6 +18,7 @@ typedef struct src_state {
 struct frame_queue {
     pthread_mutex_t mu;
     pthread_cond_t cv;
+    pthread_cond_t room; /* a frame was taken, or the queue closed: frame_queue_push_wait */
     queued_frame **q;    /* q[0 .. len-1], oldest arrival first */
     int cap, len;
     int closed;
@@ -47,6 +48,7 @@ frame_queue *frame_queue_new(int capacity)
     pthread_condattr_init(&ca);
     pthread_condattr_setclock(&ca, CLOCK_MONOTONIC);
     pthread_cond_init(&q->cv, &ca);
+    pthread_cond_init(&q->room, &ca);
     pthread_condattr_destroy(&ca);
     return q;
 }
@@ -68,6 +70,7 @@ void frame_queue_free(frame_queue *q)
     free(q->q);
     pthread_mutex_destroy(&q->mu);
     pthread_cond_destroy(&q->cv);
+    pthread_cond_destroy(&q->room);
     free(q);
 }
 
@@ -107,10 +110,13 @@ static queued_frame *take(frame_queue *q, int i)
     if (!q->any_out || qf->f.timestamp_ns > q->max_out_ts)
         q->max_out_ts = qf->f.timestamp_ns;
     q->any_out = 1;
+    pthread_cond_broadcast(&q->room);
     return qf;
 }
 
-int frame_queue_push(frame_queue *q, const frame *f, int source, uint64_t t_in_ns)
+/* frame_queue_push, and with stop: wait for room while the queue is full (closed or *stop:
+ * -1, the frame not queued). */
+static int push(frame_queue *q, const frame *f, int source, uint64_t t_in_ns, const atomic_int *stop)
 {
     queued_frame *qf = calloc(1, sizeof *qf);
     if (!qf)
@@ -130,7 +136,11 @@ int frame_queue_push(frame_queue *q, const frame *f, int source, uint64_t t_in_n
     int dropped = 0;
     queued_frame *old = NULL;
     pthread_mutex_lock(&q->mu);
-    if (q->closed) {
+    while (stop && q->len == q->cap && !q->closed && !atomic_load(stop)) {
+        struct timespec dl = fcc_timespec(fcc_now_ns() + 100000000u); /* (stop is polled) */
+        pthread_cond_timedwait(&q->room, &q->mu, &dl);
+    }
+    if (q->closed || (stop && atomic_load(stop))) {
         pthread_mutex_unlock(&q->mu);
         queued_frame_free(qf);
         return -1;
@@ -155,6 +165,16 @@ int frame_queue_push(frame_queue *q, const frame *f, int source, uint64_t t_in_n
     pthread_mutex_unlock(&q->mu);
     queued_frame_free(old);
     return dropped;
+}
+
+int frame_queue_push(frame_queue *q, const frame *f, int source, uint64_t t_in_ns)
+{
+    return push(q, f, source, t_in_ns, NULL);
+}
+
+int frame_queue_push_wait(frame_queue *q, const frame *f, int source, uint64_t t_in_ns, const atomic_int *stop)
+{
+    return push(q, f, source, t_in_ns, stop);
 }
 
 /* The frame to pop next: its index, and *wake = 0 if it is released now, else when it will
@@ -238,6 +258,7 @@ void frame_queue_close(frame_queue *q)
     pthread_mutex_lock(&q->mu);
     q->closed = 1;
     pthread_cond_broadcast(&q->cv);
+    pthread_cond_broadcast(&q->room);
     pthread_mutex_unlock(&q->mu);
 }
 

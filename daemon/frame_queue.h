@@ -1,6 +1,7 @@
 /* A bounded, thread-safe queue of owned frame copies between capture threads and the worker.
  * Pushing into a full queue drops the OLDEST queued frame (by arrival) and counts it, so a slow
- * worker sees the freshest frames. pop blocks until a frame is released, the timeout passes or
+ * worker sees the freshest frames; frame_queue_push_wait instead waits for room (a source
+ * that is not paced by a clock: dropping would only lose its frames). pop blocks until a frame is released, the timeout passes or
  * the queue is closed. Frames popped are the caller's: free them with queued_frame_free.
  *
  * Timestamp order (frame_queue_order, several sources): pop hands out the queued frame with
@@ -11,6 +12,7 @@
  * FIFO (arrival order). docs/drivers.md "Several sensors". */
 #ifndef FCCMESH_DAEMON_FRAME_QUEUE_H
 #define FCCMESH_DAEMON_FRAME_QUEUE_H
+#include <stdatomic.h>
 #include <stdint.h>
 #include "base/frame.h"
 
@@ -41,6 +43,9 @@ void frame_queue_order(frame_queue *q, int n_sources, uint64_t hold_ns);
 void frame_queue_source_done(frame_queue *q, int source);
 /* Copy f into the queue. 0 queued, 1 queued after dropping the oldest, -1 on OOM/closed. */
 int frame_queue_push(frame_queue *q, const frame *f, int source, uint64_t t_in_ns);
+/* frame_queue_push that, while the queue is full, waits for the worker to take a frame instead
+ * of dropping one: 0 queued, -1 on OOM, or closed or *stop set while waiting (not queued). */
+int frame_queue_push_wait(frame_queue *q, const frame *f, int source, uint64_t t_in_ns, const atomic_int *stop);
 /* 1 with *out, 0 on timeout, -1 when closed and empty. timeout_ms < 0: wait forever. */
 int frame_queue_pop(frame_queue *q, queued_frame **out, int timeout_ms);
 void frame_queue_close(frame_queue *q);       /* wakes every waiter */

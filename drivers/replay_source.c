@@ -48,6 +48,7 @@ static int replay_open(source *s, const char *arg)
     s->apidata = st;
     st->rate = rate;
     st->delay = delay;
+    s->unpaced = rate == 0;
     st->rd = record_reader_open(a.positional, s->err, sizeof s->err);
     if (!st->rd)
         return -1;

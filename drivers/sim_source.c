@@ -119,6 +119,7 @@ static int sim_open(source *s, const char *arg)
         source_args_double(&a, "spacing", 0.02, 1e-4, 100, &spacing, e, el) ||
         source_args_u64(&a, "malformed", 0, 0, UINT64_MAX, &st->malformed_every, e, el))
         return -1;
+    s->unpaced = st->fps == 0;
     /* slices: the consumer's lattice (the daemon's method) unless lattice= says otherwise */
     const char *lat = source_args_str(&a, "lattice", s->lattice_hint >= 0 ? lattice_name((lattice_kind)s->lattice_hint) : "fcc");
     const char *fmt = source_args_str(&a, "format", "grey");

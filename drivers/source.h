@@ -58,6 +58,9 @@ struct source {
                              * carry none (depth) or the backend cannot tell */
     char name[64];          /* name= (POSE messages address a source by it); "" until set */
     int pose_wait_ms;       /* poses=stream: how long a frame waits for poses (default 100) */
+    int unpaced;            /* set by open: frames come as fast as they are read (a recording or
+                             * dataset at rate=0, the simulator at fps=0), paced by no clock, so
+                             * a consumer that falls behind should wait for it, not drop frames */
     char default_poses[512]; /* set by open: a TUM file to use as poses=FILE when no poses= is given
                               * (tum: its groundtruth.txt) */
 };

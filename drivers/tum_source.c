@@ -70,6 +70,7 @@ static int tum_open(source *s, const char *arg)
         tum_free(st);
         return -1;
     }
+    s->unpaced = st->rate == 0;
     snprintf(st->dir, sizeof st->dir, "%s", a.positional);
     char path[1100];
     snprintf(path, sizeof path, "%s/depth.txt", st->dir);

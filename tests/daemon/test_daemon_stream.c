@@ -6,7 +6,9 @@
  *     region (lo > hi, NaN, unknown frame, "all" with a box) is ERROR E_VALUE and that client
  *     alone is cut off;
  *   - --record FILE on a finite sim source, then a second daemon on replay:FILE,rate=0: the
- *     two daemons' client meshes are equal bit for bit;
+ *     two daemons' client meshes are equal bit for bit; for depth both run with a one-frame
+ *     queue, which a sim at fps=0 and a replay at rate=0 (paced by no clock) must wait on
+ *     rather than drop frames from;
  *   - a client with a tiny SO_RCVBUF reading 100 bytes at a time with pauses while the stream
  *     runs (so the daemon's shared DELTA frames go out in partial sendmsg calls) ends with
  *     exactly the fast client's mesh, with no sequence gap and no decode error.
@@ -348,7 +350,9 @@ static void connect_quiet(tclient *c, const char *addr, uint32_t codings)
     assert_int_equal(c->gaps, 0);
 }
 
-static void record_then_replay(const char *source, const char *rate)
+/* queue: --queue-frames for both daemons (NULL: the default of start_daemon, 4096); with 1 a
+ * source paced by no clock (sim fps=0, replay rate=0) must still lose no frame. */
+static void record_then_replay(const char *source, const char *rate, const char *queue)
 {
     char dir[256], rec[300], replay[400];
     assert_int_equal(harness_tmpdir(dir, sizeof dir), 0);
@@ -356,7 +360,7 @@ static void record_then_replay(const char *source, const char *rate)
     snprintf(replay, sizeof replay, "replay:%s,rate=%s", rec, rate);
 
     daemon_proc d1;
-    start_daemon(&d1, dir, source, "--record", rec, NULL, NULL);
+    start_daemon(&d1, dir, source, "--record", rec, queue ? "--queue-frames" : NULL, queue);
     tclient c1;
     connect_quiet(&c1, d1.addr, ALL_CODINGS);
     int64_t in1 = tclient_stat(&c1, "frames_in");
@@ -373,7 +377,7 @@ static void record_then_replay(const char *source, const char *rate)
     assert_true(sb.st_size > 32);
 
     daemon_proc d2;
-    start_daemon(&d2, dir, replay, NULL, NULL, NULL, NULL);
+    start_daemon(&d2, dir, replay, queue ? "--queue-frames" : NULL, queue, NULL, NULL);
     tclient c2;
     connect_quiet(&c2, d2.addr, 1u);
     assert_int_equal(tclient_stat(&c2, "frames_in"), in1);
@@ -395,13 +399,13 @@ static void record_then_replay(const char *source, const char *rate)
 static void test_record_replay_depth(void **state)
 {
     (void)state;
-    record_then_replay("sim:scene=torus,mode=depth,frames=24,fps=0,width=160,height=120,noise=0.002,orbit=24", "0");
+    record_then_replay("sim:scene=torus,mode=depth,frames=24,fps=0,width=160,height=120,noise=0.002,orbit=24", "0", "1");
 }
 
 static void test_record_replay_slices(void **state)
 {
     (void)state;
-    record_then_replay("sim:scene=torus,mode=slices,fps=0", "1");
+    record_then_replay("sim:scene=torus,mode=slices,fps=0", "1", NULL);
 }
 
 /* ---- a slow reader with a tiny receive buffer ---- */

@@ -1,4 +1,5 @@
-/* The capture -> worker frame queue: drop-oldest when full, FIFO for one source, and the
+/* The capture -> worker frame queue: drop-oldest when full (waiting for room instead for a
+ * source paced by no clock), FIFO for one source, and the
  * timestamp-order window for several (frames pushed out of order come out in timestamp
  * order; a stalled or ended source holds the others at most the bound; memory stays bounded). */
 #include <stdarg.h>
@@ -200,12 +201,70 @@ static void test_full_releases_and_bounds(void **st)
     frame_queue_free(q);
 }
 
+/* frame_queue_push_wait (a source paced by no clock): into a full queue it waits until the
+ * worker takes a frame, drops none, and keeps the order; closing (or the stop flag) ends a
+ * wait with -1, nothing queued. */
+typedef struct waiter { frame_queue *q; atomic_int *stop; uint64_t ts; int rc; } waiter;
+
+static void *push_waiting(void *p)
+{
+    waiter *w = p;
+    frame f;
+    memset(&f, 0, sizeof f);
+    f.timestamp_ns = f.sequence = w->ts;
+    w->rc = frame_queue_push_wait(w->q, &f, 0, fcc_now_ns(), w->stop);
+    return NULL;
+}
+
+static void test_push_wait_lossless(void **st)
+{
+    (void)st;
+    frame_queue *q = frame_queue_new(2);
+    atomic_int stop = 0;
+    push(q, 0, 1);
+    push(q, 0, 2);
+    waiter w = {q, &stop, 3, -2};
+    pthread_t th;
+    assert_int_equal(pthread_create(&th, NULL, push_waiting, &w), 0);
+    struct timespec ms50 = {0, 50000000};
+    nanosleep(&ms50, NULL);
+    assert_int_equal(frame_queue_length(q), 2); /* still waiting: nothing dropped for it */
+    assert_int_equal(pop_ts(q, 100, NULL), 1);
+    pthread_join(th, NULL);
+    assert_int_equal(w.rc, 0);
+    assert_int_equal(pop_ts(q, 100, NULL), 2);
+    assert_int_equal(pop_ts(q, 100, NULL), 3);
+    frame_queue_stats qs;
+    frame_queue_get_stats(q, &qs);
+    assert_int_equal(qs.dropped, 0);
+    assert_int_equal(qs.pushed, 3);
+    /* full again: the stop flag, then closing, end a wait */
+    push(q, 0, 4);
+    push(q, 0, 5);
+    w.ts = 6;
+    assert_int_equal(pthread_create(&th, NULL, push_waiting, &w), 0);
+    nanosleep(&ms50, NULL);
+    atomic_store(&stop, 1);
+    pthread_join(th, NULL);
+    assert_int_equal(w.rc, -1);
+    atomic_store(&stop, 0);
+    assert_int_equal(pthread_create(&th, NULL, push_waiting, &w), 0);
+    nanosleep(&ms50, NULL);
+    frame_queue_close(q);
+    pthread_join(th, NULL);
+    assert_int_equal(w.rc, -1);
+    frame_queue_get_stats(q, &qs);
+    assert_int_equal(qs.dropped, 0);
+    assert_int_equal(qs.pushed, 5);
+    frame_queue_free(q);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_fifo_one_source),         cmocka_unit_test(test_interleave_by_timestamp),
         cmocka_unit_test(test_pop_wakes_on_other_source), cmocka_unit_test(test_stalled_source_bounded),
-        cmocka_unit_test(test_full_releases_and_bounds),
+        cmocka_unit_test(test_full_releases_and_bounds), cmocka_unit_test(test_push_wait_lossless),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
