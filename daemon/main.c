@@ -28,10 +28,12 @@ static void notify(const char *what)
 #endif
 }
 
+/* A bad command line: the one-line reason and where the options are (not the whole usage,
+ * which would bury the reason). */
 static int usage_error(const char *msg)
 {
-    fprintf(stderr, "fccmeshd: %s\n", msg);
-    config_usage(stderr);
+    fprintf(stderr, "fccmeshd: %s\nusage: fccmeshd --source URI [--listen ADDR]... [options] (fccmeshd --help lists them)\n",
+            msg);
     return 2;
 }
 
@@ -110,15 +112,16 @@ static int configure(fccmeshd *d, int argc, char **argv, char *err, size_t errle
         return usage_error(err);
     d->ex = extractor_find(d->cfg.method);
     if (!d->ex) {
-        fprintf(stderr, "fccmeshd: unknown --method '%s'\n", d->cfg.method);
-        config_usage(stderr);
-        return 2;
+        char names[256] = "";
+        for (size_t i = 0, k = 0; i < extractor_count() && k < sizeof names; i++)
+            k += (size_t)snprintf(names + k, sizeof names - k, "%s%s", i ? ", " : "", extractor_at(i)->name);
+        snprintf(err, errlen, "unknown --method '%s' (one of: %s)", d->cfg.method, names);
+        return usage_error(err);
     }
     if (d->cfg.lattice[0] && strcmp(d->cfg.lattice, lattice_name(d->ex->lattice))) {
-        fprintf(stderr, "fccmeshd: --method %s works on the %s lattice, not --lattice %s\n", d->ex->name,
-                lattice_name(d->ex->lattice), d->cfg.lattice);
-        config_usage(stderr);
-        return 2;
+        snprintf(err, errlen, "--method %s works on the %s lattice, not --lattice %s", d->ex->name,
+                 lattice_name(d->ex->lattice), d->cfg.lattice);
+        return usage_error(err);
     }
     dlog_set_level(d->cfg.log_level);
     return -1;

@@ -117,7 +117,7 @@ static void on_hello(session *s, const proto_hello *h)
         if (!tokens_equal(h->token, e->cfg->token)) {
             if (e->auth_failed)
                 e->auth_failed(e->ud, s->peer, s->last_in_ns);
-            session_send_error(s, PROTO_E_AUTH, "bad token");
+            session_send_error(s, PROTO_E_AUTH, h->token[0] ? "bad token" : "no token given: this server requires one");
             return;
         }
     }

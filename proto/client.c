@@ -417,7 +417,10 @@ static int dial(const char *addr, int *fd, char *why, size_t n)
     addr_parts a;
     char e[160];
     if (addr_split(addr, &a, e, sizeof e)) {
-        fcc_err(why, n, "%s", e);
+        if (strncmp(addr, "unix:", 5) && strncmp(addr, "tcp://", 6)) /* a client takes a broker too */
+            fcc_err(why, n, "expected tcp://HOST:PORT, unix:PATH or mqtt://HOST:PORT/PREFIX");
+        else
+            fcc_err(why, n, "%s", e);
         return -PROTO_E_ADDR;
     }
     if (a.kind == ADDR_UNIX) {

@@ -4,7 +4,7 @@ A thin ctypes layer over libfccmesh (the C client library, <fccmesh.h>): connect
 running fccmeshd, keep its live mesh, read it as numpy arrays.
 
     import fccmesh
-    with fccmesh.Client("unix:/run/fccmeshd.sock") as c:
+    with fccmesh.Client("unix:/run/fccmeshd/fccmeshd.sock") as c:
         c.wait_idle(1.0)                  # the mesh complete and unchanged for 1 s
         vertices, triangles = c.mesh()    # float32 (N, 3) world coordinates, uint32 (M, 3)
 

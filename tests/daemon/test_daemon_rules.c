@@ -354,11 +354,13 @@ static void test_cat_errors(void **st)
     const char *missing[] = {cat, "--connect", nosock, "--out", out, NULL};
     cat_expect(missing, 1, "no such socket", d.dir);
     const char *scheme[] = {cat, "--connect", "http://127.0.0.1:1/", "--out", out, NULL};
-    cat_expect(scheme, 1, "expected tcp://HOST:PORT or unix:PATH", d.dir);
+    cat_expect(scheme, 1, "expected tcp://HOST:PORT, unix:PATH or mqtt://HOST:PORT/PREFIX", d.dir);
     const char *refused[] = {cat, "--connect", "tcp://127.0.0.1:1", "--out", out, NULL};
     cat_expect(refused, 1, "connection refused", d.dir);
     const char *token[] = {cat, "--connect", d.addr, "--out", out, "--token", "wrong", NULL};
     cat_expect(token, 1, "(bad token): bad token", d.dir); /* the server's own ERROR text */
+    const char *notoken[] = {cat, "--connect", d.addr, "--out", out, NULL};
+    cat_expect(notoken, 1, "no token given: this server requires one", d.dir);
     stop(&d);
 }
 
