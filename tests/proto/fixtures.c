@@ -185,18 +185,21 @@ static void e_seq(proto_buf *b) { le_put32(b->p + 12, 5); }
 
 /* delta: the first record's content with extra bytes after its last triangle, recompressed (a
  * well-formed zstd frame whose content is longer than its mesh: E_CODEC after decompression) */
-static void e_delta_trailing(proto_buf *b)
+/* The first delta record's content decompressed, changed by ed (which may grow it by up to 8
+ * bytes: c has room), recompressed in place, the lengths fixed. */
+typedef size_t (*content_fn)(uint8_t *c, size_t n);
+
+static void delta_content_edit(proto_buf *b, content_fn ed)
 {
     uint32_t bl = le_get32(b->p + REC0 + 40);
     unsigned long long cs = ZSTD_getFrameContentSize(b->p + BODY0, bl);
-    size_t n = (size_t)cs + 2, cap = ZSTD_compressBound(n);
-    uint8_t *c = malloc(n), *z = malloc(cap);
-    if (!c || !z || ZSTD_isError(ZSTD_decompress(c, (size_t)cs, b->p + BODY0, bl)))
+    uint8_t *c = malloc((size_t)cs + 8), *z = NULL;
+    if (!c || ZSTD_isError(ZSTD_decompress(c, (size_t)cs, b->p + BODY0, bl)))
         goto out;
-    c[cs] = 1;
-    c[cs + 1] = 1;
-    size_t zl = ZSTD_compress(z, cap, c, n, 1);
-    if (ZSTD_isError(zl) || proto_buf_reserve(b, zl))
+    size_t n = ed(c, (size_t)cs), cap = ZSTD_compressBound(n);
+    z = malloc(cap);
+    size_t zl = z ? ZSTD_compress(z, cap, c, n, 1) : 0;
+    if (!z || ZSTD_isError(zl) || proto_buf_reserve(b, zl))
         goto out;
     memmove(b->p + BODY0 + zl, b->p + BODY0 + bl, b->n - BODY0 - bl);
     memcpy(b->p + BODY0, z, zl);
@@ -210,6 +213,59 @@ out:
     free(c);
     free(z);
 }
+
+/* Content bytes after the last triangle. */
+static size_t c_trailing(uint8_t *c, size_t n)
+{
+    c[n] = 1;
+    c[n + 1] = 1;
+    return n + 2;
+}
+
+/* The first varint (the first vertex's x step) replaced by the k bytes of r. */
+static size_t first_varint_as(uint8_t *c, size_t n, const uint8_t *r, size_t k)
+{
+    size_t l = 1;
+    while (l < n && (c[l - 1] & 0x80))
+        l++;
+    memmove(c + k, c + l, n - l);
+    memcpy(c, r, k);
+    return n - l + k;
+}
+
+/* ... as a two-byte form of its value with a zero last byte (not the shortest): E_CODEC */
+static size_t c_not_shortest(uint8_t *c, size_t n)
+{
+    const uint8_t r[2] = {(uint8_t)(c[0] | 0x80), 0};
+    return c[0] & 0x80 ? n : first_varint_as(c, n, r, 2); /* (a one-byte step in the sample) */
+}
+
+/* ... as a four-byte varint: E_CODEC */
+static size_t c_varint_long(uint8_t *c, size_t n)
+{
+    static const uint8_t r[4] = {0x80, 0x80, 0x80, 0x01};
+    return first_varint_as(c, n, r, 4);
+}
+
+/* ... as the step -1 (zigzag 1) from 0: a local coordinate below 0, E_VALUE */
+static size_t c_coord_negative(uint8_t *c, size_t n)
+{
+    static const uint8_t r[1] = {0x01};
+    return first_varint_as(c, n, r, 1);
+}
+
+/* ... as the step +65536 (zigzag 131072, three bytes): a local coordinate above 65535, E_VALUE */
+static size_t c_coord_over(uint8_t *c, size_t n)
+{
+    static const uint8_t r[3] = {0x80, 0x80, 0x08};
+    return first_varint_as(c, n, r, 3);
+}
+
+static void e_delta_trailing(proto_buf *b) { delta_content_edit(b, c_trailing); }
+static void e_delta_not_shortest(proto_buf *b) { delta_content_edit(b, c_not_shortest); }
+static void e_delta_varint_long(proto_buf *b) { delta_content_edit(b, c_varint_long); }
+static void e_delta_coord_negative(proto_buf *b) { delta_content_edit(b, c_coord_negative); }
+static void e_delta_coord_over(proto_buf *b) { delta_content_edit(b, c_coord_over); }
 
 static int bad_coded(fixture_set *s, const char *name, int err, proto_coding c, edit_fn edit)
 {
@@ -416,6 +472,14 @@ int fixtures_build(fixture_set *s)
         r = bad_coded(s, "bad_delta_body", PROTO_E_CODEC, PROTO_CODING_DELTA, e_zstd_body);
     if (!r)
         r = bad_coded(s, "bad_delta_trailing", PROTO_E_CODEC, PROTO_CODING_DELTA, e_delta_trailing);
+    if (!r)
+        r = bad_coded(s, "bad_delta_not_shortest", PROTO_E_CODEC, PROTO_CODING_DELTA, e_delta_not_shortest);
+    if (!r)
+        r = bad_coded(s, "bad_delta_varint_long", PROTO_E_CODEC, PROTO_CODING_DELTA, e_delta_varint_long);
+    if (!r)
+        r = bad_coded(s, "bad_delta_coord_negative", PROTO_E_VALUE, PROTO_CODING_DELTA, e_delta_coord_negative);
+    if (!r)
+        r = bad_coded(s, "bad_delta_coord_over", PROTO_E_VALUE, PROTO_CODING_DELTA, e_delta_coord_over);
     if (!r)
         r = bad_totals(s);
     if (!r)

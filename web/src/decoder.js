@@ -260,36 +260,49 @@ function zstdFrameLength(u8, info) {
   return o > u8.length ? -1 : o;
 }
 
-// One shortest LEB128 varint of at most 3 bytes at u8[r.o..end): its value (r.o moves past it).
-function getVarint(u8, r, end) {
-  let x = 0;
-  for (let i = 0; i < 3; i++) {
-    if (r.o === end) fail(ERR.E_CODEC, 'delta content ends early');
-    const c = u8[r.o++];
-    x |= (c & 127) << (7 * i);
-    if (!(c & 128)) {
-      if (i && !c) fail(ERR.E_CODEC, 'delta varint not in its shortest form');
-      return x;
-    }
+// One shortest LEB128 varint of at most 3 bytes at u8[o..end): its value times 4 plus its
+// length in bytes (values are below 2^21: exact, and no position object to allocate).
+function varintAt(u8, o, end) {
+  if (o >= end) fail(ERR.E_CODEC, 'delta content ends early');
+  const c0 = u8[o];
+  if (c0 < 128) return c0 * 4 + 1;
+  if (o + 1 >= end) fail(ERR.E_CODEC, 'delta content ends early');
+  const c1 = u8[o + 1];
+  if (c1 < 128) {
+    if (!c1) fail(ERR.E_CODEC, 'delta varint not in its shortest form');
+    return ((c0 & 127) | (c1 << 7)) * 4 + 2;
   }
-  fail(ERR.E_CODEC, 'delta varint longer than 3 bytes');
+  if (o + 2 >= end) fail(ERR.E_CODEC, 'delta content ends early');
+  const c2 = u8[o + 2];
+  if (c2 & 128) fail(ERR.E_CODEC, 'delta varint longer than 3 bytes');
+  if (!c2) fail(ERR.E_CODEC, 'delta varint not in its shortest form');
+  return ((c0 & 127) | ((c1 & 127) << 7) | (c2 << 14)) * 4 + 3;
+}
+
+// A zigzag step applied to coordinate x, range-checked.
+function zigStep(x, z) {
+  x += (z & 1) ? -((z + 1) / 2) : z / 2;
+  if (x < 0 || x > 65535) fail(ERR.E_VALUE, 'delta coordinate out of range');
+  return x;
 }
 
 // Delta content -> local coordinates and triangles; the content ends with the last triangle.
 function readDelta(h, u8, loc, t) {
-  const r = { o: 0 }, end = u8.length, prev = [0, 0, 0];
-  for (let i = 0; i < h.nv * 3; i++) {
-    const z = getVarint(u8, r, end);
-    const x = prev[i % 3] + ((z & 1) ? -((z + 1) / 2) : z / 2);
-    if (x < 0 || x > 65535) fail(ERR.E_VALUE, 'delta coordinate out of range');
-    loc[i] = prev[i % 3] = x;
+  const end = u8.length, nv = h.nv, nt = h.nt;
+  let o = 0, x = 0, y = 0, z = 0, p;
+  for (let i = 0; i < nv; i++) {
+    p = varintAt(u8, o, end); o += p & 3; loc[3 * i] = x = zigStep(x, p >>> 2);
+    p = varintAt(u8, o, end); o += p & 3; loc[3 * i + 1] = y = zigStep(y, p >>> 2);
+    p = varintAt(u8, o, end); o += p & 3; loc[3 * i + 2] = z = zigStep(z, p >>> 2);
   }
   let a = 0;
-  for (let i = 0; i < h.nt; i++) {
-    const da = getVarint(u8, r, end), db = getVarint(u8, r, end), dc = getVarint(u8, r, end);
-    a = triStep(h.nv, t, i, a, da, db, dc);
+  for (let i = 0; i < nt; i++) {
+    p = varintAt(u8, o, end); o += p & 3; const da = p >>> 2;
+    p = varintAt(u8, o, end); o += p & 3; const db = p >>> 2;
+    p = varintAt(u8, o, end); o += p & 3;
+    a = triStep(nv, t, i, a, da, db, p >>> 2);
   }
-  if (r.o !== end) fail(ERR.E_CODEC, 'delta content longer than its mesh');
+  if (o !== end) fail(ERR.E_CODEC, 'delta content longer than its mesh');
 }
 
 // zstd bodies (raw content) and delta bodies (varint content within its bounds).
@@ -304,7 +317,10 @@ function readZstd(h, u8, o, loc, t) {
   const fl = zstdFrameLength(body, info);
   if (fl !== h.bodyLen) fail(ERR.E_CODEC, 'zstd frame does not fill the body');
   let raw;
-  try { raw = zstdDecompress(body, new Uint8Array(cs)); } catch (e) { fail(ERR.E_CODEC, 'zstd frame does not decode'); }
+  // No output buffer of ours: fzstd 0.1.1 compares its buffer argument with 1 using ==, which
+  // turns a typed array into a string of all its elements (a record's whole content, every
+  // record). Without one it sizes its own from the frame's content size, checked above.
+  try { raw = zstdDecompress(body); } catch (e) { fail(ERR.E_CODEC, 'zstd frame does not decode'); }
   if (raw.length !== cs) fail(ERR.E_CODEC, 'zstd content size');
   if (delta) readDelta(h, raw, loc, t);
   else readRaw(h, raw, 0, loc, t);
