@@ -20,6 +20,7 @@ struct event_loop {
     ev_slot *slot;
     int nslot;
     int stop;
+    uint64_t events;  /* readiness events dispatched, ever */
 };
 
 event_loop *evloop_new(void)
@@ -128,10 +129,13 @@ int evloop_run_once(event_loop *l, int timeout_ms)
         if (e & (EPOLLHUP | EPOLLERR))
             r |= EV_HUP;
         ev_slot *s = &l->slot[fd];
+        l->events++;
         s->cb(l, fd, r, s->ud);
     }
     return n;
 }
+
+uint64_t evloop_events(const event_loop *l) { return l->events; }
 
 void evloop_stop(event_loop *l) { l->stop = 1; }
 int evloop_stopped(const event_loop *l) { return l->stop; }

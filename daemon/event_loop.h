@@ -26,5 +26,8 @@ int evloop_run_once(event_loop *l, int timeout_ms);
 /* evloop_run: until evloop_stop (from a callback). */
 void evloop_stop(event_loop *l);
 int evloop_stopped(const event_loop *l);
+/* Readiness events dispatched to callbacks so far (STATS net_events: a socket that stays ready
+ * for nothing shows as a count that races ahead). */
+uint64_t evloop_events(const event_loop *l);
 
 #endif

@@ -58,6 +58,7 @@ void srv_fill_stats(void *ud, proto_stats *st)
     stat_u(st, "diff_records", feed_diff_records(fd));
     stat_u(st, "clients", (uint64_t)s->nsess);
     stat_u(st, "clients_refused", s->refused);
+    stat_u(st, "net_events", evloop_events(s->loop));
     stat_u(st, "clients_cut", s->errors);
     stat_u(st, "bytes_out", s->bytes_out);
     stat_u(st, "triangles", mesh_store_triangles(ms));

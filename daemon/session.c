@@ -248,8 +248,8 @@ static void decode_stash(session *s, uint64_t now_ns)
 
 int session_wants_read(const session *s)
 {
-    if (s->st == SESSION_CLOSING)
-        return 1;   /* input is discarded so the socket does not stay readable */
+    if (s->st == SESSION_CLOSING) /* input is discarded so the socket does not stay readable; */
+        return !s->peer_eof;      /* at its end of stream there is nothing more to wait for */
     return reading(s) && s->in_n == 0 && has_room(s);
 }
 
@@ -262,6 +262,7 @@ void session_on_readable(session *s, uint64_t now_ns)
             if (proto_decoder_pending(s->dec) > 0) {
                 /* half-closed inside a message: say so (the write side may still be open) */
                 session_send_error(s, -PROTO_E_TRUNCATED, "the stream ended inside a message");
+                s->peer_eof = 1;
                 break;
             }
             die(s);  /* peer closed between messages: nothing to answer */
@@ -281,8 +282,9 @@ void session_on_readable(session *s, uint64_t now_ns)
     if (s->st == SESSION_CLOSING) {
         /* discard further input so the socket does not stay readable */
         uint8_t buf[16384];
-        for (int i = 0; i < 4; i++) {
+        for (int i = 0; i < 4 && !s->peer_eof; i++) {
             ssize_t r = recv(s->fd, buf, sizeof buf, MSG_DONTWAIT);
+            s->peer_eof = r == 0; /* (a readable end of stream would wake the loop forever) */
             if (r <= 0)
                 break;
         }

@@ -53,6 +53,7 @@ struct session {
     uint64_t last_out_ns;     /* last byte sent */
     uint64_t blocked_since_ns;/* input waiting, output over its bound (0: not blocked) */
     uint64_t closing_since_ns;
+    int peer_eof;                 /* the peer shut its write side: nothing more to read (CLOSING) */
     char peer[64];
 };
 

@@ -618,6 +618,44 @@ static void request_stats(tclient *c)
         tclient_pump(c, 20);
 }
 
+/* A client whose output is backed up (a tiny receive buffer, never read) half-closes inside a
+ * message: its session answers E_TRUNCATED behind the queued output and closes; meanwhile its
+ * end of stream must not keep the network thread busy. Measured through STATS net_events over a
+ * second: a readable end of stream polled again and again made ~6000 events a second; idle
+ * (the reader's own deltas and STATS) is a few dozen. */
+static void test_half_close_with_output_backed_up(void **st)
+{
+    (void)st;
+    daemon_proc d;
+    start(&d, "sim:scene=moving,mode=depth,fps=30,width=160,height=120", NULL, NULL, NULL, NULL);
+    tclient mon;
+    assert_int_equal(tclient_open(&mon, d.addr), 0);
+    assert_int_equal(tclient_hello(&mon, NULL, 1u), 0);
+    int fd = harness_connect(d.addr);
+    assert_true(fd >= 0);
+    int small = 4096;
+    setsockopt(fd, SOL_SOCKET, SO_RCVBUF, &small, sizeof small);
+    uint8_t h[512];
+    size_t n = hello_bytes(h, sizeof h, "");
+    assert_int_equal(send(fd, h, n, MSG_NOSIGNAL), (ssize_t)n);
+    sleep_ms(800); /* the snapshot fills its buffers */
+    assert_int_equal(send(fd, "FCC", 3, MSG_NOSIGNAL), 3);
+    assert_int_equal(shutdown(fd, SHUT_WR), 0);
+    sleep_ms(100);
+    request_stats(&mon);
+    int64_t e0 = tclient_stat(&mon, "net_events");
+    sleep_ms(1000);
+    request_stats(&mon);
+    int64_t e1 = tclient_stat(&mon, "net_events");
+    print_message("net_events over 1 s after the half-close: %lld\n", (long long)(e1 - e0));
+    assert_true(e0 > 0);
+    assert_true(e1 - e0 < 1000);
+    assert_true(daemon_alive(&d));
+    close(fd);
+    tclient_close(&mon);
+    assert_int_equal(daemon_stop(&d, SIGTERM, 10000), 0);
+}
+
 static void test_state_folder_missing(void **st)
 {
     (void)st;
@@ -1044,7 +1082,7 @@ int main(void)
         cmocka_unit_test(test_descriptor_exhaustion),
         cmocka_unit_test(test_slowloris),
         cmocka_unit_test(test_trickle_is_idle),
-        cmocka_unit_test(test_state_folder_missing),
+        cmocka_unit_test(test_half_close_with_output_backed_up), cmocka_unit_test(test_state_folder_missing),
         cmocka_unit_test(test_stale_temporaries),
         cmocka_unit_test(test_checkpoint_survives_sigkill),
         cmocka_unit_test(test_save_over_file_size_limit),
