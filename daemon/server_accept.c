@@ -298,12 +298,13 @@ static int handshake_cap(const server *s)
     return m <= 8 ? m : (m / 2 > 8 ? m / 2 : 8);
 }
 
-/* A handshake older than this may be evicted for a new connection when slots are short. */
-#define EVICT_HANDSHAKE_NS 1000000000ull
-
 /* Make room for a new connection: 1 if it may be accepted. Over the pending-handshake cap or
- * max-clients, the oldest pending handshake goes if it is old enough (slowloris cannot hold
- * the slots), else the newcomer is refused. */
+ * max-clients, the HELLOs that have arrived are taken first, then the oldest handshake still
+ * pending goes, however young (slowloris cannot hold the slots, and neither can connections
+ * that are each dropped before some age: with a minimum age, a churn of silent connections
+ * kept every newcomer out); with no handshake pending the newcomer is refused. An honest
+ * client's HELLO comes one round trip after connecting, so it is evicted only if the cap's
+ * worth of connections arrive within that round trip. */
 static int make_room(server *s, uint64_t now)
 {
     int pend = 0, oldest = -1;
@@ -331,7 +332,7 @@ static int make_room(server *s, uint64_t now)
     }
     if (s->nsess < s->d->cfg.max_clients && pend < handshake_cap(s))
         return 1;
-    if (oldest < 0 || now - session_born_ns(s->sess[oldest]) < EVICT_HANDSHAKE_NS)
+    if (oldest < 0)
         return 0;
     session *x = s->sess[oldest];
     session_send_error(x, PROTO_E_TIMEOUT, "handshake too slow: closed to admit another client");

@@ -569,6 +569,49 @@ static void test_slowloris(void **st)
     harness_rmtree(d.dir);
 }
 
+/* A churn of silent connections, each closed before it is a second old (so that none is ever
+ * "old"), at more than the handshake cap: honest clients that send their HELLO at once still
+ * get in (the oldest silent one is evicted for them). With a minimum age for eviction (1 s,
+ * before) nearly every honest client was refused E_FULL. */
+static void test_handshake_churn(void **st)
+{
+    (void)st;
+    daemon_proc d;
+    start(&d, TORUS, "--max-clients", "16", NULL, NULL); /* handshake cap 8 */
+    enum { NCHURN = 12 };
+    int churn[NCHURN];
+    for (int i = 0; i < NCHURN; i++) {
+        churn[i] = harness_connect(d.addr);
+        assert_true(churn[i] >= 0);
+        sleep_ms(50);
+    }
+    int tried = 0, welcomed = 0;
+    for (int round = 0; round < 24; round++) {
+        for (int k = 0; k < 3; k++) { /* the oldest silent connection is replaced: ages stay below 0.7 s */
+            close(churn[0]);
+            memmove(churn, churn + 1, (NCHURN - 1) * sizeof churn[0]);
+            churn[NCHURN - 1] = harness_connect(d.addr);
+            assert_true(churn[NCHURN - 1] >= 0);
+            sleep_ms(50);
+        }
+        tclient c;
+        assert_int_equal(tclient_open(&c, d.addr), 0);
+        (void)tclient_hello(&c, NULL, 1u);
+        for (int j = 0; j < 25 && !c.welcomed && !c.closed; j++)
+            tclient_pump(&c, 20);
+        tried++;
+        welcomed += c.welcomed;
+        tclient_close(&c);
+    }
+    print_message("handshake churn: %d of %d honest clients welcomed\n", welcomed, tried);
+    assert_true(welcomed * 10 >= tried * 9);
+    for (int i = 0; i < NCHURN; i++)
+        close(churn[i]);
+    assert_true(daemon_alive(&d));
+    assert_int_equal(daemon_stop(&d, SIGTERM, 10000), 0);
+    harness_rmtree(d.dir);
+}
+
 /* Only complete messages count as activity: a live client trickling one PING byte by byte is
  * cut at the idle limit. */
 static void test_trickle_is_idle(void **st)
@@ -1080,7 +1123,7 @@ int main(void)
         cmocka_unit_test(test_client_that_never_reads),
         cmocka_unit_test(test_reply_flood_never_read),
         cmocka_unit_test(test_descriptor_exhaustion),
-        cmocka_unit_test(test_slowloris),
+        cmocka_unit_test(test_slowloris), cmocka_unit_test(test_handshake_churn),
         cmocka_unit_test(test_trickle_is_idle),
         cmocka_unit_test(test_half_close_with_output_backed_up), cmocka_unit_test(test_state_folder_missing),
         cmocka_unit_test(test_stale_temporaries),
