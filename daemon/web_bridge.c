@@ -49,6 +49,7 @@ struct web_bridge {
     char static_dir[1024];
     char origins[WEB_BRIDGE_MAX_ORIGINS][160];   /* accepted besides the loopback ones */
     int n_origins;
+    int max_conn;         /* WebSockets bridged at once, at most (0: no limit) */
     struct lws_http_mount mount;
     struct lws_protocol_vhost_options pvo_default, pvo;
 };
@@ -87,6 +88,17 @@ static void down_compact(struct conn *c)
     c->down_off = 0;
 }
 
+/* The daemon side ended: what it sent goes down, then the WebSocket closes; a browser that does
+ * not take it within WEB_BRIDGE_DRAIN_S is closed anyway (else it holds its buffers forever). */
+static void daemon_ended(struct conn *c)
+{
+    c->daemon_eof = 1;
+    if (c->ws) {
+        lws_callback_on_writable(c->ws);
+        lws_set_timeout(c->ws, PENDING_TIMEOUT_USER_OK, WEB_BRIDGE_DRAIN_S);
+    }
+}
+
 static int raw_readable(struct conn *c)
 {
     if (c->down_off + c->down_len == DOWN_CAP)
@@ -106,9 +118,7 @@ static int raw_readable(struct conn *c)
         n = 0; /* a socket error ends the stream like EOF */
     }
     if (n == 0) {
-        c->daemon_eof = 1;
-        if (c->ws)
-            lws_callback_on_writable(c->ws);
+        daemon_ended(c);
         return -1; /* close our end */
     }
     c->down_len += (size_t)n;
@@ -246,6 +256,10 @@ void web_bridge_set_origins(const char *const *origins, int n)
         snprintf(g_origins[g_n_origins++], sizeof g_origins[0], "%s", origins[i]);
 }
 
+static int g_max_conn;
+
+void web_bridge_set_max_connections(int n) { g_max_conn = n > 0 ? n : 0; }
+
 /* host[:port] of a Host header or an origin's authority is a loopback name with our port:
  * 127.0.0.1, localhost or [::1]; default_port applies when none is written. */
 static int loopback_authority(const char *a, size_t n, int port, int default_port)
@@ -367,6 +381,13 @@ static int ws_callback(struct lws *wsi, enum lws_callback_reasons reason, void *
             lwsl_warn("refused a WebSocket from a foreign origin\n");
             return 1;
         }
+        {
+            const web_bridge *b = lws_context_user(lws_get_context(wsi));
+            if (b->max_conn && atomic_load(&((web_bridge *)b)->nconn) >= b->max_conn) {
+                lwsl_warn("refused a WebSocket: %d bridged already\n", b->max_conn);
+                return 1;
+            }
+        }
         return 0;
     case LWS_CALLBACK_ESTABLISHED:
         conn_open(wsi, slot);
@@ -409,9 +430,7 @@ static int raw_callback(struct lws *wsi, enum lws_callback_reasons reason, void 
         if (c) {
             lws_set_opaque_user_data(wsi, NULL);
             c->raw = NULL;
-            c->daemon_eof = 1;
-            if (c->ws)
-                lws_callback_on_writable(c->ws);
+            daemon_ended(c);
             conn_unref(c);
         }
         return 0;
@@ -537,6 +556,7 @@ web_bridge *web_bridge_start(const char *http_addr, const char *static_dir, unsi
     strcpy(b->static_dir, static_dir);
     strcpy(b->host, host);
     b->n_origins = g_n_origins;
+    b->max_conn = g_max_conn;
     memcpy(b->origins, g_origins, sizeof b->origins);
     b->upstream = open_upstream;
     b->upstream_ctx = ctx;

@@ -42,6 +42,7 @@
 
 #define WEB_BRIDGE_BUFFER (256u << 10)   /* bytes buffered per connection and direction */
 #define WEB_BRIDGE_FRAGMENT (64u << 10)  /* largest WebSocket fragment sent */
+#define WEB_BRIDGE_DRAIN_S 10            /* seconds a browser has to take the end of its stream */
 #define WEB_BRIDGE_ALLOW_REMOTE 1u       /* flag: accept a non-loopback bind address */
 #define WEB_BRIDGE_SUBPROTOCOL "fccmesh"
 #define WEB_BRIDGE_MAX_ORIGINS 8
@@ -60,6 +61,10 @@ web_bridge *web_bridge_start(const char *http_addr, const char *static_dir, unsi
 /* Origins ("http://host:port", exact) accepted besides the loopback ones by bridges started
  * after this call (the list is copied at start). */
 void web_bridge_set_origins(const char *const *origins, int n);
+/* At most n WebSockets bridged at once by bridges started after this call (0: no limit): an
+ * upgrade beyond is refused. A WebSocket whose daemon session ended is closed once what the
+ * daemon sent has gone down, or after WEB_BRIDGE_DRAIN_S if the browser does not take it. */
+void web_bridge_set_max_connections(int n);
 /* The viewer directory to serve when none is given: the build tree's bundle if it exists,
  * else the installed one (FCCMESH_WEB_BUILD_DIR / FCCMESH_WEB_INSTALL_DIR at build time). */
 const char *web_bridge_default_root(void);

@@ -74,6 +74,9 @@ web_bridge *web_viewer_start(fccmeshd *d, char *err, size_t errlen)
     for (int i = 0; i < d->cfg.n_http_origin; i++)
         origins[i] = d->cfg.http_origin[i];
     web_bridge_set_origins(origins, d->cfg.n_http_origin);
+    /* every live session is one of --max-clients; as many again may be draining the end of
+     * theirs (an E_FULL, a cut) for up to WEB_BRIDGE_DRAIN_S */
+    web_bridge_set_max_connections(2 * d->cfg.max_clients);
     web_bridge *b = web_bridge_start(d->cfg.http, root, d->cfg.allow_remote ? WEB_BRIDGE_ALLOW_REMOTE : 0,
                                      open_upstream, &g_upstream, err, errlen);
     if (b) {
