@@ -32,13 +32,17 @@ void sess_set_region(session *s, const proto_subscribe *sub)
         memcpy(s->hi, sub->hi, sizeof s->hi);
         return;
     }
-    /* world box: the lattice bounding box of its 8 corners */
+    /* world box: the lattice bounding box of its 8 corners, each coordinate first clamped to
+     * +-1e15 m (beyond any scene; a box of +-DBL_MAX would overflow to inf, and 0 * inf in the
+     * rotation is NaN, which bounds nothing) */
     for (int i = 0; i < 3; i++) {
         s->lo[i] = 1e300;
         s->hi[i] = -1e300;
     }
     for (int c = 0; c < 8; c++) {
         double w[3] = {c & 1 ? sub->hi[0] : sub->lo[0], c & 2 ? sub->hi[1] : sub->lo[1], c & 4 ? sub->hi[2] : sub->lo[2]};
+        for (int i = 0; i < 3; i++)
+            w[i] = w[i] < -1e15 ? -1e15 : w[i] > 1e15 ? 1e15 : w[i];
         double p[3];
         xf_to_lattice(&s->env->xf, w, p);
         for (int i = 0; i < 3; i++) {

@@ -17,6 +17,7 @@
  * block interiors (where the two readings agree) and a face-on-block-edge region is checked
  * to lie between them.
  */
+#include <float.h>
 #include <stdarg.h>
 #include <stddef.h>
 #include <setjmp.h>
@@ -332,6 +333,20 @@ static void test_subscribe_region(void **state)
     assert_int_equal(tclient_mesh(&all, &a0), 0);
     assert_true(a0.nt > 1000);
     assert_true(mesh_equal(&a, &a0));
+    /* a world box of +-DBL_MAX (its lattice image overflowed to NaN and held nothing): the
+     * whole mesh */
+    tclient huge;
+    assert_int_equal(tclient_open(&huge, d.addr), 0);
+    assert_int_equal(tclient_hello(&huge, NULL, 1u), 0);
+    wait_live(&huge);
+    const double dmin[3] = {-DBL_MAX, -DBL_MAX, -DBL_MAX}, dmax[3] = {DBL_MAX, DBL_MAX, DBL_MAX};
+    assert_int_equal(send_subscribe(&huge, PROTO_REGION_WORLD, dmin, dmax), 0);
+    assert_int_equal(tclient_wait_quiet(&huge, 30000), 0);
+    mesh hm = {0};
+    assert_int_equal(tclient_mesh(&huge, &hm), 0);
+    assert_true(mesh_equal(&hm, &a0));
+    mesh_free(&hm);
+    tclient_close(&huge);
     mesh_free(&a);
     mesh_free(&a0);
     unwatch_all();
