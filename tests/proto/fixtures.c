@@ -464,22 +464,23 @@ int fixtures_build(fixture_set *s)
     };
     for (size_t i = 0; i < sizeof B / sizeof B[0] && !r; i++)
         r = bad(s, B[i].name, B[i].err, B[i].type, 0, B[i].edit);
-    if (!r)
-        r = bad_coded(s, "bad_meshopt_body", PROTO_E_CODEC, PROTO_CODING_MESHOPT, e_codec_body);
-    if (!r)
-        r = bad_coded(s, "bad_zstd_body", PROTO_E_CODEC, PROTO_CODING_ZSTD, e_zstd_body);
-    if (!r)
-        r = bad_coded(s, "bad_delta_body", PROTO_E_CODEC, PROTO_CODING_DELTA, e_zstd_body);
-    if (!r)
-        r = bad_coded(s, "bad_delta_trailing", PROTO_E_CODEC, PROTO_CODING_DELTA, e_delta_trailing);
-    if (!r)
-        r = bad_coded(s, "bad_delta_not_shortest", PROTO_E_CODEC, PROTO_CODING_DELTA, e_delta_not_shortest);
-    if (!r)
-        r = bad_coded(s, "bad_delta_varint_long", PROTO_E_CODEC, PROTO_CODING_DELTA, e_delta_varint_long);
-    if (!r)
-        r = bad_coded(s, "bad_delta_coord_negative", PROTO_E_VALUE, PROTO_CODING_DELTA, e_delta_coord_negative);
-    if (!r)
-        r = bad_coded(s, "bad_delta_coord_over", PROTO_E_VALUE, PROTO_CODING_DELTA, e_delta_coord_over);
+    static const struct {
+        const char *name;
+        int err;
+        proto_coding coding;
+        edit_fn edit;
+    } C[] = {
+        {"bad_meshopt_body", PROTO_E_CODEC, PROTO_CODING_MESHOPT, e_codec_body},
+        {"bad_zstd_body", PROTO_E_CODEC, PROTO_CODING_ZSTD, e_zstd_body},
+        {"bad_delta_body", PROTO_E_CODEC, PROTO_CODING_DELTA, e_zstd_body},
+        {"bad_delta_trailing", PROTO_E_CODEC, PROTO_CODING_DELTA, e_delta_trailing},
+        {"bad_delta_not_shortest", PROTO_E_CODEC, PROTO_CODING_DELTA, e_delta_not_shortest},
+        {"bad_delta_varint_long", PROTO_E_CODEC, PROTO_CODING_DELTA, e_delta_varint_long},
+        {"bad_delta_coord_negative", PROTO_E_VALUE, PROTO_CODING_DELTA, e_delta_coord_negative},
+        {"bad_delta_coord_over", PROTO_E_VALUE, PROTO_CODING_DELTA, e_delta_coord_over},
+    };
+    for (size_t i = 0; i < sizeof C / sizeof C[0] && !r; i++)
+        r = bad_coded(s, C[i].name, C[i].err, C[i].coding, C[i].edit);
     if (!r)
         r = bad_totals(s);
     if (!r)
