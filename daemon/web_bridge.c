@@ -382,8 +382,8 @@ static int ws_callback(struct lws *wsi, enum lws_callback_reasons reason, void *
             return 1;
         }
         {
-            const web_bridge *b = lws_context_user(lws_get_context(wsi));
-            if (b->max_conn && atomic_load(&((web_bridge *)b)->nconn) >= b->max_conn) {
+            web_bridge *b = lws_context_user(lws_get_context(wsi));
+            if (b->max_conn && atomic_load(&b->nconn) >= b->max_conn) {
                 lwsl_warn("refused a WebSocket: %d bridged already\n", b->max_conn);
                 return 1;
             }
