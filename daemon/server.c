@@ -1,4 +1,5 @@
 /* The network thread (see server.h and server_int.h): set-up and the event dispatch. */
+#define _GNU_SOURCE /* pipe2 */
 #include "daemon/server_int.h"
 #include "base/clock.h"
 #include <errno.h>
@@ -19,6 +20,7 @@ server *server_new(fccmeshd *d, char *err, size_t errlen)
         return NULL;
     }
     s->sigfd = s->timerfd = -1;
+    s->adopt_fd[0] = s->adopt_fd[1] = -1;
     s->d = d;
     srv_raise_nofile(d->cfg.max_clients);
     s->spare_fd = open("/dev/null", O_RDONLY | O_CLOEXEC);
@@ -41,7 +43,9 @@ server *server_new(fccmeshd *d, char *err, size_t errlen)
     s->sigfd = signalfd(-1, &set, SFD_NONBLOCK | SFD_CLOEXEC);
     s->timerfd = timerfd_create(CLOCK_MONOTONIC, TFD_NONBLOCK | TFD_CLOEXEC);
     s->loop = evloop_new();
-    if (s->sigfd < 0 || s->timerfd < 0 || !s->loop) {
+    if (pipe2(s->adopt_fd, O_NONBLOCK | O_CLOEXEC))
+        s->adopt_fd[0] = s->adopt_fd[1] = -1;
+    if (s->sigfd < 0 || s->timerfd < 0 || !s->loop || s->adopt_fd[0] < 0) {
         snprintf(err, errlen, "cannot set up the event loop: %s", strerror(errno));
         server_free(s);
         return NULL;
@@ -92,6 +96,11 @@ void server_free(server *s)
         close(s->spare_fd);
     if (s->timerfd >= 0)
         close(s->timerfd);
+    if (s->adopt_fd[0] >= 0) {
+        srv_adopt_close_pending(s);
+        close(s->adopt_fd[0]);
+        close(s->adopt_fd[1]);
+    }
     evloop_free(s->loop);
     free(s);
 }
@@ -226,7 +235,8 @@ int server_run(server *s)
             return -1;
     if (evloop_add(s->loop, publisher_wake_fd(s->d->pub), EV_READ, on_wake, s) ||
         evloop_add(s->loop, s->sigfd, EV_READ, on_signal, s) ||
-        evloop_add(s->loop, s->timerfd, EV_READ, on_timer, s))
+        evloop_add(s->loop, s->timerfd, EV_READ, on_timer, s) ||
+        evloop_add(s->loop, s->adopt_fd[0], EV_READ, srv_on_adopt, s))
         return -1;
     struct itimerspec its = {.it_interval = {0, 100000000L}, .it_value = {0, 100000000L}};
     timerfd_settime(s->timerfd, 0, &its, NULL);
@@ -239,6 +249,7 @@ int server_run(server *s)
     /* stop taking clients; say BYE and give the BYEs a bounded time to drain */
     for (int i = 0; i < s->nls; i++)
         evloop_del(s->loop, s->ls[i].fd);
+    evloop_del(s->loop, s->adopt_fd[0]);
     evloop_del(s->loop, s->sigfd);
     evloop_del(s->loop, publisher_wake_fd(s->d->pub));
     for (int i = 0; i < s->nsess; i++)

@@ -16,5 +16,10 @@ int server_run(server *s);
 void server_free(server *s);    /* closes sessions and listeners, unlinks Unix sockets */
 /* The bound address of listener i (actual port for tcp port 0). */
 void server_listen_name(const server *s, int i, char *out, size_t n);
+/* From any thread: make connected socket fd a client session of the network thread, as if
+ * accepted, with peer as its identity (the token throttle's key; at most 63 bytes). The web
+ * bridge hands over one end of a socketpair per WebSocket, named by the browser's address,
+ * so browsers are throttled each on its own. 0, or -1 (fd closed) if it cannot be queued. */
+int server_adopt(server *s, int fd, const char *peer);
 
 #endif

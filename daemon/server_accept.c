@@ -341,6 +341,47 @@ static int make_room(server *s, uint64_t now)
     return 1;
 }
 
+/* A connected socket c becomes a session named peer (refused E_FULL when there is no room). */
+static void admit(server *s, event_loop *l, int c, int tcp, const char *peer)
+{
+    uint64_t now = fcc_now_ns();
+    if (!make_room(s, now)) {
+        s->refused++;
+        refuse(c, PROTO_E_FULL, "too many clients");
+        return;
+    }
+    if (tcp) {
+        int one = 1;
+        setsockopt(c, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
+    }
+    /* cap the kernel's send buffer too (TCP autotuning would let it reach megabytes per
+     * client): a stalled client then costs its session bound plus this, nothing more */
+    int sndbuf = SESSION_KERNEL_SNDBUF;
+    setsockopt(c, SOL_SOCKET, SO_SNDBUF, &sndbuf, sizeof sndbuf);
+    if (s->nsess == s->capsess) {
+        int nc = s->capsess ? 2 * s->capsess : 16;
+        session **ns = realloc(s->sess, (size_t)nc * sizeof *ns);
+        if (!ns) {
+            close(c);
+            return;
+        }
+        s->sess = ns;
+        s->capsess = nc;
+    }
+    session *x = session_new(c, &s->env, now);
+    if (!x || evloop_add(l, c, EV_READ, srv_on_session, s)) {
+        if (x)
+            session_free(x);
+        else
+            close(c);
+        return;
+    }
+    session_set_peer(x, peer);
+    s->sess[s->nsess++] = x;
+    s->accepted++;
+    dlog(LOG_DEBUG, "client fd %d connected (%d clients)", c, s->nsess);
+}
+
 void srv_on_listener(event_loop *l, int fd, uint32_t ev, void *ud)
 {
     listener *ls = ud;
@@ -358,44 +399,44 @@ void srv_on_listener(event_loop *l, int fd, uint32_t ev, void *ud)
                 accept_warn(s, strerror(errno));
             break;
         }
-        uint64_t now = fcc_now_ns();
-        if (!make_room(s, now)) {
-            s->refused++;
-            refuse(c, PROTO_E_FULL, "too many clients");
-            continue;
-        }
-        if (ls->a.kind == LISTEN_TCP) {
-            int one = 1;
-            setsockopt(c, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
-        }
-        /* cap the kernel's send buffer too (TCP autotuning would let it reach megabytes per
-         * client): a stalled client then costs its session bound plus this, nothing more */
-        int sndbuf = SESSION_KERNEL_SNDBUF;
-        setsockopt(c, SOL_SOCKET, SO_SNDBUF, &sndbuf, sizeof sndbuf);
-        if (s->nsess == s->capsess) {
-            int nc = s->capsess ? 2 * s->capsess : 16;
-            session **ns = realloc(s->sess, (size_t)nc * sizeof *ns);
-            if (!ns) {
-                close(c);
-                continue;
-            }
-            s->sess = ns;
-            s->capsess = nc;
-        }
-        session *x = session_new(c, &s->env, now);
-        if (!x || evloop_add(l, c, EV_READ, srv_on_session, s)) {
-            if (x)
-                session_free(x);
-            else
-                close(c);
-            continue;
-        }
         char peer[64];
         peer_name(c, ls->a.kind, peer, sizeof peer);
-        session_set_peer(x, peer);
-        s->sess[s->nsess++] = x;
-        s->accepted++;
-        dlog(LOG_DEBUG, "client fd %d connected (%d clients)", c, s->nsess);
+        admit(s, l, c, ls->a.kind == LISTEN_TCP, peer);
     }
     (void)ev;
+}
+
+/* ---- sockets handed over by other threads (server_adopt) ---- */
+
+typedef struct adopt_rec { int fd; char peer[60]; } adopt_rec; /* < PIPE_BUF: written whole */
+
+int server_adopt(server *s, int fd, const char *peer)
+{
+    adopt_rec r;
+    memset(&r, 0, sizeof r);
+    r.fd = fd;
+    snprintf(r.peer, sizeof r.peer, "%s", peer ? peer : "");
+    if (write(s->adopt_fd[1], &r, sizeof r) != (ssize_t)sizeof r) { /* (full: the network thread is stuck) */
+        close(fd);
+        return -1;
+    }
+    return 0;
+}
+
+void srv_on_adopt(event_loop *l, int fd, uint32_t ev, void *ud)
+{
+    server *s = ud;
+    adopt_rec r;
+    for (int k = 0; k < 64 && read(fd, &r, sizeof r) == (ssize_t)sizeof r; k++) {
+        r.peer[sizeof r.peer - 1] = 0;
+        admit(s, l, r.fd, 0, r.peer);
+    }
+    (void)ev;
+}
+
+void srv_adopt_close_pending(server *s)
+{
+    adopt_rec r;
+    while (read(s->adopt_fd[0], &r, sizeof r) == (ssize_t)sizeof r)
+        close(r.fd);
 }

@@ -38,6 +38,7 @@ struct server {
     } peers[64];
     uint64_t auth_log_ns, auth_log_suppressed;
     int accept_paused;        /* listeners out of the loop until a descriptor frees */
+    int adopt_fd[2];          /* server_adopt's pipe: {fd, peer} records from other threads */
     uint64_t accept_log_ns, accept_log_suppressed;
 };
 
@@ -53,6 +54,8 @@ void srv_raise_nofile(int max_clients);
 int srv_auth_throttled(void *ud, const char *peer, uint64_t now);
 void srv_auth_failed(void *ud, const char *peer, uint64_t now);
 void srv_on_listener(event_loop *l, int fd, uint32_t ev, void *ud);
+void srv_on_adopt(event_loop *l, int fd, uint32_t ev, void *ud);
+void srv_adopt_close_pending(server *s);
 void srv_resume_accepting(server *s);
 
 /* server_stats.c */

@@ -337,7 +337,9 @@ static void conn_open(struct lws *wsi, struct conn **slot)
 {
     web_bridge *b = lws_context_user(lws_get_context(wsi));
     *slot = NULL;
-    int fd = b->upstream(b->upstream_ctx);
+    char peer[64] = "";
+    lws_get_peer_simple(wsi, peer, sizeof peer);
+    int fd = b->upstream(b->upstream_ctx, peer);
     if (fd < 0) {
         lwsl_warn("no upstream connection for a WebSocket\n");
         return;

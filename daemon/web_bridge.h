@@ -2,8 +2,8 @@
  * socket protocol. It serves the bundled viewer's static files and turns every WebSocket
  * into what looks, to the daemon, like one more stream client.
  *
- * Per WebSocket connection the bridge asks open_upstream(ctx) for a connection to the daemon
- * (the daemon's own --listen address, web_viewer.c) and relays between the two; to the daemon
+ * Per WebSocket connection the bridge asks open_upstream(ctx, browser address) for a connection
+ * to the daemon (a socketpair the network loop adopts, web_viewer.c) and relays between the two; to the daemon
  * that is one more stream client (HELLO, WELCOME, SNAPSHOT, DELTA... in the protocol of
  * docs/protocol.md), with the sessions, limits and token checks of any other. There is no
  * second format:
@@ -49,8 +49,9 @@
 
 typedef struct web_bridge web_bridge;
 
-/* A new connection to the daemon for one WebSocket: a connected non-blocking fd, or -1. */
-typedef int (*web_bridge_upstream_fn)(void *ctx);
+/* A new connection to the daemon for one WebSocket from peer (the browser's address, "" if
+ * unknown): a connected non-blocking fd, or -1. */
+typedef int (*web_bridge_upstream_fn)(void *ctx, const char *peer);
 
 /* Start serving on http_addr with static files from static_dir (must be a directory holding
  * index.html), relaying each WebSocket to a connection open_upstream(ctx) returns. Returns

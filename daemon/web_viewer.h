@@ -1,8 +1,9 @@
 /* fccmeshd's --http: start the browser bridge (web_bridge.h) in front of this daemon.
- * Each WebSocket is relayed to a fresh connection to the daemon's first --listen address, so
- * the browser is an ordinary client of the network loop (max-clients, token, slow-client
- * handling all apply) and server.c needs no hook. Call after server_new (listeners bound);
- * stop after server_run returned (its BYEs have been relayed by then). */
+ * Each WebSocket is relayed to one end of a socketpair whose other end the network loop takes
+ * as a client named "ws BROWSER-ADDRESS" (server_adopt), so the browser is an ordinary client
+ * (max-clients, token, slow-client handling all apply) and the token throttle keys it by the
+ * browser, not by the daemon's own address. Call after server_new; stop after server_run
+ * returned (its BYEs have been relayed by then). */
 #ifndef FCCMESH_DAEMON_WEB_VIEWER_H
 #define FCCMESH_DAEMON_WEB_VIEWER_H
 #include <stddef.h>

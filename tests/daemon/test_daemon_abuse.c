@@ -1029,6 +1029,92 @@ static void test_bad_tokens_throttled(void **st)
     harness_rmtree(d.dir);
 }
 
+/* One HELLO with token through the viewer's WebSocket bridge at 127.0.0.1:port: upgrade, the
+ * HELLO as one masked binary frame (mask 0), then read until the daemon's answer has come and
+ * the bridge closes (or 3 s). */
+static void ws_hello_once(int port, const char *token)
+{
+    int s = socket(AF_INET, SOCK_STREAM, 0);
+    assert_true(s >= 0);
+    struct sockaddr_in sin;
+    memset(&sin, 0, sizeof sin);
+    sin.sin_family = AF_INET;
+    sin.sin_port = htons((uint16_t)port);
+    sin.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    struct timeval tv = {3, 0};
+    setsockopt(s, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+    assert_int_equal(connect(s, (struct sockaddr *)&sin, sizeof sin), 0);
+    char req[512];
+    int n = snprintf(req, sizeof req,
+                     "GET /ws HTTP/1.1\r\nHost: 127.0.0.1:%d\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
+                     "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n"
+                     "Sec-WebSocket-Protocol: fccmesh\r\n\r\n",
+                     port);
+    assert_int_equal(send(s, req, (size_t)n, MSG_NOSIGNAL), n);
+    char resp[1024];
+    ssize_t got = recv(s, resp, sizeof resp - 1, 0);
+    assert_true(got > 12 && !memcmp(resp, "HTTP/1.1 101", 12));
+    uint8_t h[512], frame[600];
+    size_t hn = hello_bytes(h, sizeof h, token);
+    frame[0] = 0x82;
+    frame[1] = (uint8_t)(0x80 | 126);
+    frame[2] = (uint8_t)(hn >> 8), frame[3] = (uint8_t)hn;
+    memset(frame + 4, 0, 4);
+    memcpy(frame + 8, h, hn);
+    assert_int_equal(send(s, frame, 8 + hn, MSG_NOSIGNAL), (ssize_t)(8 + hn));
+    for (int k = 0; k < 30 && recv(s, resp, sizeof resp, 0) > 0; k++)
+        ;
+    close(s);
+}
+
+/* Wrong tokens sent through the viewer's bridge throttle that browser (its own identity, "ws
+ * ADDRESS"), not every client: before, every bridged WebSocket reached the daemon from its own
+ * first listener, so five wrong tokens from one browser refused the right token to everyone
+ * of that identity (here: this uid on the unix socket) for 10 s. */
+static void test_bad_tokens_through_bridge(void **st)
+{
+    (void)st;
+    char dir[256], index[400];
+    assert_int_equal(harness_tmpdir(dir, sizeof dir), 0);
+    snprintf(index, sizeof index, "%s/index.html", dir);
+    FILE *f = fopen(index, "w");
+    assert_non_null(f);
+    fputs("<!doctype html><title>t</title>\n", f);
+    fclose(f);
+    daemon_proc d;
+    const char *args[] = {"--source", TORUS, "--http", "127.0.0.1:0", "--web-root", dir, "--token", "open-sesame", NULL};
+    assert_int_equal(daemon_start(&d, dir, args), 0);
+    int port = 0;
+    for (int k = 0; k < 100 && !port; k++) {
+        char *log = daemon_log(&d);
+        const char *v = log ? strstr(log, "viewer on http://127.0.0.1:") : NULL;
+        if (v)
+            port = atoi(v + strlen("viewer on http://127.0.0.1:"));
+        free(log);
+        if (!port)
+            sleep_ms(50);
+    }
+    assert_true(port > 0);
+    for (int i = 0; i < 6; i++)
+        ws_hello_once(port, "guess");
+    char *log = NULL;
+    for (int k = 0; k < 50; k++) { /* the throttle's warning names the browser */
+        free(log);
+        log = daemon_log(&d);
+        if (log && strstr(log, "failed token attempts from ws 127.0.0.1"))
+            break;
+        sleep_ms(50);
+    }
+    assert_non_null(log);
+    assert_non_null(strstr(log, "failed token attempts from ws 127.0.0.1"));
+    free(log);
+    /* a client of the daemon's own socket, with the right token, is not held back */
+    assert_int_equal(hello_once(&d, "open-sesame"), 0);
+    assert_true(daemon_alive(&d));
+    assert_int_equal(daemon_stop(&d, SIGTERM, 10000), 0);
+    harness_rmtree(dir);
+}
+
 static void test_hello_utf8_and_truncation(void **st)
 {
     (void)st;
@@ -1130,7 +1216,7 @@ int main(void)
         cmocka_unit_test(test_checkpoint_survives_sigkill),
         cmocka_unit_test(test_save_over_file_size_limit),
         cmocka_unit_test(test_websocket_origin),
-        cmocka_unit_test(test_bad_tokens_throttled),
+        cmocka_unit_test(test_bad_tokens_throttled), cmocka_unit_test(test_bad_tokens_through_bridge),
         cmocka_unit_test(test_hello_utf8_and_truncation),
         cmocka_unit_test(test_state_file_versions),
     };

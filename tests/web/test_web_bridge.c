@@ -39,9 +39,10 @@ static void to_daemon(int fd)
 }
 
 /* The fixture's open_upstream: a non-blocking socketpair, one end to the bridge. */
-static int upstream_pair(void *ctx)
+static int upstream_pair(void *ctx, const char *peer)
 {
     (void)ctx;
+    (void)peer;
     int sv[2];
     if (g_refuse || socketpair(AF_UNIX, SOCK_STREAM | SOCK_NONBLOCK | SOCK_CLOEXEC, 0, sv))
         return -1;
@@ -535,9 +536,10 @@ static void test_refused_upstream_closes(void **state)
 }
 
 /* a blocking upstream on a second bridge: the bridge relays to the fd open_upstream returns */
-static int upstream(void *ctx)
+static int upstream(void *ctx, const char *peer)
 {
     (void)ctx;
+    (void)peer;
     int sv[2];
     if (socketpair(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0, sv))
         return -1;
