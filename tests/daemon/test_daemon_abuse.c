@@ -888,7 +888,8 @@ static void test_save_over_file_size_limit(void **st)
 
 /* A WebSocket upgrade to 127.0.0.1:port with these Origin (NULL: none) and Host headers:
  * the HTTP status, or -1. */
-static int ws_upgrade(int port, const char *origin, const char *host)
+/* A TCP connection to 127.0.0.1:port whose reads time out after timeout_s; -1 if refused. */
+static int loopback_connect(int port, int timeout_s)
 {
     int s = socket(AF_INET, SOCK_STREAM, 0);
     assert_true(s >= 0);
@@ -897,12 +898,20 @@ static int ws_upgrade(int port, const char *origin, const char *host)
     sin.sin_family = AF_INET;
     sin.sin_port = htons((uint16_t)port);
     sin.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-    struct timeval tv = {5, 0};
+    struct timeval tv = {timeout_s, 0};
     setsockopt(s, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
     if (connect(s, (struct sockaddr *)&sin, sizeof sin)) {
         close(s);
         return -1;
     }
+    return s;
+}
+
+static int ws_upgrade(int port, const char *origin, const char *host)
+{
+    int s = loopback_connect(port, 5);
+    if (s < 0)
+        return -1;
     char req[768];
     int n = snprintf(req, sizeof req,
                      "GET /ws HTTP/1.1\r\nHost: %s\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
@@ -929,31 +938,39 @@ static int ws_upgrade(int port, const char *origin, const char *host)
     return code;
 }
 
-static void test_websocket_origin(void **st)
+/* The daemon on TORUS with the viewer on 127.0.0.1 (a one-line index.html in its folder dir)
+ * and one more flag k v: the viewer's port, read from the log. */
+static int start_viewer(daemon_proc *d, char *dir, size_t dn, const char *k, const char *v)
 {
-    (void)st;
-    char dir[256], index[400];
-    assert_int_equal(harness_tmpdir(dir, sizeof dir), 0);
+    char index[400];
+    assert_int_equal(harness_tmpdir(dir, dn), 0);
     snprintf(index, sizeof index, "%s/index.html", dir);
     FILE *f = fopen(index, "w");
     assert_non_null(f);
     fputs("<!doctype html><title>t</title>\n", f);
     fclose(f);
-    daemon_proc d;
-    const char *args[] = {"--source", TORUS, "--http", "127.0.0.1:0", "--web-root", dir, "--http-origin",
-                          "http://viewer.example:8080", NULL};
-    assert_int_equal(daemon_start(&d, dir, args), 0);
+    const char *args[] = {"--source", TORUS, "--http", "127.0.0.1:0", "--web-root", dir, k, v, NULL};
+    assert_int_equal(daemon_start(d, dir, args), 0);
     int port = 0;
-    for (int k = 0; k < 100 && !port; k++) {
-        char *log = daemon_log(&d);
-        const char *v = log ? strstr(log, "viewer on http://127.0.0.1:") : NULL;
-        if (v)
-            port = atoi(v + strlen("viewer on http://127.0.0.1:"));
+    for (int i = 0; i < 100 && !port; i++) {
+        char *log = daemon_log(d);
+        const char *at = log ? strstr(log, "viewer on http://127.0.0.1:") : NULL;
+        if (at)
+            port = atoi(at + strlen("viewer on http://127.0.0.1:"));
         free(log);
         if (!port)
             sleep_ms(50);
     }
     assert_true(port > 0);
+    return port;
+}
+
+static void test_websocket_origin(void **st)
+{
+    (void)st;
+    char dir[256];
+    daemon_proc d;
+    int port = start_viewer(&d, dir, sizeof dir, "--http-origin", "http://viewer.example:8080");
     char o_lo[64], o_lh[64], o_evil[64], h_lo[64], h_evil[64];
     snprintf(o_lo, sizeof o_lo, "http://127.0.0.1:%d", port);
     snprintf(o_lh, sizeof o_lh, "http://localhost:%d", port);
@@ -1034,16 +1051,8 @@ static void test_bad_tokens_throttled(void **st)
  * the bridge closes (or 3 s). */
 static void ws_hello_once(int port, const char *token)
 {
-    int s = socket(AF_INET, SOCK_STREAM, 0);
+    int s = loopback_connect(port, 3);
     assert_true(s >= 0);
-    struct sockaddr_in sin;
-    memset(&sin, 0, sizeof sin);
-    sin.sin_family = AF_INET;
-    sin.sin_port = htons((uint16_t)port);
-    sin.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-    struct timeval tv = {3, 0};
-    setsockopt(s, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
-    assert_int_equal(connect(s, (struct sockaddr *)&sin, sizeof sin), 0);
     char req[512];
     int n = snprintf(req, sizeof req,
                      "GET /ws HTTP/1.1\r\nHost: 127.0.0.1:%d\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
@@ -1074,27 +1083,9 @@ static void ws_hello_once(int port, const char *token)
 static void test_bad_tokens_through_bridge(void **st)
 {
     (void)st;
-    char dir[256], index[400];
-    assert_int_equal(harness_tmpdir(dir, sizeof dir), 0);
-    snprintf(index, sizeof index, "%s/index.html", dir);
-    FILE *f = fopen(index, "w");
-    assert_non_null(f);
-    fputs("<!doctype html><title>t</title>\n", f);
-    fclose(f);
+    char dir[256];
     daemon_proc d;
-    const char *args[] = {"--source", TORUS, "--http", "127.0.0.1:0", "--web-root", dir, "--token", "open-sesame", NULL};
-    assert_int_equal(daemon_start(&d, dir, args), 0);
-    int port = 0;
-    for (int k = 0; k < 100 && !port; k++) {
-        char *log = daemon_log(&d);
-        const char *v = log ? strstr(log, "viewer on http://127.0.0.1:") : NULL;
-        if (v)
-            port = atoi(v + strlen("viewer on http://127.0.0.1:"));
-        free(log);
-        if (!port)
-            sleep_ms(50);
-    }
-    assert_true(port > 0);
+    int port = start_viewer(&d, dir, sizeof dir, "--token", "open-sesame");
     for (int i = 0; i < 6; i++)
         ws_hello_once(port, "guess");
     char *log = NULL;
