@@ -92,6 +92,8 @@ static void down_compact(struct conn *c)
  * not take it within WEB_BRIDGE_DRAIN_S is closed anyway (else it holds its buffers forever). */
 static void daemon_ended(struct conn *c)
 {
+    if (c->daemon_eof)
+        return; /* (the end of stream read, then the close it leads to) */
     c->daemon_eof = 1;
     if (c->ws) {
         lws_callback_on_writable(c->ws);

@@ -1,14 +1,9 @@
 /* fccmeshd's --http (web_viewer.h). */
 #include "daemon/web_viewer.h"
-#include <arpa/inet.h>
 #include <errno.h>
-#include <fcntl.h>
-#include <netinet/in.h>
-#include <netinet/tcp.h>
 #include <stdio.h>
 #include <string.h>
 #include <sys/socket.h>
-#include <sys/un.h>
 #include <unistd.h>
 #include "daemon/server.h"
 

@@ -39,9 +39,9 @@ typedef struct march_scratch {
     size_t nperm;
     uint32_t *cnt;    /* canonical pass: counts by x, counts by second id */
     size_t ncnt;
-    uint32_t (*tri)[3];  /* canonical pass: rotated triangles, then sorted by second id */
+    uint32_t (*tri)[3];  /* canonical pass: the rotated triangles */
     size_t ntri;
-    uint32_t (*tri2)[3];
+    uint32_t (*tri2)[3]; /* canonical pass: those sorted by second id */
     size_t ntri2;
     uint32_t *rank;   /* the last canonical march's vertex order: rank[weld id] = canonical id */
     size_t nrank;
