@@ -28,6 +28,7 @@ static int sext21(uint64_t v)
 
 void block_id_unpack(block_id id, int b[3])
 {
+    id = block_id_base(id);
     b[0] = sext21(id);
     b[1] = sext21(id >> ID_BITS);
     b[2] = sext21(id >> (2 * ID_BITS));

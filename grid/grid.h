@@ -118,7 +118,15 @@ static inline block_id block_id_pack(int bx, int by, int bz)
     return ((uint64_t)(uint32_t)bx & m) | (((uint64_t)(uint32_t)by & m) << GRID_ID_BITS) |
            (((uint64_t)(uint32_t)bz & m) << (2 * GRID_ID_BITS));
 }
+/* The coordinates of a block id (a fill id's: its block's). */
 void block_id_unpack(block_id id, int b[3]);
+/* Fill records (docs/depth-fusion.md, "Measured and fill"): a block's fill triangles travel
+ * under its id with bit 61 flipped. A real id has bits 61 and 62 equal (|block coordinate| <=
+ * 2^17, so bits 17..20 of the z field all copy its sign); a fill id has them different. */
+#define BLOCK_ID_FILL_BIT (UINT64_C(1) << 61)
+static inline int block_id_is_fill(block_id id) { return (int)(((id >> 61) ^ (id >> 62)) & 1); }
+static inline block_id block_id_fill(block_id id) { return block_id_is_fill(id) ? id : id ^ BLOCK_ID_FILL_BIT; }
+static inline block_id block_id_base(block_id id) { return block_id_is_fill(id) ? id ^ BLOCK_ID_FILL_BIT : id; }
 const grid_block *grid_find_block(const grid_t *g, int bx, int by, int bz);
 grid_block *grid_get_block(grid_t *g, int bx, int by, int bz); /* creates; NULL on OOM */
 size_t grid_block_count(const grid_t *g);

@@ -6,6 +6,7 @@
 #include "base/clock.h"
 #include "grid/block_set.h"
 #include "grid/task_pool.h"
+#include "march/surface_split.h"
 #include <pthread.h>
 #include <stdlib.h>
 #include <string.h>
@@ -30,7 +31,7 @@ struct mesher {
      * weld order of the fresh mesh's vertices (march_scratch_rank; NULL: its own), and for a
      * block to be held the neighbours (27-bit offset set, as NEIGH) with which it may share a
      * vertex that moved */
-    struct job { mesh m; march_stats st; int err, verdict; uint32_t *rank; uint32_t moved; } *jobs;
+    struct job { mesh m, fill; march_stats st; int err, verdict; uint32_t *rank; uint32_t moved; } *jobs;
     size_t jobs_cap;
     mesher_stats st;
 };
@@ -178,13 +179,22 @@ static void march_one(void *arg, size_t i, int worker)
     j->rank = NULL;
     j->verdict = FRESH_CHANGED;
     march_scratch *sc = m->pool ? m->wsc[worker] : m->sc;
+    memset(&j->fill, 0, sizeof j->fill);
     j->err = march_box_canonical(m->ex, m->g, lo, hi, sc, &j->m, &j->st);
+    if (!j->err && (j->err = surface_split(m->g, &j->m, &j->fill)))
+        mesh_free(&j->m);
     if (j->err) {
         memset(&j->m, 0, sizeof j->m);
         return;
     }
     const mesh *held = mesh_store_find(m->store, m->order[i], NULL);
+    const mesh *heldf = mesh_store_find(m->store, block_id_fill(m->order[i]), NULL);
     mesh empty = {0};
+    if (j->fill.nt || heldf) { /* fill on either side: published exactly, never held */
+        if (mesh_equal(held ? held : &empty, &j->m) && mesh_equal(heldf ? heldf : &empty, &j->fill))
+            j->verdict = FRESH_EQUAL;
+        return;
+    }
     if (mesh_equal(held ? held : &empty, &j->m)) {
         j->verdict = FRESH_EQUAL;
         return;
@@ -377,6 +387,41 @@ static void unhold_seams(mesher *m, size_t n)
     }
 }
 
+/* Publish fresh (taken) as id's new mesh at rev: into the store, and into the delta sharing
+ * the store's arrays; the replaced mesh becomes the update's base. 0, or -1 (fresh and rank
+ * freed; the delta as before). */
+static int publish(mesher *m, mesh_delta *out, block_id id, uint64_t rev, mesh *fresh, uint32_t *rank)
+{
+    mesh copy; /* the delta's: the store's arrays, shared (neither changes them) */
+    if (mesh_share(&copy, fresh)) {
+        mesh_free(fresh);
+        free(rank);
+        return -1;
+    }
+    if (mesh_delta_push(out, id, rev, &copy)) {
+        mesh_free(&copy);
+        mesh_free(fresh);
+        free(rank);
+        return -1;
+    }
+    block_update *u = &out->u[out->n - 1];
+    /* the replaced mesh goes to the update as its base (diff records), not to free() */
+    if (mesh_store_swap(m->store, id, rev, fresh, rank, &u->base, &u->base_revision) <= 0) {
+        mesh_free(fresh); /* rev is new: 0 cannot be */
+        free(rank);
+        out->n--; /* the store did not take it: neither does the delta */
+        mesh_free(&out->u[out->n].m);
+        return -1;
+    }
+    return 0;
+}
+
+static int update_cmp(const void *a, const void *b)
+{
+    const block_id x = ((const block_update *)a)->id, y = ((const block_update *)b)->id;
+    return x < y ? -1 : x > y;
+}
+
 int mesher_march(mesher *m, mesh_delta *out)
 {
     pthread_once(&neigh_once, neigh_init);
@@ -397,7 +442,7 @@ int mesher_march(mesher *m, mesh_delta *out)
     }
     n = block_set_take_sorted(&m->dirty, m->order, n);
     uint64_t rev = m->seq + 1;
-    int err = 0;
+    int err = 0, fills = 0;
     size_t done = 0; /* blocks [0, done) are re-marched, in the store and in the delta */
     if (n > m->jobs_cap) {
         struct job *j = realloc(m->jobs, n * sizeof *j);
@@ -419,6 +464,7 @@ int mesher_march(mesher *m, mesh_delta *out)
         if (err || j->err) {
             err = -1;
             mesh_free(&j->m);
+            mesh_free(&j->fill);
             free(j->rank);
             j->rank = NULL;
             continue;
@@ -433,6 +479,7 @@ int mesher_march(mesher *m, mesh_delta *out)
         const mesh *held = mesh_store_find(m->store, m->order[i], NULL);
         if (j->verdict == FRESH_EQUAL) {
             mesh_free(&fresh);
+            mesh_free(&j->fill);
             free(rank);
             block_set_remove(&m->held, m->order[i]);
             done = i + 1;
@@ -442,6 +489,7 @@ int mesher_march(mesher *m, mesh_delta *out)
         if ((j->verdict == FRESH_NEAR || j->verdict == FRESH_NEAR_PAIRED) &&
             block_set_add(&m->held, m->order[i]) >= 0) {
             mesh_free(&fresh);
+            mesh_free(&j->fill);
             free(rank);
             m->st.blocks_held++;
             m->st.blocks_held_paired += j->verdict == FRESH_NEAR_PAIRED;
@@ -451,32 +499,30 @@ int mesher_march(mesher *m, mesh_delta *out)
         block_set_remove(&m->held, m->order[i]);
         if (!held || held->nv != fresh.nv || held->nt != fresh.nt)
             m->st.blocks_resized++;
-        mesh copy; /* the delta's: the store's arrays, shared (neither changes them) */
-        if (mesh_share(&copy, &fresh)) {
+        mesh fill = j->fill;
+        memset(&j->fill, 0, sizeof j->fill);
+        const mesh *heldf = mesh_store_find(m->store, block_id_fill(m->order[i]), NULL);
+        mesh empty = {0};
+        int e = 0;
+        if (!mesh_equal(held ? held : &empty, &fresh))
+            e = publish(m, out, m->order[i], rev, &fresh, rank);
+        else {
             mesh_free(&fresh);
             free(rank);
-            err = -1;
-            continue;
         }
-        if (mesh_delta_push(out, m->order[i], rev, &copy)) {
-            mesh_free(&copy);
-            mesh_free(&fresh);
-            free(rank);
-            err = -1;
-            continue;
-        }
-        block_update *u = &out->u[out->n - 1];
-        /* the replaced mesh goes to the update as its base (diff records), not to free() */
-        if (mesh_store_swap(m->store, m->order[i], rev, &fresh, rank, &u->base, &u->base_revision) <= 0) {
-            mesh_free(&fresh); /* rev is new: 0 cannot be */
-            free(rank);
-            out->n--; /* the store did not take it: neither does the delta */
-            mesh_free(&out->u[out->n].m);
+        if (!mesh_equal(heldf ? heldf : &empty, &fill)) {
+            e |= publish(m, out, block_id_fill(m->order[i]), rev, &fill, NULL);
+            fills = 1;
+        } else
+            mesh_free(&fill);
+        if (e) {
             err = -1;
             continue;
         }
         done = i + 1;
     }
+    if (fills) /* fill ids sort apart from their blocks' */
+        qsort(out->u, out->n, sizeof *out->u, update_cmp);
     m->st.marches++;
     m->st.blocks_marched += done;
     /* blocks not finished stay dirty for the next call (re-adding ids already held cannot

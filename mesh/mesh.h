@@ -98,6 +98,10 @@ int mesh_near(const mesh *a, const mesh *b, int32_t tol);
  * 1 if it is a bijection, every pair within tol and the renamed triangles a's; 0 if not (a
  * pairing mesh_near would search for may still exist), -1 out of memory. */
 int mesh_near_paired(const mesh *a, const mesh *b, int32_t tol, const uint32_t *pair);
+/* The canonical mesh of in's triangles i with flag[i] == want (and the vertices they use):
+ * in's vertex and triangle order kept, so out is canonical when in is (mesh_select.c).
+ * 0, or -1 out of memory (out empty). out is overwritten. */
+int mesh_select(const mesh *in, const uint8_t *flag, uint8_t want, mesh *out);
 /* Append the mesh's triangles as keys to a soup. */
 int mesh_to_soup(const mesh *m, tri_soup *s);
 /* Bytes held by a mesh. */

@@ -200,3 +200,50 @@ void fcc_place(const grid_t *g, tri_soup *s, size_t from)
     for (size_t i = 3 * from; i < 3 * s->n; i++)
         s->k[i] = place(&sm, s->k[i]);
 }
+
+/* ---- measured vertices ---------------------------------------------------------------- */
+
+static inline int observed(sampler *s, int x, int y, int z)
+{
+    const grid_block *b = block_at(s, grid_floor_div(x), grid_floor_div(y), grid_floor_div(z));
+    if (!b)
+        return 0;
+    const int i = (((z & (GRID_B - 1)) * GRID_B) + (y & (GRID_B - 1))) * GRID_B + (x & (GRID_B - 1));
+    return b->w[i] >= s->mw;
+}
+
+static inline int even3(const int p[3]) { return !((p[0] + p[1] + p[2]) & 1); }
+
+int fcc_key_measured(fcc_sampler *s, vkey k)
+{
+    if (s->identity)
+        return 1;
+    const int32_t c[3] = {k.x, k.y, k.z};
+    int f[3], nfr = 0, fa = 2;
+    for (int a = 0; a < 3; a++) {
+        f[a] = floor840(c[a]);
+        if (c[a] != f[a] * VKEY_DEN) {
+            nfr++;
+            fa = a; /* the (last) fractional axis */
+        }
+    }
+    if (nfr >= 2) { /* a unit cube (3) or a unit square (2): its even corners */
+        for (int i = 0; i < 8; i++) {
+            int p[3] = {f[0] + (i & 1), f[1] + ((i >> 1) & 1), f[2] + ((i >> 2) & 1)}, skip = 0;
+            for (int a = 0; a < 3; a++)
+                if (c[a] == f[a] * VKEY_DEN && p[a] != f[a])
+                    skip = 1; /* an integer axis: the square's plane only */
+            if (!skip && even3(p) && !observed(s, p[0], p[1], p[2]))
+                return 0;
+        }
+        return 1;
+    }
+    int p[3] = {f[0], f[1], f[2]};
+    if (nfr == 1 && even3(p))
+        p[fa]++; /* the odd one of the two integer points around the fractional axis */
+    if (nfr == 0 && even3(p))
+        return observed(s, p[0], p[1], p[2]); /* a lattice point */
+    int lo[3] = {p[0], p[1], p[2]}, hi[3] = {p[0], p[1], p[2]};
+    lo[fa]--, hi[fa]++; /* the diagonal c -+ e around the odd point c */
+    return observed(s, lo[0], lo[1], lo[2]) && observed(s, hi[0], hi[1], hi[2]);
+}

@@ -44,5 +44,9 @@ void fcc_place_column(fcc_sampler *s, int32_t hx, int32_t hy, int32_t hz0, uint6
 void fcc_place(const grid_t *g, tri_soup *s, size_t from);
 /* The placed key of one centre key (exposed for tests). */
 vkey fcc_place_key(const grid_t *g, vkey k);
+/* 1 if every end of the lattice element that key k (placed or not) lies on is observed
+ * (w >= min weight): a measured vertex (docs/depth-fusion.md, "Measured and fill"); always 1
+ * on grids without distances. */
+int fcc_key_measured(fcc_sampler *s, vkey k);
 
 #endif

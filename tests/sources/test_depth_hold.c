@@ -319,8 +319,8 @@ static void hold_one_block(void **unused)
     scan_open(&s, 31);
     const extractor *ex = extractor_find("delaunay");
     flip_list fl = {0};
-    for (int k = 0; k < 8; k++)
-        view_integrate(&s, k, 8, 5, 0.004, &fl);
+    for (int k = 0; k < 24; k++) /* every side seen twice or more: blocks without fill to hold */
+        view_integrate(&s, k, 24, 5, 0.004, &fl);
     flip_list_clear(&fl);
     mesher *exact = mesher_new(s.g, ex, 1), *hold = mesher_new(s.g, ex, 1);
     assert_non_null(exact);
@@ -339,6 +339,9 @@ static void hold_one_block(void **unused)
         int b[3];
         block_id_unpack(id, b);
         const mesh *nb = mesh_store_find(es, block_id_pack(b[0] + 1, b[1], b[2]), NULL);
+        /* blocks with fill triangles are never held (docs/depth-fusion.md, "Measured and fill") */
+        if (block_id_is_fill(id) || mesh_store_find(es, block_id_fill(id), NULL))
+            continue;
         if (m->nv > best && nb && nb->nt > 100) {
             best = m->nv;
             memcpy(a, b, sizeof a);
