@@ -18,6 +18,7 @@
 #include "base/version.h"
 #include "proto/client.h"
 #include "base/clock.h"
+#include "mesh/mesh_surface.h"
 #include "tools/mesh_export.h"
 
 static volatile sig_atomic_t g_stop;
@@ -26,12 +27,16 @@ static void on_signal(int s) { g_stop = s; }
 static void usage(FILE *f)
 {
     fputs("usage: fccmesh-cat --connect ADDR --out FILE.ply|FILE.obj [--exit-when-idle SECONDS] [--stats]\n"
-          "                   [--token T]\n"
+          "                   [--token T] [--surface measured|closed] [--min-component N]\n"
           "  --connect ADDR          tcp://HOST:PORT or unix:PATH of a running fccmeshd, or\n"
           "                          mqtt://HOST:PORT/PREFIX (mqtts://...?ca=FILE) of a broker it publishes to\n"
           "  --out FILE              where to write the welded mesh (PLY binary or OBJ, by extension)\n"
           "  --exit-when-idle S      write and exit once the mesh is complete and unchanged for S seconds\n"
           "                          (default: run until the server says BYE or a signal arrives)\n"
+          "  --surface S             measured (default): what was seen, open where nothing was; closed:\n"
+          "                          with the fill that closes it (PLY face property measured, OBJ groups)\n"
+          "  --min-component N       measured components of fewer than N triangles are held back as fill\n"
+          "                          (default " MESH_SURFACE_MIN_COMPONENT_STR "; 0 keeps every one)\n"
           "  --stats                 print one JSON line (triangles, vertices, blocks, deltas, bytes)\n"
           "  --token T               shared token for the server\n"
           "  --help                  this text\n"
@@ -62,6 +67,8 @@ int main(int argc, char **argv)
     const char *addr = NULL, *out = NULL, *token = NULL;
     double idle = -1;
     int stats = 0;
+    mesh_surface_kind surface = MESH_SURFACE_MEASURED;
+    uint32_t min_component = MESH_SURFACE_MIN_COMPONENT;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
@@ -73,7 +80,7 @@ int main(int argc, char **argv)
         } else if (!strcmp(a, "--stats")) {
             stats = 1;
         } else if (!strcmp(a, "--connect") || !strcmp(a, "--out") || !strcmp(a, "--token") ||
-                   !strcmp(a, "--exit-when-idle")) {
+                   !strcmp(a, "--exit-when-idle") || !strcmp(a, "--surface") || !strcmp(a, "--min-component")) {
             if (i + 1 >= argc)
                 return bad(a, "needs a value");
             const char *v = argv[++i];
@@ -83,7 +90,17 @@ int main(int argc, char **argv)
                 out = v;
             else if (!strcmp(a, "--token"))
                 token = v;
-            else {
+            else if (!strcmp(a, "--surface")) {
+                if (mesh_surface_parse(v, &surface))
+                    return bad("--surface: measured or closed, not", v);
+            } else if (!strcmp(a, "--min-component")) {
+                char *end;
+                errno = 0;
+                unsigned long n = strtoul(v, &end, 10);
+                if (end == v || *end || errno || n > UINT32_MAX || *v == '-')
+                    return bad("--min-component: not a number of triangles:", v);
+                min_component = (uint32_t)n;
+            } else {
                 char *end;
                 errno = 0;
                 idle = strtod(v, &end);
@@ -146,16 +163,23 @@ int main(int argc, char **argv)
     }
     const mesh_store *st = fccmesh_store(c);
     mesh m = {0};
-    if (status == 0 && mesh_store_union(st, &m)) {
+    uint8_t *measured = NULL;
+    mesh_surface_stats ss = {0, 0, 0};
+    if (status == 0 && (mesh_store_union_kinds(st, &m, &measured) ||
+                        mesh_surface_tidy(&m, measured, min_component, &ss) ||
+                        mesh_surface_pick(&m, &measured, surface))) {
         fprintf(stderr, "fccmesh-cat: out of memory welding the mesh\n");
         status = 1;
     }
+    uint32_t nmeas = 0;
+    for (uint32_t i = 0; measured && i < m.nt; i++)
+        nmeas += measured[i];
     if (status == 0) {
         char err[512], comment[160];
         const proto_welcome *w = fccmesh_welcome(c);
         snprintf(comment, sizeof comment, "fccmesh-cat method=%s lattice=%s", w->method,
                  lattice_name((lattice_kind)w->lattice));
-        if (mesh_export(out, fmt, &m, &w->xf, comment, err, sizeof err)) {
+        if (mesh_export_kinds(out, fmt, &m, measured, &w->xf, comment, err, sizeof err)) {
             fprintf(stderr, "fccmesh-cat: %s\n", err);
             status = 1;
         } else if (stats) {
@@ -163,14 +187,18 @@ int main(int argc, char **argv)
             fccmesh_get_counters(c, &k);
             uint64_t ep, sq;
             fccmesh_position(c, &ep, &sq);
-            printf("{\"triangles\":%u,\"vertices\":%u,\"blocks\":%zu,\"deltas\":%llu,\"snapshots\":%llu,"
+            printf("{\"triangles\":%u,\"vertices\":%u,\"triangles_measured\":%u,\"triangles_fill\":%u,"
+                   "\"surface\":\"%s\",\"fans_split\":%u,\"components_dropped\":%u,"
+                   "\"blocks\":%zu,\"deltas\":%llu,\"snapshots\":%llu,"
                    "\"bytes\":%llu,\"bytes_per_triangle\":%.3f,\"epoch\":%llu,\"seq\":%llu,\"method\":\"%s\"}\n",
-                   m.nt, m.nv, mesh_store_count(st), (unsigned long long)k.deltas, (unsigned long long)k.snapshots,
+                   m.nt, m.nv, nmeas, m.nt - nmeas, surface == MESH_SURFACE_MEASURED ? "measured" : "closed",
+                   ss.fans_split, ss.components_dropped, mesh_store_count(st), (unsigned long long)k.deltas, (unsigned long long)k.snapshots,
                    (unsigned long long)k.bytes_in, m.nt ? (double)k.bytes_in / m.nt : 0.0, (unsigned long long)ep,
                    (unsigned long long)sq, w->method);
         }
     }
     mesh_free(&m);
+    free(measured);
     fccmesh_close(c);
     return status;
 }
