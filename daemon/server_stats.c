@@ -1,4 +1,5 @@
 /* STATS and POSE for the network thread (see server_int.h). */
+#include "mesh/mesh_surface.h"
 #include "daemon/server_int.h"
 #include <stdio.h>
 #include <string.h>
@@ -62,6 +63,9 @@ void srv_fill_stats(void *ud, proto_stats *st)
     stat_u(st, "clients_cut", s->errors);
     stat_u(st, "bytes_out", s->bytes_out);
     stat_u(st, "triangles", mesh_store_triangles(ms));
+    const uint64_t fill = mesh_store_fill_triangles(ms);
+    stat_u(st, "triangles_measured", mesh_store_triangles(ms) - fill);
+    stat_u(st, "triangles_fill", fill);
     stat_u(st, "blocks", mesh_store_count(ms));
     stat_u(st, "block_ids", mesh_store_ids(ms));
     stat_u(st, "epoch", feed_epoch(fd));

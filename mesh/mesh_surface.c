@@ -64,6 +64,18 @@ int mesh_store_union_kinds(const mesh_store *s, mesh *out, uint8_t **measured)
     return 0;
 }
 
+uint64_t mesh_store_fill_triangles(const mesh_store *s)
+{
+    uint64_t n = 0;
+    for (size_t i = 0; i < mesh_store_count(s); i++) {
+        block_id id;
+        const mesh *m = mesh_store_at(s, i, &id, NULL);
+        if (block_id_is_fill(id))
+            n += m->nt;
+    }
+    return n;
+}
+
 /* ---- tidying ----------------------------------------------------------------------------- */
 
 static uint32_t uf_find(uint32_t *p, uint32_t x)

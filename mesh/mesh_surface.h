@@ -31,6 +31,8 @@ typedef struct mesh_surface_stats {
  * nt bytes, NULL for an empty mesh), 1 for a triangle from a block's measured record and 0
  * for one from a fill record. 0 or -1 out of memory. */
 int mesh_store_union_kinds(const mesh_store *s, mesh *out, uint8_t **measured);
+/* Triangles held in fill records (the rest of mesh_store_triangles are measured). */
+uint64_t mesh_store_fill_triangles(const mesh_store *s);
 /* Tidy the measured flags of canonical m in place: at every vertex whose measured triangles
  * form several fans (edge-connected runs around it) the fan with the most triangles stays
  * measured (ties: the one holding the lowest triangle index), the others become fill, until

@@ -50,6 +50,7 @@ endif()
 set(FCCMESH_LIB_SRCS ${FCC_PROTO_SRCS} ${CMAKE_CURRENT_SOURCE_DIR}/client.c ${CMAKE_CURRENT_SOURCE_DIR}/client_mesh.c
     ${CMAKE_CURRENT_SOURCE_DIR}/client_mqtt.c
     ${CMAKE_SOURCE_DIR}/mesh/mesh.c ${CMAKE_SOURCE_DIR}/mesh/radix_sort.c ${CMAKE_SOURCE_DIR}/mesh/delta.c
+    ${CMAKE_SOURCE_DIR}/mesh/mesh_select.c ${CMAKE_SOURCE_DIR}/mesh/mesh_surface.c
     ${CMAKE_SOURCE_DIR}/base/err.c)
 add_library(fccmesh_shared SHARED ${FCCMESH_LIB_SRCS})
 add_library(fccmesh_static STATIC ${FCCMESH_LIB_SRCS})

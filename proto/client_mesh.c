@@ -1,6 +1,7 @@
 /* libfccmesh: the public views of what a client holds (proto/fccmesh.h): WELCOME as
  * fccmesh_info, counts, block views and the welded mesh. Through the store and WELCOME
  * accessors only, so a broker reader (client_mqtt.c) answers them as a daemon session does. */
+#include "mesh/mesh_surface.h"
 #include "proto/client.h"
 #include <stdlib.h>
 #include <string.h>
@@ -47,12 +48,11 @@ int fccmesh_get_block(const fccmesh_client *c, size_t i, fccmesh_block *out)
     return 0;
 }
 
-int fccmesh_get_mesh(const fccmesh_client *c, int world, fccmesh_mesh *out)
+/* The welded mesh m (taken) as the public mesh, in world or lattice coordinates. */
+static int to_public(const fccmesh_client *c, int world, mesh *mp, fccmesh_mesh *out)
 {
-    memset(out, 0, sizeof *out);
-    mesh m = {0};
-    if (mesh_store_union(fccmesh_store(c), &m))
-        return -PROTO_E_NOMEM;
+    mesh m = *mp;
+    memset(mp, 0, sizeof *mp);
     out->vertices = malloc((m.nv ? m.nv : 1) * 3 * sizeof *out->vertices);
     out->triangles = malloc((m.nt ? m.nt : 1) * 3 * sizeof *out->triangles);
     if (!out->vertices || !out->triangles) {
@@ -79,6 +79,43 @@ int fccmesh_get_mesh(const fccmesh_client *c, int world, fccmesh_mesh *out)
     mesh_free(&m);
     return 0;
 }
+
+int fccmesh_get_mesh(const fccmesh_client *c, int world, fccmesh_mesh *out)
+{
+    memset(out, 0, sizeof *out);
+    mesh m = {0};
+    if (mesh_store_union(fccmesh_store(c), &m))
+        return -PROTO_E_NOMEM;
+    return to_public(c, world, &m, out);
+}
+
+int fccmesh_get_surface(const fccmesh_client *c, int world, int surface, uint32_t min_component, fccmesh_mesh *out,
+                        uint8_t **measured)
+{
+    memset(out, 0, sizeof *out);
+    if (measured)
+        *measured = NULL;
+    if (surface != FCCMESH_SURFACE_MEASURED && surface != FCCMESH_SURFACE_CLOSED)
+        return -PROTO_E_VALUE;
+    mesh m = {0};
+    uint8_t *k = NULL;
+    if (mesh_store_union_kinds(fccmesh_store(c), &m, &k) || mesh_surface_tidy(&m, k, min_component, NULL) ||
+        mesh_surface_pick(&m, &k, surface == FCCMESH_SURFACE_CLOSED ? MESH_SURFACE_CLOSED : MESH_SURFACE_MEASURED)) {
+        mesh_free(&m);
+        free(k);
+        return -PROTO_E_NOMEM;
+    }
+    int r = to_public(c, world, &m, out);
+    if (r || !measured)
+        free(k);
+    else
+        *measured = k;
+    return r;
+}
+
+uint64_t fccmesh_fill_triangle_count(const fccmesh_client *c) { return mesh_store_fill_triangles(fccmesh_store(c)); }
+
+void fccmesh_free(void *p) { free(p); }
 
 void fccmesh_mesh_free(fccmesh_mesh *m)
 {

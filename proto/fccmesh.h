@@ -209,6 +209,22 @@ int fccmesh_get_block(const fccmesh_client *c, size_t i, fccmesh_block *out);
  * fccmesh_mesh_free. 0 or -FCCMESH_E_NOMEM. */
 int fccmesh_get_mesh(const fccmesh_client *c, int world, fccmesh_mesh *out);
 void fccmesh_mesh_free(fccmesh_mesh *m);
+/* Which surface (docs/depth-fusion.md, "Measured and fill"): what the views measured (open
+ * where nothing was seen), or the closed mesh (measured + the fill that closes it). */
+#define FCCMESH_SURFACE_MEASURED 0
+#define FCCMESH_SURFACE_CLOSED 1
+/* Measured components of fewer triangles are held back (counted as fill) by default. */
+#define FCCMESH_MIN_COMPONENT_DEFAULT 32
+/* fccmesh_get_mesh for one surface, with each triangle's kind: the measured surface has each
+ * vertex one fan (smaller fans become fill) and no measured component of fewer than
+ * min_component triangles (0: keep all). measured (may be NULL) receives nt flags, 1 measured
+ * and 0 fill (all 1 for FCCMESH_SURFACE_MEASURED; NULL for an empty mesh), freed with
+ * fccmesh_free. 0, -FCCMESH_E_VALUE for another surface, or -FCCMESH_E_NOMEM. */
+int fccmesh_get_surface(const fccmesh_client *c, int world, int surface, uint32_t min_component, fccmesh_mesh *out,
+                        uint8_t **measured);
+/* Triangles in fill records now (fccmesh_triangle_count less this are measured). */
+uint64_t fccmesh_fill_triangle_count(const fccmesh_client *c);
+void fccmesh_free(void *p);
 /* The entries of the last STATS received (fccmesh_counters.stats counts them): up to cap
  * copied into out, the number held returned. Keys valid as a block view is. */
 size_t fccmesh_get_stats(const fccmesh_client *c, fccmesh_stat *out, size_t cap);

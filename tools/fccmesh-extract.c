@@ -17,6 +17,8 @@
 #include "march/extractor.h"
 #include "mesh/mesh_topology.h"
 #include "sim/shape.h"
+#include "march/surface_split.h"
+#include "mesh/mesh_surface.h"
 #include "tools/mesh_export.h"
 
 #define DEFAULT_POINTS 16384ull
@@ -47,6 +49,11 @@ static void usage(FILE *f)
             "  --method NAME        extractor (default: the state file's method, else delaunay on fcc,\n"
             "                       sharp on cubic); its lattice must match the grid's\n"
             "  --out FILE.ply|FILE.obj  write the mesh (binary little-endian PLY, or OBJ)\n"
+            "  --surface S          measured (default): what the views measured, open where nothing was;\n"
+            "                       closed: with the fill that closes it (PLY face property measured,\n"
+            "                       OBJ groups); slices and shapes are measured everywhere\n"
+            "  --min-component N    measured components of fewer triangles are held back as fill\n"
+            "                       (default " MESH_SURFACE_MIN_COMPONENT_STR "; 0 keeps all)\n"
             "  --save-grid FILE     save the grid (docs/grid-file.md) before marching\n"
             "  --stats              print one JSON line of mesh and grid statistics\n"
             "  --help               this text\n"
@@ -153,6 +160,7 @@ static unsigned long long grid_lattice_points(const grid_t *g)
 typedef struct opts {
     const char *shape, *grid, *state, *method, *lattice, *out, *save_grid;
     const char *radius, *minor, *center, *rotate, *offset, *points, *spacing, *image_min;
+    const char *surface, *min_component;
     int stats;
 } opts;
 
@@ -166,6 +174,8 @@ typedef struct params {
     int image_min[3];
     mesh_format fmt;
     const extractor *ex; /* --method, else chosen once the grid is known */
+    mesh_surface_kind surface;
+    uint32_t min_component;
 } params;
 
 /* The grid to march and what --stats reports about it. */
@@ -189,6 +199,7 @@ static int parse_args(int argc, char **argv, opts *o)
         {"--save-grid", &o->save_grid}, {"--radius", &o->radius}, {"--minor", &o->minor},
         {"--center", &o->center},     {"--rotate", &o->rotate},   {"--offset", &o->offset},
         {"--points", &o->points},     {"--spacing", &o->spacing}, {"--image-min", &o->image_min},
+        {"--surface", &o->surface},   {"--min-component", &o->min_component},
     };
     const size_t nflags = sizeof flags / sizeof flags[0];
     for (int i = 1; i < argc; i++) {
@@ -226,6 +237,18 @@ static int parse_args(int argc, char **argv, opts *o)
 static int check_opts(const opts *o, params *p)
 {
     memset(p, 0, sizeof *p);
+    p->surface = MESH_SURFACE_MEASURED;
+    p->min_component = MESH_SURFACE_MIN_COMPONENT;
+    if (o->surface && mesh_surface_parse(o->surface, &p->surface))
+        return bad("--surface: measured or closed, not '%s'%s", o->surface, "");
+    if (o->min_component) {
+        char *end;
+        errno = 0;
+        unsigned long n = strtoul(o->min_component, &end, 10);
+        if (end == o->min_component || *end || errno || n > UINT32_MAX || *o->min_component == '-')
+            return bad("--min-component: not a number of triangles: '%s'%s", o->min_component, "");
+        p->min_component = (uint32_t)n;
+    }
     p->input = o->grid ? o->grid : o->state;
     if (o->grid && o->state)
         return bad("--grid and --state are alternatives; give one%s%s", "", "");
@@ -398,11 +421,11 @@ static int save_grid(const opts *o, const params *p, input_grid *in)
 }
 
 /* --out. 0 or 1. */
-static int write_mesh(const opts *o, const params *p, const input_grid *in, const mesh *m)
+static int write_mesh(const opts *o, const params *p, const input_grid *in, const mesh *m, const uint8_t *measured)
 {
     char comment[128], err[512];
     snprintf(comment, sizeof comment, "fccmesh-extract method=%s lattice=%s", p->ex->name, lattice_name(p->kind));
-    if (mesh_export(o->out, p->fmt, m, grid_xf(in->g), comment, err, sizeof err)) {
+    if (mesh_export_kinds(o->out, p->fmt, m, measured, grid_xf(in->g), comment, err, sizeof err)) {
         fprintf(stderr, "%s: %s\n", prog, err);
         return 1;
     }
@@ -410,8 +433,12 @@ static int write_mesh(const opts *o, const params *p, const input_grid *in, cons
 }
 
 /* --stats: one JSON line on stdout. 0 or 1. */
-static int print_stats(const params *p, const input_grid *in, const mesh *m, const march_stats *ms, double dt)
+static int print_stats(const params *p, const input_grid *in, const mesh *m, const uint8_t *measured,
+                       const march_stats *ms, double dt)
 {
+    uint32_t nmeas = 0;
+    for (uint32_t i = 0; measured && i < m->nt; i++)
+        nmeas += measured[i];
     mesh_topology tp;
     if (mesh_topology_compute(m, &tp)) {
         fprintf(stderr, "%s: out of memory computing the topology\n", prog);
@@ -433,6 +460,8 @@ static int print_stats(const params *p, const input_grid *in, const mesh *m, con
            (unsigned long long)tp.nonmanifold_edges);
     printf(",\"misoriented_edges\":%llu,\"nonmanifold_vertices\":%u", (unsigned long long)tp.misoriented_edges,
            tp.nonmanifold_vertices);
+    printf(",\"surface\":\"%s\",\"triangles_measured\":%u,\"triangles_fill\":%u",
+           p->surface == MESH_SURFACE_MEASURED ? "measured" : "closed", nmeas, m->nt - nmeas);
     printf(",\"cells\":%llu,\"unmapped\":%llu,\"nonmanifold\":%llu,\"ms\":%.3f,\"ms_welded\":%.3f}\n",
            (unsigned long long)ms->cells, (unsigned long long)ms->unmapped, (unsigned long long)ms->nonmanifold, dt,
            dt);
@@ -454,16 +483,26 @@ static int march_and_report(const opts *o, const params *p, const input_grid *in
     /* files stay canonical (byte-comparable with the daemon's mesh): sorted after timing */
     if (!r)
         r = mesh_canonicalize(&m);
+    /* each triangle's kind (docs/depth-fusion.md, "Measured and fill"), then the surface asked for */
+    uint8_t *measured = NULL;
+    if (!r && m.nt && !(measured = malloc(m.nt)))
+        r = -1;
+    if (!r && m.nt)
+        r = surface_classify(in->g, &m, measured) || mesh_surface_tidy(&m, measured, p->min_component, NULL) ||
+            mesh_surface_pick(&m, &measured, p->surface);
     if (r) {
+        mesh_free(&m);
+        free(measured);
         fprintf(stderr, "%s: out of memory while marching\n", prog);
         return 1;
     }
     int status = 0;
     if (o->out)
-        status = write_mesh(o, p, in, &m);
+        status = write_mesh(o, p, in, &m, measured);
     if (!status && o->stats)
-        status = print_stats(p, in, &m, &ms, dt);
+        status = print_stats(p, in, &m, measured, &ms, dt);
     mesh_free(&m);
+    free(measured);
     return status;
 }
 
