@@ -139,6 +139,10 @@ def load_library(path=None):
         "fccmesh_vertex_count": (ctypes.c_size_t, [P]),
         "fccmesh_get_mesh": (ctypes.c_int, [P, ctypes.c_int, ctypes.POINTER(_Mesh)]),
         "fccmesh_mesh_free": (None, [ctypes.POINTER(_Mesh)]),
+        "fccmesh_get_surface": (ctypes.c_int, [P, ctypes.c_int, ctypes.c_int, ctypes.c_uint32, ctypes.POINTER(_Mesh),
+                                               ctypes.POINTER(ctypes.POINTER(ctypes.c_uint8))]),
+        "fccmesh_fill_triangle_count": (ctypes.c_uint64, [P]),
+        "fccmesh_free": (None, [ctypes.c_void_p]),
         "fccmesh_get_stats": (ctypes.c_size_t, [P, ctypes.POINTER(_Stat), ctypes.c_size_t]),
     }
     for name, (res, args) in sig.items():
@@ -148,6 +152,9 @@ def load_library(path=None):
     if path is None:
         _lib = lib
     return lib
+
+
+MIN_COMPONENT_DEFAULT = 32  # fccmesh.h FCCMESH_MIN_COMPONENT_DEFAULT
 
 
 def _codings(codings):
@@ -260,20 +267,41 @@ class Client:
                 self._error = e
 
     # ---- the mesh ----
-    def mesh(self, world=True):
-        """The whole mesh welded: (vertices float32 (N, 3), triangles uint32 (M, 3)); world
-        coordinates (metres) or, world=False, lattice coordinates. The same mesh fccmesh-cat
-        writes, bit for bit."""
+    def mesh(self, world=True, surface="measured", min_component=MIN_COMPONENT_DEFAULT, mask=False):
+        """The mesh welded: (vertices float32 (N, 3), triangles uint32 (M, 3)); world
+        coordinates (metres) or, world=False, lattice coordinates.
+
+        surface="measured" (the default): what the views measured, open where nothing was seen,
+        each vertex one fan, measured components of fewer than min_component triangles held
+        back; surface="closed": with the fill that closes it. The same meshes fccmesh-cat
+        writes with --surface, bit for bit. mask=True adds a third array, bool (M,): True for a
+        measured triangle, False for fill (docs/depth-fusion.md, "Measured and fill")."""
+        kinds = {"measured": 0, "closed": 1}
+        if surface not in kinds:
+            raise ValueError("surface must be 'measured' or 'closed', not %r" % (surface,))
+        if not 0 <= int(min_component) < 2 ** 32:
+            raise ValueError("min_component must be 0 .. 2^32-1")
         m = _Mesh()
-        self._check(self._lib.fccmesh_get_mesh(self._handle(), 1 if world else 0, ctypes.byref(m)))
+        flags = ctypes.POINTER(ctypes.c_uint8)()
+        self._check(self._lib.fccmesh_get_surface(self._handle(), 1 if world else 0, kinds[surface],
+                                                  int(min_component), ctypes.byref(m), ctypes.byref(flags)))
         try:
             v = np.ctypeslib.as_array(m.vertices, shape=(m.nv * 3,)).reshape(m.nv, 3).copy() if m.nv else \
                 np.zeros((0, 3), np.float32)
             t = np.ctypeslib.as_array(m.triangles, shape=(m.nt * 3,)).reshape(m.nt, 3).copy() if m.nt else \
                 np.zeros((0, 3), np.uint32)
+            k = np.ctypeslib.as_array(flags, shape=(m.nt,)).astype(bool) if m.nt and flags else \
+                np.zeros((0,), bool)
         finally:
             self._lib.fccmesh_mesh_free(ctypes.byref(m))
-        return v.astype(np.float32, copy=False), t.astype(np.uint32, copy=False)
+            self._lib.fccmesh_free(ctypes.cast(flags, ctypes.c_void_p))
+        v, t = v.astype(np.float32, copy=False), t.astype(np.uint32, copy=False)
+        return (v, t, k) if mask else (v, t)
+
+    @property
+    def fill_triangle_count(self):
+        """Triangles in fill records now (triangle_count less this are measured)."""
+        return self._lib.fccmesh_fill_triangle_count(self._handle())
 
     @property
     def block_count(self):

@@ -19,8 +19,10 @@ import fccmesh
 BIN = os.environ["FCCMESH_BIN_DIR"]
 
 
-def read_ply(path):
-    """Binary little-endian PLY as fccmesh-cat writes it: float x, y, z; uchar 3, uint ids."""
+def read_ply(path, kinds=False):
+    """Binary little-endian PLY as fccmesh-cat writes it: float x, y, z; uchar 3, uint ids; and,
+    when fill was written, uchar measured. kinds=True also returns the measured flags (all
+    True without the property)."""
     with open(path, "rb") as f:
         data = f.read()
     end = data.index(b"end_header\n") + len(b"end_header\n")
@@ -28,9 +30,14 @@ def read_ply(path):
     nv = int(head.split("element vertex ")[1].split()[0])
     nt = int(head.split("element face ")[1].split()[0])
     v = np.frombuffer(data, "<f4", nv * 3, end).reshape(nv, 3)
-    faces = np.frombuffer(data, np.dtype([("n", "u1"), ("i", "<u4", 3)]), nt, end + nv * 12)
+    has = "property uchar measured" in head
+    rec = [("n", "u1"), ("i", "<u4", 3)] + ([("m", "u1")] if has else [])
+    faces = np.frombuffer(data, np.dtype(rec), nt, end + nv * 12)
     assert (faces["n"] == 3).all()
-    return v, faces["i"].astype(np.uint32)
+    t = faces["i"].astype(np.uint32)
+    if not kinds:
+        return v, t
+    return v, t, (faces["m"] == 1) if has else np.ones(nt, bool)
 
 
 class Daemon:
@@ -93,6 +100,46 @@ class BindingTest(unittest.TestCase):
             # bit for bit: the same welded, canonical mesh in the same world coordinates
             self.assertEqual(v.tobytes(), cv.astype("<f4").tobytes())
             self.assertTrue(np.array_equal(t, ct))
+        finally:
+            d.stop()
+
+    def test_surfaces_and_mask(self):
+        # a partial scan (one orbit, misses as no evidence): measured and fill both present
+        d = Daemon("sim:scene=ball,mode=depth,path=orbit,orbit=16,orbit_height=0.4,frames=16,dropout=0.001,"
+                   "width=160,height=120,fps=0")
+        try:
+            with fccmesh.Client(d.addr) as c:
+                self.assertTrue(c.wait_idle(1.5, timeout=120))
+                v, t, k = c.mesh(surface="closed", mask=True)
+                self.assertEqual(k.dtype, bool)
+                self.assertEqual(len(k), len(t))
+                self.assertGreater(k.sum(), 1000)
+                self.assertGreater((~k).sum(), 1000)
+                self.assertEqual(len(t), c.triangle_count)   # closed: every record's triangles
+                vm, tm, km = c.mesh(mask=True)               # the default: measured
+                self.assertTrue(km.all())
+                self.assertEqual(len(tm), k.sum())
+                # the measured surface is the closed one's measured triangles, as positions
+                a = {tuple(x) for x in v[t[k]].reshape(-1, 9).tolist()}
+                b = {tuple(x) for x in vm[tm].reshape(-1, 9).tolist()}
+                self.assertEqual(a, b)
+                st = c.stats()
+                self.assertEqual(st["triangles_measured"] + st["triangles_fill"], st["triangles"])
+                self.assertEqual(st["triangles_fill"], c.fill_triangle_count)
+                self.assertGreaterEqual(st["triangles_measured"], len(tm))   # tidying only moves to fill
+                v0, t0 = c.mesh(surface="closed", min_component=0)
+                self.assertEqual(len(t0), len(t))
+                with self.assertRaises(ValueError):
+                    c.mesh(surface="everything")
+            for surface, (ev, et, ek) in (("closed", (v, t, k)), ("measured", (vm, tm, km))):
+                out = os.path.join(d.dir, surface + ".ply")
+                r = subprocess.run([os.path.join(BIN, "fccmesh-cat"), "--connect", d.addr, "--out", out,
+                                    "--exit-when-idle", "1", "--surface", surface], timeout=120)
+                self.assertEqual(r.returncode, 0)
+                cv, ct, ck = read_ply(out, kinds=True)
+                self.assertEqual(ev.tobytes(), cv.astype("<f4").tobytes())
+                self.assertTrue(np.array_equal(et, ct))
+                self.assertTrue(np.array_equal(ek, ck))
         finally:
             d.stop()
 
