@@ -1,10 +1,11 @@
 /* The `sim` backend: simulated depth camera or slice scanner over a sim/ scene.
- *   sim:scene=NAME,mode=depth|slices,fps=N,frames=N,seed=N,noise=SIGMA,dropout=P,
+ *   sim:scene=NAME,mode=depth|slices,fps=N,frames=N,seed=N,noise=SIGMA|kinect,dropout=P,
  *       width=W,height=H,radius=R,tube=r,range=M,      (depth)
- *       path=orbit|sphere|turntable,orbit_radius=M,
+ *       path=orbit|sphere|turntable|hemisphere|walk,orbit_radius=M (not walk),
  *         orbit=FRAMES_PER_TURN,orbit_height=M          (path=orbit, the default)
- *         views=N                                       (path=sphere, default 60)
+ *         views=N                                       (path=sphere, hemisphere, default 60)
  *         orbit=FRAMES_PER_RING,elevations=DEG:DEG:...  (path=turntable, default -40:0:40)
+ *         orbit=FRAMES_PER_LOOP                         (path=walk, scene=room only)
  *       spacing=S,lattice=fcc|cubic,format=grey|y16   (slices; lattice defaults to the
  *                                                      consumer's, source.lattice_hint, else fcc)
  *       malformed=K   (fault injection: every K-th frame is malformed, for tests)
@@ -13,7 +14,13 @@
  * (orbit_radius, orbit_height above the centre; 0 = the scene's suggestion); sphere = `views`
  * golden-spiral views at distance orbit_radius covering the whole sphere, cycled; turntable =
  * circles at distance orbit_radius at each elevation (degrees, ':' separated, since ',' ends
- * an option), `orbit` frames each (a whole number), then over again. frames=0 is endless.
+ * an option), `orbit` frames each (a whole number), then over again; hemisphere = `views`
+ * golden-spiral views above the centre's horizontal plane (elevation >= 15 degrees); walk = a
+ * camera carried at 1.5 m round the room, looking ahead. frames=0 is endless.
+ * noise=kinect: the sensor model of sim/depth_noise.h (depth-dependent noise, mm steps, flying
+ * pixels, dropout 0.01 unless dropout= says otherwise); noise=SIGMA: Gaussian noise alone.
+ * A miss is reported as free space (no_return_free = range) only for perfect frames: no
+ * dropout and not noise=kinect, as a real sensor's 0 means "no return", not "nothing there".
  * An option of another path than the chosen one is an error.
  * Slice frames: layer k of the digitised scene, frames = the number of layers (or fewer). */
 #include <errno.h>
@@ -26,12 +33,15 @@
 #include "drivers/source_args.h"
 #include "sim/camera_path.h"
 #include "sim/depth_camera.h"
+#include "sim/depth_noise.h"
 #include "sim/slice_scanner.h"
 
 typedef struct sim_state {
     sim_scene scene;
     int slices;
     sim_camera cam;
+    int kinect;              /* noise=kinect: the sensor model, through truez */
+    double *truez;           /* kinect: the true depths of a frame */
     sim_path path;
     sim_slicer slicer;
     int bpp;                 /* slices: 1 (GREY) or 2 (Y16) */
@@ -102,11 +112,12 @@ static int sim_open(source *s, const char *arg)
     sim_scene_params sp;
     double range, spacing;
     uint64_t views;
+    st->kinect = !strcmp(source_args_str(&a, "noise", ""), "kinect");
     if (source_args_double(&a, "fps", 30, 0, 10000, &st->fps, e, el) ||
         source_args_u64(&a, "frames", 0, 0, UINT64_MAX, &st->frames, e, el) ||
         source_args_u64(&a, "seed", 1, 0, UINT64_MAX, &seed, e, el) ||
-        source_args_double(&a, "noise", 0, 0, 1, &st->cam.noise, e, el) ||
-        source_args_double(&a, "dropout", 0, 0, 1, &st->cam.dropout, e, el) ||
+        (!st->kinect && source_args_double(&a, "noise", 0, 0, 1, &st->cam.noise, e, el)) ||
+        source_args_double(&a, "dropout", st->kinect ? SIM_KINECT_DROPOUT : 0, 0, 1, &st->cam.dropout, e, el) ||
         source_args_u64(&a, "width", 640, 1, 16384, &width, e, el) ||
         source_args_u64(&a, "height", 480, 1, 16384, &height, e, el) ||
         source_args_double(&a, "radius", 0, 0, 100, &sp.radius, e, el) ||
@@ -117,8 +128,11 @@ static int sim_open(source *s, const char *arg)
         source_args_u64(&a, "views", 60, 1, 1000000000, &views, e, el) ||
         source_args_double(&a, "range", 10, 0.1, 65.535, &range, e, el) ||
         source_args_double(&a, "spacing", 0.02, 1e-4, 100, &spacing, e, el) ||
-        source_args_u64(&a, "malformed", 0, 0, UINT64_MAX, &st->malformed_every, e, el))
+        source_args_u64(&a, "malformed", 0, 0, UINT64_MAX, &st->malformed_every, e, el)) {
+        if (!strncmp(e, "option noise=", 13)) /* name the other value noise= takes */
+            snprintf(e + strlen(e), el - strlen(e), " or kinect");
         return -1;
+    }
     s->unpaced = st->fps == 0;
     /* slices: the consumer's lattice (the daemon's method) unless lattice= says otherwise */
     const char *lat = source_args_str(&a, "lattice", s->lattice_hint >= 0 ? lattice_name((lattice_kind)s->lattice_hint) : "fcc");
@@ -135,9 +149,10 @@ static int sim_open(source *s, const char *arg)
     static const struct {
         const char *key;
         unsigned paths; /* bit per sim_path_kind */
-    } only[] = {{"orbit", 1u << SIM_PATH_ORBIT | 1u << SIM_PATH_TURNTABLE},
+    } only[] = {{"orbit", 1u << SIM_PATH_ORBIT | 1u << SIM_PATH_TURNTABLE | 1u << SIM_PATH_WALK},
                 {"orbit_height", 1u << SIM_PATH_ORBIT},
-                {"views", 1u << SIM_PATH_SPHERE},
+                {"orbit_radius", ~(1u << SIM_PATH_WALK)},
+                {"views", 1u << SIM_PATH_SPHERE | 1u << SIM_PATH_HEMISPHERE},
                 {"elevations", 1u << SIM_PATH_TURNTABLE}};
     for (size_t i = 0; i < sizeof only / sizeof only[0]; i++)
         if (given(&a, only[i].key) && !(only[i].paths & 1u << pk)) {
@@ -160,6 +175,10 @@ static int sim_open(source *s, const char *arg)
     }
     if (sim_scene_make(&st->scene, scene, &sp, e, el))
         return -1;
+    if (pk == SIM_PATH_WALK && !st->slices && strcmp(st->scene.name, "room")) {
+        snprintf(e, el, "path=walk walks through scene=room only, not scene=%s", scene);
+        return -1;
+    }
     if (!st->slices) { /* suggested working volume: the scene's box, 10 % + 5 cm larger per side */
         s->has_volume = 1;
         for (int i = 0; i < 3; i++) {
@@ -167,7 +186,9 @@ static int sim_open(source *s, const char *arg)
             s->volume[i] = st->scene.lo[i] - m;
             s->volume[i + 3] = st->scene.hi[i] + m;
         }
-        if (st->cam.dropout == 0) /* a miss is a miss: nothing along the ray within range */
+        /* a miss is a miss (nothing along the ray within range) only in perfect frames: a real
+         * sensor's 0 (a dropout, noise=kinect) means "no return", which is no evidence */
+        if (st->cam.dropout == 0 && !st->kinect)
             s->no_return_free = range;
     }
     sim_path_init(&st->path, &st->scene, pk, st->orbit_radius, st->orbit_height, st->orbit, views, elevations, n_elev);
@@ -202,6 +223,11 @@ static int sim_open(source *s, const char *arg)
         st->cam.seed = seed;
         st->cam.max_range = range;
         st->bufsize = (size_t)width * height * 2;
+        if (st->kinect && !(st->truez = malloc((size_t)width * height * sizeof *st->truez))) {
+            snprintf(e, el, "out of memory for %llux%llu true depths", (unsigned long long)width,
+                     (unsigned long long)height);
+            return -1;
+        }
     }
     st->buf = malloc(st->bufsize);
     if (!st->buf) {
@@ -252,7 +278,10 @@ static int sim_next(source *s, frame *f, int timeout_ms)
         f->pose.t[1] = st->slicer.lo[1];
     } else {
         sim_path_place(&st->path, st->seq, &st->cam);
-        sim_camera_render(&st->cam, &st->scene, (double)st->seq, st->seq, (uint16_t *)st->buf);
+        if (st->kinect)
+            sim_camera_render_kinect(&st->cam, &st->scene, (double)st->seq, st->seq, st->truez, (uint16_t *)st->buf);
+        else
+            sim_camera_render(&st->cam, &st->scene, (double)st->seq, st->seq, (uint16_t *)st->buf);
         f->format = FRAME_Z16;
         f->width = st->cam.width;
         f->height = st->cam.height;
@@ -282,6 +311,7 @@ static void sim_close(source *s)
         return;
     pacer_close(&st->pace);
     free(st->buf);
+    free(st->truez);
     free(st);
     s->apidata = NULL;
 }
@@ -291,9 +321,13 @@ static int sim_list(FILE *out)
     fprintf(out, "  scenes: %s; modes: depth, slices; depth paths: %s\n", sim_scene_names(), sim_path_names());
     fprintf(out, "  options (default): scene (ball), mode (depth), fps (30), frames (0 = endless; slices: all layers),\n"
                  "    seed (1), radius, tube (0 = the scene's), malformed (0; every K-th frame malformed)\n"
-                 "  depth: width (640), height (480), noise (0 m), dropout (0), range (10 m), path (orbit),\n"
-                 "    orbit_radius (0 = the scene's), orbit (120 frames per turn or ring), orbit_height (0 m; orbit),\n"
-                 "    views (60; sphere), elevations (-40:0:40 degrees; turntable)\n"
+                 "  depth: width (640), height (480), noise (0 m; a sigma, or kinect: a Kinect-like sensor\n"
+                 "    model with depth-dependent noise, mm steps, flying pixels at edges), dropout (0; 0.01 with\n"
+                 "    noise=kinect), range (10 m), path (orbit),\n"
+                 "    orbit_radius (0 = the scene's; not walk), orbit (120 frames per turn, ring or loop),\n"
+                 "    orbit_height (0 m; orbit), views (60; sphere, hemisphere: above the centre, elevation\n"
+                 "    >= 15 degrees), elevations (-40:0:40 degrees; turntable); walk: scene=room only, a\n"
+                 "    camera carried at 1.5 m round a loop 1 m from the walls\n"
                  "  slices: spacing (0.02 m), format (grey|y16), lattice (fcc|cubic; default: the method's\n"
                  "    lattice in fccmeshd, else fcc; fccmeshd refuses slices on another lattice than its method's)\n");
     return 0;

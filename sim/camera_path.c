@@ -6,8 +6,8 @@ static const double TAU = 6.283185307179586;
 
 int sim_path_parse_kind(const char *name, sim_path_kind *out)
 {
-    static const char *const names[] = {"orbit", "sphere", "turntable"};
-    for (int i = 0; i < 3; i++)
+    static const char *const names[] = {"orbit", "sphere", "turntable", "hemisphere", "walk"};
+    for (int i = 0; i < 5; i++)
         if (!strcmp(name, names[i])) {
             *out = (sim_path_kind)i;
             return 0;
@@ -15,7 +15,7 @@ int sim_path_parse_kind(const char *name, sim_path_kind *out)
     return -1;
 }
 
-const char *sim_path_names(void) { return "orbit|sphere|turntable"; }
+const char *sim_path_names(void) { return "orbit|sphere|turntable|hemisphere|walk"; }
 
 void sim_path_init(sim_path *p, const sim_scene *sc, sim_path_kind kind, double radius, double height, double turn,
                    uint64_t views, const double *elevations, int n_elevations)
@@ -34,11 +34,58 @@ void sim_path_init(sim_path *p, const sim_scene *sc, sim_path_kind kind, double 
         p->elevation[i] = elevations[i];
 }
 
+/* Walk: the position (x, y relative to the centre) and unit heading at fraction u in [0, 1) of
+ * the loop: four sides, each a straight of length 2(h - rc) then a quarter circle of radius
+ * rc, the side i being side 0 turned by i * 90 degrees; side 0 runs up x = h. */
+static void walk_at(double u, double xy[2], double head[2])
+{
+    const double h = SIM_WALK_HALF, rc = SIM_WALK_CORNER, straight = 2 * (h - rc), arc = TAU / 4 * rc;
+    double s = u * 4 * (straight + arc);
+    int side = (int)(s / (straight + arc));
+    if (side > 3)
+        side = 3;
+    s -= side * (straight + arc);
+    double p[2], t[2];
+    if (s < straight) {
+        p[0] = h, p[1] = -(h - rc) + s;
+        t[0] = 0, t[1] = 1;
+    } else {
+        double th = (s - straight) / rc;
+        p[0] = (h - rc) + rc * cos(th), p[1] = (h - rc) + rc * sin(th);
+        t[0] = -sin(th), t[1] = cos(th);
+    }
+    static const int cs[4][2] = {{1, 0}, {0, 1}, {-1, 0}, {0, -1}}; /* cos, sin of side * 90 deg */
+    double c = cs[side][0], sn = cs[side][1];
+    xy[0] = c * p[0] - sn * p[1], xy[1] = sn * p[0] + c * p[1];
+    head[0] = c * t[0] - sn * t[1], head[1] = sn * t[0] + c * t[1];
+}
+
+static double walk_fraction(const sim_path *p, uint64_t k)
+{
+    double u = (double)k / (p->turn >= 1 ? p->turn : 1);
+    u -= floor(u);
+    return u < 1 ? u : 0;
+}
+
 void sim_path_eye(const sim_path *p, uint64_t k, double eye[3])
 {
     const double *c = p->centre;
     double d[3];
     switch (p->kind) {
+    case SIM_PATH_WALK: {
+        double xy[2], head[2];
+        walk_at(walk_fraction(p, k), xy, head);
+        eye[0] = c[0] + xy[0], eye[1] = c[1] + xy[1], eye[2] = SIM_WALK_EYE_HEIGHT;
+        return;
+    }
+    case SIM_PATH_HEMISPHERE: {
+        uint64_t n = p->views ? p->views : 1, j = k % n;
+        double zmin = sin(SIM_PATH_HEMISPHERE_MIN_ELEVATION * (TAU / 360.0));
+        double z = 1.0 - (1.0 - zmin) * (2.0 * (double)j + 1.0) / (2.0 * (double)n);
+        double rho = sqrt(fmax(0.0, 1.0 - z * z)), phi = (double)j * 2.399963229728653;
+        d[0] = rho * cos(phi), d[1] = rho * sin(phi), d[2] = z;
+        break;
+    }
     case SIM_PATH_SPHERE: {
         uint64_t n = p->views ? p->views : 1, j = k % n;
         double z = 1.0 - (2.0 * (double)j + 1.0) / (double)n;
@@ -67,9 +114,26 @@ void sim_path_eye(const sim_path *p, uint64_t k, double eye[3])
         eye[i] = c[i] + p->radius * d[i];
 }
 
+void sim_path_target(const sim_path *p, uint64_t k, double target[3])
+{
+    if (p->kind != SIM_PATH_WALK) {
+        memcpy(target, p->centre, 3 * sizeof *target);
+        return;
+    }
+    double xy[2], head[2], eye[3];
+    walk_at(walk_fraction(p, k), xy, head);
+    sim_path_eye(p, k, eye);
+    const double yaw = SIM_WALK_YAW * (TAU / 360.0), pitch = SIM_WALK_PITCH * (TAU / 360.0);
+    double in[2] = {-head[1], head[0]}; /* the inside of a counter-clockwise loop is on the left */
+    for (int i = 0; i < 2; i++)
+        target[i] = eye[i] + cos(pitch) * (cos(yaw) * head[i] + sin(yaw) * in[i]);
+    target[2] = eye[2] - sin(pitch);
+}
+
 void sim_path_place(const sim_path *p, uint64_t k, sim_camera *c)
 {
-    double eye[3];
+    double eye[3], target[3];
     sim_path_eye(p, k, eye);
-    sim_camera_look_at(c, eye, p->centre);
+    sim_path_target(p, k, target);
+    sim_camera_look_at(c, eye, target);
 }

@@ -74,6 +74,27 @@ static double trace(const sim_scene *sc, double frame, const double o[3], const 
     return -1;
 }
 
+/* Distance along pixel (u, v)'s unit ray to the first surface with z-depth in [tmin, tmax], or
+ * -1; *dz = the ray's z component (z-depth = distance * dz). */
+static double pixel_hit(const sim_camera *c, const sim_scene *sc, double frame, uint32_t u, uint32_t v, double tmin,
+                        double tmax, double *dz)
+{
+    double dc[3] = {(u - c->cx) / c->fx, (v - c->cy) / c->fy, 1.0};
+    normalise(dc);
+    double dw[3];
+    for (int i = 0; i < 3; i++)
+        dw[i] = c->R[3 * i] * dc[0] + c->R[3 * i + 1] * dc[1] + c->R[3 * i + 2] * dc[2];
+    *dz = dc[2];
+    /* tmin/tmax bound the z-depth; convert to distances along this ray */
+    return trace(sc, frame, c->t, dw, tmin / dc[2], tmax / dc[2]);
+}
+
+static void range_of(const sim_camera *c, double *tmin, double *tmax)
+{
+    *tmin = c->min_range > 0 ? c->min_range : 0.05;
+    *tmax = c->max_range > 0 ? c->max_range : 10.0;
+}
+
 void sim_camera_render(const sim_camera *c, const sim_scene *scene, double frame, uint64_t frame_index, uint16_t *out)
 {
     sim_scene posed = *scene; /* the scene frozen at this frame: no per-query trigonometry */
@@ -81,24 +102,32 @@ void sim_camera_render(const sim_camera *c, const sim_scene *scene, double frame
     const sim_scene *sc = &posed;
     sim_rng rng;
     sim_rng_seed(&rng, c->seed, frame_index);
-    double tmin = c->min_range > 0 ? c->min_range : 0.05, tmax = c->max_range > 0 ? c->max_range : 10.0;
+    double tmin, tmax;
+    range_of(c, &tmin, &tmax);
     for (uint32_t v = 0; v < c->height; v++)
         for (uint32_t u = 0; u < c->width; u++) {
-            double n = sim_rng_normal(&rng), drop = sim_rng_uniform(&rng);
-            double dc[3] = {(u - c->cx) / c->fx, (v - c->cy) / c->fy, 1.0};
-            normalise(dc);
-            double dw[3];
-            for (int i = 0; i < 3; i++)
-                dw[i] = c->R[3 * i] * dc[0] + c->R[3 * i + 1] * dc[1] + c->R[3 * i + 2] * dc[2];
-            /* tmin/tmax bound the z-depth; convert to distances along this ray */
-            double s = trace(sc, frame, c->t, dw, tmin / dc[2], tmax / dc[2]);
+            double n = sim_rng_normal(&rng), drop = sim_rng_uniform(&rng), dz;
+            double s = pixel_hit(c, sc, frame, u, v, tmin, tmax, &dz);
             uint16_t mm = 0;
             if (s > 0 && drop >= c->dropout) {
-                double z = s * dc[2] + c->noise * n;
+                double z = s * dz + c->noise * n;
                 double m = floor(z * 1000.0 + 0.5);
                 if (z >= tmin && z <= tmax && m >= 1 && m <= 65535)
                     mm = (uint16_t)m;
             }
             out[(size_t)v * c->width + u] = mm;
+        }
+}
+
+void sim_camera_render_true(const sim_camera *c, const sim_scene *scene, double frame, double *z)
+{
+    sim_scene posed = *scene;
+    sim_scene_pose(&posed, frame);
+    double tmin, tmax;
+    range_of(c, &tmin, &tmax);
+    for (uint32_t v = 0; v < c->height; v++)
+        for (uint32_t u = 0; u < c->width; u++) {
+            double dz, s = pixel_hit(c, &posed, frame, u, v, tmin, tmax, &dz), d = s * dz;
+            z[(size_t)v * c->width + u] = s > 0 && d >= tmin && d <= tmax ? d : 0;
         }
 }

@@ -33,5 +33,9 @@ int sim_camera_look_at(sim_camera *c, const double eye[3], const double centre[3
 void sim_camera_orbit(sim_camera *c, const sim_scene *sc, double angle, double radius, double height);
 /* Render one frame into out (width*height values, row-major). */
 void sim_camera_render(const sim_camera *c, const sim_scene *sc, double frame, uint64_t frame_index, uint16_t *out);
+/* The true z-depth (metres, no noise, no rounding) of every pixel into z (width*height values,
+ * row-major), 0 where no surface lies within [min_range, max_range]: the input of a sensor
+ * model such as sim/depth_noise.h's. */
+void sim_camera_render_true(const sim_camera *c, const sim_scene *sc, double frame, double *z);
 
 #endif

@@ -3,7 +3,7 @@
 #include <stdio.h>
 #include <string.h>
 
-const char *sim_scene_names(void) { return "ball, torus, box, lshape, genus2, moving, room"; }
+const char *sim_scene_names(void) { return "ball, torus, box, lshape, genus2, moving, room, tabletop"; }
 
 /* plain minimum / maximum (no NaN rules): the libm calls dominate the ray caster otherwise */
 static inline double mn(double a, double b) { return a < b ? a : b; }
@@ -21,6 +21,16 @@ static double cuboid_sdf(const double c[3], const double h[3], const double w[3]
     return sqrt(out) + mn(in, 0.0);
 }
 
+/* A cuboid turned by yaw about the vertical through its centre: the cuboid's distance in its
+ * own frame (a rotation is an isometry, so the distance stays exact). */
+static double turned_cuboid_sdf(const sim_part *p, const double w[3])
+{
+    double dx = w[0] - p->c[0], dy = w[1] - p->c[1];
+    double l[3] = {p->cy * dx + p->sy * dy, -p->sy * dx + p->cy * dy, w[2] - p->c[2]};
+    static const double zero[3] = {0, 0, 0};
+    return cuboid_sdf(zero, p->h, l);
+}
+
 static void add_cuboid(sim_scene *sc, double cx, double cy, double cz, double hx, double hy, double hz)
 {
     sim_part *p = &sc->part[sc->n++];
@@ -28,6 +38,17 @@ static void add_cuboid(sim_scene *sc, double cx, double cy, double cz, double hx
     p->is_cuboid = 1;
     p->c[0] = cx, p->c[1] = cy, p->c[2] = cz;
     p->h[0] = hx, p->h[1] = hy, p->h[2] = hz;
+}
+
+static void add_turned_cuboid(sim_scene *sc, double cx, double cy, double cz, double hx, double hy, double hz,
+                              double yaw)
+{
+    add_cuboid(sc, cx, cy, cz, hx, hy, hz);
+    sim_part *p = &sc->part[sc->n - 1];
+    p->turned = 1;
+    p->yaw = yaw;
+    p->cy = cos(yaw);
+    p->sy = sin(yaw);
 }
 
 static void add_shape(sim_scene *sc, shape_kind k, double cx, double cy, double cz, double R, double r)
@@ -43,8 +64,13 @@ static void add_shape(sim_scene *sc, shape_kind k, double cx, double cy, double 
 static void part_bounds(const sim_part *p, double lo[3], double hi[3])
 {
     if (p->is_cuboid) {
+        double e[3] = {p->h[0], p->h[1], p->h[2]};
+        if (p->turned) { /* the turned rectangle's extents */
+            e[0] = fabs(p->cy) * p->h[0] + fabs(p->sy) * p->h[1];
+            e[1] = fabs(p->sy) * p->h[0] + fabs(p->cy) * p->h[1];
+        }
         for (int a = 0; a < 3; a++)
-            lo[a] = p->c[a] - p->h[a], hi[a] = p->c[a] + p->h[a];
+            lo[a] = p->c[a] - e[a], hi[a] = p->c[a] + e[a];
         return;
     }
     const shape *s = &p->sh;
@@ -110,6 +136,18 @@ int sim_scene_make(sim_scene *sc, const char *name, const sim_scene_params *p, c
         sc->centre[2] = 1.0;
         sc->orbit_radius = 1.0;
         sc->orbit_height = 0.5;
+    } else if (!strcmp(name, "tabletop")) {
+        const double T = SIM_TABLE_TOP, slab = 0.03, br = R ? R : 0.1;
+        add_cuboid(sc, 0, 0, T - slab / 2, 0.5, 0.5, slab / 2); /* the table top */
+        for (int i = 0; i < 4; i++) /* legs from the floor up into the slab's middle */
+            add_cuboid(sc, i & 1 ? 0.44 : -0.44, i & 2 ? 0.44 : -0.44, (T - slab / 2) / 2, 0.02, 0.02,
+                       (T - slab / 2) / 2);
+        add_shape(sc, SHAPE_BALL, -0.22, 0.2, T + br, br, 0);
+        add_turned_cuboid(sc, 0.2, 0.18, T + 0.08, 0.1, 0.07, 0.08, 30.0 * 3.141592653589793 / 180.0);
+        add_shape(sc, SHAPE_TORUS, 0.0, -0.22, T + 0.03, 0.08, 0.03); /* lying flat: axis z */
+        sc->centre[2] = T + 0.05;
+        sc->orbit_radius = 1.2;
+        sc->orbit_height = 0.7;
     } else {
         snprintf(err, errlen, "unknown scene '%s' (known: %s)", name, sim_scene_names());
         return -1;
@@ -151,7 +189,7 @@ double sim_scene_sdf(const sim_scene *sc, const double w[3], double frame)
         const sim_part *p = &sc->part[i];
         double di;
         if (p->is_cuboid)
-            di = cuboid_sdf(p->c, p->h, w);
+            di = p->turned ? turned_cuboid_sdf(p, w) : cuboid_sdf(p->c, p->h, w);
         else if (i == sc->moving) {
             shape s = p->sh;
             moving_centre(sc, frame, s.c);

@@ -5,6 +5,11 @@
  *           frames)
  *   room:   a 4 m x 4 m x 3 m room (floor, ceiling, four walls, furniture-like boxes, a ball);
  *           interior x, y in [-2, 2], z in [0, 3]
+ *   tabletop: a 1 m x 1 m table (a 3 cm slab, top surface at z = SIM_TABLE_TOP = 0.75 m, on four
+ *           4 cm square legs standing on z = 0) carrying a ball (r 0.1 m, or `radius`), a box
+ *           turned 30 degrees about z and a torus lying flat (R 0.08, r 0.03 m); every object
+ *           rests on the table top (its lowest point is on it), so the scene is one connected
+ *           solid. The camera centre is 5 cm above the table's middle; orbit 1.2 m, 0.7 m up.
  * Each scene also suggests where a camera should orbit (centre, radius, height) and bounds
  * its solids (for the slice scanner). The distance of a union is the minimum of exact
  * distances, exact outside and a lower bound inside - what sphere tracing needs.
@@ -16,10 +21,15 @@
 
 #define SIM_SCENE_MAX_PARTS 16
 
+#define SIM_TABLE_TOP 0.75 /* tabletop: height of the table's top surface (m) */
+
 typedef struct sim_part {
-    int is_cuboid;     /* 1: axis-aligned cuboid (c, h); 0: the shape sh */
+    int is_cuboid;     /* 1: cuboid (c, h); 0: the shape sh */
     shape sh;
-    double c[3], h[3]; /* cuboid centre and half-extents */
+    double c[3], h[3]; /* cuboid centre and half-extents (along its own axes) */
+    int turned;        /* cuboid: 0 axis-aligned; 1 turned by yaw about the vertical through c */
+    double yaw;        /* radians, counter-clockwise seen from above */
+    double cy, sy;     /* cos(yaw), sin(yaw) */
 } sim_part;
 
 typedef struct sim_scene_params {
