@@ -324,7 +324,7 @@ static void expect_open_error(const char *uri, const char *needle)
 static void path_errors(void **st)
 {
     (void)st;
-    expect_open_error("sim:path=spiral", "path=spiral: expected orbit|sphere|turntable");
+    expect_open_error("sim:path=spiral", "path=spiral: expected orbit|sphere|turntable|hemisphere|walk");
     expect_open_error("sim:path=sphere,views=0", "views=0");
     expect_open_error("sim:path=sphere,views=x", "views=x");
     expect_open_error("sim:path=turntable,elevations=100", "elevations=100");
