@@ -59,7 +59,8 @@ typedef enum sim_path_kind {
 typedef struct sim_path {
     sim_path_kind kind;
     double centre[3];     /* what every camera looks at */
-    double radius;        /* orbit: horizontal radius; sphere, turntable: distance to the centre */
+    double radius;        /* orbit: horizontal radius; sphere, turntable, hemisphere: distance to
+                           * the centre; walk: unused */
     double height;        /* orbit: height above the centre */
     double turn;          /* orbit, walk: frames per turn / loop; turntable: frames per ring (whole, >= 1) */
     uint64_t views;       /* sphere, hemisphere: number of views (>= 1) */

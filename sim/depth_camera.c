@@ -89,7 +89,7 @@ static double pixel_hit(const sim_camera *c, const sim_scene *sc, double frame, 
     return trace(sc, frame, c->t, dw, tmin / dc[2], tmax / dc[2]);
 }
 
-static void range_of(const sim_camera *c, double *tmin, double *tmax)
+void sim_camera_range(const sim_camera *c, double *tmin, double *tmax)
 {
     *tmin = c->min_range > 0 ? c->min_range : 0.05;
     *tmax = c->max_range > 0 ? c->max_range : 10.0;
@@ -103,7 +103,7 @@ void sim_camera_render(const sim_camera *c, const sim_scene *scene, double frame
     sim_rng rng;
     sim_rng_seed(&rng, c->seed, frame_index);
     double tmin, tmax;
-    range_of(c, &tmin, &tmax);
+    sim_camera_range(c, &tmin, &tmax);
     for (uint32_t v = 0; v < c->height; v++)
         for (uint32_t u = 0; u < c->width; u++) {
             double n = sim_rng_normal(&rng), drop = sim_rng_uniform(&rng), dz;
@@ -124,7 +124,7 @@ void sim_camera_render_true(const sim_camera *c, const sim_scene *scene, double 
     sim_scene posed = *scene;
     sim_scene_pose(&posed, frame);
     double tmin, tmax;
-    range_of(c, &tmin, &tmax);
+    sim_camera_range(c, &tmin, &tmax);
     for (uint32_t v = 0; v < c->height; v++)
         for (uint32_t u = 0; u < c->width; u++) {
             double dz, s = pixel_hit(c, &posed, frame, u, v, tmin, tmax, &dz), d = s * dz;

@@ -4,7 +4,9 @@
  * Pixel (u, v) looks along ((u - cx)/fx, (v - cy)/fy, 1). Output: Z16, the z-depth of the
  * first hit in millimetres (0 = no return), plus Gaussian noise of sigma `noise` metres on the
  * depth and dropouts with probability `dropout` (each pixel draws both, in row order, from a
- * generator seeded by (seed, frame), so a frame depends only on its inputs).
+ * generator seeded by (seed, frame), so a frame depends only on its inputs). A real sensor's
+ * behaviour (depth-dependent noise, flying pixels) is sim/depth_noise.h's, over the true depths
+ * of sim_camera_render_true.
  */
 #ifndef FCCMESH_SIM_DEPTH_CAMERA_H
 #define FCCMESH_SIM_DEPTH_CAMERA_H
@@ -31,6 +33,8 @@ int sim_camera_look_at(sim_camera *c, const double eye[3], const double centre[3
 /* Place the camera on the scene's orbit at `angle` radians (radius and height above the
  * scene centre; 0 = the scene's suggestion), looking at the scene centre. */
 void sim_camera_orbit(sim_camera *c, const sim_scene *sc, double angle, double radius, double height);
+/* The z-depth range of a return: [min_range, max_range], 0s meaning 0.05 and 10 m. */
+void sim_camera_range(const sim_camera *c, double *tmin, double *tmax);
 /* Render one frame into out (width*height values, row-major). */
 void sim_camera_render(const sim_camera *c, const sim_scene *sc, double frame, uint64_t frame_index, uint16_t *out);
 /* The true z-depth (metres, no noise, no rounding) of every pixel into z (width*height values,

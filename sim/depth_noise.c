@@ -50,6 +50,7 @@ void sim_camera_render_kinect(const sim_camera *c, const sim_scene *sc, double f
                               double *scratch, uint16_t *out)
 {
     sim_camera_render_true(c, sc, frame, scratch);
-    double tmin = c->min_range > 0 ? c->min_range : 0.05, tmax = c->max_range > 0 ? c->max_range : 10.0;
+    double tmin, tmax;
+    sim_camera_range(c, &tmin, &tmax);
     sim_kinect_apply(scratch, c->width, c->height, c->dropout, tmin, tmax, c->seed, frame_index, out);
 }

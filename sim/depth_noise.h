@@ -29,7 +29,7 @@ double sim_kinect_sigma(double z);
 void sim_kinect_apply(const double *z, uint32_t w, uint32_t h, double dropout, double min_range, double max_range,
                       uint64_t seed, uint64_t frame_index, uint16_t *out);
 /* sim_camera_render_true into scratch (width*height doubles), then sim_kinect_apply with the
- * camera's dropout, range (the defaults of sim_camera_render for 0s) and seed. */
+ * camera's dropout, range (sim_camera_range) and seed; the camera's `noise` is not used. */
 void sim_camera_render_kinect(const sim_camera *c, const sim_scene *sc, double frame, uint64_t frame_index,
                               double *scratch, uint16_t *out);
 
