@@ -14,6 +14,13 @@ if(FCCMESH_WEB_DIR AND TARGET fccmeshd AND NODE_EXECUTABLE)
             --daemon $<TARGET_FILE:fccmeshd> --web-root ${FCCMESH_WEB_DIR}
     WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}/web)
   set_tests_properties(web_viewer_chromium PROPERTIES TIMEOUT 120 SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)
+  # a partial depth scan, misses as no evidence: measured and fill records, the fill toggle
+  add_test(NAME web_viewer_fill_chromium
+    COMMAND ${NODE_EXECUTABLE} ${CMAKE_SOURCE_DIR}/web/test/viewer_chromium.mjs
+            --daemon $<TARGET_FILE:fccmeshd> --web-root ${FCCMESH_WEB_DIR} --expect-fill 1
+            --source sim:scene=ball,mode=depth,path=orbit,orbit=12,orbit_height=0.4,frames=12,dropout=0.001,width=160,height=120,fps=0
+    WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}/web)
+  set_tests_properties(web_viewer_fill_chromium PROPERTIES TIMEOUT 120 SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)
 endif()
 
 # The viewer reading a real mosquitto's WebSocket listener (?mqtt=ws://...) fed by fccmeshd

@@ -662,3 +662,8 @@ export function blockCoords(id) {
   const f = (s) => { let v = Number((id >> BigInt(s)) & 0x1fffffn); if (v & 0x100000) v -= 0x200000; return v; };
   return [f(0), f(21), f(42)];
 }
+
+// Fill records (docs/protocol.md §5.1): bits 61 and 62 of the id differ. A fill record holds
+// the triangles that close the surface where nothing was measured; its block's own id holds
+// the measured ones.
+export function isFillId(id) { return (((id >> 61n) ^ (id >> 62n)) & 1n) === 1n; }

@@ -9,7 +9,7 @@ import { GLTFExporter } from 'three/examples/jsm/exporters/GLTFExporter.js';
 import mqtt from 'mqtt';
 import { Session } from './session.js';
 import { BrokerSession } from './broker.js';
-import { decoderReady, VKEY_DEN } from './decoder.js';
+import { decoderReady, VKEY_DEN, isFillId } from './decoder.js';
 import { weldedMesh, plyBinary } from './export.js';
 
 const $ = (id) => document.getElementById(id);
@@ -38,9 +38,11 @@ world.matrixAutoUpdate = false;
 scene.add(world);
 
 const baseColor = new THREE.Color(0xc9b48a);
+const fillColor = new THREE.Color(0x6f93c8);  // fill: the closure nobody measured, translucent
 const flashColor = new THREE.Color(0xff7a30);
 const meshes = new Map();  // block id -> THREE.Mesh
 let flashOn = params.get('flash') !== '0';
+let showFill = params.get('fill') !== '0';
 let framesDrawn = 0, fitted = false, dirty = true;
 
 function setTransform(w) {
@@ -75,9 +77,16 @@ function onBlock(id, b) {
   }
   const g = blockGeometry(b);
   if (!m) {
-    const mat = new THREE.MeshStandardMaterial({ color: baseColor, roughness: 0.62, metalness: 0.05,
-      side: THREE.DoubleSide, emissive: flashColor, emissiveIntensity: 0 });
+    const isFill = typeof id === 'bigint' && isFillId(id);
+    const mat = isFill
+      ? new THREE.MeshStandardMaterial({ color: fillColor, roughness: 0.9, metalness: 0, side: THREE.DoubleSide,
+        transparent: true, opacity: 0.22, depthWrite: false, emissive: flashColor, emissiveIntensity: 0 })
+      : new THREE.MeshStandardMaterial({ color: baseColor, roughness: 0.62, metalness: 0.05,
+        side: THREE.DoubleSide, emissive: flashColor, emissiveIntensity: 0 });
     m = new THREE.Mesh(g, mat);
+    m.userData.fill = isFill;
+    m.visible = !isFill || showFill;
+    m.renderOrder = isFill ? 1 : 0;  // translucent fill after the measured surface
     m.matrixAutoUpdate = false;
     world.add(m);
     meshes.set(id, m);
@@ -173,6 +182,10 @@ try {
 const exposed = {
   state: 'idle', welcome: null, drawnTriangles: 0, drawnBlocks: 0,
   get triangles() { return session.store.triangles; },
+  // triangles in fill records (the rest are measured), and whether fill is drawn
+  get fillTriangles() { let n = 0; for (const [id, b] of session.store.blocks) if (isFillId(id)) n += b.nt; return n; },
+  get fillDrawn() { let n = 0; for (const m of meshes.values()) if (m.userData.fill && m.visible) n++; return n; },
+  get showFill() { return showFill; },
   get blocks() { return session.store.count; },
   get framesDrawn() { return framesDrawn; },
   get daemonStats() { return { ...session.daemonStats }; },
@@ -199,6 +212,7 @@ setInterval(() => {
   $('s-clients').textContent = fmt(d.clients);
   $('s-tris').textContent = fmt(session.store.triangles);
   $('s-dtris').textContent = fmt(d.triangles);
+  $('s-fill').textContent = d.triangles_fill === undefined ? '–' : `${fmt(d.triangles_measured)} / ${fmt(d.triangles_fill)}`;
   $('s-blocks').textContent = fmt(session.store.count);
   $('s-deltas').textContent = fmt(session.counters.deltas);
   $('s-latency').textContent = session.latencyMs === null ? '–' : `${session.latencyMs.toFixed(1)} ms`;
@@ -211,6 +225,12 @@ setInterval(() => {
 $('flash').checked = flashOn;
 $('flash').addEventListener('change', (e) => { flashOn = e.target.checked; dirty = true; });
 $('fit').addEventListener('click', () => { fitted = fitView(); dirty = true; });
+$('fill').checked = showFill;
+$('fill').addEventListener('change', (e) => {
+  showFill = e.target.checked;
+  for (const m of meshes.values()) if (m.userData.fill) m.visible = showFill;
+  dirty = true;
+});
 
 function download(name, blob) {
   const a = document.createElement('a');

@@ -160,6 +160,34 @@ try {
   });
   check(canvasFg.n > canvasFg.total * 0.02, `WebGL canvas: ${canvasFg.n} of ${canvasFg.total} pixels are mesh`);
 
+  // 3b. a scan with fill (--expect-fill): fill records drawn translucent, the toggle hides them
+  if (args['expect-fill']) {
+    const pixels = () => page.evaluate(() => {
+      const c = document.getElementById('view');
+      const g = c.getContext('webgl2') || c.getContext('webgl');
+      const w = c.width, h = c.height, px = new Uint8Array(w * h * 4);
+      g.readPixels(0, 0, w, h, g.RGBA, g.UNSIGNED_BYTE, px);
+      let n = 0;
+      for (let i = 0; i < w * h; i++) if (Math.abs(px[4 * i] - 0x1b) + Math.abs(px[4 * i + 1] - 0x1f) + Math.abs(px[4 * i + 2] - 0x24) > 30) n++;
+      return n;
+    });
+    const fill = await page.evaluate(() => ({ fill: window.fccmesh.fillTriangles, dfill: window.fccmesh.daemonStats.triangles_fill,
+      dmeas: window.fccmesh.daemonStats.triangles_measured, drawn: window.fccmesh.fillDrawn, shown: window.fccmesh.showFill,
+      panel: document.getElementById('s-fill').textContent }));
+    check(fill.fill > 0 && fill.fill === fill.dfill, `fill triangles ${fill.fill} == daemon STATS triangles_fill ${fill.dfill}`);
+    check(fill.drawn > 0 && fill.shown, `${fill.drawn} fill blocks drawn`);
+    check(fill.panel.includes(String(fill.dfill)), `panel shows measured / fill: ${fill.panel}`);
+    const withFill = await pixels();
+    await page.click('#fill');
+    await new Promise((r) => setTimeout(r, 400));
+    const off = await page.evaluate(() => ({ drawn: window.fccmesh.fillDrawn, shown: window.fccmesh.showFill }));
+    const without = await pixels();
+    check(off.drawn === 0 && !off.shown, `fill toggle off: ${off.drawn} fill blocks drawn`);
+    check(without < withFill, `fill hidden: ${without} mesh pixels, ${withFill} with fill`);
+    if (args['fill-screenshot']) writeFileSync(args['fill-screenshot'], Buffer.from(await page.screenshot({ type: 'png' })));
+    await page.click('#fill');
+  }
+
   // 4. kill and restart: reconnect and resync
   const before = await page.evaluate(() => ({ connects: window.fccmesh.counters.connects, snapshots: window.fccmesh.counters.snapshots }));
   daemon.kill('SIGKILL');
