@@ -37,6 +37,8 @@
 #include <sys/un.h>
 #include <time.h>
 #include <unistd.h>
+#include "mesh/mesh_surface.h"
+#include "mesh/mesh_topology.h"
 #include "grid/grid.h"
 #include "base/clock.h"
 #include "harness.h"
@@ -367,7 +369,7 @@ static void connect_quiet(tclient *c, const char *addr, uint32_t codings)
 
 /* queue: --queue-frames for both daemons (NULL: the default of start_daemon, 4096); with 1 a
  * source paced by no clock (sim fps=0, replay rate=0) must still lose no frame. */
-static void record_then_replay(const char *source, const char *rate, const char *queue)
+static void record_then_replay(const char *source, const char *rate, const char *queue, int expect_fill)
 {
     char dir[256], rec[300], replay[400];
     assert_int_equal(harness_tmpdir(dir, sizeof dir), 0);
@@ -381,9 +383,12 @@ static void record_then_replay(const char *source, const char *rate, const char 
     int64_t in1 = tclient_stat(&c1, "frames_in");
     assert_true(in1 > 0);
     assert_int_equal(tclient_stat(&c1, "frames_dropped"), 0);
-    mesh m1 = {0};
+    mesh m1 = {0}, k1m = {0};
     assert_int_equal(tclient_mesh(&c1, &m1), 0);
     assert_true(m1.nt > 100);
+    uint8_t *k1 = NULL, *k2 = NULL;
+    assert_int_equal(mesh_store_union_kinds(c1.store, &k1m, &k1), 0); /* each triangle's kind, by record */
+    assert_true(mesh_equal(&k1m, &m1));
     lattice_xf xf1 = c1.welcome.xf;
     tclient_close(&c1);
     assert_int_equal(daemon_stop(&d1, SIGTERM, 10000), 0);   /* closes the recording */
@@ -403,6 +408,23 @@ static void record_then_replay(const char *source, const char *rate, const char 
     assert_int_equal(m2.nt, m1.nt);
     assert_int_equal(m2.nv, m1.nv);
     assert_true(mesh_equal(&m1, &m2));
+    mesh k2m = {0};
+    assert_int_equal(mesh_store_union_kinds(c2.store, &k2m, &k2), 0); /* the kinds survive record/replay */
+    assert_memory_equal(k1, k2, m1.nt);
+    /* what a client that knows nothing of fill records welds: still the closed 2-manifold */
+    mesh_topology tp;
+    assert_int_equal(mesh_topology_compute(&m2, &tp), 0);
+    assert_true(tp.manifold && tp.boundary_edges == 0);
+    if (expect_fill) {
+        uint32_t nf = 0;
+        for (uint32_t i = 0; i < m1.nt; i++)
+            nf += !k1[i];
+        assert_true(nf > 0 && nf < m1.nt);
+    }
+    mesh_free(&k1m);
+    mesh_free(&k2m);
+    free(k1);
+    free(k2);
     assert_memory_equal(&xf1, &c2.welcome.xf, sizeof xf1);
     tclient_close(&c2);
     assert_int_equal(daemon_stop(&d2, SIGTERM, 10000), 0);
@@ -414,13 +436,21 @@ static void record_then_replay(const char *source, const char *rate, const char 
 static void test_record_replay_depth(void **state)
 {
     (void)state;
-    record_then_replay("sim:scene=torus,mode=depth,frames=24,fps=0,width=160,height=120,noise=0.002,orbit=24", "0", "1");
+    record_then_replay("sim:scene=torus,mode=depth,frames=24,fps=0,width=160,height=120,noise=0.002,orbit=24", "0", "1", 0);
+}
+
+/* misses as no evidence (dropout): measured and fill records, the same kinds after replay */
+static void test_record_replay_depth_fill(void **state)
+{
+    (void)state;
+    record_then_replay("sim:scene=torus,mode=depth,frames=16,fps=0,width=160,height=120,noise=0.002,orbit=16,"
+                       "dropout=0.001", "0", "1", 1);
 }
 
 static void test_record_replay_slices(void **state)
 {
     (void)state;
-    record_then_replay("sim:scene=torus,mode=slices,fps=0", "1", NULL);
+    record_then_replay("sim:scene=torus,mode=slices,fps=0", "1", NULL, 0);
 }
 
 /* ---- a slow reader with a tiny receive buffer ---- */
@@ -584,6 +614,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_subscribe_region),
         cmocka_unit_test(test_record_replay_depth),
+        cmocka_unit_test(test_record_replay_depth_fill),
         cmocka_unit_test(test_record_replay_slices),
         cmocka_unit_test(test_slow_reader_partial_frames),
     };
