@@ -31,7 +31,8 @@
 #define ALL_CODINGS ((1u << PROTO_CODING_RAW) | (1u << PROTO_CODING_MESHOPT) | (1u << PROTO_CODING_ZSTD))
 
 /* depth frames of the moving scene: blocks appear, change and are carved away (removals) */
-static const char *SRC_DEPTH = "sim:scene=moving,mode=depth,width=96,height=72,frames=48,fps=0";
+/* misses as no evidence: measured and fill records (docs/depth-fusion.md, "Measured and fill") */
+static const char *SRC_DEPTH_FILL = "sim:scene=moving,mode=depth,width=96,height=72,frames=48,fps=0,dropout=0.001";
 static const char *SRC_TORUS = "sim:scene=torus,mode=slices,fps=0";
 
 static void start_daemon(daemon_proc *d, const char *src, const char *const *extra)
@@ -125,7 +126,7 @@ static void test_broker_equals_socket(void **state)
     broker_proc_url(&b, "site/scan1", url, sizeof url);
     daemon_proc d;
     const char *extra[] = {"--publish", url, "--publish-id", "solo", NULL};
-    start_daemon(&d, SRC_DEPTH, extra);
+    start_daemon(&d, SRC_DEPTH_FILL, extra);
     fccmesh_client *early = broker_client(url);   /* here while the scan runs */
     mesh want = {0};
     size_t ever = 0;
@@ -143,6 +144,9 @@ static void test_broker_equals_socket(void **state)
     assert_true(wait_equal(late, &want, 30000));
     /* what the broker retains: exactly the live blocks (removals cleared their topics) */
     assert_int_equal(mesh_store_count(fccmesh_store(late)), mesh_store_ids(fccmesh_store(late)));
+    /* fill records are retained and read back as fill */
+    assert_true(fccmesh_fill_triangle_count(late) > 0);
+    assert_int_equal(fccmesh_fill_triangle_count(late), fccmesh_fill_triangle_count(early));
     fccmesh_close(early);
     fccmesh_close(late);
 
@@ -154,14 +158,23 @@ static void test_broker_equals_socket(void **state)
     assert_int_equal(run_cmd(a1, 30000, NULL, NULL), 0);
     const char *a2[] = {bin, "--connect", url, "--out", p2, "--exit-when-idle", "1", NULL};
     assert_int_equal(run_cmd(a2, 30000, NULL, NULL), 0);
-    size_t n1, n2;
-    char *x = read_file_all(p1, &n1), *y = read_file_all(p2, &n2);
-    assert_non_null(x);
-    assert_non_null(y);
-    assert_int_equal(n1, n2);
-    assert_memory_equal(x, y, n1);
-    free(x);
-    free(y);
+    for (int closed = 0; closed < 2; closed++) {
+        if (closed) { /* the closed surface, with each face's kind in the PLY */
+            const char *c1[] = {bin, "--connect", d.addr, "--out", p1, "--exit-when-idle", "1", "--surface", "closed", NULL};
+            assert_int_equal(run_cmd(c1, 30000, NULL, NULL), 0);
+            const char *c2[] = {bin, "--connect", url, "--out", p2, "--exit-when-idle", "1", "--surface", "closed", NULL};
+            assert_int_equal(run_cmd(c2, 30000, NULL, NULL), 0);
+        }
+        size_t n1, n2;
+        char *x = read_file_all(p1, &n1), *y = read_file_all(p2, &n2);
+        assert_non_null(x);
+        assert_non_null(y);
+        assert_int_equal(n1, n2);
+        assert_memory_equal(x, y, n1);
+        assert_true(!closed || strstr(x, "property uchar measured") != NULL);
+        free(x);
+        free(y);
+    }
     assert_int_equal(daemon_stop(&d, SIGTERM, 10000), 0);
     mesh_free(&want);
     broker_stop(&b, SIGTERM);
