@@ -503,14 +503,16 @@ int mesher_march(mesher *m, mesh_delta *out)
         memset(&j->fill, 0, sizeof j->fill);
         const mesh *heldf = mesh_store_find(m->store, block_id_fill(m->order[i]), NULL);
         mesh empty = {0};
+        /* both verdicts first: a publish may move the store's entries */
+        const int same = mesh_equal(held ? held : &empty, &fresh), samef = mesh_equal(heldf ? heldf : &empty, &fill);
         int e = 0;
-        if (!mesh_equal(held ? held : &empty, &fresh))
+        if (!same)
             e = publish(m, out, m->order[i], rev, &fresh, rank);
         else {
             mesh_free(&fresh);
             free(rank);
         }
-        if (!mesh_equal(heldf ? heldf : &empty, &fill)) {
+        if (!samef) {
             e |= publish(m, out, block_id_fill(m->order[i]), rev, &fill, NULL);
             fills = 1;
         } else

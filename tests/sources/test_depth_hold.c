@@ -185,7 +185,7 @@ static void hold_and_flush(const char *method, uint64_t seed)
     assert_int_equal(mesher_mark_all(exact), 0);
     assert_int_equal(mesher_mark_all(hold), 0);
     flip_list fl = {0};
-    int views = 8, passes = sanitized() ? 2 : 3;
+    int views = 16, passes = sanitized() ? 2 : 3; /* 16 views: blocks without fill, which may be held */
     size_t resent = 0, max_differ = 0;
     for (int k = 0; k < views * passes; k++) {
         flip_list_clear(&fl);
