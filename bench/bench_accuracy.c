@@ -150,6 +150,7 @@ static int run_case(const char *scene, double noise_mm, double s, const char *pa
     integrate_opts io;
     integrate_default_opts(&io, s);
     io.no_return_free = src->no_return_free;
+    io.edge_filter = src->edge_filter;
     integrator *it = integrator_new(&io);
     double t0 = fcc_now_s();
     for (int i = 0; i < n; i++)
@@ -249,6 +250,7 @@ struct grid *bench_scan_grid(const char *scene, double spacing, const char *path
     integrate_opts io;
     integrate_default_opts(&io, spacing);
     io.no_return_free = src->no_return_free;
+    io.edge_filter = src->edge_filter;
     integrator *it = integrator_new(&io);
     int ok = g != NULL;
     for (int i = 0; ok && i < frames; i++) {

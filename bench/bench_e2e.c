@@ -86,6 +86,8 @@ static int record_sim(const char *rec, int frames, int w, int h, double *seconds
     hints.has_volume = src->has_volume;
     memcpy(hints.volume, src->volume, sizeof hints.volume);
     hints.no_return_free = src->no_return_free;
+    hints.has_edge_filter = 1;
+    hints.edge_filter = src->edge_filter;
     record_writer *wr = record_writer_open_hints(rec, 1, &hints, err, sizeof err);
     if (!wr) {
         fprintf(stderr, "bench e2e: %s\n", err);

@@ -112,6 +112,7 @@ static int run(const extractor *ex, const source *src, double s, bench_frame *fr
     integrate_opts io;
     integrate_default_opts(&io, s);
     io.no_return_free = src->no_return_free;
+    io.edge_filter = src->edge_filter;
     integrator *it = integrator_new(&io);
     mesher *m = mesher_new(g, ex, 1);
     if (!it || !m)

@@ -56,6 +56,7 @@ typedef struct capture_ctx {
     struct fccmeshd *d;
     int index;
     source *src;
+    double edge_filter;           /* the source's depth edge filter (set before the worker starts) */
     pthread_t thread;
     int started;
     /* per-source counters for STATS / logs (capture thread writes, anyone reads) */
@@ -70,7 +71,7 @@ typedef struct fccmeshd {
     mesher *mesher;               /* worker-owned */
     integrator *integ;            /* worker-owned */
     struct task_pool *pool;       /* --threads: the worker's helpers */
-    record_hints hints;           /* the working volume and no-return rule in use (for --record) */
+    record_hints hints;           /* the working volume, no-return rule and edge filter in use (for --record) */
     uint64_t epoch;
     uint64_t start_seq;           /* seq the published stream starts from (restart: 0) */
     frame_queue *frames;

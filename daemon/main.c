@@ -219,6 +219,11 @@ static int setup_fusion(fccmeshd *d, int loaded)
     if (d->cfg.no_return_free >= 0)
         io.no_return_free = d->cfg.no_return_free;
     d->hints.no_return_free = io.no_return_free;
+    /* each frame is filtered as its source says (worker.c); --record records source 0's */
+    for (int i = 0; i < d->n_cap; i++)
+        d->cap[i].edge_filter = d->cap[i].src->edge_filter;
+    d->hints.has_edge_filter = d->n_cap > 0;
+    d->hints.edge_filter = d->n_cap ? d->cap[0].edge_filter : 0;
     d->integ = integrator_new(&io);
     if (!d->grid || loaded)
         return 0;

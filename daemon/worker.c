@@ -229,6 +229,8 @@ static void *worker_main(void *p)
         for (int k = 0; qf; k++) {
             batch++;
             integrate_stats ist = {0};
+            if (qf->source >= 0 && qf->source < d->n_cap)
+                integrator_set_edge_filter(d->integ, d->cap[qf->source].edge_filter);
             if (integrate_frame(d->integ, d->grid, &qf->f, &flips, &ist, err, sizeof err)) {
                 atomic_fetch_add(&d->c.frames_bad, 1);
                 dlog(LOG_WARN, "frame %llu of source %d refused: %s", (unsigned long long)qf->f.sequence, qf->source,

@@ -81,6 +81,11 @@ record_writer *record_writer_open_hints(const char *path, int level, const recor
         flags |= 2;
         le_putf64(h + 80, hints->no_return_free);
     }
+    if (hints && hints->has_edge_filter) { /* i32: -1 the sensor model, 0 off, else micrometres */
+        double e = hints->edge_filter;
+        flags |= 4;
+        le_put32(h + 88, (uint32_t)(int32_t)(e < 0 ? -1 : e > 0 && e <= 1000 ? llround(e * 1e6) : 0));
+    }
     le_put32(h + 16, flags);
     le_put32(h + 28, record_crc32(h, 28));
     le_put32(h + 92, record_crc32(h + 32, 60));
@@ -204,7 +209,7 @@ record_reader *record_reader_open_stream(FILE *f, const char *path, char *err, s
         why = "file shorter than its 96-byte header";
     else if (version == 2 && le_get32(h + 92) != record_crc32(h + 32, 60))
         why = "file header extension checksum mismatch";
-    else if (version == 2 && ((flags = le_get32(h + 16)) & ~3u))
+    else if (version == 2 && ((flags = le_get32(h + 16)) & ~7u))
         why = "unknown header flags";
     if (why) {
         snprintf(err, errlen, "%s: %s", path, why);
@@ -232,6 +237,11 @@ record_reader *record_reader_open_stream(FILE *f, const char *path, char *err, s
     if (flags & 2) {
         double d = le_getf64(h + 80);
         r->hints.no_return_free = isfinite(d) && d > 0 ? d : 0;
+    }
+    if (flags & 4) {
+        int32_t e = (int32_t)le_get32(h + 88);
+        r->hints.has_edge_filter = e >= -1; /* anything else is no hint */
+        r->hints.edge_filter = e < 0 ? -1.0 : (double)e / 1e6;
     }
     return r;
 }

@@ -22,6 +22,8 @@ typedef struct record_hints {
     int has_volume;
     double volume[6];       /* world metres x0, y0, z0, x1, y1, z1 */
     double no_return_free;  /* 0 = none */
+    int has_edge_filter;    /* the depth edge filter the source's frames were fused with: */
+    double edge_filter;     /* 0 off, -1 the sensor model, > 0 a jump in metres (whole micrometres) */
 } record_hints;
 #define RECORD_FRAME_HEADER 196
 #define RECORD_MAX_FRAME_BYTES ((uint64_t)1 << 30)

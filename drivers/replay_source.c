@@ -57,6 +57,8 @@ static int replay_open(source *s, const char *arg)
     s->has_volume = h.has_volume;
     memcpy(s->volume, h.volume, sizeof s->volume);
     s->no_return_free = h.no_return_free;
+    if (h.has_edge_filter) /* as the live run fused them; else the default, on (a sensor's frames) */
+        s->edge_filter = h.edge_filter;
     if (pacer_init(&st->pace, rate > 0 || delay > 0)) {
         snprintf(s->err, sizeof s->err, "cannot create the pacing fd");
         return -1;

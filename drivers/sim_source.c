@@ -46,6 +46,17 @@ typedef struct sim_state {
 #define SIM_KNOWN "scene, mode, fps, frames, seed, noise, dropout, width, height, radius, tube, path, orbit, " \
                   "orbit_radius, orbit_height, views, elevations, range, spacing, lattice, format, malformed"
 
+/* The depth edge filter's default for the simulator (docs/drivers.md "Depth edge filter"): off,
+ * because its frames have no flying pixels and its noise (noise=SIGMA, one sigma at every
+ * depth) is not a sensor's, and other tests compare its meshes bit for bit. The one place to
+ * switch it on for a realistic noise model (noise=kinect): return SOURCE_EDGE_SENSOR for it
+ * here. edge_filter= in the URI overrides it either way. */
+static double sim_edge_filter_default(const sim_state *st)
+{
+    (void)st;
+    return 0;
+}
+
 static int given(const source_args *a, const char *key)
 {
     for (int i = 0; i < a->n; i++)
@@ -170,6 +181,7 @@ static int sim_open(source *s, const char *arg)
         if (st->cam.dropout == 0) /* a miss is a miss: nothing along the ray within range */
             s->no_return_free = range;
     }
+    s->edge_filter = sim_edge_filter_default(st);
     sim_path_init(&st->path, &st->scene, pk, st->orbit_radius, st->orbit_height, st->orbit, views, elevations, n_elev);
     if (st->slices) {
         lattice_kind k;

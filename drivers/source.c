@@ -48,7 +48,33 @@ typedef struct source_impl {
     int have_t0;
     uint64_t t0;
     uint64_t nopose_logged;
+    int has_edge_filter;         /* edge_filter= given: overrides the backend's default */
+    double edge_filter;
 } source_impl;
+
+int source_edge_filter_parse(const char *v, double *out, char *err, size_t errlen)
+{
+    char *end;
+    double m = strtod(v, &end);
+    if (!strcmp(v, "off") || (*v && !*end && m == 0)) {
+        *out = 0;
+        return 0;
+    }
+    if (!strcmp(v, "on")) {
+        *out = SOURCE_EDGE_SENSOR;
+        return 0;
+    }
+    m = *v && !*end && isfinite(m) ? (double)llround(m * 1e6) / 1e6 : 0; /* recorded in micrometres */
+    if (!(m > 0 && m <= 0.5)) {
+        snprintf(err, errlen,
+                 "option edge_filter=%s: expected 0 or off, on (the sensor model's jump), or a jump in metres in "
+                 "(0, 0.5]",
+                 v);
+        return -1;
+    }
+    *out = m;
+    return 0;
+}
 
 /* "X:Y:Z" -> v (three finite numbers). */
 static int parse_vec3(const char *key, const char *v, double out[3], char *err, size_t errlen)
@@ -136,6 +162,10 @@ static int common_keys(source_impl *si, const char *scheme, const char *arg, cha
         }
         si->poses = POSES_FILE;
     }
+    const char *ef = source_args_str(a, "edge_filter", NULL);
+    if (ef && source_edge_filter_parse(ef, &si->edge_filter, err, errlen))
+        goto out;
+    si->has_edge_filter = ef != NULL;
     const char *tt = source_args_str(a, "turntable", NULL);
     double dps = 0;
     if (source_args_double(a, "turntable", 0, -1e6, 1e6, &dps, e, sizeof e)) {
@@ -287,6 +317,7 @@ source *source_open_hint(const char *uri, int lattice_hint, char *err, size_t er
     si->pub.lattice_hint = lattice_hint;
     si->pub.slice_lattice = -1;
     si->pub.pose_wait_ms = 100;
+    si->pub.edge_filter = SOURCE_EDGE_SENSOR; /* real sensors and tum:; sim and replay: their open */
     char *rest = malloc(4096);
     char why[512];
     if (!rest) {
@@ -313,6 +344,8 @@ source *source_open_hint(const char *uri, int lattice_hint, char *err, size_t er
         return NULL;
     }
     free(rest);
+    if (si->has_edge_filter)
+        si->pub.edge_filter = si->edge_filter;
     if (si->poses == POSES_OWN && si->pub.default_poses[0]) {
         if (pose_tum_load(si->pub.default_poses, &si->track, why, sizeof why)) {
             snprintf(err, errlen, "%s: %s", ops->scheme, why);
@@ -468,7 +501,7 @@ int source_not_built_list(FILE *out, const char *lib)
 void source_list_all(FILE *out)
 {
     fprintf(out, "every source: name=NAME, mount tx=,ty=,tz=,qx=,qy=,qz=,qw=, poses=FILE (TUM) | poses=stream, "
-                 "pose_gap=S, turntable=DEG_PER_S,axis=X:Y:Z,axis_point=X:Y:Z\n");
+                 "pose_gap=S, turntable=DEG_PER_S,axis=X:Y:Z,axis_point=X:Y:Z, edge_filter=0|on|METRES\n");
     for (size_t i = 0; i < N_BACKENDS; i++) {
         fprintf(out, "%s: %s\n", BACKENDS[i]->scheme, BACKENDS[i]->summary);
         if (BACKENDS[i]->list)

@@ -52,6 +52,11 @@ struct source {
     int has_volume;         /* the backend suggests a working volume (sim: its scene's box) */
     double volume[6];       /* world metres: x0, y0, z0, x1, y1, z1 */
     double no_return_free;  /* > 0: a depth pixel with no return means nothing within this range */
+    double edge_filter;     /* depth edge filter for this source's frames (integrate_opts.edge_filter):
+                             * 0 off, SOURCE_EDGE_SENSOR the sensor model, > 0 a jump in metres.
+                             * SOURCE_EDGE_SENSOR before open (real sensors, tum:); a backend's open
+                             * may change it (sim: SIM_EDGE_FILTER_DEFAULT; replay: as recorded);
+                             * edge_filter= in the URI overrides both */
     int lattice_hint;       /* set before open: the lattice the consumer marches on (lattice_kind),
                              * -1 none; sim slices follow it unless lattice= says otherwise */
     int slice_lattice;      /* set by open: the lattice_kind slice frames are on, -1 if the frames
@@ -75,7 +80,14 @@ struct source {
  *   turntable=DEG_PER_S,axis=X:Y:Z,axis_point=X:Y:Z
  *                                 the object turns, the camera stays: pose = T(-w*(t - t0)) * P * M,
  *                                 t0 the first frame's timestamp */
-#define SOURCE_COMMON_KEYS "name, tx, ty, tz, qx, qy, qz, qw, poses, pose_gap, turntable, axis, axis_point"
+#define SOURCE_COMMON_KEYS                                                                                 \
+    "name, tx, ty, tz, qx, qy, qz, qw, poses, pose_gap, turntable, axis, axis_point, edge_filter"
+/*   edge_filter=0|off | on | METRES   the depth edge filter (docs/drivers.md "Depth edge filter"):
+ *                                 off, the sensor model's jump, or a fixed jump in (0, 0.5] m
+ *                                 (rounded to the micrometre) */
+#define SOURCE_EDGE_SENSOR (-1.0) /* == DEPTH_EDGE_SENSOR (grid/depth_edges.h) */
+/* Parse an edge_filter= value: 0 with *out set, or -1 with a message naming the key. */
+int source_edge_filter_parse(const char *v, double *out, char *err, size_t errlen);
 /* poses=stream: add a live pose. 0 accepted, 1 dropped (timestamp not after the last one;
  * counted), -1 the source does not take a pose stream. Thread-safe against source_next. */
 int source_push_pose(source *s, const pose_sample *p);

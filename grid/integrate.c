@@ -1,6 +1,7 @@
 #include "grid/integrate.h"
 #include "grid/task_pool.h"
 #include "grid/integrate_int.h"
+#include <float.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -11,10 +12,12 @@ struct integrator {
     grid_block **list; /* this frame's blocks */
     uint8_t *mode;     /* per listed block: 1 project every point, 2 all free space */
     size_t n, lcap;
-    float *depth;      /* this frame's depth in metres, 0 = none */
+    float *depth;      /* this frame's depth in metres, 0 = none, -L: free up to z-depth L only */
     size_t depth_cap;
+    float *edge;       /* edge filter: per pixel 0, or a flying pixel's near depth; 6 W scratch */
+    size_t edge_cap;
     float *tmin, *tmax; /* per TILE x TILE pixels: min / max valid depth (+inf / -inf if none) */
-    uint8_t *tflag;     /* per tile: TILE_NOEVIDENCE | TILE_FREE pixels present */
+    uint8_t *tflag;     /* per tile: TILE_NOEVIDENCE | TILE_FREE | TILE_EDGE pixels present */
     size_t tile_cap;
     uint64_t rcp[512]; /* ceil(2^32 / d): exact x / d for x < 2^16, d < 512 */
     task_pool *pool;   /* not owned; NULL: one thread */
@@ -26,6 +29,7 @@ struct integrator {
 #define TILE 8
 #define TILE_NOEVIDENCE 1 /* a pixel with no return that is no evidence */
 #define TILE_FREE 2       /* a pixel with no return that sees free space */
+#define TILE_EDGE 4       /* a flying pixel: free space up to a depth, no evidence behind it */
 #define SETTLE_WEIGHT 8   /* free space seen this often, wholly in front of surfaces, is left alone */
 
 void integrate_default_opts(integrate_opts *o, double spacing)
@@ -61,6 +65,7 @@ void integrator_free(integrator *it)
     free(it->list);
     free(it->mode);
     free(it->depth);
+    free(it->edge);
     free(it->tmin);
     free(it->tmax);
     free(it->tflag);
@@ -71,6 +76,8 @@ void integrator_free(integrator *it)
 void integrator_set_pool(integrator *it, task_pool *pool) { it->pool = task_pool_threads(pool) <= 64 ? pool : NULL; }
 
 const integrate_opts *integrator_opts(const integrator *it) { return &it->o; }
+
+void integrator_set_edge_filter(integrator *it, double edge_filter) { it->o.edge_filter = edge_filter; }
 
 static int list_add(integrator *it, grid_block *b)
 {
@@ -185,7 +192,7 @@ static int to_metres(integrator *it, const frame *f, const depth_view *v)
     return 0;
 }
 
-/* No-return pixels that may count as free space (no_return_free > 0) become -1; those within
+/* No-return pixels that may count as free space (no_return_free > 0) become -no_return_free; those within
  * k pixels of a valid one stay 0 (no evidence): a ray that just misses an object passes
  * within the truncation of its surface, and calling it free would pull the surface inwards.
  * k = the truncation seen at the nearest valid depth. Separable max filter of the valid mask. */
@@ -227,15 +234,16 @@ static int mark_free(integrator *it, const depth_view *v)
                 cnt -= near[(size_t)(y - k - 1) * (size_t)W + (size_t)x];
             float *d = &it->depth[(size_t)y * (size_t)W + (size_t)x];
             if (*d == 0 && !cnt)
-                *d = -1;
+                *d = -fmaxf((float)it->o.no_return_free, FLT_MIN);
         }
     }
     free(near);
     return 0;
 }
 
-/* Per-tile depth range of the valid pixels; *valid counts them. */
-static int make_tiles(integrator *it, const depth_view *v, uint64_t *valid)
+/* Per-tile depth range of the valid pixels; *valid counts them. A flying pixel (edge: not NULL)
+ * counts as a surface at its free depth plus the truncation. */
+static int make_tiles(integrator *it, const depth_view *v, const float *edge, uint64_t *valid)
 {
     uint64_t n_valid = 0;
     int tw = (v->W + TILE - 1) / TILE, th = (v->H + TILE - 1) / TILE;
@@ -269,7 +277,10 @@ static int make_tiles(integrator *it, const depth_view *v, uint64_t *valid)
                 fl[x / TILE] |= TILE_NOEVIDENCE;
                 continue;
             }
-            if (d < 0) {
+            if (d < 0 && edge && edge[(size_t)y * (size_t)v->W + (size_t)x] > 0) {
+                fl[x / TILE] |= TILE_EDGE;
+                d = -d + (float)it->o.truncation;
+            } else if (d < 0) {
                 fl[x / TILE] |= TILE_FREE;
                 d = 1e30f; /* free as far as no_return_free: behind nothing, in front of everything */
             } else {
@@ -340,7 +351,7 @@ static int box_mode(const integrator *it, const depth_view *v, const int lo[3], 
     if (dmax == -INFINITY) /* no valid pixel there */
         return 0;
     if (zlo > dmax + trunc + 1e-4 * (1 + dmax)) /* every point that projects into the view is occluded */
-        return !inside || (flags & (TILE_NOEVIDENCE | TILE_FREE)) ? 1 : settled_occluded ? 0 : 3;
+        return !inside || (flags & (TILE_NOEVIDENCE | TILE_FREE | TILE_EDGE)) ? 1 : settled_occluded ? 0 : 3;
     int in_front = zhi + trunc < dmin - 1e-4 * (1 + dmin);
     if (settled && in_front) /* free space, settled */
         return 0;
@@ -385,7 +396,7 @@ static void update_block(const integrator *it, const grid_t *g, const depth_view
     uint64_t points = 0;
     const float ffx = (float)fx, ffy = (float)fy, fcx = (float)cx, fcy = (float)cy, fzmin = (float)v->zmin;
     const float ftr = (float)o->truncation, qscale = (float)GRID_V_MAX / (float)o->truncation;
-    const float fW = (float)W, fH = (float)H, fnrf = (float)o->no_return_free;
+    const float fW = (float)W, fH = (float)H;
     const float fdx0 = (float)dx[0], fdx1 = (float)dx[1], fdx2 = (float)dx[2];
     int clo[3] = {GRID_B, GRID_B, GRID_B}, chi[3] = {-1, -1, -1};
     const int settle = wcap < SETTLE_WEIGHT ? wcap : SETTLE_WEIGHT;
@@ -448,7 +459,7 @@ static void update_block(const integrator *it, const grid_t *g, const depth_view
                         sdf = -INFINITY;
                         if (u >= 0 && w >= 0 && u < fW && w < fH) {
                             float d = depth[(size_t)(int)w * (size_t)W + (size_t)(int)u];
-                            sdf = d > 0 ? d - c2 : (d < 0 && c2 <= fnrf ? ftr : -INFINITY); /* no return */
+                            sdf = d > 0 ? d - c2 : (d < 0 && c2 <= -d ? ftr : -INFINITY); /* free up to -d */
                             if (d > 0 && sdf < -ftr && !ow && !ov && unk) {
                                 MARK_HIDDEN();
                                 ov = 1;
@@ -616,7 +627,23 @@ int integ_depth(integrator *it, grid_t *g, const frame *f, flip_list *flips, int
     if (depth_prepare(it, g, f, &v, err, errlen))
         return -1;
     uint64_t valid = 0;
-    if ((it->o.no_return_free > 0 && mark_free(it, &v)) || make_tiles(it, &v, &valid))
+    const float *edge = NULL;
+    if (it->o.edge_filter != 0) { /* classified on the measured depths, applied after mark_free */
+        size_t n = (size_t)v.W * (size_t)v.H, need = n + 6 * (size_t)v.W;
+        if (need > it->edge_cap) {
+            float *e = realloc(it->edge, need * sizeof *e);
+            if (!e)
+                goto oom;
+            it->edge = e, it->edge_cap = need;
+        }
+        st->edge_pixels += depth_edges_mark(it->depth, v.W, v.H, it->o.edge_filter, it->edge, it->edge + n);
+        edge = it->edge;
+    }
+    if (it->o.no_return_free > 0 && mark_free(it, &v))
+        goto oom;
+    if (edge)
+        depth_edges_apply(it->depth, edge, (size_t)v.W * (size_t)v.H, (float)it->o.truncation, (float)v.zmin);
+    if (make_tiles(it, &v, edge, &valid))
         goto oom;
     st->pixels += valid;
     it->n = 0;

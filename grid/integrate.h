@@ -14,7 +14,9 @@
  *      q = -clamp(sdf / truncation, -1, 1) * GRID_V_MAX (positive inside) enters a running
  *      mean: v <- round((w v + q) / (w + 1)), w <- min(w + 1, max_weight). A pixel with no
  *      return is no evidence, unless no_return_free > 0: then points up to that z-depth on its
- *      ray are free (q = -GRID_V_MAX).
+ *      ray are free (q = -GRID_V_MAX). With edge_filter, a flying pixel (grid/depth_edges.h)
+ *      is no surface evidence: points on its ray up to its neighbourhood's nearest depth minus
+ *      the truncation are free, the rest unchanged.
  *   Points outside the volume are never written.
  * Slices (Y16/GREY, layer k, pose R,t with integer entries): pixel (u,v) is lattice point
  *   R (u, v, k) + t; object (pixel >= threshold) -> +slice_value, else -slice_value (set, not
@@ -29,6 +31,7 @@
 #define FCCMESH_GRID_INTEGRATE_H
 #include <stdint.h>
 #include "base/frame.h"
+#include "grid/depth_edges.h"
 #include "grid/grid.h"
 
 typedef struct integrate_opts {
@@ -39,6 +42,11 @@ typedef struct integrate_opts {
                                (0 = off: no return is no evidence). Only for sources whose zero
                                means "nothing there" (sim without dropout, a set-up with no
                                background); a dark or specular surface would be carved. */
+    double edge_filter;     /* depth edge filter (grid/depth_edges.h, docs/drivers.md): 0 off,
+                               DEPTH_EDGE_SENSOR (-1) the sensor model's jump, > 0 a jump in
+                               metres. A flying pixel is no surface evidence; the space in front
+                               of it up to its neighbourhood's nearest depth minus the truncation
+                               is free. Default 0; a source says what its frames need. */
     double auto_margin;     /* metres added around the first frame's points for an automatic volume */
     uint64_t auto_max_blocks; /* refuse an automatic volume larger than this */
     int slice_value;        /* slices: value magnitude written */
@@ -53,6 +61,7 @@ typedef struct integrate_stats {
     uint64_t flips;         /* occupancy flips */
     uint64_t blocks_skipped; /* volume blocks not updated: outside the view, occluded, settled */
     uint64_t blocks_free;    /* updated blocks wholly in free space (no projection per point) */
+    uint64_t edge_pixels;    /* depth pixels the edge filter found flying */
 } integrate_stats;
 
 typedef struct integrator integrator;
@@ -67,6 +76,9 @@ int integrate_auto_volume(integrator *it, grid_t *g, const frame *f, flip_list *
 integrator *integrator_new(const integrate_opts *o);
 void integrator_free(integrator *it);
 const integrate_opts *integrator_opts(const integrator *it);
+/* Set the edge filter (integrate_opts.edge_filter) for the frames that follow: a daemon fusing
+ * several sources sets each frame's source's. */
+void integrator_set_edge_filter(integrator *it, double edge_filter);
 /* Update a depth frame's blocks on the pool's threads (NULL: the caller's only); the grid and
  * the flips are identical whatever the pool. The pool must outlive its use here. */
 struct task_pool;

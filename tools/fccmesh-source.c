@@ -115,6 +115,8 @@ int main(int argc, char **argv)
     hints.has_volume = s->has_volume;
     memcpy(hints.volume, s->volume, sizeof hints.volume);
     hints.no_return_free = s->no_return_free;
+    hints.has_edge_filter = 1;
+    hints.edge_filter = s->edge_filter;
     record_writer *w = NULL;
     if (rec && !(w = record_writer_open_hints(rec, 0, &hints, err, sizeof err))) {
         fprintf(stderr, "%s: %s\n", prog, err);

@@ -1,0 +1,34 @@
+/* The depth edge filter: flying pixels at depth discontinuities (the rule is in docs/drivers.md,
+ * "Depth edge filter"). A depth pixel is *flying* when its depth lies between the near and the
+ * far end of its 3x3 neighbourhood, further than a jump J from both:
+ *     d - lo > J(d)  and  hi - d > J(d)
+ * where lo and hi are the smallest and largest depth of the valid pixels of the neighbourhood
+ * (the pixel itself included; pixels with no return and pixels outside the image are not part
+ * of it). J(z) = max(DEPTH_EDGE_K * sigma(z), DEPTH_EDGE_FLOOR) for the sensor model, with the
+ * Kinect-like sigma(z) = 0.0012 + 0.0019 (z - 0.4)^2 m, or a fixed J in metres. A pixel on the
+ * near side of a jump (a thin pole's) or on its far side (the background beside it) is within
+ * J of lo or of hi and is kept. A flying pixel carries no surface evidence; the integrator
+ * keeps the free space in front of it up to lo minus the truncation. */
+#ifndef FCCMESH_GRID_DEPTH_EDGES_H
+#define FCCMESH_GRID_DEPTH_EDGES_H
+#include <stddef.h>
+
+#define DEPTH_EDGE_SENSOR (-1.0) /* a setting: J(z) of the sensor model below */
+#define DEPTH_EDGE_K 4.0         /* the model's jump: this many sigma(z) ... */
+#define DEPTH_EDGE_FLOOR 0.01    /* ... and at least this many metres */
+#define DEPTH_EDGE_MAX_JUMP 0.5  /* a fixed jump is at most this many metres */
+
+/* The sensor model's depth noise at z-depth z (metres). */
+double depth_edge_sigma(double z);
+/* The jump J at depth z for a setting (DEPTH_EDGE_SENSOR, or > 0: that many metres). */
+double depth_edge_jump(double setting, double z);
+/* Classifies every pixel of a W x H depth image (metres, row-major, <= 0: no return) under
+ * setting (DEPTH_EDGE_SENSOR or a jump in metres; nothing is flying for 0). near[i] becomes
+ * 0 for a kept pixel and lo (> 0) for a flying one. rows: scratch of 6 W floats. Returns
+ * the number of flying pixels. */
+size_t depth_edges_mark(const float *depth, int W, int H, double setting, float *near, float *rows);
+/* The integrator's encoding of what a flying pixel still says: depth[i] = -(near[i] - trunc),
+ * "free up to that z-depth, no evidence behind", or 0 (no evidence) if that is not beyond zmin. */
+void depth_edges_apply(float *depth, const float *near, size_t n, float trunc, float zmin);
+
+#endif
