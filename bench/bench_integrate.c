@@ -7,7 +7,8 @@
  * (lattice points updated), frames,
  * blocks (visited per frame), blocks_total, flips (per frame), target_ms 33.
  * Options: --frames N (8) --width W (640) --height H (480) --spacing S (0.01) --noise M (0.005)
- *          --orbit N (frames per camera turn, 240: 30 fps video at 8 s per turn) */
+ *          --orbit N (frames per camera turn, 240: 30 fps video at 8 s per turn)
+ *          --edge-filter 0|on|METRES (0: the depth edge filter, as the source key edge_filter=) */
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -42,9 +43,10 @@ static int run_pass(const char *name, grid_t *g, const integrate_opts *o, bench_
     double t = fcc_now_s() - t0, ct = cpu_now_s() - c0;
     printf("{\"bench\":\"integrate\",\"pass\":\"%s\",\"width\":%d,\"height\":%d,\"spacing\":%g,\"frames\":%d,"
            "\"ms_per_frame\":%.3f,\"cpu_ms_per_frame\":%.3f,\"points_per_s\":%.4g,\"points_per_frame\":%.0f,\"blocks\":%.1f,"
-           "\"blocks_free\":%.1f,\"blocks_skipped\":%.1f,\"blocks_new\":%llu,\"blocks_total\":%zu,\"flips\":%.1f,\"pixels_per_frame\":%.0f,\"target_ms\":33}\n",
+           "\"blocks_free\":%.1f,\"blocks_skipped\":%.1f,\"blocks_new\":%llu,\"blocks_total\":%zu,\"flips\":%.1f,\"pixels_per_frame\":%.0f,\"edge_pixels_per_frame\":%.0f,\"target_ms\":33}\n",
            name, W, H, s, n, 1e3 * t / n, 1e3 * ct / n, (double)st.points / t, (double)st.points / n, (double)st.blocks / n,
-           (double)st.blocks_free / n, (double)st.blocks_skipped / n, (unsigned long long)st.blocks_new, grid_block_count(g), (double)st.flips / n, (double)st.pixels / n);
+           (double)st.blocks_free / n, (double)st.blocks_skipped / n, (unsigned long long)st.blocks_new, grid_block_count(g), (double)st.flips / n, (double)st.pixels / n,
+           (double)st.edge_pixels / n);
     fflush(stdout);
     flip_list_free(&fl);
     integrator_free(it);
@@ -54,7 +56,7 @@ static int run_pass(const char *name, grid_t *g, const integrate_opts *o, bench_
 int bench_integrate(int argc, char **argv)
 {
     int n = 8, W = 640, H = 480, orbit = 240;
-    double s = 0.01, noise = 0.005;
+    double s = 0.01, noise = 0.005, edge = 0;
     for (int i = 1; i < argc; i += 2) { /* every option takes a value */
         const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
         if (!v) {
@@ -73,6 +75,13 @@ int bench_integrate(int argc, char **argv)
             noise = atof(v);
         else if (!strcmp(a, "--orbit"))
             orbit = atoi(v);
+        else if (!strcmp(a, "--edge-filter")) {
+            char e[160];
+            if (source_edge_filter_parse(v, &edge, e, sizeof e)) {
+                fprintf(stderr, "integrate: %s\n", e);
+                return 2;
+            }
+        }
         else {
             fprintf(stderr, "integrate: unknown option %s\n", a);
             return 2;
@@ -109,6 +118,7 @@ int bench_integrate(int argc, char **argv)
     source_close(src);
     integrate_opts o;
     integrate_default_opts(&o, s);
+    o.edge_filter = edge;
     int rc = run_pass("first", g, &o, fr, n, W, H, s) || run_pass("steady", g, &o, fr, n, W, H, s);
     grid_free(g);
     bench_free_frames(fr, n);

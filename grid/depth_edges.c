@@ -1,6 +1,8 @@
 /* The depth edge filter (grid/depth_edges.h). */
 #include "grid/depth_edges.h"
+#include <float.h>
 #include <math.h>
+#include <stdlib.h>
 
 double depth_edge_sigma(double z) { return 0.0012 + 0.0019 * (z - 0.4) * (z - 0.4); }
 
@@ -11,8 +13,9 @@ double depth_edge_jump(double setting, double z)
     return fmax(DEPTH_EDGE_K * depth_edge_sigma(z), DEPTH_EDGE_FLOOR);
 }
 
-/* Row y's minimum and maximum over x-1..x+1 of its valid pixels (+inf / -inf where none);
- * a row outside the image has none. */
+/* Row y's minimum over x-1..x+1 of its valid pixels (+inf where none) and maximum (-inf where
+ * none; +inf where a pixel has no return: a hole is the far end); a row outside the image has
+ * none. */
 static void row_range(const float *depth, int W, int H, int y, float *mn, float *mx)
 {
     if (y < 0 || y >= H) {
@@ -27,17 +30,19 @@ static void row_range(const float *depth, int W, int H, int y, float *mn, float 
             if (d[k] > 0) {
                 lo = d[k] < lo ? d[k] : lo;
                 hi = d[k] > hi ? d[k] : hi;
+            } else {
+                hi = INFINITY;
             }
         mn[x] = lo, mx[x] = hi;
     }
 }
 
-size_t depth_edges_mark(const float *depth, int W, int H, double setting, float *near, float *rows)
+size_t depth_edges_mark(const float *depth, int W, int H, double setting, float *near, float *far, float *rows)
 {
     const size_t n = (size_t)W * (size_t)H;
     if (!(setting > 0) && setting != DEPTH_EDGE_SENSOR) {
         for (size_t i = 0; i < n; i++)
-            near[i] = 0;
+            near[i] = far[i] = 0;
         return 0;
     }
     /* three rows of horizontal ranges, rolling: slot r % 3 holds row r */
@@ -54,9 +59,9 @@ size_t depth_edges_mark(const float *depth, int W, int H, double setting, float 
         const int a = (y + 2) % 3, b = y % 3, c = (y + 1) % 3; /* rows y-1, y, y+1 */
         row_range(depth, W, H, y + 1, mn[c], mx[c]);
         const float *d = depth + (size_t)y * (size_t)W;
-        float *out = near + (size_t)y * (size_t)W;
+        float *out = near + (size_t)y * (size_t)W, *outf = far + (size_t)y * (size_t)W;
         for (int x = 0; x < W; x++) {
-            out[x] = 0;
+            out[x] = outf[x] = 0;
             const float z = d[x];
             if (!(z > 0))
                 continue;
@@ -74,6 +79,7 @@ size_t depth_edges_mark(const float *depth, int W, int H, double setting, float 
             }
             if (z - lo > j && hi - z > j) {
                 out[x] = lo;
+                outf[x] = hi;
                 flying++;
             }
         }
@@ -81,11 +87,24 @@ size_t depth_edges_mark(const float *depth, int W, int H, double setting, float 
     return flying;
 }
 
-void depth_edges_apply(float *depth, const float *near, size_t n, float trunc, float zmin)
+void depth_edges_apply(float *depth, const float *near, size_t n, float trunc)
 {
     for (size_t i = 0; i < n; i++)
         if (near[i] > 0) {
             float free_to = near[i] - trunc;
-            depth[i] = free_to > zmin ? -free_to : 0.0f;
+            depth[i] = -(free_to > FLT_MIN ? free_to : FLT_MIN);
         }
+}
+
+float *depth_edges_buffer(float **buf, size_t *cap, int W, int H)
+{
+    size_t need = 2 * (size_t)W * (size_t)H + 6 * (size_t)W;
+    if (need > *cap) {
+        float *b = realloc(*buf, need * sizeof *b);
+        if (!b)
+            return NULL;
+        *buf = b;
+        *cap = need;
+    }
+    return *buf;
 }

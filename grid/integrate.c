@@ -12,9 +12,10 @@ struct integrator {
     grid_block **list; /* this frame's blocks */
     uint8_t *mode;     /* per listed block: 1 project every point, 2 all free space */
     size_t n, lcap;
-    float *depth;      /* this frame's depth in metres, 0 = none, -L: free up to z-depth L only */
+    float *depth;      /* this frame's depth in metres, 0 = none, -L: free up to z-depth L (a flying
+                        * pixel, edge[i] > 0: and hidden behind its far depth edge[i]) */
     size_t depth_cap;
-    float *edge;       /* edge filter: per pixel 0, or a flying pixel's near depth; 6 W scratch */
+    float *edge;       /* edge filter: per pixel 0 or a flying pixel's far depth; near depths; 6 W scratch */
     size_t edge_cap;
     float *tmin, *tmax; /* per TILE x TILE pixels: min / max valid depth (+inf / -inf if none) */
     uint8_t *tflag;     /* per tile: TILE_NOEVIDENCE | TILE_FREE | TILE_EDGE pixels present */
@@ -242,7 +243,7 @@ static int mark_free(integrator *it, const depth_view *v)
 }
 
 /* Per-tile depth range of the valid pixels; *valid counts them. A flying pixel (edge: not NULL)
- * counts as a surface at its free depth plus the truncation. */
+ * spans its near depth (its free depth plus the truncation) to its far depth edge[i]. */
 static int make_tiles(integrator *it, const depth_view *v, const float *edge, uint64_t *valid)
 {
     uint64_t n_valid = 0;
@@ -277,9 +278,12 @@ static int make_tiles(integrator *it, const depth_view *v, const float *edge, ui
                 fl[x / TILE] |= TILE_NOEVIDENCE;
                 continue;
             }
-            if (d < 0 && edge && edge[(size_t)y * (size_t)v->W + (size_t)x] > 0) {
+            const float far = d < 0 && edge ? edge[(size_t)y * (size_t)v->W + (size_t)x] : 0;
+            if (far > 0) {
                 fl[x / TILE] |= TILE_EDGE;
-                d = -d + (float)it->o.truncation;
+                mn[x / TILE] = fminf(mn[x / TILE], -d + (float)it->o.truncation);
+                mx[x / TILE] = fmaxf(mx[x / TILE], far);
+                continue;
             } else if (d < 0) {
                 fl[x / TILE] |= TILE_FREE;
                 d = 1e30f; /* free as far as no_return_free: behind nothing, in front of everything */
@@ -391,7 +395,7 @@ static void update_block(const integrator *it, const grid_t *g, const depth_view
     const int W = v->W, H = v->H;
     const int wcap = o->max_weight < 1 ? 1 : o->max_weight > 254 ? 254 : o->max_weight;
     const uint8_t mw = grid_min_weight(g), unk = b->in_volume;
-    const float *depth = it->depth;
+    const float *depth = it->depth, *edge = it->o.edge_filter != 0 ? it->edge : NULL;
     const int x0 = b->b[0] * GRID_B, y0 = b->b[1] * GRID_B, z0 = b->b[2] * GRID_B;
     uint64_t points = 0;
     const float ffx = (float)fx, ffy = (float)fy, fcx = (float)cx, fcy = (float)cy, fzmin = (float)v->zmin;
@@ -458,9 +462,12 @@ static void update_block(const integrator *it, const grid_t *g, const depth_view
                         float u = ffx * c0 * inv + fcx, w = ffy * c1 * inv + fcy;
                         sdf = -INFINITY;
                         if (u >= 0 && w >= 0 && u < fW && w < fH) {
-                            float d = depth[(size_t)(int)w * (size_t)W + (size_t)(int)u];
+                            size_t pix = (size_t)(int)w * (size_t)W + (size_t)(int)u;
+                            float d = depth[pix];
                             sdf = d > 0 ? d - c2 : (d < 0 && c2 <= -d ? ftr : -INFINITY); /* free up to -d */
-                            if (d > 0 && sdf < -ftr && !ow && !ov && unk) {
+                            /* hidden: behind a valid pixel's surface, or a flying one's far depth */
+                            if (((d > 0 && sdf < -ftr) || (d < 0 && edge && edge[pix] > 0 && c2 > edge[pix])) &&
+                                !ow && !ov && unk) {
                                 MARK_HIDDEN();
                                 ov = 1;
                             }
@@ -627,22 +634,17 @@ int integ_depth(integrator *it, grid_t *g, const frame *f, flip_list *flips, int
     if (depth_prepare(it, g, f, &v, err, errlen))
         return -1;
     uint64_t valid = 0;
-    const float *edge = NULL;
-    if (it->o.edge_filter != 0) { /* classified on the measured depths, applied after mark_free */
-        size_t n = (size_t)v.W * (size_t)v.H, need = n + 6 * (size_t)v.W;
-        if (need > it->edge_cap) {
-            float *e = realloc(it->edge, need * sizeof *e);
-            if (!e)
-                goto oom;
-            it->edge = e, it->edge_cap = need;
-        }
-        st->edge_pixels += depth_edges_mark(it->depth, v.W, v.H, it->o.edge_filter, it->edge, it->edge + n);
-        edge = it->edge;
-    }
+    /* the edge filter: classified on the measured depths, applied after mark_free */
+    const size_t npx = (size_t)v.W * (size_t)v.H;
+    float *edge = it->o.edge_filter != 0 ? depth_edges_buffer(&it->edge, &it->edge_cap, v.W, v.H) : NULL;
+    if (it->o.edge_filter != 0 && !edge)
+        goto oom;
+    if (edge)
+        st->edge_pixels += depth_edges_mark(it->depth, v.W, v.H, it->o.edge_filter, edge + npx, edge, edge + 2 * npx);
     if (it->o.no_return_free > 0 && mark_free(it, &v))
         goto oom;
     if (edge)
-        depth_edges_apply(it->depth, edge, (size_t)v.W * (size_t)v.H, (float)it->o.truncation, (float)v.zmin);
+        depth_edges_apply(it->depth, edge + npx, npx, (float)it->o.truncation);
     if (make_tiles(it, &v, edge, &valid))
         goto oom;
     st->pixels += valid;

@@ -16,7 +16,7 @@
  *      return is no evidence, unless no_return_free > 0: then points up to that z-depth on its
  *      ray are free (q = -GRID_V_MAX). With edge_filter, a flying pixel (grid/depth_edges.h)
  *      is no surface evidence: points on its ray up to its neighbourhood's nearest depth minus
- *      the truncation are free, the rest unchanged.
+ *      the truncation are free, those behind its farthest depth occluded, the rest unchanged.
  *   Points outside the volume are never written.
  * Slices (Y16/GREY, layer k, pose R,t with integer entries): pixel (u,v) is lattice point
  *   R (u, v, k) + t; object (pixel >= threshold) -> +slice_value, else -slice_value (set, not
@@ -46,7 +46,8 @@ typedef struct integrate_opts {
                                DEPTH_EDGE_SENSOR (-1) the sensor model's jump, > 0 a jump in
                                metres. A flying pixel is no surface evidence; the space in front
                                of it up to its neighbourhood's nearest depth minus the truncation
-                               is free. Default 0; a source says what its frames need. */
+                               is free, behind the farthest depth occluded. Default
+                               0; a source says what its frames need. */
     double auto_margin;     /* metres added around the first frame's points for an automatic volume */
     uint64_t auto_max_blocks; /* refuse an automatic volume larger than this */
     int slice_value;        /* slices: value magnitude written */
