@@ -347,16 +347,16 @@ static void box_moving(void **state)
 
 /* ---- a 1 cm pole at 1 m ---- */
 
-static void pole_kept(void **state)
+/* A 1 cm pole at pole_z (its pixels: 1 cm x 525 / pole_z wide) 30 cm in front of a wall. */
+static void pole_case(double pole_z)
 {
-    (void)state;
     const double s = 0.004;
     scene sc;
     memset(&sc, 0, sizeof sc);
-    sc.wall_z = 1.3;
+    sc.wall_z = pole_z + 0.3;
     sc.has_pole = 1;
-    sc.pole_x = 0, sc.pole_z = 1.0, sc.pole_r = 0.005, sc.pole_y0 = -0.3, sc.pole_y1 = 0.3;
-    grid_t *g = make_grid(s, 1.36);
+    sc.pole_x = 0, sc.pole_z = pole_z, sc.pole_r = 0.005, sc.pole_y0 = -0.3, sc.pole_y1 = 0.3;
+    grid_t *g = make_grid(s, sc.wall_z + 0.06);
     integrator *it = make_integrator(s, DEPTH_EDGE_SENSOR);
     float *px = malloc((size_t)W * H * sizeof *px);
     assert_non_null(px);
@@ -393,13 +393,21 @@ static void pole_kept(void **state)
     int bins_occ = 0, bins_vert = 0;
     for (int b = 0; b < BINS; b++)
         bins_occ += occ[b] > 0, bins_vert += vert[b] > 0;
-    print_message("pole: %llu pixels filtered; %d of %d cm with occupied points at the axis, %d with mesh vertices\n",
-                  (unsigned long long)st.edge_pixels, bins_occ, BINS, bins_vert);
+    print_message("pole at %.1f m: %llu pixels filtered; %d of %d cm with occupied points at the axis, %d with mesh "
+                  "vertices\n",
+                  pole_z, (unsigned long long)st.edge_pixels, bins_occ, BINS, bins_vert);
     assert_int_equal(bins_occ, BINS);
     assert_int_equal(bins_vert, BINS);
     free(px);
     integrator_free(it);
     grid_free(g);
+}
+
+static void pole_kept(void **state)
+{
+    (void)state;
+    pole_case(1.0); /* 5 pixels wide */
+    pole_case(2.5); /* 2 pixels: every pixel of it has the jump in its 3 x 3 neighbourhood */
 }
 
 /* ---- what a flying pixel still says ---- */
