@@ -590,7 +590,7 @@ static void test_tum_dataset(void **st)
     const int N = 6;
     source *sim = source_open(SIM ",frames=6", err, sizeof err);
     assert_non_null(sim);
-    record_hints hints = {sim->has_volume, {0}, sim->no_return_free};
+    record_hints hints = {sim->has_volume, {0}, sim->no_return_free, 1, sim->edge_filter};
     memcpy(hints.volume, sim->volume, sizeof hints.volume);
     record_writer *w = record_writer_open_hints(ref, 0, &hints, err, sizeof err);
     assert_non_null(w);
