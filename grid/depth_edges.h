@@ -4,13 +4,14 @@
  *     d - lo > J(d)  and  hi - d > J(d)
  * where lo and hi are the smallest and largest depth of the neighbourhood (the pixel itself
  * included; a pixel with no return counts as infinitely far: it makes hi infinite and never
- * lo; pixels outside the image are not part of it). J(z) = max(DEPTH_EDGE_K * sigma(z), DEPTH_EDGE_FLOOR) for the sensor model, with the
- * Kinect-like sigma(z) = 0.0012 + 0.0019 (z - 0.4)^2 m, or a fixed J in metres. A pixel on the
- * near side of a jump (a thin pole's) or on its far side (the background beside it) is within
- * J of lo or of hi and is kept. A flying pixel carries no surface evidence (no near-surface
- * update); the integrator keeps the free space in front of it up to lo minus the truncation,
- * and the points behind hi are occluded, as behind a surface (never-seen ones are marked hidden:
- * behind everything the pixel saw); in between, no evidence. */
+ * lo; pixels outside the image are not part of it). J(z) = max(DEPTH_EDGE_K sigma(z),
+ * DEPTH_EDGE_FLOOR) for the sensor model, with the Kinect-like sigma(z) = 0.0012 + 0.0019
+ * (z - 0.4)^2 m, or a fixed J in metres. A pixel on the near side of a jump (a thin pole's) or
+ * on its far side (the background beside it) is within J of lo or of hi and is kept. A flying
+ * pixel carries no surface evidence (no near-surface update); the integrator keeps the free
+ * space in front of it up to lo minus the truncation, and the points behind hi are occluded,
+ * as behind a surface (never-seen ones are marked hidden: behind everything the pixel saw);
+ * in between, no evidence. */
 #ifndef FCCMESH_GRID_DEPTH_EDGES_H
 #define FCCMESH_GRID_DEPTH_EDGES_H
 #include <stddef.h>

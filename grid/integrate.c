@@ -30,7 +30,7 @@ struct integrator {
 #define TILE 8
 #define TILE_NOEVIDENCE 1 /* a pixel with no return that is no evidence */
 #define TILE_FREE 2       /* a pixel with no return that sees free space */
-#define TILE_EDGE 4       /* a flying pixel: free space up to a depth, no evidence behind it */
+#define TILE_EDGE 4       /* a flying pixel: free up to a depth, then no evidence, hidden behind its far one */
 #define SETTLE_WEIGHT 8   /* free space seen this often, wholly in front of surfaces, is left alone */
 
 void integrate_default_opts(integrate_opts *o, double spacing)
