@@ -28,9 +28,9 @@ double depth_edge_jump(double setting, double z);
 /* Classifies every pixel of a W x H depth image (metres, row-major, <= 0: no return) under
  * setting (DEPTH_EDGE_SENSOR or a jump in metres; nothing is flying for 0). near[i] and far[i]
  * become 0 for a kept pixel, lo and hi (> 0; hi may be +inf) for a flying one. rows: scratch
- * of 6 W floats. Returns the number of flying pixels. */
+ * of 7 W floats. Returns the number of flying pixels. */
 size_t depth_edges_mark(const float *depth, int W, int H, double setting, float *near, float *far, float *rows);
-/* A buffer (*buf of *cap floats, grown as needed) of 2 W H + 6 W floats: far, near, rows. NULL
+/* A buffer (*buf of *cap floats, grown as needed) of 2 W H + 7 W floats: far, near, rows. NULL
  * when out of memory. */
 float *depth_edges_buffer(float **buf, size_t *cap, int W, int H);
 /* The integrator's encoding of a flying pixel's free space: depth[i] = -(near[i] - trunc) (at

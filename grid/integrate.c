@@ -15,7 +15,7 @@ struct integrator {
     float *depth;      /* this frame's depth in metres, 0 = none, -L: free up to z-depth L (a flying
                         * pixel, edge[i] > 0: and hidden behind its far depth edge[i]) */
     size_t depth_cap;
-    float *edge;       /* edge filter: per pixel 0 or a flying pixel's far depth; near depths; 6 W scratch */
+    float *edge;       /* edge filter: per pixel 0 or a flying pixel's far depth; near depths; 7 W scratch */
     size_t edge_cap;
     float *tmin, *tmax; /* per TILE x TILE pixels: min / max valid depth (+inf / -inf if none) */
     uint8_t *tflag;     /* per tile: TILE_NOEVIDENCE | TILE_FREE | TILE_EDGE pixels present */
@@ -354,8 +354,8 @@ static int box_mode(const integrator *it, const depth_view *v, const int lo[3], 
         }
     if (dmax == -INFINITY) /* no valid pixel there */
         return 0;
-    if (zlo > dmax + trunc + 1e-4 * (1 + dmax)) /* every point that projects into the view is occluded */
-        return !inside || (flags & (TILE_NOEVIDENCE | TILE_FREE | TILE_EDGE)) ? 1 : settled_occluded ? 0 : 3;
+    if (zlo > dmax + trunc + 1e-4 * (1 + dmax)) /* every point in view is occluded (dmax: flying pixels' far) */
+        return !inside || (flags & (TILE_NOEVIDENCE | TILE_FREE)) ? 1 : settled_occluded ? 0 : 3;
     int in_front = zhi + trunc < dmin - 1e-4 * (1 + dmin);
     if (settled && in_front) /* free space, settled */
         return 0;

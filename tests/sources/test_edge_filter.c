@@ -483,7 +483,7 @@ static void classification(void **state)
 {
     (void)state;
     float *px = malloc((size_t)W * H * sizeof *px), *near = malloc((size_t)W * H * sizeof *near),
-          *far = malloc((size_t)W * H * sizeof *far), *rows = malloc(6 * W * sizeof *rows);
+          *far = malloc((size_t)W * H * sizeof *far), *rows = malloc(7 * W * sizeof *rows);
     assert_true(px && near && far && rows);
     /* the step: exactly the middle column flies, its near depth is 0.8 */
     step_image(px);
