@@ -569,6 +569,31 @@ static void write_recording(const char *path, const record_hints *h)
     assert_int_equal(record_writer_close(w, err, sizeof err), 0);
 }
 
+/* the options test's temporary folder, removed by its teardown even when an assertion fails */
+static char g_dir[64];
+
+static void remove_in(const char *dir, const char *name)
+{
+    char p[200];
+    snprintf(p, sizeof p, "%s/%s", dir, name);
+    unlink(p);
+}
+
+static int options_teardown(void **state)
+{
+    (void)state;
+    if (g_dir[0]) {
+        remove_in(g_dir, "a.fccrec");
+        remove_in(g_dir, "tum/depth.txt");
+        char tum[100];
+        snprintf(tum, sizeof tum, "%s/tum", g_dir);
+        rmdir(tum);
+        rmdir(g_dir);
+        g_dir[0] = 0;
+    }
+    return 0;
+}
+
 static void options(void **state)
 {
     (void)state;
@@ -606,6 +631,7 @@ static void options(void **state)
 
     char dir[] = "/tmp/fccmesh-edge-XXXXXX";
     assert_non_null(mkdtemp(dir));
+    snprintf(g_dir, sizeof g_dir, "%s", dir);
     char path[300], tum[300], txt[400];
     /* tum: on */
     snprintf(tum, sizeof tum, "%s/tum", dir);
@@ -646,17 +672,13 @@ static void options(void **state)
         snprintf(uri, sizeof uri, "replay:%s,edge_filter=on", path);
         assert_true(opened_edge(uri) == SOURCE_EDGE_SENSOR);
     }
-    unlink(path);
-    unlink(txt);
-    rmdir(tum);
-    rmdir(dir);
 }
 
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(classification),
-        cmocka_unit_test(options),
+        cmocka_unit_test_teardown(options, options_teardown),
         cmocka_unit_test(flying_pixel_free_space),
         cmocka_unit_test(box_pair),
         cmocka_unit_test(box_moving),
