@@ -3,16 +3,17 @@
  * world +z at a wall, with a box or a 1 cm pole in front of it. A pixel's depth is the mean of
  * 4 x 4 sub-pixel depths, so the pixels on a silhouette come out between the two surfaces, as
  * a real sensor's flying pixels do, plus the Kinect-like noise sigma(z) of the filter's model.
- *   - box in front of a wall, two frames: with the filter there is no occupied lattice point
- *     in space that every view sees as free (further than a tolerance from both true surfaces)
- *     and no more mesh components than the same frames rendered without flying pixels give;
- *     without it (edge_filter 0) there are such points and extra components;
- *   - a 1 cm pole 30 cm in front of a wall at 1 m, four noisy frames with the filter: every
- *     centimetre of the pole's visible length has occupied points and mesh vertices within
- *     a few millimetres of its axis;
- *   - a flying pixel's ray: a point in front of the near depth minus the truncation becomes
- *     observed free; a point between that and the flying depth gets no evidence;
- *   - the classification itself on hand-made images (a ramp, a step, a hole);
+ *   - box 40 cm in front of a wall: a still pair of frames and two moving sequences. With the
+ *     filter there is no occupied lattice point in space that every view sees as free (further
+ *     than a tolerance from both true surfaces) and no more mesh components in the middle of
+ *     the view than the same frames rendered without flying pixels give; without it
+ *     (edge_filter 0) there are such points, and in the moving sequences extra components;
+ *   - a 1 cm pole 30 cm in front of a wall at 1 m (5 pixels wide) and at 2.5 m (2 pixels),
+ *     four noisy frames with the filter: every centimetre of the pole's visible length has
+ *     occupied points and mesh vertices within a few millimetres of its axis;
+ *   - a flying pixel's ray: points in front of its near depth minus the truncation become
+ *     observed free, points up to its far depth get no evidence, points behind are hidden;
+ *   - the classification itself on hand-made images (a step, a ramp, holes, fixed jumps);
  *   - options: edge_filter= on every source kind (0, off, on, METRES; bad values refused by
  *     name), defaults per kind (sim off, replay as recorded and on without it, tum on), and
  *     the recording's hint round-trips.
