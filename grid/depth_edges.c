@@ -6,11 +6,11 @@
 
 double depth_edge_sigma(double z) { return 0.0012 + 0.0019 * (z - 0.4) * (z - 0.4); }
 
-double depth_edge_jump(double setting, double z)
+double depth_edge_jump(double setting, double z, double pixel)
 {
     if (setting > 0)
         return setting;
-    return fmax(DEPTH_EDGE_K * depth_edge_sigma(z), DEPTH_EDGE_FLOOR);
+    return fmax(fmax(DEPTH_EDGE_K * depth_edge_sigma(z), DEPTH_EDGE_FLOOR), DEPTH_EDGE_SLOPE * z * pixel);
 }
 
 /* Row y's minimum and maximum over x-1..x+1 (+inf / -inf where nothing) of its pixels, a
@@ -40,7 +40,8 @@ static void row_range(const float *depth, int W, int H, int y, float *t, float *
     mn[W - 1] = fminf(t[W - 2], t[W - 1]), mx[W - 1] = fmaxf(t[W - 2], t[W - 1]);
 }
 
-size_t depth_edges_mark(const float *depth, int W, int H, double setting, float *near, float *far, float *rows)
+size_t depth_edges_mark(const float *depth, int W, int H, double setting, double pixel, float *near, float *far,
+                        float *rows)
 {
     const size_t n = (size_t)W * (size_t)H;
     if (!(setting > 0) && setting != DEPTH_EDGE_SENSOR) {
@@ -54,7 +55,8 @@ size_t depth_edges_mark(const float *depth, int W, int H, double setting, float 
     /* flying needs hi - lo > 2 J, and J is never below this */
     const float span_min = (float)(2 * (setting > 0 ? setting : DEPTH_EDGE_FLOOR));
     const int model = !(setting > 0);
-    const float fj = (float)setting, fk = (float)DEPTH_EDGE_K, ffloor = (float)DEPTH_EDGE_FLOOR;
+    const float fj = (float)setting, fk = (float)DEPTH_EDGE_K, ffloor = (float)DEPTH_EDGE_FLOOR,
+                fslope = (float)(DEPTH_EDGE_SLOPE * pixel);
     size_t flying = 0;
     row_range(depth, W, H, -1, t, mn[2], mx[2]); /* row -1 in slot 2 (== -1 mod 3) */
     row_range(depth, W, H, 0, t, mn[0], mx[0]);
@@ -79,6 +81,7 @@ size_t depth_edges_mark(const float *depth, int W, int H, double setting, float 
                 float e = z - 0.4f;
                 j = fk * (0.0012f + 0.0019f * e * e);
                 j = j > ffloor ? j : ffloor;
+                j = j > fslope * z ? j : fslope * z;
             }
             if (z - lo > j && hi - z > j) {
                 out[x] = lo;

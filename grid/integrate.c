@@ -640,7 +640,8 @@ int integ_depth(integrator *it, grid_t *g, const frame *f, flip_list *flips, int
     if (it->o.edge_filter != 0 && !edge)
         goto oom;
     if (edge)
-        st->edge_pixels += depth_edges_mark(it->depth, v.W, v.H, it->o.edge_filter, edge + npx, edge, edge + 2 * npx);
+        st->edge_pixels += depth_edges_mark(it->depth, v.W, v.H, it->o.edge_filter, 1 / fmin(v.fx, v.fy), edge + npx,
+                                            edge, edge + 2 * npx);
     if (it->o.no_return_free > 0 && mark_free(it, &v))
         goto oom;
     if (edge)

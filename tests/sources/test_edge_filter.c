@@ -488,20 +488,30 @@ static void classification(void **state)
     assert_true(px && near && far && rows);
     /* the step: exactly the middle column flies, its near depth is 0.8 */
     step_image(px);
-    assert_int_equal(depth_edges_mark(px, W, H, DEPTH_EDGE_SENSOR, near, far, rows), H);
+    assert_int_equal(depth_edges_mark(px, W, H, DEPTH_EDGE_SENSOR, 1 / FX, near, far, rows), H);
     for (int v = 0; v < H; v++)
         for (int u = 0; u < W; u++)
             assert_true(u == 80 ? near[v * W + u] == 0.8f && far[v * W + u] == 1.2f
                                 : near[v * W + u] == 0 && far[v * W + u] == 0);
     /* a fixed jump larger than the middle's distance to either side: nothing flies */
-    assert_int_equal(depth_edges_mark(px, W, H, 0.25, near, far, rows), 0);
-    assert_int_equal(depth_edges_mark(px, W, H, 0.15, near, far, rows), H);
-    assert_int_equal(depth_edges_mark(px, W, H, 0, near, far, rows), 0);
+    assert_int_equal(depth_edges_mark(px, W, H, 0.25, 1 / FX, near, far, rows), 0);
+    assert_int_equal(depth_edges_mark(px, W, H, 0.15, 1 / FX, near, far, rows), H);
+    assert_int_equal(depth_edges_mark(px, W, H, 0, 1 / FX, near, far, rows), 0);
     /* a steep ramp (9 mm a pixel at 1 m, under J = 1 cm): nothing flies */
     for (int v = 0; v < H; v++)
         for (int u = 0; u < W; u++)
             px[v * W + u] = 1.0f + 0.009f * (float)u;
-    assert_int_equal(depth_edges_mark(px, W, H, DEPTH_EDGE_SENSOR, near, far, rows), 0);
+    assert_int_equal(depth_edges_mark(px, W, H, DEPTH_EDGE_SENSOR, 1 / FX, near, far, rows), 0);
+    /* a ramp of 2 cm a pixel from 0.8 m: with the pixels of fx = 140 (5.7 mm wide at 0.8 m: 74
+     * degrees from the normal) a surface, J = 3.7 pixel widths; with fx = 525 (1.5 mm: 86
+     * degrees) flying wherever 2 cm exceeds J (up to about 1.9 m) */
+    for (int v = 0; v < H; v++)
+        for (int u = 0; u < W; u++)
+            px[v * W + u] = 0.8f + 0.02f * (float)u;
+    assert_int_equal(depth_edges_mark(px, W, H, DEPTH_EDGE_SENSOR, 1 / 140.0, near, far, rows), 0);
+    size_t steep = depth_edges_mark(px, W, H, DEPTH_EDGE_SENSOR, 1 / FX, near, far, rows);
+    print_message("the 2 cm a pixel ramp at fx = 525: %zu of %d pixels flying\n", steep, W * H);
+    assert_true(steep > (size_t)(W * H) / 4);
     /* a no-return neighbour is the far end: between the near side and a hole is flying; beside
      * a hole with no nearer neighbour (the hole's far side, a hole in a flat region, a pixel
      * at the near end) is kept; the image border is no neighbour */
@@ -509,7 +519,7 @@ static void classification(void **state)
     for (int v = 0; v < H; v++)
         px[v * W + 81] = 0, px[v * W + 120] = 0, px[v * W + 40] = 0;
     px[W * 5 + 10] = 0.5f;
-    assert_int_equal(depth_edges_mark(px, W, H, DEPTH_EDGE_SENSOR, near, far, rows), H);
+    assert_int_equal(depth_edges_mark(px, W, H, DEPTH_EDGE_SENSOR, 1 / FX, near, far, rows), H);
     for (int v = 0; v < H; v++)
         for (int u = 0; u < W; u++)
             assert_true(u == 80 ? near[v * W + u] == 0.8f && far[v * W + u] == INFINITY : near[v * W + u] == 0);
@@ -517,12 +527,13 @@ static void classification(void **state)
     for (int v = 0; v < H; v++)
         for (int u = 0; u < W; u++)
             px[v * W + u] = u == 80 ? 0 : u < 80 ? 0.8f : 1.2f;
-    assert_int_equal(depth_edges_mark(px, W, H, DEPTH_EDGE_SENSOR, near, far, rows), 0);
+    assert_int_equal(depth_edges_mark(px, W, H, DEPTH_EDGE_SENSOR, 1 / FX, near, far, rows), 0);
     /* the model */
     assert_true(fabs(depth_edge_sigma(1.0) - (0.0012 + 0.0019 * 0.36)) < 1e-12);
-    assert_true(depth_edge_jump(DEPTH_EDGE_SENSOR, 1.0) == DEPTH_EDGE_FLOOR);
-    assert_true(fabs(depth_edge_jump(DEPTH_EDGE_SENSOR, 3.0) - 4 * (0.0012 + 0.0019 * 6.76)) < 1e-12);
-    assert_true(depth_edge_jump(0.03, 3.0) == 0.03);
+    assert_true(depth_edge_jump(DEPTH_EDGE_SENSOR, 1.0, 1 / FX) == DEPTH_EDGE_FLOOR);
+    assert_true(fabs(depth_edge_jump(DEPTH_EDGE_SENSOR, 3.0, 1 / FX) - 4 * (0.0012 + 0.0019 * 6.76)) < 1e-12);
+    assert_true(fabs(depth_edge_jump(DEPTH_EDGE_SENSOR, 1.0, 1 / 140.0) - 3.7 / 140) < 1e-12);
+    assert_true(depth_edge_jump(0.03, 3.0, 1 / 140.0) == 0.03);
     free(px);
     free(near);
     free(far);
