@@ -81,10 +81,10 @@ record_writer *record_writer_open_hints(const char *path, int level, const recor
         flags |= 2;
         le_putf64(h + 80, hints->no_return_free);
     }
-    if (hints && hints->has_edge_filter) { /* i32: -1 the sensor model, 0 off, else micrometres */
+    if (hints && hints->has_edge_filter) { /* i32: -1 the sensor model, 0 off, else micrometres (<= 0.5 m) */
         double e = hints->edge_filter;
         flags |= 4;
-        le_put32(h + 88, (uint32_t)(int32_t)(e < 0 ? -1 : e > 0 && e <= 1000 ? llround(e * 1e6) : 0));
+        le_put32(h + 88, (uint32_t)(int32_t)(e < 0 ? -1 : e > 0 ? llround(fmin(e, 0.5) * 1e6) : 0));
     }
     le_put32(h + 16, flags);
     le_put32(h + 28, record_crc32(h, 28));
@@ -240,7 +240,7 @@ record_reader *record_reader_open_stream(FILE *f, const char *path, char *err, s
     }
     if (flags & 4) {
         int32_t e = (int32_t)le_get32(h + 88);
-        r->hints.has_edge_filter = e >= -1; /* anything else is no hint */
+        r->hints.has_edge_filter = e >= -1 && e <= 500000; /* anything else is no hint */
         r->hints.edge_filter = e < 0 ? -1.0 : (double)e / 1e6;
     }
     return r;
