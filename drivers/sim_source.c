@@ -56,6 +56,16 @@ typedef struct sim_state {
 #define SIM_KNOWN "scene, mode, fps, frames, seed, noise, dropout, width, height, radius, tube, path, orbit, " \
                   "orbit_radius, orbit_height, views, elevations, range, spacing, lattice, format, malformed"
 
+/* The depth edge filter's default for the simulator (docs/drivers.md "Depth edge filter"): on
+ * (the sensor model) with noise=kinect, whose frames have flying pixels as a real sensor's do;
+ * off otherwise, because those frames have none and their noise (noise=SIGMA, one sigma at
+ * every depth) is not a sensor's, and other tests compare their meshes bit for bit.
+ * edge_filter= in the URI overrides it either way. */
+static double sim_edge_filter_default(const sim_state *st)
+{
+    return st->kinect ? SOURCE_EDGE_SENSOR : 0;
+}
+
 static int given(const source_args *a, const char *key)
 {
     for (int i = 0; i < a->n; i++)
@@ -191,6 +201,7 @@ static int sim_open(source *s, const char *arg)
         if (st->cam.dropout == 0 && !st->kinect)
             s->no_return_free = range;
     }
+    s->edge_filter = sim_edge_filter_default(st);
     sim_path_init(&st->path, &st->scene, pk, st->orbit_radius, st->orbit_height, st->orbit, views, elevations, n_elev);
     if (st->slices) {
         lattice_kind k;
