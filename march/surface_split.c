@@ -46,14 +46,15 @@ int surface_split(const grid_t *g, mesh *m, mesh *fill)
         free(tm);
         return 0;
     }
-    mesh meas;
-    if (mesh_select(m, tm, 0, fill) || mesh_select(m, tm, 1, &meas)) {
+    if (mesh_select(m, tm, 0, fill)) {
+        free(tm);
+        return -1;
+    }
+    if (mesh_select_in_place(m, tm, 1)) {
         mesh_free(fill);
         free(tm);
         return -1;
     }
     free(tm);
-    mesh_free(m);
-    *m = meas;
     return 0;
 }

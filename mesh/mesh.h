@@ -102,6 +102,9 @@ int mesh_near_paired(const mesh *a, const mesh *b, int32_t tol, const uint32_t *
  * in's vertex and triangle order kept, so out is canonical when in is (mesh_select.c).
  * 0, or -1 out of memory (out empty). out is overwritten. */
 int mesh_select(const mesh *in, const uint8_t *flag, uint8_t want, mesh *out);
+/* The same in place (m's own, unshared arrays): m keeps the triangles with flag[i] == want
+ * and their vertices, in order. 0, or -1 out of memory (m unchanged). */
+int mesh_select_in_place(mesh *m, const uint8_t *flag, uint8_t want);
 /* Append the mesh's triangles as keys to a soup. */
 int mesh_to_soup(const mesh *m, tri_soup *s);
 /* Bytes held by a mesh. */

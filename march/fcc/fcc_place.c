@@ -214,30 +214,48 @@ static inline int observed(sampler *s, int x, int y, int z)
 
 static inline int even3(const int p[3]) { return !((p[0] + p[1] + p[2]) & 1); }
 
+/* Both ends observed, read from one block when they share it (mostly). */
+static inline int observed2(sampler *s, int ax, int ay, int az, int bx, int by, int bz)
+{
+    const grid_block *ka = block_at(s, grid_floor_div(ax), grid_floor_div(ay), grid_floor_div(az));
+    const grid_block *kb = (unsigned)((ax ^ bx) | (ay ^ by) | (az ^ bz)) < GRID_B ? ka : block_at(s, grid_floor_div(bx), grid_floor_div(by), grid_floor_div(bz));
+    if (!ka || !kb)
+        return 0;
+    const int ia = (((az & (GRID_B - 1)) * GRID_B) + (ay & (GRID_B - 1))) * GRID_B + (ax & (GRID_B - 1));
+    const int ib = (((bz & (GRID_B - 1)) * GRID_B) + (by & (GRID_B - 1))) * GRID_B + (bx & (GRID_B - 1));
+    return ka->w[ia] >= s->mw && kb->w[ib] >= s->mw;
+}
+
 int fcc_key_measured(fcc_sampler *s, vkey k)
 {
     if (s->identity)
         return 1;
     const int32_t c[3] = {k.x, k.y, k.z};
-    int f[3], nfr = 0, fa = 2;
+    int f[3], fr[3], nfr = 0;
     for (int a = 0; a < 3; a++) {
         f[a] = floor840(c[a]);
-        if (c[a] != f[a] * VKEY_DEN) {
-            nfr++;
-            fa = a; /* the (last) fractional axis */
-        }
+        fr[a] = c[a] != f[a] * VKEY_DEN;
+        nfr += fr[a];
     }
-    if (nfr >= 2) { /* a unit cube (3) or a unit square (2): its even corners */
+    if (nfr == 3) { /* a unit cube: its four even corners */
         for (int i = 0; i < 8; i++) {
-            int p[3] = {f[0] + (i & 1), f[1] + ((i >> 1) & 1), f[2] + ((i >> 2) & 1)}, skip = 0;
-            for (int a = 0; a < 3; a++)
-                if (c[a] == f[a] * VKEY_DEN && p[a] != f[a])
-                    skip = 1; /* an integer axis: the square's plane only */
-            if (!skip && even3(p) && !observed(s, p[0], p[1], p[2]))
+            int p[3] = {f[0] + (i & 1), f[1] + ((i >> 1) & 1), f[2] + ((i >> 2) & 1)};
+            if (even3(p) && !observed(s, p[0], p[1], p[2]))
                 return 0;
         }
         return 1;
     }
+    if (nfr == 2) { /* a unit square across axes u, v: its two even corners, a diagonal */
+        const int w = !fr[0] ? 0 : !fr[1] ? 1 : 2, u = w == 0 ? 1 : 0, v = w == 2 ? 1 : 2;
+        int a[3] = {f[0], f[1], f[2]}, b[3] = {f[0], f[1], f[2]};
+        b[u]++;
+        if (even3(a))
+            b[v]++; /* (0, 0) - (1, 1) */
+        else
+            a[v]++; /* (0, 1) - (1, 0) */
+        return observed2(s, a[0], a[1], a[2], b[0], b[1], b[2]);
+    }
+    const int fa = nfr ? (fr[0] ? 0 : fr[1] ? 1 : 2) : 2; /* the fractional axis; z when none */
     int p[3] = {f[0], f[1], f[2]};
     if (nfr == 1 && even3(p))
         p[fa]++; /* the odd one of the two integer points around the fractional axis */
@@ -245,5 +263,5 @@ int fcc_key_measured(fcc_sampler *s, vkey k)
         return observed(s, p[0], p[1], p[2]); /* a lattice point */
     int lo[3] = {p[0], p[1], p[2]}, hi[3] = {p[0], p[1], p[2]};
     lo[fa]--, hi[fa]++; /* the diagonal c -+ e around the odd point c */
-    return observed(s, lo[0], lo[1], lo[2]) && observed(s, hi[0], hi[1], hi[2]);
+    return observed2(s, lo[0], lo[1], lo[2], hi[0], hi[1], hi[2]);
 }
