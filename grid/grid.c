@@ -1,4 +1,5 @@
 #include "grid/grid.h"
+#include "grid/closure_hull.h"
 #include "base/block_hash.h"
 #include <math.h>
 #include <stdlib.h>
@@ -11,6 +12,7 @@ struct grid {
     uint8_t min_weight;
     int has_volume;
     int vlo[3], vhi[3];   /* working volume, block coordinates, inclusive */
+    grid_hull hull;       /* closure and closure hull (grid/closure_hull.h) */
     grid_block **blocks;  /* dense, creation order */
     size_t n, cap;
     uint32_t *slots;      /* open addressing: index+1 into blocks, 0 empty */
@@ -46,6 +48,7 @@ grid_t *grid_new(lattice_kind kind, const lattice_xf *xf)
     g->lo = -4 * GRID_LOGODDS_ONE;
     g->hi = 4 * GRID_LOGODDS_ONE;
     g->min_weight = 1;
+    hull_init(&g->hull, kind == LATTICE_FCC ? GRID_CLOSURE_HULL | GRID_CLOSURE_VOLUME : GRID_CLOSURE_VOLUME);
     return g;
 }
 
@@ -59,6 +62,7 @@ void grid_clear(grid_t *g)
     g->slots = NULL;
     g->n = g->cap = g->nslots = 0;
     g->has_volume = 0;
+    hull_init(&g->hull, g->hull.closure);
 }
 
 void grid_free(grid_t *g)
@@ -80,6 +84,7 @@ grid_t *grid_clone(const grid_t *g)
     c->has_volume = g->has_volume;
     memcpy(c->vlo, g->vlo, sizeof c->vlo);
     memcpy(c->vhi, g->vhi, sizeof c->vhi);
+    c->hull = g->hull;
     for (size_t i = 0; i < g->n; i++) {
         const grid_block *s = g->blocks[i];
         grid_block *d = grid_get_block(c, s->b[0], s->b[1], s->b[2]);
@@ -94,6 +99,8 @@ grid_t *grid_clone(const grid_t *g)
         d->in_volume = s->in_volume;
         d->settled = s->settled;
         d->occluded = s->occluded;
+        d->hidden = s->hidden;
+        memcpy(d->ext, s->ext, sizeof d->ext);
     }
     return c;
 }
@@ -184,35 +191,35 @@ size_t grid_block_count(const grid_t *g) { return g->n; }
 const grid_block *grid_block_at(const grid_t *g, size_t i) { return i < g->n ? g->blocks[i] : NULL; }
 grid_block *grid_block_at_mut(grid_t *g, size_t i) { return i < g->n ? g->blocks[i] : NULL; }
 
-static inline int local_index(int x, int y, int z);
 
-void grid_block_recount(const grid_t *g, grid_block *b)
+grid_hull *grid_hull_mut(grid_t *g) { return &g->hull; }
+const grid_hull *grid_hull_get(const grid_t *g) { return &g->hull; }
+
+void grid_block_recount(grid_t *g, grid_block *b)
 {
-    uint32_t n = 0;
-    const uint8_t mw = g->min_weight;
-    const int fcc = g->kind == LATTICE_FCC;
-    for (int z = 0; z < GRID_B; z++)
-        for (int y = 0; y < GRID_B; y++) {
-            unsigned bits = 0;
-            /* on fcc only lattice points count (the others are never occupied) */
-            const int x0 = fcc ? (y + z + b->b[0] * GRID_B + b->b[1] * GRID_B + b->b[2] * GRID_B) & 1 : 0;
-            for (int x = x0; x < GRID_B; x += 1 + fcc)
-                bits |= (unsigned)grid_block_occ(b, (z * GRID_B + y) * GRID_B + x, mw) << x;
-            b->occ[z * GRID_B + y] = (uint16_t)bits;
-            n += (uint32_t)__builtin_popcount(bits);
-        }
-    b->n_occupied = n;
+    hull_block_recount(g, b);
+    if (!g->has_volume)
+        return;
+    int32_t old[GRID_HULL_K];
+    memcpy(old, b->ext, sizeof old);
+    hull_block_extent(b, g->min_weight, g->kind);
+    if (memcmp(old, b->ext, sizeof old)) {
+        hull_begin(g);
+        hull_block_changed(g, b, old);
+        (void)hull_end(g, NULL); /* no flips: nothing to allocate */
+    }
 }
 
 int grid_check_bits(const grid_t *g)
 {
     for (size_t i = 0; i < g->n; i++) {
         grid_block c = *g->blocks[i];
-        grid_block_recount(g, &c);
-        if (c.n_occupied != g->blocks[i]->n_occupied || memcmp(c.occ, g->blocks[i]->occ, sizeof c.occ))
+        hull_block_recount(g, &c);
+        if (c.n_occupied != g->blocks[i]->n_occupied || memcmp(c.occ, g->blocks[i]->occ, sizeof c.occ) ||
+            (c.hidden && !g->blocks[i]->hidden))
             return 0;
     }
-    return 1;
+    return !g->has_volume || hull_check(g);
 }
 
 void grid_set_min_weight(grid_t *g, uint8_t w)
@@ -222,10 +229,25 @@ void grid_set_min_weight(grid_t *g, uint8_t w)
     if (w == g->min_weight)
         return;
     g->min_weight = w;
+    if (g->has_volume)
+        hull_rebuild(g);
     for (size_t i = 0; i < g->n; i++)
-        grid_block_recount(g, g->blocks[i]);
+        hull_block_recount(g, g->blocks[i]);
 }
 uint8_t grid_min_weight(const grid_t *g) { return g->min_weight; }
+
+int grid_set_closure(grid_t *g, unsigned closure, flip_list *flips)
+{
+    if (!(closure & (GRID_CLOSURE_HULL | GRID_CLOSURE_VOLUME)) || (closure & ~(GRID_CLOSURE_HULL | GRID_CLOSURE_VOLUME)) ||
+        ((closure & GRID_CLOSURE_HULL) && g->kind != LATTICE_FCC))
+        return -1;
+    closure |= GRID_CLOSURE_VOLUME; /* hidden points exist only in the volume */
+    if (closure == g->hull.closure)
+        return 0;
+    g->hull.closure = closure;
+    return hull_recount_all(g, flips) ? -2 : 0;
+}
+unsigned grid_closure(const grid_t *g) { return g->hull.closure; }
 
 int grid_volume(const grid_t *g, int blo[3], int bhi[3])
 {
@@ -290,7 +312,7 @@ int grid_set_volume(grid_t *g, const int blo[3], const int bhi[3], flip_list *fl
                     }
                 uint32_t was = b->n_occupied;
                 b->in_volume = 1;
-                grid_block_recount(g, b);
+                hull_block_recount(g, b); /* H is still empty: no hidden point counts yet */
                 if (b->n_occupied != was && flips)
                     for (int c = 0; c < 8; c++)
                         if (flip_list_push(flips, bx * GRID_B + (c & 1 ? GRID_B - 1 : 0),
@@ -298,7 +320,10 @@ int grid_set_volume(grid_t *g, const int blo[3], const int bhi[3], flip_list *fl
                                            bz * GRID_B + (c & 4 ? GRID_B - 1 : 0)))
                             return -2;
             }
-    return 0;
+    /* the closure hull of what the blocks hold (a loaded grid), and the hidden points in it */
+    hull_begin(g);
+    hull_rebuild(g);
+    return hull_end(g, flips) ? -2 : 0;
 }
 
 static inline int local_index(int x, int y, int z)
@@ -345,16 +370,30 @@ static int write_value(grid_t *g, int x, int y, int z, int v, flip_list *flips)
         return -2;
     int i = local_index(x, y, z);
     int was = grid_block_occ(b, i, g->min_weight), now = v > 0;
+    const int was_obs = b->w[i] >= g->min_weight && b->v[i] > 0; /* observed occupied: spans H */
     b->v[i] = (int8_t)v;
     b->w[i] = GRID_W_MAX;
     b->settled = 0;
-    if (was == now)
-        return 0;
-    b->n_occupied += now ? 1u : (uint32_t)-1;
-    grid_block_flip_bit(b, i);
-    if (flips && flip_list_push(flips, x, y, z))
-        return -2;
-    return 1;
+    if (was != now) {
+        b->n_occupied += now ? 1u : (uint32_t)-1;
+        grid_block_flip_bit(b, i);
+        if (flips && flip_list_push(flips, x, y, z))
+            return -2;
+    }
+    if (g->has_volume && was_obs != now) {
+        hull_begin(g);
+        if (now) {
+            hull_point_added(g, b, x, y, z);
+        } else {
+            int32_t old[GRID_HULL_K];
+            memcpy(old, b->ext, sizeof old);
+            hull_block_extent(b, g->min_weight, g->kind);
+            hull_block_changed(g, b, old);
+        }
+        if (hull_end(g, flips))
+            return -2;
+    }
+    return was != now;
 }
 
 int grid_set(grid_t *g, int x, int y, int z, int8_t v, flip_list *flips)
@@ -383,6 +422,8 @@ void grid_gather(const grid_t *g, const int lo[3], const int dim[3], uint8_t *oc
             for (int bx = b0[0]; bx <= b1[0]; bx++) {
                 const grid_block *b = grid_find_block(g, bx, by, bz);
                 int o[3] = {bx * GRID_B, by * GRID_B, bz * GRID_B};
+                hull_cut cut;
+                const int cls = b && b->in_volume ? hull_classify(g->hull.closure, g->hull.h, b->b, &cut) : HULL_OUT;
                 int c0[3], c1[3];
                 int cb[3] = {bx, by, bz};
                 for (int a = 0; a < 3; a++) {
@@ -401,9 +442,11 @@ void grid_gather(const grid_t *g, const int lo[3], const int dim[3], uint8_t *oc
                         }
                         const int i0 = local_index(c0[0], y, z);
                         const int8_t *src = &b->v[i0];
-                        const uint8_t *wt = &b->w[i0], mw = g->min_weight, unk = b->in_volume;
+                        const uint8_t *wt = &b->w[i0], mw = g->min_weight, unk = cls != HULL_OUT;
                         for (int i = 0; i < n; i++)
-                            dst[i] = (uint8_t)grid_occ_rule(src[i], wt[i], mw, unk);
+                            dst[i] = (uint8_t)(grid_occ_rule(src[i], wt[i], mw, unk) &&
+                                               (wt[i] >= mw || cls != HULL_CUT ||
+                                                hull_cut_contains(&cut, c0[0] + i, y, z)));
                     }
             }
 }

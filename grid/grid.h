@@ -5,10 +5,11 @@
  *
  * Occupancy (what every extractor marches), three states folded into two (grid_occ_rule):
  *   observed (w >= min_weight): occupied iff v > 0;
- *   unknown  (w <  min_weight): occupied iff the block lies in the working volume and some
- *     view saw the point hidden behind, inside or near a surface (w = 0 with v = 1 marks
- *     "only ever occluded"; 0 < w < min_weight with v > -GRID_V_MAX); never-seen points and
- *     points seen only as far free space are empty.
+ *   unknown  (w <  min_weight): occupied iff the block lies in the working volume, the point
+ *     lies in the closure (grid_set_closure: by default the closure hull H of the observed-
+ *     occupied points, grid/closure_hull.h) and some view saw the point hidden behind, inside
+ *     or near a surface (w = 0 with v = 1 marks "only ever occluded"; 0 < w < min_weight with
+ *     v > -GRID_V_MAX); never-seen points and points seen only as far free space are empty.
  * The working volume is a block-aligned box of blocks that all exist (created by
  * grid_set_volume), so a missing block is always outside it: unknown and background.
  * Without a volume every unknown position is background. Writes by grid_set/grid_add mark
@@ -34,6 +35,16 @@
 #define GRID_W_MAX 255                    /* weight of a position written by grid_set/grid_add */
 #define GRID_V_MAX 127                    /* |v| of a distance at (or beyond) the truncation */
 
+/* Directions of the closure hull's k-DOP (grid/closure_hull.c; 26: the cube's faces, edges
+ * and corners). */
+#ifndef GRID_HULL_K
+#define GRID_HULL_K 26
+#endif
+/* Where hidden unknown points count as occupied (grid_set_closure): the working volume, and
+ * with GRID_CLOSURE_HULL also only inside the closure hull. */
+#define GRID_CLOSURE_VOLUME 1u
+#define GRID_CLOSURE_HULL 2u
+
 typedef uint64_t block_id;
 
 typedef struct ipt3 { int32_t x, y, z; } ipt3;
@@ -50,6 +61,9 @@ typedef struct grid_block {
     uint8_t in_volume;     /* 1: inside the working volume (hidden unknown points count as occupied) */
     uint8_t settled;       /* integrator hint: every lattice point fully weighted free space */
     uint8_t occluded;      /* integrator hint: no lattice point is left never seen (w = 0, v = 0) */
+    uint8_t hidden;        /* in the volume and may hold hidden unknown points (exact after a recount) */
+    int32_t ext[GRID_HULL_K]; /* closure hull: max d_k . p over the block's observed-occupied points
+                                 (INT32_MIN: none); kept while the grid has a working volume */
     uint16_t occ[GRID_B * GRID_B]; /* occupancy (grid_occ_rule) as bits: bit x of occ[z*GRID_B+y];
                                       kept by every write (grid_block_recount after direct ones) */
     int8_t v[GRID_B_VOL];  /* value, index ((z*GRID_B)+y)*GRID_B+x (local coords) */
@@ -73,7 +87,9 @@ void grid_get_clamp(const grid_t *g, int8_t *lo, int8_t *hi);
 int8_t grid_get(const grid_t *g, int x, int y, int z);
 uint8_t grid_get_weight(const grid_t *g, int x, int y, int z);
 int grid_occupied(const grid_t *g, int x, int y, int z);
-/* The occupancy rule (docs/depth-fusion.md) for value v, weight w, in or out of the volume. */
+/* The occupancy rule (docs/depth-fusion.md) for value v, weight w, in or out of the volume,
+ * before the closure hull: under GRID_CLOSURE_HULL an unknown point it calls occupied is
+ * occupied only inside the hull (grid_occupied, the bits). */
 static inline int grid_occ_rule(int v, unsigned w, unsigned min_weight, unsigned in_volume)
 {
     if (w >= min_weight)
@@ -83,15 +99,23 @@ static inline int grid_occ_rule(int v, unsigned w, unsigned min_weight, unsigned
     return w ? v > -GRID_V_MAX : v > 0;     /* unknown: solid if any view put it near, inside or
                                                behind a surface (w = 0, v = 1: occluded) */
 }
-/* Occupancy of local index i of block b under g's rule (b must be a block of g). */
+/* Occupancy of local index i of block b under g's rule (b must be a block of g): its bit. */
 static inline int grid_block_occ(const grid_block *b, int i, uint8_t min_weight)
 {
-    return grid_occ_rule(b->v[i], b->w[i], min_weight, b->in_volume);
+    (void)min_weight;
+    return (b->occ[i >> GRID_B_LOG2] >> (i & (GRID_B - 1))) & 1;
 }
 /* Evidence needed before a position counts as observed (default 1; 1..GRID_W_MAX). Changing
  * it recounts every block. */
 void grid_set_min_weight(grid_t *g, uint8_t w);
 uint8_t grid_min_weight(const grid_t *g);
+/* Where hidden unknown points count (GRID_CLOSURE_VOLUME, or GRID_CLOSURE_HULL with or
+ * without GRID_CLOSURE_VOLUME; default GRID_CLOSURE_HULL on fcc, GRID_CLOSURE_VOLUME on the
+ * cubic lattice, whose extractors evaluate the volume rule from the values). Recounts the
+ * volume's blocks and appends the 8 corners of the box of each block's flipped points to
+ * flips (may be NULL). 0; -1 for the hull on a cubic grid or no closure; -2 out of memory. */
+int grid_set_closure(grid_t *g, unsigned closure, flip_list *flips);
+unsigned grid_closure(const grid_t *g);
 /* Working volume: blocks b with blo[a] <= b[a] <= bhi[a]. Creates every block of it (positions
  * never seen, so empty; on fcc the non-lattice positions are marked observed background) and
  * appends to flips the 8 corners of each block whose occupancy changed (an existing block
@@ -124,8 +148,10 @@ grid_block *grid_get_block(grid_t *g, int bx, int by, int bz); /* creates; NULL 
 size_t grid_block_count(const grid_t *g);
 const grid_block *grid_block_at(const grid_t *g, size_t i);
 grid_block *grid_block_at_mut(grid_t *g, size_t i);
-/* Recount n_occupied of a block of g after writing its v[] / w[] directly. */
-void grid_block_recount(const grid_t *g, grid_block *b);
+/* Recount n_occupied of a block of g after writing its v[] / w[] directly; with a working
+ * volume also the block's closure hull maxima and, if H changed, every block H's move
+ * reaches (unreported: a direct writer reports or re-marches what it changed). */
+void grid_block_recount(grid_t *g, grid_block *b);
 
 /* Occupancy of the box [lo, lo+dim) into occ (x fastest): 1 occupied, 0 not, evaluated from
  * the values and weights (the reference for the bits below). */
@@ -143,7 +169,8 @@ static inline void grid_block_flip_bit(grid_block *b, int i)
 {
     b->occ[i >> GRID_B_LOG2] ^= (uint16_t)(1u << (i & (GRID_B - 1)));
 }
-/* Whether every block's occupancy bits and count agree with its values (tests). */
+/* Whether every block's occupancy bits and count agree with its values, and (with a working
+ * volume) the closure hull's maxima with the values (tests). */
 int grid_check_bits(const grid_t *g);
 
 /* Bounding box of the blocks holding occupied positions, in positions: [lo, hi). Returns 0 if

@@ -1,6 +1,7 @@
 #include "grid/integrate.h"
 #include "grid/task_pool.h"
 #include "grid/integrate_int.h"
+#include "grid/closure_hull.h"
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -18,7 +19,8 @@ struct integrator {
     size_t tile_cap;
     uint64_t rcp[512]; /* ceil(2^32 / d): exact x / d for x < 2^16, d < 512 */
     task_pool *pool;   /* not owned; NULL: one thread */
-    struct upd { int has; int lo[3], hi[3]; } *upd; /* per listed block: the box of changed points */
+    struct upd { int has, ext; int lo[3], hi[3]; int32_t old[GRID_HULL_K]; } *upd; /* per listed block: the box
+                              of changed points; ext: its hull maxima changed (were old) */
     size_t ucap;
     struct wstat { uint64_t points, flips; char pad[48]; } ws[64]; /* per pool worker */
 };
@@ -380,6 +382,11 @@ static void update_block(const integrator *it, const grid_t *g, const depth_view
     const int W = v->W, H = v->H;
     const int wcap = o->max_weight < 1 ? 1 : o->max_weight > 254 ? 254 : o->max_weight;
     const uint8_t mw = grid_min_weight(g), unk = b->in_volume;
+    hull_cut cut; /* hidden points count only in the closure hull: tested per point where it cuts b */
+    const grid_hull *hull = grid_hull_get(g);
+    const int hcls = unk ? hull_classify(hull->closure, hull->h, b->b, &cut) : HULL_OUT;
+#define IN_HULL() (hcls == HULL_IN || (hcls == HULL_CUT && hull_cut_contains(&cut, x0 + lx, y0 + ly, z0 + lz)))
+    int hid = 0, ext_dirty = 0;
     const float *depth = it->depth;
     const int x0 = b->b[0] * GRID_B, y0 = b->b[1] * GRID_B, z0 = b->b[2] * GRID_B;
     uint64_t points = 0;
@@ -425,6 +432,9 @@ static void update_block(const integrator *it, const grid_t *g, const depth_view
 #define MARK_HIDDEN()                                                                                         \
     do {                                                                                                      \
         val[lx] = 1;                                                                                          \
+        hid = 1;                                                                                              \
+        if (!IN_HULL())                                                                                       \
+            break;                                                                                            \
         b->n_occupied++;                                                                                      \
         grid_block_flip_bit(b, row + lx);                                                                     \
         st->flips++;                                                                                          \
@@ -471,8 +481,11 @@ static void update_block(const integrator *it, const grid_t *g, const depth_view
                             }
                             points++;
                             if (nv != ov || nw != ow) {
-                                int was = grid_occ_rule(ov, (unsigned)ow, mw, unk),
-                                    now = grid_occ_rule(nv, (unsigned)nw, mw, unk);
+                                const unsigned hin = hcls == HULL_CUT ? (ow >= mw && nw >= mw) || IN_HULL() : hcls == HULL_IN;
+                                int was = grid_occ_rule(ov, (unsigned)ow, mw, hin),
+                                    now = grid_occ_rule(nv, (unsigned)nw, mw, hin);
+                                hid |= nw < mw && nv > -GRID_V_MAX;
+                                ext_dirty |= (ow >= mw && ov > 0) != (nw >= mw && nv > 0);
                                 val[lx] = (int8_t)nv;
                                 wt[lx] = (uint8_t)nw;
                                 if (was != now) {
@@ -500,6 +513,13 @@ static void update_block(const integrator *it, const grid_t *g, const depth_view
         }
     }
 #undef MARK_HIDDEN
+#undef IN_HULL
+    b->hidden |= (uint8_t)hid;
+    box->ext = ext_dirty; /* the block's hull maxima, here: in the parallel job */
+    if (ext_dirty) {
+        memcpy(box->old, b->ext, sizeof box->old);
+        hull_block_extent(b, mw, grid_lattice(g));
+    }
     b->settled = (uint8_t)settled;
     b->occluded = (uint8_t)(occluded && mode != 3 ? 1 : mode == 3 && unk);
     st->points += points;
@@ -657,6 +677,12 @@ int integ_depth(integrator *it, grid_t *g, const frame *f, flip_list *flips, int
     for (size_t i = 0; i < it->n; i++)
         if (it->upd[i].has && flips && push_box(flips, it->upd[i].lo, it->upd[i].hi))
             goto oom;
+    hull_begin(g); /* H after the frame: blocks whose hidden points it moved over are recounted */
+    for (size_t i = 0; i < it->n; i++)
+        if (it->upd[i].ext)
+            hull_block_changed(g, it->list[i], it->upd[i].old);
+    if (hull_end(g, flips))
+        goto oom;
     st->blocks += it->n;
     st->blocks_skipped += skipped;
     return 0;
