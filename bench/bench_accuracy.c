@@ -13,7 +13,7 @@
  *   fccmesh-bench accuracy [--scenes ball,torus,genus2,room] [--noise 0,5] [--spacings 0.01,0.02]
  *       [--paths orbit,sphere] [--methods delaunay,tetra,rd] [--width 640 --height 480]
  *       [--frames N (orbit, default 120) --views N (sphere, default 60)] [--samples N]
- *       [--peer auto|on|off]
+ *       [--peer auto|on|off] [--dropout P (sim misses: no evidence)] [--closure hull|volume]
  * One JSON line per case and method. */
 #include <math.h>
 #include <stdint.h>
@@ -41,11 +41,26 @@
 /* The sim URI of a scan: n frames on a path (sphere: n views; orbit: n per turn; turntable:
  * its default three rings share the n frames). */
 static void scan_uri(char *uri, size_t len, const char *scene, const char *path, int n, int width, int height,
-                     double noise_mm)
+                     double noise_mm, double dropout)
 {
     int k = !strcmp(path, "turntable") ? (n / 3 > 0 ? n / 3 : 1) : n;
-    snprintf(uri, len, "sim:scene=%s,fps=0,frames=%d,width=%d,height=%d,noise=%g,seed=5,path=%s,%s=%d", scene, n,
-             width, height, noise_mm / 1000, path, strcmp(path, "sphere") ? "orbit" : "views", k);
+    int l = snprintf(uri, len, "sim:scene=%s,fps=0,frames=%d,width=%d,height=%d,noise=%g,seed=5,path=%s,%s=%d", scene,
+                     n, width, height, noise_mm / 1000, path, strcmp(path, "sphere") ? "orbit" : "views", k);
+    if (dropout > 0 && l > 0 && (size_t)l < len) /* misses are then no evidence (no_return_free off) */
+        snprintf(uri + l, len - (size_t)l, ",dropout=%g", dropout);
+}
+
+/* Total area of a world mesh (square metres). */
+static double wmesh_area(const wmesh *m)
+{
+    double a = 0;
+    for (size_t i = 0; i < m->nt; i++) {
+        const double *p = m->v + 3 * m->t[i][0], *q = m->v + 3 * m->t[i][1], *r = m->v + 3 * m->t[i][2];
+        double e[3] = {q[0] - p[0], q[1] - p[1], q[2] - p[2]}, f[3] = {r[0] - p[0], r[1] - p[1], r[2] - p[2]};
+        double c[3] = {e[1] * f[2] - e[2] * f[1], e[2] * f[0] - e[0] * f[2], e[0] * f[1] - e[1] * f[0]};
+        a += 0.5 * sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2]);
+    }
+    return a;
 }
 
 /* An fcc grid of spacing s with the source's working volume and min weight 2 (the daemon's
@@ -73,6 +88,8 @@ static grid_t *scan_grid(const source *src, double s)
 typedef struct opts {
     int width, height, frames, views, peer;
     size_t samples;
+    double dropout;   /* --dropout P: sim pixels with no return (misses then carve nothing) */
+    unsigned closure; /* --closure hull|volume (0: the grid's default) */
 } opts;
 
 typedef struct peer_result {
@@ -125,7 +142,7 @@ static int run_case(const char *scene, double noise_mm, double s, const char *pa
 {
     char uri[512], err[256];
     int n = strcmp(path, "sphere") ? o->frames : o->views;
-    scan_uri(uri, sizeof uri, scene, path, n, o->width, o->height, noise_mm);
+    scan_uri(uri, sizeof uri, scene, path, n, o->width, o->height, noise_mm, o->dropout);
     source *src = source_open(uri, err, sizeof err);
     if (!src || source_start(src)) {
         fprintf(stderr, "accuracy: %s: %s\n", uri, src ? src->err : err);
@@ -147,6 +164,8 @@ static int run_case(const char *scene, double noise_mm, double s, const char *pa
         source_close(src);
         return -1;
     }
+    if (o->closure)
+        grid_set_closure(g, o->closure, NULL);
     integrate_opts io;
     integrate_default_opts(&io, s);
     io.no_return_free = src->no_return_free;
@@ -207,10 +226,11 @@ static int run_case(const char *scene, double noise_mm, double s, const char *pa
         printf("{\"bench\":\"accuracy\",\"scene\":\"%s\",\"noise_mm\":%g,\"spacing\":%g,\"path\":\"%s\",\"frames\":%d,"
                "\"width\":%d,\"height\":%d,\"method\":\"%s\",\"triangles\":%u,\"err_mean\":%.4f,\"err_rms\":%.4f,"
                "\"err_p95\":%.4f,\"err_max\":%.4f,\"err_bias\":%.4f,\"completeness\":%.4f,\"components\":%u,\"euler\":%lld,"
-               "\"closed\":%s,\"manifold\":%s,\"integrate_ms_per_frame\":%.2f,\"march_ms\":%.1f",
+               "\"closed\":%s,\"manifold\":%s,\"integrate_ms_per_frame\":%.2f,\"march_ms\":%.1f,\"dropout\":%g,"
+               "\"area_m2\":%.4f,\"closure\":\"%s\"",
                scene, noise_mm, s, path, n, o->width, o->height, m, tp.triangles, acc.mean, acc.rms, acc.p95, acc.max,
                acc.bias, acc.completeness, tp.components, (long long)tp.euler, tp.boundary_edges ? "false" : "true",
-               tp.manifold ? "true" : "false", ims, mms);
+               tp.manifold ? "true" : "false", ims, mms, o->dropout, wmesh_area(&wm), grid_closure(g) & GRID_CLOSURE_HULL ? "hull" : "volume");
         for (int k = 0; k < 2; k++) {
             if (!peer[k].ok)
                 continue;
@@ -238,7 +258,7 @@ struct grid *bench_scan_grid(const char *scene, double spacing, const char *path
                              double noise_mm)
 {
     char uri[512], err[256];
-    scan_uri(uri, sizeof uri, scene, path, frames, width, height, noise_mm);
+    scan_uri(uri, sizeof uri, scene, path, frames, width, height, noise_mm, 0);
     source *src = source_open(uri, err, sizeof err);
     if (!src || source_start(src)) {
         fprintf(stderr, "%s: %s\n", uri, src ? src->err : err);
@@ -299,6 +319,10 @@ int bench_accuracy(int argc, char **argv)
             o.samples = (size_t)atol(v);
         else if (!strcmp(a, "--peer"))
             peer = v;
+        else if (!strcmp(a, "--dropout"))
+            o.dropout = atof(v);
+        else if (!strcmp(a, "--closure") && (!strcmp(v, "hull") || !strcmp(v, "volume")))
+            o.closure = !strcmp(v, "hull") ? GRID_CLOSURE_HULL | GRID_CLOSURE_VOLUME : GRID_CLOSURE_VOLUME;
         else {
             fprintf(stderr, "accuracy: unknown option %s\n", a);
             return 2;

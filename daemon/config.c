@@ -4,6 +4,7 @@
 #include "daemon/web_bridge.h"
 #include "proto/addr.h"
 #include "daemon/broker_pub.h"
+#include "grid/grid.h"
 #include <arpa/inet.h>
 #include <ctype.h>
 #include <errno.h>
@@ -20,6 +21,7 @@ void config_defaults(daemon_config *c)
     memset(c, 0, sizeof *c);
     snprintf(c->method, sizeof c->method, "delaunay");
     c->min_weight = 2;
+    c->closure = GRID_CLOSURE_HULL | GRID_CLOSURE_VOLUME;
     c->no_return_free = -1;
     c->spacing = 0.02;
     c->max_clients = 64;
@@ -107,6 +109,8 @@ static const daemon_option OPTIONS[] = {
      "depth: the working volume in world metres (default: the sim\nscene's box, else made from the first depth frame)"},
     {"truncation", "M", OPT_FILE, "0.05", "depth: signed-distance truncation in metres (default 3 spacings)"},
     {"min-weight", "N", OPT_FILE, "3", "depth: observations before a point counts as seen (default 2)"},
+    {"closure", "hull|volume", OPT_FILE, "volume",
+     "depth: hidden space counts as solid only inside the hull of what was\nmeasured (hull, default) or in the whole working volume (volume)"},
     {"no-return-free", "M", OPT_FILE, "4",
      "depth: a pixel with no return sees free space up to M metres (default:\nwhat the sources say; sim without dropout: its range; else 0 = off)"},
     {"state", "FILE", OPT_FILE, "/tmp/fccmeshd-test.fccm", "load the grid at start, save it on SIGTERM/SIGINT and at checkpoints"},
@@ -228,6 +232,10 @@ int config_set(daemon_config *c, const char *key, const char *v, char *err, size
         if (parse_long(v, 1, 254, &l, key, err, errlen))
             return -1;
         c->min_weight = (int)l;
+    } else if (!strcmp(key, "closure")) {
+        if (strcmp(v, "hull") && strcmp(v, "volume"))
+            return fcc_err(err, errlen, "--closure: '%s' is not hull or volume", v);
+        c->closure = !strcmp(v, "hull") ? GRID_CLOSURE_HULL | GRID_CLOSURE_VOLUME : GRID_CLOSURE_VOLUME;
     } else if (!strcmp(key, "state")) {
         return copy_str(c->state, sizeof c->state, v, key, err, errlen);
     } else if (!strcmp(key, "token")) {

@@ -47,6 +47,7 @@ typedef struct daemon_config {
     double truncation;      /* --truncation M: signed-distance truncation, 0 = 3 spacings */
     double no_return_free;  /* --no-return-free M: no-return pixels see free space this far (-1 = the sources' word) */
     int min_weight;         /* --min-weight N: observations before a point counts (default 2) */
+    unsigned closure;       /* --closure hull|volume: GRID_CLOSURE_* where hidden space counts (default hull) */
     char state[512];        /* --state FILE, "" = none */
     char token[256];        /* shared token required in HELLO, "" = none */
     char record[512];       /* --record FILE: record the source's frames, "" = off */

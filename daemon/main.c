@@ -220,6 +220,12 @@ static int setup_fusion(fccmeshd *d, int loaded)
         io.no_return_free = d->cfg.no_return_free;
     d->hints.no_return_free = io.no_return_free;
     d->integ = integrator_new(&io);
+    /* the closure is not in the state file: also for a loaded grid (re-marched in full) */
+    if (d->grid && grid_lattice(d->grid) == LATTICE_FCC && grid_set_closure(d->grid, d->cfg.closure, NULL) == -2) {
+        fprintf(stderr, "fccmeshd: out of memory setting --closure\n");
+        teardown(d);
+        return 1;
+    }
     if (!d->grid || loaded)
         return 0;
     grid_set_min_weight(d->grid, (uint8_t)d->cfg.min_weight);
