@@ -289,7 +289,7 @@ int bench_accuracy(int argc, char **argv)
 {
     const char *scenes = "ball,torus,genus2,room", *noises = "0,5", *spacings = "0.01,0.02", *paths = "orbit,sphere";
     const char *methods = "delaunay,tetra,rd", *peer = "auto";
-    opts o = {640, 480, 120, 60, 0, 200000};
+    opts o = {640, 480, 120, 60, 0, 200000, 0, 0};
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
         if (!v) {

@@ -290,6 +290,23 @@ static void partial_scan_follows_object(void **st)
     assert_true(area[1] > 1.5 * area[0]);
 }
 
+/* The mesher's held mesh is march_full of the grid, bit for bit. */
+static void check_incremental(const scan *s, mesher *ms, const flip_list *fl, const char *what, int k)
+{
+    assert_int_equal(mesher_note_flips(ms, fl) < 0, 0);
+    mesh_delta d;
+    memset(&d, 0, sizeof d);
+    assert_int_equal(mesher_march(ms, &d), 0);
+    mesh_delta_free(&d);
+    mesh inc, full;
+    assert_int_equal(mesh_store_union(mesher_store(ms), &inc), 0);
+    assert_int_equal(march_full(s->g, extractor_find("delaunay"), &full, NULL), 0);
+    if (!mesh_equal(&inc, &full))
+        fail_msg("incremental != full after %s %d (%u vs %u triangles)", what, k, inc.nt, full.nt);
+    mesh_free(&inc);
+    mesh_free(&full);
+}
+
 /* Incremental == full after every frame, bits and hull checked after every frame, a saved
  * and loaded grid gives the same bits and mesh, and so does switching the closure. */
 static void hull_is_a_function_of_the_grid(void **st)
@@ -306,18 +323,37 @@ static void hull_is_a_function_of_the_grid(void **st)
         orbit_view(s, k, n, 1.1, 25);
         flip_list_clear(&fl);
         integrate_view(s, &fl);
-        assert_int_equal(mesher_note_flips(ms, &fl) < 0, 0);
-        mesh_delta d;
-        memset(&d, 0, sizeof d);
-        assert_int_equal(mesher_march(ms, &d), 0);
-        mesh_delta_free(&d);
-        mesh inc, full;
-        assert_int_equal(mesh_store_union(mesher_store(ms), &inc), 0);
-        assert_int_equal(march_full(s->g, ex, &full, NULL), 0);
-        if (!mesh_equal(&inc, &full))
-            fail_msg("incremental != full after frame %d (%u vs %u triangles)", k, inc.nt, full.nt);
-        mesh_free(&inc);
-        mesh_free(&full);
+        check_incremental(s, ms, &fl, "frame", k);
+    }
+    /* two frames from below that see only a small patch 0.16 m under the torus, in space no
+     * view saw free (a flying outlier): they update only the patch's blocks, but H stretches
+     * over the hidden space below the torus; those flips come from the change of H alone */
+    uint64_t before = grid_count_occupied(s->g);
+    for (int k = 0; k < 2; k++) {
+        const double *c = s->sc.centre;
+        double eye[3] = {c[0] + 0.2, c[1] + 0.1, c[2] - 1.2}, t[3] = {c[0] + 0.3, c[1], c[2] - 0.25}, q[3];
+        assert_int_equal(sim_camera_look_at(&s->cam, eye, c), 0);
+        for (int a = 0; a < 3; a++) /* the target in the camera frame: R^T (t - eye) */
+            q[a] = s->cam.R[a] * (t[0] - eye[0]) + s->cam.R[3 + a] * (t[1] - eye[1]) + s->cam.R[6 + a] * (t[2] - eye[2]);
+        const int u = (int)lrint(s->cam.fx * q[0] / q[2] + s->cam.cx), v = (int)lrint(s->cam.fy * q[1] / q[2] + s->cam.cy);
+        assert_true(u > 2 && u < W - 3 && v > 2 && v < H - 3);
+        memset(s->px, 0, sizeof s->px);
+        for (int dy = -1; dy <= 1; dy++)
+            for (int dx = -1; dx <= 1; dx++)
+                s->px[(v + dy) * W + u + dx] = (uint16_t)lrint(q[2] * 1000);
+        flip_list_clear(&fl);
+        integrate_view(s, &fl);
+        check_incremental(s, ms, &fl, "outlier frame", k);
+    }
+    assert_true(grid_count_occupied(s->g) > before + 100);
+    /* a direct write stretching H, and its undoing */
+    int vlo[3], vhi[3];
+    assert_int_equal(grid_volume(s->g, vlo, vhi), 1);
+    for (int k = 0; k < 2; k++) {
+        flip_list_clear(&fl);
+        assert_int_equal(grid_set(s->g, vhi[0] * GRID_B + 10, vlo[1] * GRID_B + 4, vlo[2] * GRID_B + 4, k ? -30 : 30, &fl), 1);
+        assert_true(grid_check_bits(s->g));
+        check_incremental(s, ms, &fl, "grid_set", k);
     }
     /* the closure switched back and forth, its flips noted: still incremental == full */
     for (int c = 0; c < 2; c++) {
@@ -325,17 +361,7 @@ static void hull_is_a_function_of_the_grid(void **st)
         assert_int_equal(grid_set_closure(s->g, c ? GRID_CLOSURE_HULL : GRID_CLOSURE_VOLUME, &fl), 0);
         assert_true(grid_check_bits(s->g));
         assert_true(fl.n > 0);
-        assert_int_equal(mesher_note_flips(ms, &fl) < 0, 0);
-        mesh_delta d;
-        memset(&d, 0, sizeof d);
-        assert_int_equal(mesher_march(ms, &d), 0);
-        mesh_delta_free(&d);
-        mesh inc, full;
-        assert_int_equal(mesh_store_union(mesher_store(ms), &inc), 0);
-        assert_int_equal(march_full(s->g, ex, &full, NULL), 0);
-        assert_true(mesh_equal(&inc, &full));
-        mesh_free(&inc);
-        mesh_free(&full);
+        check_incremental(s, ms, &fl, "closure switch", c);
     }
     assert_int_equal(grid_closure(s->g), GRID_CLOSURE_HULL | GRID_CLOSURE_VOLUME);
     /* save and load: the same occupancy (no closure in the file: the default is the hull) */
