@@ -63,33 +63,34 @@ int hull_classify(unsigned closure, const int32_t h[GRID_HULL_K], const int32_t 
 void hull_block_extent(grid_block *b, uint8_t mw, lattice_kind kind)
 {
     (void)kind; /* fcc: positions off the lattice are never observed occupied */
-    int64_t e[GRID_HULL_K];
+    int32_t e[GRID_HULL_K];
     for (int k = 0; k < GRID_HULL_K; k++)
         e[k] = HULL_NONE;
-    const int64_t X0 = (int64_t)b->b[0] * GRID_B, Y0 = (int64_t)b->b[1] * GRID_B, Z0 = (int64_t)b->b[2] * GRID_B;
-    /* per row the first and last observed-occupied x: every d_k . p is largest at one of them */
+    /* |d . p| <= 6 * 2^21 (grid.h: coordinates below GRID_COORD_LIMIT): int32 throughout */
+    const int32_t X0 = b->b[0] * GRID_B, Y0 = b->b[1] * GRID_B, Z0 = b->b[2] * GRID_B;
+    /* an observed-occupied point is occupied: only rows with occupancy bits are looked at, and
+     * per row only its first and last observed-occupied x can attain a maximum */
     for (int r = 0; r < GRID_B * GRID_B; r++) {
+        unsigned m = b->occ[r];
+        if (!m)
+            continue;
         const int8_t *v = b->v + r * GRID_B;
         const uint8_t *w = b->w + r * GRID_B;
-        int lo = -1, hi = -1;
+        unsigned obs = 0;
         for (int x = 0; x < GRID_B; x++)
-            if (w[x] >= mw && v[x] > 0) {
-                if (lo < 0)
-                    lo = x;
-                hi = x;
-            }
-        if (lo < 0)
+            obs |= (unsigned)(w[x] >= mw && v[x] > 0) << x;
+        obs &= m;
+        if (!obs)
             continue;
-        const int64_t Y = Y0 + (r & (GRID_B - 1)), Z = Z0 + (r >> GRID_B_LOG2);
+        const int32_t lo = X0 + __builtin_ctz(obs), hi = X0 + 31 - __builtin_clz(obs);
+        const int32_t Y = Y0 + (r & (GRID_B - 1)), Z = Z0 + (r >> GRID_B_LOG2);
         for (int k = 0; k < GRID_HULL_K; k++) {
             const int8_t *d = hull_dir[k];
-            int64_t s = d[1] * Y + d[2] * Z + d[0] * (X0 + (d[0] > 0 ? hi : lo));
-            if (s > e[k])
-                e[k] = s;
+            const int32_t s = d[1] * Y + d[2] * Z + d[0] * (d[0] > 0 ? hi : lo);
+            e[k] = s > e[k] ? s : e[k];
         }
     }
-    for (int k = 0; k < GRID_HULL_K; k++)
-        b->ext[k] = (int32_t)e[k];
+    memcpy(b->ext, e, sizeof e);
 }
 
 void hull_block_recount(const grid_t *g, grid_block *b)

@@ -51,7 +51,25 @@ static inline int hull_cut_contains(const hull_cut *c, int x, int y, int z)
             return 0;
     return 1;
 }
-/* b->ext from b's values: the maxima of its observed-occupied points (HULL_NONE if none). */
+/* Raise block maxima ext by point p (it became observed occupied). */
+static inline void hull_ext_add(int32_t ext[GRID_HULL_K], int x, int y, int z)
+{
+    for (int k = 0; k < GRID_HULL_K; k++) {
+        const int32_t s = (int32_t)(hull_dir[k][0] * (int64_t)x + hull_dir[k][1] * (int64_t)y + hull_dir[k][2] * (int64_t)z);
+        ext[k] = s > ext[k] ? s : ext[k];
+    }
+}
+/* Whether p attains one of the maxima ext (losing it may lower them: rescan the block). */
+static inline int hull_ext_attains(const int32_t ext[GRID_HULL_K], int x, int y, int z)
+{
+    for (int k = 0; k < GRID_HULL_K; k++)
+        if (hull_dir[k][0] * (int64_t)x + hull_dir[k][1] * (int64_t)y + hull_dir[k][2] * (int64_t)z >= ext[k])
+            return 1;
+    return 0;
+}
+/* b->ext from b's values: the maxima of its observed-occupied points (HULL_NONE if none).
+ * Reads only rows whose occupancy bits are set: the bits must be current for the values
+ * (an observed-occupied point is occupied whatever H is). */
 void hull_block_extent(grid_block *b, uint8_t min_weight, lattice_kind kind);
 /* b's occupancy bits, count and hidden flag from its values under g's rule and hull. */
 void hull_block_recount(const grid_t *g, grid_block *b);

@@ -229,10 +229,13 @@ void grid_set_min_weight(grid_t *g, uint8_t w)
     if (w == g->min_weight)
         return;
     g->min_weight = w;
-    if (g->has_volume)
-        hull_rebuild(g);
-    for (size_t i = 0; i < g->n; i++)
+    for (size_t i = 0; i < g->n; i++) /* under the old H; observed-occupied points are set either way */
         hull_block_recount(g, g->blocks[i]);
+    if (g->has_volume) { /* then H from the bits' rows, and the blocks it moved over */
+        hull_begin(g);
+        hull_rebuild(g);
+        (void)hull_end(g, NULL);
+    }
 }
 uint8_t grid_min_weight(const grid_t *g) { return g->min_weight; }
 

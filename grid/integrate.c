@@ -367,6 +367,21 @@ static int push_box(flip_list *flips, const int lo[3], const int hi[3])
     return 0;
 }
 
+/* Out of the per-point loop (rare): p of block b in the cut planes of H; p became (added) or
+ * stopped being observed occupied, so b's hull maxima rise, or need a rescan if p held one. */
+static __attribute__((noinline)) int in_cut(const hull_cut *c, int x, int y, int z) { return hull_cut_contains(c, x, y, z); }
+static __attribute__((noinline)) void ext_change(grid_block *b, struct upd *box, int *saved, int *rescan, int x, int y,
+                                                 int z, int added)
+{
+    if (!*saved)
+        memcpy(box->old, b->ext, sizeof box->old);
+    *saved = 1;
+    if (added)
+        hull_ext_add(b->ext, x, y, z);
+    else
+        *rescan |= hull_ext_attains(b->ext, x, y, z);
+}
+
 /* Writes only block b; the box of its changed points goes to *box (the caller pushes it), the
  * counts to *st: blocks can be updated in parallel. mode: box_mode()'s 1 (project), 2 (all
  * free space), 3 (all hidden behind the surface). */
@@ -385,8 +400,8 @@ static void update_block(const integrator *it, const grid_t *g, const depth_view
     hull_cut cut; /* hidden points count only in the closure hull: tested per point where it cuts b */
     const grid_hull *hull = grid_hull_get(g);
     const int hcls = unk ? hull_classify(hull->closure, hull->h, b->b, &cut) : HULL_OUT;
-#define IN_HULL() (hcls == HULL_IN || (hcls == HULL_CUT && hull_cut_contains(&cut, x0 + lx, y0 + ly, z0 + lz)))
-    int hid = 0, ext_dirty = 0;
+#define IN_HULL() (hcls == HULL_IN || (hcls == HULL_CUT && in_cut(&cut, x0 + lx, y0 + ly, z0 + lz)))
+    int hid = 0, ext_saved = 0, ext_rescan = 0;
     const float *depth = it->depth;
     const int x0 = b->b[0] * GRID_B, y0 = b->b[1] * GRID_B, z0 = b->b[2] * GRID_B;
     uint64_t points = 0;
@@ -485,7 +500,6 @@ static void update_block(const integrator *it, const grid_t *g, const depth_view
                                 int was = grid_occ_rule(ov, (unsigned)ow, mw, hin),
                                     now = grid_occ_rule(nv, (unsigned)nw, mw, hin);
                                 hid |= nw < mw && nv > -GRID_V_MAX;
-                                ext_dirty |= (ow >= mw && ov > 0) != (nw >= mw && nv > 0);
                                 val[lx] = (int8_t)nv;
                                 wt[lx] = (uint8_t)nw;
                                 if (was != now) {
@@ -496,6 +510,9 @@ static void update_block(const integrator *it, const grid_t *g, const depth_view
                                 /* what placement reads changed: the occupancy, an observed
                                  * value, or whether the point is observed at all */
                                 if (was != now || (nv != ov && nw >= mw) || (ow < mw && nw >= mw)) {
+                                    /* observed occupied before or now, not both: the block's hull maxima */
+                                    if (nw >= mw && (ow >= mw && ov > 0) != (nv > 0))
+                                        ext_change(b, box, &ext_saved, &ext_rescan, x0 + lx, y0 + ly, z0 + lz, nv > 0);
                                     int l[3] = {lx, ly, lz};
                                     for (int a = 0; a < 3; a++) {
                                         clo[a] = l[a] < clo[a] ? l[a] : clo[a];
@@ -515,11 +532,9 @@ static void update_block(const integrator *it, const grid_t *g, const depth_view
 #undef MARK_HIDDEN
 #undef IN_HULL
     b->hidden |= (uint8_t)hid;
-    box->ext = ext_dirty; /* the block's hull maxima, here: in the parallel job */
-    if (ext_dirty) {
-        memcpy(box->old, b->ext, sizeof box->old);
+    if (ext_rescan) /* a point that held a maximum left: from the values, in the parallel job */
         hull_block_extent(b, mw, grid_lattice(g));
-    }
+    box->ext = ext_saved && memcmp(box->old, b->ext, sizeof box->old);
     b->settled = (uint8_t)settled;
     b->occluded = (uint8_t)(occluded && mode != 3 ? 1 : mode == 3 && unk);
     st->points += points;
