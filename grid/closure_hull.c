@@ -15,7 +15,7 @@ static const int8_t all_dirs[74][3] = {
     {1, 2, 1}, {-1, -2, -1}, {1, 2, -1}, {-1, -2, 1}, {1, -2, 1}, {-1, 2, -1}, {-1, 2, 1}, {1, -2, -1},
     {1, 1, 2}, {-1, -1, -2}, {1, 1, -2}, {-1, -1, 2}, {1, -1, 2}, {-1, 1, -2}, {-1, 1, 2}, {1, -1, -2},
 };
-_Static_assert(GRID_HULL_K >= 6 && GRID_HULL_K <= 74 && GRID_HULL_K % 2 == 0, "GRID_HULL_K: 6..74, even");
+_Static_assert(GRID_HULL_K >= 6 && GRID_HULL_K <= 64 && GRID_HULL_K % 2 == 0, "GRID_HULL_K: 6..64, even");
 const int8_t (*const hull_dir)[3] = all_dirs;
 
 void hull_init(grid_hull *H, unsigned closure)
@@ -91,6 +91,7 @@ void hull_block_extent(grid_block *b, uint8_t mw, lattice_kind kind)
         }
     }
     memcpy(b->ext, e, sizeof e);
+    b->ext_stale = 0;
 }
 
 void hull_block_recount(const grid_t *g, grid_block *b)
@@ -164,14 +165,9 @@ void hull_block_changed(grid_t *g, const grid_block *b, const int32_t old_ext[GR
 void hull_point_added(grid_t *g, grid_block *b, int x, int y, int z)
 {
     grid_hull *H = grid_hull_mut(g);
-    for (int k = 0; k < GRID_HULL_K; k++) {
-        const int8_t *d = hull_dir[k];
-        const int32_t s = (int32_t)(d[0] * (int64_t)x + d[1] * (int64_t)y + d[2] * (int64_t)z);
-        if (s > b->ext[k])
-            b->ext[k] = s;
-        if (s > H->h[k])
-            H->h[k] = s;
-    }
+    hull_ext_add(b, x, y, z);
+    for (int k = 0; k < GRID_HULL_K; k++)
+        H->h[k] = b->ext[k] > H->h[k] ? b->ext[k] : H->h[k];
 }
 
 /* Recount b; if its bits changed, the 8 corners of the box of the changed ones to flips. */
@@ -225,8 +221,10 @@ int hull_end(grid_t *g, flip_list *flips)
             continue;
         int32_t m = HULL_NONE;
         for (size_t i = 0; i < grid_block_count(g); i++) {
-            const int32_t e = grid_block_at(g, i)->ext[k];
-            m = e > m ? e : m;
+            grid_block *b = grid_block_at_mut(g, i);
+            if (b->ext[k] > m && (b->ext_stale >> k & 1)) /* a bound above the candidate: make it exact */
+                hull_block_extent(b, grid_min_weight(g), grid_lattice(g));
+            m = b->ext[k] > m ? b->ext[k] : m;
         }
         H->h[k] = m;
         H->redo[k] = 0;
@@ -268,10 +266,12 @@ int hull_check(const grid_t *g)
     for (size_t i = 0; i < grid_block_count(g); i++) {
         grid_block c = *grid_block_at(g, i);
         hull_block_extent(&c, grid_min_weight(g), grid_lattice(g));
-        if (memcmp(c.ext, grid_block_at(g, i)->ext, sizeof c.ext))
-            return 0;
-        for (int k = 0; k < GRID_HULL_K; k++)
+        const grid_block *b = grid_block_at(g, i);
+        for (int k = 0; k < GRID_HULL_K; k++) {
+            if ((b->ext_stale >> k & 1) ? c.ext[k] > b->ext[k] || b->ext[k] > H->h[k] : c.ext[k] != b->ext[k])
+                return 0;
             h[k] = c.ext[k] > h[k] ? c.ext[k] : h[k];
+        }
     }
     return !memcmp(h, H->h, sizeof h);
 }

@@ -6,7 +6,10 @@
  * volume).
  *
  * H is a pure function of the values and weights: each block caches the maxima of its own
- * observed-occupied points (grid_block.ext), the grid the maxima over its blocks. Both are
+ * observed-occupied points (grid_block.ext), the grid the maxima over its blocks. A block's
+ * maximum that no longer holds a maximum of the grid may be an upper bound (ext_stale); h_k
+ * is always attained by an exact one, and bounds above a candidate are made exact whenever
+ * h_k is recomputed. Both are
  * kept only while the grid has a working volume (grid_set_volume computes them from scratch);
  * without one no hidden point counts and nothing is kept. For grid.c and the integrator.
  */
@@ -51,23 +54,33 @@ static inline int hull_cut_contains(const hull_cut *c, int x, int y, int z)
             return 0;
     return 1;
 }
-/* Raise block maxima ext by point p (it became observed occupied). */
-static inline void hull_ext_add(int32_t ext[GRID_HULL_K], int x, int y, int z)
+/* Point p of block b became observed occupied: raise b's maxima (a raised one is exact). */
+static inline void hull_ext_add(grid_block *b, int x, int y, int z)
 {
     for (int k = 0; k < GRID_HULL_K; k++) {
         const int32_t s = (int32_t)(hull_dir[k][0] * (int64_t)x + hull_dir[k][1] * (int64_t)y + hull_dir[k][2] * (int64_t)z);
-        ext[k] = s > ext[k] ? s : ext[k];
+        if (s > b->ext[k]) {
+            b->ext[k] = s;
+            b->ext_stale &= ~(UINT64_C(1) << k);
+        }
     }
 }
-/* Whether p attains one of the maxima ext (losing it may lower them: rescan the block). */
-static inline int hull_ext_attains(const int32_t ext[GRID_HULL_K], int x, int y, int z)
+/* Point p of block b stopped being observed occupied. The maxima it attained stay as upper
+ * bounds (ext_stale), unless one is the grid's maximum h_k: then 1, rescan the block. */
+static inline int hull_ext_removed(grid_block *b, const int32_t h[GRID_HULL_K], int x, int y, int z)
 {
+    uint64_t m = 0;
     for (int k = 0; k < GRID_HULL_K; k++)
-        if (hull_dir[k][0] * (int64_t)x + hull_dir[k][1] * (int64_t)y + hull_dir[k][2] * (int64_t)z >= ext[k])
-            return 1;
+        if (hull_dir[k][0] * (int64_t)x + hull_dir[k][1] * (int64_t)y + hull_dir[k][2] * (int64_t)z >= b->ext[k]) {
+            if (b->ext[k] >= h[k] && !(b->ext_stale >> k & 1))
+                return 1;
+            m |= UINT64_C(1) << k;
+        }
+    b->ext_stale |= m;
     return 0;
 }
-/* b->ext from b's values: the maxima of its observed-occupied points (HULL_NONE if none).
+/* b->ext from b's values: the maxima of its observed-occupied points (HULL_NONE if none),
+ * all exact (ext_stale 0).
  * Reads only rows whose occupancy bits are set: the bits must be current for the values
  * (an observed-occupied point is occupied whatever H is). */
 void hull_block_extent(grid_block *b, uint8_t min_weight, lattice_kind kind);

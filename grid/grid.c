@@ -101,6 +101,7 @@ grid_t *grid_clone(const grid_t *g)
         d->occluded = s->occluded;
         d->hidden = s->hidden;
         memcpy(d->ext, s->ext, sizeof d->ext);
+        d->ext_stale = s->ext_stale;
     }
     return c;
 }

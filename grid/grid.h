@@ -64,6 +64,8 @@ typedef struct grid_block {
     uint8_t hidden;        /* in the volume and may hold hidden unknown points (exact after a recount) */
     int32_t ext[GRID_HULL_K]; /* closure hull: max d_k . p over the block's observed-occupied points
                                  (INT32_MIN: none); kept while the grid has a working volume */
+    uint64_t ext_stale;    /* bit k: ext[k] is only an upper bound (a point attaining it left while
+                              the block held no maximum of the grid; exact again when needed) */
     uint16_t occ[GRID_B * GRID_B]; /* occupancy (grid_occ_rule) as bits: bit x of occ[z*GRID_B+y];
                                       kept by every write (grid_block_recount after direct ones) */
     int8_t v[GRID_B_VOL];  /* value, index ((z*GRID_B)+y)*GRID_B+x (local coords) */

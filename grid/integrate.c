@@ -367,19 +367,18 @@ static int push_box(flip_list *flips, const int lo[3], const int hi[3])
     return 0;
 }
 
-/* Out of the per-point loop (rare): p of block b in the cut planes of H; p became (added) or
- * stopped being observed occupied, so b's hull maxima rise, or need a rescan if p held one. */
-static __attribute__((noinline)) int in_cut(const hull_cut *c, int x, int y, int z) { return hull_cut_contains(c, x, y, z); }
-static __attribute__((noinline)) void ext_change(grid_block *b, struct upd *box, int *saved, int *rescan, int x, int y,
-                                                 int z, int added)
+/* Point p of block b became (added) or stopped being observed occupied: b's hull maxima rise,
+ * or become bounds, or need a rescan (*rescan) if p held a maximum of the grid. */
+static inline void ext_change(grid_block *b, const int32_t *h, struct upd *box, int *saved,
+                                                 int *rescan, int x, int y, int z, int added)
 {
     if (!*saved)
         memcpy(box->old, b->ext, sizeof box->old);
     *saved = 1;
     if (added)
-        hull_ext_add(b->ext, x, y, z);
-    else
-        *rescan |= hull_ext_attains(b->ext, x, y, z);
+        hull_ext_add(b, x, y, z);
+    else if (!*rescan)
+        *rescan = hull_ext_removed(b, h, x, y, z);
 }
 
 /* Writes only block b; the box of its changed points goes to *box (the caller pushes it), the
@@ -400,7 +399,7 @@ static void update_block(const integrator *it, const grid_t *g, const depth_view
     hull_cut cut; /* hidden points count only in the closure hull: tested per point where it cuts b */
     const grid_hull *hull = grid_hull_get(g);
     const int hcls = unk ? hull_classify(hull->closure, hull->h, b->b, &cut) : HULL_OUT;
-#define IN_HULL() (hcls == HULL_IN || (hcls == HULL_CUT && in_cut(&cut, x0 + lx, y0 + ly, z0 + lz)))
+#define IN_HULL() (hcls == HULL_IN || (hcls == HULL_CUT && hull_cut_contains(&cut, x0 + lx, y0 + ly, z0 + lz)))
     int hid = 0, ext_saved = 0, ext_rescan = 0;
     const float *depth = it->depth;
     const int x0 = b->b[0] * GRID_B, y0 = b->b[1] * GRID_B, z0 = b->b[2] * GRID_B;
@@ -512,7 +511,8 @@ static void update_block(const integrator *it, const grid_t *g, const depth_view
                                 if (was != now || (nv != ov && nw >= mw) || (ow < mw && nw >= mw)) {
                                     /* observed occupied before or now, not both: the block's hull maxima */
                                     if (nw >= mw && (ow >= mw && ov > 0) != (nv > 0))
-                                        ext_change(b, box, &ext_saved, &ext_rescan, x0 + lx, y0 + ly, z0 + lz, nv > 0);
+                                        ext_change(b, hull->h, box, &ext_saved, &ext_rescan, x0 + lx, y0 + ly, z0 + lz,
+                                                   nv > 0);
                                     int l[3] = {lx, ly, lz};
                                     for (int a = 0; a < 3; a++) {
                                         clo[a] = l[a] < clo[a] ? l[a] : clo[a];

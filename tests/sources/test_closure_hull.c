@@ -380,7 +380,6 @@ static void hull_is_a_function_of_the_grid(void **st)
         assert_non_null(y);
         assert_int_equal(x->n_occupied, y->n_occupied);
         assert_memory_equal(x->occ, y->occ, sizeof x->occ);
-        assert_memory_equal(x->ext, y->ext, sizeof x->ext);
     }
     mesh a, b;
     assert_int_equal(march_full(s->g, ex, &a, NULL), 0);
