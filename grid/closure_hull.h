@@ -15,6 +15,7 @@
  */
 #ifndef FCCMESH_GRID_CLOSURE_HULL_H
 #define FCCMESH_GRID_CLOSURE_HULL_H
+#include <string.h>
 #include "grid/grid.h"
 
 #define HULL_NONE INT32_MIN /* a maximum over no point */
@@ -78,6 +79,20 @@ static inline int hull_ext_removed(grid_block *b, const int32_t h[GRID_HULL_K], 
         }
     b->ext_stale |= m;
     return 0;
+}
+/* Point p of block b became (added) or stopped being observed occupied (the integrator's
+ * per-point loop): b's maxima, saved first to old (*saved), rise, or become bounds, or need a
+ * rescan (*rescan: hull_block_extent) if p held a maximum of the grid. */
+static inline void hull_ext_change(grid_block *b, const int32_t h[GRID_HULL_K], int32_t old[GRID_HULL_K], int *saved,
+                                   int *rescan, int x, int y, int z, int added)
+{
+    if (!*saved)
+        memcpy(old, b->ext, sizeof b->ext);
+    *saved = 1;
+    if (added)
+        hull_ext_add(b, x, y, z);
+    else if (!*rescan)
+        *rescan = hull_ext_removed(b, h, x, y, z);
 }
 /* b->ext from b's values: the maxima of its observed-occupied points (HULL_NONE if none),
  * all exact (ext_stale 0).

@@ -19,8 +19,8 @@ struct integrator {
     size_t tile_cap;
     uint64_t rcp[512]; /* ceil(2^32 / d): exact x / d for x < 2^16, d < 512 */
     task_pool *pool;   /* not owned; NULL: one thread */
-    struct upd { int has, ext; int lo[3], hi[3]; int32_t old[GRID_HULL_K]; } *upd; /* per listed block: the box
-                              of changed points; ext: its hull maxima changed (were old) */
+    /* per listed block: the box of changed points; ext: its hull maxima changed (were old) */
+    struct upd { int has, ext; int lo[3], hi[3]; int32_t old[GRID_HULL_K]; } *upd;
     size_t ucap;
     struct wstat { uint64_t points, flips; char pad[48]; } ws[64]; /* per pool worker */
 };
@@ -367,20 +367,6 @@ static int push_box(flip_list *flips, const int lo[3], const int hi[3])
     return 0;
 }
 
-/* Point p of block b became (added) or stopped being observed occupied: b's hull maxima rise,
- * or become bounds, or need a rescan (*rescan) if p held a maximum of the grid. */
-static inline void ext_change(grid_block *b, const int32_t *h, struct upd *box, int *saved,
-                                                 int *rescan, int x, int y, int z, int added)
-{
-    if (!*saved)
-        memcpy(box->old, b->ext, sizeof box->old);
-    *saved = 1;
-    if (added)
-        hull_ext_add(b, x, y, z);
-    else if (!*rescan)
-        *rescan = hull_ext_removed(b, h, x, y, z);
-}
-
 /* Writes only block b; the box of its changed points goes to *box (the caller pushes it), the
  * counts to *st: blocks can be updated in parallel. mode: box_mode()'s 1 (project), 2 (all
  * free space), 3 (all hidden behind the surface). */
@@ -511,8 +497,8 @@ static void update_block(const integrator *it, const grid_t *g, const depth_view
                                 if (was != now || (nv != ov && nw >= mw) || (ow < mw && nw >= mw)) {
                                     /* observed occupied before or now, not both: the block's hull maxima */
                                     if (nw >= mw && (ow >= mw && ov > 0) != (nv > 0))
-                                        ext_change(b, hull->h, box, &ext_saved, &ext_rescan, x0 + lx, y0 + ly, z0 + lz,
-                                                   nv > 0);
+                                        hull_ext_change(b, hull->h, box->old, &ext_saved, &ext_rescan, x0 + lx, y0 + ly,
+                                                        z0 + lz, nv > 0);
                                     int l[3] = {lx, ly, lz};
                                     for (int a = 0; a < 3; a++) {
                                         clo[a] = l[a] < clo[a] ? l[a] : clo[a];
