@@ -336,10 +336,10 @@ static void hull_is_a_function_of_the_grid(void **st)
         for (int a = 0; a < 3; a++) /* the target in the camera frame: R^T (t - eye) */
             q[a] = s->cam.R[a] * (t[0] - eye[0]) + s->cam.R[3 + a] * (t[1] - eye[1]) + s->cam.R[6 + a] * (t[2] - eye[2]);
         const int u = (int)lrint(s->cam.fx * q[0] / q[2] + s->cam.cx), v = (int)lrint(s->cam.fy * q[1] / q[2] + s->cam.cy);
-        assert_true(u > 2 && u < W - 3 && v > 2 && v < H - 3);
-        memset(s->px, 0, sizeof s->px);
-        for (int dy = -1; dy <= 1; dy++)
-            for (int dx = -1; dx <= 1; dx++)
+        assert_true(u > 4 && u < W - 5 && v > 4 && v < H - 5);
+        memset(s->px, 0, sizeof s->px); /* 9 x 9 pixels: about 3 spacings across */
+        for (int dy = -4; dy <= 4; dy++)
+            for (int dx = -4; dx <= 4; dx++)
                 s->px[(v + dy) * W + u + dx] = (uint16_t)lrint(q[2] * 1000);
         flip_list_clear(&fl);
         integrate_view(s, &fl);
