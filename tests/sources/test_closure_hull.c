@@ -8,7 +8,9 @@
  *     frame, the incremental mesher equals march_full after every frame (so every change of H
  *     reported its flips), a saved and reloaded grid has the same bits and mesh, and so does
  *     switching the closure back and forth;
- *   - every side seen (golden spiral views): mean error <= 0.1 spacing, one component;
+ *   - every side seen (golden spiral views, and the sim source's path=sphere on its own
+ *     volume): mean error <= 0.1 spacing, one component (with the volume closure: 22 and 30
+ *     spacings, 22 and 140 components);
  *   - an oracle: the rule evaluated per point with the k-DOP computed from scratch (its own
  *     26 directions) equals the grid's bits, during a scan, after direct writes that grow and
  *     shrink H, and after a change of the minimum weight.
@@ -23,6 +25,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include "drivers/source.h"
 #include "grid/grid_file.h"
 #include "grid/integrate.h"
 #include "march/extractor.h"
@@ -421,6 +424,48 @@ static void every_side_scan_is_the_object(void **st)
     scan_close(s);
 }
 
+/* The same through the sim source (path=sphere, dropout: it says misses are no evidence),
+ * on its own working volume: one component, within 0.1 spacing. */
+static void sim_sphere_path_is_the_object(void **st)
+{
+    (void)st;
+    char err[256];
+    source *src = source_open("sim:scene=ball,fps=0,frames=40,width=160,height=120,noise=0,seed=5,path=sphere,"
+                              "views=40,dropout=0.001",
+                              err, sizeof err);
+    if (!src || source_start(src))
+        fail_msg("%s", src ? src->err : err);
+    assert_true(src->has_volume);
+    assert_true(src->no_return_free == 0);
+    scan *s = scan_open("ball", 0, 0, 4, 0); /* the source's ball (default radius) for the distance */
+    grid_free(s->g);
+    lattice_xf xf;
+    xf_identity(&xf);
+    xf.s = S;
+    s->g = grid_new(LATTICE_FCC, &xf);
+    grid_set_min_weight(s->g, 2);
+    int blo[3], bhi[3];
+    grid_volume_from_world(s->g, src->volume, src->volume + 3, blo, bhi);
+    assert_int_equal(grid_set_volume(s->g, blo, bhi, NULL), 0);
+    for (int k = 0; k < 40; k++) {
+        frame f;
+        assert_int_equal(source_next(src, &f, -1), 1);
+        if (integrate_frame(s->it, s->g, &f, NULL, NULL, err, sizeof err))
+            fail_msg("%s", err);
+    }
+    source_close(src);
+    assert_true(grid_check_bits(s->g));
+    mesh_topology tp;
+    double area, e = measure(s, &tp, &area);
+    print_message("sim path=sphere: mean error %.3f spacings, area %.4f m^2 (true %.4f), %u components\n", e, area,
+                  M_PI, tp.components);
+    assert_int_equal(tp.boundary_edges, 0);
+    assert_int_equal(tp.components, 1);
+    assert_int_equal(tp.euler, 2);
+    assert_true(e <= 0.1);
+    scan_close(s);
+}
+
 /* The oracle against the bits: during a partial scan, after direct writes that stretch and
  * shrink H, after a change of the minimum weight, and with the volume closure. */
 static void oracle_equals_bits(void **st)
@@ -518,7 +563,8 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(partial_scan_follows_object), cmocka_unit_test(hull_is_a_function_of_the_grid),
-        cmocka_unit_test(every_side_scan_is_the_object), cmocka_unit_test(oracle_equals_bits),
+        cmocka_unit_test(every_side_scan_is_the_object), cmocka_unit_test(sim_sphere_path_is_the_object),
+        cmocka_unit_test(oracle_equals_bits),
         cmocka_unit_test(empty_hull_and_other_grids),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
