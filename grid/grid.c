@@ -192,7 +192,6 @@ size_t grid_block_count(const grid_t *g) { return g->n; }
 const grid_block *grid_block_at(const grid_t *g, size_t i) { return i < g->n ? g->blocks[i] : NULL; }
 grid_block *grid_block_at_mut(grid_t *g, size_t i) { return i < g->n ? g->blocks[i] : NULL; }
 
-
 grid_hull *grid_hull_mut(grid_t *g) { return &g->hull; }
 const grid_hull *grid_hull_get(const grid_t *g) { return &g->hull; }
 
