@@ -22,7 +22,10 @@
  *   grid exactly. Pixels with no lattice point (fcc: x+y+z odd) are skipped.
  * Both append to a flip_list the points whose occupancy flipped and, for depth, for every block
  * whose values changed (vertex positions depend on them), the 8 corners of the box of its
- * changed points: what a mesher needs to dirty exactly the blocks whose mesh may change.
+ * changed points: what a mesher needs to dirty exactly the blocks whose mesh may change. A
+ * depth frame that moves the grid's closure hull (grid/closure_hull.h: hidden points count
+ * only inside it) also appends, per block whose bits the move flipped, the 8 corners of the
+ * box of those bits.
  * Not thread-safe; one integrator per grid writer.
  */
 #ifndef FCCMESH_GRID_INTEGRATE_H
