@@ -1,6 +1,7 @@
 #include "grid/integrate.h"
 #include "grid/task_pool.h"
 #include "grid/integrate_int.h"
+#include "grid/closure_hull.h"
 #include <float.h>
 #include <math.h>
 #include <stdio.h>
@@ -22,7 +23,8 @@ struct integrator {
     size_t tile_cap;
     uint64_t rcp[512]; /* ceil(2^32 / d): exact x / d for x < 2^16, d < 512 */
     task_pool *pool;   /* not owned; NULL: one thread */
-    struct upd { int has; int lo[3], hi[3]; } *upd; /* per listed block: the box of changed points */
+    /* per listed block: the box of changed points; ext: its hull maxima changed (were old) */
+    struct upd { int has, ext; int lo[3], hi[3]; int32_t old[GRID_HULL_K]; } *upd;
     size_t ucap;
     struct wstat { uint64_t points, flips; char pad[48]; } ws[64]; /* per pool worker */
 };
@@ -96,34 +98,6 @@ static int list_add(integrator *it, grid_block *b)
     }
     it->list[it->n++] = b;
     return 0;
-}
-
-static int pose_ok(const frame_pose *p)
-{
-    for (int i = 0; i < 9; i++)
-        if (!isfinite(p->R[i]))
-            return 0;
-    for (int i = 0; i < 3; i++)
-        if (!isfinite(p->t[i]))
-            return 0;
-    for (int i = 0; i < 3; i++) /* columns orthonormal */
-        for (int j = 0; j < 3; j++) {
-            double d = p->R[i] * p->R[j] + p->R[3 + i] * p->R[3 + j] + p->R[6 + i] * p->R[6 + j];
-            if (fabs(d - (i == j)) > 1e-3)
-                return 0;
-        }
-    return 1;
-}
-
-int integ_frame_size_ok(const frame *f, int bpp, char *err, size_t errlen)
-{
-    if (!f->data || !f->width || !f->height || f->stride < (uint64_t)f->width * (uint64_t)bpp ||
-        f->size < (uint64_t)f->stride * f->height) {
-        snprintf(err, errlen, "frame buffer does not hold %ux%u pixels (stride %u, %zu bytes)", f->width, f->height,
-                 f->stride, f->size);
-        return 0;
-    }
-    return 1;
 }
 
 /* ---- depth ---- */
@@ -395,6 +369,11 @@ static void update_block(const integrator *it, const grid_t *g, const depth_view
     const int W = v->W, H = v->H;
     const int wcap = o->max_weight < 1 ? 1 : o->max_weight > 254 ? 254 : o->max_weight;
     const uint8_t mw = grid_min_weight(g), unk = b->in_volume;
+    hull_cut cut; /* hidden points count only in the closure hull: tested per point where it cuts b */
+    const grid_hull *hull = grid_hull_get(g);
+    const int hcls = unk ? hull_classify(hull->closure, hull->h, b->b, &cut) : HULL_OUT;
+#define IN_HULL() (hcls == HULL_IN || (hcls == HULL_CUT && hull_cut_contains(&cut, x0 + lx, y0 + ly, z0 + lz)))
+    int hid = 0, ext_saved = 0, ext_rescan = 0;
     const float *depth = it->depth, *edge = it->o.edge_filter != 0 ? it->edge : NULL;
     const int x0 = b->b[0] * GRID_B, y0 = b->b[1] * GRID_B, z0 = b->b[2] * GRID_B;
     uint64_t points = 0;
@@ -440,6 +419,9 @@ static void update_block(const integrator *it, const grid_t *g, const depth_view
 #define MARK_HIDDEN()                                                                                         \
     do {                                                                                                      \
         val[lx] = 1;                                                                                          \
+        hid = 1;                                                                                              \
+        if (!IN_HULL())                                                                                       \
+            break;                                                                                            \
         b->n_occupied++;                                                                                      \
         grid_block_flip_bit(b, row + lx);                                                                     \
         st->flips++;                                                                                          \
@@ -489,8 +471,10 @@ static void update_block(const integrator *it, const grid_t *g, const depth_view
                             }
                             points++;
                             if (nv != ov || nw != ow) {
-                                int was = grid_occ_rule(ov, (unsigned)ow, mw, unk),
-                                    now = grid_occ_rule(nv, (unsigned)nw, mw, unk);
+                                const unsigned hin = hcls == HULL_CUT ? (ow >= mw && nw >= mw) || IN_HULL() : hcls == HULL_IN;
+                                int was = grid_occ_rule(ov, (unsigned)ow, mw, hin),
+                                    now = grid_occ_rule(nv, (unsigned)nw, mw, hin);
+                                hid |= nw < mw && nv > -GRID_V_MAX;
                                 val[lx] = (int8_t)nv;
                                 wt[lx] = (uint8_t)nw;
                                 if (was != now) {
@@ -501,6 +485,10 @@ static void update_block(const integrator *it, const grid_t *g, const depth_view
                                 /* what placement reads changed: the occupancy, an observed
                                  * value, or whether the point is observed at all */
                                 if (was != now || (nv != ov && nw >= mw) || (ow < mw && nw >= mw)) {
+                                    /* observed occupied before or now, not both: the block's hull maxima */
+                                    if (nw >= mw && (ow >= mw && ov > 0) != (nv > 0))
+                                        hull_ext_change(b, hull->h, box->old, &ext_saved, &ext_rescan, x0 + lx, y0 + ly,
+                                                        z0 + lz, nv > 0);
                                     int l[3] = {lx, ly, lz};
                                     for (int a = 0; a < 3; a++) {
                                         clo[a] = l[a] < clo[a] ? l[a] : clo[a];
@@ -518,6 +506,11 @@ static void update_block(const integrator *it, const grid_t *g, const depth_view
         }
     }
 #undef MARK_HIDDEN
+#undef IN_HULL
+    b->hidden |= (uint8_t)hid;
+    if (ext_rescan) /* a point that held a maximum left: from the values, in the parallel job */
+        hull_block_extent(b, mw, grid_lattice(g));
+    box->ext = ext_saved && memcmp(box->old, b->ext, sizeof box->old);
     b->settled = (uint8_t)settled;
     b->occluded = (uint8_t)(occluded && mode != 3 ? 1 : mode == 3 && unk);
     st->points += points;
@@ -557,7 +550,7 @@ static int depth_prepare(integrator *it, const grid_t *g, const frame *f, depth_
         snprintf(err, errlen, "depth frame without valid intrinsics (fx=%g fy=%g)", f->K.fx, f->K.fy);
         return -1;
     }
-    if (!pose_ok(&f->pose)) {
+    if (!integ_pose_ok(&f->pose)) {
         snprintf(err, errlen, "depth frame pose is not a finite rotation and translation");
         return -1;
     }
@@ -687,6 +680,12 @@ int integ_depth(integrator *it, grid_t *g, const frame *f, flip_list *flips, int
     for (size_t i = 0; i < it->n; i++)
         if (it->upd[i].has && flips && push_box(flips, it->upd[i].lo, it->upd[i].hi))
             goto oom;
+    hull_begin(g); /* H after the frame: blocks whose hidden points it moved over are recounted */
+    for (size_t i = 0; i < it->n; i++)
+        if (it->upd[i].ext)
+            hull_block_changed(g, it->list[i], it->upd[i].old);
+    if (hull_end(g, flips))
+        goto oom;
     st->blocks += it->n;
     st->blocks_skipped += skipped;
     return 0;

@@ -6,6 +6,34 @@
 #include <stdlib.h>
 #include <string.h>
 
+int integ_pose_ok(const frame_pose *p)
+{
+    for (int i = 0; i < 9; i++)
+        if (!isfinite(p->R[i]))
+            return 0;
+    for (int i = 0; i < 3; i++)
+        if (!isfinite(p->t[i]))
+            return 0;
+    for (int i = 0; i < 3; i++) /* columns orthonormal */
+        for (int j = 0; j < 3; j++) {
+            double d = p->R[i] * p->R[j] + p->R[3 + i] * p->R[3 + j] + p->R[6 + i] * p->R[6 + j];
+            if (fabs(d - (i == j)) > 1e-3)
+                return 0;
+        }
+    return 1;
+}
+
+int integ_frame_size_ok(const frame *f, int bpp, char *err, size_t errlen)
+{
+    if (!f->data || !f->width || !f->height || f->stride < (uint64_t)f->width * (uint64_t)bpp ||
+        f->size < (uint64_t)f->stride * f->height) {
+        snprintf(err, errlen, "frame buffer does not hold %ux%u pixels (stride %u, %zu bytes)", f->width, f->height,
+                 f->stride, f->size);
+        return 0;
+    }
+    return 1;
+}
+
 /* ---- slices ---- */
 
 static int integral(double x, long long *out)

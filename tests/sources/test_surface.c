@@ -8,7 +8,8 @@
  *     in three triangles, each vertex one fan) on the true ball, and every fill triangle
  *     touches space no view observed; measured + fill is the closed mesh;
  *   - with every side seen, the measured surface alone is closed, one component, Euler 2,
- *     within 0.1 spacing of the ball, although fill (uncarved shadows) remains;
+ *     within 0.1 spacing of the ball, and there is no fill (the closure hull); with the
+ *     volume closure the uncarved shadows are fill and the measured surface is the same;
  *   - misses as free space give the same measured surface (near-identical area and error);
  *   - the mesher's records carry the same kinds as the full march (incremental == full,
  *     kinds included), and a grid saved and loaded gives the same kinds. */
@@ -407,7 +408,7 @@ static void every_side_misses_no_evidence(void **unused)
                   "boundary %llu, err %.3f s, area %.4f; misses free: %u (fill %u), err %.3f, area %.4f\n",
                   ma.nt, fa, ta.components, (long long)ta.euler, (unsigned long long)ta.boundary_edges, ea, aa, mb.nt,
                   fb, eb, ab);
-    assert_true(fa > 0); /* the shadows are there, as fill */
+    assert_int_equal(fa, 0); /* the closure hull: no fill once every side is seen */
     assert_true(ta.manifold);
     assert_int_equal(ta.boundary_edges, 0);
     assert_int_equal(ta.components, 1);
@@ -417,6 +418,18 @@ static void every_side_misses_no_evidence(void **unused)
     assert_true(tb.manifold && tb.components == 1 && tb.euler == 2);
     assert_true(fabs(aa - ab) < 0.01 * ab);
     assert_true(fabs(ea - eb) < 0.03);
+    /* the shadows to the volume's faces (the old closure) are fill, and the measured surface
+     * is the same: the kind does not depend on the closure */
+    assert_int_equal(grid_set_closure(a.g, GRID_CLOSURE_VOLUME, NULL), 0);
+    mesh mv;
+    mesh_topology tv;
+    double ev, xv, av;
+    uint32_t fv;
+    measured_of(&a, &mv, &tv, &ev, &xv, &av, &fv);
+    print_message("volume closure: fill %u, measured %u\n", fv, mv.nt);
+    assert_true(fv > 0);
+    assert_true(mesh_equal(&mv, &ma));
+    mesh_free(&mv);
     mesh_free(&ma);
     mesh_free(&mb);
     scan_close(&a);
