@@ -151,13 +151,14 @@ static int in_region(const sim_scene *sc, const double w[3])
 
 /* n points on the scene's surface, about uniform by area: uniform points of the band
  * |sdf| < band around it, projected onto it along the distance's gradient. */
-double *surface_samples(const sim_scene *sc, size_t n, double band, uint64_t seed, size_t *got)
+double *surface_samples(const sim_scene *sc, size_t n, double band, uint64_t seed, size_t *got, double *area)
 {
     double *out = malloc(3 * n * sizeof *out);
     sim_rng r;
     sim_rng_seed(&r, seed, 3);
     size_t k = 0;
-    for (uint64_t tries = 0; k < n && tries < 4000 * (uint64_t)n; tries++) {
+    uint64_t tries = 0;
+    for (; k < n && tries < 4000 * (uint64_t)n; tries++) {
         double p[3];
         for (int a = 0; a < 3; a++)
             p[a] = sc->lo[a] - band + (sc->hi[a] - sc->lo[a] + 2 * band) * sim_rng_uniform(&r);
@@ -183,11 +184,34 @@ double *surface_samples(const sim_scene *sc, size_t n, double band, uint64_t see
         memcpy(out + 3 * k++, p, sizeof p);
     }
     *got = k;
+    if (area) {
+        double vol = 1;
+        for (int a = 0; a < 3; a++)
+            vol *= sc->hi[a] - sc->lo[a] + 2 * band;
+        *area = tries ? (double)k / (double)tries * vol / (2 * band) : 0;
+    }
     return out;
 }
 
-int measure(const sim_scene *sc, const wmesh *m, double s, const double *truth, size_t ntruth, size_t nsamp,
-            accuracy *acc)
+static double tri_area(const wmesh *m, size_t t)
+{
+    const double *a = m->v + 3 * m->t[t][0], *b = m->v + 3 * m->t[t][1], *c = m->v + 3 * m->t[t][2];
+    double e0[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]}, e1[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+    double n[3] = {e0[1] * e1[2] - e0[2] * e1[1], e0[2] * e1[0] - e0[0] * e1[2], e0[0] * e1[1] - e0[1] * e1[0]};
+    return 0.5 * sqrt(dot3(n, n));
+}
+
+double wmesh_area(const wmesh *m, const uint8_t *flag, uint8_t want)
+{
+    double a = 0;
+    for (size_t t = 0; t < m->nt; t++)
+        if (!flag || flag[t] == want)
+            a += tri_area(m, t);
+    return a;
+}
+
+int measure(const sim_scene *sc, const wmesh *m, double s, const double *truth, size_t ntruth, const uint8_t *seen,
+            size_t nsamp, accuracy *acc)
 {
     memset(acc, 0, sizeof *acc);
     if (!m->nt) {
@@ -202,10 +226,7 @@ int measure(const sim_scene *sc, const wmesh *m, double s, const double *truth, 
     }
     double total = 0;
     for (size_t t = 0; t < m->nt; t++) {
-        const double *a = m->v + 3 * m->t[t][0], *b = m->v + 3 * m->t[t][1], *c = m->v + 3 * m->t[t][2];
-        double e0[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]}, e1[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
-        double n[3] = {e0[1] * e1[2] - e0[2] * e1[1], e0[2] * e1[0] - e0[0] * e1[2], e0[0] * e1[1] - e0[1] * e1[0]};
-        total += 0.5 * sqrt(dot3(n, n));
+        total += tri_area(m, t);
         cdf[t] = total;
     }
     sim_rng r;
@@ -246,10 +267,17 @@ int measure(const sim_scene *sc, const wmesh *m, double s, const double *truth, 
     tri_hash h;
     if (hash_build(&h, m, 2 * s))
         return -1;
-    size_t near = 0;
-    for (size_t i = 0; i < ntruth; i++)
-        near += hash_nearest_d2(&h, m, truth + 3 * i) <= 4 * s * s;
+    size_t near = 0, nseen = 0, near_seen = 0;
+    for (size_t i = 0; i < ntruth; i++) {
+        int c = hash_nearest_d2(&h, m, truth + 3 * i) <= 4 * s * s;
+        near += (size_t)c;
+        if (!seen || seen[i]) {
+            nseen++;
+            near_seen += (size_t)c;
+        }
+    }
     acc->completeness = ntruth ? (double)near / (double)ntruth : 0;
+    acc->completeness_seen = nseen ? (double)near_seen / (double)nseen : 0;
     hash_free(&h);
     return 0;
 }

@@ -16,15 +16,20 @@ typedef struct wmesh { /* a world-space triangle mesh */
 
 typedef struct accuracy {
     double mean, rms, p95, max, completeness, bias; /* bias: mean signed distance, + outside */
+    double completeness_seen; /* completeness over the seen true-surface points only */
 } accuracy;
 
-
-/* n points on the scene's surface, about uniform by area (*got of them; malloc'd). */
-double *surface_samples(const sim_scene *sc, size_t n, double band, uint64_t seed, size_t *got);
+/* n points on the scene's surface, about uniform by area (*got of them; malloc'd), and in
+ * *area (if not NULL) an estimate of that surface's area in m^2: the share of uniform points
+ * of the scene's box that fall in the band |sdf| < band, times the box's volume, over 2 band. */
+double *surface_samples(const sim_scene *sc, size_t n, double band, uint64_t seed, size_t *got, double *area);
 /* m against the scene's exact distance in spacings s: nsamp area-weighted samples of m, and
- * completeness over the ntruth true-surface points. 0, or -1 on OOM. */
-int measure(const sim_scene *sc, const wmesh *m, double s, const double *truth, size_t ntruth, size_t nsamp,
-            accuracy *acc);
+ * completeness over the ntruth true-surface points; completeness_seen over those with
+ * seen[i] != 0 (seen NULL: all of them). 0, or -1 on OOM. */
+int measure(const sim_scene *sc, const wmesh *m, double s, const double *truth, size_t ntruth, const uint8_t *seen,
+            size_t nsamp, accuracy *acc);
+/* Total area (m^2) of m's triangles i with flag[i] == want (flag NULL: all of them). */
+double wmesh_area(const wmesh *m, const uint8_t *flag, uint8_t want);
 void world_topology(const wmesh *m, uint32_t *components, uint64_t *boundary);
 int read_ply(const char *path, wmesh *m);
 void wmesh_free(wmesh *m);

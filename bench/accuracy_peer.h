@@ -1,0 +1,32 @@
+/* fccmesh-bench accuracy's peer: Open3D's ScalableTSDFVolume on the same frames
+ * (bench/peer/open3d_tsdf.py, Debian python3-open3d, run with /usr/bin/python3), its mesh
+ * measured like ours. */
+#ifndef FCCMESH_BENCH_ACCURACY_PEER_H
+#define FCCMESH_BENCH_ACCURACY_PEER_H
+#include <stddef.h>
+#include <stdint.h>
+#include "bench/accuracy_mesh.h"
+#include "bench/benchlib.h"
+#include "sim/scene.h"
+
+typedef struct peer_result {
+    int ok;
+    double voxel;          /* m */
+    accuracy acc;          /* in our spacings s, completeness_seen over the seen points */
+    uint32_t components;   /* by shared vertices */
+    uint64_t boundary;
+    double integrate_ms;   /* per frame, Open3D's integrate() calls only, one thread */
+} peer_result;
+
+/* 1 if /usr/bin/python3 can import open3d. */
+int peer_available(void);
+/* Write the n frames (and the working volume) to a temporary recording, and fuse it once per
+ * voxel size voxel[k] (sdf_trunc 4 voxels), k < nvox, into out[k]; each mesh is measured
+ * against sc in spacings s over nsamp samples, completeness over the ntruth points truth
+ * (completeness_seen over those with seen[i]). A failed run leaves out[k].ok 0 (with a
+ * message on stderr). */
+void peer_run(const bench_frame *fr, int n, const double volume[6], const sim_scene *sc, double s,
+              const double *truth, size_t ntruth, const uint8_t *seen, size_t nsamp, const double *voxel, int nvox,
+              peer_result *out);
+
+#endif
