@@ -149,8 +149,33 @@ static int in_region(const sim_scene *sc, const double w[3])
     return fabs(w[0]) < 2 && fabs(w[1]) < 2 && w[2] > 0 && w[2] < 3; /* what faces the room's inside */
 }
 
+static void sdf_gradient(const sim_scene *sc, const double p[3], double g[3])
+{
+    const double e = 1e-5;
+    for (int a = 0; a < 3; a++) {
+        double q[3] = {p[0], p[1], p[2]};
+        q[a] += e;
+        double dp = sim_scene_sdf(sc, q, 0);
+        q[a] -= 2 * e;
+        g[a] = (dp - sim_scene_sdf(sc, q, 0)) / (2 * e);
+    }
+}
+
+/* 1 if the distance changes sign across p along the gradient g (length gl): p is on the
+ * boundary of the union, not on a face buried where two solids touch (the distance there is
+ * <= 0 on both sides and its gradient vanishes). */
+static int crosses(const sim_scene *sc, const double p[3], const double g[3], double gl)
+{
+    const double h = 1e-4;
+    double a[3], b[3];
+    for (int i = 0; i < 3; i++)
+        a[i] = p[i] + h * g[i] / gl, b[i] = p[i] - h * g[i] / gl;
+    return sim_scene_sdf(sc, a, 0) > 0 && sim_scene_sdf(sc, b, 0) < 0;
+}
+
 /* n points on the scene's surface, about uniform by area: uniform points of the band
- * |sdf| < band around it, projected onto it along the distance's gradient. */
+ * |sdf| < band around it, projected onto it along the distance's gradient; points that land
+ * where two solids touch (no sign change across them) are dropped. */
 double *surface_samples(const sim_scene *sc, size_t n, double band, uint64_t seed, size_t *got, double *area)
 {
     double *out = malloc(3 * n * sizeof *out);
@@ -165,22 +190,18 @@ double *surface_samples(const sim_scene *sc, size_t n, double band, uint64_t see
         double d = sim_scene_sdf(sc, p, 0);
         if (fabs(d) >= band || !in_region(sc, p))
             continue;
-        for (int it = 0; it < 3; it++) {
-            double g[3], e = 1e-5;
-            for (int a = 0; a < 3; a++) {
-                double q[3] = {p[0], p[1], p[2]};
-                q[a] += e;
-                double dp = sim_scene_sdf(sc, q, 0);
-                q[a] -= 2 * e;
-                g[a] = (dp - sim_scene_sdf(sc, q, 0)) / (2 * e);
-            }
-            double gl = sqrt(dot3(g, g));
-            if (!(gl > 0))
+        double g[3], gl = 0;
+        for (int it = 0; it < 4; it++) {
+            sdf_gradient(sc, p, g);
+            gl = sqrt(dot3(g, g));
+            if (it == 3 || !(gl > 0))
                 break;
             d = sim_scene_sdf(sc, p, 0);
             for (int a = 0; a < 3; a++)
                 p[a] -= d * g[a] / (gl * gl);
         }
+        if (!(gl > 0.5) || !crosses(sc, p, g, gl))
+            continue; /* where two solids touch (a box standing on the table): no surface */
         memcpy(out + 3 * k++, p, sizeof p);
     }
     *got = k;

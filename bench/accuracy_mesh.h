@@ -19,9 +19,10 @@ typedef struct accuracy {
     double completeness_seen; /* completeness over the seen true-surface points only */
 } accuracy;
 
-/* n points on the scene's surface, about uniform by area (*got of them; malloc'd), and in
- * *area (if not NULL) an estimate of that surface's area in m^2: the share of uniform points
- * of the scene's box that fall in the band |sdf| < band, times the box's volume, over 2 band. */
+/* n points on the scene's surface (not where two solids touch), about uniform by area (*got
+ * of them; malloc'd), and in *area (if not NULL) an estimate of that surface's area in m^2:
+ * the share of uniform points of the scene's box that fall in the band |sdf| < band, times
+ * the box's volume, over 2 band. */
 double *surface_samples(const sim_scene *sc, size_t n, double band, uint64_t seed, size_t *got, double *area);
 /* m against the scene's exact distance in spacings s: nsamp area-weighted samples of m, and
  * completeness over the ntruth true-surface points; completeness_seen over those with

@@ -35,7 +35,8 @@
  *     closed mesh, in spacings; err_bias: their signed mean (+ outside);
  *   err_mean_closed: the same as err_mean, under issue 30's name;
  *   completeness: share of the true-surface samples (--samples / 4, about uniform by area;
- *     room: only what faces its inside) within 2 spacings of the closed mesh;
+ *     room: only what faces its inside; not where two solids touch, as a box on the table)
+ *     within 2 spacings of the closed mesh;
  *   components, euler, closed (no boundary edge), manifold: the closed mesh's topology
  *     (mesh/mesh_topology.h);
  *   triangles_measured: triangles of the measured surface: the closed mesh's triangles that
@@ -49,6 +50,8 @@
  *   completeness_seen: share of the seen true-surface samples within 2 spacings of the
  *     measured surface; seen = visible from at least one frame's pose (bench/accuracy_seen.h:
  *     in the image and the integrator's z range, facing the eye, a clear sphere-traced sight);
+ *   completeness_seen_closed: the same against the closed mesh (seen surface that came out as
+ *     fill, or not at all);
  *   seen_share: share of the true-surface samples seen;
  *   components_measured, boundary_edges_measured: the measured surface's topology;
  *   surface_area_m2: the true surface's area (estimated from the sampling band);
@@ -242,6 +245,7 @@ static int run_method(const grid_t *g, const extractor *ex, const sim_scene *sc,
     jnum("err_mean_measured", am.mean, 4);
     jnum("err_p95_measured", am.p95, 4);
     jnum("completeness_seen", am.completeness_seen, 4);
+    jnum("completeness_seen_closed", acc.completeness_seen, 4);
     jnum("seen_share", seen_share, 4);
     printf(",\"components_measured\":%u,\"boundary_edges_measured\":%llu", tpm.components,
            (unsigned long long)tpm.boundary_edges);
