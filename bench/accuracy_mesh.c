@@ -288,17 +288,19 @@ int measure(const sim_scene *sc, const wmesh *m, double s, const double *truth, 
     tri_hash h;
     if (hash_build(&h, m, 2 * s))
         return -1;
-    size_t near = 0, nseen = 0, near_seen = 0;
+    size_t near = 0, nseen[2] = {0, 0}, near_seen[2] = {0, 0};
     for (size_t i = 0; i < ntruth; i++) {
         int c = hash_nearest_d2(&h, m, truth + 3 * i) <= 4 * s * s;
         near += (size_t)c;
-        if (!seen || seen[i]) {
-            nseen++;
-            near_seen += (size_t)c;
-        }
+        for (int k = 0; k < 2; k++)
+            if (!seen || seen[i] > k) {
+                nseen[k]++;
+                near_seen[k] += (size_t)c;
+            }
     }
     acc->completeness = ntruth ? (double)near / (double)ntruth : 0;
-    acc->completeness_seen = nseen ? (double)near_seen / (double)nseen : 0;
+    acc->completeness_seen = nseen[0] ? (double)near_seen[0] / (double)nseen[0] : 0;
+    acc->completeness_seen2 = nseen[1] ? (double)near_seen[1] / (double)nseen[1] : 0;
     hash_free(&h);
     return 0;
 }

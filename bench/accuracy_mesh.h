@@ -16,7 +16,8 @@ typedef struct wmesh { /* a world-space triangle mesh */
 
 typedef struct accuracy {
     double mean, rms, p95, max, completeness, bias; /* bias: mean signed distance, + outside */
-    double completeness_seen; /* completeness over the seen true-surface points only */
+    double completeness_seen;  /* completeness over the seen true-surface points only */
+    double completeness_seen2; /* over those seen by two views or more */
 } accuracy;
 
 /* n points on the scene's surface (not where two solids touch), about uniform by area (*got
@@ -26,7 +27,8 @@ typedef struct accuracy {
 double *surface_samples(const sim_scene *sc, size_t n, double band, uint64_t seed, size_t *got, double *area);
 /* m against the scene's exact distance in spacings s: nsamp area-weighted samples of m, and
  * completeness over the ntruth true-surface points; completeness_seen over those with
- * seen[i] != 0 (seen NULL: all of them). 0, or -1 on OOM. */
+ * seen[i] >= 1, completeness_seen2 over those with seen[i] >= 2 (seen NULL: all of them). 0,
+ * or -1 on OOM. */
 int measure(const sim_scene *sc, const wmesh *m, double s, const double *truth, size_t ntruth, const uint8_t *seen,
             size_t nsamp, accuracy *acc);
 /* Total area (m^2) of m's triangles i with flag[i] == want (flag NULL: all of them). */

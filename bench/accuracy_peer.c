@@ -15,16 +15,17 @@ int peer_available(void)
     return system("/usr/bin/python3 -c 'import open3d' >/dev/null 2>&1") == 0;
 }
 
-static void run_one(const char *rec, double voxel, const sim_scene *sc, double s, const double *truth, size_t nt,
-                    const uint8_t *seen, size_t nsamp, peer_result *pr)
+static void run_one(const char *rec, double voxel, double trunc, const sim_scene *sc, double s, const double *truth,
+                    size_t nt, const uint8_t *seen, size_t nsamp, peer_result *pr)
 {
     memset(pr, 0, sizeof *pr);
     pr->voxel = voxel;
+    pr->sdf_trunc = trunc * voxel;
     char ply[320], cmd[1300];
     snprintf(ply, sizeof ply, "%s.o3d.ply", rec);
     snprintf(cmd, sizeof cmd,
              "/usr/bin/python3 %s/bench/peer/open3d_tsdf.py --recording %s --out %s --voxel %.9g --sdf-trunc %.9g",
-             FCCMESH_SOURCE_DIR, rec, ply, voxel, 4 * voxel);
+             FCCMESH_SOURCE_DIR, rec, ply, voxel, pr->sdf_trunc);
     FILE *p = popen(cmd, "r");
     if (!p)
         return;
@@ -50,7 +51,7 @@ static void run_one(const char *rec, double voxel, const sim_scene *sc, double s
 
 void peer_run(const bench_frame *fr, int n, const double volume[6], const sim_scene *sc, double s,
               const double *truth, size_t ntruth, const uint8_t *seen, size_t nsamp, const double *voxel, int nvox,
-              peer_result *out)
+              double trunc, peer_result *out)
 {
     char dir[] = "/tmp/fccmesh-accuracy-XXXXXX", rec[300], err[256];
     for (int k = 0; k < nvox; k++)
@@ -68,7 +69,7 @@ void peer_run(const bench_frame *fr, int n, const double volume[6], const sim_sc
     ok = w && record_writer_close(w, err, sizeof err) == 0 && ok;
     if (ok)
         for (int k = 0; k < nvox; k++)
-            run_one(rec, voxel[k], sc, s, truth, ntruth, seen, nsamp, &out[k]);
+            run_one(rec, voxel[k], trunc, sc, s, truth, ntruth, seen, nsamp, &out[k]);
     else
         fprintf(stderr, "accuracy: cannot write the peer's recording: %s\n", err);
     unlink(rec);

@@ -11,7 +11,7 @@
 
 typedef struct peer_result {
     int ok;
-    double voxel;          /* m */
+    double voxel, sdf_trunc; /* m */
     accuracy acc;          /* in our spacings s, completeness_seen over the seen points */
     uint32_t components;   /* by shared vertices */
     uint64_t boundary;
@@ -21,12 +21,12 @@ typedef struct peer_result {
 /* 1 if /usr/bin/python3 can import open3d. */
 int peer_available(void);
 /* Write the n frames (and the working volume) to a temporary recording, and fuse it once per
- * voxel size voxel[k] (sdf_trunc 4 voxels), k < nvox, into out[k]; each mesh is measured
+ * voxel size voxel[k] (sdf_trunc trunc voxels), k < nvox, into out[k]; each mesh is measured
  * against sc in spacings s over nsamp samples, completeness over the ntruth points truth
  * (completeness_seen over those with seen[i]). A failed run leaves out[k].ok 0 (with a
  * message on stderr). */
 void peer_run(const bench_frame *fr, int n, const double volume[6], const sim_scene *sc, double s,
               const double *truth, size_t ntruth, const uint8_t *seen, size_t nsamp, const double *voxel, int nvox,
-              peer_result *out);
+              double trunc, peer_result *out);
 
 #endif

@@ -89,13 +89,11 @@ int samples_seen(const sim_scene *sc, const bench_frame *fr, int n, double zmin,
         const double *p = pts + 3 * i;
         double g[3];
         scene_gradient(sc, p, g);
-        for (int k = 0; k < nv; k++) {
+        for (int k = 0; k < nv && seen[i] < 2; k++) {
             int j = (last + k) % nv;
             if (view_sees(sc, &vs[j], zmin, zmax, p, g)) {
-                seen[i] = 1;
-                got++;
+                got += !seen[i]++;
                 last = j;
-                break;
             }
         }
     }

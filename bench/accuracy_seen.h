@@ -24,9 +24,10 @@
 #define SEEN_HIT 1e-5      /* m: closer than this to a surface on the way is a hit */
 #define SEEN_MAX_STEPS 512
 
-/* Per point of pts (3 doubles each, np of them) 1 if seen by one of the n depth frames of fr,
- * else 0, into seen (np bytes), and the number seen in *nseen. Frames that are not depth
- * (Z16/F32) are skipped. 0, or -1 out of memory. */
+/* Per point of pts (3 doubles each, np of them) the number of the n depth frames of fr that
+ * see it, capped at 2 (0, 1, 2: seen by none, one, two or more), into seen (np bytes), and the
+ * number seen at all in *nseen. Frames that are not depth (Z16/F32) are skipped. 0, or -1 out
+ * of memory. */
 int samples_seen(const sim_scene *sc, const bench_frame *fr, int n, double zmin, double zmax, const double *pts,
                  size_t np, uint8_t *seen, size_t *nseen);
 

@@ -7,13 +7,14 @@
  * every requested method marches the grid. Each mesh is measured against the scene's exact
  * signed distance (bench/accuracy_mesh.c). Peer (optional, like VTK): Open3D's
  * ScalableTSDFVolume on the same frames (bench/accuracy_peer.c, bench/peer/open3d_tsdf.py,
- * Debian python3-open3d, one thread), sdf_trunc 4 voxels, measured the same way.
+ * Debian python3-open3d, one thread), sdf_trunc 4 voxels (--peer-trunc; ours is
+ * integrate_default_opts' 3 s), measured the same way.
  *
  *   fccmesh-bench accuracy [--scenes ball,torus,genus2,room,tabletop] [--noise 0,5,kinect]
  *       [--spacings 0.01,0.02] [--paths orbit,rings,hemisphere,sphere,turntable]
  *       [--methods delaunay,tetra,rd] [--width 640 --height 480]
  *       [--frames N (orbit, rings, turntable; default 120) --views N (sphere, hemisphere; 60)]
- *       [--samples N] [--peer auto|on|off]
+ *       [--samples N] [--peer auto|on|off] [--peer-trunc VOXELS (Open3D's sdf_trunc; 4)]
  *
  * Noise: a number is sigma in mm (0: perfect frames, misses are free space); `kinect` is the
  * sim's sensor model (docs/drivers.md: sigma(z), 1 mm steps, flying pixels, 1 % dropout,
@@ -53,6 +54,8 @@
  *   completeness_seen_closed: the same against the closed mesh (seen surface that came out as
  *     fill, or not at all);
  *   seen_share: share of the true-surface samples seen;
+ *   completeness_seen2, seen2_share: the same for the samples seen by two views or more (our
+ *     points are observed at min weight 2, so a surface one view saw is not measured);
  *   components_measured, boundary_edges_measured: the measured surface's topology;
  *   surface_area_m2: the true surface's area (estimated from the sampling band);
  *   unseen_area_m2: surface_area_m2 x (1 - seen_share): true surface no view saw;
@@ -61,10 +64,11 @@
  *   integrate_ms_per_frame: our integrate_frame per frame (one thread); march_ms: march_full;
  *   peer at voxel 1.26 s (equal point density: the fcc lattice has one point per 2 s^3), all
  *     measured like ours, in our spacings s, on Open3D's whole mesh (its zero crossings):
- *     peer_voxel (m), peer_err_mean, peer_err_p95, peer_completeness, peer_completeness_seen,
- *     peer_components (by shared vertices), peer_boundary_edges, peer_integrate_ms_per_frame
- *     (Open3D's integrate() calls only, one thread), vs_open3d_err_mean (err_mean /
- *     peer_err_mean), vs_open3d_err_mean_measured (err_mean_measured / peer_err_mean);
+ *     peer_voxel (m), peer_sdf_trunc (m), peer_err_mean, peer_err_p95, peer_completeness,
+ *     peer_completeness_seen, peer_completeness_seen2, peer_components (by shared vertices),
+ *     peer_boundary_edges, peer_integrate_ms_per_frame (Open3D's integrate() calls only, one
+ *     thread), vs_open3d_err_mean (err_mean / peer_err_mean), vs_open3d_err_mean_measured
+ *     (err_mean_measured / peer_err_mean);
  *   the same at voxel s with the prefix peer_s_ (peer_s_voxel ... peer_s_integrate_ms_per_frame,
  *     vs_open3d_s_err_mean, vs_open3d_s_err_mean_measured);
  *   peer_equal_density_voxel, _err_mean, _err_p95, _completeness, _components,
@@ -162,13 +166,14 @@ static grid_t *scan_grid(const source *src, double s)
 typedef struct opts {
     int width, height, frames, views, peer;
     size_t samples;
+    double peer_trunc; /* Open3D's sdf_trunc in voxels */
 } opts;
 
 /* What a case measures once, for all methods. */
 typedef struct truth_set {
     double *pts;         /* true-surface samples */
     uint8_t *seen;
-    size_t n, nseen;
+    size_t n, nseen, nseen2; /* seen by one view or more, by two or more */
     double area;         /* m^2 */
 } truth_set;
 
@@ -187,11 +192,15 @@ static void print_peer(const char *pre, const char *vs, const peer_result *p, co
     char k[96];
 #define PK(name) (snprintf(k, sizeof k, "%s%s", pre, name), k)
     jnum(PK("_voxel"), p->voxel, 6);
+    if (!legacy)
+        jnum(PK("_sdf_trunc"), p->sdf_trunc, 6);
     jnum(PK("_err_mean"), p->acc.mean, 4);
     jnum(PK("_err_p95"), p->acc.p95, 4);
     jnum(PK("_completeness"), p->acc.completeness, 4);
-    if (!legacy)
+    if (!legacy) {
         jnum(PK("_completeness_seen"), p->acc.completeness_seen, 4);
+        jnum(PK("_completeness_seen2"), p->acc.completeness_seen2, 4);
+    }
     printf(",\"%s\":%u", PK("_components"), p->components);
     printf(",\"%s\":%llu", PK("_boundary_edges"), (unsigned long long)p->boundary);
     jnum(PK("_integrate_ms_per_frame"), p->integrate_ms, 2);
@@ -247,6 +256,8 @@ static int run_method(const grid_t *g, const extractor *ex, const sim_scene *sc,
     jnum("completeness_seen", am.completeness_seen, 4);
     jnum("completeness_seen_closed", acc.completeness_seen, 4);
     jnum("seen_share", seen_share, 4);
+    jnum("completeness_seen2", am.completeness_seen2, 4);
+    jnum("seen2_share", tr->n ? (double)tr->nseen2 / (double)tr->n : 0, 4);
     printf(",\"components_measured\":%u,\"boundary_edges_measured\":%llu", tpm.components,
            (unsigned long long)tpm.boundary_edges);
     jnum("surface_area_m2", tr->area, 4);
@@ -322,11 +333,13 @@ static int run_case(const char *scene, const char *noise, double s, const char *
         fprintf(stderr, "accuracy: out of memory\n");
         rc = -1;
     }
+    for (size_t i = 0; !rc && i < tr.n; i++)
+        tr.nseen2 += tr.seen[i] >= 2;
     peer_result peer[2];
     memset(peer, 0, sizeof peer);
     if (!rc && o->peer) {
         const double vox[2] = {s, 1.26 * s};
-        peer_run(fr, n, src->volume, &sc, s, tr.pts, tr.n, tr.seen, o->samples, vox, 2, peer);
+        peer_run(fr, n, src->volume, &sc, s, tr.pts, tr.n, tr.seen, o->samples, vox, 2, o->peer_trunc, peer);
     }
     char nmm[32], line[700];
     if (strcmp(noise, "kinect"))
@@ -395,7 +408,7 @@ int bench_accuracy(int argc, char **argv)
     /* the defaults are the ones before issue 30; its matrix: --noise kinect --spacings 0.01,0.005
      * --scenes ball,torus,tabletop --paths orbit,rings,hemisphere,sphere */
     const char *methods = "delaunay,tetra,rd", *peer = "auto";
-    opts o = {640, 480, 120, 60, 0, 200000};
+    opts o = {640, 480, 120, 60, 0, 200000, 4};
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
         if (!v) {
@@ -425,12 +438,14 @@ int bench_accuracy(int argc, char **argv)
             o.samples = (size_t)atol(v);
         else if (!strcmp(a, "--peer"))
             peer = v;
+        else if (!strcmp(a, "--peer-trunc"))
+            o.peer_trunc = atof(v);
         else {
             fprintf(stderr, "accuracy: unknown option %s\n", a);
             return 2;
         }
     }
-    if (o.width < 8 || o.height < 8 || o.frames < 1 || o.views < 1 || o.samples < 100) {
+    if (o.width < 8 || o.height < 8 || o.frames < 1 || o.views < 1 || o.samples < 100 || !(o.peer_trunc > 0)) {
         fprintf(stderr, "accuracy: bad sizes\n");
         return 2;
     }
