@@ -16,9 +16,9 @@
  *       [--frames N (orbit, rings, turntable; default 120) --views N (sphere, hemisphere; 60)]
  *       [--samples N] [--peer auto|on|off] [--peer-trunc VOXELS (Open3D's sdf_trunc; 4)]
  *
- * Noise: a number is sigma in mm (0: perfect frames, misses are free space); `kinect` is the
- * sim's sensor model (docs/drivers.md: sigma(z), 1 mm steps, flying pixels, 1 % dropout,
- * misses no evidence). Paths (every camera at the scene's suggested distance D from its
+ * Noise: a number is a constant sigma in mm (no dropout, so the sim claims misses as free
+ * space); `kinect` is the sim's sensor model (docs/drivers.md: sigma(z), 1 mm steps, flying
+ * pixels, 1 % dropout, misses no evidence). Paths (every camera at the scene's suggested distance D from its
  * centre, sim orbit_radius, except the old turntable's):
  *   orbit      one circle at 25 degrees elevation (radius D cos 25, height D sin 25), --frames views;
  *   rings      the sim's turntable with elevations=0:30:60, --frames views shared by the rings;
