@@ -149,45 +149,90 @@ static int in_region(const sim_scene *sc, const double w[3])
     return fabs(w[0]) < 2 && fabs(w[1]) < 2 && w[2] > 0 && w[2] < 3; /* what faces the room's inside */
 }
 
+static void sdf_gradient(const sim_scene *sc, const double p[3], double g[3])
+{
+    const double e = 1e-5;
+    for (int a = 0; a < 3; a++) {
+        double q[3] = {p[0], p[1], p[2]};
+        q[a] += e;
+        double dp = sim_scene_sdf(sc, q, 0);
+        q[a] -= 2 * e;
+        g[a] = (dp - sim_scene_sdf(sc, q, 0)) / (2 * e);
+    }
+}
+
+/* 1 if the distance changes sign across p along the gradient g (length gl): p is on the
+ * boundary of the union, not on a face buried where two solids touch (the distance there is
+ * <= 0 on both sides and its gradient vanishes). */
+static int crosses(const sim_scene *sc, const double p[3], const double g[3], double gl)
+{
+    const double h = 1e-4;
+    double a[3], b[3];
+    for (int i = 0; i < 3; i++)
+        a[i] = p[i] + h * g[i] / gl, b[i] = p[i] - h * g[i] / gl;
+    return sim_scene_sdf(sc, a, 0) > 0 && sim_scene_sdf(sc, b, 0) < 0;
+}
+
 /* n points on the scene's surface, about uniform by area: uniform points of the band
- * |sdf| < band around it, projected onto it along the distance's gradient. */
-double *surface_samples(const sim_scene *sc, size_t n, double band, uint64_t seed, size_t *got)
+ * |sdf| < band around it, projected onto it along the distance's gradient; points that land
+ * where two solids touch (no sign change across them) are dropped. */
+double *surface_samples(const sim_scene *sc, size_t n, double band, uint64_t seed, size_t *got, double *area)
 {
     double *out = malloc(3 * n * sizeof *out);
     sim_rng r;
     sim_rng_seed(&r, seed, 3);
     size_t k = 0;
-    for (uint64_t tries = 0; k < n && tries < 4000 * (uint64_t)n; tries++) {
+    uint64_t tries = 0;
+    for (; k < n && tries < 4000 * (uint64_t)n; tries++) {
         double p[3];
         for (int a = 0; a < 3; a++)
             p[a] = sc->lo[a] - band + (sc->hi[a] - sc->lo[a] + 2 * band) * sim_rng_uniform(&r);
         double d = sim_scene_sdf(sc, p, 0);
         if (fabs(d) >= band || !in_region(sc, p))
             continue;
-        for (int it = 0; it < 3; it++) {
-            double g[3], e = 1e-5;
-            for (int a = 0; a < 3; a++) {
-                double q[3] = {p[0], p[1], p[2]};
-                q[a] += e;
-                double dp = sim_scene_sdf(sc, q, 0);
-                q[a] -= 2 * e;
-                g[a] = (dp - sim_scene_sdf(sc, q, 0)) / (2 * e);
-            }
-            double gl = sqrt(dot3(g, g));
-            if (!(gl > 0))
+        double g[3], gl = 0;
+        for (int it = 0; it < 4; it++) {
+            sdf_gradient(sc, p, g);
+            gl = sqrt(dot3(g, g));
+            if (it == 3 || !(gl > 0))
                 break;
             d = sim_scene_sdf(sc, p, 0);
             for (int a = 0; a < 3; a++)
                 p[a] -= d * g[a] / (gl * gl);
         }
+        if (!(gl > 0.5) || !crosses(sc, p, g, gl))
+            continue; /* where two solids touch (a box standing on the table): no surface */
         memcpy(out + 3 * k++, p, sizeof p);
     }
     *got = k;
+    if (area) {
+        double vol = 1;
+        for (int a = 0; a < 3; a++)
+            vol *= sc->hi[a] - sc->lo[a] + 2 * band;
+        *area = tries ? (double)k / (double)tries * vol / (2 * band) : 0;
+    }
     return out;
 }
 
-int measure(const sim_scene *sc, const wmesh *m, double s, const double *truth, size_t ntruth, size_t nsamp,
-            accuracy *acc)
+static double tri_area(const wmesh *m, size_t t)
+{
+    const double *a = m->v + 3 * m->t[t][0], *b = m->v + 3 * m->t[t][1], *c = m->v + 3 * m->t[t][2];
+    double e0[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]}, e1[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+    double n[3] = {e0[1] * e1[2] - e0[2] * e1[1], e0[2] * e1[0] - e0[0] * e1[2], e0[0] * e1[1] - e0[1] * e1[0]};
+    return 0.5 * sqrt(dot3(n, n));
+}
+
+double wmesh_area(const wmesh *m, const uint8_t *flag, uint8_t want)
+{
+    double a = 0;
+    for (size_t t = 0; t < m->nt; t++)
+        if (!flag || flag[t] == want)
+            a += tri_area(m, t);
+    return a;
+}
+
+int measure(const sim_scene *sc, const wmesh *m, double s, const double *truth, size_t ntruth, const uint8_t *seen,
+            size_t nsamp, accuracy *acc)
 {
     memset(acc, 0, sizeof *acc);
     if (!m->nt) {
@@ -202,10 +247,7 @@ int measure(const sim_scene *sc, const wmesh *m, double s, const double *truth, 
     }
     double total = 0;
     for (size_t t = 0; t < m->nt; t++) {
-        const double *a = m->v + 3 * m->t[t][0], *b = m->v + 3 * m->t[t][1], *c = m->v + 3 * m->t[t][2];
-        double e0[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]}, e1[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
-        double n[3] = {e0[1] * e1[2] - e0[2] * e1[1], e0[2] * e1[0] - e0[0] * e1[2], e0[0] * e1[1] - e0[1] * e1[0]};
-        total += 0.5 * sqrt(dot3(n, n));
+        total += tri_area(m, t);
         cdf[t] = total;
     }
     sim_rng r;
@@ -246,10 +288,19 @@ int measure(const sim_scene *sc, const wmesh *m, double s, const double *truth, 
     tri_hash h;
     if (hash_build(&h, m, 2 * s))
         return -1;
-    size_t near = 0;
-    for (size_t i = 0; i < ntruth; i++)
-        near += hash_nearest_d2(&h, m, truth + 3 * i) <= 4 * s * s;
+    size_t near = 0, nseen[2] = {0, 0}, near_seen[2] = {0, 0};
+    for (size_t i = 0; i < ntruth; i++) {
+        int c = hash_nearest_d2(&h, m, truth + 3 * i) <= 4 * s * s;
+        near += (size_t)c;
+        for (int k = 0; k < 2; k++)
+            if (!seen || seen[i] > k) {
+                nseen[k]++;
+                near_seen[k] += (size_t)c;
+            }
+    }
     acc->completeness = ntruth ? (double)near / (double)ntruth : 0;
+    acc->completeness_seen = nseen[0] ? (double)near_seen[0] / (double)nseen[0] : 0;
+    acc->completeness_seen2 = nseen[1] ? (double)near_seen[1] / (double)nseen[1] : 0;
     hash_free(&h);
     return 0;
 }
