@@ -7,14 +7,14 @@
  * every requested method marches the grid. Each mesh is measured against the scene's exact
  * signed distance (bench/accuracy_mesh.c). Peer (optional, like VTK): Open3D's
  * ScalableTSDFVolume on the same frames (bench/accuracy_peer.c, bench/peer/open3d_tsdf.py,
- * Debian python3-open3d, one thread), sdf_trunc 4 voxels (--peer-trunc; ours is
+ * Debian python3-open3d, one thread), sdf_trunc 3 voxels, as issue 30 measured (--peer-trunc; ours is
  * integrate_default_opts' 3 s), measured the same way.
  *
  *   fccmesh-bench accuracy [--scenes ball,torus,genus2,room,tabletop] [--noise 0,5,kinect]
  *       [--spacings 0.01,0.02] [--paths orbit,rings,hemisphere,sphere,turntable]
  *       [--methods delaunay,tetra,rd] [--width 640 --height 480]
  *       [--frames N (orbit, rings, turntable; default 120) --views N (sphere, hemisphere; 60)]
- *       [--samples N] [--peer auto|on|off] [--peer-trunc VOXELS (Open3D's sdf_trunc; 4)]
+ *       [--samples N] [--peer auto|on|off] [--peer-trunc VOXELS (Open3D's sdf_trunc; 3)]
  *       [--closure hull|volume (the grid's closure, default hull; docs/depth-fusion.md)]
  *
  * Noise: a number is a constant sigma in mm (no dropout, so the sim claims misses as free
@@ -167,7 +167,7 @@ static grid_t *scan_grid(const source *src, double s)
 typedef struct opts {
     int width, height, frames, views, peer;
     size_t samples;
-    double peer_trunc; /* Open3D's sdf_trunc in voxels */
+    double peer_trunc; /* Open3D's sdf_trunc in voxels (3: issue 30's set-up) */
     unsigned closure;  /* --closure hull|volume (0: the grid's default, hull) */
 } opts;
 
@@ -414,7 +414,7 @@ int bench_accuracy(int argc, char **argv)
     /* the defaults are the ones before issue 30; its matrix: --noise kinect --spacings 0.01,0.005
      * --scenes ball,torus,tabletop --paths orbit,rings,hemisphere,sphere */
     const char *methods = "delaunay,tetra,rd", *peer = "auto";
-    opts o = {640, 480, 120, 60, 0, 200000, 4, 0};
+    opts o = {640, 480, 120, 60, 0, 200000, 3, 0};
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
         if (!v) {
