@@ -8,7 +8,7 @@ add_dependencies(test_extract_cli fccmesh-extract)
 if(FCCMESH_FUZZ AND CMAKE_C_COMPILER_ID MATCHES "Clang")
   pkg_check_modules(FUZZ_XXHASH REQUIRED IMPORTED_TARGET libxxhash)
   add_executable(fuzz_grid_file fuzz_grid_file.c ${CMAKE_SOURCE_DIR}/grid/grid_file.c ${CMAKE_SOURCE_DIR}/grid/grid_meta.c
-                 ${CMAKE_SOURCE_DIR}/base/atomic_file.c ${CMAKE_SOURCE_DIR}/base/err.c ${CMAKE_SOURCE_DIR}/grid/grid.c ${CMAKE_SOURCE_DIR}/grid/lattice.c)
+                 ${CMAKE_SOURCE_DIR}/base/atomic_file.c ${CMAKE_SOURCE_DIR}/base/err.c ${CMAKE_SOURCE_DIR}/grid/grid.c ${CMAKE_SOURCE_DIR}/grid/closure_hull.c ${CMAKE_SOURCE_DIR}/grid/lattice.c)
   target_compile_options(fuzz_grid_file PRIVATE -fsanitize=fuzzer)
   target_link_options(fuzz_grid_file PRIVATE -fsanitize=fuzzer)
   target_link_libraries(fuzz_grid_file PRIVATE PkgConfig::ZSTD PkgConfig::FUZZ_XXHASH ${MATH_LIB})
