@@ -179,7 +179,7 @@ vkey fcc_place_key(const grid_t *g, vkey k)
 {
     sampler s;
     fcc_sampler_init(&s, g);
-    return place(&s, k);
+    return s.identity ? k : place(&s, k);
 }
 
 void fcc_place_column(fcc_sampler *s, int32_t hx, int32_t hy, int32_t hz0, uint64_t m, vkey *out)
