@@ -441,6 +441,53 @@ static void integrate_matches_reference(void **st)
     scan_close(&b);
 }
 
+/* The weight cap (integrate_opts.max_weight) reached and exercised: with a cap of 3, views
+ * repeated from a few directions take points well past it, and the running mean then weighs
+ * each new view 1/(cap + 1), which the reference computes the same way. A cap ignored (or
+ * taken as 64) leaves weights above 3 and means that move more slowly than the reference's. */
+static void integrate_weight_cap(void **st)
+{
+    (void)st;
+    scan s;
+    scan_open(&s, "ball", 0.35, 0, 21, 2);
+    integrate_opts o = *integrator_opts(s.it);
+    o.max_weight = 3;
+    integrator_free(s.it);
+    s.it = integrator_new(&o);
+    assert_non_null(s.it);
+    grid_t *ref = grid_clone(s.g);
+    const int dirs = 4, rounds = 3;
+    for (int r = 0; r < rounds; r++)
+        for (int k = 0; k < dirs; k++) {
+            /* the same directions every round at changing distances: the near-surface values
+             * keep changing after the weights have reached the cap */
+            view(&s, k, dirs, 1.3 + 0.15 * r, 0);
+            integrate_view_into(&s, s.it, s.g, NULL);
+            reference_integrate(ref, &s.cam, s.px, o.truncation, 3, 10);
+        }
+    uint64_t pts = 0, at_cap = 0, over = 0, off1 = 0, near_capped = 0;
+    for (size_t i = 0; i < grid_block_count(s.g); i++) {
+        const grid_block *x = grid_block_at(s.g, i), *y = grid_find_block(ref, x->b[0], x->b[1], x->b[2]);
+        assert_non_null(y);
+        for (int j = 0; j < GRID_B_VOL; j++) {
+            pts++;
+            at_cap += x->w[j] == 3;
+            over += x->w[j] > 3 && x->w[j] != GRID_W_MAX; /* GRID_W_MAX: fcc's non-lattice positions */
+            near_capped += x->w[j] == 3 && abs(x->v[j]) < 127;
+            off1 += abs(x->v[j] - y->v[j]) > 1 || x->w[j] != y->w[j];
+        }
+    }
+    print_message("max_weight 3: %llu positions, %llu at the cap (%llu near the surface), %llu over it, %llu differ "
+                  "from the reference\n",
+                  (unsigned long long)pts, (unsigned long long)at_cap, (unsigned long long)near_capped,
+                  (unsigned long long)over, (unsigned long long)off1);
+    assert_true(near_capped > 1000); /* the cap was reached where values still move */
+    assert_int_equal(over, 0);
+    assert_true(off1 * 1000 < pts);
+    grid_free(ref);
+    scan_close(&s);
+}
+
 /* ---- tests ----------------------------------------------------------------------------- */
 
 static void check_surface(const char *scene, double R, double r, int64_t euler, uint64_t seed, const char *method)
@@ -806,6 +853,7 @@ int main(void)
         cmocka_unit_test(noisy_scan_is_clean),      cmocka_unit_test(state_round_trips),
         cmocka_unit_test(incremental_equals_full),  cmocka_unit_test(repeated_views_incremental),
         cmocka_unit_test(frame_reports_every_change),  cmocka_unit_test(threads_are_bit_identical),  cmocka_unit_test(integrate_matches_reference),
+        cmocka_unit_test(integrate_weight_cap),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
