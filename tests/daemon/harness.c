@@ -26,6 +26,23 @@ int harness_sanitized(void)
     return s && *s == '1';
 }
 
+double harness_slow(void)
+{
+    const char *e = getenv("FCCMESH_TEST_SLOW");
+    double f = e && *e ? atof(e) : 1;
+    if (!(f >= 1))
+        f = 1;
+    if (f > 100)
+        f = 100;
+    return harness_sanitized() ? 3 * f : f;
+}
+
+int harness_ms(int ms)
+{
+    double v = ms * harness_slow();
+    return v > 2e9 ? 2000000000 : (int)v;
+}
+
 static int rm_one(const char *path, const struct stat *st, int flag, struct FTW *ftw)
 {
     (void)st;
@@ -194,7 +211,7 @@ static pid_t spawn(const char *const *argv, const char *out_path, const char *er
 
 static int wait_exit(pid_t pid, int timeout_ms)
 {
-    uint64_t end = fcc_now_ms() + (uint64_t)timeout_ms;
+    uint64_t end = fcc_now_ms() + (uint64_t)harness_ms(timeout_ms);
     for (;;) {
         int st;
         pid_t r = waitpid(pid, &st, WNOHANG);
@@ -252,7 +269,7 @@ int daemon_start(daemon_proc *p, const char *dir, const char *const *args)
     if (p->pid < 0)
         return -1;
     track(p->pid);
-    uint64_t end = fcc_now_ms() + 15000;
+    uint64_t end = fcc_now_ms() + (uint64_t)harness_ms(15000);
     while (fcc_now_ms() < end) {
         char *log = daemon_log(p);
         const char *l = log ? strstr(log, "listening on ") : NULL;
@@ -541,7 +558,7 @@ int64_t tclient_stat(const tclient *c, const char *key)
 
 int tclient_wait_quiet(tclient *c, int timeout_ms)
 {
-    uint64_t end = fcc_now_ms() + (uint64_t)timeout_ms;
+    uint64_t end = fcc_now_ms() + (uint64_t)harness_ms(timeout_ms);
     while (fcc_now_ms() < end && !c->closed) {
         proto_msg m;
         memset(&m, 0, sizeof m);

@@ -26,12 +26,17 @@ void harness_rmtree(const char *dir);      /* only a "fccmeshd-test-" dir */
 void harness_child_rlimit(int resource, long long value);
 const char *harness_bin(const char *name, char *out, size_t n);   /* FCCMESH_BIN_DIR/name */
 int harness_sanitized(void);                                      /* FCCMESH_SANITIZED=1 */
+/* The factor every bounded wait is stretched by: FCCMESH_TEST_SLOW (default 1, at least 1),
+ * times 3 under FCCMESH_SANITIZED=1. Waits end as soon as their condition holds, so a large
+ * factor costs time only when a test fails. */
+double harness_slow(void);
+int harness_ms(int ms);                                           /* ms * harness_slow() */
 
 /* Start fccmeshd with args (NULL-terminated) plus "--listen unix:DIR/d.sock" when args
- * holds no --listen; wait up to 15 s for it to listen. dir: reuse an existing dir or NULL
+ * holds no --listen; wait up to 15 s (scaled) for it to listen. dir: reuse an existing dir or NULL
  * for a fresh one. 0 ok, -1 (it is killed). */
 int daemon_start(daemon_proc *p, const char *dir, const char *const *args);
-/* Send sig, wait up to timeout_ms for exit, SIGKILL after. Exit status, 128+signal, or -1. */
+/* Send sig, wait up to timeout_ms (scaled by harness_slow) for exit, SIGKILL after. Exit status, 128+signal, or -1. */
 int daemon_stop(daemon_proc *p, int sig, int timeout_ms);
 int daemon_alive(const daemon_proc *p);
 /* SIGKILL every daemon still running (also done at exit; for group teardowns). */
@@ -40,8 +45,8 @@ long daemon_rss_kb(const daemon_proc *p);   /* VmRSS from /proc, -1 if gone */
 /* The daemon's stderr so far (malloc'd, NUL-terminated). */
 char *daemon_log(const daemon_proc *p);
 
-/* Run argv (argv[0] a path) with a timeout; stdout/stderr into files (may be NULL). Exit
- * status, or -1 on timeout / spawn failure. */
+/* Run argv (argv[0] a path) with a timeout (scaled by harness_slow); stdout/stderr into files
+ * (may be NULL). Exit status, or -1 on timeout / spawn failure. */
 int run_cmd(const char *const *argv, int timeout_ms, const char *out_path, const char *err_path);
 char *read_file_all(const char *path, size_t *len);   /* malloc'd, NUL-terminated */
 
@@ -80,7 +85,7 @@ int tclient_pump(tclient *c, int timeout_ms);
 int tclient_feed(tclient *c, const uint8_t *p, size_t n);
 /* A STATS value by key (-1 if absent). */
 int64_t tclient_stat(const tclient *c, const char *key);
-/* Wait (up to timeout_ms) until the daemon has no source running, every captured frame is
+/* Wait (up to timeout_ms, scaled by harness_slow) until the daemon has no source running, every captured frame is
  * settled and this client holds the worker's latest seq. 0 when quiet, -1 on timeout. */
 int tclient_wait_quiet(tclient *c, int timeout_ms);
 void tclient_close(tclient *c);

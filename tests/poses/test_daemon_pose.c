@@ -125,20 +125,27 @@ static void test_pose_errors(void **st)
     assert_int_equal(pose_error(d.addr, 1, 2, "arm", 1, 0, NAN, 1), PROTO_E_VALUE);
     assert_int_equal(pose_error(d.addr, 1, 2, "nosuch", 1, 0, 0, 1), PROTO_E_VALUE);
     assert_int_equal(pose_error(d.addr, 1, 2, "fixed", 1, 0, 0, 1), PROTO_E_VALUE);
-    /* accepted (the 1e-7 norm error is within tolerance), then backwards and repeated: dropped */
+    /* accepted (the 1e-7 norm error is within tolerance), then backwards and repeated: dropped.
+     * 5 accepted and 2 dropped, so that each counter has a value of its own (a counter that
+     * summed another's field would show). */
     tclient c;
     assert_int_equal(tclient_open(&c, d.addr), 0);
     hello(&c, "T", 2);
     send_pose(&c, "arm", 1000, 0, 0, 1.0000001);
     send_pose(&c, "arm", 2000, 0, 0, 1);
-    send_pose(&c, "arm", 1500, 0, 0, 1);
-    send_pose(&c, "arm", 2000, 0, 0, 1);
+    send_pose(&c, "arm", 1500, 0, 0, 1);   /* backwards */
+    send_pose(&c, "arm", 3000, 0, 0, 1);
+    send_pose(&c, "arm", 3000, 0, 0, 1);   /* repeated */
+    send_pose(&c, "arm", 4000, 0, 0, 1);
+    send_pose(&c, "arm", 5000, 0, 0, 1);
     assert_int_equal(tclient_wait_quiet(&c, 20000), 0);
     assert_int_equal(c.error_code, 0);
     assert_false(c.closed);
-    assert_int_equal(tclient_stat(&c, "poses_received"), 2);
+    assert_int_equal(tclient_stat(&c, "poses_received"), 5);
     assert_int_equal(tclient_stat(&c, "poses_backwards"), 2);
-    assert_int_equal(tclient_stat(&c, "s0_poses"), 2);
+    assert_int_equal(tclient_stat(&c, "s0_poses"), 5);
+    assert_int_equal(tclient_stat(&c, "s1_poses"), 0);
+    assert_int_equal(tclient_stat(&c, "frames_no_pose"), NF);
     tclient_close(&c);
     /* the first client lost nothing */
     assert_int_equal(tclient_wait_quiet(&keep, 20000), 0);
