@@ -14,7 +14,9 @@
  *     occupancy of one camera visiting both positions; moving one mount by 2 cm changes it;
  *   - tum:DIR: a folder in the TUM RGB-D layout written from the simulator (16-bit PNGs through
  *     libpng, depth.txt, groundtruth.txt) fuses exactly like the same frames replayed with their
- *     poses; a corrupt and a missing PNG are counted and skipped; no depth.txt: error at open. */
+ *     poses; a corrupt and a missing PNG are counted and skipped; no depth.txt: error at open;
+ *   - tum: with fx != fy and cx, cy off centre: every point a patch of pixels updates lies on
+ *     that patch's rays under the given intrinsics, its surface at the given depth. */
 #include <stdarg.h>
 #include <stddef.h>
 #include <setjmp.h>
@@ -690,6 +692,109 @@ static void test_tum_dataset(void **st)
     assert_non_null(strstr(err, "depth.txt"));
 }
 
+/* tum: with fx != fy (and cx, cy off the image centre): a patch of pixels at 1 m, fused, puts
+ * every point the frames updated on the rays of that patch under the intrinsics given, and
+ * its surface at the depth given, moved by the groundtruth pose. Using fx for fy (or cx for
+ * cy) moves the points off those rays. */
+static void test_tum_intrinsics(void **st)
+{
+    (void)st;
+    const uint32_t W = 80, H = 60;
+    const double fx = 70, fy = 95, cx = 37.5, cy = 27.0, depth = 1.0;
+    const int u0 = 60, u1 = 66, v0 = 46, v1 = 52; /* the patch, inclusive */
+    const double t[3] = {0.05, -0.02, 0.1};       /* camera -> world: a translation */
+    char dir[300], sub[330], path[400], err[512];
+    path_in(dir, sizeof dir, "rgbd_dataset_fxfy");
+    snprintf(sub, sizeof sub, "%s/depth", dir);
+    assert_int_equal(mkdir(dir, 0755), 0);
+    assert_int_equal(mkdir(sub, 0755), 0);
+    uint16_t *img = calloc((size_t)W * H, sizeof *img);
+    assert_non_null(img);
+    for (int v = v0; v <= v1; v++)
+        for (int u = u0; u <= u1; u++)
+            img[(size_t)v * W + (size_t)u] = (uint16_t)(depth * 5000);
+    snprintf(path, sizeof path, "%s/depth.txt", dir);
+    FILE *dt = fopen(path, "w");
+    snprintf(path, sizeof path, "%s/groundtruth.txt", dir);
+    FILE *gt = fopen(path, "w");
+    assert_non_null(dt);
+    assert_non_null(gt);
+    const int N = 3;
+    for (int k = 0; k < N; k++) {
+        char ts[40], name[64];
+        pose_rec_seconds(1305031102175304000ull + (uint64_t)k * 33333333ull, ts, sizeof ts);
+        snprintf(name, sizeof name, "depth/%s.png", ts);
+        snprintf(path, sizeof path, "%s/%s", dir, name);
+        write_png16(path, img, W, H);
+        fprintf(dt, "%s %s\n", ts, name);
+        fprintf(gt, "%s %.17g %.17g %.17g 0 0 0 1\n", ts, t[0], t[1], t[2]);
+    }
+    free(img);
+    assert_int_equal(fclose(dt), 0);
+    assert_int_equal(fclose(gt), 0);
+
+    lattice_xf xf;
+    xf_identity(&xf);
+    xf.s = 0.01;
+    grid_t *g = grid_new(LATTICE_FCC, &xf);
+    grid_set_min_weight(g, 2);
+    const double lo[3] = {t[0] - 0.05, t[1] - 0.05, t[2] + 0.05}, hi[3] = {t[0] + 0.4, t[1] + 0.35, t[2] + 1.2};
+    int blo[3], bhi[3];
+    grid_volume_from_world(g, lo, hi, blo, bhi);
+    assert_int_equal(grid_set_volume(g, blo, bhi, NULL), 0);
+    integrate_opts o;
+    integrate_default_opts(&o, xf.s);
+    integrator *it = integrator_new(&o);
+    char uri[600];
+    snprintf(uri, sizeof uri, "tum:%s,rate=0,fx=%g,fy=%g,cx=%g,cy=%g", dir, fx, fy, cx, cy);
+    source *s = source_open(uri, err, sizeof err);
+    if (!s)
+        fail_msg("%s", err);
+    frame f;
+    int r, got = 0;
+    while ((r = source_next(s, &f, 5000)) != SOURCE_EOF) {
+        assert_int_equal(r, 1);
+        if (integrate_frame(it, g, &f, NULL, NULL, err, sizeof err))
+            fail_msg("%s", err);
+        got++;
+    }
+    assert_int_equal(got, N);
+    source_close(s);
+    integrator_free(it);
+    /* every updated point against the pinhole of the test: camera = world - t */
+    uint64_t updated = 0, surface = 0, off_ray = 0;
+    double zmin = 1e9, zmax = -1e9;
+    for (size_t bi = 0; bi < grid_block_count(g); bi++) {
+        const grid_block *b = grid_block_at(g, bi);
+        for (int i = 0; i < GRID_B_VOL; i++) {
+            int p[3] = {b->b[0] * GRID_B + (i & 15), b->b[1] * GRID_B + ((i >> 4) & 15), b->b[2] * GRID_B + (i >> 8)};
+            if (((p[0] + p[1] + p[2]) & 1) || !b->w[i])
+                continue;
+            double l[3] = {p[0], p[1], p[2]}, w[3];
+            xf_to_world(&xf, l, w);
+            double c[3] = {w[0] - t[0], w[1] - t[1], w[2] - t[2]};
+            double u = fx * c[0] / c[2] + cx, v = fy * c[1] / c[2] + cy;
+            updated++;
+            /* the integrator takes the nearest pixel: half a pixel around the patch */
+            if (!(u > u0 - 0.5 - 1e-3 && u < u1 + 0.5 + 1e-3 && v > v0 - 0.5 - 1e-3 && v < v1 + 0.5 + 1e-3))
+                off_ray++;
+            if (b->w[i] >= 2 && b->v[i] > 0) { /* observed inside: just behind the surface */
+                surface++;
+                zmin = c[2] < zmin ? c[2] : zmin;
+                zmax = c[2] > zmax ? c[2] : zmax;
+            }
+        }
+    }
+    print_message("tum fx %g fy %g: %llu points updated, %llu off the patch's rays, %llu inside at z %.3f .. %.3f\n",
+                  fx, fy, (unsigned long long)updated, (unsigned long long)off_ray, (unsigned long long)surface, zmin,
+                  zmax);
+    assert_true(updated > 500);
+    assert_int_equal(off_ray, 0);
+    assert_true(surface > 20);
+    assert_true(zmin >= depth - 1e-6 && zmax <= depth + o.truncation + 1e-6);
+    grid_free(g);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -697,7 +802,7 @@ int main(void)
         cmocka_unit_test(test_tum_parsing),       cmocka_unit_test(test_interpolation),
         cmocka_unit_test(test_pose_file),         cmocka_unit_test(test_pose_stream),
         cmocka_unit_test(test_turntable),         cmocka_unit_test(test_two_mounted_cameras),
-        cmocka_unit_test(test_tum_dataset),
+        cmocka_unit_test(test_tum_dataset),       cmocka_unit_test(test_tum_intrinsics),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }
