@@ -32,11 +32,13 @@ void srv_fill_stats(void *ud, proto_stats *st)
     fccmeshd *d = s->d;
     const feed *fd = publisher_feed(d->pub);
     const mesh_store *ms = feed_store(fd);
-    size_t pend = 0, mem = 0;
+    size_t pend = 0, mem = 0, queued = 0;
     for (int i = 0; i < s->nsess; i++) {
-        size_t p = session_pending(s->sess[i]);
+        size_t p = session_pending(s->sess[i]), q = session_buffered(s->sess[i]);
         if (p > pend)
             pend = p;
+        if (q > queued)
+            queued = q;
         mem += session_bytes(s->sess[i]);
     }
     st->n = 0;
@@ -72,6 +74,7 @@ void srv_fill_stats(void *ud, proto_stats *st)
     stat_u(st, "seq", feed_seq(fd));
     stat_u(st, "pending_max", pend);
     stat_u(st, "session_bytes", mem);
+    stat_u(st, "client_queued_max", queued);
     stat_u(st, "sources_running", (uint64_t)atomic_load(&d->c.sources_running));
     stat_u(st, "checkpoints", atomic_load(&d->checkpoints));
     stat_u(st, "checkpoint_failures", atomic_load(&d->checkpoint_failures));

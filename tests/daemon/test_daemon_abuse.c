@@ -235,23 +235,40 @@ static void test_token_and_max_clients(void **st)
     assert_int_equal(daemon_stop(&d, SIGTERM, 10000), 0);
 }
 
+/* on_msg: the largest message a client received (c->ud: a size_t) */
+static void note_message_size(tclient *c, const proto_msg *m)
+{
+    (void)m;
+    size_t len = 0;
+    proto_decoder_frame(c->dec, &len);
+    size_t *mx = c->ud;
+    if (len > *mx)
+        *mx = len;
+}
+
 static void test_client_that_never_reads(void **st)
 {
     (void)st;
     daemon_proc d;
+    const int64_t client_buffer = 65536;
+    size_t msg_max_reader = 0, msg_max_stuck = 0;
     int frames = harness_sanitized() ? 90 : 180;
     char src[200];
     snprintf(src, sizeof src, "sim:scene=moving,mode=depth,fps=60,frames=%d,width=160,height=120,orbit=60", frames);
     start(&d, src, "--client-buffer", "65536", "--stats-interval", "0.2");
     tclient reader, stuck;
     assert_int_equal(tclient_open(&stuck, d.addr), 0);
+    stuck.on_msg = note_message_size;
+    stuck.ud = &msg_max_stuck;
     int small = 4096;
     setsockopt(stuck.fd, SOL_SOCKET, SO_RCVBUF, &small, sizeof small);
     assert_int_equal(tclient_hello(&stuck, NULL, 1u), 0);
     assert_int_equal(tclient_open(&reader, d.addr), 0);
+    reader.on_msg = note_message_size;
+    reader.ud = &msg_max_reader;
     assert_int_equal(tclient_hello(&reader, NULL, 1u), 0);
     long rss_first = -1, rss_max = 0;
-    int64_t pending_max = 0, blocks_max = 0, session_bytes_max = 0, tri_first = -1, tri_max = 0;
+    int64_t pending_max = 0, blocks_max = 0, session_bytes_max = 0, tri_first = -1, tri_max = 0, queued_max = 0;
     for (int t = 0; t < 400; t++) {
         tclient_pump(&reader, 25);
         long rss = daemon_rss_kb(&d);
@@ -274,6 +291,9 @@ static void test_client_that_never_reads(void **st)
             blocks_max = b;
         if (sb > session_bytes_max)
             session_bytes_max = sb;
+        int64_t q = tclient_stat(&reader, "client_queued_max");
+        if (q > queued_max)
+            queued_max = q;
         if (tclient_stat(&reader, "sources_running") == 0)
             break;
     }
@@ -294,9 +314,8 @@ static void test_client_that_never_reads(void **st)
                   "blocks\n",
                   rss_max - rss_first, rss_bound_kb, (long long)tri_first, (long long)tri_max, (long long)pending_max,
                   (long long)blocks_max);
-    if (rss_max - rss_first >= rss_bound_kb)
-        fail_msg("daemon RSS grew by %ld KiB (bound %ld KiB)", rss_max - rss_first, rss_bound_kb);
-    assert_true(pending_max > 0);
+    /* (the RSS verdict waits until the queue bound below is checked: that one is exact) */
+    const int rss_over = rss_max - rss_first >= rss_bound_kb;
     assert_true(pending_max <= blocks_max + 64);
     assert_true(session_bytes_max < 16 * 1024 * 1024);
     /* the stream went on while the stuck client was held (the worker batches frames when it
@@ -306,6 +325,18 @@ static void test_client_that_never_reads(void **st)
     /* the stalled client starts reading: it catches up to the exact mesh */
     assert_matches_fresh(&d, &stuck);
     assert_matches_fresh(&d, &reader);
+    /* what was queued for a client never exceeded --client-buffer plus one message (the
+     * largest either client received); shared live deltas count too */
+    size_t one = msg_max_reader > msg_max_stuck ? msg_max_reader : msg_max_stuck;
+    print_message("queued for one client: at most %lld bytes (--client-buffer %lld, largest message %zu)\n",
+                  (long long)queued_max, (long long)client_buffer, one);
+    assert_true(queued_max > client_buffer / 2); /* the stuck client's queue did fill */
+    if (queued_max > client_buffer + (int64_t)one)
+        fail_msg("%lld bytes queued for one client: over --client-buffer %lld plus one message (%zu)",
+                 (long long)queued_max, (long long)client_buffer, one);
+    if (rss_over)
+        fail_msg("daemon RSS grew by %ld KiB (bound %ld KiB)", rss_max - rss_first, rss_bound_kb);
+    assert_true(pending_max > 0);
     tclient_close(&stuck);
     tclient_close(&reader);
     assert_int_equal(daemon_stop(&d, SIGTERM, 10000), 0);
