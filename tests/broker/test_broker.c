@@ -8,7 +8,10 @@
  *   - the broker killed and restarted mid-scan (no persistence; then SIGTERM with persistence)
  *     ends with the exact mesh;
  *   - a daemon that cannot reach its broker serves its sockets and logs once per backoff step;
- *   - malformed retained payloads are skipped and counted by the client.
+ *   - malformed retained payloads are skipped and counted by the client;
+ *   - a raw subscriber arriving after the daemon exited gets every block and both metas with
+ *     the retain flag, the blocks exactly the socket's, the metas the socket WELCOME's space,
+ *     epoch and final seq.
  */
 #include <stdarg.h>
 #include <stddef.h>
@@ -305,6 +308,160 @@ static void test_regions_union(void **state)
     broker_stop(&b, SIGTERM);
 }
 
+/* ---- 2b: what a late subscriber gets: retained blocks and metadata ---- */
+
+typedef struct late_sub {
+    const char *prefix;
+    size_t blocks, empty, not_retained, undecodable, other;
+    block_id *ids;
+    size_t ids_cap;
+    int meta_n, own_meta_n;   /* PREFIX/meta, PREFIX/meta/<id> */
+    proto_welcome meta, own_meta;
+} late_sub;
+
+static void late_on_message(struct mosquitto *m, void *ud, const struct mosquitto_message *msg)
+{
+    (void)m;
+    late_sub *r = ud;
+    if (!msg->retain)
+        r->not_retained++;
+    size_t pl = strlen(r->prefix);
+    if (strncmp(msg->topic, r->prefix, pl) || msg->topic[pl] != '/') {
+        r->other++;
+        return;
+    }
+    const char *rest = msg->topic + pl + 1;
+    block_id id;
+    if (!broker_topic_block_id(msg->topic, r->prefix, &id)) {
+        if (!msg->payloadlen) {
+            r->empty++;
+            return;
+        }
+        proto_msg pm;
+        if (broker_block_decode(msg->payload, (size_t)msg->payloadlen, id, &pm)) {
+            r->undecodable++;
+            return;
+        }
+        proto_msg_free(&pm);
+        if (r->blocks == r->ids_cap) {
+            r->ids_cap = r->ids_cap ? 2 * r->ids_cap : 256;
+            r->ids = realloc(r->ids, r->ids_cap * sizeof *r->ids);
+            assert_non_null(r->ids);
+        }
+        r->ids[r->blocks++] = id;
+    } else if (!strcmp(rest, "meta") || !strncmp(rest, "meta/", 5)) {
+        proto_welcome w;
+        if (!msg->payloadlen || broker_meta_decode(msg->payload, (size_t)msg->payloadlen, &w)) {
+            r->undecodable++;
+            return;
+        }
+        if (!strcmp(rest, "meta")) {
+            r->meta = w;
+            r->meta_n++;
+        } else {
+            r->own_meta = w;
+            r->own_meta_n++;
+        }
+    } else {
+        r->other++;
+    }
+}
+
+static int cmp_id(const void *a, const void *b)
+{
+    block_id x = *(const block_id *)a, y = *(const block_id *)b;
+    return x < y ? -1 : x > y;
+}
+
+/* The welcome a subscriber reads from the broker describes the daemon's space, as its socket
+ * WELCOME does. */
+static void assert_meta_matches(const proto_welcome *m, const proto_welcome *sock, const char *name)
+{
+    assert_int_equal(m->lattice, sock->lattice);
+    assert_int_equal(m->block_log2, sock->block_log2);
+    assert_int_equal(m->vkey_den, sock->vkey_den);
+    assert_true(m->epoch == sock->epoch);
+    assert_memory_equal(&m->xf, &sock->xf, sizeof m->xf);
+    assert_string_equal(m->method, sock->method);
+    assert_string_equal(m->name, name);
+}
+
+/* A subscriber that arrives after the daemon has published everything and exited: every
+ * message it gets carries the MQTT retain flag; the blocks are exactly the daemon's blocks
+ * (each decodes as its own one-record DELTA), and PREFIX/meta and PREFIX/meta/<id> hold the
+ * daemon's WELCOME (space, method, epoch, the last seq). */
+static void test_retained_for_late_subscriber(void **state)
+{
+    (void)state;
+    broker_proc b;
+    assert_int_equal(broker_start(&b, NULL, 0, 0), 0);
+    char url[200];
+    broker_proc_url(&b, "site/late", url, sizeof url);
+    daemon_proc d;
+    const char *extra[] = {"--publish", url, "--publish-id", "lone", NULL};
+    start_daemon(&d, SRC_TORUS, extra);
+    /* the socket's view: blocks, welcome, final seq */
+    tclient c;
+    assert_int_equal(tclient_open(&c, d.addr), 0);
+    assert_int_equal(tclient_hello(&c, NULL, ALL_CODINGS), 0);
+    assert_int_equal(tclient_wait_quiet(&c, 60000), 0);
+    size_t nb = mesh_store_count(c.store);
+    assert_true(nb > 8);
+    block_id *want = malloc(nb * sizeof *want);
+    assert_non_null(want);
+    for (size_t i = 0; i < nb; i++)
+        mesh_store_at(c.store, i, &want[i], NULL);
+    qsort(want, nb, sizeof *want, cmp_id);
+    proto_welcome sock = c.welcome;
+    uint64_t final_seq = c.seq;
+    mesh m = {0};
+    assert_int_equal(tclient_mesh(&c, &m), 0);
+    tclient_close(&c);
+    /* the broker has it all (the client's reader says so), then the daemon goes */
+    fccmesh_client *r = broker_client(url);
+    assert_true(wait_equal(r, &m, harness_ms(30000)));
+    fccmesh_close(r);
+    mesh_free(&m);
+    assert_int_equal(daemon_stop(&d, SIGTERM, 10000), 0);
+
+    late_sub ls;
+    memset(&ls, 0, sizeof ls);
+    ls.prefix = "site/late";
+    struct mosquitto *raw = mosquitto_new(NULL, true, &ls);
+    assert_non_null(raw);
+    mosquitto_message_callback_set(raw, late_on_message);
+    assert_int_equal(mosquitto_connect(raw, "127.0.0.1", b.port, 30), 0);
+    assert_int_equal(mosquitto_subscribe(raw, NULL, "site/late/#", 1), 0);
+    /* retained messages come at once; wait for the expected count, then a little longer for
+     * anything extra (no daemon is left to publish live) */
+    long end = ((long)fcc_now_ms()) + harness_ms(20000);
+    while ((ls.blocks < nb || !ls.meta_n || !ls.own_meta_n) && ((long)fcc_now_ms()) < end)
+        mosquitto_loop(raw, 20, 1);
+    for (long t = ((long)fcc_now_ms()) + 300; ((long)fcc_now_ms()) < t;)
+        mosquitto_loop(raw, 10, 1);
+    mosquitto_disconnect(raw);
+    mosquitto_destroy(raw);
+    fprintf(stderr, "late subscriber: %zu blocks (socket %zu), %zu empty, %zu not retained, metas %d + %d\n",
+            ls.blocks, nb, ls.empty, ls.not_retained, ls.meta_n, ls.own_meta_n);
+    assert_int_equal(ls.not_retained, 0);
+    assert_int_equal(ls.undecodable, 0);
+    assert_int_equal(ls.other, 0);
+    assert_int_equal(ls.empty, 0);   /* a removal clears its topic: no empty retained message */
+    assert_int_equal(ls.blocks, nb);
+    qsort(ls.ids, ls.blocks, sizeof *ls.ids, cmp_id);
+    for (size_t i = 0; i < nb; i++)
+        assert_true(ls.ids[i] == want[i]);
+    assert_int_equal(ls.meta_n, 1);
+    assert_int_equal(ls.own_meta_n, 1);
+    assert_meta_matches(&ls.meta, &sock, "lone");
+    assert_meta_matches(&ls.own_meta, &sock, "lone");
+    assert_true(ls.meta.seq == final_seq);
+    assert_true(ls.own_meta.seq == final_seq);
+    free(ls.ids);
+    free(want);
+    broker_stop(&b, SIGTERM);
+}
+
 /* ---- 3: broker killed and restarted mid-scan ---- */
 
 static void restart_case(int persist, int sig)
@@ -479,6 +636,7 @@ int main(void)
         cmocka_unit_test(test_malformed_payloads),
         cmocka_unit_test(test_broker_equals_socket),
         cmocka_unit_test(test_regions_union),
+        cmocka_unit_test(test_retained_for_late_subscriber),
         cmocka_unit_test(test_unreachable_broker),
         cmocka_unit_test(test_broker_restart),
     };
