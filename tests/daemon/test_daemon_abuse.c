@@ -37,6 +37,7 @@
 #include <time.h>
 #include <unistd.h>
 #include <xxhash.h>
+#include "base/clock.h"
 #include "harness.h"
 #include "grid/grid_file.h"
 
@@ -688,8 +689,11 @@ static void request_stats(tclient *c)
     m.h.type = PROTO_STATS;
     assert_int_equal(tclient_send(c, &m), 0);
     uint64_t n0 = c->stats_count;
-    for (int k = 0; k < 100 && c->stats_count == n0 && !c->closed; k++)
+    /* until the reply is in (a deadline, not a count of polls: a loaded machine is slow) */
+    uint64_t end = fcc_now_ms() + (uint64_t)harness_ms(10000);
+    while (c->stats_count == n0 && !c->closed && fcc_now_ms() < end)
         tclient_pump(c, 20);
+    assert_true(c->stats_count > n0);
 }
 
 /* A client whose output is backed up (a tiny receive buffer, never read) half-closes inside a
@@ -806,9 +810,10 @@ static void test_checkpoint_survives_sigkill(void **st)
     snprintf(state, sizeof state, "%s/state.fccm", dir);
     snprintf(ply, sizeof ply, "%s/state.ply", dir);
     daemon_proc d;
-    /* a paced source: with fps=0 the 27 slices outrun the worker and the queue drops some, a
-     * different some in each life, and the lives' meshes then differ for that reason alone */
-    const char *args[] = {"--source", "sim:scene=torus,mode=slices,fps=60", "--log-level", "warn", "--state", state,
+    /* a source that waits for the worker (fps=0: unpaced, the capture blocks on a full queue
+     * instead of dropping), so that every life integrates every slice whatever the load: a
+     * paced source drops frames when the worker falls behind, a different some in each life */
+    const char *args[] = {"--source", "sim:scene=torus,mode=slices,fps=0", "--log-level", "warn", "--state", state,
                           "--checkpoint-interval", "0.3", "--stats-interval", "0.2", NULL};
     assert_int_equal(daemon_start(&d, dir, args), 0);
     tclient c;
@@ -818,10 +823,13 @@ static void test_checkpoint_survives_sigkill(void **st)
     assert_true(before.nt > 0);
     request_stats(&c);
     assert_int_equal(tclient_stat(&c, "frames_dropped"), 0); /* every slice is in the mesh */
+    assert_true(tclient_stat(&c, "frames_integrated") > 0);
+    assert_int_equal(tclient_stat(&c, "frames_integrated"), tclient_stat(&c, "frames_in"));
     uint64_t epoch1 = c.epoch;
     /* wait for a checkpoint of the finished grid (every frame in it), then two more intervals */
     int64_t n = 0, frames = -1, in_ckpt = -2;
-    for (int k = 0; k < 100 && in_ckpt != frames; k++) {
+    for (uint64_t end = fcc_now_ms() + (uint64_t)harness_ms(30000); in_ckpt != frames && fcc_now_ms() < end;) {
+        tclient_pump(&c, 50);
         request_stats(&c);
         n = tclient_stat(&c, "checkpoints");
         frames = tclient_stat(&c, "frames_integrated");
