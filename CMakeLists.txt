@@ -35,16 +35,59 @@ find_library(MATH_LIB m)
 
 include_directories(${CMAKE_SOURCE_DIR})
 
-# fccmesh_test(NAME SOURCES a.c b.c LIBS x y [TIMEOUT s]): a cmocka test run by ctest.
+# Test time limits are generous and scaled by one factor: FCCMESH_TEST_SLOW (a whole number,
+# -DFCCMESH_TEST_SLOW=4 or the environment variable at the first configure; default 1), times 3
+# in a sanitizer build. The tests' own bounded waits read FCCMESH_TEST_SLOW and FCCMESH_SANITIZED
+# when they run (docs/testing.md).
+if(NOT DEFINED FCCMESH_TEST_SLOW)
+  set(_slow 1)
+  if(DEFINED ENV{FCCMESH_TEST_SLOW} AND "$ENV{FCCMESH_TEST_SLOW}" MATCHES "^[1-9][0-9]*$")
+    set(_slow $ENV{FCCMESH_TEST_SLOW})
+  endif()
+  set(FCCMESH_TEST_SLOW ${_slow} CACHE STRING "Factor for the tests' time limits (a whole number >= 1)")
+endif()
+if(NOT FCCMESH_TEST_SLOW MATCHES "^[1-9][0-9]*$")
+  message(FATAL_ERROR "FCCMESH_TEST_SLOW must be a whole number >= 1, not '${FCCMESH_TEST_SLOW}'")
+endif()
+set(FCCMESH_TIMEOUT_FACTOR ${FCCMESH_TEST_SLOW})
+if(FCCMESH_SANITIZE)
+  math(EXPR FCCMESH_TIMEOUT_FACTOR "${FCCMESH_TIMEOUT_FACTOR} * 3")
+endif()
+# fccmesh_timeout(OUT s): s seconds (at least 120) scaled by the factor above.
+function(fccmesh_timeout out seconds)
+  if(seconds LESS 120)
+    set(seconds 120)
+  endif()
+  math(EXPR _t "${seconds} * ${FCCMESH_TIMEOUT_FACTOR}")
+  set(${out} ${_t} PARENT_SCOPE)
+endfunction()
+
+# fccmesh_test(NAME SOURCES a.c b.c LIBS x y [TIMEOUT s] [PARTS suffix=filter ...]): a cmocka
+# test run by ctest (time limit: fccmesh_timeout of s, default 300). With PARTS, one ctest
+# test NAME_suffix per part, each running the executable with its cmocka filter as argv[1]
+# (the test's main passes it to cmocka_set_test_filter).
 function(fccmesh_test name)
-  cmake_parse_arguments(T "" "TIMEOUT" "SOURCES;LIBS" ${ARGN})
+  cmake_parse_arguments(T "" "TIMEOUT" "SOURCES;LIBS;PARTS" ${ARGN})
   add_executable(test_${name} ${T_SOURCES})
   target_link_libraries(test_${name} PRIVATE ${T_LIBS} PkgConfig::CMOCKA ${MATH_LIB})
-  add_test(NAME ${name} COMMAND test_${name})
   if(NOT T_TIMEOUT)
     set(T_TIMEOUT 300)
   endif()
-  set_tests_properties(${name} PROPERTIES TIMEOUT ${T_TIMEOUT}
+  fccmesh_timeout(_limit ${T_TIMEOUT})
+  set(_names)
+  if(T_PARTS)
+    foreach(part ${T_PARTS})
+      string(REPLACE "=" ";" _pf "${part}")
+      list(GET _pf 0 _suffix)
+      list(GET _pf 1 _filter)
+      add_test(NAME ${name}_${_suffix} COMMAND test_${name} "${_filter}")
+      list(APPEND _names ${name}_${_suffix})
+    endforeach()
+  else()
+    add_test(NAME ${name} COMMAND test_${name})
+    set(_names ${name})
+  endif()
+  set_tests_properties(${_names} PROPERTIES TIMEOUT ${_limit}
     ENVIRONMENT "FCCMESH_SOURCE_DIR=${CMAKE_SOURCE_DIR};FCCMESH_BIN_DIR=${CMAKE_BINARY_DIR}/bin")
 endfunction()
 

@@ -102,7 +102,7 @@ static int launch(broker_proc *b)
     }
     b->pid = p;
     track(p, 1);
-    long end = ((long)fcc_now_ms()) + 5000;
+    long end = ((long)fcc_now_ms()) + harness_ms(5000);
     while (((long)fcc_now_ms()) < end) {
         if (can_connect(b->port))
             return 0;
@@ -152,7 +152,7 @@ void broker_stop(broker_proc *b, int sig)
     if (b->pid <= 0)
         return;
     kill(b->pid, sig);
-    long end = ((long)fcc_now_ms()) + 3000;
+    long end = ((long)fcc_now_ms()) + harness_ms(3000);
     while (((long)fcc_now_ms()) < end && waitpid(b->pid, NULL, WNOHANG) != b->pid)
         usleep(10000);
     if (((long)fcc_now_ms()) >= end) {

@@ -66,7 +66,7 @@ static fccmesh_client *broker_client(const char *url)
 {
     fccmesh_options o;
     memset(&o, 0, sizeof o);
-    o.timeout_ms = 15000;
+    o.timeout_ms = harness_ms(15000);
     fccmesh_client *c = NULL;
     int rc = fccmesh_connect(url, &o, &c);
     if (rc)
@@ -78,7 +78,7 @@ static fccmesh_client *broker_client(const char *url)
 /* Poll c until it is LIVE and its mesh equals want (1), or ms passed (0). */
 static int wait_equal(fccmesh_client *c, const mesh *want, int ms)
 {
-    long end = ((long)fcc_now_ms()) + ms, next = 0;
+    long end = ((long)fcc_now_ms()) + harness_ms(ms), next = 0;
     while (((long)fcc_now_ms()) < end) {
         fccmesh_poll(c, 20);
         if (((long)fcc_now_ms()) < next || fccmesh_get_state(c) != FCCMESH_LIVE)
@@ -268,7 +268,7 @@ static void test_regions_union(void **state)
     start_daemon(&da, SRC_TORUS, ea);
     start_daemon(&db, SRC_TORUS, eb);
     fccmesh_client *r = broker_client(url);
-    long end = ((long)fcc_now_ms()) + 30000;
+    long end = ((long)fcc_now_ms()) + harness_ms(30000);
     int ok = 0;
     while (!ok && ((long)fcc_now_ms()) < end) {
         mosquitto_loop(raw, 10, 1);
@@ -283,7 +283,7 @@ static void test_regions_union(void **state)
     /* a third daemon with another spacing on the same prefix (a region with no blocks) */
     const char *ec[] = {"--publish", url, "--publish-id", "odd", "--spacing", "0.03", "--region", "500,500,500,501,501,501", NULL};
     start_daemon(&dc, SRC_TORUS, ec);
-    end = ((long)fcc_now_ms()) + 15000;
+    end = ((long)fcc_now_ms()) + harness_ms(15000);
     int seen_a = 0, seen_c = 0;
     while ((!seen_a || !seen_c) && ((long)fcc_now_ms()) < end) {
         usleep(100000);
@@ -419,7 +419,7 @@ static void test_retained_for_late_subscriber(void **state)
     tclient_close(&c);
     /* the broker has it all (the client's reader says so), then the daemon goes */
     fccmesh_client *r = broker_client(url);
-    assert_true(wait_equal(r, &m, harness_ms(30000)));
+    assert_true(wait_equal(r, &m, 30000));
     fccmesh_close(r);
     mesh_free(&m);
     assert_int_equal(daemon_stop(&d, SIGTERM, 10000), 0);
@@ -599,7 +599,7 @@ static void test_malformed_payloads(void **state)
     char url[200];
     broker_proc_url(&b, "t5", url, sizeof url);
     fccmesh_client *c = broker_client(url);
-    assert_int_equal(fccmesh_wait_live(c, 10000), 0);
+    assert_int_equal(fccmesh_wait_live(c, harness_ms(10000)), 0);
     fccmesh_counters k;
     fccmesh_get_counters(c, &k);
     assert_int_equal(k.malformed, 5);
@@ -611,7 +611,7 @@ static void test_malformed_payloads(void **state)
     /* live: one more bad payload, then a removal of the good block */
     pub(m, "t5/blocks/0000000000000006", "\x01\x02", 2);
     pub(m, "t5/blocks/0000000000000001", NULL, 0);
-    long end = ((long)fcc_now_ms()) + 5000;
+    long end = ((long)fcc_now_ms()) + harness_ms(5000);
     while (((long)fcc_now_ms()) < end && (k.malformed < 6 || mesh_store_count(fccmesh_store(c)))) {
         mosquitto_loop(m, 5, 1);
         fccmesh_poll(c, 20);

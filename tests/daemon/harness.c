@@ -43,6 +43,8 @@ int harness_ms(int ms)
     return v > 2e9 ? 2000000000 : (int)v;
 }
 
+int harness_polls(int n) { return harness_ms(n); }
+
 static int rm_one(const char *path, const struct stat *st, int flag, struct FTW *ftw)
 {
     (void)st;

@@ -31,6 +31,9 @@ int harness_sanitized(void);                                      /* FCCMESH_SAN
  * factor costs time only when a test fails. */
 double harness_slow(void);
 int harness_ms(int ms);                                           /* ms * harness_slow() */
+/* A count of short polls in a wait loop ("for (k < harness_polls(100) && !done) pump(20)"):
+ * n * harness_slow(). */
+int harness_polls(int n);
 
 /* Start fccmeshd with args (NULL-terminated) plus "--listen unix:DIR/d.sock" when args
  * holds no --listen; wait up to 15 s (scaled) for it to listen. dir: reuse an existing dir or NULL

@@ -162,7 +162,7 @@ static void test_garbage_and_fuzz(void **st)
         assert_int_equal(tclient_open(&c, d.addr), 0);
         send(c.fd, buf, n, MSG_NOSIGNAL);
         shutdown(c.fd, SHUT_WR);
-        for (int k = 0; k < 50 && !c.closed; k++)
+        for (int k = 0; k < harness_polls(50) && !c.closed; k++)
             if (tclient_pump(&c, 20) < 0)
                 break;
         errors += c.error_code != 0;
@@ -179,7 +179,7 @@ static void test_garbage_and_fuzz(void **st)
     proto_header ph = {.version = PROTO_VERSION, .type = PROTO_HELLO, .length = 1u << 30, .seq = 0};
     proto_header_write(hdr, &ph);
     send(big.fd, hdr, sizeof hdr, MSG_NOSIGNAL);
-    for (int k = 0; k < 100 && !big.closed; k++)
+    for (int k = 0; k < harness_polls(100) && !big.closed; k++)
         tclient_pump(&big, 20);
     assert_int_equal(big.error_code, PROTO_E_TOOBIG);
     assert_true(big.closed);
@@ -191,7 +191,7 @@ static void test_garbage_and_fuzz(void **st)
     memset(&m, 0, sizeof m);
     m.h.type = PROTO_PING;
     tclient_send(&early, &m);
-    for (int k = 0; k < 100 && !early.closed; k++)
+    for (int k = 0; k < harness_polls(100) && !early.closed; k++)
         tclient_pump(&early, 20);
     assert_int_equal(early.error_code, PROTO_E_STATE);
     tclient_close(&early);
@@ -211,7 +211,7 @@ static void test_token_and_max_clients(void **st)
     tclient bad;
     assert_int_equal(tclient_open(&bad, d.addr), 0);
     assert_int_equal(tclient_hello(&bad, "wrong", 1u), 0);
-    for (int k = 0; k < 100 && !bad.closed; k++)
+    for (int k = 0; k < harness_polls(100) && !bad.closed; k++)
         tclient_pump(&bad, 20);
     assert_int_equal(bad.error_code, PROTO_E_AUTH);
     assert_false(bad.welcomed);
@@ -226,7 +226,7 @@ static void test_token_and_max_clients(void **st)
     tclient_pump(&b, 100);
     assert_true(a.welcomed && b.welcomed);
     assert_int_equal(tclient_open(&c, d.addr), 0);
-    for (int k = 0; k < 100 && !c.closed; k++)
+    for (int k = 0; k < harness_polls(100) && !c.closed; k++)
         tclient_pump(&c, 20);
     assert_int_equal(c.error_code, PROTO_E_FULL);
     tclient_close(&c);
@@ -418,7 +418,7 @@ static void test_reply_flood_never_read(void **st)
     long bound_kb = 2 * 1024 + (harness_sanitized() ? 40 * 1024 : 8 * 1024);
     int64_t cut0 = tclient_stat(&good, "clients_cut");
     int cut_seen = 0;
-    for (int t = 0; t < 400 && !cut_seen; t++) {
+    for (int t = 0; t < harness_polls(400) && !cut_seen; t++) {
         flood_some(&fl[0]);
         flood_some(&fl[1]);
         tclient_pump(&good, 25);
@@ -439,7 +439,7 @@ static void test_reply_flood_never_read(void **st)
     /* each flooder, reading at last, finds its replies cut short by ERROR E_LIMIT (both read
      * together: a cut session waits at most 2 s for its ERROR to be taken) */
     int decode_error[2] = {0, 0};
-    for (int k = 0; k < 500 && !(fl[0].c.closed && fl[1].c.closed); k++)
+    for (int k = 0; k < harness_polls(500) && !(fl[0].c.closed && fl[1].c.closed); k++)
         for (int i = 0; i < 2; i++)
             if (!fl[i].c.closed && !decode_error[i])
                 decode_error[i] = tclient_pump(&fl[i].c, 10) < 0;
@@ -478,21 +478,27 @@ static void test_descriptor_exhaustion(void **st)
     assert_true(n >= 100);
     sleep_ms(2000);   /* let a spinning loop show itself in the log */
     assert_true(daemon_alive(&d));
-    /* some connections were refused with E_FULL, not left hanging */
-    int refused = 0;
-    for (int i = 0; i < 120; i++) {
-        if (fds[i] < 0)
-            continue;
-        struct pollfd pf = {.fd = fds[i], .events = POLLIN};
-        if (poll(&pf, 1, 0) == 1) {
-            uint8_t buf[256];
-            ssize_t r = recv(fds[i], buf, sizeof buf, MSG_DONTWAIT);
-            proto_msg m;
-            if (r >= PROTO_HEADER_SIZE && proto_decode(buf, (size_t)r, &m) == 0) {
-                refused += m.h.type == PROTO_ERROR && m.u.error.code == PROTO_E_FULL;
-                proto_msg_free(&m);
+    /* some connections were refused with E_FULL, not left hanging (looked for until a
+     * deadline: a loaded machine answers late) */
+    int refused = 0, answered[120] = {0};
+    for (uint64_t end = fcc_now_ms() + (uint64_t)harness_ms(10000); !refused && fcc_now_ms() < end;) {
+        for (int i = 0; i < 120; i++) {
+            if (fds[i] < 0 || answered[i])
+                continue;
+            struct pollfd pf = {.fd = fds[i], .events = POLLIN};
+            if (poll(&pf, 1, 0) == 1) {
+                answered[i] = 1;
+                uint8_t buf[256];
+                ssize_t r = recv(fds[i], buf, sizeof buf, MSG_DONTWAIT);
+                proto_msg m;
+                if (r >= PROTO_HEADER_SIZE && proto_decode(buf, (size_t)r, &m) == 0) {
+                    refused += m.h.type == PROTO_ERROR && m.u.error.code == PROTO_E_FULL;
+                    proto_msg_free(&m);
+                }
             }
         }
+        if (!refused)
+            sleep_ms(50);
     }
     long grown = file_size(d.log) - log0;
     print_message("log grew by %ld bytes with 120 connections at ulimit -n 64; %d refused with E_FULL\n", grown,
@@ -510,11 +516,11 @@ static void test_descriptor_exhaustion(void **st)
             close(fds[i]);
     /* a client arriving after the flood is served */
     int welcomed = 0;
-    for (int k = 0; k < 50 && !welcomed; k++) {
+    for (int k = 0; k < harness_polls(50) && !welcomed; k++) {
         tclient c;
         assert_int_equal(tclient_open(&c, d.addr), 0);
         assert_int_equal(tclient_hello(&c, NULL, 1u), 0);
-        for (int j = 0; j < 25 && !c.welcomed && !c.closed; j++)
+        for (int j = 0; j < harness_polls(25) && !c.welcomed && !c.closed; j++)
             tclient_pump(&c, 20);
         welcomed = c.welcomed;
         if (welcomed)
@@ -629,7 +635,7 @@ static void test_handshake_churn(void **st)
         tclient c;
         assert_int_equal(tclient_open(&c, d.addr), 0);
         (void)tclient_hello(&c, NULL, 1u);
-        for (int j = 0; j < 25 && !c.welcomed && !c.closed; j++)
+        for (int j = 0; j < harness_polls(25) && !c.welcomed && !c.closed; j++)
             tclient_pump(&c, 20);
         tried++;
         welcomed += c.welcomed;
@@ -654,7 +660,7 @@ static void test_trickle_is_idle(void **st)
     tclient c;
     assert_int_equal(tclient_open(&c, d.addr), 0);
     assert_int_equal(tclient_hello(&c, NULL, 1u), 0);
-    for (int k = 0; k < 100 && !c.live; k++)
+    for (int k = 0; k < harness_polls(100) && !c.live; k++)
         tclient_pump(&c, 20);
     assert_true(c.live);
     /* the source done and the mesh sent: no more bytes to this client */
@@ -991,7 +997,7 @@ static int start_viewer(daemon_proc *d, char *dir, size_t dn, const char *k, con
     const char *args[] = {"--source", TORUS, "--http", "127.0.0.1:0", "--web-root", dir, k, v, NULL};
     assert_int_equal(daemon_start(d, dir, args), 0);
     int port = 0;
-    for (int i = 0; i < 100 && !port; i++) {
+    for (int i = 0; i < harness_polls(100) && !port; i++) {
         char *log = daemon_log(d);
         const char *at = log ? strstr(log, "viewer on http://127.0.0.1:") : NULL;
         if (at)
@@ -1049,7 +1055,7 @@ static int hello_once(const daemon_proc *d, const char *token)
     c.on_msg = keep_error_text;
     g_error_text[0] = 0;
     (void)tclient_hello(&c, token, 1u);
-    for (int k = 0; k < 100 && !c.closed && !c.welcomed; k++)
+    for (int k = 0; k < harness_polls(100) && !c.closed && !c.welcomed; k++)
         tclient_pump(&c, 20);
     int code = c.welcomed ? 0 : c.error_code;
     tclient_close(&c);
@@ -1161,7 +1167,7 @@ static void test_hello_utf8_and_truncation(void **st)
     assert_int_equal(tclient_open(&c, d.addr), 0);
     assert_int_equal(send(c.fd, h, n / 2, MSG_NOSIGNAL), (ssize_t)(n / 2));
     shutdown(c.fd, SHUT_WR);
-    for (int k = 0; k < 100 && !c.closed; k++)
+    for (int k = 0; k < harness_polls(100) && !c.closed; k++)
         tclient_pump(&c, 20);
     assert_true(c.closed);
     assert_int_equal(c.error_code, PROTO_E_TRUNCATED);

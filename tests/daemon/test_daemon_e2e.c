@@ -213,7 +213,7 @@ static void test_sixteen_clients(void **state)
     /* shutdown: BYE to every client, exit 0 */
     kill(d.pid, SIGTERM);
     for (int i = 0; i < N; i++) {
-        for (int k = 0; k < 100 && !c[i].closed; k++)
+        for (int k = 0; k < harness_polls(100) && !c[i].closed; k++)
             tclient_pump(&c[i], 20);
         assert_true(c[i].got_bye);
         tclient_close(&c[i]);

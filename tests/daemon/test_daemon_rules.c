@@ -32,7 +32,7 @@ static void stop(daemon_proc *d)
 
 static void pump_until_closed(tclient *c)
 {
-    for (int k = 0; k < 200 && !c->closed; k++)
+    for (int k = 0; k < harness_polls(200) && !c->closed; k++)
         tclient_pump(c, 20);
     assert_true(c->closed);
 }
@@ -98,7 +98,7 @@ static int welcome_coding(const daemon_proc *d, uint32_t codings)
     tclient c;
     assert_int_equal(tclient_open(&c, d->addr), 0);
     hello(&c, 1, 1, codings, "");
-    for (int k = 0; k < 200 && !c.welcomed && !c.closed; k++)
+    for (int k = 0; k < harness_polls(200) && !c.welcomed && !c.closed; k++)
         tclient_pump(&c, 20);
     assert_true(c.welcomed);
     int coding = c.welcome.coding;
@@ -170,7 +170,7 @@ static void test_snapshot_parts_consecutive(void **st)
     memset(&m, 0, sizeof m);
     m.h.type = PROTO_RESYNC;
     assert_int_equal(tclient_send(&c, &m), 0);
-    for (int k = 0; k < 500 && !w.ended; k++)
+    for (int k = 0; k < harness_polls(500) && !w.ended; k++)
         tclient_pump(&c, 20);
     assert_int_equal(w.ended, 1);
     assert_true(w.parts >= 3);
@@ -212,7 +212,7 @@ static void test_server_types_from_client(void **st)
             assert_int_equal(tclient_open(&c, d.addr), 0);
             if (!before_hello) {
                 assert_int_equal(tclient_hello(&c, NULL, 1u), 0);
-                for (int k = 0; k < 200 && !c.live; k++)
+                for (int k = 0; k < harness_polls(200) && !c.live; k++)
                     tclient_pump(&c, 20);
                 assert_true(c.live);
             }

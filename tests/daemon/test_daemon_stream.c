@@ -55,7 +55,7 @@ static void start_daemon(daemon_proc *d, const char *dir, const char *source, co
 /* Pump until the first snapshot is complete. */
 static void wait_live(tclient *c)
 {
-    uint64_t end = fcc_now_ms() + 20000;
+    uint64_t end = fcc_now_ms() + (uint64_t)harness_ms(20000);
     while (!c->live && !c->closed && fcc_now_ms() < end)
         assert_int_equal(tclient_pump(c, 20), 0);
     assert_true(c->live);
@@ -297,7 +297,7 @@ static void test_subscribe_region(void **state)
         assert_int_equal(tclient_hello(&e, NULL, 1u), 0);
         wait_live(&e);
         assert_int_equal(send_subscribe(&e, bad[k].frame, bad[k].lo, bad[k].hi), 0);
-        uint64_t end = fcc_now_ms() + 10000;
+        uint64_t end = fcc_now_ms() + (uint64_t)harness_ms(10000);
         while (!e.closed && fcc_now_ms() < end)
             assert_int_equal(tclient_pump(&e, 20), 0);
         assert_true(e.closed);
@@ -574,7 +574,7 @@ static void test_slow_reader_partial_frames(void **state)
         assert_true(max_lag[i] > 0);   /* it was behind: the daemon held output for it */
     }
     /* drain the rest in small pieces, without pauses */
-    uint64_t until = fcc_now_ms() + 30000;
+    uint64_t until = fcc_now_ms() + (uint64_t)harness_ms(30000);
     for (int i = 0; i < NS; i++)
         while (fcc_now_ms() < until && !slow[i].closed && !(slow[i].live && slow[i].seq == fast.seq)) {
             struct pollfd pf = {.fd = slow[i].fd, .events = POLLIN};

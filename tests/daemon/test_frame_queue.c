@@ -111,24 +111,26 @@ static void *push_later(void *p)
     return NULL;
 }
 
-/* A blocked pop wakes when the other source catches up, and gets the earlier frame first. */
+/* A blocked pop wakes when the other source catches up, and gets the earlier frame first. The
+ * bound (10 min) is far longer than the pops' own timeouts (60 s): a frame released by the
+ * bound instead of the push would come after the pops gave up, so no clock is read here. */
 static void test_pop_wakes_on_other_source(void **st)
 {
     (void)st;
     frame_queue *q = frame_queue_new(8);
-    frame_queue_order(q, 2, 2000 * MS);
+    frame_queue_order(q, 2, 600000 * MS);
     push(q, 0, 10 * MS);
     late_pusher lp = {q, 30};
     pthread_t th;
     assert_int_equal(pthread_create(&th, NULL, push_later, &lp), 0);
-    uint64_t t0 = fcc_now_ns();
-    uint64_t a = pop_ts(q, 5000, NULL);
-    uint64_t b = pop_ts(q, 5000, NULL);
-    uint64_t waited = fcc_now_ns() - t0;
+    uint64_t a = pop_ts(q, 60000, NULL);
+    uint64_t b = pop_ts(q, 60000, NULL);
     pthread_join(th, NULL);
     assert_int_equal(a, 5 * MS);
     assert_int_equal(b, 10 * MS);
-    assert_true(waited < 1500 * MS);   /* woken by the push, not by the 2 s bound */
+    frame_queue_stats s;
+    frame_queue_get_stats(q, &s);
+    assert_int_equal(s.by_bound, 0);   /* woken by the push, not by the bound */
     frame_queue_free(q);
 }
 
@@ -141,7 +143,7 @@ static void test_stalled_source_bounded(void **st)
     /* source 0 never starts: source 1's frame waits the bound, then goes */
     push(q, 1, 1 * MS);
     assert_int_equal(pop_ts(q, 0, NULL), ~0ull);
-    assert_int_equal(pop_ts(q, 2000, NULL), 1 * MS);
+    assert_int_equal(pop_ts(q, 60000, NULL), 1 * MS);
     frame_queue_free(q);
 
     q = frame_queue_new(8);
@@ -150,21 +152,23 @@ static void test_stalled_source_bounded(void **st)
     push(q, 0, 1 * MS);
     assert_int_equal(pop_ts(q, 0, NULL), 1 * MS);
     assert_int_equal(pop_ts(q, 0, NULL), 1 * MS);
-    /* source 1 stalls from here; source 0 goes on */
+    /* source 1 stalls from here; source 0 goes on. Held at least the bound (a lower bound on
+     * a wait holds on any machine); that the bound released it is counted (by_bound), not
+     * timed */
     uint64_t t0 = fcc_now_ns();
     push(q, 0, 2 * MS);
     assert_int_equal(pop_ts(q, 0, NULL), ~0ull);      /* held at first */
-    assert_int_equal(pop_ts(q, 2000, NULL), 2 * MS);  /* released by the bound */
+    assert_int_equal(pop_ts(q, 60000, NULL), 2 * MS); /* released by the bound */
     uint64_t held = fcc_now_ns() - t0;
     assert_true(held >= 180 * MS);
-    assert_true(held < 1500 * MS);
-    /* still stalled: later frames of source 0 go straight through */
+    frame_queue_stats s;
+    frame_queue_get_stats(q, &s);
+    assert_int_equal(s.by_bound, 1);
+    /* still stalled: later frames of source 0 go straight through (a pop that does not wait
+     * gets them; counted as released by the bound, as the one before) */
     sleep_ms(250);
     push(q, 0, 3 * MS);
-    t0 = fcc_now_ns();
-    assert_int_equal(pop_ts(q, 2000, NULL), 3 * MS);
-    assert_true(fcc_now_ns() - t0 < 30 * MS);
-    frame_queue_stats s;
+    assert_int_equal(pop_ts(q, 0, NULL), 3 * MS);
     frame_queue_get_stats(q, &s);
     assert_int_equal(s.by_bound, 2);
     /* the stalled source comes back with an old frame: integrated late, counted */

@@ -18,5 +18,6 @@ if(FCCMESH_FUZZ AND CMAKE_C_COMPILER_ID MATCHES "Clang")
            COMMAND fuzz_grid_file -max_total_time=10 -timeout=10 -rss_limit_mb=2048 -print_final_stats=1
                    -artifact_prefix=${CMAKE_CURRENT_BINARY_DIR}/fuzz-grid-file- ${_fuzz_work}
                    ${CMAKE_SOURCE_DIR}/tests/data/grid-corpus)
-  set_tests_properties(fuzz_grid_file PROPERTIES TIMEOUT 120)
+  fccmesh_timeout(_limit 120)
+  set_tests_properties(fuzz_grid_file PROPERTIES TIMEOUT ${_limit})
 endif()

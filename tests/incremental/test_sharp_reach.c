@@ -30,6 +30,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <cmocka.h>
+#include "tests/test_select.h"
 #include "march/incremental.h"
 
 static int sanitized(void) { const char *e = getenv("FCCMESH_SANITIZED"); return e && *e == '1'; }
@@ -184,80 +185,124 @@ static int block_within(block_id id, const int p[3], int r)
     return 1;
 }
 
-static void test_sharp_single_flips(void **unused)
+typedef struct flip_counts { uint64_t deep, deeper, split, flips, changed; } flip_counts;
+
+/* Every single flip in the region around the origin of a context of the given kind (5: random,
+ * 6 and 7: the two chains), each checked against a full march; counts added to *k. */
+static void flips_in_context(const extractor *ex, int c, int kind, flip_counts *k)
+{
+    grid_t *g = grid_new(LATTICE_CUBIC, NULL);
+    assert_non_null(g);
+    context(g, kind);
+    mesher *m = mesher_new(g, ex, 1);
+    assert_non_null(m);
+    mesh_delta d = {0};
+    flip_list fl = {0};
+    assert_int_equal(mesher_mark_all(m), 0);
+    assert_int_equal(mesher_march(m, &d), 0);
+    check_blocks(g, ex, m, NULL, 0, 0, 0); /* every anchor of the 8 blocks is within 16 of the origin */
+    uint64_t deep_c = 0, deeper_c = 0, split_c = 0;
+    for (int z = REG_LO; z <= REG_HI; z++)
+        for (int y = REG_LO; y <= REG_HI; y++)
+            for (int x = REG_LO; x <= REG_HI; x++) {
+                /* sanitized (about 20x slower): the chains' axis and a quarter of the rest */
+                if (sanitized() && !(y == 0 && z == 0) && ((x + 2 * y + 3 * z) & 3))
+                    continue;
+                for (int back = 0; back < 2; back++) {
+                    int8_t v = (int8_t)(grid_occupied(g, x, y, z) ? -GRID_LOGODDS_ONE : GRID_LOGODDS_ONE);
+                    flip_list_clear(&fl);
+                    assert_int_equal(grid_set(g, x, y, z, v, &fl), 1);
+                    assert_int_equal(mesher_note_flips(m, &fl), 0);
+                    assert_int_equal(mesher_march(m, &d), 0);
+                    const int p[3] = {x, y, z};
+                    int is_deep = 0, is_deeper = 0, is_split = 0;
+                    for (size_t i = 0; i < d.n; i++) {
+                        assert_true(block_within(d.u[i].id, p, TRUE_REACH));
+                        is_deep |= !block_within(d.u[i].id, p, CUT_REACH);
+                        is_deeper |= !block_within(d.u[i].id, p, NEAR_REACH);
+                        is_split |= !block_within(d.u[i].id, p, SPLIT_REACH);
+                    }
+                    k->changed += d.n > 0;
+                    deep_c += (uint64_t)is_deep;
+                    deeper_c += (uint64_t)is_deeper;
+                    split_c += (uint64_t)is_split;
+                    k->flips++;
+                    check_blocks(g, ex, m, &d, x, y, z);
+                }
+            }
+    printf("context %d (kind %d): %llu flips changed a block beyond distance %d of the flip, %llu beyond %d, %llu beyond %d\n",
+           c, kind, (unsigned long long)deep_c, CUT_REACH, (unsigned long long)deeper_c, NEAR_REACH,
+           (unsigned long long)split_c, SPLIT_REACH);
+    k->deep += deep_c;
+    k->deeper += deeper_c;
+    k->split += split_c;
+    mesh_delta_free(&d);
+    flip_list_free(&fl);
+    mesher_free(m);
+    grid_free(g);
+}
+
+static void report(const char *what, const flip_counts *k)
+{
+    printf("%s: %llu single flips, %llu changed the mesh, %llu beyond distance %d, %llu beyond %d\n", what,
+           (unsigned long long)k->flips, (unsigned long long)k->changed, (unsigned long long)k->deep, CUT_REACH,
+           (unsigned long long)k->deeper, NEAR_REACH);
+}
+
+/* Three random contexts (not under a sanitizer: time): some flips reach past distance 2. */
+static void test_sharp_random_contexts(void **unused)
+{
+    (void)unused;
+    if (sanitized())
+        skip();
+    const extractor *ex = extractor_find("sharp");
+    assert_non_null(ex);
+    flip_counts k = {0};
+    rng_state = 0x5eed13bULL;
+    const int contexts = 3;
+    for (int c = 0; c < contexts; c++)
+        flips_in_context(ex, c, 5, &k);
+    report("random contexts", &k);
+    assert_true(k.changed > k.flips / 4);
+    assert_true(k.deep >= (uint64_t)contexts);
+}
+
+/* The chain context: a flip changes a block beyond distance 4 (the chain needs reach 5). */
+static void test_sharp_chain(void **unused)
 {
     (void)unused;
     const extractor *ex = extractor_find("sharp");
     assert_non_null(ex);
-    int contexts = sanitized() ? 0 : 3; /* sanitized: the chain context only (time) */
-    uint64_t deep = 0, deeper = 0, flips = 0, changed = 0;
+    flip_counts k = {0};
     rng_state = 0x5eed13bULL;
-    for (int c = 0; c <= contexts + 1; c++) {
-        const int kind = c < contexts ? 5 : c == contexts ? 6 : 7; /* the random contexts, then the two chains */
-        grid_t *g = grid_new(LATTICE_CUBIC, NULL);
-        assert_non_null(g);
-        context(g, kind);
-        mesher *m = mesher_new(g, ex, 1);
-        assert_non_null(m);
-        mesh_delta d = {0};
-        flip_list fl = {0};
-        assert_int_equal(mesher_mark_all(m), 0);
-        assert_int_equal(mesher_march(m, &d), 0);
-        check_blocks(g, ex, m, NULL, 0, 0, 0); /* every anchor of the 8 blocks is within 16 of the origin */
-        uint64_t deep_c = 0, deeper_c = 0, split_c = 0;
-        for (int z = REG_LO; z <= REG_HI; z++)
-            for (int y = REG_LO; y <= REG_HI; y++)
-                for (int x = REG_LO; x <= REG_HI; x++) {
-                    /* sanitized (about 20x slower): the chains' axis and a quarter of the rest */
-                    if (sanitized() && !(y == 0 && z == 0) && ((x + 2 * y + 3 * z) & 3))
-                        continue;
-                    for (int back = 0; back < 2; back++) {
-                        int8_t v = (int8_t)(grid_occupied(g, x, y, z) ? -GRID_LOGODDS_ONE : GRID_LOGODDS_ONE);
-                        flip_list_clear(&fl);
-                        assert_int_equal(grid_set(g, x, y, z, v, &fl), 1);
-                        assert_int_equal(mesher_note_flips(m, &fl), 0);
-                        assert_int_equal(mesher_march(m, &d), 0);
-                        const int p[3] = {x, y, z};
-                        int is_deep = 0, is_deeper = 0, is_split = 0;
-                        for (size_t i = 0; i < d.n; i++) {
-                            assert_true(block_within(d.u[i].id, p, TRUE_REACH));
-                            is_deep |= !block_within(d.u[i].id, p, CUT_REACH);
-                            is_deeper |= !block_within(d.u[i].id, p, NEAR_REACH);
-                            is_split |= !block_within(d.u[i].id, p, SPLIT_REACH);
-                        }
-                        changed += d.n > 0;
-                        deep_c += (uint64_t)is_deep;
-                        deeper_c += (uint64_t)is_deeper;
-                        split_c += (uint64_t)is_split;
-                        flips++;
-                        check_blocks(g, ex, m, &d, x, y, z);
-                    }
-                }
-        printf("context %d (kind %d): %llu flips changed a block beyond distance %d of the flip, %llu beyond %d, %llu beyond %d\n",
-               c, kind, (unsigned long long)deep_c, CUT_REACH, (unsigned long long)deeper_c, NEAR_REACH,
-               (unsigned long long)split_c, SPLIT_REACH);
-        deep += deep_c;
-        deeper += deeper_c;
-        if (kind == 6)
-            assert_true(deeper_c >= 1); /* the chain needs reach 5 */
-        if (kind == 7)
-            assert_true(split_c >= 1); /* the split needs reach 6 */
-        mesh_delta_free(&d);
-        flip_list_free(&fl);
-        mesher_free(m);
-        grid_free(g);
-    }
-    printf("%llu single flips, %llu changed the mesh, %llu beyond distance %d, %llu beyond %d\n",
-           (unsigned long long)flips, (unsigned long long)changed, (unsigned long long)deep, CUT_REACH,
-           (unsigned long long)deeper, NEAR_REACH);
-    assert_true(changed > flips / 4);
-    assert_true(deep >= (uint64_t)contexts);
+    flips_in_context(ex, 0, 6, &k);
+    report("chain", &k);
+    assert_true(k.changed > k.flips / 4);
+    assert_true(k.deeper >= 1);
 }
 
-int main(void)
+/* The split context: a flip changes a block beyond distance 5 (the split needs reach 6). */
+static void test_sharp_split(void **unused)
+{
+    (void)unused;
+    const extractor *ex = extractor_find("sharp");
+    assert_non_null(ex);
+    flip_counts k = {0};
+    rng_state = 0x5eed13bULL;
+    flips_in_context(ex, 0, 7, &k);
+    report("split", &k);
+    assert_true(k.changed > k.flips / 4);
+    assert_true(k.split >= 1);
+}
+
+/* argv[1] selects tests (tests/test_select.h): ctest runs the contexts as separate tests
+ * (sharp_reach_random, _chain, _split), so that none comes near its time limit under ASan. */
+int main(int argc, char **argv)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_sharp_single_flips),
+        cmocka_unit_test(test_sharp_random_contexts),
+        cmocka_unit_test(test_sharp_chain),
+        cmocka_unit_test(test_sharp_split),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return test_select_run(tests, sizeof tests / sizeof tests[0], argc, argv);
 }

@@ -12,6 +12,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <cmocka.h>
+#include "tests/test_select.h"
 #include "march/cubic/cubic_bits.h"
 #include "march/cubic/cubic_cases.h"
 #include "march/extractor.h"
@@ -1444,7 +1445,9 @@ static void test_unmapped(void **unused)
     assert_true(total > 0);
 }
 
-int main(void)
+/* argv[1] selects tests (tests/test_select.h): ctest runs three parts (march_cubic_tables,
+ * _volumes, _rest) so that none comes near its time limit under ASan. */
+int main(int argc, char **argv)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_tables_close_exhaustive),
@@ -1462,5 +1465,5 @@ int main(void)
         cmocka_unit_test(test_split_plate),
         cmocka_unit_test(test_reach),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return test_select_run(tests, sizeof tests / sizeof tests[0], argc, argv);
 }

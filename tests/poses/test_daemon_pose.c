@@ -86,13 +86,13 @@ static int pose_error(const char *addr, int do_hello, int vmax, const char *src,
     assert_int_equal(tclient_open(&c, addr), 0);
     if (do_hello) {
         hello(&c, "T", vmax);
-        for (int i = 0; i < 40 && !c.welcomed && !c.closed; i++)
+        for (int i = 0; i < harness_polls(40) && !c.welcomed && !c.closed; i++)
             tclient_pump(&c, 50);
         assert_true(c.welcomed);
         assert_int_equal(c.welcome.version, vmax);
     }
     send_pose(&c, src, t, px, qx, qw);
-    for (int i = 0; i < 40 && !c.closed; i++)
+    for (int i = 0; i < harness_polls(40) && !c.closed; i++)
         tclient_pump(&c, 50);
     int e = c.error_code;
     tclient_close(&c);
@@ -192,7 +192,7 @@ static void mesh_of(const char *uri, int feed, mesh *out)
         /* the server reads a client only while it drains its output (the snapshot): read until
          * a PING sent after the poses comes back, so every pose has been handled */
         assert_int_equal(fccmesh_ping(fc, 77), 0);
-        for (int i = 0; i < 600 && !g_pongs; i++)
+        for (int i = 0; i < harness_polls(600) && !g_pongs; i++)
             assert_true(fccmesh_poll(fc, 100) >= 0);
         assert_true(g_pongs > 0);
         fccmesh_close(fc);
@@ -289,7 +289,7 @@ static void test_two_sources_one_grid(void **st)
 }
 
 /* Several sources interleave by timestamp: "a" is replayed as fast as possible, "b" (its
- * timestamps 16 ms after a's) at its recorded pace, so b's frames arrive late. In arrival
+ * timestamps 16 ms after a's) at a quarter of its recorded pace, so b's frames arrive late. In arrival
  * order the worker integrates b's frames after later ones of a (frames_out_of_order > 0); with
  * the window (--reorder-ms) a's frames wait for b, and every frame is integrated in timestamp
  * order. */
@@ -322,12 +322,15 @@ static void test_two_sources_timestamp_order(void **st)
     assert_int_equal(pose_rec_make(SIM ",frames=8", NF, 5000000000ull, 33333333ull, 0, ra, NULL, NULL), 0);
     assert_int_equal(pose_rec_make(SIM ",frames=8", NF, 5016000000ull, 33333333ull, 0, rb, NULL, NULL), 0);
     snprintf(ua, sizeof ua, "replay:%s,rate=0,name=a", ra);
-    snprintf(ub, sizeof ub, "replay:%s,rate=1,name=b", rb);
+    /* b at a quarter of its recorded pace (a frame every 133 ms): a's eight frames are all in
+     * long before b's second even on a loaded machine; the window below is far longer than
+     * b's whole run (about 1 s), and a frame waits in it only until b's next one comes */
+    snprintf(ub, sizeof ub, "replay:%s,rate=0.25,name=b", rb);
     uint64_t ooo, reord;
     assert_int_equal(run_two(ua, ub, "0", &ooo, &reord), 2 * NF);
     assert_true(ooo > 0);
     assert_int_equal(reord, 0);   /* arrival order: nothing taken ahead */
-    assert_int_equal(run_two(ua, ub, "5000", &ooo, &reord), 2 * NF);
+    assert_int_equal(run_two(ua, ub, "30000", &ooo, &reord), 2 * NF);
     assert_int_equal(ooo, 0);
     assert_true(reord > 0);
 }

@@ -22,5 +22,6 @@ if(FCCMESH_FUZZ AND CMAKE_C_COMPILER_ID MATCHES "Clang")
   file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/fuzz-corpus)
   add_test(NAME proto_fuzz COMMAND fuzz_proto_decoder -max_total_time=20 -timeout=10 -rss_limit_mb=2048
            -print_final_stats=1 ${CMAKE_CURRENT_BINARY_DIR}/fuzz-corpus ${CMAKE_SOURCE_DIR}/tests/data/proto-corpus)
-  set_tests_properties(proto_fuzz PROPERTIES TIMEOUT 120)
+  fccmesh_timeout(_limit 120)
+  set_tests_properties(proto_fuzz PROPERTIES TIMEOUT ${_limit})
 endif()

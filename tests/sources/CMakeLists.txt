@@ -23,6 +23,7 @@ if(FCCMESH_FUZZ AND CMAKE_C_COMPILER_ID MATCHES "Clang")
            COMMAND fuzz_recording -max_total_time=10 -timeout=10 -rss_limit_mb=2048 -print_final_stats=1
                    -artifact_prefix=${CMAKE_CURRENT_BINARY_DIR}/fuzz-recording- ${_rec_work}
                    ${CMAKE_SOURCE_DIR}/tests/data/rec-corpus)
-  set_tests_properties(fuzz_recording PROPERTIES TIMEOUT 120)
+  fccmesh_timeout(_limit 120)
+  set_tests_properties(fuzz_recording PROPERTIES TIMEOUT ${_limit})
 endif()
 fccmesh_test(sources_surface SOURCES test_surface.c LIBS fcc_drivers fcc_march fcc_grid fcc_sim)

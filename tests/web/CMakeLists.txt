@@ -13,14 +13,16 @@ if(FCCMESH_WEB_DIR AND TARGET fccmeshd AND NODE_EXECUTABLE)
     COMMAND ${NODE_EXECUTABLE} ${CMAKE_SOURCE_DIR}/web/test/viewer_chromium.mjs
             --daemon $<TARGET_FILE:fccmeshd> --web-root ${FCCMESH_WEB_DIR}
     WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}/web)
-  set_tests_properties(web_viewer_chromium PROPERTIES TIMEOUT 120 SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)
+  fccmesh_timeout(_limit 120)
+  set_tests_properties(web_viewer_chromium PROPERTIES TIMEOUT ${_limit} SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)
   # a partial depth scan, misses as no evidence: measured and fill records, the fill toggle
   add_test(NAME web_viewer_fill_chromium
     COMMAND ${NODE_EXECUTABLE} ${CMAKE_SOURCE_DIR}/web/test/viewer_chromium.mjs
             --daemon $<TARGET_FILE:fccmeshd> --web-root ${FCCMESH_WEB_DIR} --expect-fill 1
             --source sim:scene=ball,mode=depth,path=orbit,orbit=12,orbit_height=0.4,frames=12,dropout=0.001,width=160,height=120,fps=0
     WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}/web)
-  set_tests_properties(web_viewer_fill_chromium PROPERTIES TIMEOUT 120 SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)
+  fccmesh_timeout(_limit 120)
+  set_tests_properties(web_viewer_fill_chromium PROPERTIES TIMEOUT ${_limit} SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)
 endif()
 
 # The viewer reading a real mosquitto's WebSocket listener (?mqtt=ws://...) fed by fccmeshd
@@ -34,7 +36,8 @@ if(FCCMESH_WEB_DIR AND TARGET fccmeshd AND TARGET fccmesh-cat AND NODE_EXECUTABL
             --daemon $<TARGET_FILE:fccmeshd> --cat $<TARGET_FILE:fccmesh-cat> --web-root ${FCCMESH_WEB_DIR}
             --mosquitto ${FCCMESH_MOSQUITTO_BIN}
     WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}/web)
-  set_tests_properties(web_viewer_broker_chromium PROPERTIES TIMEOUT 180 SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)
+  fccmesh_timeout(_limit 180)
+  set_tests_properties(web_viewer_broker_chromium PROPERTIES TIMEOUT ${_limit} SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)
 endif()
 
 # The JS decoder against the same fixtures as the C codec (node's built-in test runner).
@@ -42,12 +45,14 @@ if(NODE_EXECUTABLE AND FCCMESH_WEB_DIR)
   add_test(NAME web_decoder
     COMMAND ${NODE_EXECUTABLE} --test ${CMAKE_SOURCE_DIR}/web/test/decoder.test.mjs
     WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}/web)
-  set_tests_properties(web_decoder PROPERTIES TIMEOUT 120
+  fccmesh_timeout(_limit 120)
+  set_tests_properties(web_decoder PROPERTIES TIMEOUT ${_limit}
     ENVIRONMENT "FCCMESH_SOURCE_DIR=${CMAKE_SOURCE_DIR}")
   # the viewer's broker session (?mqtt=) against a fake MQTT client, records from the same fixtures
   add_test(NAME web_broker_session
     COMMAND ${NODE_EXECUTABLE} --test ${CMAKE_SOURCE_DIR}/web/test/broker.test.mjs
     WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}/web)
-  set_tests_properties(web_broker_session PROPERTIES TIMEOUT 60
+  fccmesh_timeout(_limit 60)
+  set_tests_properties(web_broker_session PROPERTIES TIMEOUT ${_limit}
     ENVIRONMENT "FCCMESH_SOURCE_DIR=${CMAKE_SOURCE_DIR}")
 endif()

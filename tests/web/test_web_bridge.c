@@ -38,6 +38,16 @@ static void to_daemon(int fd)
     pthread_mutex_unlock(&g_mu);
 }
 
+/* Deadlines stretch by FCCMESH_TEST_SLOW (at least 1), x3 under FCCMESH_SANITIZED: waits end
+ * when their condition holds, so a large factor costs time only on failure. */
+static double test_slow(void)
+{
+    const char *e = getenv("FCCMESH_TEST_SLOW"), *z = getenv("FCCMESH_SANITIZED");
+    double f = e && *e ? atof(e) : 1;
+    f = f >= 1 && f <= 100 ? f : 1;
+    return z && *z == '1' ? 3 * f : f;
+}
+
 /* The fixture's open_upstream: a non-blocking socketpair, one end to the bridge. */
 static int upstream_pair(void *ctx, const char *peer)
 {
@@ -53,7 +63,7 @@ static int upstream_pair(void *ctx, const char *peer)
 static int take_daemon_fd(void)
 {
     double t0 = fcc_now_s();
-    while (fcc_now_s() - t0 < 5) {
+    while (fcc_now_s() - t0 < 5 * test_slow()) {
         pthread_mutex_lock(&g_mu);
         int fd = g_fd;
         g_fd = -1;
@@ -346,7 +356,7 @@ static void test_messages_both_ways(void **state)
     char rx[64] = {0};
     size_t got = 0;
     double t0 = fcc_now_s();
-    while (got < 17 && fcc_now_s() - t0 < 5) {
+    while (got < 17 && fcc_now_s() - t0 < 5 * test_slow()) {
         ssize_t k = recv(d, rx + got, sizeof rx - 1 - got, MSG_DONTWAIT);
         if (k > 0)
             got += (size_t)k;
@@ -446,17 +456,17 @@ static void test_browser_close_gives_daemon_eof(void **state)
     /* the bridge counts the connection just after it opened the upstream one, which this
      * test's daemon side may accept first: wait for the count */
     double t1 = fcc_now_s();
-    while (web_bridge_connections(f->b) != 1 && fcc_now_s() - t1 < 5)
+    while (web_bridge_connections(f->b) != 1 && fcc_now_s() - t1 < 5 * test_slow())
         usleep(1000);
     assert_int_equal(web_bridge_connections(f->b), 1);
     close(s);
     struct pollfd pf = {d, POLLIN, 0};
-    assert_int_equal(poll(&pf, 1, 5000), 1);
+    assert_int_equal(poll(&pf, 1, (int)(5000 * test_slow())), 1);
     char c;
     assert_int_equal(recv(d, &c, 1, 0), 0);
     close(d);
     double t0 = fcc_now_s();
-    while (web_bridge_connections(f->b) != 0 && fcc_now_s() - t0 < 5)
+    while (web_bridge_connections(f->b) != 0 && fcc_now_s() - t0 < 5 * test_slow())
         usleep(2000);
     assert_int_equal(web_bridge_connections(f->b), 0);
 }
@@ -571,11 +581,11 @@ static void test_upstream_mode(void **state)
     ws_send(s, 2, "FCCMxyz", 7);
     char rx[8] = {0};
     struct pollfd pf = {d, POLLIN, 0};
-    assert_int_equal(poll(&pf, 1, 5000), 1);
+    assert_int_equal(poll(&pf, 1, (int)(5000 * test_slow())), 1);
     assert_int_equal(recv(d, rx, 7, MSG_WAITALL), 7);
     assert_string_equal(rx, "FCCMxyz");
     close(s);
-    assert_int_equal(poll(&pf, 1, 5000), 1);
+    assert_int_equal(poll(&pf, 1, (int)(5000 * test_slow())), 1);
     assert_int_equal(recv(d, rx, 1, 0), 0); /* browser gone: upstream closed */
     close(d);
     web_bridge_stop(b);
