@@ -292,19 +292,24 @@ static void malformed_recorded(void **st)
     source_close(s);
 }
 
-/* At the recorded rate the second frame (33 ms later) is not due at once. */
+/* At a paced rate the second frame is not due at once: rate=0.02 plays the recording's 33 ms
+ * step in 1.7 s, so that "not yet" holds however slow the machine is between the two calls
+ * (at rate=1 the margin was the 33 ms itself). */
 static void recorded_rate(void **st)
 {
     (void)st;
     const char *dir = getenv("FCCMESH_SOURCE_DIR");
     char uri[600], err[256];
-    snprintf(uri, sizeof uri, "replay:%s/tests/data/depth_ramp.fccrec", dir ? dir : ".");
+    snprintf(uri, sizeof uri, "replay:%s/tests/data/depth_ramp.fccrec,rate=0.02", dir ? dir : ".");
     source *s = source_open(uri, err, sizeof err);
     assert_non_null(s);
     frame f;
     assert_int_equal(source_next(s, &f, 1000), 1);
     assert_int_equal(source_next(s, &f, 0), 0);
-    assert_int_equal(source_next(s, &f, 1000), 1);
+    int r;
+    while ((r = source_next(s, &f, 1000)) == 0) /* due 1.7 s later */
+        ;
+    assert_int_equal(r, 1);
     assert_int_equal(f.sequence, 1);
     source_close(s);
 }
@@ -323,8 +328,12 @@ static void replay_delay(void **st)
     if (!s)
         fail_msg("%s", err);
     frame f;
-    assert_int_equal(source_next(s, &f, 0), 0);
-    assert_int_equal(source_next(s, &f, 10000), 1);
+    /* a frame only once 1 s has passed (a pop right after the open may already be late on a
+     * loaded machine: then the frame is due, and the clock says so) */
+    int r = source_next(s, &f, 0);
+    if (r == 0)
+        r = source_next(s, &f, 10000);
+    assert_int_equal(r, 1);
     clock_gettime(CLOCK_MONOTONIC, &t1);
     assert_true((double)(t1.tv_sec - t0.tv_sec) + 1e-9 * (double)(t1.tv_nsec - t0.tv_nsec) >= 1.0);
     assert_int_equal(f.sequence, 0);

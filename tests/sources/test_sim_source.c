@@ -136,20 +136,22 @@ static void paced_fd(void **st)
 {
     (void)st;
     char err[256];
-    source *s = source_open("sim:scene=ball,fps=20,width=16,height=12,frames=3", err, sizeof err);
+    /* 1 fps: "not due yet" holds however slow the machine is between two calls (at 20 fps the
+     * margin was 50 ms) */
+    source *s = source_open("sim:scene=ball,fps=1,width=16,height=12,frames=3", err, sizeof err);
     assert_non_null(s);
     assert_int_equal(source_start(s), 0);
     int fd = source_fd(s);
     assert_true(fd >= 0);
     frame f;
-    assert_int_equal(source_next(s, &f, 1000), 1); /* the first frame is due at once */
-    assert_int_equal(source_next(s, &f, 0), 0);    /* the next is 50 ms away */
+    assert_int_equal(source_next(s, &f, 5000), 1); /* the first frame is due at once */
+    assert_int_equal(source_next(s, &f, 0), 0);    /* the next is 1 s away */
     assert_int_equal(s->c.timeouts, 1);
     struct pollfd p = {.fd = fd, .events = POLLIN};
-    assert_int_equal(poll(&p, 1, 1000), 1);
+    assert_int_equal(poll(&p, 1, 10000), 1);
     assert_int_equal(source_next(s, &f, 0), 1);
-    assert_int_equal(source_next(s, &f, 1000), 1);
-    assert_int_equal(source_next(s, &f, 1000), SOURCE_EOF);
+    assert_int_equal(source_next(s, &f, 10000), 1);
+    assert_int_equal(source_next(s, &f, 10000), SOURCE_EOF);
     source_close(s);
 }
 
