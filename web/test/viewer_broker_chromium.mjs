@@ -72,8 +72,10 @@ async function stopProc(p, sig = 'SIGTERM') {
   await p.exited;
   clearTimeout(t);
 }
+// bounded waits stretch by FCCMESH_TEST_SLOW (x3 under FCCMESH_SANITIZED), as the C tests' do
+const SLOW = Math.max(1, Number(process.env.FCCMESH_TEST_SLOW) || 1) * (process.env.FCCMESH_SANITIZED === '1' ? 3 : 1);
 async function waitFor(page, fn, what, timeoutMs, arg) {
-  const until = Date.now() + timeoutMs;
+  const until = Date.now() + timeoutMs * SLOW;
   let last;
   while (Date.now() < until) {
     last = await page.evaluate(fn, arg).catch((e) => ({ error: String(e) }));
