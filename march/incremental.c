@@ -501,7 +501,6 @@ int mesher_march(mesher *m, mesh_delta *out)
             m->st.blocks_resized++;
         mesh fill = j->fill;
         memset(&j->fill, 0, sizeof j->fill);
-        const mesh *heldf = mesh_store_find(m->store, block_id_fill(m->order[i]), NULL);
         mesh empty = {0};
         int e = 0;
         if (!mesh_equal(held ? held : &empty, &fresh))
@@ -510,6 +509,8 @@ int mesher_march(mesher *m, mesh_delta *out)
             mesh_free(&fresh);
             free(rank);
         }
+        /* looked up after the block's publish: a new id grows the store, which moves its meshes */
+        const mesh *heldf = mesh_store_find(m->store, block_id_fill(m->order[i]), NULL);
         if (!mesh_equal(heldf ? heldf : &empty, &fill)) {
             e |= publish(m, out, block_id_fill(m->order[i]), rev, &fill, NULL);
             fills = 1;
