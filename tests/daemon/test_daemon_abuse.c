@@ -37,6 +37,7 @@
 #include <time.h>
 #include <unistd.h>
 #include <xxhash.h>
+#include "base/clock.h"
 #include "harness.h"
 #include "grid/grid_file.h"
 
@@ -161,7 +162,7 @@ static void test_garbage_and_fuzz(void **st)
         assert_int_equal(tclient_open(&c, d.addr), 0);
         send(c.fd, buf, n, MSG_NOSIGNAL);
         shutdown(c.fd, SHUT_WR);
-        for (int k = 0; k < 50 && !c.closed; k++)
+        for (int k = 0; k < harness_polls(50) && !c.closed; k++)
             if (tclient_pump(&c, 20) < 0)
                 break;
         errors += c.error_code != 0;
@@ -178,7 +179,7 @@ static void test_garbage_and_fuzz(void **st)
     proto_header ph = {.version = PROTO_VERSION, .type = PROTO_HELLO, .length = 1u << 30, .seq = 0};
     proto_header_write(hdr, &ph);
     send(big.fd, hdr, sizeof hdr, MSG_NOSIGNAL);
-    for (int k = 0; k < 100 && !big.closed; k++)
+    for (int k = 0; k < harness_polls(100) && !big.closed; k++)
         tclient_pump(&big, 20);
     assert_int_equal(big.error_code, PROTO_E_TOOBIG);
     assert_true(big.closed);
@@ -190,7 +191,7 @@ static void test_garbage_and_fuzz(void **st)
     memset(&m, 0, sizeof m);
     m.h.type = PROTO_PING;
     tclient_send(&early, &m);
-    for (int k = 0; k < 100 && !early.closed; k++)
+    for (int k = 0; k < harness_polls(100) && !early.closed; k++)
         tclient_pump(&early, 20);
     assert_int_equal(early.error_code, PROTO_E_STATE);
     tclient_close(&early);
@@ -210,7 +211,7 @@ static void test_token_and_max_clients(void **st)
     tclient bad;
     assert_int_equal(tclient_open(&bad, d.addr), 0);
     assert_int_equal(tclient_hello(&bad, "wrong", 1u), 0);
-    for (int k = 0; k < 100 && !bad.closed; k++)
+    for (int k = 0; k < harness_polls(100) && !bad.closed; k++)
         tclient_pump(&bad, 20);
     assert_int_equal(bad.error_code, PROTO_E_AUTH);
     assert_false(bad.welcomed);
@@ -225,7 +226,7 @@ static void test_token_and_max_clients(void **st)
     tclient_pump(&b, 100);
     assert_true(a.welcomed && b.welcomed);
     assert_int_equal(tclient_open(&c, d.addr), 0);
-    for (int k = 0; k < 100 && !c.closed; k++)
+    for (int k = 0; k < harness_polls(100) && !c.closed; k++)
         tclient_pump(&c, 20);
     assert_int_equal(c.error_code, PROTO_E_FULL);
     tclient_close(&c);
@@ -235,23 +236,40 @@ static void test_token_and_max_clients(void **st)
     assert_int_equal(daemon_stop(&d, SIGTERM, 10000), 0);
 }
 
+/* on_msg: the largest message a client received (c->ud: a size_t) */
+static void note_message_size(tclient *c, const proto_msg *m)
+{
+    (void)m;
+    size_t len = 0;
+    proto_decoder_frame(c->dec, &len);
+    size_t *mx = c->ud;
+    if (len > *mx)
+        *mx = len;
+}
+
 static void test_client_that_never_reads(void **st)
 {
     (void)st;
     daemon_proc d;
+    const int64_t client_buffer = 65536;
+    size_t msg_max_reader = 0, msg_max_stuck = 0;
     int frames = harness_sanitized() ? 90 : 180;
     char src[200];
     snprintf(src, sizeof src, "sim:scene=moving,mode=depth,fps=60,frames=%d,width=160,height=120,orbit=60", frames);
     start(&d, src, "--client-buffer", "65536", "--stats-interval", "0.2");
     tclient reader, stuck;
     assert_int_equal(tclient_open(&stuck, d.addr), 0);
+    stuck.on_msg = note_message_size;
+    stuck.ud = &msg_max_stuck;
     int small = 4096;
     setsockopt(stuck.fd, SOL_SOCKET, SO_RCVBUF, &small, sizeof small);
     assert_int_equal(tclient_hello(&stuck, NULL, 1u), 0);
     assert_int_equal(tclient_open(&reader, d.addr), 0);
+    reader.on_msg = note_message_size;
+    reader.ud = &msg_max_reader;
     assert_int_equal(tclient_hello(&reader, NULL, 1u), 0);
     long rss_first = -1, rss_max = 0;
-    int64_t pending_max = 0, blocks_max = 0, session_bytes_max = 0, tri_first = -1, tri_max = 0;
+    int64_t pending_max = 0, blocks_max = 0, session_bytes_max = 0, tri_first = -1, tri_max = 0, queued_max = 0;
     for (int t = 0; t < 400; t++) {
         tclient_pump(&reader, 25);
         long rss = daemon_rss_kb(&d);
@@ -274,6 +292,9 @@ static void test_client_that_never_reads(void **st)
             blocks_max = b;
         if (sb > session_bytes_max)
             session_bytes_max = sb;
+        int64_t q = tclient_stat(&reader, "client_queued_max");
+        if (q > queued_max)
+            queued_max = q;
         if (tclient_stat(&reader, "sources_running") == 0)
             break;
     }
@@ -294,9 +315,8 @@ static void test_client_that_never_reads(void **st)
                   "blocks\n",
                   rss_max - rss_first, rss_bound_kb, (long long)tri_first, (long long)tri_max, (long long)pending_max,
                   (long long)blocks_max);
-    if (rss_max - rss_first >= rss_bound_kb)
-        fail_msg("daemon RSS grew by %ld KiB (bound %ld KiB)", rss_max - rss_first, rss_bound_kb);
-    assert_true(pending_max > 0);
+    /* (the RSS verdict waits until the queue bound below is checked: that one is exact) */
+    const int rss_over = rss_max - rss_first >= rss_bound_kb;
     assert_true(pending_max <= blocks_max + 64);
     assert_true(session_bytes_max < 16 * 1024 * 1024);
     /* the stream went on while the stuck client was held (the worker batches frames when it
@@ -306,6 +326,18 @@ static void test_client_that_never_reads(void **st)
     /* the stalled client starts reading: it catches up to the exact mesh */
     assert_matches_fresh(&d, &stuck);
     assert_matches_fresh(&d, &reader);
+    /* what was queued for a client never exceeded --client-buffer plus one message (the
+     * largest either client received); shared live deltas count too */
+    size_t one = msg_max_reader > msg_max_stuck ? msg_max_reader : msg_max_stuck;
+    print_message("queued for one client: at most %lld bytes (--client-buffer %lld, largest message %zu)\n",
+                  (long long)queued_max, (long long)client_buffer, one);
+    assert_true(queued_max > client_buffer / 2); /* the stuck client's queue did fill */
+    if (queued_max > client_buffer + (int64_t)one)
+        fail_msg("%lld bytes queued for one client: over --client-buffer %lld plus one message (%zu)",
+                 (long long)queued_max, (long long)client_buffer, one);
+    if (rss_over)
+        fail_msg("daemon RSS grew by %ld KiB (bound %ld KiB)", rss_max - rss_first, rss_bound_kb);
+    assert_true(pending_max > 0);
     tclient_close(&stuck);
     tclient_close(&reader);
     assert_int_equal(daemon_stop(&d, SIGTERM, 10000), 0);
@@ -386,7 +418,7 @@ static void test_reply_flood_never_read(void **st)
     long bound_kb = 2 * 1024 + (harness_sanitized() ? 40 * 1024 : 8 * 1024);
     int64_t cut0 = tclient_stat(&good, "clients_cut");
     int cut_seen = 0;
-    for (int t = 0; t < 400 && !cut_seen; t++) {
+    for (int t = 0; t < harness_polls(400) && !cut_seen; t++) {
         flood_some(&fl[0]);
         flood_some(&fl[1]);
         tclient_pump(&good, 25);
@@ -407,7 +439,7 @@ static void test_reply_flood_never_read(void **st)
     /* each flooder, reading at last, finds its replies cut short by ERROR E_LIMIT (both read
      * together: a cut session waits at most 2 s for its ERROR to be taken) */
     int decode_error[2] = {0, 0};
-    for (int k = 0; k < 500 && !(fl[0].c.closed && fl[1].c.closed); k++)
+    for (int k = 0; k < harness_polls(500) && !(fl[0].c.closed && fl[1].c.closed); k++)
         for (int i = 0; i < 2; i++)
             if (!fl[i].c.closed && !decode_error[i])
                 decode_error[i] = tclient_pump(&fl[i].c, 10) < 0;
@@ -446,21 +478,27 @@ static void test_descriptor_exhaustion(void **st)
     assert_true(n >= 100);
     sleep_ms(2000);   /* let a spinning loop show itself in the log */
     assert_true(daemon_alive(&d));
-    /* some connections were refused with E_FULL, not left hanging */
-    int refused = 0;
-    for (int i = 0; i < 120; i++) {
-        if (fds[i] < 0)
-            continue;
-        struct pollfd pf = {.fd = fds[i], .events = POLLIN};
-        if (poll(&pf, 1, 0) == 1) {
-            uint8_t buf[256];
-            ssize_t r = recv(fds[i], buf, sizeof buf, MSG_DONTWAIT);
-            proto_msg m;
-            if (r >= PROTO_HEADER_SIZE && proto_decode(buf, (size_t)r, &m) == 0) {
-                refused += m.h.type == PROTO_ERROR && m.u.error.code == PROTO_E_FULL;
-                proto_msg_free(&m);
+    /* some connections were refused with E_FULL, not left hanging (looked for until a
+     * deadline: a loaded machine answers late) */
+    int refused = 0, answered[120] = {0};
+    for (uint64_t end = fcc_now_ms() + (uint64_t)harness_ms(10000); !refused && fcc_now_ms() < end;) {
+        for (int i = 0; i < 120; i++) {
+            if (fds[i] < 0 || answered[i])
+                continue;
+            struct pollfd pf = {.fd = fds[i], .events = POLLIN};
+            if (poll(&pf, 1, 0) == 1) {
+                answered[i] = 1;
+                uint8_t buf[256];
+                ssize_t r = recv(fds[i], buf, sizeof buf, MSG_DONTWAIT);
+                proto_msg m;
+                if (r >= PROTO_HEADER_SIZE && proto_decode(buf, (size_t)r, &m) == 0) {
+                    refused += m.h.type == PROTO_ERROR && m.u.error.code == PROTO_E_FULL;
+                    proto_msg_free(&m);
+                }
             }
         }
+        if (!refused)
+            sleep_ms(50);
     }
     long grown = file_size(d.log) - log0;
     print_message("log grew by %ld bytes with 120 connections at ulimit -n 64; %d refused with E_FULL\n", grown,
@@ -478,11 +516,11 @@ static void test_descriptor_exhaustion(void **st)
             close(fds[i]);
     /* a client arriving after the flood is served */
     int welcomed = 0;
-    for (int k = 0; k < 50 && !welcomed; k++) {
+    for (int k = 0; k < harness_polls(50) && !welcomed; k++) {
         tclient c;
         assert_int_equal(tclient_open(&c, d.addr), 0);
         assert_int_equal(tclient_hello(&c, NULL, 1u), 0);
-        for (int j = 0; j < 25 && !c.welcomed && !c.closed; j++)
+        for (int j = 0; j < harness_polls(25) && !c.welcomed && !c.closed; j++)
             tclient_pump(&c, 20);
         welcomed = c.welcomed;
         if (welcomed)
@@ -597,7 +635,7 @@ static void test_handshake_churn(void **st)
         tclient c;
         assert_int_equal(tclient_open(&c, d.addr), 0);
         (void)tclient_hello(&c, NULL, 1u);
-        for (int j = 0; j < 25 && !c.welcomed && !c.closed; j++)
+        for (int j = 0; j < harness_polls(25) && !c.welcomed && !c.closed; j++)
             tclient_pump(&c, 20);
         tried++;
         welcomed += c.welcomed;
@@ -622,7 +660,7 @@ static void test_trickle_is_idle(void **st)
     tclient c;
     assert_int_equal(tclient_open(&c, d.addr), 0);
     assert_int_equal(tclient_hello(&c, NULL, 1u), 0);
-    for (int k = 0; k < 100 && !c.live; k++)
+    for (int k = 0; k < harness_polls(100) && !c.live; k++)
         tclient_pump(&c, 20);
     assert_true(c.live);
     /* the source done and the mesh sent: no more bytes to this client */
@@ -657,8 +695,11 @@ static void request_stats(tclient *c)
     m.h.type = PROTO_STATS;
     assert_int_equal(tclient_send(c, &m), 0);
     uint64_t n0 = c->stats_count;
-    for (int k = 0; k < 100 && c->stats_count == n0 && !c->closed; k++)
+    /* until the reply is in (a deadline, not a count of polls: a loaded machine is slow) */
+    uint64_t end = fcc_now_ms() + (uint64_t)harness_ms(10000);
+    while (c->stats_count == n0 && !c->closed && fcc_now_ms() < end)
         tclient_pump(c, 20);
+    assert_true(c->stats_count > n0);
 }
 
 /* A client whose output is backed up (a tiny receive buffer, never read) half-closes inside a
@@ -775,9 +816,10 @@ static void test_checkpoint_survives_sigkill(void **st)
     snprintf(state, sizeof state, "%s/state.fccm", dir);
     snprintf(ply, sizeof ply, "%s/state.ply", dir);
     daemon_proc d;
-    /* a paced source: with fps=0 the 27 slices outrun the worker and the queue drops some, a
-     * different some in each life, and the lives' meshes then differ for that reason alone */
-    const char *args[] = {"--source", "sim:scene=torus,mode=slices,fps=60", "--log-level", "warn", "--state", state,
+    /* a source that waits for the worker (fps=0: unpaced, the capture blocks on a full queue
+     * instead of dropping), so that every life integrates every slice whatever the load: a
+     * paced source drops frames when the worker falls behind, a different some in each life */
+    const char *args[] = {"--source", "sim:scene=torus,mode=slices,fps=0", "--log-level", "warn", "--state", state,
                           "--checkpoint-interval", "0.3", "--stats-interval", "0.2", NULL};
     assert_int_equal(daemon_start(&d, dir, args), 0);
     tclient c;
@@ -787,10 +829,13 @@ static void test_checkpoint_survives_sigkill(void **st)
     assert_true(before.nt > 0);
     request_stats(&c);
     assert_int_equal(tclient_stat(&c, "frames_dropped"), 0); /* every slice is in the mesh */
+    assert_true(tclient_stat(&c, "frames_integrated") > 0);
+    assert_int_equal(tclient_stat(&c, "frames_integrated"), tclient_stat(&c, "frames_in"));
     uint64_t epoch1 = c.epoch;
     /* wait for a checkpoint of the finished grid (every frame in it), then two more intervals */
     int64_t n = 0, frames = -1, in_ckpt = -2;
-    for (int k = 0; k < 100 && in_ckpt != frames; k++) {
+    for (uint64_t end = fcc_now_ms() + (uint64_t)harness_ms(30000); in_ckpt != frames && fcc_now_ms() < end;) {
+        tclient_pump(&c, 50);
         request_stats(&c);
         n = tclient_stat(&c, "checkpoints");
         frames = tclient_stat(&c, "frames_integrated");
@@ -952,7 +997,7 @@ static int start_viewer(daemon_proc *d, char *dir, size_t dn, const char *k, con
     const char *args[] = {"--source", TORUS, "--http", "127.0.0.1:0", "--web-root", dir, k, v, NULL};
     assert_int_equal(daemon_start(d, dir, args), 0);
     int port = 0;
-    for (int i = 0; i < 100 && !port; i++) {
+    for (int i = 0; i < harness_polls(100) && !port; i++) {
         char *log = daemon_log(d);
         const char *at = log ? strstr(log, "viewer on http://127.0.0.1:") : NULL;
         if (at)
@@ -1010,7 +1055,7 @@ static int hello_once(const daemon_proc *d, const char *token)
     c.on_msg = keep_error_text;
     g_error_text[0] = 0;
     (void)tclient_hello(&c, token, 1u);
-    for (int k = 0; k < 100 && !c.closed && !c.welcomed; k++)
+    for (int k = 0; k < harness_polls(100) && !c.closed && !c.welcomed; k++)
         tclient_pump(&c, 20);
     int code = c.welcomed ? 0 : c.error_code;
     tclient_close(&c);
@@ -1122,7 +1167,7 @@ static void test_hello_utf8_and_truncation(void **st)
     assert_int_equal(tclient_open(&c, d.addr), 0);
     assert_int_equal(send(c.fd, h, n / 2, MSG_NOSIGNAL), (ssize_t)(n / 2));
     shutdown(c.fd, SHUT_WR);
-    for (int k = 0; k < 100 && !c.closed; k++)
+    for (int k = 0; k < harness_polls(100) && !c.closed; k++)
         tclient_pump(&c, 20);
     assert_true(c.closed);
     assert_int_equal(c.error_code, PROTO_E_TRUNCATED);
