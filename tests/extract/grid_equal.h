@@ -49,20 +49,21 @@ static inline bool grid_consistent(const grid_t *g)
                 for (int x = 0; x < GRID_B; x++) {
                     int li = (z * GRID_B + y) * GRID_B + x;
                     int X = b->b[0] * GRID_B + x, Y = b->b[1] * GRID_B + y, Z = b->b[2] * GRID_B + z;
-                    int occ = grid_occ_rule(b->v[li], b->w[li], grid_min_weight(g), b->in_volume);
+                    /* the closure hull decides hidden points (grid_check_bits below): here only
+                     * that no non-lattice position counts and the count adds up */
+                    (void)li;
+                    int occ = grid_occupied(g, X, Y, Z);
                     if (!lattice_is_point(grid_lattice(g), X, Y, Z)) {
                         if (occ)
                             return false;
                         continue;
                     }
-                    if (occ != grid_occupied(g, X, Y, Z))
-                        return false;
                     n += (uint32_t)occ;
                 }
         if (n != b->n_occupied)
             return false;
     }
-    return true;
+    return grid_check_bits(g) != 0; /* bits against the values, the volume and the closure hull */
 }
 
 #endif

@@ -1,5 +1,6 @@
 /* Occupancy against the rule as docs/depth-fusion.md's table states it (tests/grid/occ_oracle.h,
- * which does not call grid_occ_rule):
+ * which does not call grid_occ_rule), under the volume closure (--closure volume; the closure
+ * hull that narrows hidden space has its own oracle in tests/sources/test_closure_hull.c):
  *   - every (v, w) state the table names, for min_weight 1..6, inside and outside the working
  *     volume, on cubic and fcc (odd positions never occupied): the blocks' occupancy bits, their
  *     n_occupied, grid_occupied, grid_gather, grid_gather_rows and grid_count_occupied;
@@ -123,6 +124,10 @@ static void test_table_states(void **st)
             grid_set_min_weight(g, (uint8_t)m);
             int blo[3] = {-1, 0, 0}, bhi[3] = {0, 1, 0};
             assert_int_equal(grid_set_volume(g, blo, bhi, NULL), 0);
+            /* the table's rule: hidden counts in the whole volume (the closure hull, which
+             * narrows it, has its own oracle: tests/sources/test_closure_hull.c) */
+            if (kind)
+                assert_int_equal(grid_set_closure(g, GRID_CLOSURE_VOLUME, NULL), 0);
             for (int b = 0; b < 3; b++) /* blocks outside the volume */
                 assert_non_null(grid_get_block(g, 3 + b, -2, 1));
             int nin = 0, nout = 0;
@@ -173,6 +178,7 @@ static void test_integrated_states(void **st)
     int blo[3], bhi[3];
     grid_volume_from_world(g, lo, hi, blo, bhi);
     assert_int_equal(grid_set_volume(g, blo, bhi, NULL), 0);
+    assert_int_equal(grid_set_closure(g, GRID_CLOSURE_VOLUME, NULL), 0); /* the table's rule */
     integrate_opts o;
     integrate_default_opts(&o, xf.s);
     integrator *it = integrator_new(&o);
