@@ -44,6 +44,9 @@ static grid_t *volume_grid(void)
     grid_set_min_weight(g, MW);
     int blo[3] = {-1, -1, -1}, bhi[3] = {0, 0, 0};
     assert_int_equal(grid_set_volume(g, blo, bhi, NULL), 0);
+    /* the table's occupancy (occ_oracle): hidden points count in the whole volume; the closure
+     * hull that narrows that is tested on its own (tests/sources/test_closure_hull.c) */
+    assert_int_equal(grid_set_closure(g, GRID_CLOSURE_VOLUME, NULL), 0);
     return g;
 }
 
