@@ -99,14 +99,14 @@ function onBlock(id, b) {
   m.userData.flashAt = performance.now();
 }
 
-function fitView() {
+function fitView(from) {
   const box = new THREE.Box3();
   world.updateMatrixWorld(true);
   for (const m of meshes.values()) box.expandByObject(m);
   if (box.isEmpty()) return false;
   const c = box.getCenter(new THREE.Vector3());
   const r = Math.max(box.getSize(new THREE.Vector3()).length() / 2, 1e-6);
-  const dir = new THREE.Vector3(0.55, 0.45, 0.7).normalize();
+  const dir = (from ? new THREE.Vector3(from[0], from[1], from[2]) : new THREE.Vector3(0.55, 0.45, 0.7)).normalize();
   camera.position.copy(c).addScaledVector(dir, r * 2.6);
   camera.near = r / 100; camera.far = r * 100;
   camera.updateProjectionMatrix();
@@ -200,7 +200,8 @@ const exposed = {
     for (let i = 0; i < ply.length; i += 0x8000) s += String.fromCharCode(...ply.subarray(i, i + 0x8000));
     return btoa(s);
   },
-  fitView: () => { fitted = fitView(); dirty = true; return fitted; },
+  // from: an optional direction [x, y, z] (world) to look from; default from above one side
+  fitView: (from) => { fitted = fitView(from); dirty = true; return fitted; },
 };
 window.fccmesh = exposed;
 

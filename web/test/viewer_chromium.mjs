@@ -151,7 +151,8 @@ try {
   check(drawn.frames > 0 && drawn.tris > 0, `${drawn.frames} frames drawn, last with ${drawn.tris} triangles`);
   check(fg.n > fg.total * 0.05, `screenshot: ${fg.n} of ${fg.total} pixels are not background (panel + mesh)`);
   // the mesh alone: the right two thirds of the view hold no panel
-  const canvasFg = await page.evaluate(() => {
+  // the WebGL canvas's pixels that are not the clear colour
+  const meshPixels = () => page.evaluate(() => {
     const c = document.getElementById('view');
     const g = c.getContext('webgl2') || c.getContext('webgl');
     const w = c.width, h = c.height, px = new Uint8Array(w * h * 4);
@@ -160,25 +161,20 @@ try {
     for (let i = 0; i < w * h; i++) if (Math.abs(px[4 * i] - 0x1b) + Math.abs(px[4 * i + 1] - 0x1f) + Math.abs(px[4 * i + 2] - 0x24) > 30) n++;
     return { n, total: w * h };
   });
+  const canvasFg = await meshPixels();
   check(canvasFg.n > canvasFg.total * 0.02, `WebGL canvas: ${canvasFg.n} of ${canvasFg.total} pixels are mesh`);
 
   // 3b. a scan with fill (--expect-fill): fill records drawn translucent, the toggle hides them
   if (args['expect-fill']) {
-    const pixels = () => page.evaluate(() => {
-      const c = document.getElementById('view');
-      const g = c.getContext('webgl2') || c.getContext('webgl');
-      const w = c.width, h = c.height, px = new Uint8Array(w * h * 4);
-      g.readPixels(0, 0, w, h, g.RGBA, g.UNSIGNED_BYTE, px);
-      let n = 0;
-      for (let i = 0; i < w * h; i++) if (Math.abs(px[4 * i] - 0x1b) + Math.abs(px[4 * i + 1] - 0x1f) + Math.abs(px[4 * i + 2] - 0x24) > 30) n++;
-      return n;
-    });
+    const pixels = async () => (await meshPixels()).n;
     const fill = await page.evaluate(() => ({ fill: window.fccmesh.fillTriangles, dfill: window.fccmesh.daemonStats.triangles_fill,
       dmeas: window.fccmesh.daemonStats.triangles_measured, drawn: window.fccmesh.fillDrawn, shown: window.fccmesh.showFill,
       panel: document.getElementById('s-fill').textContent }));
     check(fill.fill > 0 && fill.fill === fill.dfill, `fill triangles ${fill.fill} == daemon STATS triangles_fill ${fill.dfill}`);
     check(fill.drawn > 0 && fill.shown, `${fill.drawn} fill blocks drawn`);
     check(fill.panel.includes(String(fill.dfill)), `panel shows measured / fill: ${fill.panel}`);
+    await page.evaluate(() => window.fccmesh.fitView([0.3, 0.2, -0.9])); /* from below: where the fill is */
+    await new Promise((r) => setTimeout(r, 400));
     const withFill = await pixels();
     await page.click('#fill');
     await new Promise((r) => setTimeout(r, 400));
