@@ -20,7 +20,7 @@ void config_defaults(daemon_config *c)
 {
     memset(c, 0, sizeof *c);
     snprintf(c->method, sizeof c->method, "delaunay");
-    c->min_weight = 2;
+    c->min_weight = 1;
     c->closure = GRID_CLOSURE_HULL | GRID_CLOSURE_VOLUME;
     c->no_return_free = -1;
     c->spacing = 0.02;
@@ -108,7 +108,7 @@ static const daemon_option OPTIONS[] = {
     {"volume", "X0,Y0,Z0,X1,Y1,Z1", OPT_FILE, "-1,-1,-1,1,1,1",
      "depth: the working volume in world metres (default: the sim\nscene's box, else made from the first depth frame)"},
     {"truncation", "M", OPT_FILE, "0.05", "depth: signed-distance truncation in metres (default 3 spacings)"},
-    {"min-weight", "N", OPT_FILE, "3", "depth: observations before a point counts as seen (default 2)"},
+    {"min-weight", "N", OPT_FILE, "3", "depth: observations before a point counts as seen (default 1)"},
     {"closure", "hull|volume", OPT_FILE, "volume",
      "depth: hidden space counts as solid only inside the hull of what was\nmeasured (hull, default) or in the whole working volume (volume)"},
     {"no-return-free", "M", OPT_FILE, "4",
