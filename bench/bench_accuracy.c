@@ -3,7 +3,7 @@
  * Per case (scene x noise x spacing x path) the simulator renders the frames once (not
  * timed); they are integrated into an fcc grid exactly as fccmeshd does it (integrate_frame
  * with integrate_default_opts, the source's no_return_free - 0 for noise=kinect: a miss is no
- * evidence -, min weight 2, the source's working volume), timed per frame on one thread, and
+ * evidence -, min weight 1 (--min-weight), the source's working volume), timed per frame on one thread, and
  * every requested method marches the grid. Each mesh is measured against the scene's exact
  * signed distance (bench/accuracy_mesh.c). Peer (optional, like VTK): Open3D's
  * ScalableTSDFVolume on the same frames (bench/accuracy_peer.c, bench/peer/open3d_tsdf.py,
@@ -57,7 +57,7 @@
  *     fill, or not at all);
  *   seen_share: share of the true-surface samples seen;
  *   completeness_seen2, seen2_share: the same for the samples seen by two views or more (our
- *     points are observed at min weight 2, so a surface one view saw is not measured);
+ *     points are observed at --min-weight, 1 by default; at 2 a surface one view saw is not measured);
  *   components_measured, boundary_edges_measured: the measured surface's topology;
  *   surface_area_m2: the true surface's area (estimated from the sampling band);
  *   unseen_area_m2: surface_area_m2 x (1 - seen_share): true surface no view saw;
@@ -143,7 +143,7 @@ static void scan_uri(char *uri, size_t len, const char *scene, const char *path,
              width, height, noise_mm / 1000, path, strcmp(path, "sphere") ? "orbit" : "views", k);
 }
 
-/* An fcc grid of spacing s with the source's working volume and min weight 2 (the daemon's
+/* An fcc grid of spacing s with the source's working volume and min weight 1 (the daemon's
  * default); NULL if the source suggests no volume. */
 static grid_t *scan_grid(const source *src, double s)
 {
@@ -155,7 +155,7 @@ static grid_t *scan_grid(const source *src, double s)
     grid_t *g = grid_new(LATTICE_FCC, &xf);
     if (!g)
         return NULL;
-    grid_set_min_weight(g, 2);
+    grid_set_min_weight(g, 1); /* the daemon's default; run_case applies --min-weight */
     int blo[3], bhi[3];
     grid_volume_from_world(g, src->volume, src->volume + 3, blo, bhi);
     if (grid_set_volume(g, blo, bhi, NULL)) {

@@ -108,7 +108,7 @@ static int run(const extractor *ex, const source *src, double s, bench_frame *fr
         if (grid_set_volume(g, blo, bhi, &fl))
             return -1;
     }
-    grid_set_min_weight(g, 2);
+    grid_set_min_weight(g, 1); /* the daemon's default (--min-weight) */
     integrate_opts io;
     integrate_default_opts(&io, s);
     io.no_return_free = src->no_return_free;

@@ -36,7 +36,7 @@ static int run(const extractor *ex, const double vol[6], int has_vol, double s, 
         if (grid_set_volume(g, blo, bhi, &fl))
             return -1;
     }
-    grid_set_min_weight(g, 2);
+    grid_set_min_weight(g, 1); /* the daemon's default (--min-weight) */
     integrate_opts o;
     integrate_default_opts(&o, s);
     integrator *it = integrator_new(&o);
