@@ -17,6 +17,7 @@
  *       [--samples N] [--peer auto|on|off] [--peer-trunc VOXELS (Open3D's sdf_trunc; 3)]
  *       [--closure hull|volume (the grid's closure, default hull; docs/depth-fusion.md)]
  *       [--min-weight N (observations before a point counts as observed; the daemon's 1)]
+ *       [--truncation S (in spacings; the daemon's 3)]
  *
  * Noise: a number is a constant sigma in mm (no dropout, so the sim claims misses as free
  * space); `kinect` is the sim's sensor model (docs/drivers.md: sigma(z), 1 mm steps, flying
@@ -171,6 +172,7 @@ typedef struct opts {
     double peer_trunc; /* Open3D's sdf_trunc in voxels (3: issue 30's set-up) */
     unsigned closure;  /* --closure hull|volume (0: the grid's default, hull) */
     int min_weight;    /* --min-weight N (the daemon's default 1) */
+    double truncation; /* --truncation S, in spacings (0: the daemon's default, 3) */
 } opts;
 
 /* What a case measures once, for all methods. */
@@ -323,6 +325,8 @@ static int run_case(const char *scene, const char *noise, double s, const char *
     grid_set_min_weight(g, (uint8_t)o->min_weight);
     integrate_opts io;
     integrate_default_opts(&io, s);
+    if (o->truncation > 0)
+        io.truncation = o->truncation * s;
     io.no_return_free = src->no_return_free;
     io.edge_filter = src->edge_filter; /* as the daemon filters each source's frames */
     integrator *it = integrator_new(&io);
@@ -417,7 +421,7 @@ int bench_accuracy(int argc, char **argv)
     /* the defaults are the ones before issue 30; its matrix: --noise kinect --spacings 0.01,0.005
      * --scenes ball,torus,tabletop --paths orbit,rings,hemisphere,sphere */
     const char *methods = "delaunay,tetra,rd", *peer = "auto";
-    opts o = {640, 480, 120, 60, 0, 200000, 3, 0, 1};
+    opts o = {640, 480, 120, 60, 0, 200000, 3, 0, 1, 0};
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
         if (!v) {
@@ -449,6 +453,8 @@ int bench_accuracy(int argc, char **argv)
             peer = v;
         else if (!strcmp(a, "--peer-trunc"))
             o.peer_trunc = atof(v);
+        else if (!strcmp(a, "--truncation") && atof(v) > 0 && atof(v) < 100)
+            o.truncation = atof(v);
         else if (!strcmp(a, "--min-weight") && atoi(v) >= 1 && atoi(v) <= 254)
             o.min_weight = atoi(v);
         else if (!strcmp(a, "--closure") && (!strcmp(v, "hull") || !strcmp(v, "volume")))
