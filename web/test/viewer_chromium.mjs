@@ -176,13 +176,13 @@ try {
     await page.evaluate(() => window.fccmesh.fitView([0.3, 0.2, -0.9])); /* from below: where the fill is */
     await new Promise((r) => setTimeout(r, 400));
     const withFill = await pixels();
+    if (args['fill-screenshot']) writeFileSync(args['fill-screenshot'], Buffer.from(await page.screenshot({ type: 'png' })));
     await page.click('#fill');
     await new Promise((r) => setTimeout(r, 400));
     const off = await page.evaluate(() => ({ drawn: window.fccmesh.fillDrawn, shown: window.fccmesh.showFill }));
     const without = await pixels();
     check(off.drawn === 0 && !off.shown, `fill toggle off: ${off.drawn} fill blocks drawn`);
     check(without < withFill, `fill hidden: ${without} mesh pixels, ${withFill} with fill`);
-    if (args['fill-screenshot']) writeFileSync(args['fill-screenshot'], Buffer.from(await page.screenshot({ type: 'png' })));
     await page.click('#fill');
   }
 
