@@ -58,6 +58,11 @@ int march_box_canonical(const extractor *ex, const grid_t *g, const int lo[3], c
  * lie on, which a small move of every vertex keeps), *n of them; NULL when the method's order
  * was already canonical or is not known. Valid until the next march on sc. */
 const uint32_t *march_scratch_rank(const march_scratch *sc, uint32_t *n);
+/* The vertex kinds of the last march_box_canonical on sc, in canonical order: 1 where every
+ * end of the vertex's lattice element is observed (fcc_key_measured, read while placing), *n
+ * of them; NULL when not known (surface_split then reads them from the keys). Valid until the
+ * next march on sc. */
+const uint8_t *march_scratch_measured(const march_scratch *sc, uint32_t *n);
 const extractor *extractor_find(const char *name);      /* NULL if unknown */
 size_t extractor_count(void);
 const extractor *extractor_at(size_t i);

@@ -181,8 +181,12 @@ static void march_one(void *arg, size_t i, int worker)
     march_scratch *sc = m->pool ? m->wsc[worker] : m->sc;
     memset(&j->fill, 0, sizeof j->fill);
     j->err = march_box_canonical(m->ex, m->g, lo, hi, sc, &j->m, &j->st);
-    if (!j->err && (j->err = surface_split(m->g, &j->m, &j->fill)))
-        mesh_free(&j->m);
+    if (!j->err) { /* the kinds the placement read, when the march kept them; else from the keys */
+        uint32_t nk;
+        const uint8_t *vk = march_scratch_measured(sc, &nk);
+        if ((j->err = surface_split_kinds(m->g, &j->m, vk && nk == j->m.nv ? vk : NULL, &j->fill)))
+            mesh_free(&j->m);
+    }
     if (j->err) {
         memset(&j->m, 0, sizeof j->m);
         return;

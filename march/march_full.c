@@ -20,6 +20,8 @@ void march_scratch_free(march_scratch *sc)
     free(sc->tri);
     free(sc->tri2);
     free(sc->rank);
+    free(sc->meas);
+    free(sc->meas2);
     free(sc);
 }
 
@@ -39,6 +41,7 @@ int march_box_canonical(const extractor *ex, const grid_t *g, const int lo[3], c
                         mesh *out, march_stats *st)
 {
     sc->rank_n = 0;
+    sc->meas_n = 0;
     if (ex->march_canonical)
         return ex->march_canonical(g, lo, hi, sc, out, st);
     if (!ex->march_mesh)
@@ -52,6 +55,12 @@ const uint32_t *march_scratch_rank(const march_scratch *sc, uint32_t *n)
 {
     *n = sc->rank_n;
     return sc->rank_n ? sc->rank : NULL;
+}
+
+const uint8_t *march_scratch_measured(const march_scratch *sc, uint32_t *n)
+{
+    *n = sc->meas_n;
+    return sc->meas_n ? sc->meas : NULL;
 }
 
 static int cmp_u64(const void *a, const void *b)

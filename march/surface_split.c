@@ -29,13 +29,20 @@ int surface_classify(const grid_t *g, const mesh *m, uint8_t *measured)
     return 0;
 }
 
-int surface_split(const grid_t *g, mesh *m, mesh *fill)
+int surface_split(const grid_t *g, mesh *m, mesh *fill) { return surface_split_kinds(g, m, NULL, fill); }
+
+int surface_split_kinds(const grid_t *g, mesh *m, const uint8_t *vm, mesh *fill)
 {
     memset(fill, 0, sizeof *fill);
     if (!m->nt || !splits(g))
         return 0;
     uint8_t *tm = malloc(m->nt);
-    if (!tm || surface_classify(g, m, tm)) {
+    if (!tm)
+        return -1;
+    if (vm)
+        for (uint32_t i = 0; i < m->nt; i++)
+            tm[i] = vm[m->t[i][0]] & vm[m->t[i][1]] & vm[m->t[i][2]];
+    else if (surface_classify(g, m, tm)) {
         free(tm);
         return -1;
     }

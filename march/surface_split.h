@@ -17,5 +17,8 @@ int surface_classify(const grid_t *g, const mesh *m, uint8_t *measured);
  * fill empty when there are none, m then untouched). 0, or -1 out of memory (m unchanged,
  * fill empty). */
 int surface_split(const grid_t *g, mesh *m, mesh *fill);
+/* The same with the vertex kinds given (vm[i] for m's vertex i, as march_scratch_measured
+ * hands them out; NULL: read from the keys, as surface_split). */
+int surface_split_kinds(const grid_t *g, mesh *m, const uint8_t *vm, mesh *fill);
 
 #endif

@@ -78,13 +78,15 @@ static inline int32_t clampi(int64_t x, int64_t lo, int64_t hi) { return (int32_
  * as scalars and are read from one block when they share it (mostly); k is the key of the
  * edge's midpoint (its centre, which the march emitted). Inlined with len a constant. */
 static inline __attribute__((always_inline)) vkey place_edge(sampler *s, int ax, int ay, int az, int bx, int by,
-                                                             int bz, vkey k, const int len)
+                                                             int bz, vkey k, const int len, uint8_t *meas)
 {
     const grid_block *ka = block_at(s, grid_floor_div(ax), grid_floor_div(ay), grid_floor_div(az));
     /* the same block when the coordinates agree above the block bits (two's complement) */
     const grid_block *kb = (unsigned)((ax ^ bx) | (ay ^ by) | (az ^ bz)) < GRID_B ? ka : block_at(s, grid_floor_div(bx), grid_floor_div(by), grid_floor_div(bz));
     int va = 0, vb = 0, oa, ob;
     const int ca = sample_in(s, ka, ax, ay, az, &va, &oa), cb = sample_in(s, kb, bx, by, bz, &vb, &ob);
+    if (meas)
+        *meas = (uint8_t)(oa && ob);
     if (ca == cb)
         return k; /* not a crossed edge: leave (cannot happen for a march vertex) */
     const int n = FCC_PLACE_STEPS * len; /* steps along the edge */
@@ -98,7 +100,7 @@ static inline __attribute__((always_inline)) vkey place_edge(sampler *s, int ax,
 
 static inline int floor840(int32_t x) { return x >= 0 ? x / VKEY_DEN : -((-x + VKEY_DEN - 1) / VKEY_DEN); }
 
-static vkey place_cube(sampler *s, vkey k)
+static vkey place_cube(sampler *s, vkey k, uint8_t *meas)
 {
     int m[3] = {floor840(k.x), floor840(k.y), floor840(k.z)};
     int c[4][3], nc = 0;
@@ -115,6 +117,8 @@ static vkey place_cube(sampler *s, vkey k)
         va[i] = 0;
         cl[i] = sample(s, c[i][0], c[i][1], c[i][2], &va[i], &ob[i]);
     }
+    if (meas)
+        *meas = (uint8_t)(ob[0] && ob[1] && ob[2] && ob[3]);
     double sum[3] = {0, 0, 0};
     int n = 0;
     for (int i = 0; i < 4; i++)
@@ -142,7 +146,9 @@ static vkey place_cube(sampler *s, vkey k)
 /* The placed key of the centre at half-unit coordinates h (key k = h * VKEY_DEN / 2): the
  * element's kind from the parities of h - two odd: an nn edge's midpoint; none: a lattice
  * point (odd: a split diagonal's centre); three: a unit cube's centre. */
-static inline __attribute__((always_inline)) vkey place_half(sampler *s, int32_t hx, int32_t hy, int32_t hz, vkey k)
+/* meas (may be NULL): the vertex's kind, as fcc_key_measured gives it, from the ends read. */
+static inline __attribute__((always_inline)) vkey place_half(sampler *s, int32_t hx, int32_t hy, int32_t hz, vkey k,
+                                                             uint8_t *meas)
 {
     const int odd[3] = {hx & 1, hy & 1, hz & 1}, nodd = odd[0] + odd[1] + odd[2];
     const int p[3] = {(int)(hx >> 1), (int)(hy >> 1), (int)(hz >> 1)}; /* floor (two's complement) */
@@ -153,15 +159,14 @@ static inline __attribute__((always_inline)) vkey place_half(sampler *s, int32_t
             a[ax0]++;
             b[ax0]--;
         }
-        return place_edge(s, a[0], a[1], a[2], b[0], b[1], b[2], k, 1);
+        return place_edge(s, a[0], a[1], a[2], b[0], b[1], b[2], k, 1, meas);
     }
-    if (nodd == 0) { /* the split octahedron's diagonal c -+ e_z (tetra) */
-        if (!((p[0] + p[1] + p[2]) & 1))
-            return k;
-        return place_edge(s, p[0], p[1], p[2] - 1, p[0], p[1], p[2] + 1, k, 2); /* c -+ e_z */
-    }
+    if (nodd == 0 && ((p[0] + p[1] + p[2]) & 1)) /* the split octahedron's diagonal c -+ e_z (tetra) */
+        return place_edge(s, p[0], p[1], p[2] - 1, p[0], p[1], p[2] + 1, k, 2, meas); /* c -+ e_z */
     if (nodd == 3)
-        return place_cube(s, k);
+        return place_cube(s, k, meas);
+    if (meas) /* not a placed element (no vertex of the fast path lies on one) */
+        *meas = (uint8_t)fcc_key_measured(s, k);
     return k;
 }
 
@@ -172,7 +177,7 @@ static vkey place(sampler *s, vkey k)
     const int32_t H = VKEY_DEN / 2;
     if (k.x % H || k.y % H || k.z % H)
         return k;
-    return place_half(s, k.x / H, k.y / H, k.z / H, k);
+    return place_half(s, k.x / H, k.y / H, k.z / H, k, NULL);
 }
 
 vkey fcc_place_key(const grid_t *g, vkey k)
@@ -187,7 +192,16 @@ void fcc_place_column(fcc_sampler *s, int32_t hx, int32_t hy, int32_t hz0, uint6
     for (; m; m &= m - 1) {
         const int32_t hz = hz0 + __builtin_ctzll(m);
         const vkey k = vkey_make(hx * (VKEY_DEN / 2), hy * (VKEY_DEN / 2), hz * (VKEY_DEN / 2));
-        *out++ = s->identity ? k : place_half(s, hx, hy, hz, k);
+        *out++ = s->identity ? k : place_half(s, hx, hy, hz, k, NULL);
+    }
+}
+
+void fcc_place_column_kinds(fcc_sampler *s, int32_t hx, int32_t hy, int32_t hz0, uint64_t m, vkey *out, uint8_t *meas)
+{
+    for (; m; m &= m - 1) {
+        const int32_t hz = hz0 + __builtin_ctzll(m);
+        const vkey k = vkey_make(hx * (VKEY_DEN / 2), hy * (VKEY_DEN / 2), hz * (VKEY_DEN / 2));
+        *out++ = place_half(s, hx, hy, hz, k, meas++);
     }
 }
 

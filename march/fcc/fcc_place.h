@@ -40,6 +40,10 @@ void fcc_sampler_init(fcc_sampler *s, const grid_t *g);
  * one call a column word of the weld's masks. */
 void fcc_place_column(fcc_sampler *s, int32_t hx, int32_t hy, int32_t hz0, uint64_t m, vkey *out);
 
+/* The same (on a grid with distances) with each vertex's kind into meas (fcc_key_measured's
+ * answer, from the ends placement reads anyway). */
+void fcc_place_column_kinds(fcc_sampler *s, int32_t hx, int32_t hy, int32_t hz0, uint64_t m, vkey *out, uint8_t *meas);
+
 /* Place the vertices of triangles [from, s->n) of s. */
 void fcc_place(const grid_t *g, tri_soup *s, size_t from);
 /* The placed key of one centre key (exposed for tests). */

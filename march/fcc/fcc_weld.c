@@ -109,7 +109,7 @@ static uint32_t word_ids(const uint64_t *mask, const uint64_t *summ, size_t nsum
 /* Each vertex of the touched words below `end` placed once, in id order, into v (and its id
  * noted in idmap, if given, from first on). */
 static void place_words(fcc_sampler *sm, const half_box *hb, const uint64_t *mask, const uint64_t *summ, size_t nsumm,
-                        uint64_t end, vkey *v, uint32_t *idmap, uint32_t first)
+                        uint64_t end, vkey *v, uint8_t *meas, uint32_t *idmap, uint32_t first)
 {
     uint32_t id = first;
     /* words come in increasing order: the row's (x, y) is carried from the previous word's
@@ -143,7 +143,10 @@ static void place_words(fcc_sampler *sm, const half_box *hb, const uint64_t *mas
                 for (uint64_t m = mask[w]; m; m &= m - 1)
                     v[id++ - first] = vkey_make(kx, ky, (int32_t)(z0 + __builtin_ctzll(m)) * (VKEY_DEN / 2));
             } else {
-                fcc_place_column(sm, x, y, (int32_t)z0, mask[w], v + (id - first));
+                if (meas)
+                    fcc_place_column_kinds(sm, x, y, (int32_t)z0, mask[w], v + (id - first), meas + (id - first));
+                else
+                    fcc_place_column(sm, x, y, (int32_t)z0, mask[w], v + (id - first));
                 id += (uint32_t)popc64(mask[w]);
             }
         }
@@ -168,7 +171,7 @@ static void clear_bits(uint64_t *mask, uint64_t *summ, size_t nsumm)
 /* Pass 2 (the march did pass 1: the bits of every corner): out gets the vertices (centre
  * order, placed); the bits stay set for pass 3 (weld_end clears them). Returns 1 instead of 0
  * when the keys are the centres themselves (no placement), which centre order sorts. */
-static int weld_vertices(const grid_t *g, const half_box *hb, march_scratch *sc, mesh *out)
+static int weld_vertices(const grid_t *g, const half_box *hb, march_scratch *sc, mesh *out, int kinds)
 {
     const size_t nsumm = (size_t)((hb->nwords + 63) >> 6);
     uint32_t *idmap = has_idmap(hb) ? sc->idmap : NULL;
@@ -178,8 +181,13 @@ static int weld_vertices(const grid_t *g, const half_box *hb, march_scratch *sc,
         return -1;
     fcc_sampler sm;
     fcc_sampler_init(&sm, g);
-    place_words(&sm, hb, sc->mask, sc->summ, nsumm, (uint64_t)hb->nwords, out->v, idmap, 0);
+    /* kinds: each vertex's, read with its ends (weld order; the caller re-sorts them) */
+    uint8_t *meas = NULL;
+    if (kinds && !sm.identity && !grow((void **)&sc->meas2, &sc->nmeas2, nv ? nv : 1, 1, 0))
+        meas = sc->meas2;
+    place_words(&sm, hb, sc->mask, sc->summ, nsumm, (uint64_t)hb->nwords, out->v, meas, idmap, 0);
     out->nv = nv;
+    sc->meas_n = meas ? nv : 0; /* in weld order until fcc_march_box_canonical sorts them */
     return sm.identity;
 }
 
@@ -206,7 +214,7 @@ static void weld_end(const half_box *hb, march_scratch *sc)
  * the touched bits are cleared. */
 static int weld(const grid_t *g, const half_box *hb, march_scratch *sc, mesh *out)
 {
-    int r = weld_vertices(g, hb, sc, out) < 0 ? -1 : 0;
+    int r = weld_vertices(g, hb, sc, out, 0) < 0 ? -1 : 0;
     if (!r && !(out->t = malloc(sc->lin.n * sizeof *out->t)))
         r = -1;
     if (!r) {
@@ -303,7 +311,7 @@ static int march_slabs(const grid_t *g, const int lo[3], const int hi[3], fcc_me
                    grow((void **)&out->t, &tcap, nt + l->n, sizeof *out->t, 0)))
             r = -1;
         if (!r && nown) { /* (no vertex array yet while no slab had one) */
-            place_words(&sm, &hb, mask, summ, nsumm, limit >> 6, out->v + nv, NULL, (uint32_t)nv);
+            place_words(&sm, &hb, mask, summ, nsumm, limit >> 6, out->v + nv, NULL, NULL, (uint32_t)nv);
             nv += nown;
         }
         /* corners: owned ones resolved, the rest carried to the next slab */
@@ -521,7 +529,7 @@ int fcc_march_box_canonical(const grid_t *g, const int lo[3], const int hi[3], f
     if (r <= 0)
         return r;
     /* every vertex of the weld is used by a corner; ids are unique per element */
-    r = weld_vertices(g, &hb, sc, out);
+    r = weld_vertices(g, &hb, sc, out, 1);
     const int centres = r == 1; /* the keys are the centres: already in key order */
     if (r >= 0 && !(out->t = malloc(sc->lin.n * sizeof *out->t)))
         r = -1;
@@ -529,10 +537,21 @@ int fcc_march_box_canonical(const grid_t *g, const int lo[3], const int hi[3], f
         r = centres ? 0 : sort_vertices(sc, out);
     if (!r)
         r = canon_triangles(sc, out);
+    if (!r && sc->meas_n == out->nv && out->nv) { /* the kinds in canonical order */
+        if (grow((void **)&sc->meas, &sc->nmeas, out->nv, 1, 0))
+            sc->meas_n = 0;
+        else if (sc->rank_n == out->nv)
+            for (uint32_t w = 0; w < out->nv; w++)
+                sc->meas[sc->rank[w]] = sc->meas2[w];
+        else
+            memcpy(sc->meas, sc->meas2, out->nv);
+    } else
+        sc->meas_n = 0;
     weld_end(&hb, sc);
     if (r) {
         mesh_free(out);
         sc->rank_n = 0;
+        sc->meas_n = 0;
     }
     /* not the case the fast path covers (placement gave two elements one key, or a triangle
      * is degenerate; neither should happen): the reference path, its cells counted once */

@@ -46,6 +46,10 @@ typedef struct march_scratch {
     uint32_t *rank;   /* the last canonical march's vertex order: rank[weld id] = canonical id */
     size_t nrank;
     uint32_t rank_n;  /* vertices rank holds (0: the weld's order was kept, or is not known) */
+    uint8_t *meas;    /* the last canonical march's vertex kinds (canonical order): 1 measured */
+    uint8_t *meas2;   /* their weld order, before a re-sort */
+    size_t nmeas, nmeas2;
+    uint32_t meas_n;  /* vertices meas holds (0: not known; surface_split computes them) */
 } march_scratch;
 
 /* Indexed mesh of the fcc cells anchored in [lo, hi): unique vertex keys (placed), vertex ids
