@@ -540,6 +540,76 @@ static void classification(void **state)
     free(rows);
 }
 
+/* Random small images (1..33 wide, 1..8 high, holes, depths a jump apart or close to J)
+ * against the rule of grid/depth_edges.h written out here: the 3x3 neighbourhood inside the
+ * image, a hole the far end, J(z) = max(4 sigma(z), 1 cm, 3.7 z p) or the fixed jump. Pixels
+ * within 0.1 mm of a threshold are not compared (float against double). */
+static double rule_jump(double setting, double z, double p)
+{
+    if (setting > 0)
+        return setting;
+    double sig = 0.0012 + 0.0019 * (z - 0.4) * (z - 0.4), j = 4 * sig;
+    j = j > 0.01 ? j : 0.01;
+    return j > 3.7 * z * p ? j : 3.7 * z * p;
+}
+
+static void classification_brute_force(void **state)
+{
+    (void)state;
+    static const float wide[] = {0, 0.8f, 1.0f, 1.2f, 2.94f, 3.0f, 3.06f}, close[] = {0, 2.94f, 3.0f, 3.06f};
+    static const int ws[] = {1, 2, 3, 4, 9, 33}, hs[] = {1, 2, 3, 5, 8};
+    static const double settings[][2] = {{DEPTH_EDGE_SENSOR, 1 / 525.0}, {DEPTH_EDGE_SENSOR, 1 / 140.0},
+                                         {0.15, 1 / 525.0}, {0.05, 1 / 140.0}};
+    enum { MAXN = 33 * 8 };
+    float px[MAXN], near[MAXN], far[MAXN], rows[7 * 33];
+    sim_rng rng;
+    sim_rng_seed(&rng, 7, 0);
+    long compared = 0, flying = 0, skipped = 0;
+    for (int rep = 0; rep < 400; rep++) {
+        const int w = ws[rep % 6], h = hs[(rep / 6) % 5], pal = (rep / 30) % 2;
+        const double *set = settings[(rep / 60) % 4];
+        for (int i = 0; i < w * h; i++) {
+            int c = (int)(sim_rng_uniform(&rng) * (pal ? 4 : 7));
+            px[i] = pal ? close[c] : wide[c];
+        }
+        size_t n = depth_edges_mark(px, w, h, set[0], set[1], near, far, rows);
+        size_t want = 0;
+        const long skipped_before = skipped;
+        for (int v = 0; v < h; v++)
+            for (int u = 0; u < w; u++) {
+                const double z = px[v * w + u];
+                double lo = INFINITY, hi = -INFINITY;
+                for (int y = v - 1; y <= v + 1; y++)
+                    for (int x = u - 1; x <= u + 1; x++)
+                        if (x >= 0 && x < w && y >= 0 && y < h) {
+                            double d = px[y * w + x] > 0 ? px[y * w + x] : INFINITY;
+                            lo = d < lo ? d : lo;
+                            hi = d > hi ? d : hi;
+                        }
+                const double j = z > 0 ? rule_jump(set[0], z, set[1]) : 0;
+                const int fly = z > 0 && z - lo > j && hi - z > j;
+                want += (size_t)fly;
+                if (z > 0 && (fabs(z - lo - j) < 1e-4 || fabs(hi - z - j) < 1e-4)) {
+                    skipped++;
+                    continue;
+                }
+                compared++;
+                flying += fly;
+                const float gn = near[v * w + u], gf = far[v * w + u];
+                if (fly ? !(gn == (float)lo && gf == (float)hi) : !(gn == 0 && gf == 0))
+                    fail_msg("rep %d (%dx%d, setting %g, p %g) pixel (%d, %d) at %g: marked [%g, %g], rule says %s "
+                             "[%g, %g]",
+                             rep, w, h, set[0], set[1], u, v, z, (double)gn, (double)gf, fly ? "flying" : "kept", lo,
+                             hi);
+            }
+        if (skipped == skipped_before)
+            assert_int_equal(n, want);
+    }
+    print_message("brute force: %ld pixels compared (%ld flying), %ld at a threshold\n", compared, flying, skipped);
+    assert_true(flying > 1000 && compared - flying > 1000);
+    assert_true(skipped * 100 < compared);
+}
+
 /* ---- options ---- */
 
 static double opened_edge(const char *uri)
@@ -690,6 +760,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(classification),
+        cmocka_unit_test(classification_brute_force),
         cmocka_unit_test_teardown(options, options_teardown),
         cmocka_unit_test(flying_pixel_free_space),
         cmocka_unit_test(box_pair),
