@@ -223,6 +223,38 @@ static void kinect_flying_pixels(void **st)
     free(again);
 }
 
+/* The range applies to the measured depth (step 4 of sim/depth_noise.h): a flat wall exactly
+ * at max_range (or min_range) loses the returns its noise puts outside, about half, and no
+ * kept return lies outside the range. */
+static void kinect_range_on_measured(void **st)
+{
+    (void)st;
+    double *z = malloc(sizeof *z * FW * FH);
+    uint16_t *out = malloc(sizeof *out * FW * FH);
+    assert_non_null(z);
+    assert_non_null(out);
+    for (int edge = 0; edge < 2; edge++) {
+        const double at = edge ? 1.5 : 0.5;
+        for (int i = 0; i < FW * FH; i++)
+            z[i] = at;
+        sim_kinect_apply(z, FW, FH, 0.0, edge ? 0.05 : at, edge ? at : 10.0, 5, 0, out);
+        long kept = 0;
+        for (int i = 0; i < FW * FH; i++) {
+            if (!out[i])
+                continue;
+            kept++;
+            if (edge ? out[i] > 1500 : out[i] < 500)
+                fail_msg("a return of %u mm outside the range [%g, %g] m", out[i], edge ? 0.05 : at,
+                         edge ? at : 10.0);
+        }
+        const double share = (double)kept / (FW * FH);
+        print_message("wall at the %s range: %.3f of the returns kept\n", edge ? "maximum" : "minimum", share);
+        assert_true(share > 0.4 && share < 0.6);
+    }
+    free(z);
+    free(out);
+}
+
 /* ---- noise=kinect on rendered frames: flying pixels at the real edges -------------------- */
 
 static void kinect_rendered_edges(void **st)
@@ -631,6 +663,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(kinect_sigma_on_walls), cmocka_unit_test(kinect_flying_pixels),
+        cmocka_unit_test(kinect_range_on_measured),
         cmocka_unit_test(kinect_rendered_edges), cmocka_unit_test(kinect_determinism_and_hints),
         cmocka_unit_test(tabletop_scene),        cmocka_unit_test(hemisphere_views),
         cmocka_unit_test(walk_path),             cmocka_unit_test(option_errors),
