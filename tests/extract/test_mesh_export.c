@@ -18,12 +18,15 @@ typedef struct parsed {
     uint32_t *t;      /* 3 per face */
     uint32_t nt;
     char comment[256];
+    uint8_t *k;       /* per face: PLY's measured property, OBJ's group (1 measured, 0 fill, 2 none) */
+    int has_k;        /* the PLY property / any OBJ group line */
 } parsed;
 
 static void parsed_free(parsed *p)
 {
     free(p->v);
     free(p->t);
+    free(p->k);
 }
 
 static uint8_t *slurp(const char *path, size_t *len)
@@ -70,6 +73,8 @@ static void read_ply(const char *path, parsed *out)
             props++, assert_true(have_v && !have_f);
         else if (!strcmp(l, "property list uchar int vertex_indices"))
             list++, assert_true(have_f);
+        else if (!strcmp(l, "property uchar measured"))
+            out->has_k = 1, assert_true(list == 1);
         else if (!strcmp(l, "end_header"))
             ;
         else
@@ -77,9 +82,10 @@ static void read_ply(const char *path, parsed *out)
     }
     assert_true(have_v && have_f && props == 3 && list == 1);
     free(hdr);
-    assert_int_equal(len, hlen + 12 * (size_t)out->nv + 13 * (size_t)out->nt);
+    assert_int_equal(len, hlen + 12 * (size_t)out->nv + (13 + (size_t)out->has_k) * (size_t)out->nt);
     out->v = malloc(12 * (size_t)out->nv + 1);
     out->t = malloc(12 * (size_t)out->nt + 1);
+    out->k = malloc((size_t)out->nt + 1);
     const uint8_t *p = b + hlen;
     for (uint32_t i = 0; i < 3 * out->nv; i++, p += 4) {
         uint32_t u = (uint32_t)p[0] | (uint32_t)p[1] << 8 | (uint32_t)p[2] << 16 | (uint32_t)p[3] << 24;
@@ -89,6 +95,8 @@ static void read_ply(const char *path, parsed *out)
         assert_int_equal(*p++, 3);
         for (int a = 0; a < 3; a++, p += 4)
             out->t[3 * i + a] = (uint32_t)p[0] | (uint32_t)p[1] << 8 | (uint32_t)p[2] << 16 | (uint32_t)p[3] << 24;
+        out->k[i] = out->has_k ? *p++ : 1;
+        assert_true(out->k[i] <= 1);
     }
     free(b);
 }
@@ -99,6 +107,7 @@ static void read_obj(const char *path, parsed *out)
     uint8_t *b = slurp(path, &len);
     memset(out, 0, sizeof *out);
     size_t cv = 0, ct = 0;
+    uint8_t group = 2;
     for (char *l = (char *)b; *l;) {
         char *nl = strchr(l, '\n');
         assert_non_null(nl); /* every line ends in a newline */
@@ -115,8 +124,11 @@ static void read_obj(const char *path, parsed *out)
             d[2] = strtof(e, &e);
             assert_true(*e == 0);
         } else if (l[0] == 'f' && l[1] == ' ') {
-            if (out->nt == ct)
+            if (out->nt == ct) {
                 out->t = realloc(out->t, 12 * (ct = ct ? 2 * ct : 64));
+                out->k = realloc(out->k, ct);
+            }
+            out->k[out->nt] = group;
             unsigned a, c, d;
             int used = 0;
             assert_int_equal(sscanf(l, "f %u %u %u%n", &a, &c, &d, &used), 3);
@@ -126,6 +138,9 @@ static void read_obj(const char *path, parsed *out)
             t[0] = a - 1;
             t[1] = c - 1;
             t[2] = d - 1;
+        } else if (!strcmp(l, "g measured") || !strcmp(l, "g fill")) {
+            group = l[2] == 'm';
+            out->has_k = 1;
         } else {
             fail_msg("unexpected OBJ line '%s'", l);
         }
@@ -289,6 +304,53 @@ static void test_equal_meshes_equal_bytes(void **state)
     mesh_free(&b);
 }
 
+/* Kinds: the PLY's measured property holds each face's flag in order; the OBJ has group
+ * "measured" (first) and group "fill" holding exactly those faces; all measured: no property,
+ * no groups. */
+static void test_kinds(void **state)
+{
+    (void)state;
+    mesh m;
+    sample_mesh(&m);
+    lattice_xf xf;
+    sample_xf(&xf);
+    static const uint8_t kinds[9] = {1, 0, 1, 1, 0, 0, 1, 1, 0}, all[9] = {1, 1, 1, 1, 1, 1, 1, 1, 1};
+    char pp[] = "/tmp/fccmesh-export-XXXXXX.ply", po[] = "/tmp/fccmesh-export-XXXXXX.obj";
+    close(mkstemps(pp, 4));
+    close(mkstemps(po, 4));
+    char err[512];
+    for (int pass = 0; pass < 2; pass++) {
+        const uint8_t *k = pass ? all : kinds;
+        assert_int_equal(mesh_export_kinds(pp, MESH_FORMAT_PLY, &m, k, &xf, NULL, err, sizeof err), 0);
+        assert_int_equal(mesh_export_kinds(po, MESH_FORMAT_OBJ, &m, k, &xf, NULL, err, sizeof err), 0);
+        parsed a, b;
+        read_ply(pp, &a);
+        read_obj(po, &b);
+        assert_int_equal(a.has_k, !pass);
+        assert_int_equal(b.has_k, !pass);
+        expect_triangles(&a, &m);
+        expect_positions(&b, &m, &xf);
+        assert_int_equal(b.nt, m.nt);
+        for (uint32_t i = 0; i < m.nt; i++) {
+            assert_int_equal(a.k[i], k[i]);
+            int found = 0;
+            for (uint32_t j = 0; j < b.nt; j++)
+                if (b.t[3 * j] == m.t[i][0] && b.t[3 * j + 1] == m.t[i][1] && b.t[3 * j + 2] == m.t[i][2]) {
+                    found++;
+                    assert_int_equal(b.k[j], pass ? 2 : k[i]);
+                }
+            assert_int_equal(found, 1);
+        }
+        for (uint32_t j = 1; j < b.nt; j++) /* measured first, then fill */
+            assert_true(b.k[j - 1] >= b.k[j]);
+        parsed_free(&a);
+        parsed_free(&b);
+    }
+    unlink(pp);
+    unlink(po);
+    mesh_free(&m);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -296,6 +358,7 @@ int main(void)
         cmocka_unit_test(test_obj_parses_back_same_floats_as_ply),
         cmocka_unit_test(test_empty_mesh_and_errors),
         cmocka_unit_test(test_equal_meshes_equal_bytes),
+        cmocka_unit_test(test_kinds),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
