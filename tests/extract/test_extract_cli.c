@@ -537,6 +537,85 @@ static void test_cubic_methods_run(void **state)
     }
 }
 
+/* --surface and --min-component on a grid with fill: a ball of which only the half x < 0 was
+ * observed (grid_set), in a working volume; the rest is unknown and not hidden, so the mesh
+ * closes the half ball with a cap whose vertices are not measured; a speck (one point) is a
+ * small measured component. closed: every triangle,
+ * the same count whatever --min-component; measured (the default): the closed mesh's
+ * measured triangles; a --min-component above every component's size leaves none measured,
+ * 0 holds nothing back. */
+static void surface_stats(const char *grid, const char *surface, const char *minc, jobj *o)
+{
+    const char *argv[8] = {"--grid", grid, "--stats", NULL, NULL, NULL, NULL, NULL};
+    int n = 3;
+    if (surface) {
+        argv[n++] = "--surface";
+        argv[n++] = surface;
+    }
+    if (minc) {
+        argv[n++] = "--min-component";
+        argv[n++] = minc;
+    }
+    run_out r = run(argv[0], argv[1], argv[2], argv[3], argv[4], argv[5], argv[6], NULL);
+    stats_of(&r, o);
+    run_free(&r);
+}
+
+static void test_surface_and_min_component(void **state)
+{
+    (void)state;
+    if (!extractor_find("delaunay"))
+        skip();
+    char p[300], err[512];
+    tmp(p, sizeof p, "half.grid");
+    grid_t *g = grid_new(LATTICE_FCC, NULL);
+    const int blo[3] = {-2, -2, -2}, bhi[3] = {1, 1, 1};
+    assert_int_equal(grid_set_volume(g, blo, bhi, NULL), 0);
+    for (int z = -30; z < 30; z++)
+        for (int y = -30; y < 30; y++)
+            for (int x = -30; x < 0; x++)
+                if (fcc_is_point(x, y, z))
+                    grid_set(g, x, y, z, x * x + y * y + z * z < 144 ? 30 : -30, NULL);
+    grid_set(g, -24, -24, -24, 30, NULL); /* a speck: one measured component of a few triangles */
+    grid_meta *m = grid_meta_new();
+    grid_meta_set(m, GRID_META_METHOD, "delaunay");
+    assert_int_equal(grid_file_save(p, g, m, err, sizeof err), 0);
+    grid_free(g);
+    grid_meta_free(m);
+    jobj def, meas, meas32, closed, closed0, closed_all, meas0, meas_all;
+    surface_stats(p, NULL, NULL, &def);
+    surface_stats(p, "measured", NULL, &meas);
+    surface_stats(p, "measured", "32", &meas32);
+    surface_stats(p, "closed", NULL, &closed);
+    surface_stats(p, "closed", "0", &closed0);
+    surface_stats(p, "closed", "4294967295", &closed_all);
+    surface_stats(p, "measured", "0", &meas0);
+    surface_stats(p, "measured", "4294967295", &meas_all);
+    assert_string_equal(jget(&def, "surface", 's')->str, "measured");
+    assert_string_equal(jget(&closed, "surface", 's')->str, "closed");
+    const double nt = jnum(&closed, "triangles");
+    print_message("half ball: %g triangles closed, %g measured (%g with --min-component 0)\n", nt,
+                  jnum(&closed, "triangles_measured"), jnum(&closed0, "triangles_measured"));
+    /* the closed mesh: a closed manifold, the same triangles whatever --min-component */
+    assert_true(jbool(&closed, "manifold") && jnum(&closed, "boundary_edges") == 0);
+    assert_true(jnum(&closed0, "triangles") == nt && jnum(&closed_all, "triangles") == nt);
+    assert_true(jnum(&closed, "triangles_measured") + jnum(&closed, "triangles_fill") == nt);
+    assert_true(jnum(&closed0, "triangles_fill") > 0); /* the cap */
+    assert_true(jnum(&closed0, "triangles_measured") > 32);
+    /* the default is the measured surface with --min-component 32 */
+    assert_true(jnum(&def, "triangles") == jnum(&meas, "triangles"));
+    assert_true(jnum(&meas, "triangles") == jnum(&meas32, "triangles"));
+    assert_true(jnum(&meas, "triangles") == jnum(&closed, "triangles_measured"));
+    assert_true(jnum(&meas, "triangles_fill") == 0 && jnum(&meas, "boundary_edges") > 0);
+    /* 0 keeps every component, a bound above all of them none */
+    assert_true(jnum(&meas0, "triangles") == jnum(&closed0, "triangles_measured"));
+    assert_true(jnum(&meas0, "triangles") > jnum(&meas, "triangles")); /* the speck, held back by default */
+    assert_true(jnum(&meas0, "triangles") - jnum(&meas, "triangles") < 32);
+    assert_true(jnum(&meas0, "components") == jnum(&meas, "components") + 1);
+    assert_true(jnum(&closed_all, "triangles_measured") == 0 && jnum(&meas_all, "triangles") == 0);
+    unlink(p);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -548,6 +627,7 @@ int main(void)
         cmocka_unit_test(test_save_grid_then_grid_same_ply),
         cmocka_unit_test(test_daemon_state_accepted),
         cmocka_unit_test(test_cubic_methods_run),
+        cmocka_unit_test(test_surface_and_min_component),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }
