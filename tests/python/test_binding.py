@@ -129,6 +129,13 @@ class BindingTest(unittest.TestCase):
                 self.assertGreaterEqual(st["triangles_measured"], len(tm))   # tidying only moves to fill
                 v0, t0 = c.mesh(surface="closed", min_component=0)
                 self.assertEqual(len(t0), len(t))
+                # min_component on the measured surface: 0 holds nothing back, a bound above every
+                # component's size leaves nothing measured (and the closed mesh keeps them all)
+                vz, tz = c.mesh(min_component=2 ** 32 - 1)
+                self.assertEqual(len(tz), 0)
+                self.assertEqual(len(c.mesh(surface="closed", min_component=2 ** 32 - 1)[1]), len(t))
+                vm0, tm0 = c.mesh(min_component=0)
+                self.assertGreaterEqual(len(tm0), len(tm))
                 with self.assertRaises(ValueError):
                     c.mesh(surface="everything")
             for surface, (ev, et, ek) in (("closed", (v, t, k)), ("measured", (vm, tm, km))):
@@ -140,6 +147,15 @@ class BindingTest(unittest.TestCase):
                 self.assertEqual(ev.tobytes(), cv.astype("<f4").tobytes())
                 self.assertTrue(np.array_equal(et, ct))
                 self.assertTrue(np.array_equal(ek, ck))
+            for minc, (ev, et) in (("0", (vm0, tm0)), ("4294967295", (vz, tz))):
+                out = os.path.join(d.dir, "min%s.ply" % minc)
+                r = subprocess.run([os.path.join(BIN, "fccmesh-cat"), "--connect", d.addr, "--out", out,
+                                    "--exit-when-idle", "1", "--min-component", minc], timeout=120)
+                self.assertEqual(r.returncode, 0)
+                cv, ct = read_ply(out)
+                self.assertEqual(len(ct), len(et))
+                self.assertEqual(ev.tobytes(), cv.astype("<f4").tobytes())
+                self.assertTrue(np.array_equal(et, ct))
         finally:
             d.stop()
 
