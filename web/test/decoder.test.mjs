@@ -12,7 +12,7 @@ import { dirname, join } from 'node:path';
 import { fileURLToPath } from 'node:url';
 import {
   StreamDecoder, decodeMessage, decoderReady, ProtoError, TYPE_NAMES, LATTICE_NAMES, CODING_NAMES, blockCoords,
-  encodeHello, encodeResync, encodePing, encodeStatsRequest,
+  isFillId, encodeHello, encodeResync, encodePing, encodeStatsRequest,
 } from '../src/decoder.js';
 import { BlockStore } from '../src/session.js';
 import { weldedMesh, worldPosition } from '../src/export.js';
@@ -181,4 +181,19 @@ test('the messages the viewer sends decode as the C side expects them to', () =>
     const cHello = new Uint8Array(readFileSync(join(dir, 'hello.bin')));
     assert.deepEqual(encodeHello(0, { codings: 7, token: 's3cret-token', name: 'fccmesh-test/0.1' }), cHello);
   }
+});
+
+// Fill ids (grid/grid.h): a block id packs three 21-bit two's complement coordinates (x low);
+// its fill record's id has bit 61 flipped. Packed here, not with the decoder's code: a real id
+// is never fill, whatever the signs (negative z sets bits 61 and 62), its fill id always is.
+test('isFillId: fill ids of blocks with either sign of every coordinate', () => {
+  const m = (1n << 21n) - 1n;
+  const pack = (x, y, z) => (BigInt.asUintN(64, BigInt(x)) & m) | ((BigInt.asUintN(64, BigInt(y)) & m) << 21n) |
+    ((BigInt.asUintN(64, BigInt(z)) & m) << 42n);
+  for (const z of [-131072, -3, -1, 0, 1, 5, 131071])
+    for (const xy of [[0, 0], [-2, 7], [9, -1]]) {
+      const id = pack(xy[0], xy[1], z);
+      assert.equal(isFillId(id), false, `block (${xy}, ${z})`);
+      assert.equal(isFillId(id ^ (1n << 61n)), true, `fill of block (${xy}, ${z})`);
+    }
 });
