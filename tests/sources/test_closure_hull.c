@@ -530,6 +530,75 @@ static void oracle_equals_bits(void **st)
     scan_close(s);
 }
 
+/* Looks from eye at target, renders the scene, then (for each of n patches) writes the
+ * (2 half + 1)^2 pixels around patch point P's projection with P's depth: a flat patch at P. */
+static void patch_view(scan *s, const double eye[3], const double target[3], const double (*P)[3], int n, int half,
+                       uint64_t k)
+{
+    assert_int_equal(sim_camera_look_at(&s->cam, eye, target), 0);
+    sim_camera_render(&s->cam, &s->sc, 0, k, s->px);
+    for (int i = 0; i < n; i++) {
+        double q[3];
+        for (int a = 0; a < 3; a++) /* R^T (P - eye) */
+            q[a] = s->cam.R[a] * (P[i][0] - eye[0]) + s->cam.R[3 + a] * (P[i][1] - eye[1]) +
+                   s->cam.R[6 + a] * (P[i][2] - eye[2]);
+        const int u = (int)lrint(s->cam.fx * q[0] / q[2] + s->cam.cx), v = (int)lrint(s->cam.fy * q[1] / q[2] + s->cam.cy);
+        assert_true(q[2] > 0 && u >= half && u < W - half && v >= half && v < H - half);
+        for (int dy = -half; dy <= half; dy++)
+            for (int dx = -half; dx <= half; dx++)
+                s->px[(v + dy) * W + u + dx] = (uint16_t)lrint(q[2] * 1000);
+    }
+}
+
+/* H shrinks exactly when its extreme point is carved while another block's maximum is only a
+ * bound: two outliers below a torus, P1 far (it holds H's maxima downwards) and P2 nearer,
+ * inside the hull of the torus and P1 (so P2 never holds a maximum, its block's maxima become
+ * bounds when it is carved). P2 is carved first by views through it onto the torus, then P1:
+ * H must come back to the torus's, not stop at P2's stale bound (grid_check_bits after every
+ * frame compares H with maxima computed from scratch). */
+static void hull_shrinks_past_stale_bounds(void **st)
+{
+    (void)st;
+    scan *s = scan_open("torus", 0.25, 0.09, 21, 1.1);
+    for (int k = 0; k < 8; k++) {
+        orbit_view(s, k, 8, 1.1, 25);
+        integrate_view(s, NULL);
+    }
+    const uint64_t torus = grid_count_occupied(s->g);
+    const double *c = s->sc.centre;
+    const double P[2][3] = {{c[0], c[1], c[2] - 1.0}, {c[0], c[1], c[2] - 0.35}};
+    const double eye[3] = {c[0] + 1.5, c[1], c[2] - 0.7}, look[3] = {c[0], c[1], c[2] - 0.65};
+    for (int k = 0; k < 2; k++) { /* both outliers, seen twice (the minimum weight) */
+        patch_view(s, eye, look, P, 2, 4, 100 + (uint64_t)k);
+        integrate_view(s, NULL);
+    }
+    const uint64_t stretched = grid_count_occupied(s->g);
+    print_message("occupied: %llu after the orbit, %llu with the outliers\n", (unsigned long long)torus,
+                  (unsigned long long)stretched);
+    assert_true(stretched > torus + 1000); /* the hidden space under the torus, inside H */
+    /* views through P2 onto a patch at the torus's bottom point behind it (eye on the line
+     * bottom - P2, the patch wide enough to carve all of P2), then the same through P1 */
+    const double b2[3] = {c[0] - 0.25, c[1], c[2] - 0.09}, b1[3] = {c[0] + 0.25, c[1], c[2] - 0.09};
+    const double *bot[2] = {b2, b1}, *thr[2] = {P[1], P[0]};
+    uint64_t after[2];
+    for (int which = 0; which < 2; which++) {
+        double d[3], n = 0, e[3];
+        for (int a = 0; a < 3; a++)
+            d[a] = thr[which][a] - bot[which][a], n += d[a] * d[a];
+        for (int a = 0; a < 3; a++)
+            e[a] = thr[which][a] + 0.8 * d[a] / sqrt(n);
+        for (int k = 0; k < 5; k++) {
+            patch_view(s, e, thr[which], (const double(*)[3])bot[which], 1, 15, 200 + 10 * (uint64_t)which + (uint64_t)k);
+            integrate_view(s, NULL);
+        }
+        after[which] = grid_count_occupied(s->g);
+    }
+    print_message("occupied: %llu with P2 carved, %llu with both\n", (unsigned long long)after[0],
+                  (unsigned long long)after[1]);
+    assert_true(after[1] + 1000 < after[0]); /* H left the space under the torus */
+    scan_close(s);
+}
+
 /* No observed-occupied point: H is empty, nothing hidden counts; grids without a volume and
  * the cubic lattice keep their rules. */
 static void empty_hull_and_other_grids(void **st)
@@ -565,6 +634,7 @@ int main(void)
         cmocka_unit_test(partial_scan_follows_object), cmocka_unit_test(hull_is_a_function_of_the_grid),
         cmocka_unit_test(every_side_scan_is_the_object), cmocka_unit_test(sim_sphere_path_is_the_object),
         cmocka_unit_test(oracle_equals_bits),
+        cmocka_unit_test(hull_shrinks_past_stale_bounds),
         cmocka_unit_test(empty_hull_and_other_grids),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
