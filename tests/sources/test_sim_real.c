@@ -430,6 +430,12 @@ static void tabletop_scene(void **st)
         const double foot[3] = {l->c[0], l->c[1], 0};
         assert_true(fabs(sim_scene_sdf(&sc, foot, 0)) < 1e-12);
     }
+    /* one leg under each corner of the top (not two in one corner) */
+    int quadrant[4] = {0, 0, 0, 0};
+    for (int i = 1; i <= 4; i++)
+        quadrant[(sc.part[i].c[0] > 0) + 2 * (sc.part[i].c[1] > 0)]++;
+    for (int q = 0; q < 4; q++)
+        assert_int_equal(quadrant[q], 1);
     /* the objects: a ball, a box turned 30 degrees about z, a torus lying flat */
     const sim_part *ball = &sc.part[5], *box = &sc.part[6], *torus = &sc.part[7];
     assert_true(!ball->is_cuboid && ball->sh.kind == SHAPE_BALL);
