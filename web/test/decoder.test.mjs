@@ -197,3 +197,14 @@ test('isFillId: fill ids of blocks with either sign of every coordinate', () => 
       assert.equal(isFillId(id ^ (1n << 61n)), true, `fill of block (${xy}, ${z})`);
     }
 });
+
+// weldedMesh (the viewer's PLY export): each triangle's kind is its record's, 1 for a block's
+// own record and 0 for a fill record, in the order the blocks are given.
+test('weldedMesh: measured flags by record kind', () => {
+  const real = 5n, fill = 5n ^ (1n << 61n);
+  const tri = (id, off) => ({ id, nv: 3, nt: 1, keys: new Int32Array([off, 0, 0, off + 840, 0, 0, off, 840, 0]),
+    tris: new Uint32Array([0, 1, 2]) });
+  const m = weldedMesh([tri(real, 0), tri(fill, 1680), tri(real, 3360), tri(fill, 5040)], null);
+  assert.equal(m.indices.length, 12);
+  assert.deepEqual([...m.measured], [1, 0, 1, 0]);
+});

@@ -184,6 +184,16 @@ try {
     check(without < withFill, `fill hidden: ${without} mesh pixels, ${withFill} with fill`);
     if (args['fill-screenshot']) writeFileSync(args['fill-screenshot'], Buffer.from(await page.screenshot({ type: 'png' })));
     await page.click('#fill');
+    // a page opened with ?fill=0 creates its fill blocks hidden (not only the toggle hides them)
+    const page2 = await browser.newPage();
+    await page2.goto(`http://127.0.0.1:${httpPort}/?fill=0`, { waitUntil: 'load', timeout: 5000 * SLOW });
+    const hidden = await waitFor(page2, () => {
+      const f = window.fccmesh;
+      return f && { ok: f.state === 'live' && f.fillTriangles > 0, fill: f.fillTriangles, drawn: f.fillDrawn, shown: f.showFill };
+    }, 'LIVE with fill at ?fill=0', 20000);
+    check(hidden.ok && hidden.drawn === 0 && !hidden.shown,
+      `?fill=0: ${hidden.fill} fill triangles received, ${hidden.drawn} fill blocks drawn`);
+    await page2.close();
   }
 
   // 4. kill and restart: reconnect and resync
