@@ -13,7 +13,9 @@
  *     spacings, 22 and 140 components);
  *   - an oracle: the rule evaluated per point with the k-DOP computed from scratch (its own
  *     26 directions) equals the grid's bits, during a scan, after direct writes that grow and
- *     shrink H, and after a change of the minimum weight.
+ *     shrink H, and after a change of the minimum weight;
+ *   - H shrinks past stale block bounds: two outliers below a torus, the inner one carved
+ *     before the outer one, H back to the torus's (grid_check_bits after every frame).
  * The views and the distance oracle are the test's own (sim_scene_sdf is the analytic
  * surface). */
 #include <stdarg.h>

@@ -13,7 +13,8 @@
  *     occupied points and mesh vertices within a few millimetres of its axis;
  *   - a flying pixel's ray: points in front of its near depth minus the truncation become
  *     observed free, points up to its far depth get no evidence, points behind are hidden;
- *   - the classification itself on hand-made images (a step, a ramp, holes, fixed jumps);
+ *   - the classification itself on hand-made images (a step, a ramp, holes, fixed jumps), and
+ *     on random small images against the rule of grid/depth_edges.h written out here;
  *   - options: edge_filter= on every source kind (0, off, on, METRES; bad values refused by
  *     name), defaults per kind (sim off, replay as recorded and on without it, tum on), and
  *     the recording's hint round-trips.

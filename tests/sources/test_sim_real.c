@@ -1,7 +1,8 @@
 /* Realistic simulation (issue 30): the Kinect-like sensor model of noise=kinect (sigma(z) on
  * flat walls, 1 mm rounding, flying pixels only across > 5 cm true 3x3 depth spans and between
  * their sides, dropout share, determinism), no no_return_free hint when misses are not free
- * space, the tabletop scene's solids and contacts, and the hemisphere and walk paths. */
+ * space, the range applied to the measured depth, the tabletop scene's solids and contacts (one
+ * leg per corner), and the hemisphere and walk paths. */
 #include <stdarg.h>
 #include <stddef.h>
 #include <setjmp.h>
