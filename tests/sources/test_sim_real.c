@@ -1,7 +1,8 @@
 /* Realistic simulation (issue 30): the Kinect-like sensor model of noise=kinect (sigma(z) on
  * flat walls, 1 mm rounding, flying pixels only across > 5 cm true 3x3 depth spans and between
  * their sides, dropout share, determinism), no no_return_free hint when misses are not free
- * space, the tabletop scene's solids and contacts, and the hemisphere and walk paths. */
+ * space, the range applied to the measured depth, the tabletop scene's solids and contacts (one
+ * leg per corner), and the hemisphere and walk paths. */
 #include <stdarg.h>
 #include <stddef.h>
 #include <setjmp.h>
@@ -223,6 +224,38 @@ static void kinect_flying_pixels(void **st)
     free(again);
 }
 
+/* The range applies to the measured depth (step 4 of sim/depth_noise.h): a flat wall exactly
+ * at max_range (or min_range) loses the returns its noise puts outside, about half, and no
+ * kept return lies outside the range. */
+static void kinect_range_on_measured(void **st)
+{
+    (void)st;
+    double *z = malloc(sizeof *z * FW * FH);
+    uint16_t *out = malloc(sizeof *out * FW * FH);
+    assert_non_null(z);
+    assert_non_null(out);
+    for (int edge = 0; edge < 2; edge++) {
+        const double at = edge ? 1.5 : 0.5;
+        for (int i = 0; i < FW * FH; i++)
+            z[i] = at;
+        sim_kinect_apply(z, FW, FH, 0.0, edge ? 0.05 : at, edge ? at : 10.0, 5, 0, out);
+        long kept = 0;
+        for (int i = 0; i < FW * FH; i++) {
+            if (!out[i])
+                continue;
+            kept++;
+            if (edge ? out[i] > 1500 : out[i] < 500)
+                fail_msg("a return of %u mm outside the range [%g, %g] m", out[i], edge ? 0.05 : at,
+                         edge ? at : 10.0);
+        }
+        const double share = (double)kept / (FW * FH);
+        print_message("wall at the %s range: %.3f of the returns kept\n", edge ? "maximum" : "minimum", share);
+        assert_true(share > 0.4 && share < 0.6);
+    }
+    free(z);
+    free(out);
+}
+
 /* ---- noise=kinect on rendered frames: flying pixels at the real edges -------------------- */
 
 static void kinect_rendered_edges(void **st)
@@ -398,6 +431,12 @@ static void tabletop_scene(void **st)
         const double foot[3] = {l->c[0], l->c[1], 0};
         assert_true(fabs(sim_scene_sdf(&sc, foot, 0)) < 1e-12);
     }
+    /* one leg under each corner of the top (not two in one corner) */
+    int quadrant[4] = {0, 0, 0, 0};
+    for (int i = 1; i <= 4; i++)
+        quadrant[(sc.part[i].c[0] > 0) + 2 * (sc.part[i].c[1] > 0)]++;
+    for (int q = 0; q < 4; q++)
+        assert_int_equal(quadrant[q], 1);
     /* the objects: a ball, a box turned 30 degrees about z, a torus lying flat */
     const sim_part *ball = &sc.part[5], *box = &sc.part[6], *torus = &sc.part[7];
     assert_true(!ball->is_cuboid && ball->sh.kind == SHAPE_BALL);
@@ -631,6 +670,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(kinect_sigma_on_walls), cmocka_unit_test(kinect_flying_pixels),
+        cmocka_unit_test(kinect_range_on_measured),
         cmocka_unit_test(kinect_rendered_edges), cmocka_unit_test(kinect_determinism_and_hints),
         cmocka_unit_test(tabletop_scene),        cmocka_unit_test(hemisphere_views),
         cmocka_unit_test(walk_path),             cmocka_unit_test(option_errors),
