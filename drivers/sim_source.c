@@ -5,7 +5,8 @@
  *         orbit=FRAMES_PER_TURN,orbit_height=M          (path=orbit, the default)
  *         views=N                                       (path=sphere, hemisphere, default 60)
  *         orbit=FRAMES_PER_RING,elevations=DEG:DEG:...  (path=turntable, default -40:0:40)
- *         orbit=FRAMES_PER_LOOP                         (path=walk, scene=room only)
+ *         orbit=FRAMES_PER_LOOP                         (path=walk, scene=room or floor;
+ *                                                        floor's default 549: ~1 m/s at 30 fps)
  *       spacing=S,lattice=fcc|cubic,format=grey|y16   (slices; lattice defaults to the
  *                                                      consumer's, source.lattice_hint, else fcc)
  *       malformed=K   (fault injection: every K-th frame is malformed, for tests)
@@ -16,7 +17,8 @@
  * circles at distance orbit_radius at each elevation (degrees, ':' separated, since ',' ends
  * an option), `orbit` frames each (a whole number), then over again; hemisphere = `views`
  * golden-spiral views above the centre's horizontal plane (elevation >= 15 degrees); walk = a
- * camera carried at 1.5 m round the room, looking ahead. frames=0 is endless.
+ * camera carried at 1.5 m round the room, looking ahead, or (floor) through the apartment's
+ * four rooms and doors at walking speed, looking around. frames=0 is endless.
  * noise=kinect: the sensor model of sim/depth_noise.h (depth-dependent noise, mm steps, flying
  * pixels, dropout 0.01 unless dropout= says otherwise); noise=SIGMA: Gaussian noise alone.
  * A miss is reported as free space (no_return_free = range) only for perfect frames: no
@@ -185,10 +187,12 @@ static int sim_open(source *s, const char *arg)
     }
     if (sim_scene_make(&st->scene, scene, &sp, e, el))
         return -1;
-    if (pk == SIM_PATH_WALK && !st->slices && strcmp(st->scene.name, "room")) {
-        snprintf(e, el, "path=walk walks through scene=room only, not scene=%s", scene);
+    if (pk == SIM_PATH_WALK && !st->slices && !(st->scene.walk_half > 0)) {
+        snprintf(e, el, "path=walk walks through scene=room or floor only, not scene=%s", scene);
         return -1;
     }
+    if (pk == SIM_PATH_WALK && !given(&a, "orbit") && !strcmp(st->scene.name, "floor"))
+        st->orbit = SIM_WALK_FLOOR_TURN; /* walking speed, ~1 m/s at 30 fps */
     if (!st->slices) { /* suggested working volume: the scene's box, 10 % + 5 cm larger per side */
         s->has_volume = 1;
         for (int i = 0; i < 3; i++) {
@@ -337,8 +341,10 @@ static int sim_list(FILE *out)
                  "    noise=kinect), range (10 m), path (orbit),\n"
                  "    orbit_radius (0 = the scene's; not walk), orbit (120 frames per turn, ring or loop),\n"
                  "    orbit_height (0 m; orbit), views (60; sphere, hemisphere: above the centre, elevation\n"
-                 "    >= 15 degrees), elevations (-40:0:40 degrees; turntable); walk: scene=room only, a\n"
-                 "    camera carried at 1.5 m round a loop 1 m from the walls\n"
+                 "    >= 15 degrees), elevations (-40:0:40 degrees; turntable); walk: scene=room or floor,\n"
+                 "    a camera carried at 1.5 m: room: round a loop 1 m from the walls; floor (a 10 x 10 x 3 m\n"
+                 "    apartment, four rooms in a ring, 0.9 m doors): through every room and door, looking\n"
+                 "    around, orbit 549 frames per loop by default (~1 m/s at 30 fps)\n"
                  "  slices: spacing (0.02 m), format (grey|y16), lattice (fcc|cubic; default: the method's\n"
                  "    lattice in fccmeshd, else fcc; fccmeshd refuses slices on another lattice than its method's)\n");
     return 0;

@@ -32,14 +32,18 @@ void sim_path_init(sim_path *p, const sim_scene *sc, sim_path_kind kind, double 
     p->n_elevations = n_elevations > 0 ? n_elevations : 0;
     for (int i = 0; i < p->n_elevations; i++)
         p->elevation[i] = elevations[i];
+    p->walk_half = sc->walk_half > 0 ? sc->walk_half : SIM_WALK_HALF;
+    p->walk_corner = sc->walk_half > 0 ? sc->walk_corner : SIM_WALK_CORNER;
+    p->walk_sweep = sc->walk_sweep;
+    p->walk_sweep_len = sc->walk_sweep_len;
 }
 
 /* Walk: the position (x, y relative to the centre) and unit heading at fraction u in [0, 1) of
  * the loop: four sides, each a straight of length 2(h - rc) then a quarter circle of radius
  * rc, the side i being side 0 turned by i * 90 degrees; side 0 runs up x = h. */
-static void walk_at(double u, double xy[2], double head[2])
+static void walk_at(const sim_path *pa, double u, double xy[2], double head[2])
 {
-    const double h = SIM_WALK_HALF, rc = SIM_WALK_CORNER, straight = 2 * (h - rc), arc = TAU / 4 * rc;
+    const double h = pa->walk_half, rc = pa->walk_corner, straight = 2 * (h - rc), arc = TAU / 4 * rc;
     double s = u * 4 * (straight + arc);
     int side = (int)(s / (straight + arc));
     if (side > 3)
@@ -74,7 +78,7 @@ void sim_path_eye(const sim_path *p, uint64_t k, double eye[3])
     switch (p->kind) {
     case SIM_PATH_WALK: {
         double xy[2], head[2];
-        walk_at(walk_fraction(p, k), xy, head);
+        walk_at(p, walk_fraction(p, k), xy, head);
         eye[0] = c[0] + xy[0], eye[1] = c[1] + xy[1], eye[2] = SIM_WALK_EYE_HEIGHT;
         return;
     }
@@ -121,9 +125,15 @@ void sim_path_target(const sim_path *p, uint64_t k, double target[3])
         return;
     }
     double xy[2], head[2], eye[3];
-    walk_at(walk_fraction(p, k), xy, head);
+    walk_at(p, walk_fraction(p, k), xy, head);
     sim_path_eye(p, k, eye);
-    const double yaw = SIM_WALK_YAW * (TAU / 360.0), pitch = SIM_WALK_PITCH * (TAU / 360.0);
+    double yaw = SIM_WALK_YAW * (TAU / 360.0);
+    const double pitch = SIM_WALK_PITCH * (TAU / 360.0);
+    if (p->walk_sweep != 0 && p->walk_sweep_len > 0) { /* looking around: s walked along the loop */
+        const double h = p->walk_half, rc = p->walk_corner;
+        double s = walk_fraction(p, k) * (8 * (h - rc) + TAU * rc);
+        yaw += p->walk_sweep * (TAU / 360.0) * sin(TAU * s / p->walk_sweep_len);
+    }
     double in[2] = {-head[1], head[0]}; /* the inside of a counter-clockwise loop is on the left */
     for (int i = 0; i < 2; i++)
         target[i] = eye[i] + cos(pitch) * (cos(yaw) * head[i] + sin(yaw) * in[i]);

@@ -28,8 +28,14 @@
  *              from the centre, heading +y). It looks ahead, turned SIM_WALK_YAW (30 degrees)
  *              inwards and SIM_WALK_PITCH (20 degrees) down, so the view sweeps walls, floor and
  *              furniture; the tangent is continuous, so the view turns smoothly. Made for the
- *              room scene (the loop passes 0.75 m over its table and clear of everything else);
- *              the option parser refuses it for other scenes.
+ *              room scene (the loop passes 0.75 m over its table and clear of everything else).
+ *              The scene sets the loop (sim_scene walk_*): room is the loop above; floor's has
+ *              half-side 2.5 m and corner radius 1 m (L = 12 + 2 pi = 18.28 m), so its straights
+ *              cross the interior walls through the four doors, one room per corner, and its
+ *              view looks around: the yaw is SIM_WALK_YAW + 40 degrees x sin(2 pi s / (L / 5)) at
+ *              arc length s (five sweeps left and right a loop, one every 3.66 m walked). The option parser
+ *              refuses walk for scenes without a loop; its default `turn` for floor is
+ *              SIM_WALK_FLOOR_TURN (549 frames: 1 m/s at 30 fps).
  *
  * A path holds resolved values (sim_path_init takes the scene's suggestions for 0s); the
  * option parsing lives in drivers/sim_source.c. */
@@ -47,6 +53,7 @@
 #define SIM_WALK_CORNER 0.5                    /* m: corner radius of the loop */
 #define SIM_WALK_YAW 30.0                      /* degrees: the view turned inwards from ahead */
 #define SIM_WALK_PITCH 20.0                    /* degrees: the view tilted down */
+#define SIM_WALK_FLOOR_TURN 549                /* floor: frames per loop, ~1 m/s at 30 fps */
 
 typedef enum sim_path_kind {
     SIM_PATH_ORBIT,
@@ -66,6 +73,8 @@ typedef struct sim_path {
     uint64_t views;       /* sphere, hemisphere: number of views (>= 1) */
     int n_elevations;     /* turntable: 1..SIM_PATH_MAX_ELEVATIONS rings */
     double elevation[SIM_PATH_MAX_ELEVATIONS]; /* degrees */
+    double walk_half, walk_corner;  /* walk: the loop (m), from the scene (default: the room's) */
+    double walk_sweep, walk_sweep_len; /* walk: head sweep amplitude (degrees), m per sweep (0: none) */
 } sim_path;
 
 /* "orbit", "sphere", "turntable", "hemisphere", "walk" -> kind; -1 if unknown. */

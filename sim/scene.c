@@ -3,7 +3,7 @@
 #include <stdio.h>
 #include <string.h>
 
-const char *sim_scene_names(void) { return "ball, torus, box, lshape, genus2, moving, room, tabletop"; }
+const char *sim_scene_names(void) { return "ball, torus, box, lshape, genus2, moving, room, tabletop, floor"; }
 
 /* plain minimum / maximum (no NaN rules): the libm calls dominate the ray caster otherwise */
 static inline double mn(double a, double b) { return a < b ? a : b; }
@@ -84,6 +84,70 @@ static void part_bounds(const sim_part *p, double lo[3], double hi[3])
         lo[a] = s->c[a] - e[a] - 0.05 * s->R, hi[a] = s->c[a] + e[a] + 0.05 * s->R;
 }
 
+/* An interior wall 10 cm thick through the origin along axis a (0: along x, at y = 0; 1: along
+ * y, at x = 0), from -5 to 5 m, with door openings centred at +-2.5 m: three full-height
+ * segments and a lintel over each door. */
+static void add_wall_with_doors(sim_scene *sc, int a)
+{
+    const double hw = SIM_FLOOR_DOOR_WIDTH / 2, t = 0.05, dh = SIM_FLOOR_DOOR_HEIGHT;
+    const double seg[3][2] = {{-5, -2.5 - hw}, {-2.5 + hw, 2.5 - hw}, {2.5 + hw, 5}};
+    for (int i = 0; i < 3; i++) {
+        double c = (seg[i][0] + seg[i][1]) / 2, h = (seg[i][1] - seg[i][0]) / 2;
+        if (a == 0)
+            add_cuboid(sc, c, 0, 1.5, h, t, 1.5);
+        else
+            add_cuboid(sc, 0, c, 1.5, t, h, 1.5);
+    }
+    for (int d = -1; d <= 1; d += 2) { /* lintels from the door's top to the ceiling */
+        double zc = (dh + 3) / 2, zh = (3 - dh) / 2;
+        if (a == 0)
+            add_cuboid(sc, 2.5 * d, 0, zc, hw, t, zh);
+        else
+            add_cuboid(sc, 0, 2.5 * d, zc, t, hw, zh);
+    }
+}
+
+/* The floor scene (sim/scene.h): shell, interior walls, then each room's furniture. */
+static void make_floor(sim_scene *sc, double R)
+{
+    add_cuboid(sc, 0, 0, -0.05, 5.1, 5.1, 0.05); /* floor */
+    add_cuboid(sc, 0, 0, 3.05, 5.1, 5.1, 0.05);  /* ceiling */
+    add_cuboid(sc, 5.05, 0, 1.5, 0.05, 5.1, 1.6); /* outer walls */
+    add_cuboid(sc, -5.05, 0, 1.5, 0.05, 5.1, 1.6);
+    add_cuboid(sc, 0, 5.05, 1.5, 5.1, 0.05, 1.6);
+    add_cuboid(sc, 0, -5.05, 1.5, 5.1, 0.05, 1.6);
+    add_wall_with_doors(sc, 0);
+    add_wall_with_doors(sc, 1);
+    /* -x -y: kitchen counter along the outer wall, a table on a pedestal */
+    add_cuboid(sc, -2.5, -4.65, 0.45, 1.8, 0.3, 0.45);
+    add_cuboid(sc, -4.0, -3.5, 0.72, 0.5, 0.7, 0.03);
+    add_cuboid(sc, -4.0, -3.5, 0.345, 0.06, 0.06, 0.345);
+    /* +x -y: sofa seat and back, a coffee table turned 15 degrees, a ball */
+    add_cuboid(sc, 3.5, -4.4, 0.22, 1.0, 0.4, 0.22);
+    add_cuboid(sc, 3.5, -4.85, 0.45, 1.0, 0.1, 0.45);
+    add_turned_cuboid(sc, 3.5, -3.3, 0.2, 0.5, 0.3, 0.2, 15.0 * 3.141592653589793 / 180.0);
+    add_shape(sc, SHAPE_BALL, 4.3, -2.0, R ? R : 0.25, R ? R : 0.25, 0);
+    /* +x +y: bed, wardrobe against the outer wall, a torus lying on the bed */
+    add_cuboid(sc, 3.8, 3.9, 0.25, 1.0, 0.9, 0.25);
+    add_cuboid(sc, 4.7, 1.2, 1.0, 0.3, 0.6, 1.0);
+    add_shape(sc, SHAPE_TORUS, 4.2, 4.2, 0.55, 0.15, 0.05);
+    /* -x +y: desk (top on two side panels) with a ball on it, a stool, a shelf, a big ball */
+    add_cuboid(sc, -4.6, 3.0, 0.74, 0.35, 0.7, 0.02);
+    add_cuboid(sc, -4.6, 2.35, 0.36, 0.35, 0.03, 0.36);
+    add_cuboid(sc, -4.6, 3.65, 0.36, 0.35, 0.03, 0.36);
+    add_shape(sc, SHAPE_BALL, -4.6, 3.3, 0.84, 0.08, 0);
+    add_cuboid(sc, -3.9, 3.0, 0.23, 0.22, 0.22, 0.23);
+    add_cuboid(sc, -2.5, 4.75, 0.9, 1.0, 0.2, 0.9);
+    add_shape(sc, SHAPE_BALL, -1.0, 4.0, 0.33, 0.33, 0);
+    sc->centre[2] = 1.0;
+    sc->orbit_radius = 2.5;
+    sc->orbit_height = 0.5;
+    sc->walk_half = 2.5;
+    sc->walk_corner = 1.0;
+    sc->walk_sweep = 40.0;
+    sc->walk_sweep_len = (8 * 1.5 + 2 * 3.141592653589793) / 5; /* five sweeps a loop */
+}
+
 int sim_scene_make(sim_scene *sc, const char *name, const sim_scene_params *p, char *err, size_t errlen)
 {
     memset(sc, 0, sizeof *sc);
@@ -136,6 +200,10 @@ int sim_scene_make(sim_scene *sc, const char *name, const sim_scene_params *p, c
         sc->centre[2] = 1.0;
         sc->orbit_radius = 1.0;
         sc->orbit_height = 0.5;
+        sc->walk_half = 1.0; /* SIM_WALK_HALF, SIM_WALK_CORNER */
+        sc->walk_corner = 0.5;
+    } else if (!strcmp(name, "floor")) {
+        make_floor(sc, R);
     } else if (!strcmp(name, "tabletop")) {
         const double T = SIM_TABLE_TOP, slab = 0.03, br = R ? R : 0.1;
         add_cuboid(sc, 0, 0, T - slab / 2, 0.5, 0.5, slab / 2); /* the table top */

@@ -3,6 +3,7 @@ fccmesh_test(sources_slices SOURCES test_slices.c LIBS fcc_drivers fcc_grid fcc_
 fccmesh_test(sources_sim SOURCES test_sim_source.c LIBS fcc_drivers fcc_grid fcc_sim)
 fccmesh_test(sources_sim_paths SOURCES test_sim_paths.c LIBS fcc_drivers fcc_grid fcc_sim)
 fccmesh_test(sources_sim_real SOURCES test_sim_real.c LIBS fcc_drivers fcc_grid fcc_sim)
+fccmesh_test(sources_sim_floor SOURCES test_sim_floor.c LIBS fcc_drivers fcc_grid fcc_sim)
 fccmesh_test(sources_depth SOURCES test_depth.c LIBS fcc_drivers fcc_march fcc_grid fcc_sim)
 fccmesh_test(sources_depth_hold SOURCES test_depth_hold.c LIBS fcc_drivers fcc_march fcc_grid fcc_sim)
 # regenerates tests/data/depth_ramp.fccrec (not run by the tests; built so it keeps compiling)

@@ -615,7 +615,7 @@ static void option_errors(void **st)
     expect_open_error("sim:noise=kinnect", "noise=kinnect: expected a number in [0, 1] or kinect");
     expect_open_error("sim:noise=2", "noise=2");
     expect_open_error("sim:noise=kinect,dropout=2", "dropout=2");
-    expect_open_error("sim:path=walk", "path=walk walks through scene=room only, not scene=ball");
+    expect_open_error("sim:path=walk", "path=walk walks through scene=room or floor only, not scene=ball");
     expect_open_error("sim:scene=tabletop,path=walk", "not scene=tabletop");
     expect_open_error("sim:scene=room,path=walk,orbit_radius=1", "orbit_radius does not apply to path=walk");
     expect_open_error("sim:scene=room,path=walk,views=3", "views does not apply to path=walk");
