@@ -29,4 +29,19 @@ void peer_run(const bench_frame *fr, int n, const double volume[6], const sim_sc
               const double *truth, size_t ntruth, const uint8_t *seen, size_t nsamp, const double *voxel, int nvox,
               double trunc, peer_result *out);
 
+/* fccmesh-bench scale's peer: the recording rec (written by the caller) fused once at voxel
+ * (sdf_trunc trunc voxels), its memory as the script reports it (bytes, -1 where it could not
+ * be read: bench/peer/open3d_tsdf.py) and the area of its whole mesh (m^2; Open3D's mesh is
+ * all zero crossings, no fill). ok 0 on failure (a message on stderr). */
+typedef struct peer_scale_result {
+    int ok;
+    double voxel, sdf_trunc; /* m */
+    double integrate_ms;     /* per frame, integrate() calls only, one thread */
+    double rss_base;         /* VmRSS with Open3D loaded, before the first frame */
+    double rss_integrated, hwm_integrated; /* VmRSS, VmHWM after the last frame */
+    double hwm;              /* VmHWM at the end (extraction included) */
+    double triangles, area_m2;
+} peer_scale_result;
+void peer_scale_run(const char *rec, double voxel, double trunc, peer_scale_result *out);
+
 #endif

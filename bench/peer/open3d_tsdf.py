@@ -11,7 +11,13 @@ One JSON line on stdout: triangles, vertices, boundary_edges (edges used by exac
 triangle), nonmanifold_edges (used by three or more), nonmanifold_vertices (Open3D's
 get_non_manifold_vertices: triangles meeting only at a vertex), components (connected
 components of the triangles by shared vertices), integrate_ms_per_frame (the integrate() calls only, not
-reading or decompressing), extract_ms, and the run's frames / parameters.
+reading or decompressing), extract_ms, and the run's frames / parameters; and the process's memory
+from /proc/self/status (null where it cannot be read): rss_base_bytes (VmRSS with Open3D loaded and
+the empty volume made, before the first frame), rss_integrated_bytes and hwm_integrated_bytes (VmRSS
+and VmHWM after the last integrate(), before extraction), hwm_bytes (VmHWM at the end, extraction
+included). Open3D does not report its volume's size, so the growth from rss_base_bytes to
+hwm_integrated_bytes is the closest measure of it (the frames are read one at a time, but the
+decoded images of the frame in hand count too).
 
     /usr/bin/python3 bench/peer/open3d_tsdf.py --self-test --recording FILE
 
@@ -275,6 +281,18 @@ def check_pose(args, np, o3d):
     return 0 if ok else 1
 
 
+def proc_status_bytes(key):
+    """VmRSS, VmHWM, ... of this process in bytes, or None (not Linux, unreadable)."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith(key + ":"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        return None
+    return None
+
+
 def fuse(args):
     if args.threads:
         os.environ["OMP_NUM_THREADS"] = str(args.threads)  # before Open3D loads OpenMP
@@ -290,6 +308,7 @@ def fuse(args):
         voxel_length=args.voxel, sdf_trunc=args.sdf_trunc,
         color_type=o3d.pipelines.integration.TSDFVolumeColorType.NoColor)
     trunc = args.depth_trunc if args.depth_trunc is not None else 1e9
+    rss_base = proc_status_bytes("VmRSS")
     frames = skipped = 0
     integrate_s = 0.0
     colours = {}  # NoColor ignores the colour image, but RGBDImage wants one of the depth's size
@@ -317,6 +336,7 @@ def fuse(args):
     if not frames:
         print("open3d_tsdf: %s has no depth frames" % args.recording, file=sys.stderr)
         return 1
+    rss_integrated, hwm_integrated = proc_status_bytes("VmRSS"), proc_status_bytes("VmHWM")
     t0 = time.perf_counter()
     mesh = vol.extract_triangle_mesh()
     extract_s = time.perf_counter() - t0
@@ -335,7 +355,9 @@ def fuse(args):
         "triangles": int(len(tris)), "vertices": int(nv), "boundary_edges": boundary,
         "nonmanifold_edges": nonmanifold, "nonmanifold_vertices": pinched, "components": comps,
         "integrate_ms_per_frame": round(1000.0 * integrate_s / frames, 3),
-        "extract_ms": round(1000.0 * extract_s, 3), "out": args.out}))
+        "extract_ms": round(1000.0 * extract_s, 3), "out": args.out,
+        "rss_base_bytes": rss_base, "rss_integrated_bytes": rss_integrated,
+        "hwm_integrated_bytes": hwm_integrated, "hwm_bytes": proc_status_bytes("VmHWM")}))
     return 0
 
 
