@@ -6,7 +6,7 @@
  *         views=N                                       (path=sphere, hemisphere, default 60)
  *         orbit=FRAMES_PER_RING,elevations=DEG:DEG:...  (path=turntable, default -40:0:40)
  *         orbit=FRAMES_PER_LOOP                         (path=walk, scene=room or floor;
- *                                                        floor's default 549: ~1 m/s at 30 fps)
+ *                                                        floor's default 548: ~1 m/s at 30 fps)
  *       spacing=S,lattice=fcc|cubic,format=grey|y16   (slices; lattice defaults to the
  *                                                      consumer's, source.lattice_hint, else fcc)
  *       malformed=K   (fault injection: every K-th frame is malformed, for tests)
@@ -344,7 +344,7 @@ static int sim_list(FILE *out)
                  "    >= 15 degrees), elevations (-40:0:40 degrees; turntable); walk: scene=room or floor,\n"
                  "    a camera carried at 1.5 m: room: round a loop 1 m from the walls; floor (a 10 x 10 x 3 m\n"
                  "    apartment, four rooms in a ring, 0.9 m doors): through every room and door, looking\n"
-                 "    around, orbit 549 frames per loop by default (~1 m/s at 30 fps)\n"
+                 "    around, orbit 548 frames per loop by default (~1 m/s at 30 fps)\n"
                  "  slices: spacing (0.02 m), format (grey|y16), lattice (fcc|cubic; default: the method's\n"
                  "    lattice in fccmeshd, else fcc; fccmeshd refuses slices on another lattice than its method's)\n");
     return 0;

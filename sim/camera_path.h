@@ -35,7 +35,7 @@
  *              view looks around: the yaw is SIM_WALK_YAW + 40 degrees x sin(2 pi s / (L / 5)) at
  *              arc length s (five sweeps left and right a loop, one every 3.66 m walked). The option parser
  *              refuses walk for scenes without a loop; its default `turn` for floor is
- *              SIM_WALK_FLOOR_TURN (549 frames: 1 m/s at 30 fps).
+ *              SIM_WALK_FLOOR_TURN (548 frames: 1 m/s at 30 fps).
  *
  * A path holds resolved values (sim_path_init takes the scene's suggestions for 0s); the
  * option parsing lives in drivers/sim_source.c. */
@@ -53,7 +53,7 @@
 #define SIM_WALK_CORNER 0.5                    /* m: corner radius of the loop */
 #define SIM_WALK_YAW 30.0                      /* degrees: the view turned inwards from ahead */
 #define SIM_WALK_PITCH 20.0                    /* degrees: the view tilted down */
-#define SIM_WALK_FLOOR_TURN 549                /* floor: frames per loop, ~1 m/s at 30 fps */
+#define SIM_WALK_FLOOR_TURN 548                /* floor: frames per loop, ~1 m/s at 30 fps */
 
 typedef enum sim_path_kind {
     SIM_PATH_ORBIT,
