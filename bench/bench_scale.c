@@ -28,7 +28,9 @@
  *   rss_start_bytes: VmRSS before the grid was made; rss_volume_bytes: VmRSS after the volume
  *     and the mesher's first march of it (before any frame); rss_peak_bytes: VmHWM
  *     (/proc/self/status; getrusage's ru_maxrss if unreadable) after the last frame and the
- *     flush, before the measuring below (which copies the mesh);
+ *     flush, before the measuring below (which copies the mesh, in world coordinates: the
+ *     process then peaks at several times rss_peak_bytes - 10 GB after the floor's 1 cm walk,
+ *     5.8 GB after the room's 5 mm one -, which bounds what this bench can measure today);
  *   measured_area_m2, fill_area_m2: area of the final mesh's measured and fill triangles
  *     (surface_classify, then mesh_surface_tidy with MESH_SURFACE_MIN_COMPONENT, as
  *     fccmesh-bench accuracy and fccmesh-cat --surface measured), triangles (all of them);
