@@ -31,7 +31,7 @@ struct mesher {
      * weld order of the fresh mesh's vertices (march_scratch_rank; NULL: its own), and for a
      * block to be held the neighbours (27-bit offset set, as NEIGH) with which it may share a
      * vertex that moved */
-    struct job { mesh m, fill; march_stats st; int err, verdict; uint32_t *rank; uint32_t moved; } *jobs;
+    struct job { mesh m, fill; march_stats st; int err, verdict, same, samef; uint32_t *rank; uint32_t moved; } *jobs;
     size_t jobs_cap;
     mesher_stats st;
 };
@@ -194,15 +194,15 @@ static void march_one(void *arg, size_t i, int worker)
     const mesh *held = mesh_store_find(m->store, m->order[i], NULL);
     const mesh *heldf = mesh_store_find(m->store, block_id_fill(m->order[i]), NULL);
     mesh empty = {0};
-    if (j->fill.nt || heldf) { /* fill on either side: published exactly, never held */
-        if (mesh_equal(held ? held : &empty, &j->m) && mesh_equal(heldf ? heldf : &empty, &j->fill))
-            j->verdict = FRESH_EQUAL;
-        return;
-    }
-    if (mesh_equal(held ? held : &empty, &j->m)) {
+    /* the verdicts of both parts against the published ones, for the merge to publish by */
+    j->same = mesh_equal(held ? held : &empty, &j->m);
+    j->samef = j->fill.nt || heldf ? mesh_equal(heldf ? heldf : &empty, &j->fill) : 1;
+    if (j->same && j->samef) {
         j->verdict = FRESH_EQUAL;
         return;
     }
+    if (j->fill.nt || heldf) /* fill on either side: published exactly, never held */
+        return;
     if (m->hold_tol <= 0)
         return;
     uint32_t nr;
@@ -505,10 +505,8 @@ int mesher_march(mesher *m, mesh_delta *out)
             m->st.blocks_resized++;
         mesh fill = j->fill;
         memset(&j->fill, 0, sizeof j->fill);
-        const mesh *heldf = mesh_store_find(m->store, block_id_fill(m->order[i]), NULL);
-        mesh empty = {0};
-        /* both verdicts first: a publish may move the store's entries */
-        const int same = mesh_equal(held ? held : &empty, &fresh), samef = mesh_equal(heldf ? heldf : &empty, &fill);
+        /* the job's verdicts (the store is read before any publish moves its entries) */
+        const int same = j->same, samef = j->samef;
         int e = 0;
         if (!same)
             e = publish(m, out, m->order[i], rev, &fresh, rank);
