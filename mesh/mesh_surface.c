@@ -1,4 +1,5 @@
 #include "mesh/mesh_surface.h"
+#include <errno.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -10,6 +11,17 @@ int mesh_surface_parse(const char *name, mesh_surface_kind *out)
         *out = MESH_SURFACE_CLOSED;
     else
         return -1;
+    return 0;
+}
+
+int mesh_surface_parse_min_component(const char *s, uint32_t *out)
+{
+    char *end;
+    errno = 0;
+    unsigned long long n = strtoull(s, &end, 10);
+    if (end == s || *end || errno || n > UINT32_MAX || *s == '-')
+        return -1;
+    *out = (uint32_t)n;
     return 0;
 }
 

@@ -20,6 +20,8 @@
 typedef enum mesh_surface_kind { MESH_SURFACE_MEASURED = 0, MESH_SURFACE_CLOSED = 1 } mesh_surface_kind;
 /* "measured" / "closed" -> kind; -1 if neither. */
 int mesh_surface_parse(const char *name, mesh_surface_kind *out);
+/* A --min-component value: a whole number of triangles, 0 .. 2^32 - 1; -1 if it is not one. */
+int mesh_surface_parse_min_component(const char *s, uint32_t *out);
 
 typedef struct mesh_surface_stats {
     uint32_t fans_split;          /* measured triangles made fill: a vertex's smaller fans */

@@ -94,12 +94,8 @@ int main(int argc, char **argv)
                 if (mesh_surface_parse(v, &surface))
                     return bad("--surface: measured or closed, not", v);
             } else if (!strcmp(a, "--min-component")) {
-                char *end;
-                errno = 0;
-                unsigned long n = strtoul(v, &end, 10);
-                if (end == v || *end || errno || n > UINT32_MAX || *v == '-')
+                if (mesh_surface_parse_min_component(v, &min_component))
                     return bad("--min-component: not a number of triangles:", v);
-                min_component = (uint32_t)n;
             } else {
                 char *end;
                 errno = 0;

@@ -241,14 +241,8 @@ static int check_opts(const opts *o, params *p)
     p->min_component = MESH_SURFACE_MIN_COMPONENT;
     if (o->surface && mesh_surface_parse(o->surface, &p->surface))
         return bad("--surface: measured or closed, not '%s'%s", o->surface, "");
-    if (o->min_component) {
-        char *end;
-        errno = 0;
-        unsigned long n = strtoul(o->min_component, &end, 10);
-        if (end == o->min_component || *end || errno || n > UINT32_MAX || *o->min_component == '-')
-            return bad("--min-component: not a number of triangles: '%s'%s", o->min_component, "");
-        p->min_component = (uint32_t)n;
-    }
+    if (o->min_component && mesh_surface_parse_min_component(o->min_component, &p->min_component))
+        return bad("--min-component: not a number of triangles: '%s'%s", o->min_component, "");
     p->input = o->grid ? o->grid : o->state;
     if (o->grid && o->state)
         return bad("--grid and --state are alternatives; give one%s%s", "", "");
